@@ -1,0 +1,51 @@
+# verifsa: task text -> verified controller -> C executor on a (simulated) robot.
+# `make help` lists the targets. Every target bootstraps what it needs (tools/bootstrap).
+
+TASK     ?= tasks/red_blocks
+TASKNAME := $(notdir $(abspath $(TASK)))
+GEN      := gen/$(TASKNAME)
+VENV     := .venv
+PY       := $(VENV)/bin/python
+STAMP    := $(VENV)/.bootstrap-stamp
+LCMGEN   := $(VENV)/bin/lcm-gen
+LCMTYPES := $(wildcard lcmtypes/*.lcm)
+LCMSTAMP := gen/lcmtypes/.stamp
+export PYTHONPATH := $(CURDIR)/gen/lcmtypes/python
+
+.PHONY: help bootstrap lcmgen gen run test replay bench clean
+.DEFAULT_GOAL := help
+
+help: ## list the targets
+	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-10s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
+	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)"
+
+bootstrap: $(STAMP) ## install missing Debian packages and the pinned .venv (idempotent)
+
+$(STAMP): requirements.txt pyproject.toml tools/bootstrap tools/apt-packages.txt
+	tools/bootstrap
+
+lcmgen: $(LCMSTAMP) ## generate C and Python message code from lcmtypes/*.lcm into gen/lcmtypes/
+
+# Generated files depend on their sources and on the generator.
+$(LCMSTAMP): $(LCMTYPES) $(STAMP)
+	rm -rf gen/lcmtypes && mkdir -p gen/lcmtypes/c gen/lcmtypes/python
+	$(LCMGEN) -c --c-cpath gen/lcmtypes/c --c-hpath gen/lcmtypes/c \
+	          -p --ppath gen/lcmtypes/python $(LCMTYPES)
+	touch $@
+
+# Each room adds its own rules in its rules.mk, and its prerequisites of test and bench.
+TEST_DEPS  :=
+BENCH_DEPS :=
+include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk)
+
+gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
+	$(VENV)/bin/verifsa gen $(TASK)
+
+test: $(LCMSTAMP) $(TEST_DEPS) ## every test: Python, generated-code C tests, integration
+	$(PY) -m pytest -q tests
+
+bench: $(LCMSTAMP) $(BENCH_DEPS) ## benchmarks: prints a table, writes bench/results.json (not part of test)
+	$(PY) -m bench.run
+
+clean: ## remove generated output, builds and logs (keeps .venv)
+	rm -rf gen/lcmtypes $(filter-out gen/README.md,$(wildcard gen/*)) build logs

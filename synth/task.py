@@ -1,0 +1,242 @@
+"""Task packages: `<dir>/task.yaml` and the files it names (DESIGN.md section 3).
+
+A Task validates itself when loaded: names are identifiers, unique, at most 32 props, action
+ids unique and positive (0 is the reserved `noop`), every named file exists. Errors name the
+file and line and quote it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from .errors import TaskError
+from .logic import NAME_RE
+from .yamlio import LineDict, LineList, SourceFile, line_of
+
+NOOP = "noop"
+MAX_PROPS = 32
+Backend = Literal["replay", "openai"]
+
+
+@dataclass(frozen=True)
+class Prop:
+    name: str
+    query: str                   # what perception is asked to ground ("a red block")
+    phrases: tuple[str, ...]     # condition phrases that denote it ("the block is red")
+
+
+@dataclass(frozen=True)
+class Action:
+    name: str
+    id: int
+    phrases: tuple[str, ...]     # verb phrases a model may use for it ("place the block")
+    timeout_ms: int = 20000      # the executor's FAULT deadline for this action
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    ltl: str
+    assume_a1: bool = True       # False: the spec is meant to hold even without Assumption 1
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class GlmConfig:
+    backend: Backend
+    transcript: Path             # replay: read; openai --record: written
+    base_url: str = ""
+    model: str = ""
+    api_key_env: str = "OPENAI_API_KEY"
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    calibration: Path | None     # calibration.json (perception/ writes it)
+    t: float                     # true threshold: score >= t is T
+    f: float                     # false threshold: score <= f is F
+    backend: str = "color"
+
+
+@dataclass(frozen=True)
+class Task:
+    root: Path
+    name: str
+    description: str
+    environment: str
+    glm: GlmConfig
+    props: tuple[Prop, ...]
+    actions: tuple[Action, ...]
+    model: Path
+    specs: tuple[Spec, ...]
+    assumptions: tuple[str, ...]
+    perception: PerceptionConfig
+    n_max: int
+    extra: dict[str, Any] = field(default_factory=dict)  # sections other parts own (sim, run)
+
+    @property
+    def prop_names(self) -> list[str]:
+        return [p.name for p in self.props]
+
+    @property
+    def action_names(self) -> list[str]:
+        """All action names, noop first, then the task's actions in id order."""
+        return [NOOP] + [a.name for a in sorted(self.actions, key=lambda a: a.id)]
+
+    def action(self, name: str) -> Action:
+        for a in self.actions:
+            if a.name == name:
+                return a
+        raise TaskError(f"{self.root / 'task.yaml'}: no action named {name!r}")
+
+
+def _str(src: SourceFile, d: Any, key: str, required: bool = True, default: str = "") -> str:
+    if not isinstance(d, dict) or key not in d or d[key] is None:
+        if required:
+            raise src.fail(line_of(d, key), f"missing {key!r}")
+        return default
+    v = d[key]
+    if not isinstance(v, str) or not v.strip():
+        raise src.fail(line_of(d, key), f"{key!r} must be a non-empty string, got {v!r}")
+    return v.strip()
+
+
+def _name(src: SourceFile, d: Any, key: str, what: str) -> str:
+    v = _str(src, d, key)
+    if not NAME_RE.fullmatch(v) or v in ("true", "false"):
+        raise src.fail(line_of(d, key), f"{what} name {v!r} is not an identifier ([A-Za-z_][A-Za-z0-9_]*)")
+    return v
+
+
+def _phrases(src: SourceFile, d: Any) -> tuple[str, ...]:
+    v = d.get("phrases", []) if isinstance(d, dict) else []
+    if not isinstance(v, list) or not all(isinstance(p, str) and p.strip() for p in v):
+        raise src.fail(line_of(d, "phrases"), f"'phrases' must be a list of strings, got {v!r}")
+    return tuple(p.strip() for p in v)
+
+
+def _list(src: SourceFile, d: Any, key: str, required: bool = True) -> LineList:
+    v = d.get(key) if isinstance(d, dict) else None
+    if v is None and not required:
+        empty = LineList()
+        empty.lines, empty.line = [], line_of(d, key) or 0
+        return empty
+    if not isinstance(v, list) or (required and not v):
+        raise src.fail(line_of(d, key), f"{key!r} must be a non-empty list")
+    assert isinstance(v, LineList)
+    return v
+
+
+def _number(src: SourceFile, d: Any, key: str, default: float | None = None) -> float:
+    if not isinstance(d, dict) or key not in d:
+        if default is None:
+            raise src.fail(line_of(d, key), f"missing {key!r}")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise src.fail(line_of(d, key), f"{key!r} must be a number, got {v!r}")
+    return float(v)
+
+
+def load_task(path: str | Path) -> Task:
+    """Load and validate a task package directory (or its task.yaml)."""
+    p = Path(path)
+    root = p.parent if p.name == "task.yaml" else p
+    if not (root / "task.yaml").is_file():
+        raise TaskError(f"{root}: not a task package (no task.yaml in it)")
+    src = SourceFile(root / "task.yaml", TaskError)
+    d = src.data
+    if not isinstance(d, LineDict):
+        raise src.fail(1, "task.yaml must be a mapping")
+
+    name = _name(src, d, "name", "task") if "name" in d else root.resolve().name
+    description = _str(src, d, "description")
+    environment = _str(src, d, "environment", required=False)
+
+    g = d.get("glm", {})
+    if not isinstance(g, dict):
+        raise src.fail(line_of(d, "glm"), "'glm' must be a mapping")
+    backend = _str(src, g, "backend", required=False, default="replay")
+    if backend not in ("replay", "openai"):
+        raise src.fail(line_of(g, "backend"), f"glm backend {backend!r} is not one of replay, openai")
+    glm = GlmConfig(
+        backend=backend,  # type: ignore[arg-type]
+        transcript=root / _str(src, g, "transcript", required=False, default="transcript.jsonl"),
+        base_url=_str(src, g, "base_url", required=False),
+        model=_str(src, g, "model", required=False),
+        api_key_env=_str(src, g, "api_key_env", required=False, default="OPENAI_API_KEY"),
+    )
+
+    props: list[Prop] = []
+    plist = _list(src, d, "props")
+    for i, item in enumerate(plist):
+        if not isinstance(item, dict):
+            raise src.fail(line_of(plist, i), f"each prop must be a mapping, got {item!r}")
+        pname = _name(src, item, "name", "prop")
+        if pname == NOOP or any(q.name == pname for q in props):
+            raise src.fail(line_of(item, "name"), f"prop name {pname!r} is used twice or reserved")
+        props.append(Prop(pname, _str(src, item, "query", required=False, default=pname.replace("_", " ")),
+                          _phrases(src, item)))
+    if len(props) > MAX_PROPS:
+        raise src.fail(line_of(d, "props"), f"at most {MAX_PROPS} props fit the executor's mask, got {len(props)}")
+
+    actions: list[Action] = []
+    alist = _list(src, d, "actions")
+    for i, item in enumerate(alist):
+        if not isinstance(item, dict):
+            raise src.fail(line_of(alist, i), f"each action must be a mapping, got {item!r}")
+        aname = _name(src, item, "name", "action")
+        aid = item.get("id")
+        if isinstance(aid, bool) or not isinstance(aid, int) or not 1 <= aid <= 255:
+            raise src.fail(line_of(item, "id"), f"action id must be an integer 1..255 (0 is noop), got {aid!r}")
+        if aname == NOOP or aname in {p.name for p in props} or any(a.name == aname for a in actions):
+            raise src.fail(line_of(item, "name"), f"action name {aname!r} is used twice, reserved, or a prop name")
+        if any(a.id == aid for a in actions):
+            raise src.fail(line_of(item, "id"), f"action id {aid} is used twice")
+        timeout = int(_number(src, item, "timeout_ms", 20000))
+        if timeout <= 0:
+            raise src.fail(line_of(item, "timeout_ms"), f"timeout_ms must be positive, got {timeout}")
+        actions.append(Action(aname, aid, _phrases(src, item), timeout))
+
+    model = root / _str(src, d, "model")
+    if not model.is_file():
+        raise src.fail(line_of(d, "model"), f"model file {model} does not exist")
+
+    specs: list[Spec] = []
+    slist = _list(src, d, "specs")
+    for i, item in enumerate(slist):
+        if not isinstance(item, dict):
+            raise src.fail(line_of(slist, i), f"each spec must be a mapping, got {item!r}")
+        sname = _name(src, item, "name", "spec")
+        if any(s.name == sname for s in specs):
+            raise src.fail(line_of(item, "name"), f"spec name {sname!r} is used twice")
+        a1 = item.get("assume_a1", True)
+        if not isinstance(a1, bool):
+            raise src.fail(line_of(item, "assume_a1"), f"assume_a1 must be true or false, got {a1!r}")
+        specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False)))
+
+    assumptions = tuple(str(a) for a in _list(src, d, "assumptions", required=False))
+
+    pc = d.get("perception", {})
+    if not isinstance(pc, dict):
+        raise src.fail(line_of(d, "perception"), "'perception' must be a mapping")
+    cal = _str(src, pc, "calibration", required=False)
+    th = pc.get("thresholds", {})
+    t = _number(src, th, "true", 0.45)
+    f = _number(src, th, "false", 0.2)
+    if not 0.0 <= f < t <= 1.0:
+        raise src.fail(line_of(pc, "thresholds"), f"thresholds need 0 <= false < true <= 1, got false={f}, true={t}")
+    perception = PerceptionConfig(root / cal if cal else None, t, f,
+                                  _str(src, pc, "backend", required=False, default="color"))
+
+    n_max = d.get("n_max", 20)
+    if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
+        raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
+
+    known = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
+             "assumptions", "perception", "n_max"}
+    extra = {k: v for k, v in d.items() if k not in known}
+    return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
+                tuple(specs), assumptions, perception, n_max, extra)

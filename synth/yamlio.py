@@ -1,0 +1,86 @@
+"""YAML loading that remembers line numbers, so that errors can quote the offending line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import VerifsaError
+
+
+class LineDict(dict[str, Any]):
+    """A mapping from a YAML file that knows the line of each key (1-based)."""
+
+    lines: dict[str, int]
+    line: int
+
+
+class LineList(list[Any]):
+    """A sequence from a YAML file that knows the line of each item (1-based)."""
+
+    lines: list[int]
+    line: int
+
+
+class _Loader(yaml.SafeLoader):
+    pass
+
+
+def _mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
+    loader.flatten_mapping(node)
+    out = LineDict()
+    out.lines = {}
+    out.line = node.start_mark.line + 1
+    for knode, vnode in node.value:
+        key = loader.construct_object(knode, deep=True)
+        out[key] = loader.construct_object(vnode, deep=True)
+        out.lines[key] = knode.start_mark.line + 1
+    return out
+
+
+def _sequence(loader: _Loader, node: yaml.SequenceNode) -> LineList:
+    out = LineList(loader.construct_object(v, deep=True) for v in node.value)
+    out.lines = [v.start_mark.line + 1 for v in node.value]
+    out.line = node.start_mark.line + 1
+    return out
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)  # type: ignore[arg-type]
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _sequence)  # type: ignore[arg-type]
+
+
+class SourceFile:
+    """A loaded YAML file and its text, for error messages of the form
+    `path:line: what is wrong` followed by the line itself."""
+
+    def __init__(self, path: Path, error: type[VerifsaError]) -> None:
+        self.path = path
+        self.error = error
+        try:
+            self.text = path.read_text(encoding="utf-8")
+        except OSError as e:
+            raise error(f"cannot read {path}: {e.strerror}") from None
+        try:
+            self.data: Any = yaml.load(self.text, Loader=_Loader)  # noqa: S506 (safe loader)
+        except yaml.YAMLError as e:
+            mark = getattr(e, "problem_mark", None)
+            where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+            raise error(f"{where}: not valid YAML: {getattr(e, 'problem', e)}") from None
+
+    def fail(self, line: int | None, why: str) -> VerifsaError:
+        if line is None:
+            return self.error(f"{self.path}: {why}")
+        lines = self.text.splitlines()
+        quoted = lines[line - 1].strip() if 0 < line <= len(lines) else ""
+        return self.error(f"{self.path}:{line}: {why}\n    {line} | {quoted}")
+
+
+def line_of(container: Any, key: Any) -> int | None:
+    """The line of container[key] in its file, or of container itself, when known."""
+    if isinstance(container, LineDict):
+        return container.lines.get(key, container.line)
+    if isinstance(container, LineList) and isinstance(key, int) and 0 <= key < len(container.lines):
+        return container.lines[key]
+    return getattr(container, "line", None)

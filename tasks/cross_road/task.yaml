@@ -1,0 +1,44 @@
+# The paper's first example ("Crossing Road Example"): GPT-4's answers are in transcript.jsonl.
+name: cross_road
+description: cross the road at a traffic light
+glm:
+  backend: replay
+  transcript: transcript.jsonl
+props:
+  - name: at_pedestrian_crossing
+    query: a pedestrian standing at the crosswalk
+    phrases: [at the pedestrian crossing, the pedestrian is at the crossing]
+  - name: traffic_light_is_green
+    query: a green traffic light
+    phrases: [the traffic light is green, green light, the light is green]
+  - name: at_other_side
+    query: a pedestrian on the other side of the road
+    phrases: [at the other side, on the other side of the road]
+actions:
+  - name: approach_pedestrian_crossing
+    id: 1
+    phrases: [approach the pedestrian crossing, approach the crossing]
+    timeout_ms: 20000
+  - name: cross_road
+    id: 2
+    phrases: [cross the road]
+    timeout_ms: 30000
+model: model.yaml
+specs:
+  - name: no_cross_on_red
+    ltl: "G !(cross_road & !traffic_light_is_green)"
+    note: the paper's safety spec
+  - name: reach_other_side
+    ltl: "F at_other_side"
+    note: liveness; fails for the paper's controller, see docs/verification.md
+assumptions:
+  - "G F traffic_light_is_green"
+perception:
+  calibration: calibration.json
+  thresholds: {true: 0.45, false: 0.2}
+  backend: color
+n_max: 20
+sim:
+  scene: cross_road
+run:
+  end: "state == final"
