@@ -1,0 +1,125 @@
+"""Match the model's phrases to the task's props and actions, deterministically and explainably.
+
+Phrases are compared as content words: lower case, punctuation dropped, and the function
+words in STOPWORDS removed ("Place it from the table" -> place table). Every match returns
+a Match that says why it was chosen, for report.md.
+
+- An action phrase names action A when one of A's phrases (or A's name, `place_block` ->
+  "place block") is a prefix of it in content words; the longest such phrase wins. When two
+  actions tie, or none fits, it is an error that names the candidates.
+- A condition phrase names prop P when it equals one of P's phrases (or P's name) in content
+  words. Failing that, the prop whose phrase shares the most content words (Jaccard >= 0.5)
+  wins if no other prop scores as high; otherwise it is an error naming the candidates.
+- A PDDL atom names prop P when its name equals P's name (`at other_side` -> at_other_side),
+  else by the condition rule on its words.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Sequence
+
+from .errors import MatchError
+from .task import Task
+
+STOPWORDS = frozenset(
+    "a an the to of for on in at is are be been being it its this that these those from there "
+    "with into onto by as".split())
+MIN_JACCARD = 0.5
+
+
+def words(text: str) -> tuple[str, ...]:
+    """Content words of a phrase."""
+    toks = re.findall(r"[a-z0-9]+", text.lower().replace("_", " "))
+    return tuple(t for t in toks if t not in STOPWORDS)
+
+
+@dataclass(frozen=True)
+class Match:
+    phrase: str                # what the model said
+    name: str                  # the prop or action it names
+    how: str                   # why, in words, for the report
+
+
+def _candidates_msg(scored: Sequence[tuple[float, str, str]]) -> str:
+    top = sorted(scored, key=lambda s: (-s[0], s[1]))[:4]
+    return ", ".join(f"{name} ({score:.2f} via {via!r})" for score, name, via in top) or "none"
+
+
+def match_action(task: Task, phrase: str, pddl_name: str = "") -> Match:
+    """The task action a verb phrase names (see the module's rule)."""
+    vp = words(phrase)
+    best: dict[str, tuple[int, str]] = {}
+    for a in task.actions:
+        for p in (*a.phrases, a.name):
+            pw = words(p)
+            if pw and vp[: len(pw)] == pw and len(pw) > best.get(a.name, (0, ""))[0]:
+                best[a.name] = (len(pw), p)
+    if best:
+        top = max(n for n, _ in best.values())
+        winners = sorted(name for name, (n, _) in best.items() if n == top)
+        if len(winners) > 1:
+            alts = ", ".join(f"{w} (via {best[w][1]!r})" for w in winners)
+            raise MatchError(f"action phrase {phrase!r} is ambiguous: it starts like {alts}")
+        w = winners[0]
+        return Match(phrase, w, f"starts with the phrase {best[w][1]!r} of {w}")
+    if pddl_name:
+        pn = re.sub(r"[-\s]+", "_", pddl_name.strip().lower())
+        for a in task.actions:
+            if a.name == pn:
+                return Match(phrase, a.name, f"the PDDL answer names the action {pddl_name!r}")
+    scored = [(_jaccard(vp, words(p)), a.name, p) for a in task.actions for p in (*a.phrases, a.name)]
+    raise MatchError(f"action phrase {phrase!r} names none of the task's actions "
+                     f"{', '.join(a.name for a in task.actions)}; closest: {_candidates_msg(scored)}. "
+                     "Add the phrase to the action's 'phrases' in task.yaml if it is meant.")
+
+
+def is_action_phrase(task: Task, phrase: str) -> bool:
+    try:
+        match_action(task, phrase)
+        return True
+    except MatchError:
+        return False
+
+
+def _jaccard(a: Sequence[str], b: Sequence[str]) -> float:
+    sa, sb = set(a), set(b)
+    return len(sa & sb) / len(sa | sb) if sa | sb else 0.0
+
+
+def match_prop(task: Task, phrase: str, what: str = "condition phrase") -> Match:
+    """The task prop a condition phrase names (see the module's rule)."""
+    cw = words(phrase)
+    if not cw:
+        raise MatchError(f"{what} {phrase!r} has no content words to match")
+    exact = sorted({p.name for p in task.props for ph in (*p.phrases, p.name) if words(ph) == cw})
+    if len(exact) == 1:
+        return Match(phrase, exact[0], "equals a phrase of it in content words")
+    if len(exact) > 1:
+        raise MatchError(f"{what} {phrase!r} is ambiguous: it is a phrase of {', '.join(exact)}")
+    scored = [(_jaccard(cw, words(ph)), p.name, ph) for p in task.props for ph in (*p.phrases, p.name)]
+    per_prop: dict[str, tuple[float, str]] = {}
+    for s, name, ph in scored:
+        if s > per_prop.get(name, (-1.0, ""))[0]:
+            per_prop[name] = (s, ph)
+    top = max(s for s, _ in per_prop.values())
+    winners = sorted(n for n, (s, _) in per_prop.items() if s == top)
+    if top >= MIN_JACCARD and len(winners) == 1:
+        w = winners[0]
+        return Match(phrase, w, f"shares {top:.2f} of its content words with {per_prop[w][1]!r}")
+    if top >= MIN_JACCARD:
+        raise MatchError(f"{what} {phrase!r} is ambiguous between {', '.join(winners)} "
+                         f"(each shares {top:.2f} of its words); candidates: {_candidates_msg(scored)}")
+    raise MatchError(f"{what} {phrase!r} names none of the task's props; closest: {_candidates_msg(scored)}. "
+                     "Add the phrase to the prop's 'phrases' in task.yaml if it is meant.")
+
+
+def match_atom(task: Task, atom: str, prompt: str) -> Match:
+    """The task prop a PDDL atom names."""
+    if atom in task.prop_names:
+        return Match(atom, atom, "is the prop's name")
+    try:
+        return match_prop(task, atom, what=f"PDDL atom (in the answer to {prompt!r})")
+    except MatchError as e:
+        raise MatchError(str(e).replace("condition phrase", "PDDL atom")) from None
