@@ -1,0 +1,121 @@
+// can_codec: a line-oriented front end to can_proto.h, for tests that compare the C encoders and
+// decoders with cantools' reading of deploy/can/verifsa.dbc (tests/test_can_proto.py).
+//
+// stdin, one request per line (numbers decimal, ID hex, data hex without spaces):
+//   E ARM_CMD <seq> <action> <timeout_ms>      E ARM_STATUS <seq> <state> <error>
+//   E EXEC_HEARTBEAT <counter> <mode>          E ARM_HEARTBEAT <counter> <state>
+//   D <MESSAGE> <id-hex> <data-hex>            (decode with that message's decoder)
+// stdout, one answer per request line:
+//   OK <id-hex> <dlc> <data-hex>   |   OK <MESSAGE> <field>=<value> ...   |   ERR <code> <text>
+// A number that does not fit the struct field's C type answers "ERR 1" (it never reaches the
+// encoder truncated).
+// Exit status: 0 when every line was understood (answers may be ERR), 2 on a malformed line.
+#define _POSIX_C_SOURCE 200809L
+#include <inttypes.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "can_proto.h"
+
+#define LINE_MAX_LEN 256  // longest request line
+#define HEX_MAX_LEN  (2 * CAN_MAX_DLEN)
+
+static int print_frame(int rc, const struct can_frame *f) {
+  if (rc < 0) return printf("ERR %d %s\n", -rc, vf_can_strerror(rc));
+  printf("OK %03" PRIX32 " %u ", (uint32_t)f->can_id, (unsigned)f->can_dlc);
+  for (int i = 0; i < f->can_dlc; i++) printf("%02X", f->data[i]);  // <= CAN_MAX_DLEN
+  return printf("\n");
+}
+
+static int fits(long long v, long long max) { return v >= 0 && v <= max; }
+
+static int encode(const char *msg, long long a, long long b, long long c, int n) {
+  struct can_frame f;
+  if (strcmp(msg, "ARM_CMD") == 0 && n == 3) {
+    if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT16_MAX))
+      return print_frame(-VF_CAN_E_ARG, &f);
+    vf_can_arm_cmd m = {(uint32_t)a, (uint8_t)b, (uint16_t)c};
+    return print_frame(vf_can_encode_arm_cmd(&m, &f), &f);
+  }
+  if (strcmp(msg, "ARM_STATUS") == 0 && n == 3) {
+    if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT8_MAX))
+      return print_frame(-VF_CAN_E_ARG, &f);
+    vf_can_arm_status m = {(uint32_t)a, (uint8_t)b, (uint8_t)c};
+    return print_frame(vf_can_encode_arm_status(&m, &f), &f);
+  }
+  if ((strcmp(msg, "EXEC_HEARTBEAT") == 0 || strcmp(msg, "ARM_HEARTBEAT") == 0) && n == 2) {
+    if (!fits(a, UINT8_MAX) || !fits(b, UINT8_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
+    vf_can_heartbeat m = {(uint8_t)a, (uint8_t)b};
+    int rc = msg[0] == 'E' ? vf_can_encode_exec_heartbeat(&m, &f)
+                           : vf_can_encode_arm_heartbeat(&m, &f);
+    return print_frame(rc, &f);
+  }
+  return -1;
+}
+
+static int decode(const char *msg, const char *id, const char *hex) {
+  struct can_frame f;
+  memset(&f, 0, sizeof f);
+  char *end = NULL;
+  unsigned long v = strtoul(id, &end, 16);
+  size_t len = strlen(hex);
+  if (*end != '\0' || v > UINT32_MAX || len % 2 != 0 || len > HEX_MAX_LEN) return -1;
+  f.can_id = (canid_t)v;
+  f.can_dlc = (uint8_t)(len / 2);
+  for (size_t i = 0; i < len / 2; i++) {  // <= CAN_MAX_DLEN
+    char byte[3] = {hex[2 * i], hex[2 * i + 1], '\0'};
+    f.data[i] = (uint8_t)strtoul(byte, &end, 16);
+    if (*end != '\0') return -1;
+  }
+  int rc;
+  if (strcmp(msg, "ARM_CMD") == 0) {
+    vf_can_arm_cmd m;
+    rc = vf_can_decode_arm_cmd(&f, &m);
+    if (rc == 0)
+      return printf("OK ARM_CMD seq=%" PRIu32 " action=%u timeout=%u\n", m.seq,
+                    (unsigned)m.action, (unsigned)m.timeout_ms);
+  } else if (strcmp(msg, "ARM_STATUS") == 0) {
+    vf_can_arm_status m;
+    rc = vf_can_decode_arm_status(&f, &m);
+    if (rc == 0)
+      return printf("OK ARM_STATUS seq=%" PRIu32 " state=%u error=%u\n", m.seq,
+                    (unsigned)m.state, (unsigned)m.error);
+  } else if (strcmp(msg, "EXEC_HEARTBEAT") == 0 || strcmp(msg, "ARM_HEARTBEAT") == 0) {
+    vf_can_heartbeat m;
+    int exec = msg[0] == 'E';
+    rc = exec ? vf_can_decode_exec_heartbeat(&f, &m) : vf_can_decode_arm_heartbeat(&f, &m);
+    if (rc == 0)
+      return printf("OK %s counter=%u %s=%u\n", msg, (unsigned)m.counter,
+                    exec ? "mode" : "state", (unsigned)m.state);
+  } else {
+    return -1;
+  }
+  return printf("ERR %d %s\n", -rc, vf_can_strerror(rc));
+}
+
+int main(void) {
+  char line[LINE_MAX_LEN];
+  while (fgets(line, sizeof line, stdin) != NULL) {
+    char op[8], msg[32], x[32], y[32];
+    long long a = 0, b = 0, c = 0;
+    int rc = -1;
+    if (sscanf(line, "%7s", op) != 1) continue;
+    if (strcmp(op, "E") == 0) {
+      int n = sscanf(line, "%*s %31s %lld %lld %lld", msg, &a, &b, &c);
+      if (n >= 3) rc = encode(msg, a, b, c, n - 1);
+    } else if (strcmp(op, "D") == 0) {
+      if (sscanf(line, "%*s %31s %31s %31s", msg, x, y) == 3) rc = decode(msg, x, y);
+      else if (sscanf(line, "%*s %31s %31s", msg, x) == 2) rc = decode(msg, x, "");
+    }
+    if (rc < 0) {
+      fprintf(stderr, "can_codec: malformed line: %s", line);
+      return 2;
+    }
+    if (fflush(stdout) != 0) {
+      perror("can_codec: stdout");
+      return 2;
+    }
+  }
+  return 0;
+}

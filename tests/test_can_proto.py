@@ -1,0 +1,186 @@
+"""The C encoders/decoders (runtime/can_proto.c) agree with cantools' reading of the DBC.
+
+build/can/can_codec (built by `make can-host` with ASan/UBSan) is driven line by line; every
+frame it encodes is decoded by cantools against deploy/can/verifsa.dbc and every frame cantools
+encodes is decoded by C. Out-of-range values, wrong lengths, wrong IDs and flags are rejected
+with the documented codes (can_proto.h). The constants in can_proto.h match the DBC.
+"""
+
+from __future__ import annotations
+
+import random
+import re
+import subprocess
+from pathlib import Path
+
+import cantools
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DBC = ROOT / "deploy" / "can" / "verifsa.dbc"
+CODEC = ROOT / "build" / "can" / "can_codec"
+HEADER = ROOT / "runtime" / "can_proto.h"
+
+E_ARG, E_ID, E_LEN, E_RANGE = 1, 2, 3, 4
+FIELDS = {  # message -> C field order (as can_codec prints and parses them)
+    "ARM_CMD": ["seq", "action", "timeout"],
+    "ARM_STATUS": ["seq", "state", "error"],
+    "EXEC_HEARTBEAT": ["counter", "mode"],
+    "ARM_HEARTBEAT": ["counter", "state"],
+}
+
+
+@pytest.fixture(scope="module")
+def db() -> cantools.database.can.Database:
+    return cantools.database.load_file(str(DBC), strict=True)
+
+
+def codec(lines: list[str]) -> list[str]:
+    if not CODEC.exists():
+        pytest.fail(f"{CODEC} missing: run `make can-host` (make test builds it)")
+    r = subprocess.run([str(CODEC)], input="".join(l + "\n" for l in lines), capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout.splitlines()
+    assert len(out) == len(lines), r.stdout
+    return out
+
+
+def header_defines() -> dict[str, int]:
+    out = {}
+    for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+|\d+)u?\b", HEADER.read_text(), re.M):
+        out[m.group(1)] = int(m.group(2), 0)
+    return out
+
+
+def raw(db: cantools.database.can.Database, name: str, values: dict[str, int]) -> dict[str, int]:
+    return db.decode_message(name, db.encode_message(name, values, strict=True), decode_choices=False)
+
+
+def random_valid(db: cantools.database.can.Database, name: str, rng: random.Random) -> dict[str, int]:
+    msg = db.get_message_by_name(name)
+    vals = {}
+    for s in msg.signals:
+        lo = 0 if s.minimum is None else int(s.minimum)
+        hi = 0 if s.maximum is None else int(s.maximum)
+        vals[s.name] = rng.choice([lo, hi, rng.randint(lo, hi)])
+    return vals
+
+
+def test_constants_match_dbc(db):
+    d = header_defines()
+    ids = {"ARM_CMD": "ARM_CMD", "ARM_STATUS": "ARM_STATUS", "EXEC_HEARTBEAT": "EXEC_HEARTBEAT",
+           "ARM_HEARTBEAT": "ARM_HEARTBEAT"}
+    for name, tag in ids.items():
+        m = db.get_message_by_name(name)
+        assert d[f"VF_CAN_ID_{tag}"] == m.frame_id and not m.is_extended_frame
+    assert d["VF_CAN_DLC_ARM_CMD"] == db.get_message_by_name("ARM_CMD").length
+    assert d["VF_CAN_DLC_ARM_STATUS"] == db.get_message_by_name("ARM_STATUS").length
+    assert d["VF_CAN_DLC_HEARTBEAT"] == db.get_message_by_name("ARM_HEARTBEAT").length
+    assert d["VF_CAN_DLC_HEARTBEAT"] == db.get_message_by_name("EXEC_HEARTBEAT").length
+    assert d["VF_CAN_HEARTBEAT_PERIOD_MS"] == db.get_message_by_name("ARM_HEARTBEAT").cycle_time
+    assert d["VF_CAN_HEARTBEAT_PERIOD_MS"] == db.get_message_by_name("EXEC_HEARTBEAT").cycle_time
+    st = db.get_message_by_name("ARM_STATUS")
+    assert d["VF_CAN_ARM_STATE_MAX"] == st.get_signal_by_name("state").maximum
+    assert d["VF_CAN_ERR_MAX"] == st.get_signal_by_name("error").maximum
+    assert d["VF_CAN_MODE_MAX"] == db.get_message_by_name("EXEC_HEARTBEAT").get_signal_by_name("mode").maximum
+    cmd = db.get_message_by_name("ARM_CMD")
+    assert d["VF_CAN_ACTION_MIN"] == cmd.get_signal_by_name("action").minimum
+    assert d["VF_CAN_ACTION_MAX"] == cmd.get_signal_by_name("action").maximum
+    assert d["VF_CAN_SEQ_MIN"] == cmd.get_signal_by_name("seq").minimum
+    assert d["VF_CAN_TIMEOUT_MIN_MS"] == cmd.get_signal_by_name("timeout").minimum
+    choices = {int(k): str(v) for k, v in st.get_signal_by_name("state").choices.items()}
+    assert choices == {d["VF_CAN_ARM_IDLE"]: "IDLE", d["VF_CAN_ARM_BUSY"]: "BUSY",
+                       d["VF_CAN_ARM_DONE"]: "DONE", d["VF_CAN_ARM_FAILED"]: "FAILED"}
+
+
+def test_state_and_error_names_match_lcm(db):
+    """The DBC's value names are arm_status_t's and exec_status_t's constants, same numbers."""
+    lcm = (ROOT / "lcmtypes" / "arm_status_t.lcm").read_text() + (ROOT / "lcmtypes" / "exec_status_t.lcm").read_text()
+    consts = {m.group(1): int(m.group(2)) for m in re.finditer(r"const int\d+_t (\w+) = (\d+);", lcm)}
+    for msg, sig in [("ARM_STATUS", "state"), ("ARM_STATUS", "error"), ("EXEC_HEARTBEAT", "mode"),
+                     ("ARM_HEARTBEAT", "state")]:
+        for num, name in db.get_message_by_name(msg).get_signal_by_name(sig).choices.items():
+            assert consts[str(name)] == int(num), (msg, sig, name)
+
+
+@pytest.mark.parametrize("name", list(FIELDS))
+def test_c_encode_matches_cantools(db, name):
+    rng = random.Random(name)
+    cases = [random_valid(db, name, rng) for _ in range(300)]
+    lines = [f"E {name} " + " ".join(str(v[f]) for f in FIELDS[name]) for v in cases]
+    for v, out in zip(cases, codec(lines)):
+        ok, fid, dlc, data = out.split()
+        assert ok == "OK", (v, out)
+        msg = db.get_message_by_name(name)
+        assert int(fid, 16) == msg.frame_id and int(dlc) == msg.length
+        want = msg.encode(v, strict=True)
+        assert bytes.fromhex(data) == want, (v, out, want.hex())
+        got = db.decode_message(msg.frame_id, bytes.fromhex(data), decode_choices=False)
+        assert {k: got[k] for k in FIELDS[name]} == {k: v[k] for k in FIELDS[name]}
+
+
+@pytest.mark.parametrize("name", list(FIELDS))
+def test_c_decode_matches_cantools(db, name):
+    rng = random.Random(name + "d")
+    msg = db.get_message_by_name(name)
+    cases = [random_valid(db, name, rng) for _ in range(300)]
+    lines = [f"D {name} {msg.frame_id:03X} {msg.encode(v, strict=True).hex()}" for v in cases]
+    for v, out in zip(cases, codec(lines)):
+        parts = out.split()
+        assert parts[:2] == ["OK", name], out
+        got = {k: int(x) for k, x in (p.split("=") for p in parts[2:])}
+        assert got == {k: v[k] for k in FIELDS[name]}
+
+
+def test_out_of_range_is_refused_both_ways(db):
+    bad_enc = ["E ARM_CMD 0 3 30000", "E ARM_CMD 1 0 30000", "E ARM_CMD 1 3 0",
+               "E ARM_STATUS 1 4 0", "E ARM_STATUS 1 2 6", "E EXEC_HEARTBEAT 0 5",
+               "E ARM_HEARTBEAT 0 4"]
+    assert [o.split()[:2] for o in codec(bad_enc)] == [["ERR", str(E_RANGE)]] * len(bad_enc)
+    too_wide = ["E ARM_CMD 4294967296 3 1", "E ARM_CMD 1 256 1", "E ARM_CMD 1 1 65536", "E ARM_HEARTBEAT 256 0"]
+    assert [o.split()[:2] for o in codec(too_wide)] == [["ERR", str(E_ARG)]] * len(too_wide)
+    # Frames that cantools (strict) would refuse to encode, built by hand: C refuses to decode them.
+    bad_dec = ["D ARM_CMD 110 0000000003307500",      # seq 0
+               "D ARM_CMD 110 0100000000307500",      # action 0 (noop is never commanded)
+               "D ARM_CMD 110 0100000003000000",      # timeout 0
+               "D ARM_CMD 110 0100000003307501",      # reserved byte set
+               "D ARM_STATUS 111 0100000004000000",   # state 4
+               "D ARM_STATUS 111 0100000002060000",   # error 6
+               "D ARM_STATUS 111 0100000002000100",   # reserved set
+               "D EXEC_HEARTBEAT 710 0005",           # mode 5
+               "D ARM_HEARTBEAT 711 0004"]            # state 4
+    assert [o.split()[:2] for o in codec(bad_dec)] == [["ERR", str(E_RANGE)]] * len(bad_dec)
+    # The DBC agrees: cantools (strict) refuses to encode the same values, except the reserved
+    # fields, whose DBC range [0|0] cantools reads as "no range" (C is stricter there, by rule).
+    for line in bad_dec:
+        name, fid, data = line.split()[1:]
+        vals = db.decode_message(int(fid, 16), bytes.fromhex(data), decode_choices=False)
+        if vals.get("reserved", 0) != 0:
+            continue
+        with pytest.raises(cantools.database.errors.EncodeError):
+            db.encode_message(name, vals, strict=True)
+
+
+def test_wrong_length_and_id_are_refused():
+    lines = ["D ARM_CMD 110 01000000033075",          # 7 bytes
+             "D ARM_CMD 110",                         # 0 bytes
+             "D ARM_STATUS 111 01000000020000",
+             "D ARM_HEARTBEAT 711 00",
+             "D ARM_HEARTBEAT 711 000000",
+             "D ARM_CMD 111 0100000003307500",       # status ID given to the command decoder
+             "D ARM_STATUS 110 0100000002000000",
+             "D ARM_HEARTBEAT 710 0000",
+             "D EXEC_HEARTBEAT 711 0000",
+             "D ARM_STATUS 80000111 0100000002000000",  # extended-frame flag
+             "D ARM_STATUS 40000111 0100000002000000",  # remote request flag
+             "D ARM_STATUS 20000111 0100000002000000",  # error frame flag
+             "D ARM_STATUS 911 0100000002000000"]       # bits above the 11-bit ID
+    want = [E_LEN, E_LEN, E_LEN, E_LEN, E_LEN, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID]
+    got = codec(lines)
+    assert [o.split()[:2] for o in got] == [["ERR", str(w)] for w in want], got
+
+
+def test_codec_rejects_malformed_input():
+    r = subprocess.run([str(CODEC)], input="E NOPE 1 2 3\n", capture_output=True, text=True, timeout=10)
+    assert r.returncode == 2 and "malformed" in r.stderr
