@@ -1,0 +1,7 @@
+"""`python -m synth` is the `verifsa` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

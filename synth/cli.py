@@ -1,0 +1,214 @@
+"""`verifsa`: the synthesis command line. `verifsa --help`, `verifsa gen --help`, ...
+
+Exit status: 0 success; 1 a spec does not hold (gen, verify); 2 bad input or a tool failed
+(the message quotes what was wrong).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from . import __version__
+from . import grammar as g
+from .errors import VerifsaError
+from .fsa import Controller
+from .task import Task, load_task
+
+GEN_MARK = ".verifsa-gen"
+
+
+def _say(msg: str) -> None:
+    print(f"verifsa: {msg}", file=sys.stderr, flush=True)
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=["replay", "openai"], help="language-model backend (default: task.yaml's glm.backend)")
+    p.add_argument("--base-url", default="", help="OpenAI-compatible endpoint, e.g. http://127.0.0.1:8000/v1 (openai backend)")
+    p.add_argument("--model", default="", help="model name at the endpoint (openai backend)")
+    p.add_argument("--record", type=Path, help="write every exchange to this transcript (openai backend)")
+
+
+def _synth(args: argparse.Namespace, task: Task) -> Any:
+    from .pipeline import make_backend, synthesize_full
+    be = make_backend(task, args.backend, base_url=args.base_url, model=args.model, record=args.record)
+    _say(f"{task.name}: asking the language model ({be.name}) for steps and PDDL")
+    syn = synthesize_full(task, be)
+    assert syn.controller is not None
+    c = syn.controller
+    _say(f"{task.name}: {len(syn.step_texts)} steps -> {len(c.states)} states, {len(c.edges)} edges")
+    for w in syn.warnings:
+        _say(f"warning: {w}")
+    return syn
+
+
+def _prepare_out(out: Path) -> None:
+    """gen/<task>/ holds only generated output: clear what an earlier run left, so a failed
+    verification can never leave an older table behind."""
+    if out.exists():
+        if not (out / GEN_MARK).exists() and any(out.iterdir()):
+            raise VerifsaError(f"{out} exists and was not written by verifsa gen; choose another --out")
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    (out / GEN_MARK).write_text("written by verifsa gen; the whole folder is regenerated\n")
+
+
+def _write_controller(syn: Any, out: Path) -> str:
+    from .render import synthesis_markdown, to_dot, write_svg
+    c: Controller = syn.controller
+    (out / "controller.json").write_text(c.dumps(), encoding="utf-8")
+    (out / "controller.dot").write_text(to_dot(c), encoding="utf-8")
+    write_svg(out / "controller.dot", out / "controller.svg")
+    md: str = synthesis_markdown(syn)
+    (out / "report.md").write_text(md, encoding="utf-8")
+    return md
+
+
+def _out_dir(args: argparse.Namespace, task: Task) -> Path:
+    return Path(args.out) if args.out else Path("gen") / task.root.resolve().name
+
+
+def _calibration(task: Task) -> tuple[Path | None, dict[str, Any] | None]:
+    p = task.perception.calibration
+    if p is None or not p.is_file():
+        return None, None
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise VerifsaError(f"{p}: not valid JSON: {e}") from None
+    return p, data
+
+
+def cmd_gen(args: argparse.Namespace) -> int:
+    task = load_task(args.task)
+    out = _out_dir(args, task)
+    _prepare_out(out)
+    syn = _synth(args, task)
+    md = _write_controller(syn, out)
+    from .verify import verify_task
+    cal_path, cal = _calibration(task)
+    _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
+    v = verify_task(task, syn.controller, calibration=cal_path)
+    (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
+    (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
+    print(v.text())
+    from .codegen import write_table
+    if v.ok:
+        files = write_table(task, syn.controller, out, verified=True, calibration=cal)
+        _say(f"{task.name}: every spec holds; wrote {', '.join(str(f) for f in files)}")
+        _say(f"{task.name}: report in {out / 'report.md'}, diagram in {out / 'controller.svg'}")
+        return 0
+    if args.allow_unverified:
+        files = write_table(task, syn.controller, out, verified=False, calibration=cal)
+        _say(f"{task.name}: SPECS FAIL; wrote an UNVERIFIED table as asked ({', '.join(str(f) for f in files)}); "
+             "the executor refuses it unless started with --allow-unverified")
+        return 1
+    _say(f"{task.name}: a spec does not hold; no C table written (see the counterexample above, "
+         f"and {out / 'report.md'})")
+    return 1
+
+
+def cmd_controller(args: argparse.Namespace) -> int:
+    task = load_task(args.task)
+    out = _out_dir(args, task)
+    _prepare_out(out)
+    syn = _synth(args, task)
+    _write_controller(syn, out)
+    _say(f"{task.name}: wrote {out / 'controller.json'}, controller.svg and report.md (not verified)")
+    return 0
+
+
+def cmd_query(args: argparse.Namespace) -> int:
+    task = load_task(args.task)
+    syn = _synth(args, task)
+    for ex in syn.exchanges:
+        print(f">>> {ex.prompt}\n{ex.completion}\n")
+    return 0
+
+
+def cmd_parse(args: argparse.Namespace) -> int:
+    task = load_task(args.task) if args.task else None
+    from .matcher import is_action_phrase
+    is_action = (lambda s: is_action_phrase(task, s)) if task else None
+    for s in g.parse_step(args.text, is_action):
+        print(f"{s.clause.rule:6s} {g.clause_str(s.clause)}    <- {s.text!r}")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    task = load_task(args.task)
+    if args.controller:
+        c = Controller.load(args.controller)
+    else:
+        c = _synth(args, task).controller
+    from .verify import verify_task
+    cal_path, _ = _calibration(task)
+    v = verify_task(task, c, calibration=cal_path)
+    print(v.text())
+    if args.json:
+        Path(args.json).write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
+    return 0 if v.ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="verifsa", description=__doc__.splitlines()[0] if __doc__ else None,
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog="Exit status: 0 ok, 1 a spec does not hold, 2 bad input or tool failure.")
+    p.add_argument("--version", action="version", version=f"verifsa {__version__}")
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("gen", help="synthesize, verify and generate the C table into gen/<task>/",
+                       description="Ask the language model, build the controller, prove every spec under "
+                                   "Assumption 1 with Spin, and write gen/<task>/ (controller.json/.dot/.svg, "
+                                   "verification.json, report.md, and the C table only if every spec holds).")
+    s.add_argument("task", help="task package directory (any folder with a task.yaml)")
+    s.add_argument("--out", help="output folder (default gen/<task folder name>)")
+    s.add_argument("--allow-unverified", action="store_true",
+                   help="write the C table even if a spec fails, marked UNVERIFIED (exit status stays 1)")
+    _backend_args(s)
+    s.set_defaults(fn=cmd_gen)
+
+    s = sub.add_parser("controller", help="synthesize only: controller.json, diagram and report (no proof)")
+    s.add_argument("task", help="task package directory")
+    s.add_argument("--out", help="output folder (default gen/<task folder name>)")
+    _backend_args(s)
+    s.set_defaults(fn=cmd_controller)
+
+    s = sub.add_parser("query", help="run only the language-model stage and print prompts and answers")
+    s.add_argument("task", help="task package directory")
+    _backend_args(s)
+    s.set_defaults(fn=cmd_query)
+
+    s = sub.add_parser("parse", help="parse one step's text with the keyword grammar and print the clauses")
+    s.add_argument("text", help='a step, e.g. "If the block is red, place it. If it is yellow, leave it."')
+    s.add_argument("--task", help="also split `wait E VP` before the task's action phrases")
+    s.set_defaults(fn=cmd_parse)
+
+    s = sub.add_parser("verify", help="check a controller against the task's model and specs")
+    s.add_argument("task", help="task package directory")
+    s.add_argument("--controller", help="controller.json to check (default: synthesize it)")
+    s.add_argument("--json", help="also write verification.json here")
+    _backend_args(s)
+    s.set_defaults(fn=cmd_verify)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        rc: int = args.fn(args)
+        return rc
+    except VerifsaError as e:
+        print(f"verifsa: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("verifsa: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

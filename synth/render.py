@@ -1,0 +1,108 @@
+"""Diagrams and the synthesis part of report.md.
+
+controller.dot / controller.svg (Graphviz): states with their step text, edges labelled
+`guard / action` in priority order (1., 2., ...), and on every state the dashed UNC
+self-loop of the paper's bottom figure (`fig: cross`), so what the executor does when
+perception is unsure is on the picture too.
+"""
+
+from __future__ import annotations
+
+import html
+import shutil
+import subprocess
+import textwrap
+from pathlib import Path
+
+from . import grammar as g
+from .errors import VerifsaError
+from .fsa import Controller
+from .pddl import form_str
+from .pipeline import Synthesis
+from .prompts import steps_prompt
+
+
+def _esc(s: str) -> str:
+    return s.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def to_dot(c: Controller) -> str:
+    lines = [f'digraph "{_esc(c.task)}" {{', "  rankdir=LR;",
+             '  node [shape=circle, fontname="Helvetica", fontsize=11];',
+             '  edge [fontname="Helvetica", fontsize=9];',
+             '  start [shape=point, width=0.08];', f"  start -> s{c.initial};"]
+    for s in c.states:
+        text = "<BR/>".join(html.escape(w) for w in textwrap.wrap(s.text, 30))
+        peri = 2 if s.step is None else 1
+        lines.append(f'  s{s.id} [shape=box, style=rounded, peripheries={peri}, '
+                     f'label=<<B>{html.escape(s.name)}</B><BR/><FONT POINT-SIZE="9">{text}</FONT>>];')
+    for s in c.states:
+        for k, e in enumerate(c.out(s.id), 1):
+            act = "ε" if e.action == "noop" else e.action
+            lines.append(f'  s{e.src} -> s{e.dst} [label="{k}. {_esc(e.guard)} / {_esc(act)}"];')
+        lines.append(f'  s{s.id} -> s{s.id} [label="UNC / ε", style=dashed, color=gray50, fontcolor=gray40, '
+                     'headport=s, tailport=s];')
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def write_svg(dot_path: Path, svg_path: Path) -> None:
+    """Render with Graphviz's dot (Debian graphviz)."""
+    exe = shutil.which("dot")
+    if exe is None:
+        raise VerifsaError("Graphviz 'dot' is not installed (make bootstrap installs it)")
+    r = subprocess.run([exe, "-Tsvg", str(dot_path), "-o", str(svg_path)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise VerifsaError(f"dot failed on {dot_path}: {r.stderr.strip()}")
+
+
+def controller_table(c: Controller) -> str:
+    rows = ["| state | step | priority | guard | action | to | rule |", "|---|---|---|---|---|---|---|"]
+    for s in c.states:
+        for k, e in enumerate(c.out(s.id), 1):
+            rows.append(f"| {s.name} | {s.step if s.step is not None else 'end'} | {k} | `{e.guard}` | "
+                        f"{e.action} | {c.states[e.dst].name} | {e.rule} |")
+    return "\n".join(rows)
+
+
+def synthesis_markdown(syn: Synthesis) -> str:
+    """Prompts, answers, parse and controller: the provenance part of report.md."""
+    t = syn.task
+    c = syn.controller
+    assert c is not None
+    out = [f"# {t.name}: controller report", "",
+           f"Task: {t.description}", "",
+           f"Language model: backend `{syn.backend}`"
+           + (f", transcript `{t.glm.transcript.name}`" if syn.backend == "replay" else ""), "",
+           "## Prompts and answers", ""]
+    for ex in syn.exchanges:
+        who = f" ({ex.model})" if ex.model else ""
+        out += ["```text", ex.prompt, "```", f"Answer{who}:", "```text", ex.completion, "```", ""]
+    out += ["## Steps parsed by the keyword grammar (Table 1)", "",
+            "| step | sentence | rule | parse |", "|---|---|---|---|"]
+    for i, sentences in enumerate(syn.steps, 1):
+        for s in sentences:
+            out.append(f"| {i} | {s.text} | {s.clause.rule} | {g.clause_str(s.clause)} |")
+    out += ["", "## Verb phrases, their actions and PDDL", "",
+            "| verb phrase | action | how matched | precondition | effect |", "|---|---|---|---|---|"]
+    for vp, info in syn.infos.items():
+        ans = syn.pddl[vp]
+        act = info.action.name if info.action else "(event)"
+        how = info.action.how if info.action else "its effect is the guard"
+        out.append(f"| {vp} | {act} | {how} | `{form_str(ans.precondition) if ans.precondition else '—'}` | "
+                   f"`{form_str(ans.effect) if ans.effect else '—'}` |")
+    if syn.cond_matches:
+        out += ["", "## Condition phrases", "", "| phrase | prop | how matched |", "|---|---|---|"]
+        seen = set()
+        for m in syn.cond_matches:
+            if (m.phrase, m.name) not in seen:
+                seen.add((m.phrase, m.name))
+                out.append(f"| {m.phrase} | {m.name} | {m.how} |")
+    out += ["", "## Controller", "",
+            "Every state also has the UNC self-loop: when a proposition its guards read is uncertain, "
+            "it stays and does nothing (DESIGN.md section 5).", "",
+            controller_table(c), "", "![controller](controller.svg)", ""]
+    if syn.warnings:
+        out += ["## Warnings", ""] + [f"- {w}" for w in syn.warnings] + [""]
+    out += [f"Steps prompt: `{steps_prompt(t).splitlines()[-1]}`; IR hash `{c.digest()}`.", ""]
+    return "\n".join(out)

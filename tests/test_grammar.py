@@ -1,0 +1,163 @@
+"""The keyword grammar of the paper's Table 1: one test per rule, errors, generated steps."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from synth import grammar as g
+from synth.errors import GrammarError
+
+
+def one(text: str) -> g.Clause:
+    sentences = g.parse_step(text)
+    assert len(sentences) == 1
+    return sentences[0].clause
+
+
+def test_and() -> None:
+    assert g.parse_cond("green light and no car") == g.CAnd((g.Atom("green light"), g.CNot(g.Atom("car"))))
+
+
+def test_or() -> None:
+    assert g.parse_cond("traffic light or crosswalk") == g.COr((g.Atom("traffic light"), g.Atom("crosswalk")))
+
+
+def test_no_and_not() -> None:
+    assert g.parse_cond("no car") == g.CNot(g.Atom("car"))
+    assert g.parse_cond("not the light") == g.CNot(g.Atom("the light"))
+    assert g.parse_cond("the label is not readable") == g.CNot(g.Atom("the label is readable"))
+    assert g.parse_cond("the door isn't open") == g.CNot(g.Atom("the door is open"))
+
+
+def test_or_binds_looser_than_and() -> None:
+    assert g.parse_cond("a and b or c") == g.COr((g.CAnd((g.Atom("a"), g.Atom("b"))), g.Atom("c")))
+
+
+def test_go_to_step() -> None:
+    assert one("Go to step 1.") == g.Goto(1)
+    assert one("go back to step 12") == g.Goto(12)
+    assert one("Return to step 2.") == g.Goto(2)
+    with pytest.raises(GrammarError, match="needs a step number"):
+        one("Go to step one.")
+
+
+def test_if_comma() -> None:
+    assert one("If green light, cross.") == g.If(g.Atom("green light"), g.VP("cross"))
+    assert one("If the light is green then cross the road") == g.If(g.Atom("the light is green"), g.VP("cross the road"))
+    assert one("if it is red, then place it") == g.If(g.Atom("it is red"), g.VP("place it"))
+
+
+def test_if_postfix() -> None:
+    assert one("Cross the road if the light is green.") == g.If(g.Atom("the light is green"), g.VP("cross the road"))
+
+
+def test_wait_with_and_without_action() -> None:
+    assert one("Wait for the traffic light to turn green.") == g.Wait(g.VP("the traffic light to turn green"), None)
+    assert one("Wait for a parcel to arrive, then scan the parcel.") == \
+        g.Wait(g.VP("a parcel to arrive"), g.VP("scan the parcel"))
+    assert one("wait until the light turns green and then cross") == \
+        g.Wait(g.VP("the light turns green"), g.VP("cross"))
+
+
+def test_wait_without_separator_splits_before_a_known_action() -> None:
+    c = g.parse_step("wait green light cross road", lambda s: s == "cross road")[0].clause
+    assert c == g.Wait(g.VP("green light"), g.VP("cross road"))
+
+
+def test_after() -> None:
+    assert one("Cross the road after the light turns green.") == \
+        g.Wait(g.VP("the light turns green"), g.VP("cross the road"), rule="after")
+    assert one("After the light turns green, cross the road.") == \
+        g.Wait(g.VP("the light turns green"), g.VP("cross the road"), rule="after")
+
+
+def test_until() -> None:
+    assert one("Do not cross until green light.") == g.Until(g.VP("cross", negated=True), g.Atom("green light"))
+    assert one("Run the belt until no parcel is at the scanner.") == \
+        g.Until(g.VP("run the belt"), g.CNot(g.Atom("parcel is at the scanner")))
+
+
+def test_plain_vp() -> None:
+    assert one("Cross the road.") == g.Plain(g.VP("cross the road"))
+    assert one("Place it at location (B).") == g.Plain(g.VP("place it at location (B)"))
+
+
+def test_step_with_two_sentences_like_the_arms_step_3() -> None:
+    s = g.parse_step("If the block is red, place it from the table to an off-table location (B). "
+                     "If the block is yellow, leave it on the table.")
+    assert [x.clause for x in s] == [
+        g.If(g.Atom("the block is red"), g.VP("place it from the table to an off-table location (B)")),
+        g.If(g.Atom("the block is yellow"), g.VP("leave it on the table")),
+    ]
+
+
+@pytest.mark.parametrize("text, why", [
+    ("If the block is red.", "needs a condition and an action"),
+    ("Cross the road until green if safe.", "has the keywords"),
+    ("", "no text"),
+    ("If the block is not not red, place it.", "negations"),
+])
+def test_bad_steps_are_rejected_with_the_text_quoted(text: str, why: str) -> None:
+    with pytest.raises(GrammarError, match=why):
+        g.parse_step(text)
+
+
+# --- property-based: generate steps from the grammar, parse, compare ----------------------
+
+noun = st.sampled_from(["block", "light", "parcel", "door", "label", "cup"])
+adj = st.sampled_from(["red", "green", "sealed", "open", "readable", "full"])
+verb = st.sampled_from(["pick", "push", "scan", "open", "move", "lift"])
+atoms = st.builds(lambda n, a: g.Atom(f"the {n} is {a}"), noun, adj)
+vps = st.builds(lambda v, n: g.VP(f"{v} the {n}"), verb, noun)
+
+
+def lit(a: g.Atom, negate: bool) -> g.Cond:
+    return g.CNot(a) if negate else a
+
+
+conds = st.one_of(
+    st.builds(lit, atoms, st.booleans()),
+    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: g.CAnd(tuple(xs))),
+    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: g.COr(tuple(xs))),
+)
+
+
+def say_cond(c: g.Cond) -> str:
+    if isinstance(c, g.Atom):
+        return c.text
+    if isinstance(c, g.CNot):
+        return "not " + say_cond(c.arg)
+    sep = " and " if isinstance(c, g.CAnd) else " or "
+    return sep.join(say_cond(a) for a in c.args)
+
+
+clauses = st.one_of(
+    vps.map(g.Plain),
+    st.builds(g.If, conds, vps),
+    st.builds(lambda e, v: g.Wait(e, v), st.builds(lambda n: g.VP(f"the {n} to arrive"), noun), st.none() | vps),
+    st.builds(g.Until, vps, conds),
+    st.integers(1, 9).map(g.Goto),
+)
+
+
+def say(c: g.Clause, style: int) -> str:
+    if isinstance(c, g.Plain):
+        return c.vp.text.capitalize()
+    if isinstance(c, g.If):
+        return f"If {say_cond(c.cond)}, {c.vp.text}" if style else f"{c.vp.text.capitalize()} if {say_cond(c.cond)}"
+    if isinstance(c, g.Wait):
+        return f"Wait for {c.event.text}" + (f", then {c.vp.text}" if c.vp else "")
+    if isinstance(c, g.Until):
+        return f"{c.vp.text.capitalize()} until {say_cond(c.cond)}"
+    assert isinstance(c, g.Goto)
+    return f"Go to step {c.step}"
+
+
+@given(st.lists(st.tuples(clauses, st.integers(0, 1)), min_size=1, max_size=3))
+@settings(max_examples=400, deadline=None)
+def test_generated_steps_parse_back_to_their_clauses(parts: list[tuple[g.Clause, int]]) -> None:
+    text = " ".join(say(c, style) + "." for c, style in parts)
+    got = [s.clause for s in g.parse_step(text)]
+    assert got == [c for c, _ in parts], text
