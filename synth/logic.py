@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import re
 from dataclasses import dataclass
-from typing import Iterable, Iterator, Mapping, Sequence, Union
+from typing import Callable, Iterable, Iterator, Mapping, Sequence, Union
 
 from .errors import FormulaError
 
@@ -224,7 +224,7 @@ def equivalent(a: Formula, b: Formula) -> bool:
 
 # --- canonical form ------------------------------------------------------------------------
 
-def _key(order: Mapping[str, int]) -> "function":  # type: ignore[valid-type]
+def _key(order: Mapping[str, int]) -> Callable[[Formula], tuple[int, int, str]]:
     def key(f: Formula) -> tuple[int, int, str]:
         if isinstance(f, Var):
             return (0, order.get(f.name, len(order)), f.name)

@@ -8,10 +8,11 @@ a Match that says why it was chosen, for report.md.
   "place block") is a prefix of it in content words; the longest such phrase wins. When two
   actions tie, or none fits, it is an error that names the candidates.
 - A condition phrase names prop P when it equals one of P's phrases (or P's name) in content
-  words. Failing that, the prop whose phrase shares the most content words (Jaccard >= 0.5)
-  wins if no other prop scores as high; otherwise it is an error naming the candidates.
-- A PDDL atom names prop P when its name equals P's name (`at other_side` -> at_other_side),
-  else by the condition rule on its words.
+  words. Failing that, when all its content words occur in a phrase of exactly one prop
+  ("it is red" in "the block is red"); a phrase that fits several props is an error naming
+  them. Extra words never match ("the traffic light is blue" is not "... is green").
+- A PDDL atom names prop P only exactly: its name equals P's name (`at other_side` ->
+  at_other_side), or its words equal those of P's name or one of P's phrases.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from .task import Task
 STOPWORDS = frozenset(
     "a an the to of for on in at is are be been being it its this that these those from there "
     "with into onto by as".split())
-MIN_JACCARD = 0.5
 
 
 def words(text: str) -> tuple[str, ...]:
@@ -88,8 +88,8 @@ def _jaccard(a: Sequence[str], b: Sequence[str]) -> float:
     return len(sa & sb) / len(sa | sb) if sa | sb else 0.0
 
 
-def match_prop(task: Task, phrase: str, what: str = "condition phrase") -> Match:
-    """The task prop a condition phrase names (see the module's rule)."""
+def match_prop(task: Task, phrase: str, what: str = "condition phrase", strict: bool = False) -> Match:
+    """The task prop a condition phrase names (see the module's rule); strict: exact only."""
     cw = words(phrase)
     if not cw:
         raise MatchError(f"{what} {phrase!r} has no content words to match")
@@ -99,18 +99,18 @@ def match_prop(task: Task, phrase: str, what: str = "condition phrase") -> Match
     if len(exact) > 1:
         raise MatchError(f"{what} {phrase!r} is ambiguous: it is a phrase of {', '.join(exact)}")
     scored = [(_jaccard(cw, words(ph)), p.name, ph) for p in task.props for ph in (*p.phrases, p.name)]
-    per_prop: dict[str, tuple[float, str]] = {}
-    for s, name, ph in scored:
-        if s > per_prop.get(name, (-1.0, ""))[0]:
-            per_prop[name] = (s, ph)
-    top = max(s for s, _ in per_prop.values())
-    winners = sorted(n for n, (s, _) in per_prop.items() if s == top)
-    if top >= MIN_JACCARD and len(winners) == 1:
-        w = winners[0]
-        return Match(phrase, w, f"shares {top:.2f} of its content words with {per_prop[w][1]!r}")
-    if top >= MIN_JACCARD:
-        raise MatchError(f"{what} {phrase!r} is ambiguous between {', '.join(winners)} "
-                         f"(each shares {top:.2f} of its words); candidates: {_candidates_msg(scored)}")
+    if not strict:
+        within: dict[str, str] = {}
+        for p in task.props:
+            for ph in (*p.phrases, p.name):
+                if set(cw) <= set(words(ph)) and p.name not in within:
+                    within[p.name] = ph
+        if len(within) == 1:
+            (name, ph), = within.items()
+            return Match(phrase, name, f"all its content words are in the phrase {ph!r} of {name}")
+        if len(within) > 1:
+            alts = ", ".join(f"{n} (via {ph!r})" for n, ph in sorted(within.items()))
+            raise MatchError(f"{what} {phrase!r} is ambiguous: its words fit {alts}")
     raise MatchError(f"{what} {phrase!r} names none of the task's props; closest: {_candidates_msg(scored)}. "
                      "Add the phrase to the prop's 'phrases' in task.yaml if it is meant.")
 
@@ -120,6 +120,6 @@ def match_atom(task: Task, atom: str, prompt: str) -> Match:
     if atom in task.prop_names:
         return Match(atom, atom, "is the prop's name")
     try:
-        return match_prop(task, atom, what=f"PDDL atom (in the answer to {prompt!r})")
+        return match_prop(task, atom, what=f"PDDL atom (in the answer to {prompt!r})", strict=True)
     except MatchError as e:
         raise MatchError(str(e).replace("condition phrase", "PDDL atom")) from None

@@ -1,0 +1,76 @@
+"""The verifsa command line: --help everywhere, any task directory, errors quote the input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def verifsa(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("sub", [[], ["gen"], ["controller"], ["query"], ["parse"], ["verify"]])
+def test_help_on_every_command(sub: list[str]) -> None:
+    r = verifsa(*sub, "--help")
+    assert r.returncode == 0 and "usage: verifsa" in r.stdout
+
+
+def test_controller_for_a_task_outside_tasks(tmp_path: Path) -> None:
+    pkg = tmp_path / "my_crossing"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    out = tmp_path / "out"
+    r = verifsa("controller", str(pkg), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    c = json.loads((out / "controller.json").read_text())
+    assert c["format"] == "verifsa.fsa/1" and len(c["states"]) == 4
+    svg = (out / "controller.svg").read_text()
+    assert "<svg" in svg and "cross_road" in svg and "UNC" in svg
+    report = (out / "report.md").read_text()
+    assert 'Steps for "cross the road at a traffic light"' in report and "| q3 |" in report
+
+
+def test_regeneration_is_byte_identical(tmp_path: Path) -> None:
+    for d in ("a", "b"):
+        assert verifsa("controller", "tasks/red_blocks", "--out", str(tmp_path / d)).returncode == 0
+    for f in ("controller.json", "controller.dot", "report.md"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+
+
+def test_refuses_to_clear_a_folder_it_did_not_write(tmp_path: Path) -> None:
+    (tmp_path / "precious.txt").write_text("keep me")
+    r = verifsa("controller", "tasks/cross_road", "--out", str(tmp_path))
+    assert r.returncode == 2 and "not written by verifsa gen" in r.stderr
+    assert (tmp_path / "precious.txt").exists()
+
+
+def test_parse_prints_the_clauses() -> None:
+    r = verifsa("parse", "If the block is red, place it. If the block is yellow, leave it.")
+    assert r.returncode == 0
+    assert r.stdout.splitlines()[0].startswith("if") and "[the block is red]" in r.stdout
+
+
+@pytest.mark.parametrize("args, quoted", [
+    (["controller", "no/such/task"], "no/such/task"),
+    (["parse", "If the block is red."], "If the block is red"),
+])
+def test_errors_exit_2_and_quote_the_input(args: list[str], quoted: str, tmp_path: Path) -> None:
+    r = verifsa(*args)
+    assert r.returncode == 2 and "verifsa: error:" in r.stderr and quoted in r.stderr
+
+
+def test_bad_task_yaml_quotes_the_line(tmp_path: Path) -> None:
+    pkg = tmp_path / "bad"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    text = (pkg / "task.yaml").read_text().replace("id: 2", "id: two")
+    (pkg / "task.yaml").write_text(text)
+    r = verifsa("controller", str(pkg), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert "task.yaml:" in r.stderr and "'two'" in r.stderr and "| id: two" in r.stderr.replace("    id", "id")
