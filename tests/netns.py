@@ -1,34 +1,18 @@
-"""Isolated network namespaces for tests that use LCM over udpm.
+"""Network namespaces for tests: deploy/netns.py's Netns, skipped where not root.
 
-Every test that sends network traffic creates its own namespace (`ip netns add`), brings up
-its loopback, adds the multicast route udpm needs (224.0.0.0/4 dev lo), and removes it
-afterwards, also after a failure. Nothing is ever sent on the host's interfaces.
-
-    with Netns() as ns:
-        proc = ns.popen([exe, "--lcm-url", URL])   # a process inside the namespace
-        with ns.entered():                         # this thread inside it, e.g. for lcm.LCM()
-            lc = lcm.LCM(URL)
-        ...                                        # lc's sockets stay in the namespace
-
-Processes started through popen() are ended by PID (SIGTERM, then SIGKILL) on exit.
+Every test that sends network traffic creates its own namespace; nothing is ever sent on the
+host's interfaces. See deploy/netns.py for the usage.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import itertools
 import os
-import signal
-import subprocess
-from typing import Any, Iterator, Sequence
 
 import pytest
 
-URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
-CLONE_NEWNET = 0x40000000
-_counter = itertools.count()
-_libc = ctypes.CDLL(None, use_errno=True)
+from deploy.netns import URL, Netns as _Netns
+
+__all__ = ["URL", "Netns", "require_root"]
 
 
 def require_root() -> None:
@@ -36,65 +20,11 @@ def require_root() -> None:
         pytest.skip("needs root to create a network namespace (ip netns add)")
 
 
-def _ip(*args: str) -> None:
-    r = subprocess.run(["ip", *args], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise RuntimeError(f"ip {' '.join(args)} failed: {r.stderr.strip()}")
-
-
-def _setns(fd: int) -> None:
-    if _libc.setns(fd, CLONE_NEWNET) != 0:
-        err = ctypes.get_errno()
-        raise OSError(err, f"setns: {os.strerror(err)}")
-
-
-class Netns:
+class Netns(_Netns):
     def __init__(self, tag: str = "t") -> None:
-        self.name = f"vf-{tag}-{os.getpid()}-{next(_counter)}"
-        self.procs: list[subprocess.Popen[Any]] = []
+        super().__init__(tag)
 
     def __enter__(self) -> "Netns":
         require_root()
-        _ip("netns", "add", self.name)
-        try:
-            _ip("-n", self.name, "link", "set", "lo", "up")
-            _ip("-n", self.name, "route", "add", "224.0.0.0/4", "dev", "lo")
-        except Exception:
-            _ip("netns", "delete", self.name)
-            raise
+        super().__enter__()
         return self
-
-    def popen(self, cmd: Sequence[str], **kw: Any) -> subprocess.Popen[Any]:
-        """Start cmd inside the namespace; it is ended when the namespace is left."""
-        p = subprocess.Popen(["ip", "netns", "exec", self.name, *cmd], **kw)
-        self.procs.append(p)
-        return p
-
-    def run(self, cmd: Sequence[str], **kw: Any) -> subprocess.CompletedProcess[Any]:
-        return subprocess.run(["ip", "netns", "exec", self.name, *cmd], **kw)
-
-    @contextlib.contextmanager
-    def entered(self) -> Iterator[None]:
-        """Run the body with this thread inside the namespace (sockets made here stay there)."""
-        with open("/proc/thread-self/ns/net") as home, open(f"/run/netns/{self.name}") as target:
-            _setns(target.fileno())
-            try:
-                yield
-            finally:
-                _setns(home.fileno())
-
-    def stop(self, p: subprocess.Popen[Any], timeout: float = 5.0) -> int:
-        """End one process started here, by its PID: SIGTERM, then SIGKILL."""
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        return p.returncode
-
-    def __exit__(self, *exc: object) -> None:
-        for p in self.procs:
-            self.stop(p)
-        _ip("netns", "delete", self.name)
