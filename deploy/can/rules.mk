@@ -11,6 +11,9 @@ CAN_CC     ?= gcc
 CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g
 CAN_SAN    := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 CAN_PROTO  := runtime/can_proto.c runtime/can_proto.h
+CAN_EMPTY  :=
+CAN_SPACE  := $(CAN_EMPTY) $(CAN_EMPTY)
+CAN_COMMA  := ,
 
 .PHONY: can-host qemu-can hil-can
 
@@ -22,3 +25,33 @@ $(CAN_BUILD)/can_codec: runtime/can_codec.c $(CAN_PROTO) deploy/can/rules.mk
 can-host: $(CAN_BUILD)/can_codec ## CAN: host-side codec tools and unit tests (ASan/UBSan)
 
 TEST_DEPS += can-host
+
+# --- guest tools: plain -O2 builds (the guest gets them with the libraries ldd lists) -----------
+CAN_SOCK := runtime/can_sock.c runtime/can_sock.h
+$(CAN_BUILD)/can_selftest: runtime/can_selftest.c $(CAN_PROTO) $(CAN_SOCK) deploy/can/rules.mk
+	@mkdir -p $(@D)
+	$(CAN_CC) $(CAN_CFLAGS) runtime/can_selftest.c runtime/can_sock.c runtime/can_proto.c -o $@
+
+# --- the guest: Debian's standard kernel (fetched, never installed) and a busybox initramfs -----
+QEMU_KVER   := $(QEMU_BUILD)/kernel.version
+QEMU_INITRD := $(QEMU_BUILD)/initramfs.cpio
+CAN_MODULES := can can-raw can-dev vcan
+HIL_CAN_TESTS ?= smoke
+# Binaries the guest tests run: ours, can-utils (the independent peer), iproute2 (ip -d link).
+CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest
+CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /sbin/ip
+CAN_GUEST_FILES := $(wildcard tools/qemu/tests/*.sh) deploy/can/verifsa.dbc
+
+$(QEMU_KVER): tools/qemu/fetch-kernel tools/qemu/extract-vmlinux.py | $(STAMP)
+	tools/qemu/fetch-kernel
+
+$(QEMU_INITRD): $(QEMU_KVER) tools/qemu/mkinitramfs.py tools/qemu/init $(CAN_GUEST_BINS) $(CAN_GUEST_FILES) deploy/can/rules.mk
+	python3 tools/qemu/mkinitramfs.py --kernel-root $(QEMU_BUILD)/kernel --release $$(cat $(QEMU_KVER)) \
+	    $(addprefix --module ,$(CAN_MODULES)) $(addprefix --bin ,$(CAN_GUEST_TOOLS) $(CAN_GUEST_BINS)) \
+	    $(foreach f,$(CAN_GUEST_FILES),--file $(f):/tests/$(notdir $(f))) --init tools/qemu/init -o $@
+
+qemu-can: $(QEMU_INITRD) ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in build/qemu/
+
+hil-can: $(QEMU_INITRD) ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
+	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
+	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil
