@@ -1,0 +1,47 @@
+"""Algorithm 1 of the paper (EvalProp): a confidence score and two thresholds give T, F or U.
+
+    score >= t  -> T        (checked first, as in the paper)
+    score <= f  -> F
+    otherwise   -> U
+
+The values are those of props_t: 0 = F, 1 = T, 2 = U. A score that is NaN is U (it is neither
+>= t nor <= f), so a broken backend can never produce a certain value.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+
+class Value(IntEnum):
+    F = 0
+    T = 1
+    U = 2
+
+
+def check_thresholds(t: float, f: float) -> None:
+    """Raise ValueError unless 0 <= f < t <= 1 (the paper needs f < t for three values)."""
+    if not (0.0 <= f < t <= 1.0):
+        raise ValueError(f"thresholds need 0 <= f < t <= 1, got t={t!r}, f={f!r}")
+
+
+def eval_prop(score: float, t: float, f: float) -> Value:
+    """EvalProp(p, I, VM, t, f) given score = VM(p, I)."""
+    if score >= t:
+        return Value.T
+    if score <= f:
+        return Value.F
+    return Value.U
+
+
+def eval_scores(scores: Sequence[float] | npt.NDArray[np.floating], t: float, f: float) -> npt.NDArray[np.int8]:
+    """EvalProp over a vector of scores, as int8 values 0/1/2 (vectorised, same rule)."""
+    s = np.asarray(scores, dtype=np.float64)
+    out = np.full(s.shape, int(Value.U), dtype=np.int8)
+    out[s <= f] = int(Value.F)
+    out[s >= t] = int(Value.T)
+    return out
