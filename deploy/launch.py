@@ -1,0 +1,195 @@
+"""`make run`: the hardware-in-the-loop stack for a task, recorded to logs/<run>/.
+
+Starts lcm-logger, the simulator, perception and the executor (in that order), shows live
+status, stops at the task's end condition, after --duration, on Ctrl-C, or when any part dies
+(saying which and why), then writes the run's summary, timeline plot and camera video.
+As root the whole run lives in its own network namespace, removed afterwards; otherwise it
+uses the host's LCM URL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any, Sequence
+
+from synth.errors import VerifsaError
+from synth.fsa import Controller
+from synth.task import Task, load_task
+
+from . import stack
+from .monitor import Live, parse_end
+from .netns import URL, Netns
+from .procs import Supervisor
+
+ROOT = Path(__file__).resolve().parents[1]
+_stop_requested = False
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    global _stop_requested
+    _stop_requested = True
+
+
+@dataclass
+class Outcome:
+    reason: str          # "end", "duration", "interrupted", "died: <part>"
+    ok: bool             # the end condition was reached
+
+
+def _say(msg: str) -> None:
+    print(f"run: {msg}", file=sys.stderr, flush=True)
+
+
+def monitor(lc: Any, live: Live, sup: Supervisor, end_text: str, duration: float, quiet: bool) -> Outcome:
+    """Handle LCM until the run ends; print a status line twice a second."""
+    from vf import action_t, exec_status_t, props_t, sim_truth_t
+
+    def on(channel: str, data: bytes) -> None:
+        try:
+            if channel == "VF_EXEC_STATUS":
+                live.status = exec_status_t.decode(data)
+            elif channel == "VF_PROPS":
+                live.props = props_t.decode(data)
+            elif channel == "VF_SIM_TRUTH":
+                t = sim_truth_t.decode(data)
+                if live.truth is None or t.nevents != live.truth.nevents:
+                    live.events.append(t.event)
+                    if not quiet and t.event:
+                        _say(f"event: {t.event}")
+                live.truth = t
+            elif channel == "VF_ACTION":
+                a = action_t.decode(data)
+                live.action = a
+                if a.action != 0:
+                    live.n_actions += 1
+                    name = live.controller.actions[live.controller.action_ids.index(a.action)] \
+                        if a.action in live.controller.action_ids else f"#{a.action}"
+                    live.last_action = name
+                    if not quiet:
+                        c = live.controller
+                        _say(f"action {name}: {c.states[a.state_from].name} -> {c.states[a.state_to].name}")
+        except (ValueError, IndexError) as e:  # a malformed message is the executor's business
+            _say(f"monitor: could not decode a {channel} message: {e}")
+
+    subs = [lc.subscribe(ch, on) for ch in ("VF_EXEC_STATUS", "VF_PROPS", "VF_SIM_TRUTH", "VF_ACTION")]
+    clauses = parse_end(end_text)
+    start = last_print = time.monotonic()
+    tty = sys.stderr.isatty()
+    try:
+        while True:
+            lc.handle_timeout(50)
+            now = time.monotonic()
+            dead = sup.dead()
+            if dead:
+                p = dead[0]
+                rc = p.proc.returncode if p.proc else None
+                return Outcome(f"died: {p.name} (exit status {rc})\n{p.tail()}", False)
+            if _stop_requested:
+                return Outcome("interrupted", False)
+            if live.ended(clauses):
+                return Outcome("end", True)
+            if duration > 0 and now - start >= duration:
+                return Outcome("duration", False)
+            if not quiet and now - last_print >= (0.5 if tty else 2.0):
+                last_print = now
+                line = f"[{now - start:6.1f} s] {live.line()}"
+                print(("\r" + line[:160].ljust(160)) if tty else line, end="" if tty else "\n",
+                      file=sys.stderr, flush=True)
+    finally:
+        if tty and not quiet:
+            print(file=sys.stderr)
+        for s in subs:
+            lc.unsubscribe(s)
+
+
+def run(task: Task, args: argparse.Namespace) -> int:
+    gen = ROOT / "gen" / task.root.resolve().name
+    controller = Controller.load(gen / "controller.json")
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = Path(args.log_dir) / f"{stamp}-{task.root.resolve().name}"
+    run_dir.mkdir(parents=True, exist_ok=False)
+    use_ns = os.geteuid() == 0 and not args.no_netns
+    url = args.lcm_url or URL
+    end_text = args.end or str(task.extra.get("run", {}).get("end", "state == final"))
+    parse_end(end_text)  # reject a bad condition before anything starts
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    parts = stack.parts(task, gen, run_dir, url, args)
+    _say(f"{task.name}: logs in {run_dir}; {'network namespace' if use_ns else 'host LCM ' + url}")
+    ns = Netns("run") if use_ns else None
+    import lcm
+
+    t0 = time.time()
+    with (ns if ns is not None else _nullctx()):
+        sup = Supervisor(run_dir, ns)
+        try:
+            for p in parts:
+                sup.start(p)
+                _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
+                time.sleep(0.2 if p.name != "logger" else 0.3)
+            if ns is not None:
+                with ns.entered():
+                    lc = lcm.LCM(url)
+            else:
+                lc = lcm.LCM(url)
+            live = Live(controller)
+            out = monitor(lc, live, sup, end_text, float(args.duration), args.quiet)
+        finally:
+            sup.stop_all()
+    elapsed = time.time() - t0
+    _say(f"stopped: {out.reason} after {elapsed:.1f} s")
+    from .summary import write_outputs
+    summary = write_outputs(task, controller, run_dir, out.reason, elapsed, video=not args.no_video)
+    print(json.dumps(summary["outcome"], indent=2))
+    _say(f"wrote {run_dir}/summary.json, timeline.png" + ("" if args.no_video else ", camera.mp4"))
+    return 0 if out.ok or (out.reason == "duration" and args.duration_ok) else 1
+
+
+class _nullctx:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="tasks/red_blocks", help="task package (its gen/<task>/ must exist: make gen)")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at the end condition only)")
+    p.add_argument("--duration-ok", action="store_true", help="exit 0 when stopped by --duration")
+    p.add_argument("--end", default="", help="end condition instead of task.yaml's run.end, e.g. 'red_on_table == 0'")
+    p.add_argument("--seed", type=int, default=1, help="simulator scene seed")
+    p.add_argument("--red", type=int, help="red blocks at the start (default: task.yaml sim.red)")
+    p.add_argument("--yellow", type=int, help="yellow blocks at the start (default: task.yaml sim.yellow)")
+    p.add_argument("--add-rate", type=float, help="blocks added per minute (default: task.yaml sim.add_rate_per_min)")
+    p.add_argument("--variation", choices=["on", "off"], default="on", help="visual variation in the simulator")
+    p.add_argument("--backend", default="", help="perception backend (default: task.yaml perception.backend)")
+    p.add_argument("--realtime", type=float, default=1.0, help="simulator speed: 1.0 real time, 2.0 twice as fast")
+    p.add_argument("--lcm-url", default="", help=f"LCM URL (default {URL})")
+    p.add_argument("--no-netns", action="store_true", help="do not create a network namespace even as root")
+    p.add_argument("--log-dir", default="logs", help="where logs/<run>/ goes")
+    p.add_argument("--no-video", action="store_true", help="skip the camera video")
+    p.add_argument("--quiet", action="store_true", help="no live status")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return run(load_task(args.task), args)
+    except VerifsaError as e:
+        print(f"run: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

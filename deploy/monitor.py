@@ -1,0 +1,101 @@
+"""Live status of a run: the launcher's own LCM subscriber, the status line, the end condition.
+
+The end condition comes from task.yaml's `run.end` (or --end): clauses joined by `and`,
+each `<name> <op> <integer>` over the simulator's truth counters (red_on_table, red_in_bin,
+yellow_in_bin, added, ...), or `state == final` (the executor is in the controller's end
+state). Bad conditions are rejected at start with the text quoted.
+"""
+
+from __future__ import annotations
+
+import operator
+import re
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from synth.errors import VerifsaError
+from synth.fsa import Controller
+
+OPS: dict[str, Callable[[Any, Any], bool]] = {
+    "==": operator.eq, "!=": operator.ne, ">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
+TRUTH_FIELDS = ("red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added", "nevents")
+MODES = {0: "RUN", 1: "WAIT_ACTION", 2: "UNC", 3: "STALE", 4: "FAULT"}
+
+
+@dataclass(frozen=True)
+class Clause:
+    name: str
+    op: str
+    value: int | str
+
+
+def parse_end(text: str) -> list[Clause]:
+    out: list[Clause] = []
+    for part in re.split(r"\s+and\s+", text.strip()):
+        m = re.fullmatch(r"\s*([a-z_]+)\s*(==|!=|>=|<=|>|<)\s*(-?\d+|final)\s*", part)
+        if not m:
+            raise VerifsaError(f"end condition {text!r}: cannot read {part!r} "
+                               f"(expected NAME OP INTEGER, or state == final)")
+        name, op, val = m.groups()
+        if name == "state":
+            if val != "final" or op not in ("==", "!="):
+                raise VerifsaError(f"end condition {text!r}: state can only be compared with 'final'")
+            out.append(Clause(name, op, "final"))
+        elif name in TRUTH_FIELDS:
+            if val == "final":
+                raise VerifsaError(f"end condition {text!r}: {name} is a number")
+            out.append(Clause(name, op, int(val)))
+        else:
+            raise VerifsaError(f"end condition {text!r}: unknown name {name!r} "
+                               f"(known: state, {', '.join(TRUTH_FIELDS)})")
+    return out
+
+
+@dataclass
+class Live:
+    """The latest of each message the launcher listens to."""
+
+    controller: Controller
+    status: Any = None
+    props: Any = None
+    truth: Any = None
+    action: Any = None
+    n_actions: int = 0
+    last_action: str = ""
+    events: list[str] = field(default_factory=list)
+
+    def final_states(self) -> set[int]:
+        return {s.id for s in self.controller.states if s.step is None}
+
+    def ended(self, clauses: list[Clause]) -> bool:
+        for c in clauses:
+            if c.name == "state":
+                if self.status is None:
+                    return False
+                at_end = self.status.state in self.final_states()
+                if at_end != (c.op == "=="):
+                    return False
+            else:
+                if self.truth is None or not OPS[c.op](getattr(self.truth, c.name), c.value):
+                    return False
+        return True
+
+    def line(self) -> str:
+        c = self.controller
+        parts: list[str] = []
+        if self.status is not None:
+            s = self.status
+            name = c.states[s.state].name if 0 <= s.state < len(c.states) else f"?{s.state}"
+            parts.append(f"{name} {MODES.get(s.mode, s.mode)}")
+            parts.append(f"N={s.n_certain} bound={s.bound:.3f} unc={s.unc_steps} rej={s.rejected}")
+        else:
+            parts.append("executor: no status yet")
+        if self.props is not None:
+            vals = "".join("FTU"[v] if 0 <= v <= 2 else "?" for v in self.props.value[: self.props.nprops])
+            parts.append(f"props={vals}")
+        if self.truth is not None:
+            t = self.truth
+            parts.append(f"red table/bin {t.red_on_table}/{t.red_in_bin} yellow bin {t.yellow_in_bin}")
+        if self.last_action:
+            parts.append(f"last={self.last_action}")
+        return " | ".join(parts)

@@ -1,0 +1,55 @@
+"""The processes of a run and their command lines, in start order.
+
+logger first (so everything is recorded), then the simulator, perception, and the executor
+last (so it only starts acting when its inputs are there). The real lcm-logger binary is
+started, not the .venv/bin wrapper, so that its PID is the logger's own and SIGTERM reaches it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from synth.task import Task
+
+from .procs import Part
+
+ROOT = Path(__file__).resolve().parents[1]
+SITE = ROOT / ".venv" / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+
+
+def lcm_tool(name: str) -> Path:
+    """The real binary of an LCM tool shipped in the lcm wheel (lcm-logger, lcm-logplayer)."""
+    p = SITE / "bin" / name
+    if not p.is_file():
+        raise FileNotFoundError(f"{p} is missing: run make bootstrap")
+    return p
+
+
+def exec_binary(task: Task) -> Path:
+    return ROOT / "build" / task.root.resolve().name / "vf-exec"
+
+
+def sim_binary() -> Path:
+    return ROOT / "build" / "sim" / "vf-sim"
+
+
+def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespace) -> list[Part]:
+    sim_cfg = task.extra.get("sim", {}) or {}
+    scene = str(sim_cfg.get("scene", task.name))
+    py = str(ROOT / ".venv" / "bin" / "python")
+    env = {"PYTHONPATH": f"{ROOT / 'gen' / 'lcmtypes' / 'python'}:{ROOT}"}
+    logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
+    sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
+           "--variation", args.variation, "--realtime", str(args.realtime)]
+    for opt, key, given in (("--red", "red", args.red), ("--yellow", "yellow", args.yellow),
+                            ("--add-rate", "add_rate_per_min", args.add_rate)):
+        val = given if given is not None else sim_cfg.get(key)
+        if val is not None:
+            sim += [opt, str(val)]
+    perception = [py, "-m", "perception", "run", "--task", str(task.root), "--lcm-url", url]
+    if args.backend:
+        perception += ["--backend", args.backend]
+    executor = [str(exec_binary(task)), "--lcm-url", url]
+    return [logger, Part("sim", sim), Part("perception", perception, env), Part("executor", executor)]

@@ -1,0 +1,248 @@
+"""After a run: read its LCM log and write summary.json, timeline.png and camera.mp4.
+
+Everything comes from the log (lcm-logger recorded every channel), so a summary can be made
+again from any log: `python -m deploy.summary logs/<run>/run.lcmlog`.
+
+A1 violations: each certain proposition value (T or F) that perception published is compared
+with the simulator's truth at the frame's capture time (the latest VF_SIM_TRUTH with
+utime <= props.utime); a disagreement is an evaluation where the paper's Assumption 1 failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from synth.fsa import Controller
+from synth.task import Task, load_task
+
+LOG_NAME = "run.lcmlog"
+
+
+@dataclass
+class Recording:
+    props: list[Any] = field(default_factory=list)
+    truth: list[Any] = field(default_factory=list)
+    actions: list[Any] = field(default_factory=list)
+    status: list[Any] = field(default_factory=list)
+    frames: dict[str, list[Any]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def read_log(path: Path, frames: bool = True) -> Recording:
+    import lcm
+    from vf import action_t, exec_status_t, image_t, props_t, sim_truth_t
+
+    rec = Recording()
+    decoders = {"VF_PROPS": (props_t, rec.props), "VF_SIM_TRUTH": (sim_truth_t, rec.truth),
+                "VF_ACTION": (action_t, rec.actions), "VF_EXEC_STATUS": (exec_status_t, rec.status)}
+    log = lcm.EventLog(str(path), "r")
+    for ev in log:
+        rec.counts[ev.channel] = rec.counts.get(ev.channel, 0) + 1
+        try:
+            if ev.channel in decoders:
+                typ, dst = decoders[ev.channel]
+                dst.append(typ.decode(ev.data))
+            elif frames and ev.channel.startswith("VF_CAM_"):
+                rec.frames.setdefault(ev.channel[len("VF_CAM_"):].lower(), []).append(image_t.decode(ev.data))
+        except ValueError:
+            rec.counts["undecodable"] = rec.counts.get("undecodable", 0) + 1
+    log.close()
+    return rec
+
+
+def a1_check(rec: Recording, props: Sequence[str]) -> dict[str, Any]:
+    """Certain evaluations and those the truth shows were wrong (A1 violations), per prop."""
+    times = [t.utime for t in rec.truth]
+    per = {p: {"certain": 0, "wrong": 0, "uncertain": 0} for p in props}
+    for m in rec.props:
+        i = bisect.bisect_right(times, m.utime) - 1
+        if i < 0:
+            continue
+        truth = rec.truth[i]
+        for k, p in enumerate(props[: m.nprops]):
+            v = m.value[k]
+            if v == 2:
+                per[p]["uncertain"] += 1
+                continue
+            per[p]["certain"] += 1
+            if k < truth.nprops and v != truth.value[k]:
+                per[p]["wrong"] += 1
+    certain = sum(x["certain"] for x in per.values())
+    wrong = sum(x["wrong"] for x in per.values())
+    return {"certain": certain, "wrong": wrong, "uncertain": sum(x["uncertain"] for x in per.values()),
+            "empirical_accuracy": (1.0 - wrong / certain) if certain else None, "per_prop": per}
+
+
+def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: float) -> dict[str, Any]:
+    last_truth = rec.truth[-1] if rec.truth else None
+    first_t = rec.truth[0].utime if rec.truth else 0
+    clear = next((t.utime for t in rec.truth if t.red_on_table == 0), None)
+    names = {aid: name for aid, name in zip(c.action_ids, c.actions)}
+    taken: dict[str, int] = {}
+    for a in rec.actions:
+        if a.action != 0:
+            n = names.get(a.action, f"#{a.action}")
+            taken[n] = taken.get(n, 0) + 1
+    st = rec.status[-1] if rec.status else None
+    a1 = a1_check(rec, c.props)
+    out: dict[str, Any] = {
+        "task": task.name, "stopped": reason.splitlines()[0], "elapsed_s": round(elapsed, 2),
+        "decisions": len(rec.actions),
+        "uncertain_halts": sum(1 for a in rec.actions if a.kind == 1),
+        "blocked": sum(1 for a in rec.actions if a.kind == 2),
+        "actions": taken,
+        "a1": a1,
+    }
+    if last_truth is not None:
+        out.update({
+            "red_removed": last_truth.red_in_bin, "red_left_on_table": last_truth.red_on_table,
+            "yellow_placed": max(t.yellow_in_bin for t in rec.truth),
+            "blocks_added": last_truth.added,
+            "time_to_clear_s": None if clear is None else round((clear - first_t) / 1e6, 2),
+        })
+    if st is not None:
+        out.update({"final_state": c.states[st.state].name if 0 <= st.state < len(c.states) else st.state,
+                    "mode": st.mode, "n_certain": st.n_certain, "p_min": st.p_min,
+                    "guarantee_bound": st.bound, "rejected": st.rejected,
+                    "stale_events": st.stale, "verified_table": bool(st.verified)})
+        if a1["empirical_accuracy"] is not None:
+            out["guarantee_vs_empirical"] = {
+                "per_evaluation_bound_p_min": st.p_min,
+                "per_evaluation_empirical": round(a1["empirical_accuracy"], 4),
+                "run_bound_p_min^N": st.bound,
+                "run_empirical_all_correct": a1["wrong"] == 0}
+    return out
+
+
+def timeline_png(c: Controller, rec: Recording, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    if not rec.props:
+        return
+    t0 = min([m.utime for m in rec.props] + [t.utime for t in rec.truth[:1]])
+    ts = [(m.utime - t0) / 1e6 for m in rec.props]
+    grid = [[m.value[k] for m in rec.props] for k in range(len(c.props))]
+    fig, axes = plt.subplots(3, 1, figsize=(11, 2.2 + 0.35 * len(c.props) + 3.2), sharex=True,
+                             gridspec_kw={"height_ratios": [max(1, len(c.props)) * 0.5, 1.4, 1.2]})
+    ax = axes[0]
+    ax.imshow(grid, aspect="auto", interpolation="nearest", cmap=ListedColormap(["#d9534f", "#5cb85c", "#f0ad4e"]),
+              vmin=0, vmax=2, extent=(ts[0], ts[-1] if len(ts) > 1 else ts[0] + 1, len(c.props) - 0.5, -0.5))
+    ax.set_yticks(range(len(c.props)))
+    ax.set_yticklabels(c.props, fontsize=8)
+    ax.set_title("propositions (green T, red F, amber U)", fontsize=9)
+    ax = axes[1]
+    if rec.actions:
+        at = [(a.utime - t0) / 1e6 for a in rec.actions]
+        ax.step(at, [a.state_to for a in rec.actions], where="post", color="#337ab7")
+        names = dict(zip(c.action_ids, c.actions))
+        for a, x in zip(rec.actions, at):
+            if a.action != 0:
+                ax.annotate(names.get(a.action, str(a.action)), (x, a.state_to), fontsize=7, rotation=30,
+                            xytext=(2, 4), textcoords="offset points")
+                ax.plot([x], [a.state_to], "k^", ms=4)
+            elif a.kind == 1:
+                ax.plot([x], [a.state_from], "|", color="#f0ad4e", ms=6)
+    ax.set_yticks(range(len(c.states)))
+    ax.set_yticklabels([s.name for s in c.states], fontsize=8)
+    ax.set_title("controller state; ^ actions, | uncertain halts", fontsize=9)
+    ax = axes[2]
+    if rec.truth:
+        tt = [(t.utime - t0) / 1e6 for t in rec.truth]
+        ax.step(tt, [t.red_on_table for t in rec.truth], where="post", color="#d9534f", label="red on table")
+        ax.step(tt, [t.red_in_bin for t in rec.truth], where="post", color="#8b0000", ls="--", label="red in bin")
+        ax.step(tt, [t.yellow_in_bin for t in rec.truth], where="post", color="#c9a000", label="yellow in bin")
+        ax.legend(fontsize=7, loc="upper right")
+    ax.set_xlabel("time [s]")
+    ax.set_title("truth from the simulator", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float = 15.0) -> int:
+    """The cameras side by side with the proposition panel of the latest props; frames written."""
+    import cv2
+    import numpy as np
+
+    from perception.draw import draw_panel
+
+    if not rec.frames:
+        return 0
+    cams = sorted(rec.frames)
+    base = rec.frames[cams[0]]
+    ptimes = [m.utime for m in rec.props]
+    idx = {cam: 0 for cam in cams}
+    writer = None
+    n = 0
+    for f in base:
+        tiles = []
+        for cam in cams:
+            seq = rec.frames[cam]
+            while idx[cam] + 1 < len(seq) and seq[idx[cam] + 1].utime <= f.utime:
+                idx[cam] += 1
+            g = seq[idx[cam]]
+            if g.format != 0 or g.size != g.width * g.height * 3:
+                continue
+            img = np.frombuffer(bytes(g.data), np.uint8).reshape(g.height, g.width, 3)
+            tiles.append(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        if not tiles:
+            continue
+        h = max(t.shape[0] for t in tiles)
+        top = np.hstack([np.pad(t, ((0, h - t.shape[0]), (0, 0), (0, 0))) for t in tiles])
+        i = bisect.bisect_right(ptimes, f.utime) - 1
+        if i >= 0:
+            m = rec.props[i]
+            panel = draw_panel(list(c.props), list(m.score[: m.nprops]), list(m.value[: m.nprops]),
+                               top.shape[1], header=f"{task.name}  t={(f.utime - base[0].utime) / 1e6:6.2f} s")
+        else:
+            panel = draw_panel(list(c.props), [0.0] * len(c.props), [2] * len(c.props), top.shape[1], "no props yet")
+        frame = np.vstack([top, panel])
+        if frame.shape[0] % 2 or frame.shape[1] % 2:
+            frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]
+        if writer is None:
+            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (frame.shape[1], frame.shape[0]))
+            if not writer.isOpened():
+                raise RuntimeError(f"OpenCV cannot write {path} (mp4v)")
+        writer.write(frame)
+        n += 1
+    if writer is not None:
+        writer.release()
+    return n
+
+
+def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed: float,
+                  video: bool = True) -> dict[str, Any]:
+    rec = read_log(run_dir / LOG_NAME, frames=video)
+    summary = {"format": "verifsa.run/1", "outcome": outcome(task, c, rec, reason, elapsed),
+               "messages": rec.counts, "stop_reason": reason}
+    timeline_png(c, rec, run_dir / "timeline.png")
+    if video:
+        summary["video_frames"] = camera_mp4(task, c, rec, run_dir / "camera.mp4")
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m deploy.summary", description="(Re)write a run's summary from its log")
+    p.add_argument("run_dir", type=Path, help="logs/<run>/ holding run.lcmlog")
+    p.add_argument("--task", default="tasks/red_blocks", help="the run's task package")
+    p.add_argument("--no-video", action="store_true")
+    a = p.parse_args(argv)
+    task = load_task(a.task)
+    c = Controller.load(Path("gen") / task.root.resolve().name / "controller.json")
+    s = write_outputs(task, c, a.run_dir, "summary rewritten", 0.0, video=not a.no_video)
+    print(json.dumps(s["outcome"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
