@@ -209,7 +209,7 @@ def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float
         if frame.shape[0] % 2 or frame.shape[1] % 2:
             frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]
         if writer is None:
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (frame.shape[1], frame.shape[0]))
+            writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (frame.shape[1], frame.shape[0]))
             if not writer.isOpened():
                 raise RuntimeError(f"OpenCV cannot write {path} (mp4v)")
         writer.write(frame)
@@ -222,7 +222,7 @@ def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float
 def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed: float,
                   video: bool = True) -> dict[str, Any]:
     rec = read_log(run_dir / LOG_NAME, frames=video)
-    summary = {"format": "verifsa.run/1", "outcome": outcome(task, c, rec, reason, elapsed),
+    summary: dict[str, Any] = {"format": "verifsa.run/1", "outcome": outcome(task, c, rec, reason, elapsed),
                "messages": rec.counts, "stop_reason": reason}
     timeline_png(c, rec, run_dir / "timeline.png")
     if video:

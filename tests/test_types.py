@@ -1,0 +1,14 @@
+"""The Python rooms type-check with mypy --strict (pyproject.toml's [tool.mypy])."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_synth_and_deploy_type_check() -> None:
+    r = subprocess.run([sys.executable, "-m", "mypy", "synth", "deploy"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
