@@ -22,7 +22,11 @@ $(CAN_BUILD)/can_codec: runtime/can_codec.c $(CAN_PROTO) deploy/can/rules.mk
 	@mkdir -p $(@D)
 	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_codec.c runtime/can_proto.c -o $@
 
-can-host: $(CAN_BUILD)/can_codec ## CAN: host-side codec tools and unit tests (ASan/UBSan)
+$(CAN_BUILD)/can_exec_test: runtime/can_exec_test.c runtime/can_exec.c runtime/can_exec.h runtime/transport.h $(CAN_PROTO) deploy/can/rules.mk
+	@mkdir -p $(@D)
+	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_exec_test.c runtime/can_exec.c runtime/can_proto.c -o $@
+
+can-host: $(CAN_BUILD)/can_codec $(CAN_BUILD)/can_exec_test ## CAN: host-side codec tools and unit tests (ASan/UBSan)
 
 TEST_DEPS += can-host
 

@@ -1,0 +1,89 @@
+// can_exec: the executor's side of the verifsa CAN protocol (docs/can.md), as a pure state
+// machine: frames and clock readings in, frames to send and status reports out. No sockets, no
+// allocation, O(1) per call. runtime/can_transport.c wires it to a socket as the transport.h
+// backend "can"; tests/test_can_exec.py drives it on the host through can_exec_test.c.
+//
+// Rules it implements (the executor core, vf_exec.c, then judges seq and state):
+// - Arm heartbeat: alive while a heartbeat with a NEW counter value arrived within
+//   VF_CAN_HEARTBEAT_TIMEOUT_MS (a frame repeating the last counter does not count; gaps in the
+//   counter are counted as lost heartbeats). ARM_STATUS frames do not count as heartbeats.
+// - Silence: when the arm stops being alive while a command is open (sent, no DONE/FAILED
+//   yet), one report FAILED / E_MOTION with reason "CAN: arm silent ..." is produced for that
+//   command, so the executor declares FAULT at once. While silent, or before the arm was ever
+//   heard, commands are refused (-VF_CAN_E_SILENT): the executor faults on the failed send.
+// - Commands: encoded per the DBC; an open command with no status at all for it after
+//   VF_CAN_CMD_RETRY_MS is sent again unchanged (same seq), at most VF_CAN_CMD_RETRIES times;
+//   the firmware answers a repeated seq with its current status and never runs it twice.
+// - Frames with a wrong ID, length or range are reported as malformed (-VFT_E* codes) and
+//   never become a status; valid status frames are reported whatever their seq.
+#ifndef VF_CAN_EXEC_H
+#define VF_CAN_EXEC_H
+
+#include <linux/can.h>
+#include <stdint.h>
+
+#include "can_proto.h"
+#include "transport.h"
+
+#define VF_CAN_EXEC_MAX_TX 2  // frames one vf_can_exec_poll may ask to send (heartbeat, repeat)
+
+// Counters (monotonic from init).
+typedef struct vf_can_exec_counters_ {
+    int64_t rx_frames;         // frames handed to vf_can_exec_rx
+    int64_t rx_status;         // valid ARM_STATUS frames
+    int64_t rx_heartbeat;      // valid ARM_HEARTBEAT frames with a new counter
+    int64_t rej_id;            // frames with an ID (or flags) not for the executor
+    int64_t rej_len;           // frames with the wrong DLC
+    int64_t rej_range;         // frames with a signal out of range
+    int64_t hb_repeat;         // heartbeats repeating the last counter (not alive)
+    int64_t hb_lost;           // heartbeats missing by the counter's gaps
+    int64_t tx_cmd;            // commands encoded (first sends)
+    int64_t tx_repeat;         // commands sent again (no status within VF_CAN_CMD_RETRY_MS)
+    int64_t tx_heartbeat;      // heartbeats encoded
+    int64_t silences;          // times the arm went silent
+    int64_t refused;           // commands refused because the arm was silent
+} vf_can_exec_counters;
+
+// The state (static storage in the caller). Times are CLOCK_MONOTONIC [us].
+typedef struct vf_can_exec_ {
+    int      arm_heard;        // 1 once a heartbeat arrived
+    int      arm_alive;        // 1 while heartbeats keep coming
+    uint8_t  arm_counter;      // last heartbeat counter
+    uint8_t  arm_state;        // state in the last heartbeat
+    int64_t  arm_last_us;      // when the last new heartbeat arrived
+    uint8_t  tx_counter;       // our next heartbeat counter
+    int64_t  hb_next_us;       // when our next heartbeat is due
+    int8_t   mode;             // executor mode to put in our heartbeat
+    int      cmd_open;         // 1: a command was sent and no DONE/FAILED for it yet
+    int      cmd_answered;     // 1: some status for the open command arrived
+    struct can_frame cmd_frame;// the open command's frame (for repeats)
+    int64_t  cmd_seq;          // seq of the last command (0: none)
+    int64_t  cmd_sent_us;      // when the open command was last sent
+    int      cmd_repeats;      // repeats of the open command so far
+    vf_can_exec_counters n;
+} vf_can_exec;
+
+// Initialise x at time now_us. Our first heartbeat is due at once. Pointers below: never NULL
+// unless said otherwise.
+void vf_can_exec_init(vf_can_exec *x, int64_t now_us);
+
+// A frame arrived at now_us (monotonic) / real_us (wall clock, the report's utime).
+// Returns 1 when *st / *err hold a report for the executor: a valid status (err 0) or a
+// malformed status (err a negated VFT_E* code, st zeroed); 0 when the frame was consumed
+// (heartbeat, or counted and dropped: a frame not meant for the executor).
+int vf_can_exec_rx(vf_can_exec *x, const struct can_frame *f, int64_t now_us, int64_t real_us,
+                   vftStatus *st, int *err);
+
+// Encode cmd for sending at now_us into *f and make it the open command.
+// Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
+// -VF_CAN_E_SILENT (the arm is not alive: never heard, or silent; counted in refused).
+int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct can_frame *f);
+
+// Time passed (call at least every VF_CAN_HEARTBEAT_PERIOD_MS): writes the frames due now into
+// tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command) and checks the arm's
+// heartbeat. Returns 1 when *st holds a report to deliver (the arm just went silent with a
+// command open: FAILED / E_MOTION), else 0. mode < 0 keeps the last mode.
+int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
+                     int *ntx, vftStatus *st, int64_t real_us);
+
+#endif  // VF_CAN_EXEC_H

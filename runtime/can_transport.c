@@ -1,0 +1,178 @@
+// can_transport: the SocketCAN actuator backend "can" of transport.h (vft_can), chosen with
+// vf-exec --can IFACE. A raw AF_CAN socket filtered to ARM_STATUS and ARM_HEARTBEAT
+// (can_sock.h), the protocol rules of can_exec.h, every syscall checked, never blocking.
+// One link per process (static state). docs/can.md describes the protocol and its rules.
+#define _DEFAULT_SOURCE
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "can_exec.h"
+#include "can_proto.h"
+#include "can_sock.h"
+#include "transport.h"
+
+#define CAN_IFACE_DEFAULT   "can0"  // --can without an interface is not possible; --transport can
+#define CAN_HANDLE_MAX_RX   64      // frames read per handle() call (the rest on the next one)
+
+static struct {
+  int fd;                 // the socket, -1 when closed
+  vf_can_exec x;          // protocol state
+  vftStatusFn on_status;  // the executor's callback
+  void *user;
+  int verbose;
+  const char *iface;
+  int64_t tx_dropped;     // heartbeats or repeats not sent: transmit queue full
+} S = {.fd = -1};
+
+static int64_t mono(void) { return vf_can_mono_us(); }
+
+static void log_frame(const char *dir, const struct can_frame *f) {
+  if (S.verbose < 2) return;
+  fprintf(stderr, "can %s %03X#", dir, (unsigned)f->can_id);
+  for (int i = 0; i < f->can_dlc && i < CAN_MAX_DLEN; i++) fprintf(stderr, "%02X", f->data[i]);
+  fprintf(stderr, "\n");
+}
+
+// Send what the protocol says is due now; deliver a silence report. Returns the number of
+// reports delivered (0 or 1), or -VFT_EIO (errno set) when the socket fails.
+static int service(int mode) {
+  int64_t now = mono(), real = vf_can_now_us();
+  if (now < 0 || real < 0) return -VFT_EIO;
+  struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+  int ntx = 0;
+  vftStatus st;
+  int report = vf_can_exec_poll(&S.x, now, mode, tx, &ntx, &st, real);
+  for (int i = 0; i < ntx; i++) {  // <= VF_CAN_EXEC_MAX_TX
+    int rc = vf_can_sock_send(S.fd, &tx[i]);
+    if (rc == -VF_CAN_E_AGAIN) {
+      S.tx_dropped++;  // queue full: the next period sends a fresh heartbeat / repeat
+      continue;
+    }
+    if (rc < 0) return -VFT_EIO;
+    log_frame("tx", &tx[i]);
+  }
+  if (report) {
+    if (S.verbose >= 1) fprintf(stderr, "can: %s: arm silent, reporting cmd %lld FAILED\n", S.iface,
+                                (long long)st.seq);
+    S.on_status(S.user, &st, 0);
+  }
+  return report;
+}
+
+static int can_open(vftLink *link, const vftOptions *opt) {
+  if (link == NULL || opt == NULL || opt->on_status == NULL || S.fd >= 0) return -VFT_EARG;
+  S.iface = opt->arg ? opt->arg : CAN_IFACE_DEFAULT;
+  const canid_t ids[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_HEARTBEAT};
+  int fd = vf_can_sock_open(S.iface, ids, sizeof ids / sizeof ids[0]);
+  if (fd < 0) {
+    fprintf(stderr, "can: %s: %s%s%s\n", S.iface, vf_can_strerror(fd), fd == -VF_CAN_E_SYS ? ": " : "",
+            fd == -VF_CAN_E_SYS ? strerror(errno) : "");
+    return fd == -VF_CAN_E_SYS ? -VFT_EIO : -VFT_EARG;
+  }
+  int64_t now = mono();
+  if (now < 0) {
+    int saved = errno;
+    (void)vf_can_sock_close(fd);
+    errno = saved;
+    return -VFT_EIO;
+  }
+  S.fd = fd;
+  S.on_status = opt->on_status;
+  S.user = opt->user;
+  S.verbose = opt->verbose;
+  S.tx_dropped = 0;
+  vf_can_exec_init(&S.x, now);
+  link->backend = &vft_can;
+  link->impl = &S;
+  return 0;
+}
+
+static int can_send(vftLink *link, const vftCmd *cmd) {
+  if (link == NULL || cmd == NULL || S.fd < 0) return -VFT_EARG;
+  struct can_frame f;
+  int64_t now = mono();
+  if (now < 0) return -VFT_EIO;
+  int rc = vf_can_exec_cmd(&S.x, cmd, now, &f);
+  if (rc == -VF_CAN_E_SILENT) {
+    fprintf(stderr, "can: %s: refusing cmd %lld: the arm is %s\n", S.iface, (long long)cmd->seq,
+            S.x.arm_heard ? "silent (no heartbeat)" : "not heard yet (no heartbeat)");
+    errno = EHOSTDOWN;
+    return -VFT_EIO;
+  }
+  if (rc < 0) return -VFT_EARG;
+  rc = vf_can_sock_send(S.fd, &f);
+  if (rc == -VF_CAN_E_AGAIN) {
+    S.tx_dropped++;  // queue full: the open command is repeated after VF_CAN_CMD_RETRY_MS
+    return 0;
+  }
+  if (rc < 0) return -VFT_EIO;
+  log_frame("tx", &f);
+  return 0;
+}
+
+static int can_fd(const vftLink *link) { return link != NULL && S.fd >= 0 ? S.fd : -1; }
+
+static int can_handle(vftLink *link) {
+  if (link == NULL || S.fd < 0) return -VFT_EARG;
+  int reports = 0;
+  for (int i = 0; i < CAN_HANDLE_MAX_RX; i++) {  // bound: CAN_HANDLE_MAX_RX per call
+    struct can_frame f;
+    int64_t real = 0;
+    int rc = vf_can_sock_recv(S.fd, &f, &real);
+    if (rc == -VF_CAN_E_AGAIN) break;
+    if (rc == -VF_CAN_E_LEN) {  // not a classic frame (cannot happen without CAN FD enabled)
+      S.x.n.rx_frames++;
+      S.x.n.rej_len++;
+      continue;
+    }
+    if (rc < 0) return -VFT_EIO;
+    int64_t now = mono();
+    if (now < 0) return -VFT_EIO;
+    log_frame("rx", &f);
+    vftStatus st;
+    int err = 0;
+    if (vf_can_exec_rx(&S.x, &f, now, real, &st, &err)) {
+      S.on_status(S.user, err < 0 ? NULL : &st, err);
+      reports++;
+    }
+  }
+  int rc = service(-1);
+  if (rc < 0) return rc;
+  return reports + rc;
+}
+
+static int can_heartbeat(vftLink *link, const vftHeartbeat *hb) {
+  if (link == NULL || hb == NULL || S.fd < 0) return -VFT_EARG;
+  int rc = service(hb->mode);
+  return rc < 0 ? rc : 0;
+}
+
+static void can_close(vftLink *link) {
+  if (link == NULL || S.fd < 0) return;
+  const vf_can_exec_counters *n = &S.x.n;
+  if (S.verbose >= 1)
+    fprintf(stderr,
+            "can: %s: rx %lld (status %lld, heartbeats %lld; rejected id %lld len %lld range %lld; "
+            "heartbeat repeats %lld, lost %lld), tx cmd %lld repeat %lld heartbeat %lld dropped %lld, "
+            "silences %lld, refused %lld\n",
+            S.iface, (long long)n->rx_frames, (long long)n->rx_status, (long long)n->rx_heartbeat,
+            (long long)n->rej_id, (long long)n->rej_len, (long long)n->rej_range, (long long)n->hb_repeat,
+            (long long)n->hb_lost, (long long)n->tx_cmd, (long long)n->tx_repeat,
+            (long long)n->tx_heartbeat, (long long)S.tx_dropped, (long long)n->silences,
+            (long long)n->refused);
+  if (vf_can_sock_close(S.fd) < 0) perror("can: close");
+  S.fd = -1;
+  link->impl = NULL;
+}
+
+const vftBackend vft_can = {
+    .name = "can",
+    .arg_help = "SocketCAN interface, e.g. can0 or vcan0 (frames: deploy/can/verifsa.dbc)",
+    .open = can_open,
+    .send = can_send,
+    .fd = can_fd,
+    .handle = can_handle,
+    .heartbeat = can_heartbeat,
+    .close = can_close,
+};
