@@ -37,7 +37,9 @@ class Record:
 
 
 def load_dbc() -> cantools.database.can.Database:
-    return cantools.database.load_file(str(DBC), strict=True)
+    db = cantools.database.load_file(str(DBC), strict=True)
+    assert isinstance(db, cantools.database.can.Database)
+    return db
 
 
 def decode_line(db: cantools.database.can.Database, line: str) -> Record:
@@ -60,7 +62,9 @@ def decode_line(db: cantools.database.can.Database, line: str) -> Record:
     if len(data) != msg.length:
         rec.error = f"length {len(data)}, DBC says {msg.length}"
         return rec
-    sig = msg.decode(data, decode_choices=False)
+    decoded = msg.decode(data, decode_choices=False)
+    assert isinstance(decoded, dict)
+    sig: dict[str, Any] = dict(decoded)
     try:
         msg.encode(sig, strict=True)  # strict: every signal inside its DBC range
     except cantools.database.errors.EncodeError as e:
@@ -69,7 +73,7 @@ def decode_line(db: cantools.database.can.Database, line: str) -> Record:
     if sig.get("reserved", 0) != 0:
         rec.error = "reserved field not 0"
         return rec
-    rec.name, rec.signals = msg.name, dict(sig)
+    rec.name, rec.signals = msg.name, sig
     return rec
 
 
