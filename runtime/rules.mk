@@ -1,0 +1,63 @@
+# runtime/: the C executor (issue 4). Included by the Makefile.
+#
+#   make exec [TASK=tasks/red_blocks]     build/<task>/vf-exec with the table of gen/<task>/
+#   make build/<task>/vf-exec             the same, by path
+#   make build/<task>/vf-exec-count       + the allocation counter (tests: no allocation after start-up)
+#   make build/<task>/vf-check            table + core + executor driven over stdin, ASan/UBSan (tests)
+#   make runtime-flags                    the compiler and linker flags below, for the tests
+#
+# The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}).
+
+VF_CC      ?= gcc
+VF_PYSITE  := $(VENV)/lib/python3.11/site-packages
+VF_LCM_INC := $(VF_PYSITE)/include
+VF_LCM_LIB := $(VF_PYSITE)/lib/liblcm.a
+VF_GLIB    := $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0)
+VF_WARN    := -Wall -Wextra -Werror -Wshadow -Wconversion
+# LCM's headers and lcm-gen's are third-party code: -isystem keeps -Wconversion on ours only
+VF_CFLAGS  := -std=c11 $(VF_WARN) -O2 -g -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
+# lcm-gen's C is not -Wconversion clean; it gets the same standard and -Werror without it
+VF_GEN_CFLAGS := -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c -I$(VF_LCM_INC)
+VF_LDLIBS  := $(VF_LCM_LIB) $(VF_GLIB) -lpthread -lm
+VF_SAN     := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+
+VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
+VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c
+VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h
+VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)
+# SocketCAN backend (runtime/can_*.c, the CAN engineer's): list its library sources here. The
+# file that defines `const vftBackend vft_can` (transport.h) makes --can IFACE work; without it
+# vf-exec builds and says "built without SocketCAN".
+VF_CAN_SRC  ?=
+
+.PHONY: exec runtime-flags
+
+exec: build/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec)
+
+gen/%/vf_table.c gen/%/vf_table.h:
+	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
+
+build/%/msgs.a: $(LCMSTAMP) runtime/rules.mk
+	@mkdir -p $(@D)/msgs
+	cd $(@D)/msgs && rm -f *.o && $(VF_CC) $(patsubst -I%,-I$(CURDIR)/%,$(VF_GEN_CFLAGS)) -c $(addprefix $(CURDIR)/,$(VF_MSG_SRC))
+	ar rcs $@ $(@D)/msgs/*.o
+
+build/%/vf-exec: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) build/%/msgs.a runtime/rules.mk
+	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
+
+build/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) runtime/vf_alloc.c build/%/msgs.a runtime/rules.mk
+	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) runtime/vf_alloc.c gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
+
+build/%/vf-check: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_HDRS) tests/c/vf_check.c runtime/rules.mk
+	$(VF_CC) $(VF_CFLAGS) $(VF_SAN) -Igen/$* $(VF_CORE_SRC) tests/c/vf_check.c gen/$*/vf_table.c -lm -o $@
+
+runtime-flags: ## print the executor's compiler and linker flags (used by the tests)
+	@echo 'CC=$(VF_CC)'
+	@echo 'CFLAGS=$(VF_CFLAGS)'
+	@echo 'GEN_CFLAGS=$(VF_GEN_CFLAGS)'
+	@echo 'LDLIBS=$(VF_LDLIBS)'
+	@echo 'SAN=$(VF_SAN)'
+	@echo 'CORE_SRC=$(VF_CORE_SRC)'
+	@echo 'LCM_SRC=$(VF_LCM_SRC)'
+	@echo 'MSG_SRC=$(VF_MSG_SRC)'
+	@echo 'CAN_SRC=$(VF_CAN_SRC)'

@@ -1,0 +1,126 @@
+// vf_core.h: the executor core. The generated transition table's types, its start-up check,
+// and the step of DESIGN.md section 5. Prefix vf_ (core layer). No allocation, no I/O.
+//
+// A table is written by synth/codegen.py into gen/<task>/vf_table.c; its header checks
+// VF_TABLE_FORMAT and refuses to compile against another format ("#error Regenerate").
+#ifndef VF_CORE_H
+#define VF_CORE_H
+
+#include <stdint.h>
+
+#define VF_TABLE_FORMAT 1          // layout of vfTable; bump on any change, codegen must match
+
+// Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
+#define VF_MAX_PROPS     32        // bits of a proposition mask (= props_t.MAX_PROPS)
+#define VF_MAX_STATES    4096      // states of a table
+#define VF_MAX_EDGES     256       // outgoing edges of one state
+#define VF_MAX_CUBES     4096      // cubes of one guard (DNF terms)
+#define VF_MAX_ACTIONS   256       // actions of a table, noop included (ids 0..255)
+
+#if VF_MAX_PROPS != 32
+#error "VF_MAX_PROPS must equal props_t.MAX_PROPS (32): masks are uint32_t"
+#endif
+
+// Proposition values as perception reports them (= props_t.F/T/U).
+#define VF_F 0
+#define VF_T 1
+#define VF_U 2
+
+// Decision kinds (= action_t.TAKE/UNC/BLOCKED).
+#define VF_TAKE    0
+#define VF_UNC     1
+#define VF_BLOCKED 2
+
+// Error codes of vf_checkTable (negated).
+#define VF_EFORMAT  1   // table format differs from VF_TABLE_FORMAT
+#define VF_ELIMIT   2   // a count exceeds a VF_MAX_* limit or is zero where it may not be
+#define VF_EINDEX   3   // an index (state, edge, cube, action) is out of range
+#define VF_ESCHEMA  4   // the schema hash does not match the prop names
+#define VF_EMASK    5   // a mask names a bit >= nprops, or a cube's value is not within its care
+
+// One conjunction of literals: a guard cube holds iff (bits & care) == value.
+typedef struct vfCube_ {
+    uint32_t care;                 // props the cube constrains (bit i = prop i)
+    uint32_t value;                // their required values (subset of care)
+} vfCube;
+
+// One outgoing edge of a state, in priority order within the state.
+typedef struct vfEdge_ {
+    int32_t dst;                   // target state (index into states)
+    int32_t action;                // index into actions (0 = noop)
+    int32_t cube0;                 // first cube in cubes (ncubes of them; 0 cubes: guard false)
+    int32_t ncubes;                // number of cubes of the guard
+    const char* guard;             // guard text, for logs
+    const char* rule;              // grammar rule that made the edge (Table 1), for logs
+} vfEdge;
+
+// One controller state.
+typedef struct vfState_ {
+    const char* name;              // "q1"
+    int32_t step;                  // step number it came from, 0 for the end state
+    const char* text;              // the step's text, for logs
+    uint32_t relevant;             // R(q): props in the guards of its edges
+    int32_t edge0;                 // first edge in edges (nedges of them)
+    int32_t nedges;                // number of outgoing edges
+} vfState;
+
+// One action.
+typedef struct vfAction_ {
+    int32_t id;                    // wire id (arm_cmd_t.action, action_t.action); noop = 0
+    int32_t timeout_ms;            // FAULT deadline after the command [ms]; 0 for noop
+    const char* name;              // action name
+} vfAction;
+
+// A generated table (static const, gen/<task>/vf_table.c).
+typedef struct vfTable_ {
+    int32_t format;                // VF_TABLE_FORMAT it was generated for
+    const char* task;              // task name
+    const char* generator;         // "verifsa codegen <version>"
+    const char* ir_hash;           // SHA-256 of the controller IR (Controller.digest())
+    int32_t verified;              // 1: from a passed verification; 0: written on request
+    uint64_t schema;               // FNV-1a 64 of the prop names joined by '\n'
+    int32_t nprops;                // props (1..VF_MAX_PROPS)
+    const char* const* props;      // prop names (nprops x 1)
+    int32_t nstates;               // states
+    int32_t initial;               // initial state
+    const vfState* states;         // (nstates x 1)
+    int32_t nedges;                // edges, all states
+    const vfEdge* edges;           // grouped by source state, priority order (nedges x 1)
+    int32_t ncubes;                // cubes, all guards
+    const vfCube* cubes;           // (ncubes x 1)
+    int32_t nactions;              // actions, noop first
+    const vfAction* actions;       // (nactions x 1)
+    int32_t has_calibration;       // 1: p_t, p_f come from calibration.json
+    double t, f;                   // thresholds the calibration was measured at
+    double p_t, p_f;               // accuracies (Theorem 1); 0 when uncalibrated
+} vfTable;
+
+// One decision of vf_step.
+typedef struct vfDecision_ {
+    int32_t state_from;            // state before
+    int32_t state_to;              // state after
+    int32_t edge;                  // index within state_from's edges, -1 if none taken
+    int32_t action;                // index into actions (0 = noop)
+    int8_t  kind;                  // VF_TAKE, VF_UNC or VF_BLOCKED
+} vfDecision;
+
+// 64-bit FNV-1a of data[0..n).  Nullable: data when n == 0.
+uint64_t vf_fnv1a64(const void* data, int n);
+
+// Schema hash of names[0..n): FNV-1a 64 over the names joined by '\n' (= synth/schema.py).
+uint64_t vf_schemaHash(const char* const* names, int n);
+
+// Check a table once at start-up: format, limits, indices, masks, schema hash.
+// Returns 0 or a negated VF_E* code, with a message in err[errsz]. Nullable: err.
+int vf_checkTable(const vfTable* t, char* err, int errsz);
+
+// Pack values[0..nprops) (VF_F/VF_T/VF_U) into a true-mask and an uncertain-mask.
+// A value outside {F,T,U} counts as uncertain (callers reject such messages before).
+void vf_pack(const int8_t* values, int nprops, uint32_t* bits, uint32_t* unc);
+
+// One step from state q (DESIGN.md section 5): UNC if a prop of R(q) is uncertain; else the
+// first edge whose guard holds; else BLOCKED. q must be a valid state of a checked table.
+// O(edges + cubes of q), no allocation.
+void vf_step(const vfTable* t, int32_t q, uint32_t bits, uint32_t unc, vfDecision* out);
+
+#endif  // VF_CORE_H

@@ -1,0 +1,200 @@
+// vf_exec.c: the executor's state machine (see vf_exec.h, DESIGN.md section 5).
+#include "vf_exec.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static int running(const vfeExec* e) { return e->cmd_action > 0; }
+
+static int8_t mode_now(const vfeExec* e, vfeTime now) {
+    if (e->fault[0]) return VFE_FAULT;
+    if (running(e)) return VFE_WAIT_ACTION;
+    if (e->last_utime == 0 || now.real_us - e->last_utime > e->cfg.stale_us) return VFE_STALE;
+    return e->last_kind == VF_UNC ? VFE_UNC : VFE_RUN;
+}
+
+// Recompute the mode; count entries into STALE; report a change in out.
+static void update_mode(vfeExec* e, vfeTime now, vfeOut* out) {
+    int8_t m = mode_now(e, now);
+    if (m != e->mode) {
+        if (m == VFE_STALE) e->n.stale++;
+        out->mode_changed = 1;
+        e->mode = m;
+    }
+}
+
+static void clear_out(const vfeExec* e, vfeOut* out) {
+    memset(out, 0, sizeof *out);
+    out->mode_before = e->mode;
+}
+
+int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, char* err, int errsz) {
+    memset(e, 0, sizeof *e);
+    int rc = vf_checkTable(t, err, errsz);
+    if (rc < 0) return rc;
+    if (!t->verified && !cfg->allow_unverified) {
+        if (err) snprintf(err, (size_t)errsz, "table of task %s (IR %.12s) is UNVERIFIED: refusing it "
+                          "(start with --allow-unverified to run it anyway)", t->task, t->ir_hash);
+        return -VF_EFORMAT;
+    }
+    if (cfg->stale_us <= 0 || cfg->max_skew_us < 0 || cfg->action_timeout_ms < 0 || !(cfg->p_min <= 1.0)) {
+        if (err) snprintf(err, (size_t)errsz, "bad configuration: stale %lld us, skew %lld us, action timeout %d ms, "
+                          "p_min %g", (long long)cfg->stale_us, (long long)cfg->max_skew_us,
+                          (int)cfg->action_timeout_ms, cfg->p_min);
+        return -VF_ELIMIT;
+    }
+    e->table = t;
+    e->cfg = *cfg;
+    if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration ? fmin(t->p_t, t->p_f) : 0.0;
+    e->state = t->initial;
+    e->mode = VFE_STALE;
+    e->start_mono_us = now.mono_us;
+    e->last_kind = -1;
+    e->bound = 1.0;
+    return 0;
+}
+
+static int reject(vfeExec* e, int reason, vfeOut* out, vfeTime now) {
+    switch (reason) {
+        case VFE_RSCHEMA: e->n.rej_schema++; break;
+        case VFE_RDECODE: e->n.rej_decode++; break;
+        case VFE_RVALUE:  e->n.rej_value++; break;
+        case VFE_RSEQ:    e->n.rej_seq++; break;
+        default:          e->n.rej_old++; break;
+    }
+    update_mode(e, now, out);
+    return -reason;
+}
+
+int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
+    const vfTable* t = e->table;
+    clear_out(e, out);
+    e->n.received++;
+    // sense: validate
+    if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return reject(e, VFE_RSCHEMA, out, now);
+    for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= VF_MAX_PROPS
+        if (p->value[i] != VF_F && p->value[i] != VF_T && p->value[i] != VF_U) return reject(e, VFE_RVALUE, out, now);
+        if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return reject(e, VFE_RVALUE, out, now);  // NaN too
+    }
+    if (p->seq <= 0 || p->utime <= 0 || p->utime > now.real_us + e->cfg.max_skew_us)
+        return reject(e, VFE_RVALUE, out, now);
+    if (e->have_seq && p->seq <= e->last_seq) return reject(e, VFE_RSEQ, out, now);
+    e->have_seq = 1;
+    e->last_seq = p->seq;
+    if (e->fault[0] || running(e)) {  // only after DONE are props accepted again
+        e->n.ignored++;
+        if (p->utime > e->last_utime) e->last_utime = p->utime;
+        update_mode(e, now, out);
+        return VFE_IGNORED;
+    }
+    if (p->utime <= e->done_utime) return reject(e, VFE_ROLD, out, now);  // captured before DONE
+    if (p->utime > e->last_utime) e->last_utime = p->utime;
+
+    // decide
+    uint32_t bits, unc;
+    vf_pack(p->value, t->nprops, &bits, &unc);
+    out->stale = now.real_us - p->utime > e->cfg.stale_us;
+    if (out->stale) {
+        unc = t->nprops == 32 ? 0xFFFFFFFFu : ((1u << t->nprops) - 1u);  // stale: every prop is U
+        e->n.stale++;
+    }
+    vf_step(t, e->state, bits, unc, &out->decision);
+    const vfDecision* d = &out->decision;
+    out->decided = 1;
+    out->props_seq = p->seq;
+    out->dec_seq = ++e->dec_seq;
+    e->n.decisions++;
+    e->last_kind = d->kind;
+    if (d->kind == VF_UNC) e->n.unc_steps++;
+    if (d->kind == VF_BLOCKED) e->n.blocked++;
+    if (d->kind != VF_UNC && t->states[e->state].relevant != 0) {  // a decision on certain evaluations
+        e->n.n_certain++;
+        e->bound = pow(e->cfg.p_min, (double)e->n.n_certain);
+    }
+    e->state = d->state_to;
+
+    // act
+    if (d->kind == VF_TAKE && d->action != 0) {
+        const vfAction* a = &t->actions[d->action];
+        vftCmd* c = &out->cmd;
+        out->command = 1;
+        c->utime = now.real_us;
+        c->seq = ++e->cmd_seq;
+        c->action = a->id;
+        c->timeout_ms = e->cfg.action_timeout_ms > 0 ? e->cfg.action_timeout_ms : a->timeout_ms;
+        vft_copyString(c->name, VFT_NAME_MAX, a->name);
+        e->cmd_action = d->action;
+        e->cmd_utime = now.real_us;
+        e->deadline_mono_us = now.mono_us + (int64_t)c->timeout_ms * 1000;
+        e->n.actions++;
+    }
+    update_mode(e, now, out);
+    return VFE_DECIDED;
+}
+
+void vfe_onPropsError(vfeExec* e, int reason) {
+    e->n.received++;
+    if (reason == VFE_RSCHEMA) e->n.rej_schema++;
+    else e->n.rej_decode++;
+}
+
+static void fault(vfeExec* e, vfeTime now, vfeOut* out, const char* why) {
+    vft_copyString(e->fault, VFE_FAULT_MAX, why);
+    e->cmd_action = 0;
+    update_mode(e, now, out);
+}
+
+int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out) {
+    clear_out(e, out);
+    e->n.arm_received++;
+    if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > e->cmd_seq) {
+        e->n.rej_arm++;  // malformed, or a report on a command never sent
+        return -1;
+    }
+    if (!running(e) || st->seq != e->cmd_seq) return 0;  // idle, late or repeated report
+    if (st->state == VFT_DONE) {
+        e->done_utime = st->utime > e->cmd_utime ? st->utime : e->cmd_utime;
+        e->cmd_action = 0;
+        update_mode(e, now, out);
+        return 1;
+    }
+    if (st->state == VFT_FAILED) {
+        char why[256];  // truncated to VFE_FAULT_MAX by fault()
+        snprintf(why, sizeof why, "%s (cmd %lld) FAILED: error %d %s", e->table->actions[e->cmd_action].name,
+                 (long long)st->seq, (int)st->error, st->reason);
+        fault(e, now, out, why);
+    }
+    return 0;
+}
+
+void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
+    clear_out(e, out);
+    if (running(e) && now.mono_us > e->deadline_mono_us) {
+        char why[256];  // truncated to VFE_FAULT_MAX by fault()
+        snprintf(why, sizeof why, "%s (cmd %lld) not DONE within its timeout",
+                 e->table->actions[e->cmd_action].name, (long long)e->cmd_seq);
+        fault(e, now, out, why);
+        return;
+    }
+    update_mode(e, now, out);
+}
+
+int64_t vfe_rejected(const vfeExec* e) {
+    return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_arm;
+}
+
+const char* vfe_modeName(int mode) {
+    static const char* const names[] = {"RUN", "WAIT_ACTION", "UNC", "STALE", "FAULT"};
+    return mode >= 0 && mode <= VFE_FAULT ? names[mode] : "?";
+}
+
+const char* vfe_kindName(int kind) {
+    static const char* const names[] = {"TAKE", "UNC", "BLOCKED"};
+    return kind >= 0 && kind <= VF_BLOCKED ? names[kind] : "?";
+}
+
+const char* vfe_reasonName(int reason) {
+    static const char* const names[] = {"ok", "schema", "decode", "value", "seq", "old"};
+    return reason >= 0 && reason <= VFE_ROLD ? names[reason] : "?";
+}

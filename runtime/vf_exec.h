@@ -1,0 +1,135 @@
+// vf_exec.h: the executor's state machine over one table (DESIGN.md section 5), independent of
+// the transport. Prefix vfe_ (executor layer). Sense -> decide -> act as three visible phases:
+// vfe_onProps validates a proposition message (sense), steps the table (decide) and returns the
+// command to send (act); vfe_onArmStatus and vfe_tick handle the actuator and the clock.
+// No allocation, no I/O: the caller (vf_main.c) publishes and logs.
+#ifndef VF_EXEC_H
+#define VF_EXEC_H
+
+#include <stdint.h>
+
+#include "transport.h"
+#include "vf_core.h"
+
+// Modes (= exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT).
+#define VFE_RUN         0   // props fresh, last decision certain
+#define VFE_WAIT_ACTION 1   // a command was sent; waiting for its DONE
+#define VFE_UNC         2   // last decision was UNC (a relevant prop uncertain)
+#define VFE_STALE       3   // no props captured within stale_ms (or none yet)
+#define VFE_FAULT       4   // action timeout or FAILED: no further actions until restart
+
+// Results of vfe_onProps (>= 0) and rejection reasons (negated; each has its counter).
+#define VFE_DECIDED   0     // a decision was made (out->decision valid)
+#define VFE_IGNORED   1     // valid, but not acted on: an action is running, or FAULT
+#define VFE_RSCHEMA   1     // schema hash or nprops differ from the table   (rej_schema)
+#define VFE_RDECODE   2     // undecodable: size, truncation, LCM type hash   (rej_decode)
+#define VFE_RVALUE    3     // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
+#define VFE_RSEQ      4     // seq not newer than the last accepted one     (rej_seq)
+#define VFE_ROLD      5     // captured before the last action's DONE       (rej_old)
+
+#define VFE_FAULT_MAX 64    // bytes of the fault reason (= exec_status_t.fault)
+
+// Times of one event: wall clock for capture times, monotonic clock for deadlines.
+typedef struct vfeTime_ {
+    int64_t real_us;               // CLOCK_REALTIME [us, UNIX epoch] (compared with utime fields)
+    int64_t mono_us;               // CLOCK_MONOTONIC [us] (deadlines, periods)
+} vfeTime;
+
+// Start-up configuration.
+typedef struct vfeConfig_ {
+    int64_t stale_us;              // props older than this count as U (> 0)
+    int64_t max_skew_us;           // props captured further than this in the future: rejected
+    int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
+    double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
+    int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
+} vfeConfig;
+
+// A decoded proposition message (props_t without the transport).
+typedef struct vfeProps_ {
+    int64_t utime;                 // capture time [us, UNIX epoch]
+    int64_t seq;                   // publisher sequence number, from 1
+    int64_t schema;                // schema hash as the int64 on the wire
+    int32_t nprops;                // valid entries (= table nprops)
+    int8_t  value[VF_MAX_PROPS];   // VF_F, VF_T, VF_U
+    float   score[VF_MAX_PROPS];   // confidence in [0, 1]
+} vfeProps;
+
+// Counters (all monotonic from start).
+typedef struct vfeCounters_ {
+    int64_t received;              // props messages arrived (valid or not)
+    int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
+    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq)
+    int64_t arm_received;          // arm status reports arrived (valid or not)
+    int64_t ignored;               // valid props not acted on (action running, FAULT)
+    int64_t decisions;             // steps taken (one action_t each)
+    int64_t unc_steps;             // decisions that were UNC
+    int64_t blocked;               // decisions where no guard was true
+    int64_t stale;                 // stale props messages, plus entries into STALE mode
+    int64_t actions;               // non-noop actions commanded
+    int64_t n_certain;             // N: decisions on certain evaluations (TAKE or BLOCKED)
+} vfeCounters;
+
+// What one event produced, for the caller to publish and log.
+typedef struct vfeOut_ {
+    int        decided;            // 1: decision and props_seq valid (publish action_t)
+    vfDecision decision;           // the step
+    int64_t    dec_seq;            // decision counter (action_t.seq), from 1
+    int64_t    props_seq;          // seq of the props decided on
+    int        stale;              // 1: the props were older than stale_ms (decided as all U)
+    int        command;            // 1: cmd valid (send it)
+    vftCmd     cmd;                // the command
+    int        mode_changed;       // 1: the mode changed (publish status now)
+    int8_t     mode_before;        // mode before the event
+} vfeOut;
+
+// The executor's whole state (static storage in the caller).
+typedef struct vfeExec_ {
+    const vfTable* table;          // the checked table
+    vfeConfig cfg;                 // configuration (p_min resolved)
+    int32_t   state;               // current controller state
+    int8_t    mode;                // VFE_* mode
+    int       have_seq;            // 1 once a props seq was accepted
+    int64_t   last_seq;            // last accepted props seq
+    int64_t   last_utime;          // capture time of the last accepted props (0: none)
+    int64_t   start_mono_us;       // start time (STALE until the first fresh props)
+    int64_t   done_utime;          // props must be captured after this (last DONE)
+    int64_t   dec_seq;             // decisions so far
+    int64_t   cmd_seq;             // last command seq (0: none)
+    int32_t   cmd_action;          // action index of the running command
+    int64_t   cmd_utime;           // wall time the running command was sent
+    int64_t   deadline_mono_us;    // FAULT if no DONE by then
+    int8_t    last_kind;           // kind of the last decision (-1: none)
+    double    bound;               // p_min^N
+    vfeCounters n;                 // counters
+    char      fault[VFE_FAULT_MAX];// reason for FAULT, NUL-terminated
+} vfeExec;
+
+// Check the table and initialise e. Refuses an unverified table unless cfg->allow_unverified.
+// Returns 0 or a negated VF_E* code (table) / -VF_ELIMIT (config), message in err[errsz].
+// Nullable: err.
+int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, char* err, int errsz);
+
+// A props message arrived: validate, step, maybe command. Returns VFE_DECIDED, VFE_IGNORED, or a
+// negated VFE_R* reason (counted). out is always filled. O(edges + cubes of the state).
+int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out);
+
+// A props message arrived that the transport could not decode: count it (reason VFE_RDECODE or
+// VFE_RSCHEMA when the LCM type hash differs).
+void vfe_onPropsError(vfeExec* e, int reason);
+
+// An arm status report arrived (st NULL and err < 0 when malformed). Returns 1 when it
+// finished the running command (DONE), 0 when accepted otherwise, -1 when rejected (counted).
+int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out);
+
+// Time passed: action deadline -> FAULT, props too old -> STALE. out->mode_changed says.
+void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out);
+
+// Total rejected messages (sum of the rej_* counters).
+int64_t vfe_rejected(const vfeExec* e);
+
+// Name of a mode ("RUN", ...), of a decision kind ("TAKE", ...), of a rejection reason.
+const char* vfe_modeName(int mode);
+const char* vfe_kindName(int kind);
+const char* vfe_reasonName(int reason);
+
+#endif  // VF_EXEC_H

@@ -1,0 +1,298 @@
+// vf_lcm.c: LCM I/O of the executor and the vft_lcm actuator backend (see vf_lcm.h, transport.h).
+// Messages are encoded into and decoded from static buffers: lcm-gen's *_publish() allocates,
+// so it is not used; decoding fixed-size messages (props_t, arm_status_t) never allocates.
+#include "vf_lcm.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+#include <lcm/lcm.h>
+
+#include "vf_action_t.h"
+#include "vf_arm_cmd_t.h"
+#include "vf_arm_status_t.h"
+#include "vf_exec_status_t.h"
+#include "vf_props_t.h"
+
+#define VFL_BUF 1024                // bytes of each encode buffer (the largest message is < 400)
+
+static struct {
+    lcm_t* lcm;
+    lcm_subscription_t* props_sub;
+    vflPropsFn props_fn;
+    void* props_user;
+    vflChannels ch;
+    char names[5][VFL_CHANNEL_MAX];
+    int props_size;                 // encoded size of a props_t (fixed)
+    uint8_t buf[VFL_BUF];           // encode buffer (one publisher thread: the main loop)
+} L;
+
+int vfl_channelOk(const char* name) {
+    if (!name || !name[0]) return 0;
+    int n = 0;
+    for (; name[n]; n++) {  // bound: VFL_CHANNEL_MAX
+        char c = name[n];
+        if (n >= VFL_CHANNEL_MAX - 1) return 0;
+        if (!((c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' || c == '-'))
+            return 0;
+    }
+    return 1;
+}
+
+static int64_t rd64(const uint8_t* p) {
+    uint64_t v = 0;
+    for (int i = 0; i < 8; i++) v = (v << 8) | p[i];  // bound: 8 bytes, big-endian
+    return (int64_t)v;
+}
+
+static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) {
+    (void)channel;
+    (void)user;
+    vf_props_t m;
+    if (rb->data_size < 8 || (int)rb->data_size != L.props_size ||
+        rd64((const uint8_t*)rb->data) != __vf_props_t_get_hash()) {
+        L.props_fn(L.props_user, NULL, -VFE_RDECODE);  // truncated, padded, or another type
+        return;
+    }
+    if (vf_props_t_decode(rb->data, 0, (int)rb->data_size, &m) != L.props_size) {
+        L.props_fn(L.props_user, NULL, -VFE_RDECODE);
+        return;
+    }
+    vfeProps p;
+    p.utime = m.utime;
+    p.seq = m.seq;
+    p.schema = m.schema;
+    p.nprops = m.nprops;
+    memcpy(p.value, m.value, sizeof p.value);
+    memcpy(p.score, m.score, sizeof p.score);
+    L.props_fn(L.props_user, &p, 0);
+}
+
+static const char* keep(int i, const char* name) {
+    vft_copyString(L.names[i], VFL_CHANNEL_MAX, name);
+    return L.names[i];
+}
+
+int vfl_open(const char* url, const vflChannels* ch, vflPropsFn fn, void* user) {
+    memset(&L, 0, sizeof L);
+    L.ch.props = keep(0, ch->props);
+    L.ch.action = keep(1, ch->action);
+    L.ch.status = keep(2, ch->status);
+    L.ch.arm_cmd = keep(3, ch->arm_cmd);
+    L.ch.arm_status = keep(4, ch->arm_status);
+    L.props_fn = fn;
+    L.props_user = user;
+    vf_props_t z;
+    memset(&z, 0, sizeof z);
+    L.props_size = vf_props_t_encoded_size(&z);
+    L.lcm = lcm_create(url ? url : VFL_URL_DEFAULT);
+    if (!L.lcm) {
+        fprintf(stderr, "vf-exec: lcm_create(\"%s\") failed\n", url ? url : VFL_URL_DEFAULT);
+        return -VFT_EIO;
+    }
+    L.props_sub = lcm_subscribe(L.lcm, L.ch.props, on_props, NULL);
+    if (!L.props_sub) {
+        fprintf(stderr, "vf-exec: lcm_subscribe(\"%s\") failed\n", L.ch.props);
+        return -VFT_EIO;
+    }
+    return 0;
+}
+
+void* vfl_lcm(void) { return L.lcm; }
+
+int vfl_fd(void) { return L.lcm ? lcm_get_fileno(L.lcm) : -1; }
+
+int vfl_handle(void) {
+    int rc = lcm_handle_timeout(L.lcm, 0);
+    if (rc < 0) {
+        fprintf(stderr, "vf-exec: lcm_handle_timeout failed (%d)\n", rc);
+        return -VFT_EIO;
+    }
+    return rc > 0 ? 1 : 0;
+}
+
+static int publish(const char* channel, int n) {
+    if (n < 0) {
+        fprintf(stderr, "vf-exec: encoding a message for %s failed (%d)\n", channel, n);
+        return -VFT_EIO;
+    }
+    if (lcm_publish(L.lcm, channel, L.buf, (unsigned)n) != 0) {
+        fprintf(stderr, "vf-exec: lcm_publish(%s, %d bytes) failed: %s\n", channel, n, strerror(errno));
+        return -VFT_EIO;
+    }
+    return 0;
+}
+
+int vfl_publishAction(int64_t utime, const vfeOut* out) {
+    vf_action_t m;
+    m.utime = utime;
+    m.seq = out->dec_seq;
+    m.props_seq = out->props_seq;
+    m.state_from = out->decision.state_from;
+    m.state_to = out->decision.state_to;
+    m.edge = out->decision.edge;
+    m.kind = out->decision.kind;
+    m.action = out->command ? out->cmd.action : 0;  // wire id: a non-noop TAKE always commands
+    return publish(L.ch.action, vf_action_t_encode(L.buf, 0, VFL_BUF, &m));
+}
+
+int vfl_publishStatus(int64_t utime, const vfeExec* e) {
+    vf_exec_status_t m;
+    memset(&m, 0, sizeof m);
+    m.utime = utime;
+    m.state = e->state;
+    m.mode = e->mode;
+    m.received = e->n.received;
+    m.rejected = vfe_rejected(e);
+    m.rej_schema = e->n.rej_schema;
+    m.rej_decode = e->n.rej_decode;
+    m.rej_value = e->n.rej_value;
+    m.rej_seq = e->n.rej_seq;
+    m.rej_old = e->n.rej_old;
+    m.rej_arm = e->n.rej_arm;
+    m.arm_received = e->n.arm_received;
+    m.ignored = e->n.ignored;
+    m.decisions = e->n.decisions;
+    m.unc_steps = e->n.unc_steps;
+    m.blocked = e->n.blocked;
+    m.stale = e->n.stale;
+    m.actions = e->n.actions;
+    m.cmd_seq = e->cmd_seq;
+    m.n_certain = e->n.n_certain;
+    m.p_min = e->cfg.p_min;
+    m.bound = e->bound;
+    m.verified = (int8_t)(e->table->verified ? 1 : 0);
+    vft_copyString((char*)m.fault, (int)sizeof m.fault, e->fault);
+    return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
+}
+
+void vfl_close(void) {
+    if (L.lcm) {
+        if (L.props_sub) lcm_unsubscribe(L.lcm, L.props_sub);
+        lcm_destroy(L.lcm);
+    }
+    L.lcm = NULL;
+}
+
+// --- the vft_lcm actuator backend ------------------------------------------------------------
+
+static struct {
+    lcm_t* lcm;
+    int own;                        // 1: lcm created here (no shared instance given)
+    lcm_subscription_t* sub;
+    vftStatusFn fn;
+    void* user;
+    char cmd_channel[VFL_CHANNEL_MAX];
+    char status_channel[VFL_CHANNEL_MAX];
+    int status_size;                // encoded size of an arm_status_t (fixed)
+    uint8_t buf[VFL_BUF];
+    int verbose;
+} A;
+
+static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* user) {
+    (void)channel;
+    (void)user;
+    if ((int)rb->data_size != A.status_size) {
+        A.fn(A.user, NULL, -VFT_ESIZE);
+        return;
+    }
+    vf_arm_status_t m;
+    if (rd64((const uint8_t*)rb->data) != __vf_arm_status_t_get_hash() ||
+        vf_arm_status_t_decode(rb->data, 0, (int)rb->data_size, &m) != A.status_size) {
+        A.fn(A.user, NULL, -VFT_EDECODE);
+        return;
+    }
+    if (m.state < VFT_IDLE || m.state > VFT_FAILED || m.seq < 0) {
+        A.fn(A.user, NULL, -VFT_ERANGE);
+        return;
+    }
+    vftStatus st;
+    st.utime = m.utime;
+    st.seq = m.seq;
+    st.state = m.state;
+    st.error = m.error;
+    memcpy(st.reason, m.reason, VFT_REASON_MAX - 1);
+    st.reason[VFT_REASON_MAX - 1] = 0;
+    A.fn(A.user, &st, 0);
+}
+
+static int bk_open(vftLink* link, const vftOptions* opt) {
+    memset(&A, 0, sizeof A);
+    if (!opt->on_status) return -VFT_EARG;
+    const char* cmd = opt->cmd_channel ? opt->cmd_channel : "VF_ARM_CMD";
+    const char* st = opt->status_channel ? opt->status_channel : "VF_ARM_STATUS";
+    if (!vfl_channelOk(cmd) || !vfl_channelOk(st)) return -VFT_EARG;
+    vft_copyString(A.cmd_channel, VFL_CHANNEL_MAX, cmd);
+    vft_copyString(A.status_channel, VFL_CHANNEL_MAX, st);
+    A.fn = opt->on_status;
+    A.user = opt->user;
+    A.verbose = opt->verbose;
+    vf_arm_status_t z;
+    memset(&z, 0, sizeof z);
+    A.status_size = vf_arm_status_t_encoded_size(&z);
+    if (opt->lcm) {
+        A.lcm = (lcm_t*)opt->lcm;
+    } else {
+        A.lcm = lcm_create(opt->arg ? opt->arg : VFL_URL_DEFAULT);
+        if (!A.lcm) return -VFT_EIO;
+        A.own = 1;
+    }
+    A.sub = lcm_subscribe(A.lcm, A.status_channel, on_arm_status, NULL);
+    if (!A.sub) return -VFT_EIO;
+    link->backend = &vft_lcm;
+    link->impl = &A;
+    return 0;
+}
+
+static int bk_send(vftLink* link, const vftCmd* c) {
+    (void)link;
+    if (!c || c->action <= 0 || c->seq <= 0) return -VFT_EARG;
+    vf_arm_cmd_t m;
+    m.utime = c->utime;
+    m.seq = c->seq;
+    m.action = c->action;
+    m.name = (char*)c->name;  // encode only reads it
+    m.timeout_ms = c->timeout_ms;
+    int n = vf_arm_cmd_t_encode(A.buf, 0, VFL_BUF, &m);
+    if (n < 0) return -VFT_EARG;
+    if (lcm_publish(A.lcm, A.cmd_channel, A.buf, (unsigned)n) != 0) return -VFT_EIO;
+    return 0;
+}
+
+static int bk_fd(const vftLink* link) {
+    (void)link;
+    return A.own ? lcm_get_fileno(A.lcm) : -1;
+}
+
+static int bk_handle(vftLink* link) {
+    (void)link;
+    if (!A.own) return 0;  // dispatched by the shared instance's lcm_handle
+    int rc = lcm_handle_timeout(A.lcm, 0);
+    return rc < 0 ? -VFT_EIO : rc;
+}
+
+static int bk_heartbeat(vftLink* link, const vftHeartbeat* hb) {
+    (void)link;
+    (void)hb;
+    return 0;  // VF_EXEC_STATUS is the heartbeat on LCM
+}
+
+static void bk_close(vftLink* link) {
+    if (!link || link->impl != &A) return;
+    if (A.sub) lcm_unsubscribe(A.lcm, A.sub);
+    if (A.own) lcm_destroy(A.lcm);
+    memset(&A, 0, sizeof A);
+    link->impl = NULL;
+}
+
+const vftBackend vft_lcm = {
+    .name = "lcm",
+    .arg_help = "LCM URL for VF_ARM_CMD/VF_ARM_STATUS (default: the executor's --lcm-url, shared)",
+    .open = bk_open,
+    .send = bk_send,
+    .fd = bk_fd,
+    .handle = bk_handle,
+    .heartbeat = bk_heartbeat,
+    .close = bk_close,
+};

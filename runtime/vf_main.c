@@ -1,0 +1,460 @@
+// vf_main.c: vf-exec, the executor program. Command line, start-up, the poll loop
+// (sense: props and arm status in; decide: vfe_onProps; act: command and decision out),
+// status at >= 5 Hz, clean stop on SIGINT/SIGTERM. Everything is allocated before the loop.
+#define _POSIX_C_SOURCE 200809L
+
+#include <errno.h>
+#include <inttypes.h>
+#include <limits.h>
+#include <math.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "transport.h"
+#include "vf_exec.h"
+#include "vf_lcm.h"
+#include "vf_table.h"
+
+#define VF_EXEC_VERSION "1"
+#define MAX_POLL_FDS 2               // the LCM fd and the actuator backend's own fd
+#define STATUS_MS_MAX 200            // status period limit: >= 5 Hz
+
+// Allocation counter (runtime/vf_alloc.c, linked into the vf-exec-count variant only).
+void vf_allocArm(void) __attribute__((weak));
+long vf_allocCount(void) __attribute__((weak));
+long vf_allocCountMain(void) __attribute__((weak));
+
+static volatile sig_atomic_t g_stop = 0;
+
+static void on_signal(int sig) {
+    (void)sig;
+    g_stop = 1;
+}
+
+typedef struct {
+    const char* url;
+    vflChannels ch;
+    int64_t stale_ms, skew_ms, action_timeout_ms, status_ms;
+    double p_min;
+    const char* transport;
+    const char* transport_arg;
+    int allow_unverified;
+    double duration_s;
+    int verbose;                     // 0 quiet, 1 normal, 2 verbose, 3 every message
+    int print_table;
+} Options;
+
+static struct {
+    Options o;
+    vfeExec e;
+    vftLink link;
+    const vftBackend* backend;
+    int64_t t0_mono;
+    int io_error;
+} G;
+
+// --- clock and log ------------------------------------------------------------------------
+
+static int64_t clock_us(clockid_t id) {
+    struct timespec ts;
+    if (clock_gettime(id, &ts) != 0) {
+        perror("vf-exec: clock_gettime");
+        exit(1);
+    }
+    return (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
+}
+
+static vfeTime now(void) {
+    vfeTime t = {clock_us(CLOCK_REALTIME), clock_us(CLOCK_MONOTONIC)};
+    return t;
+}
+
+// One log line on stderr, prefixed with seconds since start, at verbosity >= level.
+__attribute__((format(printf, 2, 3))) static void logf_(int level, const char* fmt, ...) {
+    if (G.o.verbose < level) return;
+    char line[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    int64_t t = clock_us(CLOCK_MONOTONIC) - G.t0_mono;
+    fprintf(stderr, "vf-exec [%4" PRId64 ".%03" PRId64 "] %s\n", t / 1000000, (t / 1000) % 1000, line);
+}
+
+// --- command line -------------------------------------------------------------------------
+
+static void usage(FILE* f) {
+    fprintf(f,
+        "usage: vf-exec [OPTIONS]\n"
+        "Runs the controller table of task \"%s\" (IR sha256 %.16s..., %s) over LCM: reads\n"
+        "proposition messages, steps the table (DESIGN.md section 5), commands the arm, reports status.\n"
+        "\n"
+        "  -u, --lcm-url URL             LCM provider (default $LCM_DEFAULT_URL, else\n"
+        "                                %s)\n"
+        "      --props-channel NAME      proposition input (default VF_PROPS)\n"
+        "      --action-channel NAME     one action_t per decision (default VF_ACTION)\n"
+        "      --status-channel NAME     exec_status_t at >= 5 Hz (default VF_EXEC_STATUS)\n"
+        "      --arm-cmd-channel NAME    arm_cmd_t out, LCM transport (default VF_ARM_CMD)\n"
+        "      --arm-status-channel NAME arm_status_t in, LCM transport (default VF_ARM_STATUS)\n"
+        "      --stale-ms MS             props captured more than MS ago count as U (default 1000)\n"
+        "      --action-timeout-ms MS    FAULT deadline for every action (default: each action's\n"
+        "                                timeout_ms from the task package)\n"
+        "      --max-skew-ms MS          reject props captured more than MS in the future (default 1000)\n"
+        "      --status-ms MS            status period, 1..%d (default 100)\n"
+        "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
+        "                                table's calibration, %s)\n"
+        "      --transport NAME          actuator backend: lcm (default) or can (if built in)\n"
+        "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
+        "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
+        "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
+        "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
+        "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
+        "  -q, --quiet                   log errors only\n"
+        "      --print-table             print the table and exit\n"
+        "      --version                 print the executor and table identity and exit\n"
+        "  -h, --help                    this text\n"
+        "\n"
+        "Channel names are [A-Za-z0-9_-]. Exit status: 0 clean stop, 1 run-time failure, 2 bad usage\n"
+        "or refused table.\n",
+        vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED", VFL_URL_DEFAULT,
+        STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0");
+}
+
+static int bad(const char* opt, const char* val, const char* want) {
+    fprintf(stderr, "vf-exec: %s: \"%s\" %s (see --help)\n", opt, val ? val : "", want);
+    return 2;
+}
+
+static int parse_int(const char* opt, const char* s, int64_t lo, int64_t hi, int64_t* out) {
+    char* end = NULL;
+    errno = 0;
+    long long v = s ? strtoll(s, &end, 10) : 0;
+    if (!s || !*s || *end || errno || v < lo || v > hi) {
+        char want[96];
+        snprintf(want, sizeof want, "is not an integer in %" PRId64 "..%" PRId64, lo, hi);
+        return bad(opt, s, want);
+    }
+    *out = v;
+    return 0;
+}
+
+static int parse_real(const char* opt, const char* s, double lo, double hi, double* out) {
+    char* end = NULL;
+    errno = 0;
+    double v = s ? strtod(s, &end) : 0.0;
+    if (!s || !*s || *end || errno || !(v >= lo && v <= hi)) {
+        char want[96];
+        snprintf(want, sizeof want, "is not a number in [%g, %g]", lo, hi);
+        return bad(opt, s, want);
+    }
+    *out = v;
+    return 0;
+}
+
+// Parse argv into o. Returns 0 to run, 1 to exit 0 (help, version), 2 on bad usage.
+static int parse_args(int argc, char** argv, Options* o) {
+    const char* env = getenv("LCM_DEFAULT_URL");
+    o->url = env && *env ? env : VFL_URL_DEFAULT;
+    o->ch.props = "VF_PROPS";
+    o->ch.action = "VF_ACTION";
+    o->ch.status = "VF_EXEC_STATUS";
+    o->ch.arm_cmd = "VF_ARM_CMD";
+    o->ch.arm_status = "VF_ARM_STATUS";
+    o->stale_ms = 1000;
+    o->skew_ms = 1000;
+    o->action_timeout_ms = 0;
+    o->status_ms = 100;
+    o->p_min = -1.0;
+    o->transport = "lcm";
+    o->verbose = 1;
+    for (int i = 1; i < argc; i++) {  // bound: argc
+        const char* a = argv[i];
+        const char* v = i + 1 < argc ? argv[i + 1] : NULL;
+        int rc = 0;
+#define NEEDS_VALUE() do { if (!v) return bad(a, "", "needs a value"); i++; } while (0)
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            usage(stdout);
+            return 1;
+        } else if (!strcmp(a, "--version")) {
+            printf("vf-exec %s; table format %d; task %s; IR sha256 %s; %s; generator %s\n", VF_EXEC_VERSION,
+                   VF_TABLE_FORMAT, vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED",
+                   vf_table.generator);
+            return 1;
+        } else if (!strcmp(a, "-u") || !strcmp(a, "--lcm-url")) {
+            NEEDS_VALUE();
+            if (!*v) return bad(a, v, "is not an LCM URL");
+            o->url = v;
+        } else if (!strcmp(a, "--props-channel") || !strcmp(a, "--action-channel") ||
+                   !strcmp(a, "--status-channel") || !strcmp(a, "--arm-cmd-channel") ||
+                   !strcmp(a, "--arm-status-channel")) {
+            NEEDS_VALUE();
+            if (!vfl_channelOk(v)) return bad(a, v, "is not a channel name ([A-Za-z0-9_-], at most 63 bytes)");
+            if (a[2] == 'p') o->ch.props = v;
+            else if (a[2] == 's') o->ch.status = v;
+            else if (!strcmp(a, "--action-channel")) o->ch.action = v;
+            else if (!strcmp(a, "--arm-cmd-channel")) o->ch.arm_cmd = v;
+            else o->ch.arm_status = v;
+        } else if (!strcmp(a, "--stale-ms")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 1, 600000, &o->stale_ms);
+        } else if (!strcmp(a, "--action-timeout-ms")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 1, 3600000, &o->action_timeout_ms);
+        } else if (!strcmp(a, "--max-skew-ms")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 0, 600000, &o->skew_ms);
+        } else if (!strcmp(a, "--status-ms")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 1, STATUS_MS_MAX, &o->status_ms);
+        } else if (!strcmp(a, "--p-min")) {
+            NEEDS_VALUE();
+            rc = parse_real(a, v, 0.0, 1.0, &o->p_min);
+        } else if (!strcmp(a, "--transport")) {
+            NEEDS_VALUE();
+            if (!vft_find(v)) return bad(a, v, &vft_can ? "is not a transport (lcm, can)"
+                                                       : "is not a transport (lcm; can is not built in)");
+            o->transport = v;
+        } else if (!strcmp(a, "--transport-arg")) {
+            NEEDS_VALUE();
+            o->transport_arg = v;
+        } else if (!strcmp(a, "--can")) {  // SocketCAN actuator (runtime/can_*.c)
+            NEEDS_VALUE();
+            if (!vft_find("can")) return bad(a, v, "cannot be used: this vf-exec is built without SocketCAN");
+            if (!*v) return bad(a, v, "is not a CAN interface name");
+            o->transport = "can";
+            o->transport_arg = v;
+        } else if (!strcmp(a, "--allow-unverified")) {
+            o->allow_unverified = 1;
+        } else if (!strcmp(a, "--duration-s")) {
+            NEEDS_VALUE();
+            rc = parse_real(a, v, 0.0, 1e7, &o->duration_s);
+        } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
+            o->verbose++;
+        } else if (!strcmp(a, "-vv")) {
+            o->verbose += 2;
+        } else if (!strcmp(a, "-q") || !strcmp(a, "--quiet")) {
+            o->verbose = 0;
+        } else if (!strcmp(a, "--print-table")) {
+            o->print_table = 1;
+        } else {
+            return bad("argument", a, "is not an option of vf-exec");
+        }
+#undef NEEDS_VALUE
+        if (rc) return rc;
+    }
+    return 0;
+}
+
+static void print_table(const vfTable* t) {
+    printf("task %s, IR sha256 %s, %s, %s\n", t->task, t->ir_hash, t->verified ? "verified" : "UNVERIFIED",
+           t->generator);
+    printf("schema 0x%016" PRIx64 ", %d props:", t->schema, (int)t->nprops);
+    for (int i = 0; i < t->nprops; i++) printf(" %s", t->props[i]);  // bound: nprops
+    printf("\n");
+    for (int q = 0; q < t->nstates; q++) {  // bound: nstates
+        const vfState* s = &t->states[q];
+        printf("%s%s (step %d): %s\n", s->name, q == t->initial ? " (initial)" : "", (int)s->step, s->text);
+        for (int k = 0; k < s->nedges; k++) {  // bound: nedges
+            const vfEdge* e = &t->edges[s->edge0 + k];
+            printf("  e%d [%s] / %s -> %s (rule %s)\n", k, e->guard, t->actions[e->action].name,
+                   t->states[e->dst].name, e->rule);
+        }
+    }
+}
+
+// --- events -------------------------------------------------------------------------------
+
+static void publish_status(vfeTime t) {
+    if (vfl_publishStatus(t.real_us, &G.e) < 0) G.io_error = 1;
+    vftHeartbeat hb = {t.real_us, G.e.state, G.e.mode, G.e.cmd_seq};
+    if (G.backend->heartbeat(&G.link, &hb) < 0) {
+        logf_(0, "ERROR: %s heartbeat failed: %s", G.backend->name, strerror(errno));
+        G.io_error = 1;
+    }
+}
+
+static void log_mode(const vfeOut* out) {
+    if (!out->mode_changed) return;
+    if (G.e.mode == VFE_FAULT) logf_(0, "FAULT in %s: %s (no further actions until restart)",
+                                     G.e.table->states[G.e.state].name, G.e.fault);
+    else logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
+}
+
+static void on_props(void* user, const vfeProps* p, int err) {
+    (void)user;
+    vfeTime t = now();
+    if (err < 0) {
+        vfe_onPropsError(&G.e, -err);
+        logf_(3, "props rejected: %s", vfe_reasonName(-err));
+        return;
+    }
+    vfeOut out;
+    int rc = vfe_onProps(&G.e, p, t, &out);
+    if (rc < 0) {
+        logf_(3, "props #%" PRId64 " rejected: %s", p->seq, vfe_reasonName(-rc));
+    } else if (rc == VFE_IGNORED) {
+        logf_(3, "props #%" PRId64 " ignored (%s)", p->seq, vfe_modeName(G.e.mode));
+    }
+    if (out.decided) {
+        const vfTable* tb = G.e.table;
+        const vfDecision* d = &out.decision;
+        if (out.command) {  // act first: the command, then the decision record
+            int src = G.backend->send(&G.link, &out.cmd);
+            if (src < 0) {
+                char why[256];  // truncated to VFE_FAULT_MAX
+                snprintf(why, sizeof why, "sending %s (cmd %" PRId64 ") failed (%d)", out.cmd.name, out.cmd.seq, src);
+                vft_copyString(G.e.fault, VFE_FAULT_MAX, why);
+                G.e.cmd_action = 0;
+                G.e.mode = VFE_FAULT;
+                out.mode_changed = 1;
+            }
+        }
+        if (vfl_publishAction(t.real_us, &out) < 0) G.io_error = 1;
+        const vfState* s = &tb->states[d->state_from];
+        if (d->kind == VF_TAKE && (d->state_to != d->state_from || d->action != 0)) {
+            const vfEdge* e = &tb->edges[s->edge0 + d->edge];
+            logf_(1, "%s -> %s [%s / %s] props #%" PRId64 " N=%" PRId64 " bound=%.4g; step %d: \"%.60s\"%s",
+                  s->name, tb->states[d->state_to].name, e->guard, tb->actions[d->action].name, out.props_seq,
+                  G.e.n.n_certain, G.e.bound, (int)s->step, s->text, out.command ? " (commanded)" : "");
+        } else {
+            logf_(2, "%s %s props #%" PRId64 "%s", s->name, vfe_kindName(d->kind), out.props_seq,
+                  out.stale ? " (stale: all U)" : "");
+        }
+    }
+    log_mode(&out);
+    if (out.mode_changed) publish_status(t);
+}
+
+static void on_arm_status(void* user, const vftStatus* st, int err) {
+    (void)user;
+    vfeTime t = now();
+    vfeOut out;
+    int64_t started = G.e.cmd_utime;
+    int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
+    if (rc < 0) logf_(2, "arm status rejected (%d)", err);
+    if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(st->utime - started) / 1e6);
+    log_mode(&out);
+    if (out.mode_changed) publish_status(t);
+}
+
+// --- main ---------------------------------------------------------------------------------
+
+int main(int argc, char** argv) {
+    G.t0_mono = clock_us(CLOCK_MONOTONIC);
+    int rc = parse_args(argc, argv, &G.o);
+    if (rc) return rc == 1 ? 0 : 2;
+    if (G.o.print_table) {
+        char err[256];
+        if (vf_checkTable(&vf_table, err, sizeof err) < 0) {
+            fprintf(stderr, "vf-exec: bad table: %s\n", err);
+            return 2;
+        }
+        print_table(&vf_table);
+        return 0;
+    }
+
+    vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000, (int32_t)G.o.action_timeout_ms, G.o.p_min,
+                     G.o.allow_unverified};
+    char err[256];
+    if (vfe_init(&G.e, &vf_table, &cfg, now(), err, sizeof err) < 0) {
+        fprintf(stderr, "vf-exec: %s\n", err);
+        return 2;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
+        perror("vf-exec: sigaction");
+        return 1;
+    }
+    if (vfl_open(G.o.url, &G.o.ch, on_props, NULL) < 0) return 1;
+    G.backend = vft_find(G.o.transport);
+    vftOptions topt = {G.o.transport_arg, G.o.ch.arm_cmd, G.o.ch.arm_status,
+                       (!strcmp(G.o.transport, "lcm") && !G.o.transport_arg) ? vfl_lcm() : NULL,
+                       on_arm_status, NULL, G.o.verbose};
+    int trc = G.backend->open(&G.link, &topt);
+    if (trc < 0) {
+        fprintf(stderr, "vf-exec: opening transport %s (%s) failed (%d)\n", G.backend->name,
+                G.o.transport_arg ? G.o.transport_arg : "default", trc);
+        vfl_close();
+        return 1;
+    }
+    const vfTable* t = &vf_table;
+    logf_(1, "task %s, table IR %.16s, %s, %d states, %d props, schema 0x%016" PRIx64, t->task, t->ir_hash,
+          t->verified ? "verified" : "UNVERIFIED (--allow-unverified)", (int)t->nstates, (int)t->nprops, t->schema);
+    logf_(1, "LCM %s; props on %s; transport %s%s%s; stale %" PRId64 " ms; p_min %.6g%s", G.o.url, G.o.ch.props,
+          G.backend->name, G.o.transport_arg ? " " : "", G.o.transport_arg ? G.o.transport_arg : "", G.o.stale_ms,
+          G.e.cfg.p_min, G.o.p_min >= 0 ? " (--p-min)" : (t->has_calibration ? " (calibration)" : " (uncalibrated)"));
+    if (!t->verified) logf_(0, "WARNING: running an UNVERIFIED table (--allow-unverified)");
+    logf_(1, "start in %s (step %d: \"%.60s\")", t->states[G.e.state].name, (int)t->states[G.e.state].step,
+          t->states[G.e.state].text);
+
+    vfeTime t0 = now();
+    publish_status(t0);
+    int64_t next_status = t0.mono_us + G.o.status_ms * 1000;
+    int64_t end_mono = G.o.duration_s > 0 ? t0.mono_us + (int64_t)(G.o.duration_s * 1e6) : INT64_MAX;
+    if (vf_allocArm) vf_allocArm();  // start-up is over: from here on nothing may allocate
+
+    struct pollfd fds[MAX_POLL_FDS];
+    while (!g_stop && !G.io_error) {  // bound: runs until a signal, --duration-s or an I/O error
+        int nfds = 0;
+        fds[nfds].fd = vfl_fd();
+        fds[nfds++].events = POLLIN;
+        int tfd = G.backend->fd(&G.link);
+        if (tfd >= 0) {
+            fds[nfds].fd = tfd;
+            fds[nfds++].events = POLLIN;
+        }
+        vfeTime tn = now();
+        int64_t wait_us = next_status - tn.mono_us;
+        if (end_mono - tn.mono_us < wait_us) wait_us = end_mono - tn.mono_us;
+        int timeout_ms = wait_us <= 0 ? 0 : (int)((wait_us + 999) / 1000);
+        int n = poll(fds, (nfds_t)nfds, timeout_ms);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            logf_(0, "ERROR: poll: %s", strerror(errno));
+            G.io_error = 1;
+            break;
+        }
+        if (n > 0 && (fds[0].revents & (POLLIN | POLLERR | POLLHUP))) {
+            if (vfl_handle() < 0) G.io_error = 1;
+        }
+        if (n > 0 && nfds > 1 && (fds[1].revents & (POLLIN | POLLERR | POLLHUP))) {
+            if (G.backend->handle(&G.link) < 0) {
+                logf_(0, "ERROR: transport %s failed", G.backend->name);
+                G.io_error = 1;
+            }
+        }
+        tn = now();
+        vfeOut out;
+        vfe_tick(&G.e, tn, &out);
+        log_mode(&out);
+        if (out.mode_changed || tn.mono_us >= next_status) {
+            publish_status(tn);
+            if (tn.mono_us >= next_status) next_status += G.o.status_ms * 1000;
+            if (next_status <= tn.mono_us) next_status = tn.mono_us + G.o.status_ms * 1000;
+        }
+        if (tn.mono_us >= end_mono) break;
+    }
+
+    long allocs = vf_allocCount ? vf_allocCount() : -1;
+    long allocs_main = vf_allocCountMain ? vf_allocCountMain() : -1;
+    publish_status(now());
+    const vfeCounters* c = &G.e.n;
+    logf_(1, "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
+          ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", arm %" PRId64 "), ignored %" PRId64 ", decisions %" PRId64
+          ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64 ", N %" PRId64 ", bound %.6g",
+          g_stop ? "signal" : (G.io_error ? "I/O error" : "duration"), G.e.table->states[G.e.state].name,
+          vfe_modeName(G.e.mode), c->received, vfe_rejected(&G.e), c->rej_schema, c->rej_decode, c->rej_value,
+          c->rej_seq, c->rej_old, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked, c->stale, c->actions,
+          c->n_certain, G.e.bound);
+    if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);
+    G.backend->close(&G.link);
+    vfl_close();
+    return G.io_error ? 1 : 0;
+}

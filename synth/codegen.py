@@ -1,0 +1,370 @@
+"""Code generation: the verified controller as a static C transition table (DESIGN.md section 8).
+
+`write_table(task, controller, outdir, verified=...)` writes `vf_table.h` and `vf_table.c` into
+outdir (gen/<task>/). The table is what runtime/ (the C executor) steps:
+
+- props are bits of a uint32_t mask, in the task's order; the schema hash is FNV-1a 64 over
+  the prop names joined by '\\n' (synth/schema.py; the executor recomputes it at start-up);
+- a guard is a list of cubes (care mask, value mask), from logic.cubes();
+- each state's edges are in priority order, with R(q) (the relevant props) as a mask;
+- actions carry their wire id, name and FAULT timeout from the task package;
+- p_t and p_f come from the task's calibration.json when there is one.
+
+Every row carries a comment naming the state, its step text and the grammar rule. A banner
+names the generator version and the IR hash; a format guard (`#error Regenerate`) stops the
+executor from compiling against a table of another layout. No timestamps, no absolute paths:
+regenerating from the same inputs gives the same bytes (and an unchanged file is not
+rewritten, so make does not rebuild). A table is marked verified only when the caller says
+the verification passed; an unverified one is written only on explicit request and the
+executor refuses it unless started with --allow-unverified.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from . import __version__, logic
+from .errors import VerifsaError
+from .fsa import Controller
+from .schema import schema_hash
+from .task import NOOP, Task
+
+GENERATOR_VERSION = "1"          # bump whenever the generated text changes for the same inputs
+TABLE_FORMAT = 1                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
+CALIBRATION_FORMAT = "verifsa.calibration/1"
+
+# = the VF_MAX_* limits of runtime/vf_core.h (a test checks them). The generator refuses a
+# controller beyond them rather than emit a table the executor would reject.
+MAX_PROPS = 32
+MAX_STATES = 4096
+MAX_EDGES = 256
+MAX_CUBES = 4096
+MAX_ACTIONS = 256
+MAX_NAME = 31                    # action names travel in 32-byte fields (transport.h)
+
+HEADER = "vf_table.h"
+SOURCE = "vf_table.c"
+
+
+class CodegenError(VerifsaError):
+    """The controller, task or calibration cannot be turned into a table; the message quotes why."""
+
+
+@dataclass(frozen=True)
+class Calibration:
+    t: float
+    f: float
+    p_t: float
+    p_f: float
+
+    @property
+    def p_min(self) -> float:
+        return min(self.p_t, self.p_f)
+
+
+def parse_calibration(d: Any, where: str = "calibration") -> Calibration:
+    """Validate a calibration mapping ({"format": "verifsa.calibration/1", "t", "f", "p_t", "p_f", ...})."""
+    if not isinstance(d, dict):
+        raise CodegenError(f"{where}: calibration must be a JSON object, got {type(d).__name__}")
+    if d.get("format") != CALIBRATION_FORMAT:
+        raise CodegenError(f"{where}: format must be {CALIBRATION_FORMAT!r}, got {d.get('format')!r}")
+    vals: dict[str, float] = {}
+    for key in ("t", "f", "p_t", "p_f"):
+        v = d.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) \
+                or not 0.0 <= float(v) <= 1.0:
+            raise CodegenError(f"{where}: {key!r} must be a number in [0, 1], got {v!r}")
+        vals[key] = float(v)
+    return Calibration(vals["t"], vals["f"], vals["p_t"], vals["p_f"])
+
+
+def load_calibration(path: Path) -> Calibration:
+    """Read and validate a calibration.json file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CodegenError(f"{path}: cannot read calibration: {exc}") from None
+    return parse_calibration(data, str(path))
+
+
+def task_calibration(task: Task, calibration: Mapping[str, Any] | None) -> Calibration | None:
+    """The calibration to bake in: the given mapping, else the task's calibration file when it
+    exists, else None (uncalibrated: the executor reports p_min 0 unless given --p-min)."""
+    if calibration is not None:
+        cal = parse_calibration(dict(calibration), f"calibration for {task.name!r}")
+    elif task.perception.calibration is not None and task.perception.calibration.is_file():
+        cal = load_calibration(task.perception.calibration)
+    else:
+        return None
+    want = (task.perception.t, task.perception.f)
+    if not (math.isclose(cal.t, want[0], abs_tol=1e-9) and math.isclose(cal.f, want[1], abs_tol=1e-9)):
+        raise CodegenError(f"calibration of {task.name!r} was measured at t={cal.t}, f={cal.f}, but the task's "
+                           f"thresholds are true={want[0]}, false={want[1]}: recalibrate or fix the thresholds")
+    return cal
+
+
+# --- C text ----------------------------------------------------------------------------------
+
+def c_string(s: str) -> str:
+    """A C string literal for s: printable ASCII as is, everything else as octal escapes
+    (UTF-8 bytes), '?' after '?' escaped so that no trigraph forms."""
+    out = ['"']
+    prev = 0
+    for b in s.encode("utf-8"):
+        if b == 0x22:
+            out.append('\\"')
+        elif b == 0x5C:
+            out.append("\\\\")
+        elif b == 0x3F and prev == 0x3F:
+            out.append("\\?")
+        elif 0x20 <= b < 0x7F:
+            out.append(chr(b))
+        else:
+            out.append(f"\\{b:03o}")
+        prev = b
+    out.append('"')
+    return "".join(out)
+
+
+def c_comment(s: str, limit: int = 100) -> str:
+    """Text safe inside a // comment: one line, printable ASCII, no backslash (a trailing one
+    would continue the comment), no '??' (trigraphs), shortened to limit characters."""
+    t = "".join(ch if 0x20 <= ord(ch) < 0x7F else ("?" if ord(ch) >= 0x80 else " ") for ch in s)
+    t = re.sub(r"\s+", " ", t.replace("\\", "/")).strip()
+    while "??" in t:
+        t = t.replace("??", "? ?")
+    return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
+def c_double(x: float) -> str:
+    r = repr(float(x))
+    return r if any(ch in r for ch in ".e") else r + ".0"
+
+
+def cube_text(cube: logic.Cube, props: Sequence[str]) -> str:
+    care, value = cube
+    lits = [(p if value >> i & 1 else "!" + p) for i, p in enumerate(props) if care >> i & 1]
+    return " & ".join(lits) if lits else "true"
+
+
+def _mask(m: int) -> str:
+    return f"0x{m:08x}u"
+
+
+def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
+           calibration: Calibration | None) -> dict[str, str]:
+    """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
+    non-noop action. Raises CodegenError when the controller exceeds the executor's limits."""
+    c = controller
+    name = c.task
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise CodegenError(f"task name {name!r} is not an identifier")
+    if not 1 <= len(c.props) <= MAX_PROPS:
+        raise CodegenError(f"controller of {name!r}: {len(c.props)} props, the table holds 1..{MAX_PROPS}")
+    if len(c.states) > MAX_STATES:
+        raise CodegenError(f"controller of {name!r}: {len(c.states)} states, the table holds at most {MAX_STATES}")
+    if len(c.actions) > MAX_ACTIONS:
+        raise CodegenError(f"controller of {name!r}: {len(c.actions)} actions, at most {MAX_ACTIONS}")
+    for a, aid in zip(c.actions, c.action_ids):
+        if a == NOOP:
+            continue
+        if len(a.encode("utf-8")) > MAX_NAME:
+            raise CodegenError(f"action name {a!r} is longer than {MAX_NAME} bytes (the command's name field)")
+        if not 1 <= aid <= 255:
+            raise CodegenError(f"action {a!r} has wire id {aid}, expected 1..255")
+        if a not in timeouts or timeouts[a] <= 0:
+            raise CodegenError(f"action {a!r} has no positive timeout_ms (got {timeouts.get(a)!r})")
+
+    props = list(c.props)
+    schema = schema_hash(props)
+    digest = c.digest()
+    aindex = {a: i for i, a in enumerate(c.actions)}
+    guard = f"VF_TABLE_{name.upper()}_H"
+    status = "VERIFIED (verification passed)" if verified else \
+        "UNVERIFIED: written on explicit request; the executor refuses it without --allow-unverified"
+    banner = [
+        "// GENERATED FILE - DO NOT EDIT. Regenerate with `make gen TASK=tasks/%s`." % name,
+        f"// Generator: verifsa codegen {GENERATOR_VERSION} (synth {__version__}), table format {TABLE_FORMAT}.",
+        f"// From: controller IR of task {c_comment(name)!r}, sha256 {digest}.",
+        f"// Status: {status}.",
+    ]
+
+    # --- rows ------------------------------------------------------------------------------
+    cube_rows: list[str] = []
+    edge_rows: list[str] = []
+    state_rows: list[str] = []
+    ncubes = 0
+    nedges = 0
+    for s in c.states:
+        out = c.out(s.id)
+        if len(out) > MAX_EDGES:
+            raise CodegenError(f"state {s.name!r} of {name!r} has {len(out)} edges, at most {MAX_EDGES}")
+        rel = 0
+        for p in c.relevant(s.id):
+            rel |= 1 << props.index(p)
+        where = f"step {s.step}" if s.step is not None else "end state"
+        state_rows.append(f"    {{{c_string(s.name)}, {s.step or 0}, {c_string(s.text)}, {_mask(rel)}, {nedges}, {len(out)}}},"
+                          f"  // [{s.id}] {s.name} ({where}): {c_comment(s.text)}")
+        for k, e in enumerate(out):
+            cubes = logic.cubes(e.formula(c.props), props)
+            if len(cubes) > MAX_CUBES:
+                raise CodegenError(f"guard {e.guard!r} of {s.name!r} has {len(cubes)} cubes, at most {MAX_CUBES}")
+            for j, cb in enumerate(cubes):
+                cube_rows.append(f"    {{{_mask(cb[0])}, {_mask(cb[1])}}},  // [{ncubes + j}] {s.name} e{k} cube {j}: "
+                                 f"{c_comment(cube_text(cb, props))}")
+            clause = f' clause "{c_comment(e.note, 60)}"' if e.note else ""
+            edge_rows.append(
+                f"    {{{e.dst}, {aindex[e.action]}, {ncubes}, {len(cubes)}, {c_string(e.guard)}, {c_string(e.rule)}}},"
+                f"  // [{nedges}] {s.name} e{k} -> {c.states[e.dst].name} / {e.action}; rule {e.rule}{clause};"
+                f' {where} "{c_comment(s.text, 60)}"')
+            ncubes += len(cubes)
+            nedges += 1
+
+    action_rows = []
+    for i, (a, aid) in enumerate(zip(c.actions, c.action_ids)):
+        to = 0 if a == NOOP else int(timeouts[a])
+        action_rows.append(f"    {{{aid}, {to}, {c_string(a)}}},  // [{i}] {a}")
+    prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
+
+    cal = calibration
+    cal_comment = (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r})."
+                   if cal else "// Calibration: none (the executor reports p_min 0 unless given --p-min).")
+
+    h = "\n".join(banner + [
+        "",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        '#include "vf_core.h"',
+        "",
+        f"#define VF_TABLE_GEN_FORMAT {TABLE_FORMAT}",
+        "#if VF_TABLE_FORMAT != VF_TABLE_GEN_FORMAT",
+        f"#error Regenerate this table (make gen TASK=tasks/{name}): it was generated for table format "
+        f"{TABLE_FORMAT}, runtime/vf_core.h is another",
+        "#endif",
+        "",
+        f"#define VF_TABLE_TASK {c_string(name)}",
+        f"#define VF_TABLE_IR_HASH {c_string(digest)}",
+        f"#define VF_TABLE_VERIFIED {1 if verified else 0}",
+        f"#define VF_TABLE_NPROPS {len(props)}",
+        f"#define VF_TABLE_NSTATES {len(c.states)}",
+        f"#define VF_TABLE_SCHEMA 0x{schema:016x}ULL",
+        "",
+        "// The table (static const, defined in vf_table.c).",
+        "extern const vfTable vf_table;",
+        "",
+        f"#endif  // {guard}",
+        "",
+    ])
+
+    src = "\n".join(banner + [
+        cal_comment,
+        "",
+        f'#include "{HEADER}"',
+        "",
+        f"// Props, bit i of a mask = prop i (schema 0x{schema:016x}).",
+        f"static const char* const vf_props[{len(props)}] = {{",
+        *prop_rows,
+        "};",
+        "",
+        "// Guard cubes {care, value}: a cube holds iff (bits & care) == value.",
+        f"static const vfCube vf_cubes[{max(ncubes, 1)}] = {{",
+        *(cube_rows or ["    {0x00000000u, 0x00000000u},  // placeholder: no guard has a cube"]),
+        "};",
+        "",
+        "// Edges {dst, action, cube0, ncubes, guard, rule}, per state in priority order.",
+        f"static const vfEdge vf_edges[{max(nedges, 1)}] = {{",
+        *(edge_rows or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
+        "};",
+        "",
+        "// States {name, step, text, relevant R(q), edge0, nedges}.",
+        f"static const vfState vf_states[{len(c.states)}] = {{",
+        *state_rows,
+        "};",
+        "",
+        "// Actions {wire id, timeout_ms, name}, noop first.",
+        f"static const vfAction vf_actions[{len(c.actions)}] = {{",
+        *action_rows,
+        "};",
+        "",
+        "const vfTable vf_table = {",
+        f"    .format = {TABLE_FORMAT},",
+        f"    .task = {c_string(name)},",
+        f"    .generator = {c_string(f'verifsa codegen {GENERATOR_VERSION} (synth {__version__})')},",
+        f"    .ir_hash = {c_string(digest)},",
+        f"    .verified = {1 if verified else 0},",
+        f"    .schema = 0x{schema:016x}ULL,",
+        f"    .nprops = {len(props)},",
+        "    .props = vf_props,",
+        f"    .nstates = {len(c.states)},",
+        f"    .initial = {c.initial},",
+        "    .states = vf_states,",
+        f"    .nedges = {nedges},",
+        "    .edges = vf_edges,",
+        f"    .ncubes = {ncubes},",
+        "    .cubes = vf_cubes,",
+        f"    .nactions = {len(c.actions)},",
+        "    .actions = vf_actions,",
+        f"    .has_calibration = {1 if cal else 0},",
+        f"    .t = {c_double(cal.t if cal else 0.0)},",
+        f"    .f = {c_double(cal.f if cal else 0.0)},",
+        f"    .p_t = {c_double(cal.p_t if cal else 0.0)},",
+        f"    .p_f = {c_double(cal.p_f if cal else 0.0)},",
+        "};",
+        "",
+    ])
+    return {HEADER: h, SOURCE: src}
+
+
+def check_against_task(task: Task, controller: Controller) -> dict[str, int]:
+    """Check that controller fits task (same props in the same order, same action ids);
+    returns the FAULT timeout [ms] of each action."""
+    if list(controller.props) != task.prop_names:
+        raise CodegenError(f"controller props {list(controller.props)} differ from task {task.name!r} props "
+                           f"{task.prop_names}: perception publishes in task order")
+    timeouts: dict[str, int] = {}
+    for a, aid in zip(controller.actions, controller.action_ids):
+        if a == NOOP:
+            continue
+        try:
+            ta = task.action(a)
+        except VerifsaError:
+            raise CodegenError(f"controller action {a!r} is not an action of task {task.name!r}") from None
+        if ta.id != aid:
+            raise CodegenError(f"controller gives action {a!r} wire id {aid}, task {task.name!r} gives {ta.id}")
+        timeouts[a] = ta.timeout_ms
+    return timeouts
+
+
+def write_table(task: Task, controller: Controller, outdir: Path, *, verified: bool,
+                calibration: dict[str, Any] | None = None) -> list[Path]:
+    """Write vf_table.h and vf_table.c for controller into outdir (gen/<task>/); returns their
+    paths. verified=False marks the table unverified (only on the user's explicit request).
+    calibration: a calibration mapping; None reads the task's calibration.json when present.
+    Files whose text is unchanged are left alone (same bytes, same mtime)."""
+    if controller.task != task.name:
+        raise CodegenError(f"controller is for task {controller.task!r}, not {task.name!r}")
+    timeouts = check_against_task(task, controller)
+    cal = task_calibration(task, calibration)
+    files = render(controller, timeouts=timeouts, verified=verified, calibration=cal)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    for fname, text in files.items():
+        p = outdir / fname
+        data = text.encode("utf-8")
+        try:
+            same = p.read_bytes() == data
+        except OSError:
+            same = False
+        if not same:
+            tmp = p.with_name(p.name + ".tmp")
+            tmp.write_bytes(data)
+            tmp.replace(p)
+        paths.append(p)
+    return paths

@@ -1,0 +1,225 @@
+"""synth/codegen.py: the generated C table (DESIGN.md section 8, issue 4).
+
+Byte-identical regeneration, banner and format guard, limits shared with runtime/vf_core.h,
+the schema hash in C, unverified tables, calibration, errors that quote their input, and C
+text that survives any step text.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from synth import codegen
+from synth.codegen import CodegenError, write_table
+from synth.fsa import Controller, Edge
+from synth.schema import schema_hash
+from synth.task import load_task
+from test_runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
+                                  paper_red_blocks, synthetic, task_case, write)
+
+
+def test_regeneration_is_byte_identical(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    a = [p.read_bytes() for p in write_table(task, c, tmp_path / "a", verified=True)]
+    paths = write_table(task, c, tmp_path / "b", verified=True)
+    mtimes = [p.stat().st_mtime_ns for p in paths]
+    again = write_table(task, c, tmp_path / "b", verified=True)
+    assert [p.read_bytes() for p in again] == a
+    assert [p.stat().st_mtime_ns for p in again] == mtimes, "an unchanged table must not be rewritten"
+    # the same controller rebuilt from its JSON gives the same bytes
+    c2 = Controller.from_json(json.loads(c.dumps()))
+    assert codegen.render(c2, timeouts={x.name: x.timeout_ms for x in task.actions}, verified=True,
+                          calibration=None) == codegen.render(c, timeouts={x.name: x.timeout_ms for x in task.actions},
+                                                              verified=True, calibration=None)
+
+
+def test_banner_no_timestamps_no_paths(tmp_path: Path) -> None:
+    task, c = task_case("cross_road")
+    for p in write_table(task, c, tmp_path, verified=True):
+        text = p.read_text()
+        assert text.startswith("// GENERATED FILE - DO NOT EDIT.")
+        assert f"verifsa codegen {codegen.GENERATOR_VERSION}" in text
+        assert c.digest() in text
+        assert "VERIFIED" in text and "UNVERIFIED" not in text
+        assert not re.search(r"\b20\d\d-\d\d-\d\d\b|\d\d:\d\d:\d\d", text), "no timestamps"
+        assert str(ROOT) not in text and str(tmp_path) not in text, "no absolute paths"
+    src = (tmp_path / "vf_table.c").read_text()
+    # every edge row names its state, its rule and its step text
+    for e in c.edges:
+        s = c.states[e.src]
+        rows = [ln for ln in src.splitlines() if f"{s.name} e" in ln and f"rule {e.rule}" in ln]
+        assert rows and all(codegen.c_comment(s.text, 60)[:30] in r for r in rows)
+
+
+def test_limits_and_format_match_the_runtime() -> None:
+    hdr = (ROOT / "runtime" / "vf_core.h").read_text()
+    defs = dict(re.findall(r"^#define (VF_\w+)\s+(\d+)", hdr, re.M))
+    assert int(defs["VF_TABLE_FORMAT"]) == codegen.TABLE_FORMAT
+    for name in ("PROPS", "STATES", "EDGES", "CUBES", "ACTIONS"):
+        assert int(defs[f"VF_MAX_{name}"]) == getattr(codegen, f"MAX_{name}"), name
+    t = (ROOT / "runtime" / "transport.h").read_text()
+    assert int(re.search(r"#define VFT_NAME_MAX\s+(\d+)", t).group(1)) == codegen.MAX_NAME + 1  # type: ignore[union-attr]
+
+
+def test_format_guard_stops_a_stale_table(tmp_path: Path) -> None:
+    write(paper_cross_road(), tmp_path / "t", timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1})
+    fake = tmp_path / "inc"
+    fake.mkdir()
+    text = (ROOT / "runtime" / "vf_core.h").read_text()
+    (fake / "vf_core.h").write_text(text.replace("#define VF_TABLE_FORMAT 1 ", "#define VF_TABLE_FORMAT 2 "))
+    f = flags()
+    r = subprocess.run([*f["CC"], "-std=c11", f"-I{fake}", "-c", str(tmp_path / "t" / "vf_table.c"), "-o",
+                        str(tmp_path / "x.o")], capture_output=True, text=True)
+    assert r.returncode != 0 and "Regenerate" in r.stderr
+
+
+def test_schema_hash_in_c_equals_python(tmp_path: Path) -> None:
+    for c in (paper_cross_road(), paper_red_blocks(), synthetic()):
+        d = write(c, tmp_path / c.task, timeouts={**SYNTH_TIMEOUTS, "approach_pedestrian_crossing": 1, "cross_road": 1,
+                                                 "target_one_block": 1, "classify_color": 1, "place_block": 1,
+                                                 "leave_block": 1})
+        chk = Check(build_check(d))
+        h = chk.ask("H")
+        chk.close()
+        # vf-check runs vf_checkTable first, which recomputes the hash from the names in C
+        assert h[0] == "h" and int(h[4], 16) == schema_hash(c.props)
+
+
+def test_tampered_table_is_refused(tmp_path: Path) -> None:
+    d = write(paper_cross_road(), tmp_path / "t", timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1})
+    src = (d / "vf_table.c").read_text()
+    (d / "vf_table.c").write_text(src.replace('"traffic_light_is_green",  // bit 1', '"traffic_light_is_red",  // bit 1'))
+    chk = Check(build_check(d))
+    out, _ = chk.p.communicate("H\n", timeout=30)
+    assert chk.p.returncode == 1 and "schema hash" in out
+
+
+def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:
+    task, c = task_case("cross_road")
+    write_table(task, c, tmp_path, verified=False)
+    text = (tmp_path / "vf_table.c").read_text()
+    assert "UNVERIFIED" in text and ".verified = 0," in text
+    assert "#define VF_TABLE_VERIFIED 0" in (tmp_path / "vf_table.h").read_text()
+    chk = Check(build_check(tmp_path))
+    refused = chk.ask("I 1000 0 1000 1000 0 -1 0")
+    allowed = chk.ask("I 1000 0 1000 1000 0 -1 1")
+    chk.close()
+    assert refused[0] == "i" and refused[1] != "0" and "UNVERIFIED" in " ".join(refused)
+    assert allowed == ["i", "0"]
+    exe = build_exec(tmp_path)
+    r = subprocess.run([str(exe), "--duration-s", "0.1"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "UNVERIFIED" in r.stderr and "--allow-unverified" in r.stderr
+
+
+def test_calibration_is_baked_in(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    cal = {"format": "verifsa.calibration/1", "t": task.perception.t, "f": task.perception.f, "p_t": 0.98,
+           "p_f": 0.975, "n": 400}
+    write_table(task, c, tmp_path, verified=True, calibration=cal)
+    src = (tmp_path / "vf_table.c").read_text()
+    assert ".has_calibration = 1," in src and ".p_t = 0.98," in src and ".p_f = 0.975," in src
+    chk = Check(build_check(tmp_path))
+    h = chk.ask("H")
+    chk.close()
+    assert float(h[6]) == 0.975
+
+
+def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    root = tmp_path / "pkg"
+    shutil.copytree(task.root, root)
+    (root / "calibration.json").write_text(json.dumps({"format": "verifsa.calibration/1", "t": task.perception.t,
+                                                       "f": task.perception.f, "p_t": 0.99, "p_f": 0.97}))
+    t2 = load_task(root)
+    write_table(t2, c, tmp_path / "out", verified=True)
+    assert ".p_f = 0.97," in (tmp_path / "out" / "vf_table.c").read_text()
+
+
+@pytest.mark.parametrize("cal, why", [
+    ({"format": "other/1", "t": 0.45, "f": 0.2, "p_t": 0.9, "p_f": 0.9}, "'other/1'"),
+    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": float("nan"), "p_f": 0.9}, "nan"),
+    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": 1.5, "p_f": 0.9}, "1.5"),
+    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_f": 0.9}, "'p_t'"),
+    ({"format": "verifsa.calibration/1", "t": 0.5, "f": 0.2, "p_t": 0.9, "p_f": 0.9}, "t=0.5"),
+])
+def test_bad_calibration_is_refused_with_a_quote(tmp_path: Path, cal: dict[str, object], why: str) -> None:
+    task, c = task_case("red_blocks")
+    with pytest.raises(CodegenError, match=re.escape(why)):
+        write_table(task, c, tmp_path, verified=True, calibration=cal)  # type: ignore[arg-type]
+    assert not (tmp_path / "vf_table.c").exists()
+
+
+def test_controller_must_fit_the_task(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    swapped = replace(c, props=(c.props[1], c.props[0], *c.props[2:]))
+    with pytest.raises(CodegenError, match="block_targeted"):
+        write_table(task, swapped, tmp_path, verified=True)
+    wrong_ids = replace(c, action_ids=(0, 2, 1, 3, 4))
+    with pytest.raises(CodegenError, match="'target_one_block' wire id 2"):
+        write_table(task, wrong_ids, tmp_path, verified=True)
+    other = replace(c, task="cross_road")
+    with pytest.raises(CodegenError, match="'cross_road'"):
+        write_table(task, other, tmp_path, verified=True)
+
+
+def test_limits_are_enforced() -> None:
+    c = paper_cross_road()
+    many = tuple(Edge(0, 0, "at_pedestrian_crossing", "noop", "VP") for _ in range(codegen.MAX_EDGES + 1))
+    big = replace(c, edges=many + tuple(e for e in c.edges if e.src > 0))
+    with pytest.raises(CodegenError, match=f"{codegen.MAX_EDGES + 1} edges"):
+        codegen.render(big, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1}, verified=True,
+                       calibration=None)
+    with pytest.raises(CodegenError, match="'cross_road' has no positive timeout_ms"):
+        codegen.render(c, timeouts={"approach_pedestrian_crossing": 1}, verified=True, calibration=None)
+
+
+def test_any_step_text_compiles_and_survives(tmp_path: Path) -> None:
+    nasty = 'Say "hi" \\ then ??/ wait */ /* é ✓\nnext line ??= end\\'
+    c = paper_cross_road()
+    c = replace(c, states=(replace(c.states[0], text=nasty), *c.states[1:]),
+                edges=(replace(c.edges[0], note="clause with \\ and ??/"), *c.edges[1:]))
+    d = write(c, tmp_path / "t", timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1})
+    exe = build_exec(d)
+    r = subprocess.run([str(exe), "--print-table"], capture_output=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert nasty.encode() in r.stdout
+
+
+def test_every_task_package_generates_and_compiles(tmp_path: Path) -> None:
+    from test_runtime_support import task_dirs
+    done = []
+    for d in task_dirs():
+        try:
+            task, c = task_case(d.name)
+        except Exception as exc:  # a package the synthesizer cannot read yet is reported, not hidden
+            print(f"skip {d.name}: {exc}")
+            continue
+        out = tmp_path / d.name
+        write_table(task, c, out, verified=True)
+        build_check(out)
+        done.append(d.name)
+    assert {"cross_road", "red_blocks"} <= set(done)
+
+
+def test_paper_controllers_equal_the_synthesized_ones() -> None:
+    for hand in (paper_cross_road(), paper_red_blocks()):
+        _, got = task_case(hand.task)
+        assert [(e.src, e.dst, e.guard, e.action) for e in got.edges] == \
+            [(e.src, e.dst, e.guard, e.action) for e in hand.edges]
+        assert got.props == hand.props and got.actions == hand.actions
+
+
+def test_codegen_is_mypy_strict_clean() -> None:
+    mypy = ROOT / ".venv" / "bin" / "mypy"
+    if not mypy.exists():
+        pytest.skip("no mypy in .venv")
+    r = subprocess.run([str(mypy), "--strict", "--follow-imports=silent", "synth/codegen.py"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout

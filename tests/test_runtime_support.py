@@ -1,0 +1,364 @@
+"""Shared pieces of the codegen/runtime tests (no tests here).
+
+- the controllers under test: every task package in tasks/ (through the lead's
+  synth.pipeline.synthesize), the paper's two controllers built by hand (figures `fig: cross`
+  and `fig: arm`), and a synthetic 100-state, 14-prop one;
+- building the generated table with the real executor sources, using the flags of
+  runtime/rules.mk (`make runtime-flags`), so that the tests compile what `make exec` compiles;
+- the executor-level Python reference of DESIGN.md section 5 (wait for DONE, props captured
+  after it, stale -> U, timeout -> FAULT, validation and counters), built on
+  synth.semantics.step, for the trace tests.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import random
+import shlex
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+from synth import codegen
+from synth.fsa import Controller, Edge, State
+from synth.schema import schema_hash
+from synth.semantics import Kind, Tri, step
+from synth.task import Task, load_task
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# --- controllers --------------------------------------------------------------------------
+
+CROSS_PROPS = ("at_pedestrian_crossing", "traffic_light_is_green", "at_other_side")
+ARM_PROPS = ("block_on_table", "block_targeted", "block_red", "block_yellow")
+
+
+def paper_cross_road() -> Controller:
+    """The paper's crossing-road controller (fig: cross), by hand."""
+    s = (State(0, "q1", 1, "Approach the pedestrian crossing."),
+         State(1, "q2", 2, "Wait for the traffic light to turn green."),
+         State(2, "q3", 3, "Cross the road."),
+         State(3, "q4", None, "(all steps done)"))
+    e = (Edge(0, 1, "!at_pedestrian_crossing", "approach_pedestrian_crossing", "VP"),
+         Edge(0, 0, "at_pedestrian_crossing", "noop", "VP"),
+         Edge(1, 2, "traffic_light_is_green", "noop", "wait"),
+         Edge(1, 1, "!traffic_light_is_green", "noop", "wait"),
+         Edge(2, 3, "at_pedestrian_crossing & traffic_light_is_green", "cross_road", "VP"),
+         Edge(2, 2, "!at_pedestrian_crossing | !traffic_light_is_green", "noop", "VP"),
+         Edge(3, 3, "true", "noop", "end"))
+    return Controller("cross_road", CROSS_PROPS, ("noop", "approach_pedestrian_crossing", "cross_road"), 0, s, e,
+                      (0, 1, 2))
+
+
+def paper_red_blocks() -> Controller:
+    """The paper's robot-arm controller (fig: arm), by hand."""
+    s = (State(0, "q1", 1, "Target one block on the table."),
+         State(1, "q2", 2, "Classify the color of the targeted block."),
+         State(2, "q3", 3, "If the block is red, place it from the table to an off-table location (B). "
+                           "If the block is yellow, leave it on the table."),
+         State(3, "q4", 4, "Go to step 1."))
+    e = (Edge(0, 1, "block_on_table", "target_one_block", "VP"),
+         Edge(0, 0, "!block_on_table", "noop", "VP"),
+         Edge(1, 2, "block_targeted", "classify_color", "VP"),
+         Edge(1, 1, "!block_targeted", "noop", "VP"),
+         Edge(2, 3, "block_targeted & block_red", "place_block", "if"),
+         Edge(2, 3, "block_targeted & block_yellow", "leave_block", "if"),
+         Edge(2, 2, "(!block_targeted | !block_red) & (!block_targeted | !block_yellow)", "noop", "if"),
+         Edge(3, 0, "true", "noop", "goto"))
+    return Controller("red_blocks", ARM_PROPS,
+                      ("noop", "target_one_block", "classify_color", "place_block", "leave_block"), 0, s, e,
+                      (0, 1, 2, 3, 4))
+
+
+def synthetic(nstates: int = 100, nprops: int = 14, seed: int = 4) -> Controller:
+    """A synthetic controller: nstates states, nprops props, 2..4 edges per state with random
+    guards over 2..5 props (a benchmark and stress case, not a task)."""
+    rng = random.Random(seed)
+    props = tuple(f"p{i}" for i in range(nprops))
+    actions = ("noop",) + tuple(f"a{i}" for i in range(1, 9))
+    states = tuple(State(i, f"q{i + 1}", i + 1, f"synthetic step {i + 1}") for i in range(nstates))
+    edges: list[Edge] = []
+    for q in range(nstates):
+        for _ in range(rng.randint(2, 4)):
+            names = rng.sample(props, rng.randint(2, 5))
+            lits = [("" if rng.random() < 0.5 else "!") + n for n in names]
+            if rng.random() < 0.4:
+                guard = " | ".join(f"{a} & {b}" for a, b in zip(lits[::2], lits[1::2])) or lits[0]
+            else:
+                guard = " & ".join(lits)
+            edges.append(Edge(q, rng.randrange(nstates), guard, rng.choice(actions), "VP"))
+    return Controller("synthetic", props, actions, 0, states, tuple(edges), tuple(range(len(actions))))
+
+
+SYNTH_TIMEOUTS = {f"a{i}": 5000 for i in range(1, 9)}
+
+
+def task_dirs() -> list[Path]:
+    return sorted(p.parent for p in (ROOT / "tasks").glob("*/task.yaml"))
+
+
+@functools.lru_cache(maxsize=None)
+def task_case(name: str) -> tuple[Task, Controller]:
+    """load_task + synthesize for tasks/<name> (raises what they raise)."""
+    from synth.pipeline import synthesize
+    t = load_task(ROOT / "tasks" / name)
+    return t, synthesize(t)
+
+
+def timeouts_of(task: Task) -> dict[str, int]:
+    return {a.name: a.timeout_ms for a in task.actions}
+
+
+# --- building -----------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def flags() -> dict[str, list[str]]:
+    """runtime/rules.mk's variables (make runtime-flags), split into argument lists."""
+    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    d: dict[str, list[str]] = {}
+    for line in out.splitlines():
+        k, _, v = line.partition("=")
+        d[k] = shlex.split(v)
+    return d
+
+
+@functools.lru_cache(maxsize=None)
+def msgs_lib() -> Path:
+    """The lcm-gen C message code as a static library (make build/_test/msgs.a)."""
+    subprocess.run(["make", "-s", "--no-print-directory", "build/_test/msgs.a"], cwd=ROOT, check=True,
+                   capture_output=True, text=True)
+    return ROOT / "build" / "_test" / "msgs.a"
+
+
+def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
+          calibration: codegen.Calibration | None = None, task: Task | None = None) -> Path:
+    """Generate the table for controller into outdir (through write_table when task is given)."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    if task is not None:
+        cal = None if calibration is None else {"format": codegen.CALIBRATION_FORMAT, "t": calibration.t,
+                                                 "f": calibration.f, "p_t": calibration.p_t, "p_f": calibration.p_f}
+        codegen.write_table(task, controller, outdir, verified=verified, calibration=cal)
+        return outdir
+    files = codegen.render(controller, timeouts=timeouts or {}, verified=verified, calibration=calibration)
+    for name, text in files.items():
+        (outdir / name).write_text(text, encoding="utf-8")
+    return outdir
+
+
+def _cc(args: Sequence[str], out: Path) -> Path:
+    r = subprocess.run([*args, "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise AssertionError(f"compile failed: {' '.join(args)}\n{r.stderr}")
+    return out
+
+
+def build_check(table_dir: Path, out: Path | None = None) -> Path:
+    """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan."""
+    f = flags()
+    out = out or table_dir / "vf-check"
+    return _cc([*f["CC"], *f["CFLAGS"], *f["SAN"], f"-I{table_dir}", *f["CORE_SRC"], "tests/c/vf_check.c",
+                str(table_dir / "vf_table.c"), "-lm"], out)
+
+
+def build_exec(table_dir: Path, *, count: bool = False, san: bool = False, out: Path | None = None) -> Path:
+    """vf-exec for the table in table_dir (count: + runtime/vf_alloc.c, the allocation counter)."""
+    f = flags()
+    extra = ["runtime/vf_alloc.c"] if count else []
+    out = out or table_dir / ("vf-exec-count" if count else "vf-exec")
+    return _cc([*f["CC"], *f["CFLAGS"], *(f["SAN"] if san else []), f"-I{table_dir}", *f["CORE_SRC"], *f["LCM_SRC"],
+                *f["CAN_SRC"], *extra, str(table_dir / "vf_table.c"), str(msgs_lib()), *f["LDLIBS"]], out)
+
+
+class Check:
+    """A running vf-check: send lines, read answers."""
+
+    def __init__(self, exe: Path) -> None:
+        self.p = subprocess.Popen([str(exe)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True, bufsize=1)
+
+    def ask(self, line: str) -> list[str]:
+        assert self.p.stdin is not None and self.p.stdout is not None
+        self.p.stdin.write(line + "\n")
+        self.p.stdin.flush()
+        got = self.p.stdout.readline().split()
+        if not got:
+            err = self.p.stderr.read() if self.p.stderr else ""
+            raise AssertionError(f"vf-check gave no answer to {line!r}: {err}")
+        return got
+
+    def batch(self, lines: Sequence[str]) -> list[list[str]]:
+        """Send all lines at once and read one answer each (fast path for many steps)."""
+        out, err = self.p.communicate("\n".join(lines) + "\n", timeout=120)
+        if self.p.returncode != 0:
+            raise AssertionError(f"vf-check exited {self.p.returncode}: {err}")
+        answers = [ln.split() for ln in out.splitlines()]
+        assert len(answers) == len(lines), (len(answers), len(lines), err)
+        return answers
+
+    def close(self) -> str:
+        if self.p.poll() is None:
+            _, err = self.p.communicate(timeout=30)
+        else:
+            err = self.p.stderr.read() if self.p.stderr else ""
+        assert self.p.returncode == 0, f"vf-check exited {self.p.returncode}: {err}"
+        return err
+
+
+# --- the executor-level reference ---------------------------------------------------------
+
+RUN, WAIT_ACTION, UNC, STALE, FAULT = range(5)
+R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD = 1, 2, 3, 4, 5
+IGNORED = 1
+
+
+@dataclass
+class Props:
+    utime: int
+    seq: int
+    values: list[int]
+    scores: list[float]
+    schema: int | None = None      # None: the table's
+    nprops: int | None = None      # None: the table's
+
+
+@dataclass
+class RefExec:
+    """DESIGN.md section 5 at the executor level, in Python, on top of synth.semantics.step."""
+
+    c: Controller
+    stale_us: int
+    skew_us: int
+    timeouts: dict[str, int]
+    p_min: float
+    action_ids: dict[str, int] = field(default_factory=dict)
+    state: int = 0
+    mode: int = STALE
+    have_seq: bool = False
+    last_seq: int = 0
+    last_utime: int = 0
+    done_utime: int = 0
+    dec_seq: int = 0
+    cmd_seq: int = 0
+    cmd_action: str = ""
+    cmd_utime: int = 0
+    deadline: int = 0
+    last_kind: int = -1
+    bound: float = 1.0
+    fault: str = ""
+    n: dict[str, int] = field(default_factory=lambda: {k: 0 for k in (
+        "received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm", "arm_received",
+        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain")})
+
+    def __post_init__(self) -> None:
+        self.state = self.c.initial
+        self.action_ids = dict(zip(self.c.actions, self.c.action_ids))
+        self.schema = schema_hash(self.c.props)
+
+    def _mode_now(self, real: int) -> int:
+        if self.fault:
+            return FAULT
+        if self.cmd_action:
+            return WAIT_ACTION
+        if self.last_utime == 0 or real - self.last_utime > self.stale_us:
+            return STALE
+        return UNC if self.last_kind == Kind.UNC else RUN
+
+    def _update(self, real: int) -> None:
+        m = self._mode_now(real)
+        if m != self.mode:
+            if m == STALE:
+                self.n["stale"] += 1
+            self.mode = m
+
+    def _reject(self, why: int, real: int) -> tuple[int, Any]:
+        key = {R_SCHEMA: "rej_schema", R_DECODE: "rej_decode", R_VALUE: "rej_value", R_SEQ: "rej_seq",
+               R_OLD: "rej_old"}[why]
+        self.n[key] += 1
+        self._update(real)
+        return -why, None
+
+    def on_props(self, p: Props, real: int, mono: int) -> tuple[int, Any]:
+        """(rc, None) or (0, (decision, command-or-None, stale))."""
+        self.n["received"] += 1
+        np_ = len(self.c.props)
+        schema = self.schema if p.schema is None else p.schema
+        nprops = np_ if p.nprops is None else p.nprops
+        if schema != self.schema or nprops != np_:
+            return self._reject(R_SCHEMA, real)
+        for v, s in zip(p.values[:np_], p.scores[:np_]):
+            if v not in (0, 1, 2) or not (0.0 <= s <= 1.0):  # NaN fails the comparison
+                return self._reject(R_VALUE, real)
+        if p.seq <= 0 or p.utime <= 0 or p.utime > real + self.skew_us:
+            return self._reject(R_VALUE, real)
+        if self.have_seq and p.seq <= self.last_seq:
+            return self._reject(R_SEQ, real)
+        self.have_seq, self.last_seq = True, p.seq
+        if self.fault or self.cmd_action:
+            self.n["ignored"] += 1
+            self.last_utime = max(self.last_utime, p.utime)
+            self._update(real)
+            return IGNORED, None
+        if p.utime <= self.done_utime:
+            return self._reject(R_OLD, real)
+        self.last_utime = max(self.last_utime, p.utime)
+        stale = real - p.utime > self.stale_us
+        if stale:
+            self.n["stale"] += 1
+        obs = {name: (Tri.U if stale else Tri(v)) for name, v in zip(self.c.props, p.values)}
+        d = step(self.c, self.state, obs)
+        self.dec_seq += 1
+        self.n["decisions"] += 1
+        self.last_kind = int(d.kind)
+        if d.kind == Kind.UNC:
+            self.n["unc_steps"] += 1
+        if d.kind == Kind.BLOCKED:
+            self.n["blocked"] += 1
+        if d.kind != Kind.UNC and self.c.relevant(self.state):
+            self.n["n_certain"] += 1
+            self.bound = math.pow(self.p_min, self.n["n_certain"])
+        self.state = d.state_to
+        cmd = None
+        if d.kind == Kind.TAKE and d.action != "noop":
+            self.cmd_seq += 1
+            cmd = (self.cmd_seq, self.action_ids[d.action], self.timeouts[d.action])
+            self.cmd_action, self.cmd_utime = d.action, real
+            self.deadline = mono + self.timeouts[d.action] * 1000
+            self.n["actions"] += 1
+        self._update(real)
+        return 0, (d, cmd, stale)
+
+    def on_arm(self, seq: int, utime: int, state: int, real: int, valid: bool = True) -> int:
+        self.n["arm_received"] += 1
+        if not valid or not 0 <= state <= 3 or seq < 0 or seq > self.cmd_seq:
+            self.n["rej_arm"] += 1
+            return -1
+        if not self.cmd_action or seq != self.cmd_seq:
+            return 0
+        if state == 2:
+            self.done_utime = max(utime, self.cmd_utime)
+            self.cmd_action = ""
+            self._update(real)
+            return 1
+        if state == 3:
+            self.fault = "FAILED"
+            self.cmd_action = ""
+            self._update(real)
+        return 0
+
+    def tick(self, real: int, mono: int) -> None:
+        if self.cmd_action and mono > self.deadline:
+            self.fault = "timeout"
+            self.cmd_action = ""
+        self._update(real)
+
+    def rejected(self) -> int:
+        return sum(self.n[k] for k in ("rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm"))
+
+
+def all_tri(n: int) -> Iterator[tuple[int, ...]]:
+    """Every valuation of n props in {F, T, U} (3^n of them)."""
+    import itertools
+    return itertools.product((0, 1, 2), repeat=n)
