@@ -1,0 +1,106 @@
+"""Labelled frames: the simulator's dataset mode output (docs/sim.md), read into Samples.
+
+A dataset folder holds labels.jsonl, one JSON object per sample, and the PNG frames it names:
+    {"frames": {"overhead": "000000_overhead.png", "wrist": "000000_wrist.png"},
+     "props": {"block_on_table": 1, "block_targeted": 0, ...}, ...}
+Frame paths are relative to the folder. Other keys (objects, boxes, occlusion and glare flags)
+are kept in Sample.tags where they say why a frame is hard. `write()` writes the same format
+(for synthetic sets and tests).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+import cv2
+import numpy as np
+
+from .errors import DatasetError
+from .frames import Image
+from .synthetic import Sample
+
+LABELS = "labels.jsonl"
+
+
+def _read_png(path: Path) -> Image:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DatasetError(f"cannot read image {path}")
+    return np.ascontiguousarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+
+
+def _tags(rec: dict[str, Any]) -> list[str]:
+    tags = [str(t) for t in rec.get("tags", [])]
+    for o in rec.get("objects", []) if isinstance(rec.get("objects"), list) else []:
+        if not isinstance(o, dict):
+            continue
+        for flag in ("occluded", "glare"):
+            if o.get(flag):
+                tags.append(f"{o.get('camera', '')}:{o.get('kind', 'object')}:{flag}".lstrip(":"))
+    return tags
+
+
+def _props(rec: dict[str, Any], where: str) -> dict[str, bool]:
+    p = rec.get("props", rec.get("truth"))
+    if not isinstance(p, dict):
+        raise DatasetError(f"{where}: 'props' must map prop names to 0/1, got {p!r}")
+    out = {}
+    for k, v in p.items():
+        if v not in (0, 1, True, False):
+            raise DatasetError(f"{where}: prop {k!r} has value {v!r}, not 0 or 1")
+        out[str(k)] = bool(v)
+    return out
+
+
+def records(folder: Path) -> Iterator[tuple[int, dict[str, Any]]]:
+    path = folder / LABELS
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as e:
+        raise DatasetError(f"cannot read {path}: {e.strerror} (make one with the sim's dataset mode)") from None
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise DatasetError(f"{path}:{n}: not valid JSON ({e.msg}): {line[:120]!r}") from None
+        if not isinstance(rec, dict):
+            raise DatasetError(f"{path}:{n}: each line must be an object, got {line[:120]!r}")
+        yield n, rec
+
+
+def load(folder: str | Path, cameras: Sequence[str] | None = None, limit: int = 0) -> list[Sample]:
+    """Read a dataset; cameras limits which frames are loaded (None: all)."""
+    root = Path(folder)
+    out: list[Sample] = []
+    for n, rec in records(root):
+        where = f"{root / LABELS}:{n}"
+        fr = rec.get("frames")
+        if not isinstance(fr, dict) or not fr:
+            raise DatasetError(f"{where}: 'frames' must map camera names to PNG files, got {fr!r}")
+        frames = {str(c): _read_png(root / str(f)) for c, f in fr.items() if cameras is None or c in cameras}
+        out.append(Sample(frames, _props(rec, where), _tags(rec)))
+        if limit and len(out) >= limit:
+            break
+    if not out:
+        raise DatasetError(f"{root / LABELS}: no samples")
+    return out
+
+
+def write(folder: str | Path, samples: Sequence[Sample]) -> Path:
+    """Write samples as a dataset folder (PNG frames + labels.jsonl)."""
+    root = Path(folder)
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root / LABELS, "w", encoding="utf-8") as fh:
+        for i, s in enumerate(samples):
+            names = {}
+            for cam, img in s.frames.items():
+                name = f"{i:06d}_{cam}.png"
+                cv2.imwrite(str(root / name), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+                names[cam] = name
+            fh.write(json.dumps({"frames": names, "props": {k: int(v) for k, v in s.truth.items()},
+                                 "tags": s.tags}) + "\n")
+    return root

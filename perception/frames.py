@@ -1,0 +1,45 @@
+"""Camera frames: image_t messages decoded and checked (DESIGN.md section 9)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import FrameError
+
+RGB8, GRAY8 = 0, 1
+CHANNELS = {RGB8: 3, GRAY8: 1}
+Image = npt.NDArray[np.uint8]   # H x W x 3, RGB, row-major, top row first
+
+
+@dataclass(frozen=True)
+class Frame:
+    camera: str
+    utime: int      # capture time [us]
+    seq: int
+    rgb: Image
+
+
+class WrongSize(FrameError):
+    """A well-formed frame whose dimensions are not the camera's."""
+
+
+def frame_from_image_t(camera: str, msg: object, width: int, height: int) -> Frame:
+    """Check a decoded vf.image_t and turn it into a Frame. Raises FrameError (malformed) or
+    WrongSize (well-formed, other dimensions than width x height)."""
+    fmt = getattr(msg, "format")
+    w, h, size = getattr(msg, "width"), getattr(msg, "height"), getattr(msg, "size")
+    data = getattr(msg, "data")
+    if fmt not in CHANNELS:
+        raise FrameError(f"{camera}: image format {fmt!r} is not RGB8 ({RGB8}) or GRAY8 ({GRAY8})")
+    ch = CHANNELS[fmt]
+    if w <= 0 or h <= 0 or size != w * h * ch or len(data) != size:
+        raise FrameError(f"{camera}: image {w}x{h} format {fmt} needs {max(w, 0) * max(h, 0) * ch} bytes, "
+                         f"size field says {size}, data has {len(data)}")
+    if (w, h) != (width, height):
+        raise WrongSize(f"{camera}: frame is {w}x{h}, the camera's frames are {width}x{height}")
+    arr = np.frombuffer(bytes(data), dtype=np.uint8).reshape(h, w, ch)
+    rgb = np.ascontiguousarray(np.repeat(arr, 3, axis=2)) if ch == 1 else arr
+    return Frame(camera, int(getattr(msg, "utime")), int(getattr(msg, "seq")), rgb)

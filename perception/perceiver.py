@@ -1,0 +1,140 @@
+"""Frames in, proposition messages out: the process's logic without its transport.
+
+on_image() takes one raw VF_CAM_* message and returns the props_t to publish, or None. Each
+frame is checked (decodes, size field, dimensions of its camera), checked for lateness
+(not newer than the last frame of its camera, or older than the newest frame of any fresh
+camera by more than max_skew_us), scored by the backend for the props its camera grounds,
+and the task's props are evaluated by Algorithm 1 with the calibrated thresholds.
+
+A message is published only when every camera the task needs has delivered a valid frame
+within stale_s (receive time): a silent camera makes the process publish nothing, and the
+executor then sees stale props and halts. utime is the oldest capture time among the frames
+the values come from, so `props.utime > done.utime` in the executor means every value was
+captured after the action finished.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .backend import Backend, CameraScores
+from .evalprop import eval_scores
+from .frames import Frame, WrongSize, frame_from_image_t
+from synth.schema import schema_hash_signed
+
+MAX_PROPS = 32
+
+
+@dataclass
+class Counters:
+    received: int = 0       # VF_CAM_* messages seen
+    valid: int = 0          # frames scored
+    late: int = 0           # dropped: out of order, repeated, or too old against the others
+    malformed: int = 0      # dropped: does not decode, size field or data length wrong, bad format
+    wrong_size: int = 0     # dropped: dimensions are not the camera's
+    unknown: int = 0        # dropped: a channel of a camera this task does not use
+    published: int = 0      # props_t messages sent
+    withheld: int = 0       # valid frames after which nothing was sent (a needed camera silent)
+
+    def line(self) -> str:
+        return " ".join(f"{k}={v}" for k, v in asdict(self).items())
+
+
+@dataclass
+class _Cam:
+    seq: int = 0
+    utime: int = 0
+    rx: float = float("-inf")    # receive time of the last valid frame [s, monotonic]
+    result: CameraScores | None = None
+    frame: Frame | None = None
+
+
+@dataclass
+class Published:
+    """What on_image() decided, for publishing, drawing and tests."""
+
+    utime: int
+    seq: int
+    values: list[int]
+    scores: list[float]
+    frames: dict[str, Frame] = field(default_factory=dict)
+    results: dict[str, CameraScores] = field(default_factory=dict)
+
+
+class Perceiver:
+    def __init__(self, props: Sequence[str], backend: Backend, t: float, f: float,
+                 stale_s: float = 1.0, max_skew_us: int = 500_000,
+                 decode: Callable[[bytes], Any] | None = None) -> None:
+        if not 1 <= len(props) <= MAX_PROPS:
+            raise ValueError(f"props_t carries 1..{MAX_PROPS} props, got {len(props)}")
+        self.props = list(props)
+        self.backend = backend
+        self.t, self.f = t, f
+        self.stale_s = stale_s
+        self.max_skew_us = max_skew_us
+        self.schema = schema_hash_signed(self.props)
+        self.counters = Counters()
+        self.seq = 0
+        self.cams: dict[str, _Cam] = {c: _Cam() for c in backend.cameras}
+        if decode is None:
+            from vf import image_t
+            decode = image_t.decode
+        self._decode = decode
+
+    def _fresh(self, c: _Cam, now: float) -> bool:
+        return now - c.rx <= self.stale_s
+
+    def on_image(self, channel: str, data: bytes, now: float) -> Published | None:
+        k = self.counters
+        k.received += 1
+        cam = self.backend.scene.camera_by_channel(channel)
+        if cam is None or cam not in self.cams:
+            k.unknown += 1
+            return None
+        spec = self.backend.scene.cameras[cam]
+        try:
+            msg = self._decode(data)
+            frame = frame_from_image_t(cam, msg, spec.width, spec.height)
+        except WrongSize:
+            k.wrong_size += 1
+            return None
+        except Exception:  # noqa: BLE001 (FrameError, and lcm's decoders raise struct.error, ValueError)
+            k.malformed += 1
+            return None
+        st = self.cams[cam]
+        # out of order or repeated within its own camera (a camera silent for stale_s may have
+        # restarted: its next frame starts it afresh), or too old against the other cameras
+        own = self._fresh(st, now) and (frame.seq <= st.seq or frame.utime <= st.utime)
+        others = [c.utime for n, c in self.cams.items() if n != cam and self._fresh(c, now)]
+        if own or (others and frame.utime < max(others) - self.max_skew_us):
+            k.late += 1
+            return None
+        result = self.backend.score(cam, frame.rgb)
+        k.valid += 1
+        st.seq, st.utime, st.rx, st.result, st.frame = frame.seq, frame.utime, now, result, frame
+        if not all(self._fresh(c, now) and c.result is not None for c in self.cams.values()):
+            k.withheld += 1
+            return None
+        scores = [0.0] * len(self.props)
+        for c in self.cams.values():
+            assert c.result is not None
+            for p, s in c.result.scores.items():
+                scores[self.props.index(p)] = s
+        values = eval_scores(np.asarray(scores), self.t, self.f).tolist()
+        self.seq += 1
+        k.published += 1
+        frames = {n: c.frame for n, c in self.cams.items() if c.frame is not None}
+        results = {n: c.result for n, c in self.cams.items() if c.result is not None}
+        return Published(min(c.utime for c in self.cams.values()), self.seq, values, scores, frames, results)
+
+    def props_t(self, p: Published) -> Any:
+        """The vf.props_t message of a decision (fixed arrays padded with F / 0.0)."""
+        from vf import props_t
+        m = props_t()
+        m.utime, m.seq, m.schema, m.nprops = p.utime, p.seq, self.schema, len(self.props)
+        m.value = p.values + [0] * (MAX_PROPS - len(p.values))
+        m.score = [float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
+        return m

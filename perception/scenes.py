@@ -1,0 +1,143 @@
+"""Per-scene grounding: which camera grounds which proposition, and the colour rules of the
+`color` backend (regions of interest from the camera geometry, colour classes, sizes).
+
+This is perception's knowledge of the simulator's scenes (sim/models/, docs/sim.md). A task
+names its scene in `sim.scene` (or by its own name); a prop of the task that the scene does not
+ground is an error that names it.
+
+Geometry is in normalised image coordinates (x0, y0, x1, y1 in [0, 1], origin top left), so it
+holds at any resolution; pixel areas are given at the reference resolution 320x240 and scale
+with the frame's area.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+from .errors import SceneError
+
+REF_W, REF_H = 320, 240
+Box = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class HsvRange:
+    """An OpenCV HSV box (H in 0..179, S and V in 0..255)."""
+
+    lo: tuple[int, int, int]
+    hi: tuple[int, int, int]
+
+
+# Colour classes. Red wraps around H = 0 and needs two boxes. Saturation floors keep specular
+# highlights (glare: low saturation, high value) and grey surfaces out of every class.
+COLORS: dict[str, tuple[HsvRange, ...]] = {
+    "red": (HsvRange((0, 120, 60), (8, 255, 255)), HsvRange((172, 120, 60), (179, 255, 255))),
+    "yellow": (HsvRange((20, 120, 80), (34, 255, 255)),),
+    "green": (HsvRange((45, 120, 80), (85, 255, 255)),),
+    "blue": (HsvRange((100, 120, 50), (130, 255, 255)),),
+}
+
+
+@dataclass(frozen=True)
+class ColorRule:
+    """Score of one prop: area of the largest blob of the rule's colours inside roi, divided by
+    full_px (the area of one fully visible object at 320x240), clipped to [0, 1]. Blobs smaller
+    than min_px are noise and ignored. A fully visible object scores 1; a partly occluded or
+    glare-washed one scores its visible fraction, which Algorithm 1 turns into U."""
+
+    colors: tuple[str, ...]
+    roi: Box
+    full_px: float
+    min_px: float = 12.0
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        for c in self.colors:
+            if c not in COLORS:
+                raise SceneError(f"unknown colour class {c!r}; known: {sorted(COLORS)}")
+        x0, y0, x1, y1 = self.roi
+        if not (0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1):
+            raise SceneError(f"roi {self.roi!r} is not a box inside [0, 1]^2")
+        if self.full_px <= 0 or self.min_px < 0:
+            raise SceneError(f"full_px must be > 0 and min_px >= 0, got {self.full_px}, {self.min_px}")
+
+
+@dataclass(frozen=True)
+class Camera:
+    channel: str          # LCM channel, e.g. VF_CAM_OVERHEAD
+    width: int = REF_W    # expected frame size [px]; other sizes are dropped and counted
+    height: int = REF_H
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    cameras: Mapping[str, Camera]          # camera name -> channel and size
+    grounding: Mapping[str, str]           # prop -> camera name
+    rules: Mapping[str, ColorRule] = field(default_factory=dict)  # prop -> color backend rule
+
+    def camera_of(self, prop: str) -> str:
+        if prop not in self.grounding:
+            raise SceneError(f"scene {self.name!r} does not ground prop {prop!r}; it grounds {sorted(self.grounding)}")
+        return self.grounding[prop]
+
+    def props_of(self, camera: str, props: Sequence[str]) -> list[str]:
+        """The task's props (in task order) that this camera grounds."""
+        return [p for p in props if self.camera_of(p) == camera]
+
+    def cameras_for(self, props: Sequence[str]) -> list[str]:
+        """The cameras a task needs, in a fixed order."""
+        need = {self.camera_of(p) for p in props}
+        return [c for c in self.cameras if c in need]
+
+    def camera_by_channel(self, channel: str) -> str | None:
+        for name, cam in self.cameras.items():
+            if cam.channel == channel:
+                return name
+        return None
+
+
+# red_blocks (sim/models/red_blocks.xml): the overhead camera at z = 1.45 looks down (fovy 50,
+# focal 257 px at 320x240) on the table top (z = 0.40, 0.70 m x 0.90 m): the table spans about
+# x 50..270, y 34..206 px, a 4 cm block about 10 x 10 px. Bin B lies right of the table, at the
+# frame's edge, outside the ROI. The wrist camera looks down through the open gripper.
+TABLE_ROI: Box = (0.156, 0.142, 0.844, 0.858)
+WRIST_ROI: Box = (0.25, 0.2, 0.75, 0.8)
+RED_BLOCKS = Scene(
+    name="red_blocks",
+    cameras={"overhead": Camera("VF_CAM_OVERHEAD"), "wrist": Camera("VF_CAM_WRIST")},
+    grounding={"block_on_table": "overhead", "block_targeted": "wrist",
+               "block_red": "wrist", "block_yellow": "wrist"},
+    rules={
+        "block_on_table": ColorRule(("red", "yellow"), TABLE_ROI, full_px=100.0, min_px=8.0, label="block"),
+        "block_targeted": ColorRule(("red", "yellow"), WRIST_ROI, full_px=3600.0, min_px=40.0, label="block"),
+        "block_red": ColorRule(("red",), WRIST_ROI, full_px=3600.0, min_px=40.0, label="red"),
+        "block_yellow": ColorRule(("yellow",), WRIST_ROI, full_px=3600.0, min_px=40.0, label="yellow"),
+    },
+)
+
+# cross_road: a street camera facing the crossing from the pedestrian's kerb. The traffic light
+# stands at the top right; the pedestrian (blue) is near (bottom band) or across (middle band).
+CROSS_ROAD = Scene(
+    name="cross_road",
+    cameras={"street": Camera("VF_CAM_STREET")},
+    grounding={"at_pedestrian_crossing": "street", "traffic_light_is_green": "street", "at_other_side": "street"},
+    rules={
+        "at_pedestrian_crossing": ColorRule(("blue",), (0.25, 0.62, 0.75, 1.0), full_px=900.0, min_px=30.0, label="pedestrian"),
+        "traffic_light_is_green": ColorRule(("green",), (0.75, 0.0, 1.0, 0.45), full_px=120.0, min_px=8.0, label="green light"),
+        "at_other_side": ColorRule(("blue",), (0.25, 0.2, 0.75, 0.5), full_px=300.0, min_px=15.0, label="pedestrian"),
+    },
+)
+
+SCENES: dict[str, Scene] = {s.name: s for s in (RED_BLOCKS, CROSS_ROAD)}
+
+
+def scene_for(task_name: str, extra: Mapping[str, object]) -> Scene:
+    """The scene of a task: its `sim.scene`, else the task's name. Unknown scenes are errors."""
+    sim = extra.get("sim")
+    name = sim.get("scene") if isinstance(sim, Mapping) and isinstance(sim.get("scene"), str) else task_name
+    assert isinstance(name, str)
+    if name not in SCENES:
+        raise SceneError(f"task {task_name!r}: no perception scene {name!r}; known: {sorted(SCENES)}")
+    return SCENES[name]

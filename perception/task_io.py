@@ -1,0 +1,51 @@
+"""What perception takes from a task package: props and queries, scene, thresholds."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from synth.task import Task, load_task
+
+from .calibration import Calibration, load_calibration
+from .errors import CalibrationError
+from .scenes import Scene, scene_for
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    t: float
+    f: float
+    source: str              # the calibration file, or "task.yaml" when there is none
+    calibration: Calibration | None
+
+
+def load(task_dir: str | Path) -> tuple[Task, Scene]:
+    task = load_task(task_dir)
+    return task, scene_for(task.name, task.extra)
+
+
+def calibration_path(task: Task, backend: str) -> Path:
+    """Where the calibration of `backend` lives: the task's calibration file for the task's
+    backend, `calibration.<backend>.json` beside it for any other backend."""
+    base = task.perception.calibration or task.root / "calibration.json"
+    return base if backend == task.perception.backend else base.with_name(f"{base.stem}.{backend}.json")
+
+
+def thresholds(task: Task, backend: str, path: Path | None = None) -> Thresholds:
+    """The thresholds to run with: the calibration file's (its p_t, p_f hold only for its t, f),
+    else task.yaml's with a warning. A calibration made for another backend is an error."""
+    p = path or calibration_path(task, backend)
+    if not p.is_file():
+        print(f"perception: warning: no calibration {p}; using task.yaml thresholds "
+              f"t={task.perception.t} f={task.perception.f} (no probability guarantee)", file=sys.stderr)
+        return Thresholds(task.perception.t, task.perception.f, "task.yaml", None)
+    cal = load_calibration(p)
+    if cal.backend != backend:
+        raise CalibrationError(f"{p}: calibrated for backend {cal.backend!r}, not {backend!r}; "
+                               f"run `python -m perception calibrate --backend {backend}`")
+    if (cal.t, cal.f) != (task.perception.t, task.perception.f):
+        print(f"perception: note: {p.name} thresholds t={cal.t} f={cal.f} differ from task.yaml "
+              f"t={task.perception.t} f={task.perception.f}; using the calibrated ones", file=sys.stderr)
+    return Thresholds(cal.t, cal.f, str(p), cal)
