@@ -1,0 +1,58 @@
+// SocketCAN transport of vf-sim: the arm's firmware on a CAN bus (deploy/can/verifsa.dbc,
+// docs/can.md). ARM_CMD and EXEC_HEARTBEAT in, ARM_STATUS and ARM_HEARTBEAT out; the protocol
+// itself stays in firmware.c, this layer adds what CAN needs:
+//   - a repeated command (same seq, action and timeout as the last one handed to the firmware:
+//     the executor repeats a command it got no status for) is answered with the last status sent
+//     for that seq and never handed to the firmware again (it would run twice or be refused);
+//   - ARM_CMD frames with a wrong length or a field out of range are dropped and counted (the
+//     kernel filter admits only ARM_CMD and EXEC_HEARTBEAT IDs);
+//   - the arm's heartbeat every VF_CAN_HEARTBEAT_PERIOD_MS with a counter and the arm's state;
+//   - the executor's heartbeat is watched: silence longer than VF_CAN_HEARTBEAT_TIMEOUT_MS is
+//     counted and logged (the running action ends by its own timeout; nothing new starts
+//     without a command, and a command is a sign of life).
+// Action ids are mapped to the scene's names (vfScene.action_id); an id the scene does not have
+// reaches the firmware with an empty name, which answers FAILED E_UNKNOWN_ACTION.
+
+#ifndef VF_SIM_CAN_ENDPOINT_H_
+#define VF_SIM_CAN_ENDPOINT_H_
+
+#include <stdint.h>
+
+#include "firmware.h"
+
+typedef struct vfCan_ vfCan;
+
+// Counters (monotonic from vf_canMake).
+typedef struct {
+  int64_t rx_frames;       // frames read
+  int64_t rx_cmd;          // valid ARM_CMD frames
+  int64_t repeats;         // of those, repeats answered with the last status
+  int64_t rejected;        // frames dropped: wrong ID, length or range
+  int64_t exec_heartbeats; // valid EXEC_HEARTBEAT frames with a new counter
+  int64_t exec_silences;   // times the executor's heartbeat stopped
+  int64_t tx_status;       // ARM_STATUS frames sent
+  int64_t tx_heartbeat;    // ARM_HEARTBEAT frames sent
+  int64_t tx_dropped;      // frames not sent: transmit queue full
+  int64_t tx_errors;       // frames not sent: other send errors
+} vfCanCounters;
+
+// Open a raw CAN socket on iface, filtered to ARM_CMD and EXEC_HEARTBEAT, and register a status
+// sink on fw. Returns NULL with a message in err on failure (no such interface, socket error,
+// VF_FW_MAXSINK sinks already). verbose: 0 quiet, 1 events, 2 every frame (stderr).
+vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, char* err, int err_sz);
+
+// Close the socket and free c. Nullable: c.
+void vf_canFree(vfCan* c);
+
+// Handle the frames that arrive within timeout [s] (0: only those waiting) and send the
+// heartbeat when due. Call at least every VF_CAN_HEARTBEAT_PERIOD_MS. Returns the number of
+// frames handled, or VF_EIO when the socket fails (errno set).
+int vf_canHandle(vfCan* c, double timeout);
+
+// The socket (for poll/select), -1 if c is NULL.
+int vf_canFd(const vfCan* c);
+
+// The counters.
+const vfCanCounters* vf_canCounters(const vfCan* c);
+
+#endif  // VF_SIM_CAN_ENDPOINT_H_
