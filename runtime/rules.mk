@@ -25,10 +25,10 @@ VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
 VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c
 VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h
 VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)
-# SocketCAN backend (runtime/can_*.c, the CAN engineer's): list its library sources here. The
-# file that defines `const vftBackend vft_can` (transport.h) makes --can IFACE work; without it
-# vf-exec builds and says "built without SocketCAN".
-VF_CAN_SRC  ?=
+# SocketCAN backend (runtime/can_*.c, the CAN engineer's library sources, no mains): the file that
+# defines `const vftBackend vft_can` (transport.h) makes --can IFACE work; without it vf-exec
+# builds and says "built without SocketCAN". Add new CAN sources to this list.
+VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c runtime/can_exec.c runtime/can_proto.c runtime/can_sock.c)
 
 .PHONY: exec runtime-flags
 

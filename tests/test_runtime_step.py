@@ -1,0 +1,113 @@
+"""Generated-code unit tests: the compiled C step (the real generated table and the real
+vf_step, built with AddressSanitizer and UndefinedBehaviorSanitizer) against the Python
+reference synth.semantics.step, on every state x every valuation of its relevant props in
+{T, F, U}, for every task package and for the paper's controllers built by hand.
+
+The props outside R(q) are cycled through F, T, U, so that a C step that looked at them
+(e.g. went UNC on an irrelevant U) would differ.
+"""
+
+from __future__ import annotations
+
+import itertools
+import random
+from pathlib import Path
+
+import pytest
+
+from synth.fsa import Controller
+from synth.semantics import Tri, step
+from test_runtime_support import (SYNTH_TIMEOUTS, Check, build_check, paper_cross_road, paper_red_blocks, synthetic,
+                                  task_case, task_dirs, timeouts_of, write)
+
+PAPER_TIMEOUTS = {"approach_pedestrian_crossing": 20000, "cross_road": 30000, "target_one_block": 20000,
+                  "classify_color": 20000, "place_block": 30000, "leave_block": 20000}
+
+
+def cases(c: Controller, limit: int | None = None, seed: int = 1) -> list[tuple[int, tuple[int, ...]]]:
+    """(state, values) for every state x every {F,T,U} valuation of R(q); others cycled."""
+    out: list[tuple[int, tuple[int, ...]]] = []
+    rng = random.Random(seed)
+    for s in c.states:
+        rel = [c.props.index(p) for p in c.relevant(s.id)]
+        combos = list(itertools.product((0, 1, 2), repeat=len(rel)))
+        if limit is not None and len(combos) > limit:
+            combos = rng.sample(combos, limit)
+        for k, combo in enumerate(combos):
+            vals = [(k + i) % 3 for i in range(len(c.props))]
+            for i, v in zip(rel, combo):
+                vals[i] = v
+            out.append((s.id, tuple(vals)))
+    return out
+
+
+def compare(c: Controller, exe: Path, limit: int | None = None) -> int:
+    ids = dict(zip(c.actions, c.action_ids))
+    cs = cases(c, limit)
+    answers = Check(exe).batch([f"S {q} " + " ".join(map(str, v)) for q, v in cs])
+    for (q, v), got in zip(cs, answers):
+        want = step(c, q, {p: Tri(x) for p, x in zip(c.props, v)})
+        expect = ["s", str(want.state_to), str(want.edge), str(ids[want.action]), str(int(want.kind))]
+        assert got == expect, f"state {c.states[q].name}, values {v}: C {got}, Python {expect}"
+    return len(cs)
+
+
+@pytest.mark.parametrize("name", [d.name for d in task_dirs()])
+def test_task_package_step_equals_reference(tmp_path: Path, name: str) -> None:
+    try:
+        task, c = task_case(name)
+    except Exception as exc:
+        pytest.skip(f"tasks/{name} does not synthesize yet: {exc}")
+    d = write(c, tmp_path, task=task)
+    n = compare(c, build_check(d))
+    assert n == sum(3 ** len(c.relevant(s.id)) for s in c.states)
+
+
+@pytest.mark.parametrize("make", [paper_cross_road, paper_red_blocks])
+def test_paper_controller_step_equals_reference(tmp_path: Path, make: object) -> None:
+    c = make()  # type: ignore[operator]
+    d = write(c, tmp_path, timeouts=PAPER_TIMEOUTS)
+    compare(c, build_check(d))
+
+
+def test_synthetic_100_states_14_props(tmp_path: Path) -> None:
+    c = synthetic()
+    d = write(c, tmp_path, timeouts=SYNTH_TIMEOUTS)
+    n = compare(c, build_check(d), limit=200)
+    assert n >= 100
+
+
+def test_uncertainty_outside_r_q_is_ignored(tmp_path: Path) -> None:
+    # q4 of cross_road has R(q) = {} (guard true): it steps even when everything is U
+    c = paper_cross_road()
+    chk = Check(build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    assert chk.ask("S 3 2 2 2") == ["s", "3", "0", "0", "0"]
+    # q1 looks only at at_pedestrian_crossing
+    assert chk.ask("S 0 0 2 2") == ["s", "1", "0", "1", "0"]
+    assert chk.ask("S 0 2 0 0") == ["s", "0", "-1", "0", "1"]
+    chk.close()
+
+
+def test_priority_is_table_order(tmp_path: Path) -> None:
+    from dataclasses import replace
+    c = paper_red_blocks()
+    # make place_block and leave_block both enabled (red and yellow): the first edge wins
+    chk = Check(build_check(write(c, tmp_path / "a", timeouts=PAPER_TIMEOUTS)))
+    assert chk.ask("S 2 0 1 1 1") == ["s", "3", "0", "3", "0"]
+    chk.close()
+    e = list(c.edges)
+    e[4], e[5] = e[5], e[4]
+    c2 = replace(c, edges=tuple(e))
+    chk = Check(build_check(write(c2, tmp_path / "b", timeouts=PAPER_TIMEOUTS)))
+    assert chk.ask("S 2 0 1 1 1") == ["s", "3", "0", "4", "0"]
+    chk.close()
+
+
+def test_blocked_when_no_guard_holds(tmp_path: Path) -> None:
+    from dataclasses import replace
+    c = paper_cross_road()
+    c2 = replace(c, edges=tuple(e for e in c.edges if not (e.src == 1 and e.guard == "!traffic_light_is_green")))
+    chk = Check(build_check(write(c2, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    assert chk.ask("S 1 0 0 0") == ["s", "1", "-1", "0", "2"]
+    chk.close()
+    compare(c2, build_check(write(c2, tmp_path / "x", timeouts=PAPER_TIMEOUTS)))

@@ -1,0 +1,232 @@
+"""Trace tests: the same event traces (proposition messages, arm reports, clock ticks)
+through the Python reference of DESIGN.md section 5 (test_runtime_support.RefExec, on
+synth.semantics.step) and the compiled executor core (vf-check: the real table, vf_step and
+vfe_*, with ASan/UBSan). Every answer and every counter must agree.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from synth.fsa import Controller
+from synth.schema import schema_hash
+from test_runtime_support import (FAULT, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
+                                  paper_red_blocks, task_case, task_dirs, write)
+from test_runtime_step import PAPER_TIMEOUTS
+
+T0 = 1_700_000_000_000_000  # wall clock at the start of a trace [us]
+STALE_MS, SKEW_MS = 1000, 1000
+
+
+def s64(h: int) -> int:
+    return h - (1 << 64) if h >= (1 << 63) else h
+
+
+@dataclass
+class Runner:
+    c: Controller
+    chk: Check
+    ref: RefExec
+    lines: int = 0
+
+    @staticmethod
+    def start(c: Controller, exe: Path, *, timeout_ms: int = 0, p_min: float = 0.975) -> "Runner":
+        timeouts = {a: (timeout_ms or PAPER_TIMEOUTS.get(a, 5000)) for a in c.actions if a != "noop"}
+        ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min)
+        chk = Check(exe)
+        assert chk.ask(f"I {T0} 0 {STALE_MS} {SKEW_MS} {timeout_ms} {p_min!r} 0") == ["i", "0"]
+        return Runner(c, chk, ref)
+
+    def props(self, real: int, mono: int, p: Props) -> list[str]:
+        schema = schema_hash(self.c.props) if p.schema is None else p.schema
+        nprops = len(self.c.props) if p.nprops is None else p.nprops
+        n = max(0, min(nprops, 32))
+        vals = (p.values + [0] * 32)[:n]
+        scores = (p.scores + [0.5] * 32)[:n]
+        line = (f"P {real} {mono} {p.seq} {p.utime} {schema:#x} {nprops} " + " ".join(map(str, vals)) + " "
+                + " ".join("nan" if math.isnan(s) else repr(s) for s in scores))
+        got = self.chk.ask(line)
+        rc, res = self.ref.on_props(p, real, mono)
+        ids = self.ref.action_ids
+        if res is None:
+            want = ["p", str(rc), "0"]
+            assert got[:3] == want, f"{line}: C {got}, Python {want}"
+        else:
+            d, cmd, stale = res
+            want = ["p", "0", "1", str(d.state_from), str(d.state_to), str(d.edge), str(ids[d.action]),
+                    str(int(d.kind)), str(self.ref.dec_seq), str(int(stale)), str(int(cmd is not None))]
+            if cmd:
+                want += [str(cmd[0]), str(cmd[1]), str(cmd[2])]
+            assert got[:len(want)] == want, f"{line}: C {got}, Python {want}"
+        assert got[-1] == str(self.ref.mode), f"{line}: mode C {got[-1]}, Python {self.ref.mode}"
+        return got
+
+    def arm(self, real: int, mono: int, seq: int, utime: int, state: int, valid: bool = True) -> None:
+        got = self.chk.ask(f"A {real} {mono} {0 if valid else -3} {seq} {utime} {state} 0")
+        rc = self.ref.on_arm(seq, utime, state, real, valid)
+        assert got == ["a", str(rc), str(self.ref.mode)], f"arm {seq} {state}: C {got}, Python {rc} {self.ref.mode}"
+
+    def decode_error(self, reason: int) -> None:
+        got = self.chk.ask(f"E {reason}")
+        self.ref.n["received"] += 1
+        self.ref.n["rej_schema" if reason == 1 else "rej_decode"] += 1
+        assert got == ["e", str(self.ref.mode)]
+
+    def tick(self, real: int, mono: int) -> None:
+        got = self.chk.ask(f"T {real} {mono}")
+        self.ref.tick(real, mono)
+        assert got[:2] == ["t", str(self.ref.mode)], f"tick at {mono}: C {got}, Python {self.ref.mode}"
+
+    def counters(self) -> list[str]:
+        got = self.chk.ask("C")
+        n = self.ref.n
+        want = [str(n[k]) for k in ("received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old",
+                                     "rej_arm", "arm_received", "ignored", "decisions", "unc_steps", "blocked",
+                                     "stale", "actions", "n_certain")] + [str(self.ref.rejected())]
+        assert got[1:17] == want, f"counters: C {got[1:17]}, Python {want}"
+        assert float(got[17]) == pytest.approx(self.ref.bound, rel=1e-12, abs=0)
+        assert got[18:] == [str(self.ref.state), str(self.ref.mode)]
+        return got
+
+
+def random_trace(r: Runner, seed: int, steps: int = 400) -> None:
+    """A perception stream with noise and faults of every kind, and an arm that answers (mostly)."""
+    rng = random.Random(seed)
+    real, mono, seq = T0, 0, 0
+    pending: list[tuple[int, int, int]] = []  # (mono due, cmd seq, state)
+    np_ = len(r.c.props)
+    for _ in range(steps):
+        dt = rng.choice([5_000, 30_000, 100_000, 300_000, 1_500_000 if rng.random() < 0.05 else 50_000])
+        real += dt
+        mono += dt
+        for due, cseq, st in [p for p in pending if p[0] <= mono]:
+            pending.remove((due, cseq, st))
+            r.arm(real, mono, cseq, real - rng.choice([0, 0, 2_000_000]), st)
+        kind = rng.random()
+        if kind < 0.70:
+            seq += 1
+            vals = [rng.choice([0, 1, 1, 2]) if rng.random() < 0.9 else rng.choice([0, 1]) for _ in range(np_)]
+            lat = rng.choice([20_000, 50_000, 80_000, 1_200_000 if rng.random() < 0.1 else 30_000])
+            p = Props(real - lat, seq, vals, [rng.random() for _ in range(np_)])
+            got = r.props(real, mono, p)
+            if got[10] == "1":  # a command was sent: the arm answers BUSY, then DONE / FAILED / nothing
+                cseq = int(got[11])
+                pending.append((mono + 10_000, cseq, 1))
+                fate = rng.random()
+                if fate < 0.93:
+                    pending.append((mono + rng.randint(50_000, 800_000), cseq, 2))
+                elif fate < 0.96:
+                    pending.append((mono + 200_000, cseq, 3))
+        elif kind < 0.80:  # malformed props of every kind
+            bad = rng.randrange(7)
+            vals = [rng.choice([0, 1, 2]) for _ in range(np_)]
+            scores = [0.5] * np_
+            if bad == 0:
+                p = Props(real, seq + 1, vals, scores, schema=s64(schema_hash(r.c.props)) ^ 0x55)
+            elif bad == 1:
+                p = Props(real, seq + 1, vals, scores, nprops=np_ + 1)
+            elif bad == 2:
+                vals[rng.randrange(np_)] = rng.choice([3, -1, 7])
+                p = Props(real, seq + 1, vals, scores)
+            elif bad == 3:
+                scores[rng.randrange(np_)] = rng.choice([float("nan"), 1.5, -0.1])
+                p = Props(real, seq + 1, vals, scores)
+            elif bad == 4:
+                p = Props(real, seq, vals, scores)  # repeated seq
+            elif bad == 5:
+                p = Props(real + 5_000_000, seq + 1, vals, scores)  # from the future
+                seq += 1
+            else:
+                r.decode_error(2)
+                continue
+            r.props(real, mono, p)
+        elif kind < 0.85:
+            r.arm(real, mono, rng.choice([0, 999, 1]), real, rng.choice([0, 1, 2, 5]), valid=rng.random() < 0.5)
+        else:
+            r.tick(real, mono)
+        if r.ref.mode == FAULT and rng.random() < 0.02:
+            break
+    r.counters()
+
+
+CONTROLLERS = {"cross_road": paper_cross_road, "red_blocks": paper_red_blocks}
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_random_traces_agree(tmp_path: Path, name: str, seed: int) -> None:
+    c = CONTROLLERS[name]()
+    exe = build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS))
+    r = Runner.start(c, exe, timeout_ms=600 if seed in (3, 5) else 0)
+    random_trace(r, seed)
+    r.chk.close()
+
+
+@pytest.mark.parametrize("name", [d.name for d in task_dirs()])
+def test_task_package_traces_agree(tmp_path: Path, name: str) -> None:
+    try:
+        task, c = task_case(name)
+    except Exception as exc:
+        pytest.skip(f"tasks/{name} does not synthesize yet: {exc}")
+    exe = build_check(write(c, tmp_path, task=task))
+    timeouts = {a.name: a.timeout_ms for a in task.actions}
+    r = Runner.start(c, exe, timeout_ms=0)
+    r.ref.timeouts = timeouts
+    random_trace(r, 7, steps=300)
+    r.chk.close()
+
+
+def test_paper_cross_road_trace(tmp_path: Path) -> None:
+    """fig: cross-uncertain: q1 -> q2 -> q2 -> q3 -> q3 -> q4, with UNC holding the state."""
+    c = paper_cross_road()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    real, mono = T0, 0
+    F, T, U = 0, 1, 2
+    obs = [(F, U, U), (U, F, F), (U, T, F), (U, T, F), (T, T, F)]
+    states = []
+    for i, (a, b, o) in enumerate(obs, start=1):
+        real += 100_000
+        mono += 100_000
+        got = r.props(real, mono, Props(real - 10_000, i, [a, b, o], [0.5, 0.5, 0.5]))
+        states.append(c.states[int(got[4])].name)
+        if got[10] == "1":
+            assert r.ref.mode == WAIT_ACTION
+            real += 50_000
+            mono += 50_000
+            r.arm(real, mono, int(got[11]), real, 2)
+    assert states == ["q2", "q2", "q3", "q3", "q4"]  # the paper's q1 -> q2 -> q2 -> q3 -> q3 -> q4
+    got = r.counters()
+    assert got[11] == "1"  # one UNC step: q3 with the crossing uncertain (an uncertain crossing in q2 is not: R(q2) = {green})
+    assert got[15] == "4"  # N: four decisions on certain evaluations
+
+
+def test_wait_for_done_then_only_newer_props(tmp_path: Path) -> None:
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    got = r.props(T0 + 100, 100, Props(T0, 1, [1, 0, 0, 0], [0.9] * 4))
+    assert got[10] == "1" and r.ref.mode == WAIT_ACTION  # target_one_block commanded
+    assert r.props(T0 + 200, 200, Props(T0 + 150, 2, [1, 1, 0, 0], [0.9] * 4))[1] == "1"  # ignored while it runs
+    r.arm(T0 + 300, 300, 1, T0 + 300, 2)  # DONE at T0+300
+    assert r.props(T0 + 400, 400, Props(T0 + 250, 3, [1, 1, 0, 0], [0.9] * 4))[1] == "-5"  # captured before DONE
+    assert r.props(T0 + 500, 500, Props(T0 + 450, 4, [1, 1, 0, 0], [0.9] * 4))[10] == "1"  # classify_color
+    r.tick(T0 + 600, 20_000_000 + 600)  # 20 s later: no DONE -> FAULT
+    assert r.ref.mode == FAULT
+    assert r.props(T0 + 700, 20_000_700, Props(T0 + 650, 5, [1, 1, 1, 0], [0.9] * 4))[1] == "1"  # no more actions
+    r.counters()
+    r.chk.close()
+
+
+def test_stale_props_count_as_uncertain(tmp_path: Path) -> None:
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    got = r.props(T0 + 2_000_000, 2_000_000, Props(T0, 1, [1, 0, 0, 0], [0.9] * 4))  # 2 s old
+    assert got[7] == "1" and got[9] == "1"  # UNC, stale
+    r.tick(T0 + 4_000_000, 4_000_000)
+    assert r.ref.mode == STALE
+    r.counters()
+    r.chk.close()
