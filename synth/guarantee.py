@@ -1,0 +1,338 @@
+"""The probabilistic guarantee (DESIGN.md section 7): the paper's Theorems 1 and 2 from a
+calibration file, finite-sample Clopper–Pearson lower bounds, per-proposition accuracies, and the
+exact probability by probabilistic model checking (synth.verify.storm, stormpy).
+
+calibration.json (perception/ writes it), format "verifsa.calibration/1":
+{"format", "backend", "t", "f", "p_t", "p_f", "n_pred_true", "n_correct_true", "n_pred_false",
+ "n_correct_false", "n_uncertain", "n_samples", "confidence", "p_t_lower", "p_f_lower",
+ "per_prop": {name: {the same count and p fields}}}.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .errors import VerifsaError
+
+if TYPE_CHECKING:
+    from .fsa import Controller
+    from .task import Task
+    from .verify.model import System
+    from .verify.result import SpecResult
+
+FORMAT = "verifsa.calibration/1"
+
+
+class CalibrationError(VerifsaError):
+    """A calibration file is missing fields or has impossible numbers."""
+
+
+# --- the paper's theorems --------------------------------------------------------------------
+
+def theorem1(p_t: float, p_f: float) -> float:
+    """Theorem 1: P[A1] ≥ min(p_t, p_f) for each certain proposition evaluation."""
+    return min(p_t, p_f)
+
+
+def theorem2(p_t: float, p_f: float, n_max: int) -> float:
+    """Theorem 2: P[M ⊗ C̄ ⊨ Φ] ≥ min(p_t, p_f)^N_max, given M ⊗ C̄ ⊨ (A1 → Φ)."""
+    if n_max < 0:
+        raise ValueError(f"N_max must be >= 0, got {n_max}")
+    return theorem1(p_t, p_f) ** n_max
+
+
+# --- Clopper–Pearson -------------------------------------------------------------------------
+
+def _betacf(a: float, b: float, x: float) -> float:
+    """Continued fraction of the incomplete beta function (modified Lentz)."""
+    tiny, eps = 1e-300, 1e-15
+    qab, qap, qam = a + b, a + 1.0, a - 1.0
+    c, d = 1.0, 1.0 - qab * x / qap
+    d = 1.0 / (d if abs(d) > tiny else tiny)
+    h = d
+    for m in range(1, 10_000):   # converges in O(sqrt(max(a, b))) terms
+        m2 = 2 * m
+        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
+        d = 1.0 + aa * d
+        d = 1.0 / (d if abs(d) > tiny else tiny)
+        c = 1.0 + aa / c if abs(1.0 + aa / c) > tiny else tiny
+        h *= d * c
+        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
+        d = 1.0 + aa * d
+        d = 1.0 / (d if abs(d) > tiny else tiny)
+        c = 1.0 + aa / c if abs(1.0 + aa / c) > tiny else tiny
+        dl = d * c
+        h *= dl
+        if abs(dl - 1.0) < eps:
+            return h
+    raise ArithmeticError(f"incomplete beta did not converge for a={a}, b={b}, x={x}")
+
+
+def betainc(a: float, b: float, x: float) -> float:
+    """The regularized incomplete beta function I_x(a, b)."""
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    ln = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    if x < (a + 1.0) / (a + b + 2.0):
+        return math.exp(ln) * _betacf(a, b, x) / a
+    return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
+
+
+def clopper_pearson_lower(k: int, n: int, confidence: float = 0.95) -> float:
+    """One-sided Clopper–Pearson lower bound: the p_L with P[X ≥ k | n, p_L] = 1 - confidence,
+    so that p ≥ p_L holds with the stated confidence. 0 when k = 0; α^(1/n) when k = n."""
+    if not (0 <= k <= n) or n == 0:
+        raise ValueError(f"need 0 <= k <= n and n > 0, got k={k}, n={n}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if k == 0:
+        return 0.0
+    alpha = 1.0 - confidence
+    if k == n:
+        return float(alpha ** (1.0 / n))
+    lo, hi = 0.0, k / n     # P[X >= k | p] = I_p(k, n - k + 1) increases with p
+    for _ in range(200):
+        mid = (lo + hi) / 2.0
+        if betainc(k, n - k + 1, mid) < alpha:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-13:
+            break
+    return lo
+
+
+# --- calibration files -----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Counts:
+    p_t: float
+    p_f: float
+    n_pred_true: int
+    n_correct_true: int
+    n_pred_false: int
+    n_correct_false: int
+    n_uncertain: int
+    n_samples: int
+
+    def lower(self, confidence: float) -> tuple[float, float]:
+        """Clopper–Pearson lower bounds on p_t and p_f from the counts."""
+        lt = clopper_pearson_lower(self.n_correct_true, self.n_pred_true, confidence) if self.n_pred_true else 0.0
+        lf = clopper_pearson_lower(self.n_correct_false, self.n_pred_false, confidence) if self.n_pred_false else 0.0
+        return lt, lf
+
+
+@dataclass(frozen=True)
+class Calibration:
+    path: Path
+    backend: str
+    t: float
+    f: float
+    confidence: float
+    total: Counts
+    p_t_lower_file: float
+    p_f_lower_file: float
+    per_prop: dict[str, Counts] = field(default_factory=dict)
+
+    @property
+    def p_t(self) -> float:
+        return self.total.p_t
+
+    @property
+    def p_f(self) -> float:
+        return self.total.p_f
+
+
+_INTS = ("n_pred_true", "n_correct_true", "n_pred_false", "n_correct_false", "n_uncertain", "n_samples")
+
+
+def _fail(path: Path, text: str, key: str, why: str) -> CalibrationError:
+    for i, line in enumerate(text.splitlines(), 1):
+        if f'"{key}"' in line:
+            return CalibrationError(f"{path}:{i}: {why}\n    {i} | {line.strip()}")
+    return CalibrationError(f"{path}: {why}")
+
+
+def _counts(path: Path, text: str, d: Any, where: str) -> Counts:
+    if not isinstance(d, dict):
+        raise _fail(path, text, where, f"{where} must be an object, got {d!r}")
+    for k in ("p_t", "p_f"):
+        v = d.get(k)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+            raise _fail(path, text, k, f"{where}: {k} must be a number in [0, 1], got {v!r}")
+    for k in _INTS:
+        v = d.get(k)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise _fail(path, text, k, f"{where}: {k} must be a count (integer >= 0), got {v!r}")
+    c = Counts(float(d["p_t"]), float(d["p_f"]), *(int(d[k]) for k in _INTS))
+    if c.n_correct_true > c.n_pred_true or c.n_correct_false > c.n_pred_false:
+        raise _fail(path, text, "n_correct_true", f"{where}: more correct than predicted ({c})")
+    if c.n_pred_true + c.n_pred_false + c.n_uncertain > c.n_samples:
+        raise _fail(path, text, "n_samples", f"{where}: predictions exceed n_samples ({c})")
+    return c
+
+
+def load_calibration(path: Path) -> Calibration:
+    try:
+        text = path.read_text(encoding="utf-8")
+        d = json.loads(text)
+    except OSError as e:
+        raise CalibrationError(f"cannot read {path}: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise CalibrationError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        got = d.get("format") if isinstance(d, dict) else type(d).__name__
+        raise _fail(path, text, "format", f"format must be {FORMAT!r}, got {got!r}")
+    for k in ("t", "f", "confidence", "p_t_lower", "p_f_lower"):
+        v = d.get(k)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+            raise _fail(path, text, k, f"{k} must be a number in [0, 1], got {v!r}")
+    if not 0.0 < float(d["confidence"]) < 1.0:
+        raise _fail(path, text, "confidence", f"confidence must be in (0, 1), got {d['confidence']!r}")
+    per = d.get("per_prop", {})
+    if not isinstance(per, dict):
+        raise _fail(path, text, "per_prop", f"per_prop must map prop names to counts, got {per!r}")
+    return Calibration(path, str(d.get("backend", "")), float(d["t"]), float(d["f"]), float(d["confidence"]),
+                       _counts(path, text, d, "calibration"), float(d["p_t_lower"]), float(d["p_f_lower"]),
+                       {str(k): _counts(path, text, v, f"per_prop[{k!r}]") for k, v in per.items()})
+
+
+# --- the guarantee of a verified controller --------------------------------------------------
+
+@dataclass(frozen=True)
+class ExactRow:
+    spec: str
+    horizon: int
+    evaluations: int         # at most this many certain evaluations in `horizon` steps
+    bound: float | None      # Theorem 2 with N = evaluations, where A1 → Φ is proved
+    probability: float
+    states: int
+    seconds: float
+    version: str
+
+
+@dataclass(frozen=True)
+class Guarantee:
+    calibration: str
+    backend: str
+    t: float
+    f: float
+    p_t: float
+    p_f: float
+    confidence: float
+    p_t_lower: float
+    p_f_lower: float
+    n_max: int
+    proved: bool                       # every spec with assume_a1 holds under A1 (the event ẽ)
+    per_prop: dict[str, tuple[float, float]]
+    exact: list[ExactRow]
+    note: str = ""
+
+    @property
+    def p_a1(self) -> float:
+        return theorem1(self.p_t, self.p_f)
+
+    @property
+    def p_phi(self) -> float:
+        return theorem2(self.p_t, self.p_f, self.n_max)
+
+    @property
+    def p_a1_lower(self) -> float:
+        return theorem1(self.p_t_lower, self.p_f_lower)
+
+    @property
+    def p_phi_lower(self) -> float:
+        return theorem2(self.p_t_lower, self.p_f_lower, self.n_max)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"calibration": self.calibration, "backend": self.backend, "t": self.t, "f": self.f,
+                "p_t": self.p_t, "p_f": self.p_f, "n_max": self.n_max, "proved": self.proved,
+                "theorem1_p_a1": self.p_a1, "theorem2_p_phi": self.p_phi if self.proved else None,
+                "confidence": self.confidence, "p_t_lower": self.p_t_lower, "p_f_lower": self.p_f_lower,
+                "p_a1_lower": self.p_a1_lower, "p_phi_lower": self.p_phi_lower if self.proved else None,
+                "per_prop": {k: {"p_t": a, "p_f": b, "min": min(a, b)} for k, (a, b) in self.per_prop.items()},
+                "exact": [{"spec": r.spec, "horizon_steps": r.horizon, "evaluations": r.evaluations,
+                           "theorem2_bound": r.bound, "probability": r.probability, "mdp_states": r.states,
+                           "seconds": round(r.seconds, 4), "checker": r.version} for r in self.exact],
+                **({"note": self.note} if self.note else {})}
+
+    def _lines(self) -> list[str]:
+        ok = self.proved
+        L = [f"Calibration `{self.calibration}` (backend {self.backend}): t = {self.t}, f = {self.f}, "
+             f"p_t = {self.p_t:.4f}, p_f = {self.p_f:.4f}.",
+             f"Theorem 1: P[A1] >= min(p_t, p_f) = {self.p_a1:.4f} per certain evaluation.",
+             (f"Theorem 2: P[Phi] >= min(p_t, p_f)^N_max = {self.p_a1:.4f}^{self.n_max} = {self.p_phi:.4g}."
+              if ok else "Theorem 2: does not apply (A1 -> Phi is not proved for every spec)."),
+             f"Clopper-Pearson (one-sided, {self.confidence:.0%} confidence): p_t >= {self.p_t_lower:.4f}, "
+             f"p_f >= {self.p_f_lower:.4f}, so P[A1] >= {self.p_a1_lower:.4f}"
+             + (f" and P[Phi] >= {self.p_phi_lower:.4g}." if ok else ".")]
+        if self.per_prop:
+            worst = min(self.per_prop.items(), key=lambda kv: min(kv[1]))
+            L.append("Per proposition min(p_t, p_f): " + ", ".join(f"{k} {min(v):.4f}" for k, v in self.per_prop.items())
+                     + f" (worst: {worst[0]}).")
+        if self.note:
+            L.append(self.note)
+        return L
+
+    def markdown(self) -> str:
+        L = ["### Probabilistic guarantee", ""] + [f"- {x}" for x in self._lines()]
+        if self.exact:
+            L += ["", "Exact probability by stormpy (perception errs at the calibrated rates, everything else "
+                  "adversarial), beside Theorem 2's bound for the same number of evaluations:", "",
+                  "| spec | horizon (steps) | evaluations N | Theorem 2 bound | exact P (stormpy) | MDP states |",
+                  "|---|---|---|---|---|---|"]
+            for r in self.exact:
+                b = "n/a" if r.bound is None else f"{r.bound:.4g}"
+                L.append(f"| {r.spec} | {r.horizon} | {r.evaluations} | {b} | {r.probability:.6g} | {r.states} |")
+        return "\n".join(L)
+
+    def text(self) -> str:
+        L = ["  guarantee:"] + [f"    {x}" for x in self._lines()]
+        for r in self.exact:
+            b = "n/a" if r.bound is None else f"{r.bound:.4g}"
+            L.append(f"    exact (stormpy) {r.spec}: P = {r.probability:.6g} over {r.horizon} steps "
+                     f"(Theorem 2 bound for N = {r.evaluations}: {b})")
+        return "\n".join(L)
+
+
+def rates(cal: Calibration, props: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+    """p_t and p_f per prop: the prop's own where the file has it, else the overall ones."""
+    pt = {x: cal.per_prop[x].p_t if x in cal.per_prop else cal.p_t for x in props}
+    pf = {x: cal.per_prop[x].p_f if x in cal.per_prop else cal.p_f for x in props}
+    return pt, pf
+
+
+def compute(task: "Task", controller: "Controller", system: "System", cal: Calibration,
+            specs: "list[SpecResult]", *, horizon: int | None = None) -> Guarantee:
+    """The guarantee for a checked controller. The exact probability is computed for every
+    safety spec over `horizon` steps (default: as many as N_max evaluations allow)."""
+    from .verify import ltl, storm
+    lo_t, lo_f = cal.total.lower(cal.confidence)
+    note = ""
+    if abs(lo_t - cal.p_t_lower_file) > 1e-4 or abs(lo_f - cal.p_f_lower_file) > 1e-4:
+        note = (f"The file's p_t_lower = {cal.p_t_lower_file:.4f}, p_f_lower = {cal.p_f_lower_file:.4f} differ from "
+                f"the one-sided Clopper-Pearson bounds recomputed from its counts; the recomputed ones are used.")
+    proved = all(s.under_a1.holds for s in specs if s.assume_a1)
+    width = max([len(controller.relevant(q)) for q in range(len(controller.states))] + [1])
+    h = horizon if horizon is not None else max(1, task.n_max // width)
+    pt, pf = rates(cal, list(controller.props))
+    names = list(controller.props) + list(controller.actions)
+    exact = []
+    for s in specs:
+        psi = ltl.invariant_body(ltl.parse(s.formula, names))
+        if psi is None:
+            continue
+        r = storm.exact_safety(system, controller, psi, h, pt, pf)
+        n_eval = h * width
+        worst = min([min(pt[x], pf[x]) for x in controller.props] + [1.0])
+        bound = worst ** n_eval if s.under_a1.holds else None
+        exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version))
+    per = {k: (v.p_t, v.p_f) for k, v in cal.per_prop.items()}
+    return Guarantee(str(cal.path), cal.backend, cal.t, cal.f, cal.p_t, cal.p_f, cal.confidence, lo_t, lo_f,
+                     task.n_max, proved, per, exact, note)

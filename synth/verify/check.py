@@ -1,0 +1,108 @@
+"""verify_task: every spec of a task, under A1 and without A1, by Spin (DESIGN.md section 6),
+with pure safety specs cross-checked by the explicit-state checker, dead ends reported, and the
+probability guarantee (section 7) when a calibration file exists.
+
+What is checked for a spec Φ in each mode (A1: perception right wherever certain; noA1: any
+observation):
+- Φ = G ψ with ψ a condition on one step: every reachable step's letter satisfies ψ, on every
+  path, including paths that end in a dead end (Spin assertions, -DSAFETY -DBFS; the explicit
+  checker agrees or the run fails with CheckerError).
+- any other Φ: (assumptions ∧ fairness) → Φ over the infinite runs (Spin `ltl`, pan -a), where
+  fairness is "perception is certain infinitely often": G F certain, and for every assumption
+  G F ψ also G F (ψ ∧ certain) (a step is certain when it is not UNC).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import CheckerError
+from ..fsa import Controller
+from ..task import Task
+from . import explicit, ltl, spin
+from .model import System, load_model
+from .product import Counterexample, Mode, make_product
+from .result import CheckResult, SpecResult, Verification
+
+MODES: tuple[Mode, ...] = ("A1", "noA1")
+CERTAIN = "__certain"
+EXPLICIT_CAP = 200_000          # cross-check safety with the explicit checker below this many states
+
+
+def fairness(assumptions: list[ltl.Ltl]) -> ltl.Ltl:
+    """The antecedent of a liveness check: the assumptions, G F certain, and G F (ψ ∧ certain)
+    for each assumption G F ψ. Written without its redundant conjuncts (G F (ψ ∧ certain)
+    implies both G F ψ and G F certain), because Spin's LTL translation time grows fast with
+    the formula."""
+    cert = ltl.Atom(CERTAIN)
+    parts: list[ltl.Ltl] = []
+    for a in assumptions:
+        body = ltl.gf_body(a)
+        parts.append(a if body is None else ltl.Un("G", ltl.Un("F", ltl.Bin("&", body, cert))))
+    if not any(ltl.gf_body(a) is not None for a in assumptions):
+        parts.append(ltl.Un("G", ltl.Un("F", cert)))
+    return ltl.conj(*parts)
+
+
+def check_spec(system: System, controller: Controller, name: str, text: str, assume_a1: bool,
+               assumptions: list[str], *, max_depth: int = spin.DEFAULT_DEPTH,
+               cross_check: bool = True) -> SpecResult:
+    names = list(controller.props) + list(controller.actions)
+    f = ltl.parse(text, names)
+    psi = ltl.invariant_body(f)
+    assume = [ltl.parse(a, names) for a in assumptions]
+    checks: dict[str, CheckResult] = {}
+    for mode in MODES:
+        if psi is not None:
+            p = make_product(system, controller, mode, ltl.atoms(psi))
+            r = spin.check(p, "safety", invariant=psi, max_depth=max_depth)
+            note = ""
+            if cross_check:
+                try:
+                    e = explicit.search(p, psi, max_states=EXPLICIT_CAP)
+                except CheckerError:
+                    note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+                else:
+                    if e.holds != r.holds or (e.counterexample and r.counterexample and
+                                              len(e.counterexample.steps) != len(r.counterexample.steps)):
+                        raise CheckerError(f"spec {name!r} ({mode}): Spin says holds={r.holds}, the explicit "
+                                           f"checker holds={e.holds}; the result is not trusted")
+                    note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+            checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                                       ltl.to_str(f), "safety (assertions, BFS)", r.counterexample, note)
+        else:
+            full = ltl.Bin("->", fairness(assume), f)
+            atoms = ltl.atoms(full) - {CERTAIN}
+            p = make_product(system, controller, mode, atoms)
+            r = spin.check(p, "ltl", formula=full, max_depth=max_depth)
+            checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                                       ltl.to_str(full).replace(CERTAIN, "certain"),
+                                       "ltl (acceptance cycles, nested DFS)", r.counterexample, "")
+    return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
+
+
+def check_dead_ends(system: System, controller: Controller, mode: Mode) -> CheckResult:
+    p = make_product(system, controller, mode, set())
+    r = spin.check(p, "dead")
+    cex: Counterexample | None = r.counterexample
+    return CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                       "no step takes an action the model cannot take", "dead ends (assertions, BFS)", cex, "")
+
+
+def verify_task(task: Task, controller: Controller, *, calibration: Path | None) -> Verification:
+    """Check every spec of the task under A1 and without A1; the guarantee from `calibration`
+    (calibration.json) when that file exists."""
+    t0 = time.perf_counter()
+    if list(controller.props) != task.prop_names:
+        raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
+    system = load_model(task.model, task.prop_names, list(controller.actions))
+    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
+    dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
+    guarantee = None
+    if calibration is not None and Path(calibration).is_file():
+        from .. import guarantee as g
+        guarantee = g.compute(task, controller, system, g.load_calibration(Path(calibration)), specs)
+    return Verification(task.name, controller.digest(), str(task.model), specs, dead, guarantee,
+                        time.perf_counter() - t0)

@@ -1,0 +1,142 @@
+"""The independent second checker: explicit-state breadth-first reachability over M ⊗ C̄, in
+plain Python, for safety specs `G ψ` (ψ a condition on one letter) and for dead ends.
+
+It reads the same `System` and `Controller` as the Promela generator but shares no code with it
+or with Spin: the differential test (tests/test_verify_differential.py) compares the two on
+random controllers and models. Breadth-first order makes the first violation found a shortest
+one, as Spin's -DBFS does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable, Iterator
+
+from .. import logic
+from . import ltl
+from .product import OBS, Counterexample, Product, Step
+
+Node = tuple[tuple[int, ...], int]          # (model state, controller state) before a step
+
+
+@dataclass
+class Outcome:
+    holds: bool
+    states: int                              # distinct (model, controller) states reached
+    seconds: float
+    counterexample: Counterexample | None
+
+
+@dataclass(frozen=True)
+class _Move:
+    free: tuple[int, ...]
+    obs: tuple[tuple[str, int], ...]
+    kind: str
+    edge: int | None
+    first: bool
+    action: str
+    q_to: int
+
+
+def _moves(p: Product, s: tuple[int, ...], q: int) -> Iterator[_Move]:
+    """Every way one step can go from (s, q), before M moves."""
+    c = p.controller
+    lab = p.system.label(s)
+    rel = p.relevant(q)
+    guards = p.guards(q)
+    edges = c.out(q)
+    for free in itertools.product((0, 1), repeat=len(p.tracked)):
+        truth = dict(lab)
+        truth.update(zip(p.tracked, (bool(v) for v in free)))
+        options: list[tuple[int, ...]] = []
+        for x in rel:
+            if p.a1 and x in truth:
+                options.append((1 if truth[x] else 0, 2))
+            else:
+                options.append((0, 1, 2))
+        for obs in itertools.product(*options):
+            o = tuple(zip(rel, obs))
+            if any(v == 2 for v in obs):
+                yield _Move(free, o, "UNC", None, True, "noop", q)
+                continue
+            val = {x: v == 1 for x, v in o}
+            enabled = [i for i, g in enumerate(guards) if logic.evaluate(g, val)]
+            if not enabled:
+                yield _Move(free, o, "blocked", None, True, "noop", q)
+            for i in enabled:
+                yield _Move(free, o, "take", i, i == enabled[0], edges[i].action, edges[i].dst)
+
+
+def _letter(p: Product, s: tuple[int, ...], m: _Move) -> Callable[[str], bool]:
+    lab = p.system.label(s)
+    lab.update(zip(p.tracked, (bool(v) for v in m.free)))
+    actions = set(p.controller.actions)
+
+    def value(name: str) -> bool:
+        if name in actions:
+            return name == m.action
+        return lab[name]
+    return value
+
+
+def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False,
+           max_states: int = 5_000_000) -> Outcome:
+    """Breadth-first search for a step whose letter breaks `invariant` (ψ of G ψ), or with
+    dead_ends for a step whose action M cannot take. Holds when none is reachable."""
+    t0 = time.perf_counter()
+    c = p.controller
+    parent: dict[Node, tuple[Node, _Move] | None] = {}
+    queue: deque[Node] = deque()
+    for s in p.system.initial_states():
+        n = (s, c.initial)
+        if n not in parent:
+            parent[n] = None
+            queue.append(n)
+    while queue:
+        node = queue.popleft()
+        s, q = node
+        for m in _moves(p, s, q):
+            if invariant is not None and not ltl.holds(invariant, _letter(p, s, m)):
+                return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, False))
+            succ = p.system.successors(s, m.action)
+            if not succ:
+                if dead_ends:
+                    return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, True))
+                continue
+            for s2 in succ:
+                n2 = (s2, m.q_to)
+                if n2 not in parent:
+                    parent[n2] = (node, m)
+                    queue.append(n2)
+                    if len(parent) > max_states:
+                        from ..errors import CheckerError
+                        raise CheckerError(f"explicit checker: more than {max_states} product states; use Spin")
+    return Outcome(True, len(parent), time.perf_counter() - t0, None)
+
+
+def _trace(p: Product, parent: dict[Node, tuple[Node, _Move] | None], last: Node, m: _Move,
+           dead: bool) -> Counterexample:
+    rows: list[tuple[Node, _Move]] = [(last, m)]
+    n = last
+    while True:
+        prev = parent[n]
+        if prev is None:
+            break
+        n, mv = prev
+        rows.append((n, mv))
+    rows.reverse()
+    c = p.controller
+    steps = []
+    for i, ((s, q), mv) in enumerate(rows):
+        label = p.system.label(s)
+        label.update(zip(p.tracked, (bool(v) for v in mv.free)))
+        note = ""
+        if dead and i == len(rows) - 1:
+            note = f"the model has no transition for {mv.action} in {p.system.describe(s)}"
+        steps.append(Step(i + 1, p.system.describe(s), label, {x: OBS[v] for x, v in mv.obs},
+                          c.states[q].name, c.states[mv.q_to].name, mv.kind, mv.action, mv.edge,
+                          mv.first, False, note))
+    return Counterexample(steps, dead_end=dead)

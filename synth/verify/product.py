@@ -1,0 +1,89 @@
+"""The product M ⊗ C̄ that both checkers explore (DESIGN.md sections 5 and 6), and its steps.
+
+One step from model state s and controller state q:
+1. the environment picks the values of the free props (task props the model does not label);
+2. perception yields an observation o of every prop in R(q): under A1 each is the true value
+   (label or free pick) or U; without A1 each is any of T, F, U;
+3. the controller: UNC (stay, noop) if some prop of R(q) is U; otherwise it may take *any* edge
+   whose guard holds (not only the first, so the proof covers every priority order); blocked
+   (stay, noop) when none holds;
+4. the trace letter of the step is L(s) ∪ free picks ∪ {a};
+5. M moves s → s' on a; if M has no transition for a in s, the path ends there (a dead end).
+
+Free props that no checked formula names are not stored (their value reaches the controller
+only through o, and o of an unstored free prop ranges over T, F, U in both modes, which is what
+"o agrees with some pick, or is U" allows).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from .. import logic
+from ..fsa import Controller
+from .model import System
+
+Mode = Literal["A1", "noA1"]
+OBS = "FTU"   # wire values 0 F, 1 T, 2 U (synth.semantics.Tri)
+
+
+@dataclass(frozen=True)
+class Product:
+    system: System
+    controller: Controller
+    mode: Mode
+    free: tuple[str, ...]        # task props the model does not label
+    tracked: tuple[str, ...]     # the free props whose pick is part of the letter
+
+    @property
+    def a1(self) -> bool:
+        return self.mode == "A1"
+
+    def relevant(self, q: int) -> list[str]:
+        return self.controller.relevant(q)
+
+    def guards(self, q: int) -> list[logic.Formula]:
+        return [e.formula(self.controller.props) for e in self.controller.out(q)]
+
+
+def make_product(system: System, controller: Controller, mode: Mode, names: set[str]) -> Product:
+    """The product for checking a formula whose atoms are `names`."""
+    missing = set(system.props) - set(controller.props)
+    if missing:
+        from ..errors import ModelError
+        raise ModelError(f"model {system.name!r} labels props the controller does not have: {sorted(missing)}")
+    free = tuple(p for p in controller.props if p not in system.props)
+    return Product(system, controller, mode, free, tuple(p for p in free if p in names))
+
+
+@dataclass(frozen=True)
+class Step:
+    """One row of a counterexample table."""
+
+    index: int                      # 1-based
+    model_state: str                # name (explicit) or true vars (factored)
+    label: dict[str, bool]          # model label plus tracked free picks
+    obs: dict[str, str]             # R(q) -> "T" | "F" | "U"
+    q_from: str
+    q_to: str
+    kind: str                       # "take", "UNC", "blocked"
+    action: str
+    edge: int | None = None         # index within q_from's edges
+    first_enabled: bool = True      # False: a lower-priority edge (the executor would not)
+    loop_start: bool = False        # liveness: the cycle repeats from here
+    note: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return {"step": self.index, "model_state": self.model_state, "label": self.label,
+                "observed": self.obs, "state_from": self.q_from, "state_to": self.q_to,
+                "kind": self.kind, "action": self.action, "edge": self.edge,
+                "first_enabled": self.first_enabled, "loop_start": self.loop_start,
+                **({"note": self.note} if self.note else {})}
+
+
+@dataclass
+class Counterexample:
+    steps: list[Step] = field(default_factory=list)
+    dead_end: bool = False           # the last step's action is impossible in its model state
+    lasso: bool = False              # an infinite run: steps from the loop_start row repeat
