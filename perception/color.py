@@ -20,6 +20,8 @@ from .frames import Image
 from .scenes import COLORS, REF_H, REF_W, ColorRule, Scene
 
 Mask = npt.NDArray[np.uint8]
+SOLID_LO, SOLID_HI = 0.6, 0.9   # solidity ramp of "centered" rules: <= 0.6 halves the score, >= 0.9 full
+HIDDEN_SCORE = 0.5              # the most a glare spot that could hide an object scores
 
 
 def color_mask(hsv: Image, color: str) -> Mask:
@@ -29,6 +31,12 @@ def color_mask(hsv: Image, color: str) -> Mask:
     for r in ranges[1:]:
         m = cv2.bitwise_or(m, cv2.inRange(hsv, np.array(r.lo, np.uint8), np.array(r.hi, np.uint8)))
     return m
+
+
+def px_area(contour: npt.NDArray[np.int32]) -> float:
+    """Pixels a filled contour covers: its polygon area plus half its perimeter (the polygon runs
+    through pixel centres), plus one; exact for axis-aligned rectangles."""
+    return float(cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True) + 1.0)
 
 
 def roi_px(rule: ColorRule, w: int, h: int) -> tuple[int, int, int, int]:
@@ -44,17 +52,48 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
         m = cv2.bitwise_or(m, masks[c][y0:y1, x0:x1])
     scale = (w * h) / float(REF_W * REF_H)
     full, min_px = rule.full_px * scale, rule.min_px * scale
-    n, _, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    cnts, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     best, dets = 0.0, []
-    for i in range(1, n):  # label 0 is the background; n <= ROI pixels
-        area = float(stats[i, cv2.CC_STAT_AREA])
+    cx, cy = w / 2.0 - x0, h / 2.0 - y0     # the optical axis, in ROI coordinates
+    for c in cnts:  # one outer contour per blob; at most (ROI pixels / 2) of them
+        area = px_area(c)
         if area < min_px:
             continue
-        s = min(1.0, area / full)
-        bx, by, bw, bh = (int(v) for v in stats[i, :4])
+        bx, by, bw, bh = cv2.boundingRect(c)
+        if rule.kind == "area":
+            s = min(1.0, area / full)
+        else:
+            mo = cv2.moments(c)
+            mx, my = (mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]) if mo["m00"] > 0 else (bx + bw / 2, by + bh / 2)
+            r = float(np.hypot(mx - cx, my - cy)) / np.sqrt(area)
+            s_pos = min(1.0, max(0.0, (rule.r_hi - r) / (rule.r_hi - rule.r_lo)))
+            if s_pos <= 0.0:
+                continue
+            filled = np.zeros((bh, bw), np.uint8)
+            cv2.drawContours(filled, [c - np.array([bx, by], np.int32)], -1, 255, -1)
+            pix = float(cv2.countNonZero(cv2.bitwise_and(filled, m[by:by + bh, bx:bx + bw])))
+            solidity = min(1.0, pix / px_area(cv2.convexHull(c)))   # holes (glare) and bites lower it
+            s = s_pos * (0.5 + 0.5 * min(1.0, max(0.0, (solidity - SOLID_LO) / (SOLID_HI - SOLID_LO))))
+        s = float(s)
         dets.append(Detection(prop, rule.label or prop, (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh), s))
         best = max(best, s)
+    if best < HIDDEN_SCORE and "glare" in masks:
+        # nothing seen, but a glare spot could hide an object: at most HIDDEN_SCORE (uncertain)
+        g = masks["glare"][y0:y1, x0:x1]
+        if rule.kind == "area":
+            hidden = float(cv2.countNonZero(g)) / full
+        else:
+            r = max(2, int(0.04 * h))
+            c = g[max(0, int(cy) - r):int(cy) + r, max(0, int(cx) - r):int(cx) + r]
+            hidden = 2.0 * cv2.countNonZero(c) / max(1, c.size)
+        best = max(best, HIDDEN_SCORE * min(1.0, hidden))
     return best, dets
+
+
+def glare_mask(hsv: Image) -> Mask:
+    """Specular highlights: nearly white (value >= 245, saturation <= 50)."""
+    m: Mask = cv2.inRange(hsv, np.array((0, 0, 245), np.uint8), np.array((179, 50, 255), np.uint8))
+    return m
 
 
 class ColorBackend(Backend):
@@ -72,6 +111,7 @@ class ColorBackend(Backend):
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         needed = {c for p in props for c in self.scene.rules[p].colors}
         masks = {c: color_mask(hsv, c) for c in needed}
+        masks["glare"] = glare_mask(hsv)
         scores: dict[str, float] = {}
         dets: list[Detection] = []
         for p in props:

@@ -41,16 +41,27 @@ COLORS: dict[str, tuple[HsvRange, ...]] = {
 
 @dataclass(frozen=True)
 class ColorRule:
-    """Score of one prop: area of the largest blob of the rule's colours inside roi, divided by
-    full_px (the area of one fully visible object at 320x240), clipped to [0, 1]. Blobs smaller
-    than min_px are noise and ignored. A fully visible object scores 1; a partly occluded or
-    glare-washed one scores its visible fraction, which Algorithm 1 turns into U."""
+    """How the color backend scores one prop from the blobs of the rule's colours inside roi
+    (blobs smaller than min_px at 320x240 are noise and ignored).
+
+    kind "area" (an object somewhere in the ROI, at a known distance): the largest blob's area
+    over full_px, the area of one fully visible object at 320x240, clipped to [0, 1]. A fully
+    visible object scores 1; a partly occluded or glare-washed one its visible fraction.
+
+    kind "centered" (an object under the camera's optical axis, at an unknown distance): for
+    the blob nearest the image centre, r = distance of its centroid from the centre over its
+    side (sqrt of its area), so the score does not depend on the distance; score 1 for
+    r <= r_lo, 0 for r >= r_hi, linear between; times the blob's solidity ramp (area over its
+    convex hull's: a glare spot or occluder biting into the block lowers it)."""
 
     colors: tuple[str, ...]
     roi: Box
     full_px: float
     min_px: float = 12.0
     label: str = ""
+    kind: str = "area"
+    r_lo: float = 0.3
+    r_hi: float = 0.7
 
     def __post_init__(self) -> None:
         for c in self.colors:
@@ -59,6 +70,8 @@ class ColorRule:
         x0, y0, x1, y1 = self.roi
         if not (0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1):
             raise SceneError(f"roi {self.roi!r} is not a box inside [0, 1]^2")
+        if self.kind not in ("area", "centered") or not 0 <= self.r_lo < self.r_hi:
+            raise SceneError(f"rule kind {self.kind!r} (r_lo {self.r_lo}, r_hi {self.r_hi}) is not area or centered with r_lo < r_hi")
         if self.full_px <= 0 or self.min_px < 0:
             raise SceneError(f"full_px must be > 0 and min_px >= 0, got {self.full_px}, {self.min_px}")
 
@@ -101,9 +114,11 @@ class Scene:
 # red_blocks (sim/models/red_blocks.xml): the overhead camera at z = 1.45 looks down (fovy 50,
 # focal 257 px at 320x240) on the table top (z = 0.40, 0.70 m x 0.90 m): the table spans about
 # x 50..270, y 34..206 px, a 4 cm block about 10 x 10 px. Bin B lies right of the table, at the
-# frame's edge, outside the ROI. The wrist camera looks down through the open gripper.
+# frame's edge, outside the ROI. The wrist camera (fovy 60, focal 208 px) looks down along the
+# tool axis from 0.09 to 0.28 m above a targeted block's top: the block is 30..90 px wide, and
+# the sim's truth block_targeted means "within 2 cm (half a block) horizontally", i.e. r <= 0.5.
 TABLE_ROI: Box = (0.156, 0.142, 0.844, 0.858)
-WRIST_ROI: Box = (0.25, 0.2, 0.75, 0.8)
+WRIST_ROI: Box = (0.0, 0.0, 1.0, 1.0)
 RED_BLOCKS = Scene(
     name="red_blocks",
     cameras={"overhead": Camera("VF_CAM_OVERHEAD"), "wrist": Camera("VF_CAM_WRIST")},
@@ -111,9 +126,9 @@ RED_BLOCKS = Scene(
                "block_red": "wrist", "block_yellow": "wrist"},
     rules={
         "block_on_table": ColorRule(("red", "yellow"), TABLE_ROI, full_px=100.0, min_px=8.0, label="block"),
-        "block_targeted": ColorRule(("red", "yellow"), WRIST_ROI, full_px=3600.0, min_px=40.0, label="block"),
-        "block_red": ColorRule(("red",), WRIST_ROI, full_px=3600.0, min_px=40.0, label="red"),
-        "block_yellow": ColorRule(("yellow",), WRIST_ROI, full_px=3600.0, min_px=40.0, label="yellow"),
+        "block_targeted": ColorRule(("red", "yellow"), WRIST_ROI, full_px=900.0, min_px=300.0, label="block", kind="centered"),
+        "block_red": ColorRule(("red",), WRIST_ROI, full_px=900.0, min_px=300.0, label="red", kind="centered"),
+        "block_yellow": ColorRule(("yellow",), WRIST_ROI, full_px=900.0, min_px=300.0, label="yellow", kind="centered"),
     },
 )
 
