@@ -95,4 +95,6 @@ def test_uncertain_frames_give_u(frames: dict[str, np.ndarray]) -> None:
     p.on_image("VF_CAM_OVERHEAD", image(occluded, 1_000_000, 1), now=0.0)
     got = p.on_image("VF_CAM_WRIST", image(glare, 1_000_000, 1), now=0.0)
     assert got is not None
-    assert got.values == [2, 2, 2, 0], got.scores    # half-hidden block, washed-out red: U; yellow: F
+    # half-hidden block on the table: U; a glare spot on the optical axis hides the targeted
+    # block's colour, so targeted, red and yellow are all U
+    assert got.values == [2, 2, 2, 2], got.scores
