@@ -1,0 +1,75 @@
+// The arm's firmware: the command protocol (DESIGN.md section 9), independent of the transport.
+// A transport (LCM: lcm_io.c; SocketCAN later; the script mode) decodes a command into vfFwCmd,
+// hands it to vf_fwCommand, and registers a sink that encodes and sends every vfFwStatus.
+//
+// Protocol:
+//   - seq must be greater than the last accepted seq, else FAILED E_BAD_SEQ
+//   - a command while another runs: FAILED E_BUSY (the running one goes on)
+//   - name unknown to the scene, or action id not the scene's id for that name: FAILED
+//     E_UNKNOWN_ACTION
+//   - refused commands are never executed and do not advance the accepted seq
+//   - an accepted command: BUSY, then DONE or FAILED (E_PRECONDITION, E_MOTION) for its seq;
+//     no DONE within timeout_ms of sim time (when > 0): FAILED E_MOTION "timeout"
+
+#ifndef VF_SIM_FIRMWARE_H_
+#define VF_SIM_FIRMWARE_H_
+
+#include <stdint.h>
+
+#include "vfsim.h"
+
+#define VF_FW_IDLE     0         // arm_status_t.IDLE
+#define VF_FW_BUSY     1         // arm_status_t.BUSY
+#define VF_FW_DONE     2         // arm_status_t.DONE
+#define VF_FW_FAILED   3         // arm_status_t.FAILED
+#define VF_FW_MAXSINK  4         // transports that receive status at once
+
+typedef struct {
+  int64_t seq;                   // command sequence number
+  int32_t action;                // action id
+  char    name[VF_NAMELEN];      // action name
+  int32_t timeout_ms;            // [ms of sim time], 0 = none
+} vfFwCmd;
+
+typedef struct {
+  int64_t utime;                 // sim time mapped to wall time [us]
+  double  time;                  // sim time [s]
+  int64_t seq;                   // seq of the command it answers
+  int8_t  state;                 // VF_FW_*
+  int32_t error;                 // arm_status_t E_* (0 none)
+  char    reason[VF_NAMELEN];    // for FAILED, NUL-terminated
+} vfFwStatus;
+
+typedef void (*vfFwSink)(const vfFwStatus* st, void* arg);
+
+typedef struct {
+  vfSim*   sim;                  // the simulated robot
+  int64_t  last_seq;             // highest accepted seq (0 none)
+  int      busy;                 // a command runs
+  int64_t  cur_seq;              // its seq
+  int      cur_action;           // its index in the scene's actions
+  double   t_start;              // its start [s of sim time]
+  int32_t  timeout_ms;           // its timeout
+  int      nsink;                // status sinks
+  vfFwSink sink[VF_FW_MAXSINK];
+  void*    sink_arg[VF_FW_MAXSINK];
+  vfFwStatus last;               // last status sent
+  int64_t  accepted, refused, done, failed;  // counters
+} vfFirmware;
+
+// Initialise the firmware of sim.
+void vf_fwInit(vfFirmware* fw, vfSim* sim);
+
+// Register a status sink; 0, or -1 when VF_FW_MAXSINK are registered.
+int vf_fwAddSink(vfFirmware* fw, vfFwSink sink, void* arg);
+
+// Handle one command (from any transport), answering through the sinks.
+void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd);
+
+// Advance the running action after each sim tick; reports DONE or FAILED when it ends.
+void vf_fwTick(vfFirmware* fw);
+
+// Name of a status state ("IDLE", "BUSY", "DONE", "FAILED").
+const char* vf_fwStateName(int state);
+
+#endif  // VF_SIM_FIRMWARE_H_

@@ -1,0 +1,192 @@
+// LCM transport (see lcm_io.h).
+
+#include <ctype.h>
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/select.h>
+
+#include <lcm/lcm.h>
+
+#include "lcm_io.h"
+#include "vf_arm_cmd_t.h"
+#include "vf_arm_status_t.h"
+#include "vf_image_t.h"
+#include "vf_sim_truth_t.h"
+
+struct vfLcm_ {
+  lcm_t*                   lcm;        // LCM instance
+  vf_arm_cmd_t_subscription_t* sub;    // VF_ARM_CMD subscription
+  vfFirmware*              fw;         // where commands go
+  int64_t                  published;  // messages published
+  int64_t                  errors;     // publish failures
+  int64_t                  status_seq; // (unused by arm_status_t; kept for logs)
+};
+
+// VF_ARM_CMD handler: decode into the transport-neutral command.
+static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_cmd_t* msg,
+                  void* arg) {
+  (void)rbuf;
+  (void)channel;
+  vfLcm* l = arg;
+  vfFwCmd cmd;
+  memset(&cmd, 0, sizeof(cmd));
+  cmd.seq = msg->seq;
+  cmd.action = msg->action;
+  snprintf(cmd.name, sizeof(cmd.name), "%s", msg->name ? msg->name : "");
+  cmd.timeout_ms = msg->timeout_ms;
+  vf_fwCommand(l->fw, &cmd);
+}
+
+// Status sink: encode and publish on VF_ARM_STATUS.
+static void onStatus(const vfFwStatus* st, void* arg) {
+  vfLcm* l = arg;
+  vf_arm_status_t msg;
+  memset(&msg, 0, sizeof(msg));
+  msg.utime = st->utime;
+  msg.seq = st->seq;
+  msg.state = st->state;
+  msg.error = st->error;
+  memcpy(msg.reason, st->reason, strnlen(st->reason, sizeof(msg.reason) - 1));
+  if (vf_arm_status_t_publish(l->lcm, "VF_ARM_STATUS", &msg) != 0) {
+    l->errors++;
+    fprintf(stderr, "vf-sim: publish VF_ARM_STATUS failed\n");
+  } else {
+    l->published++;
+  }
+}
+
+vfLcm* vf_lcmMake(const char* url, vfFirmware* fw, char* err, int err_sz) {
+  vfLcm* l = calloc(1, sizeof(vfLcm));
+  if (!l) {
+    snprintf(err, err_sz, "out of memory");
+    return NULL;
+  }
+  l->fw = fw;
+  l->lcm = lcm_create(url);
+  if (!l->lcm) {
+    snprintf(err, err_sz, "lcm_create(%s) failed", url);
+    free(l);
+    return NULL;
+  }
+  l->sub = vf_arm_cmd_t_subscribe(l->lcm, "VF_ARM_CMD", onCmd, l);
+  if (!l->sub) {
+    snprintf(err, err_sz, "subscribe VF_ARM_CMD failed");
+    vf_lcmFree(l);
+    return NULL;
+  }
+  if (vf_fwAddSink(fw, onStatus, l) != 0) {
+    snprintf(err, err_sz, "firmware has no room for another status sink");
+    vf_lcmFree(l);
+    return NULL;
+  }
+  return l;
+}
+
+void vf_lcmFree(vfLcm* l) {
+  if (!l) {
+    return;
+  }
+  if (l->sub && vf_arm_cmd_t_unsubscribe(l->lcm, l->sub) != 0) {
+    fprintf(stderr, "vf-sim: unsubscribe VF_ARM_CMD failed\n");
+  }
+  if (l->lcm) {
+    lcm_destroy(l->lcm);
+  }
+  free(l);
+}
+
+int vf_lcmHandle(vfLcm* l, double timeout) {
+  int fd = lcm_get_fileno(l->lcm);
+  if (fd < 0) {
+    return VF_ELCM;
+  }
+  int handled = 0;
+  double until = vf_monoS() + (timeout > 0 ? timeout : 0);
+  for (int k = 0; k < 10000; k++) {            // bounded: messages handled per call
+    double left = until - vf_monoS();
+    if (left < 0) {
+      left = 0;
+    }
+    fd_set fds;
+    FD_ZERO(&fds);
+    FD_SET(fd, &fds);
+    struct timeval tv = {(time_t)left, (suseconds_t)((left - (time_t)left) * 1e6)};
+    int r = select(fd + 1, &fds, NULL, NULL, &tv);
+    if (r < 0) {
+      if (errno == EINTR) {
+        return handled;                        // a signal: let the caller look at it
+      }
+      return VF_ELCM;
+    }
+    if (r == 0) {
+      return handled;
+    }
+    if (lcm_handle(l->lcm) != 0) {
+      return VF_ELCM;
+    }
+    handled++;
+  }
+  return handled;
+}
+
+int vf_lcmImage(vfLcm* l, const char* camera, int64_t utime, int64_t seq, int width, int height,
+                unsigned char* rgb) {
+  char channel[64] = "VF_CAM_";
+  size_t n = strlen(channel);
+  for (const char* c = camera; *c && n < sizeof(channel) - 1; c++) {
+    channel[n++] = (char)toupper((unsigned char)*c);
+  }
+  channel[n] = 0;
+  vf_image_t msg;
+  msg.utime = utime;
+  msg.seq = seq;
+  msg.width = width;
+  msg.height = height;
+  msg.format = VF_IMAGE_T_RGB8;
+  msg.size = width * height * 3;
+  msg.data = rgb;
+  if (vf_image_t_publish(l->lcm, channel, &msg) != 0) {
+    l->errors++;
+    return VF_ELCM;
+  }
+  l->published++;
+  return VF_OK;
+}
+
+int vf_lcmTruth(vfLcm* l, const vfSim* s, const vfTruth* t, int64_t seq) {
+  vf_sim_truth_t msg;
+  memset(&msg, 0, sizeof(msg));
+  msg.utime = vf_simUtime(s);
+  msg.seq = seq;
+  msg.schema = (int64_t)vf_schemaHash(s->scene);
+  msg.nprops = t->nprops;
+  memcpy(msg.value, t->value, sizeof(msg.value));
+  msg.red_on_table = t->red_on_table;
+  msg.yellow_on_table = t->yellow_on_table;
+  msg.red_in_bin = t->red_in_bin;
+  msg.yellow_in_bin = t->yellow_in_bin;
+  msg.added = t->added;
+  msg.targeted = t->targeted;
+  msg.nevents = t->nevents;
+  char event[VF_EVENTLEN];
+  snprintf(event, sizeof(event), "%s", t->event);
+  msg.event = event;
+  msg.sim_time = t->time;
+  msg.unsafe = t->unsafe;
+  if (vf_sim_truth_t_publish(l->lcm, "VF_SIM_TRUTH", &msg) != 0) {
+    l->errors++;
+    return VF_ELCM;
+  }
+  l->published++;
+  return VF_OK;
+}
+
+int64_t vf_lcmPublished(const vfLcm* l) {
+  return l->published;
+}
+
+int64_t vf_lcmErrors(const vfLcm* l) {
+  return l->errors;
+}

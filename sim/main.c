@@ -1,0 +1,775 @@
+// vf-sim: command line, and the four modes.
+//   run      the robot stand-in: LCM commands in, status, camera frames and truth out, paced
+//   script   commands from the command line through the same firmware, truth as JSON lines
+//   dataset  N labelled frames (PNG + labels.jsonl) with the visual variation, fast
+//   info     the scene's props, schema hash, actions and cameras as JSON
+// Exit status: 0 ok, 1 runtime failure, 2 bad usage, 70 MuJoCo error.
+
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "firmware.h"
+#include "lcm_io.h"
+#include "vfsim.h"
+
+static volatile sig_atomic_t g_stop = 0;   // set by SIGINT/SIGTERM: end the loop cleanly
+
+static void onSignal(int sig) {
+  (void)sig;
+  g_stop = 1;
+}
+
+static const char usage[] =
+  "usage: vf-sim [run|script|dataset|info] [options]\n"
+  "\n"
+  "modes:\n"
+  "  run       (default) the simulated robot on LCM: VF_ARM_CMD in; VF_ARM_STATUS,\n"
+  "            VF_CAM_<CAMERA> (image_t) and VF_SIM_TRUTH (sim_truth_t) out\n"
+  "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
+  "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
+  "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
+  "\n"
+  "options:\n"
+  "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
+  "  --seed N              seed of set-up, disturbance and variation (default 1)\n"
+  "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
+  "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
+  "  --variation on|off    visual variation: lights, colours, noise, blur, glare, occluders (off)\n"
+  "  --cameras LIST        comma-separated: overhead,wrist (red_blocks), street (cross_road);\n"
+  "                        'none' for no frames (default: all of the scene's cameras)\n"
+  "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
+  "  --fps F               frames per second of sim time, per camera (default 15)\n"
+  "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
+  "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
+  "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
+  "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
+  "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
+  "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
+  "script mode:\n"
+  "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
+  "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
+  "                        NAME#ID (explicit action id), wait:S (run S seconds)\n"
+  "  --truth-every S       also print truth every S seconds of sim time\n"
+  "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
+  "                        'frame' JSON line with the camera pose and projected objects\n"
+  "dataset mode:\n"
+  "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n";
+
+typedef struct {
+  vfOptions opt;                 // common options
+  char      mode[16];            // run | script | dataset | info
+  char      cmds[4096];          // script: steps
+  double    truth_every;         // script: [s], 0 = only after steps
+  char      frames[VF_PATHLEN];  // script: frame folder, "" none
+  int       n;                   // dataset: frames
+  char      out[VF_PATHLEN];     // dataset: folder
+} vfArgs;
+
+//---------------------------------- arguments -----------------------------------------------------
+
+static int parseOnOff(const char* v, int* out) {
+  if (!strcmp(v, "on") || !strcmp(v, "1") || !strcmp(v, "true")) {
+    *out = 1;
+    return 0;
+  }
+  if (!strcmp(v, "off") || !strcmp(v, "0") || !strcmp(v, "false")) {
+    *out = 0;
+    return 0;
+  }
+  return -1;
+}
+
+static int parseNum(const char* v, double lo, double hi, double* out) {
+  char* end;
+  errno = 0;
+  double x = strtod(v, &end);
+  if (errno || end == v || *end || !(x >= lo && x <= hi)) {
+    return -1;
+  }
+  *out = x;
+  return 0;
+}
+
+static int copyStr(char* dst, size_t n, const char* v) {
+  int r = snprintf(dst, n, "%s", v);
+  return r < 0 || (size_t)r >= n ? -1 : 0;
+}
+
+// Parse argv into a; 0, 1 (help printed), or -1 (message printed).
+static int parseArgs(int argc, char** argv, vfArgs* a) {
+  memset(a, 0, sizeof(*a));
+  vf_defaultOptions(&a->opt);
+  snprintf(a->mode, sizeof(a->mode), "run");
+  a->n = 100;
+  int i = 1;
+  if (argc > 1 && argv[1][0] != '-') {
+    if (copyStr(a->mode, sizeof(a->mode), argv[1]) || (strcmp(a->mode, "run") &&
+        strcmp(a->mode, "script") && strcmp(a->mode, "dataset") && strcmp(a->mode, "info"))) {
+      fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
+      return -1;
+    }
+    i = 2;
+  }
+  for (; i < argc; i++) {
+    const char* k = argv[i];
+    if (!strcmp(k, "--help") || !strcmp(k, "-h")) {
+      fputs(usage, stdout);
+      return 1;
+    }
+    if (i + 1 >= argc) {
+      fprintf(stderr, "vf-sim: %s needs a value (or is unknown)\n", k);
+      return -1;
+    }
+    const char* v = argv[++i];
+    double x = 0;
+    int bad = 0;
+    vfOptions* o = &a->opt;
+    if (!strcmp(k, "--scene")) {
+      bad = copyStr(o->scene, sizeof(o->scene), v) || !vf_findScene(v);
+    } else if (!strcmp(k, "--seed")) {
+      bad = parseNum(v, 0, 9007199254740992.0, &x);
+      o->seed = (uint64_t)x;
+    } else if (!strcmp(k, "--red")) {
+      bad = parseNum(v, 0, VF_MAXBLOCK, &x);
+      o->red = (int)x;
+    } else if (!strcmp(k, "--yellow")) {
+      bad = parseNum(v, 0, VF_MAXBLOCK, &x);
+      o->yellow = (int)x;
+    } else if (!strcmp(k, "--add-rate")) {
+      bad = parseNum(v, 0, 600, &o->add_rate);
+    } else if (!strcmp(k, "--variation")) {
+      bad = parseOnOff(v, &o->variation);
+    } else if (!strcmp(k, "--shadows")) {
+      bad = parseOnOff(v, &o->shadows);
+    } else if (!strcmp(k, "--cameras")) {
+      bad = copyStr(o->cameras, sizeof(o->cameras), v);
+    } else if (!strcmp(k, "--width")) {
+      bad = parseNum(v, 16, VF_MAXW, &x);
+      o->width = (int)x;
+    } else if (!strcmp(k, "--height")) {
+      bad = parseNum(v, 16, VF_MAXH, &x);
+      o->height = (int)x;
+    } else if (!strcmp(k, "--fps")) {
+      bad = parseNum(v, 0.1, 200, &o->fps);
+    } else if (!strcmp(k, "--realtime")) {
+      bad = parseNum(v, 0, 1000, &o->realtime);
+    } else if (!strcmp(k, "--duration")) {
+      bad = parseNum(v, 0, 1e7, &o->duration);
+    } else if (!strcmp(k, "--lcm-url")) {
+      bad = copyStr(o->lcm_url, sizeof(o->lcm_url), v);
+    } else if (!strcmp(k, "--gl")) {
+      bad = strcmp(v, "osmesa") && strcmp(v, "egl");
+      o->gl = !strcmp(v, "egl") ? VF_GL_EGL : VF_GL_OSMESA;
+    } else if (!strcmp(k, "--models")) {
+      bad = copyStr(o->models, sizeof(o->models), v);
+    } else if (!strcmp(k, "--cmds")) {
+      bad = copyStr(a->cmds, sizeof(a->cmds), v);
+    } else if (!strcmp(k, "--truth-every")) {
+      bad = parseNum(v, 0, 1e6, &a->truth_every);
+    } else if (!strcmp(k, "--frames")) {
+      bad = copyStr(a->frames, sizeof(a->frames), v);
+    } else if (!strcmp(k, "--n")) {
+      bad = parseNum(v, 1, 1e7, &x);
+      a->n = (int)x;
+    } else if (!strcmp(k, "--out")) {
+      bad = copyStr(a->out, sizeof(a->out), v);
+    } else {
+      fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
+      return -1;
+    }
+    if (bad) {
+      fprintf(stderr, "vf-sim: bad value for %s: '%s'\n", k, v);
+      return -1;
+    }
+  }
+  return 0;
+}
+
+// Resolve the camera list into ids; the count, or -1 (message printed).
+static int parseCameras(const vfSim* s, const char* list, int* cam, char names[][32]) {
+  const char* src = list[0] ? list : s->scene->cameras;
+  if (!strcmp(src, "none")) {
+    return 0;
+  }
+  char buf[128];
+  snprintf(buf, sizeof(buf), "%s", src);
+  int n = 0;
+  for (char* tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+    if (n == VF_MAXCAM) {
+      fprintf(stderr, "vf-sim: at most %d cameras\n", VF_MAXCAM);
+      return -1;
+    }
+    cam[n] = mj_name2id(s->m, mjOBJ_CAMERA, tok);
+    if (cam[n] < 0) {
+      fprintf(stderr, "vf-sim: scene %s has no camera '%s' (has: %s)\n", s->scene->name, tok,
+              s->scene->cameras);
+      return -1;
+    }
+    snprintf(names[n], 32, "%s", tok);
+    n++;
+  }
+  return n;
+}
+
+//---------------------------------- JSON output ---------------------------------------------------
+
+static void jsonStr(FILE* f, const char* str) {
+  fputc('"', f);
+  for (const unsigned char* c = (const unsigned char*)str; *c; c++) {
+    if (*c == '"' || *c == '\\') {
+      fprintf(f, "\\%c", *c);
+    } else if (*c < 0x20) {
+      fprintf(f, "\\u%04x", *c);
+    } else {
+      fputc(*c, f);
+    }
+  }
+  fputc('"', f);
+}
+
+static void jsonProps(FILE* f, const vfScene* sc, const vfTruth* t) {
+  fprintf(f, "\"props\": {");
+  for (int i = 0; i < sc->nprops; i++) {
+    fprintf(f, "%s\"%s\": %s", i ? ", " : "", sc->props[i], t->value[i] ? "true" : "false");
+  }
+  fprintf(f, "}, \"value\": [");
+  for (int i = 0; i < sc->nprops; i++) {
+    fprintf(f, "%s%d", i ? ", " : "", t->value[i]);
+  }
+  fprintf(f, "]");
+}
+
+static void jsonObjects(FILE* f, const vfObject* obj, int n, int boxes) {
+  fprintf(f, "\"objects\": [");
+  for (int i = 0; i < n; i++) {
+    const vfObject* o = obj + i;
+    fprintf(f, "%s{\"id\": %d, \"kind\": \"%s\", \"pos\": [%.5f, %.5f, %.5f]", i ? ", " : "",
+            o->id, o->kind, o->pos[0], o->pos[1], o->pos[2]);
+    if (boxes) {
+      int in = o->box[2] > o->box[0];
+      if (in) {
+        fprintf(f, ", \"box\": [%.1f, %.1f, %.1f, %.1f]", o->box[0], o->box[1], o->box[2], o->box[3]);
+      } else {
+        fprintf(f, ", \"box\": null");
+      }
+      fprintf(f, ", \"in_view\": %s, \"pixels\": %d, \"occluded\": %s, \"glare\": %s",
+              in ? "true" : "false", o->pixels, o->occluded ? "true" : "false",
+              o->glare ? "true" : "false");
+    }
+    fprintf(f, "}");
+  }
+  fprintf(f, "]");
+}
+
+static void jsonCamera(FILE* f, const vfSim* s, int cam, int w, int h) {
+  const mjtNum* p = s->d->cam_xpos + 3*cam;
+  const mjtNum* R = s->d->cam_xmat + 9*cam;
+  fprintf(f, "\"cam\": {\"pos\": [%.6f, %.6f, %.6f], \"mat\": [", p[0], p[1], p[2]);
+  for (int i = 0; i < 9; i++) {
+    fprintf(f, "%s%.6f", i ? ", " : "", R[i]);
+  }
+  fprintf(f, "], \"fovy\": %.3f, \"width\": %d, \"height\": %d}", s->m->cam_fovy[cam], w, h);
+}
+
+static void printTruth(vfSim* s) {
+  vfTruth t;
+  vf_simTruth(s, &t);
+  vfObject obj[VF_MAXOBJ];
+  int n = s->scene->objects(s, obj, VF_MAXOBJ);
+  printf("{\"type\": \"truth\", \"t\": %.3f, \"schema\": \"0x%016llx\", ", t.time,
+         (unsigned long long)vf_schemaHash(s->scene));
+  jsonProps(stdout, s->scene, &t);
+  printf(", \"red_on_table\": %d, \"yellow_on_table\": %d, \"red_in_bin\": %d, "
+         "\"yellow_in_bin\": %d, \"added\": %d, \"targeted\": %d, \"nevents\": %d, "
+         "\"unsafe\": %d, \"event\": ", t.red_on_table, t.yellow_on_table, t.red_in_bin,
+         t.yellow_in_bin, t.added, t.targeted, t.nevents, t.unsafe);
+  jsonStr(stdout, t.event);
+  printf(", ");
+  jsonObjects(stdout, obj, n, 0);
+  printf("}\n");
+  s->dirty = 0;
+}
+
+//---------------------------------- frames --------------------------------------------------------
+
+typedef struct {
+  int       ncam;                // cameras
+  int       cam[VF_MAXCAM];      // their ids
+  char      name[VF_MAXCAM][32]; // their names
+  vfRender* render;              // renderer, NULL without cameras
+  unsigned char* rgb;            // frame buffer (VF_MAXW x VF_MAXH x 3)
+  int*      seg;                 // segmentation buffer (VF_MAXW x VF_MAXH)
+  vfRng     vrng;                // variation stream
+} vfFrames;
+
+static int framesMake(vfFrames* fr, vfSim* s, int need_seg) {
+  memset(fr, 0, sizeof(*fr));
+  fr->ncam = parseCameras(s, s->opt.cameras, fr->cam, fr->name);
+  if (fr->ncam < 0) {
+    return VF_EARG;
+  }
+  vf_rngSeed(&fr->vrng, s->opt.seed, 2);
+  if (fr->ncam == 0) {
+    return VF_OK;
+  }
+  for (int i = 0; i < s->m->nlight; i++) {
+    s->m->light_castshadow[i] = (mjtByte)s->opt.shadows;
+  }
+  char err[256];
+  fr->render = vf_renderMake(s->m, s->opt.gl, s->opt.shadows, err, sizeof(err));
+  if (!fr->render) {
+    fprintf(stderr, "vf-sim: rendering (%s): %s\n", s->opt.gl == VF_GL_EGL ? "egl" : "osmesa", err);
+    return VF_EGL;
+  }
+  fr->rgb = malloc((size_t)VF_MAXW * VF_MAXH * 3);
+  fr->seg = need_seg ? malloc((size_t)VF_MAXW * VF_MAXH * sizeof(int)) : NULL;
+  if (!fr->rgb || (need_seg && !fr->seg)) {
+    fprintf(stderr, "vf-sim: out of memory\n");
+    return VF_EGL;
+  }
+  return VF_OK;
+}
+
+static void framesFree(vfFrames* fr) {
+  vf_renderFree(fr->render);
+  free(fr->rgb);
+  free(fr->seg);
+  memset(fr, 0, sizeof(*fr));
+}
+
+// Render camera k with labels into fr->rgb and obj; the number of objects, or VF_EGL.
+static int framesShoot(vfFrames* fr, vfSim* s, int k, vfObject* obj) {
+  int w = s->opt.width, h = s->opt.height;
+  if (vf_renderCamera(fr->render, s->m, s->d, fr->cam[k], w, h, fr->rgb, fr->seg) < 0) {
+    fprintf(stderr, "vf-sim: rendering camera %s failed\n", fr->name[k]);
+    return VF_EGL;
+  }
+  int n = s->scene->objects(s, obj, VF_MAXOBJ);
+  vf_labelObjects(s, fr->cam[k], w, h, fr->seg, obj, n);
+  if (s->opt.variation) {
+    vf_renderVary(fr->rgb, w, h, &fr->vrng, obj, n);
+  }
+  return n;
+}
+
+//---------------------------------- run mode ------------------------------------------------------
+
+static int runMode(vfSim* s) {
+  vfFirmware fw;
+  vf_fwInit(&fw, s);
+  char err[256];
+  vfLcm* l = vf_lcmMake(s->opt.lcm_url, &fw, err, sizeof(err));
+  if (!l) {
+    fprintf(stderr, "vf-sim: LCM: %s\n", err);
+    return 1;
+  }
+  vfFrames fr;
+  if (framesMake(&fr, s, 0) < 0) {
+    vf_lcmFree(l);
+    return 1;
+  }
+  if (s->opt.variation) {
+    s->scene->vary(s, &fr.vrng);
+  }
+  int rc = 0;
+  int64_t frame_seq[VF_MAXCAM] = {0}, truth_seq = 0, nframes = 0;
+  vfObject obj[VF_MAXOBJ];
+  double period = 1.0 / s->opt.fps, next_frame = 0;
+  s->epoch_us = vf_wallUs();
+  double mono0 = vf_monoS();
+  fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n",
+          s->scene->name, (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam,
+          s->opt.width, s->opt.height, s->opt.fps, s->opt.realtime);
+  while (!g_stop) {
+    if (s->opt.duration > 0 && s->d->time >= s->opt.duration - 1e-9) {
+      break;
+    }
+    double wait = s->opt.realtime > 0 ? mono0 + s->d->time / s->opt.realtime - vf_monoS() : 0;
+    if (vf_lcmHandle(l, wait) < 0) {
+      fprintf(stderr, "vf-sim: LCM receive failed\n");
+      rc = 1;
+      break;
+    }
+    if (g_stop) {
+      break;
+    }
+    if (vf_simTick(s) < 0) {
+      rc = 1;
+      break;
+    }
+    vf_fwTick(&fw);
+    int truth_now = s->dirty;
+    if (s->d->time + 1e-9 >= next_frame) {
+      next_frame += period;
+      truth_now = 1;
+      int64_t utime = vf_simUtime(s);
+      for (int k = 0; k < fr.ncam; k++) {
+        if (framesShoot(&fr, s, k, obj) < 0) {
+          rc = 1;
+          break;
+        }
+        if (vf_lcmImage(l, fr.name[k], utime, ++frame_seq[k], s->opt.width, s->opt.height,
+                        fr.rgb) < 0) {
+          fprintf(stderr, "vf-sim: publish frame failed\n");
+        }
+        nframes++;
+      }
+      if (rc) {
+        break;
+      }
+    }
+    if (truth_now) {
+      vfTruth t;
+      vf_simTruth(s, &t);
+      if (vf_lcmTruth(l, s, &t, ++truth_seq) < 0) {
+        fprintf(stderr, "vf-sim: publish truth failed\n");
+      }
+      s->dirty = 0;
+    }
+  }
+  double wall = vf_monoS() - mono0;
+  fprintf(stderr, "vf-sim: stopped%s\n", g_stop ? " (signal)" : "");
+  // summary on stdout (JSON), for benchmarks and logs
+  printf("{\"type\": \"summary\", \"sim_time\": %.3f, \"wall\": %.3f, \"realtime_factor\": %.3f, "
+         "\"frames\": %lld, \"published\": %lld, \"publish_errors\": %lld, \"accepted\": %lld, "
+         "\"refused\": %lld, \"done\": %lld, \"failed\": %lld}\n",
+         s->d->time, wall, wall > 0 ? s->d->time / wall : 0, (long long)nframes,
+         (long long)vf_lcmPublished(l), (long long)vf_lcmErrors(l), (long long)fw.accepted,
+         (long long)fw.refused, (long long)fw.done, (long long)fw.failed);
+  fflush(stdout);
+  framesFree(&fr);
+  vf_lcmFree(l);
+  return rc;
+}
+
+//---------------------------------- script mode ---------------------------------------------------
+
+static void printStatus(const vfFwStatus* st, void* arg) {
+  (void)arg;
+  printf("{\"type\": \"status\", \"t\": %.3f, \"seq\": %lld, \"state\": \"%s\", \"error\": %d, "
+         "\"reason\": ", st->time, (long long)st->seq, vf_fwStateName(st->state), st->error);
+  jsonStr(stdout, st->reason);
+  printf("}\n");
+}
+
+static void printEvent(vfSim* s, const char* ev, void* arg) {
+  (void)arg;
+  printf("{\"type\": \"event\", \"t\": %.3f, \"n\": %d, \"event\": ", s->d->time, s->nevents);
+  jsonStr(stdout, ev);
+  printf("}\n");
+}
+
+// Write every camera's frame into dir and print a frame line for each.
+static int dumpFrames(vfFrames* fr, vfSim* s, const char* dir, int step) {
+  vfObject obj[VF_MAXOBJ];
+  for (int k = 0; k < fr->ncam; k++) {
+    int n = framesShoot(fr, s, k, obj);
+    if (n < 0) {
+      return n;
+    }
+    char path[VF_PATHLEN + 64];
+    snprintf(path, sizeof(path), "%s/step%03d_%s.png", dir, step, fr->name[k]);
+    if (vf_writePNG(path, fr->rgb, s->opt.width, s->opt.height) < 0) {
+      fprintf(stderr, "vf-sim: cannot write %s\n", path);
+      return VF_EIO;
+    }
+    printf("{\"type\": \"frame\", \"t\": %.3f, \"step\": %d, \"camera\": \"%s\", \"file\": ",
+           s->d->time, step, fr->name[k]);
+    jsonStr(stdout, path);
+    printf(", ");
+    jsonCamera(stdout, s, fr->cam[k], s->opt.width, s->opt.height);
+    printf(", ");
+    jsonObjects(stdout, obj, n, 1);
+    printf("}\n");
+  }
+  return VF_OK;
+}
+
+// Run sim ticks for S seconds, printing truth every truth_every; 0 or -1.
+static int runFor(vfSim* s, vfFirmware* fw, double S, double truth_every, double* next_truth,
+                  int until_idle) {
+  double end = s->d->time + S;
+  while (!g_stop && s->d->time < end - 1e-9) {
+    if (until_idle && !fw->busy) {
+      return 0;
+    }
+    if (vf_simTick(s) < 0) {
+      return -1;
+    }
+    vf_fwTick(fw);
+    if (truth_every > 0 && s->d->time >= *next_truth - 1e-9) {
+      printTruth(s);
+      *next_truth += truth_every;
+    }
+  }
+  return until_idle && fw->busy ? -1 : 0;
+}
+
+static int scriptMode(vfSim* s, const vfArgs* a) {
+  vfFirmware fw;
+  vf_fwInit(&fw, s);
+  if (vf_fwAddSink(&fw, printStatus, NULL) != 0) {
+    return 1;
+  }
+  s->on_event = printEvent;
+  vfFrames fr;
+  memset(&fr, 0, sizeof(fr));
+  if (a->frames[0]) {
+    if (mkdir(a->frames, 0777) != 0 && errno != EEXIST) {
+      fprintf(stderr, "vf-sim: cannot make %s\n", a->frames);
+      return 1;
+    }
+    if (framesMake(&fr, s, 1) < 0) {
+      return 1;
+    }
+    if (s->opt.variation) {
+      s->scene->vary(s, &fr.vrng);
+    }
+  }
+  s->epoch_us = 0;
+  double next_truth = a->truth_every;
+  int64_t seq = 0;
+  int rc = 0, step = 0;
+  printTruth(s);
+  if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
+    framesFree(&fr);
+    return 1;
+  }
+  char buf[sizeof(a->cmds)];
+  snprintf(buf, sizeof(buf), "%s", a->cmds);
+  char* save = NULL;
+  for (char* tok = strtok_r(buf, ",", &save); tok && !g_stop; tok = strtok_r(NULL, ",", &save)) {
+    step++;
+    if (!strncmp(tok, "wait:", 5)) {
+      double S;
+      if (parseNum(tok + 5, 0, 1e5, &S) != 0) {
+        fprintf(stderr, "vf-sim: bad step '%s'\n", tok);
+        rc = 2;
+        break;
+      }
+      if (runFor(s, &fw, S, a->truth_every, &next_truth, 0) < 0) {
+        rc = 1;
+        break;
+      }
+    } else {
+      int nowait = tok[0] == '+';
+      vfFwCmd cmd;
+      memset(&cmd, 0, sizeof(cmd));
+      char* name = tok + nowait;
+      char* at = strchr(name, '@');
+      char* hash = strchr(name, '#');
+      cmd.seq = seq + 1;
+      if (at) {
+        *at = 0;
+        cmd.seq = atoll(at + 1);
+      }
+      if (hash) {
+        *hash = 0;
+        cmd.action = atoi(hash + 1);
+      }
+      snprintf(cmd.name, sizeof(cmd.name), "%s", name);
+      if (!hash) {
+        for (int i = 0; i < s->scene->naction; i++) {
+          if (!strcmp(cmd.name, s->scene->action[i])) {
+            cmd.action = s->scene->action_id[i];
+          }
+        }
+      }
+      cmd.timeout_ms = 60000;
+      if (cmd.seq > seq) {
+        seq = cmd.seq;
+      }
+      vf_fwCommand(&fw, &cmd);
+      if (!nowait && runFor(s, &fw, 120, a->truth_every, &next_truth, 1) < 0) {
+        fprintf(stderr, "vf-sim: step '%s' did not finish\n", tok);
+        rc = 1;
+        break;
+      }
+      if (!nowait) {
+        printTruth(s);
+      }
+    }
+    if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
+      rc = 1;
+      break;
+    }
+  }
+  printTruth(s);
+  framesFree(&fr);
+  return rc;
+}
+
+//---------------------------------- dataset mode --------------------------------------------------
+
+static int datasetMode(vfSim* s, const vfArgs* a) {
+  if (!a->out[0]) {
+    fprintf(stderr, "vf-sim: dataset needs --out DIR\n");
+    return 2;
+  }
+  if (mkdir(a->out, 0777) != 0 && errno != EEXIST) {
+    fprintf(stderr, "vf-sim: cannot make %s: %s\n", a->out, strerror(errno));
+    return 1;
+  }
+  vfFrames fr;
+  if (framesMake(&fr, s, 1) < 0) {
+    return 1;
+  }
+  if (fr.ncam == 0) {
+    fprintf(stderr, "vf-sim: dataset needs a camera\n");
+    return 2;
+  }
+  char path[VF_PATHLEN + 64];
+  snprintf(path, sizeof(path), "%s/meta.json", a->out);
+  FILE* meta = fopen(path, "w");
+  if (!meta) {
+    fprintf(stderr, "vf-sim: cannot write %s\n", path);
+    framesFree(&fr);
+    return 1;
+  }
+  fprintf(meta, "{\"format\": \"verifsa.simdata/1\", \"scene\": \"%s\", \"n\": %d, \"seed\": %llu, "
+          "\"variation\": %s, \"width\": %d, \"height\": %d, \"schema\": \"0x%016llx\", \"props\": [",
+          s->scene->name, a->n, (unsigned long long)s->opt.seed, s->opt.variation ? "true" : "false",
+          s->opt.width, s->opt.height, (unsigned long long)vf_schemaHash(s->scene));
+  for (int i = 0; i < s->scene->nprops; i++) {
+    fprintf(meta, "%s\"%s\"", i ? ", " : "", s->scene->props[i]);
+  }
+  fprintf(meta, "], \"cameras\": [");
+  for (int k = 0; k < fr.ncam; k++) {
+    fprintf(meta, "%s\"%s\"", k ? ", " : "", fr.name[k]);
+  }
+  fprintf(meta, "], \"mujoco\": \"%s\"}\n", mj_versionString());
+  if (fclose(meta) != 0) {
+    fprintf(stderr, "vf-sim: cannot write %s\n", path);
+    framesFree(&fr);
+    return 1;
+  }
+  snprintf(path, sizeof(path), "%s/labels.jsonl", a->out);
+  FILE* lab = fopen(path, "w");
+  if (!lab) {
+    fprintf(stderr, "vf-sim: cannot write %s\n", path);
+    framesFree(&fr);
+    return 1;
+  }
+  int rc = 0;
+  double t0 = vf_monoS();
+  vfObject obj[VF_MAXOBJ];
+  for (int i = 0; i < a->n && !g_stop; i++) {
+    vfRng r;
+    vf_rngSeed(&r, s->opt.seed, 1000 + (uint64_t)i);   // frame i depends on (seed, i) only
+    vf_rngSeed(&fr.vrng, s->opt.seed, 0x100000000ULL + (uint64_t)i);
+    if (s->opt.variation) {
+      s->scene->vary(s, &r);
+    }
+    if (s->scene->randomize(s, &r) < 0) {
+      fprintf(stderr, "vf-sim: scene state %d failed\n", i);
+      rc = 1;
+      break;
+    }
+    int k = i % fr.ncam;
+    int n = framesShoot(&fr, s, k, obj);
+    if (n < 0) {
+      rc = 1;
+      break;
+    }
+    char file[64];
+    snprintf(file, sizeof(file), "%06d_%s.png", i, fr.name[k]);
+    snprintf(path, sizeof(path), "%s/%s", a->out, file);
+    if (vf_writePNG(path, fr.rgb, s->opt.width, s->opt.height) < 0) {
+      fprintf(stderr, "vf-sim: cannot write %s\n", path);
+      rc = 1;
+      break;
+    }
+    vfTruth t;
+    vf_simTruth(s, &t);
+    fprintf(lab, "{\"file\": \"%s\", \"frame\": %d, \"camera\": \"%s\", \"variation\": %s, ",
+            file, i, fr.name[k], s->opt.variation ? "true" : "false");
+    jsonProps(lab, s->scene, &t);
+    fprintf(lab, ", \"targeted\": %d, ", t.targeted);
+    jsonObjects(lab, obj, n, 1);
+    fprintf(lab, ", ");
+    jsonCamera(lab, s, fr.cam[k], s->opt.width, s->opt.height);
+    fprintf(lab, "}\n");
+  }
+  if (fclose(lab) != 0) {
+    fprintf(stderr, "vf-sim: cannot write labels\n");
+    rc = 1;
+  }
+  double dt = vf_monoS() - t0;
+  printf("{\"type\": \"dataset\", \"frames\": %d, \"seconds\": %.3f, \"fps\": %.1f, \"out\": ",
+         a->n, dt, dt > 0 ? a->n / dt : 0);
+  jsonStr(stdout, a->out);
+  printf("}\n");
+  framesFree(&fr);
+  return rc;
+}
+
+//---------------------------------- info ----------------------------------------------------------
+
+static int infoMode(const vfSim* s) {
+  const vfScene* sc = s->scene;
+  uint64_t h = vf_schemaHash(sc);
+  printf("{\"scene\": \"%s\", \"model\": \"%s\", \"mujoco\": \"%s\", \"props\": [", sc->name,
+         sc->model, mj_versionString());
+  for (int i = 0; i < sc->nprops; i++) {
+    printf("%s\"%s\"", i ? ", " : "", sc->props[i]);
+  }
+  printf("], \"schema\": \"0x%016llx\", \"schema_signed\": %lld, \"actions\": [",
+         (unsigned long long)h, (long long)(int64_t)h);
+  for (int i = 0; i < sc->naction; i++) {
+    printf("%s{\"name\": \"%s\", \"id\": %d}", i ? ", " : "", sc->action[i], sc->action_id[i]);
+  }
+  printf("], \"cameras\": \"%s\", \"timestep\": %g}\n", sc->cameras, s->m->opt.timestep);
+  return 0;
+}
+
+//---------------------------------- main ----------------------------------------------------------
+
+int main(int argc, char** argv) {
+  vf_installHandlers();
+  vfArgs a;
+  int pr = parseArgs(argc, argv, &a);
+  if (pr != 0) {
+    return pr > 0 ? 0 : 2;
+  }
+  struct sigaction sa;
+  memset(&sa, 0, sizeof(sa));
+  sa.sa_handler = onSignal;
+  if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGINT, &sa, NULL) != 0 ||
+      sigaction(SIGTERM, &sa, NULL) != 0) {
+    perror("vf-sim: sigaction");
+    return 1;
+  }
+  if (mj_version() != mjVERSION_HEADER) {
+    fprintf(stderr, "vf-sim: MuJoCo library %d does not match headers %d\n", mj_version(),
+            mjVERSION_HEADER);
+    return 1;
+  }
+  const vfScene* scene = vf_findScene(a.opt.scene);
+  vfSim s;
+  char err[512];
+  int r = vf_simMake(&s, scene, &a.opt, err, sizeof(err));
+  if (r < 0) {
+    fprintf(stderr, "vf-sim: %s\n", err);
+    vf_simFree(&s);
+    return r == VF_EARG || r == VF_ESCENE ? 2 : 1;
+  }
+  int rc;
+  if (!strcmp(a.mode, "info")) {
+    rc = infoMode(&s);
+  } else if (!strcmp(a.mode, "script")) {
+    rc = scriptMode(&s, &a);
+  } else if (!strcmp(a.mode, "dataset")) {
+    rc = datasetMode(&s, &a);
+  } else {
+    rc = runMode(&s);
+  }
+  vf_simFree(&s);
+  if (fflush(stdout) != 0) {
+    return 1;
+  }
+  return rc;
+}
