@@ -6,11 +6,8 @@
 
 #define US_PER_MS 1000
 #define MODE_STALE 3  // exec_status_t.STALE: the executor's mode before its first props
-#define SILENT_REASON "CAN: arm silent (no heartbeat for 500 ms)"
+#define SILENT_REASON "CAN arm silent"  // short: the executor keeps 63 bytes of its FAULT text
 
-#if VF_CAN_HEARTBEAT_TIMEOUT_MS != 500
-#error "SILENT_REASON names the heartbeat timeout: update it"
-#endif
 #if VF_CAN_HEARTBEAT_TIMEOUT_MS < 2 * VF_CAN_HEARTBEAT_PERIOD_MS
 #error "the heartbeat timeout must cover at least two periods"
 #endif

@@ -8,7 +8,7 @@
 //   VF_CAN_HEARTBEAT_TIMEOUT_MS (a frame repeating the last counter does not count; gaps in the
 //   counter are counted as lost heartbeats). ARM_STATUS frames do not count as heartbeats.
 // - Silence: when the arm stops being alive while a command is open (sent, no DONE/FAILED
-//   yet), one report FAILED / E_MOTION with reason "CAN: arm silent ..." is produced for that
+//   yet), one report FAILED / E_MOTION with reason "CAN arm silent" is produced for that
 //   command, so the executor declares FAULT at once. While silent, or before the arm was ever
 //   heard, commands are refused (-VF_CAN_E_SILENT): the executor faults on the failed send.
 // - Commands: encoded per the DBC; an open command with no status at all for it after

@@ -38,6 +38,7 @@ def hil() -> dict:
 
 def test_guest_verdict(hil):
     assert hil["tests"].get("smoke") == "PASS"
+    assert hil["tests"].get("peer") == "PASS"
 
 
 def test_smoke_capture_decodes_against_dbc(hil):
@@ -49,6 +50,34 @@ def test_smoke_capture_decodes_against_dbc(hil):
     errors = sorted(r.error for r in recs if not r.name)
     # What can_selftest sent on purpose, and the kernel filter kept from its receiver.
     assert errors == sorted(["ID not in the DBC", "extended ID", "remote frame", "length 7, DBC says 8"])
+
+
+def test_peer_capture_decodes_against_dbc(hil):
+    """The executor's frames, as candump saw them, read with cantools against the DBC."""
+    recs = capture.decode_file(OUT / "files" / "peer" / "candump.log")
+    cmds = [(r.signals["seq"], r.signals["action"], r.signals["timeout"]) for r in recs if r.name == "ARM_CMD"]
+    # target (1), classify (2), place (3) sent once and repeated 3 times unanswered, target (4);
+    # nothing after the FAULT. Timeouts are the task package's.
+    assert cmds == [(1, 1, 20000), (2, 2, 20000)] + [(3, 3, 30000)] * 4 + [(4, 1, 20000)]
+    hbs = [r for r in recs if r.name == "EXEC_HEARTBEAT"]
+    assert len(hbs) > 30
+    counters = [r.signals["counter"] for r in hbs]
+    assert all((b - a) % 256 == 1 for a, b in zip(counters, counters[1:])), counters
+    gaps = sorted(b.time - a.time for a, b in zip(hbs, hbs[1:]))
+    assert 0.05 < gaps[len(gaps) // 2] < 0.2, gaps  # median period ~100 ms (DBC GenMsgCycleTime)
+    modes = [r.signals["mode"] for r in hbs]
+    assert 1 in modes and modes[-1] == 4  # WAIT_ACTION seen; FAULT at the end
+    first_fault = modes.index(4)
+    assert all(m == 4 for m in modes[first_fault:])  # FAULT until stopped
+    last_cmd_t = max(r.time for r in recs if r.name == "ARM_CMD")
+    assert last_cmd_t < hbs[first_fault].time
+    # The peer's malformed frames are in the capture, and cantools refuses them as the C does.
+    bad = sorted((r.error or "").split(":")[0] for r in recs if not r.name)
+    assert bad == sorted(["length 6, DBC says 8", "out of range", "reserved field not 0",
+                          "ID not in the DBC", "extended ID"]), bad
+    log = (OUT / "files" / "peer" / "exec.log").read_text()
+    assert "FAULT in" in log and "CAN arm silent" in log
+    assert "rejected 4 (" in log and "arm 4)" in log  # length, range, reserved, never-sent seq
 
 
 def test_runner_fails_without_verdict(tmp_path):

@@ -36,13 +36,28 @@ $(CAN_BUILD)/can_selftest: runtime/can_selftest.c $(CAN_PROTO) $(CAN_SOCK) deplo
 	@mkdir -p $(@D)
 	$(CAN_CC) $(CAN_CFLAGS) runtime/can_selftest.c runtime/can_sock.c runtime/can_proto.c -o $@
 
+# Guest tools that speak LCM too (props_pub: perception's stand-in; rtt: the benchmark).
+CAN_PYSITE  := $(VENV)/lib/python3.11/site-packages
+CAN_LCM_CFLAGS := -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c \
+                  -isystem $(CAN_PYSITE)/include
+CAN_LCM_LIBS := $(CAN_PYSITE)/lib/liblcm.a $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0) -lpthread -lm
+$(CAN_BUILD)/props_pub: tools/qemu/src/props_pub.c $(LCMSTAMP) deploy/can/rules.mk
+	@mkdir -p $(@D)
+	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/props_pub.c gen/lcmtypes/c/vf_props_t.c $(CAN_LCM_LIBS) -o $@
+$(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(LCMSTAMP) deploy/can/rules.mk
+	@mkdir -p $(@D)
+	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/rtt.c runtime/can_proto.c runtime/can_sock.c \
+	    gen/lcmtypes/c/vf_arm_cmd_t.c gen/lcmtypes/c/vf_arm_status_t.c $(CAN_LCM_LIBS) -o $@
+
 # --- the guest: Debian's standard kernel (fetched, never installed) and a busybox initramfs -----
 QEMU_KVER   := $(QEMU_BUILD)/kernel.version
 QEMU_INITRD := $(QEMU_BUILD)/initramfs.cpio
 CAN_MODULES := can can-raw can-dev vcan
-HIL_CAN_TESTS ?= smoke
-# Binaries the guest tests run: ours, can-utils (the independent peer), iproute2 (ip -d link).
-CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest
+HIL_CAN_TESTS ?= smoke peer
+# Binaries the guest tests run: ours, the executor (runtime/rules.mk builds it with the SocketCAN
+# backend), can-utils (the independent peer), iproute2 (ip -d link).
+CAN_EXEC := build/$(TASKNAME)/vf-exec
+CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest $(CAN_BUILD)/props_pub $(CAN_BUILD)/rtt $(CAN_EXEC)
 CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /sbin/ip
 CAN_GUEST_FILES := $(wildcard tools/qemu/tests/*.sh) deploy/can/verifsa.dbc
 

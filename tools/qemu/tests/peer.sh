@@ -1,0 +1,87 @@
+# peer: the executor (vf-exec --can vcan0) against cansend/candump from can-utils as an
+# independent CAN peer playing the arm, with props_pub standing in for perception over LCM udpm
+# (guest loopback). The host decodes the candump capture with cantools (tests/test_can_hil.py).
+# Script (red_blocks table: q1 target, q2 classify, q3 place/leave, q4 back to q1):
+#   1 no block: no command          2 block on table: target (seq 1), BUSY, DONE
+#   3 targeted: classify (seq 2)    4 red: place (seq 3), unanswered: repeated 3 times; then
+#     malformed, stale and foreign frames change nothing; BUSY, BUSY, DONE, DONE
+#   5 target (seq 4), BUSY, then the arm falls silent: the executor ends in FAULT, sends nothing more
+. /tests/lib.sh
+URL='udpm://239.255.76.67:7667?ttl=0'
+CAP="$OUT/candump.log"
+LOG="$OUT/exec.log"
+PROPS=/tmp/props
+
+# wait_for PATTERN FILE SECONDS: until grep -q finds PATTERN (a basic regex) in FILE.
+wait_for() {
+    i=0
+    while [ "$i" -lt $(($3 * 20)) ]; do
+        grep -q "$1" "$2" 2>/dev/null && return 0
+        sleep 0.05; i=$((i + 1))
+    done
+    return 1
+}
+count() { grep -c "$1" "$2" 2>/dev/null || true; }
+
+arm_heartbeat() {  # ARM_HEARTBEAT every 100 ms while /tmp/arm_alive exists
+    c=0
+    while [ -f /tmp/arm_alive ]; do
+        cansend vcan0 "711#$(printf %02X "$c")00" || echo "cansend heartbeat failed"
+        c=$(((c + 1) % 256)); sleep 0.1
+    done
+}
+
+echo FFFF > "$PROPS"
+touch /tmp/arm_alive
+candump_start "$CAP"
+arm_heartbeat & HB_PID=$!
+props_pub --lcm-url "$URL" --props block_on_table,block_targeted,block_red,block_yellow --file "$PROPS" & PUB_PID=$!
+vf-exec --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG" 2>&1 & EXEC_PID=$!
+
+# 1
+expect "executor heartbeat on the bus" wait_for ' 710#' "$CAP" 5
+sleep 1
+expect "no command without a block" [ "$(count ' 110#' "$CAP")" -eq 0 ]
+# 2
+echo TFFF > "$PROPS"
+expect "target_one_block commanded (seq 1, action 1, 20000 ms)" wait_for ' 110#0100000001204E00$' "$CAP" 5
+cansend vcan0 111#0100000001000000; cansend vcan0 111#0100000002000000
+# 3
+echo TTFF > "$PROPS"
+expect "classify_color commanded (seq 2, action 2)" wait_for ' 110#0200000002204E00$' "$CAP" 5
+cansend vcan0 111#0200000002000000
+# 4
+echo TTTF > "$PROPS"
+expect "place_block commanded (seq 3, action 3, 30000 ms)" wait_for ' 110#0300000003307500$' "$CAP" 5
+sleep 1.2
+expect "unanswered place_block repeated 3 times, unchanged" [ "$(count ' 110#0300000003307500$' "$CAP")" -eq 4 ]
+cansend vcan0 111#030000000200          # wrong length
+cansend vcan0 111#0300000009000000      # state out of range
+cansend vcan0 111#0300000002000001      # reserved byte set
+cansend vcan0 112#0300000002000000      # wrong ID (kernel filter)
+cansend vcan0 00000111#0300000002000000 # extended ID (kernel filter)
+cansend vcan0 111#0200000002000000      # late DONE of seq 2
+cansend vcan0 111#0400000002000000      # DONE of a command never sent
+sleep 0.7
+expect "no malformed, late or foreign frame finished place_block" [ "$(count ' 110#04' "$CAP")" -eq 0 ]
+cansend vcan0 111#0300000001000000; cansend vcan0 111#0300000001000000
+echo TFFF > "$PROPS"
+cansend vcan0 111#0300000002000000; cansend vcan0 111#0300000002000000
+# 5
+expect "next target_one_block commanded (seq 4)" wait_for ' 110#0400000001204E00$' "$CAP" 5
+cansend vcan0 111#0400000001000000
+rm -f /tmp/arm_alive
+wait "$HB_PID"
+expect "executor in FAULT after the arm fell silent" wait_for 'FAULT' "$LOG" 3
+expect "executor heartbeat says FAULT (mode 4)" wait_for ' 710#[0-9A-F][0-9A-F]04$' "$CAP" 2
+echo TFFF > "$PROPS"
+sleep 1
+expect "nothing commanded after FAULT" [ "$(count ' 110#05' "$CAP")" -eq 0 ]
+expect "executor still running (FAULT is a mode, not a crash)" kill -0 "$EXEC_PID"
+
+kill "$EXEC_PID"; wait "$EXEC_PID"; echo "vf-exec exit status $?"
+kill "$PUB_PID"; wait "$PUB_PID"
+candump_stop
+echo "--- exec log"; cat "$LOG"
+echo "--- capture: $(wc -l < "$CAP") frames"
+finish
