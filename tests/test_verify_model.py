@@ -1,0 +1,149 @@
+"""Model files: both forms compile to the same checker input meaning, and bad files are
+rejected with file:line and the line quoted."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from synth.errors import ModelError
+from synth.task import load_task
+from synth.verify.check import check_spec
+from synth.verify.examples import ARM_ACTIONS, ARM_PROPS, CROSS_ACTIONS, CROSS_PROPS, cross_road, red_blocks
+from synth.verify.model import System, load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+
+CROSS_FACTORED = """\
+format: verifsa.model/1
+kind: factored
+vars: [at_pedestrian_crossing, traffic_light_is_green, at_other_side]
+actions:
+  noop: {free: [traffic_light_is_green]}         # the light changes while nothing else happens
+  approach_pedestrian_crossing: {pre: "!at_pedestrian_crossing", set: [at_pedestrian_crossing]}
+  cross_road: {pre: "!at_other_side", set: [at_other_side]}
+"""
+
+ARM_FACTORED = """\
+format: verifsa.model/1
+kind: factored
+vars: [block_targeted, block_red, block_yellow]
+invariants: ["!(block_red & block_yellow)", "block_targeted | block_red | block_yellow"]
+actions:
+  classify_color:
+    - {pre: "block_targeted & !block_red & !block_yellow", free: [block_red, block_yellow], post: "block_red | block_yellow"}
+    - {pre: "block_red | block_yellow"}
+  place_block:
+    - {pre: "block_targeted & (block_red | block_yellow)", clear: [block_targeted]}
+    - {pre: "!block_targeted | !block_red & !block_yellow"}
+  leave_block:
+    - {pre: "block_targeted & (block_red | block_yellow)", clear: [block_targeted]}
+    - {pre: "!block_targeted | !block_red & !block_yellow"}
+  target_one_block:
+    - {pre: "!block_targeted", set: [block_targeted], clear: [block_red, block_yellow]}
+    - {pre: block_targeted}
+"""
+
+
+def relation(m: System, actions: tuple[str, ...]) -> tuple[set[tuple[bool, ...]], set[tuple[tuple[bool, ...], str, tuple[bool, ...]]]]:
+    """(initial labels, transitions between labels): the meaning of a model up to state names."""
+    def lab(s: tuple[int, ...]) -> tuple[bool, ...]:
+        return tuple(m.label(s)[p] for p in m.props)
+    init = {lab(s) for s in m.initial_states()}
+    seen, todo, trans = set(), list(m.initial_states()), set()
+    while todo:
+        s = todo.pop()
+        if s in seen:
+            continue
+        seen.add(s)
+        for a in actions:
+            for t in m.successors(s, a):
+                trans.add((lab(s), a, lab(t)))
+                todo.append(t)
+    return init, trans
+
+
+def write(tmp_path: Path, text: str, name: str = "model.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_cross_road_explicit_equals_factored(tmp_path: Path) -> None:
+    e = load_model(ROOT / "tasks/cross_road/model.yaml", CROSS_PROPS, CROSS_ACTIONS)
+    f = load_model(write(tmp_path, CROSS_FACTORED), CROSS_PROPS, CROSS_ACTIONS)
+    assert e.kind == "explicit" and f.kind == "factored"
+    assert relation(e, CROSS_ACTIONS) == relation(f, CROSS_ACTIONS)
+    assert len(relation(e, CROSS_ACTIONS)[1]) == 24          # the figure's 24 edges
+
+
+def test_red_blocks_explicit_equals_factored(tmp_path: Path) -> None:
+    e = load_model(ROOT / "tasks/red_blocks/model.yaml", ARM_PROPS, ARM_ACTIONS)
+    f = load_model(write(tmp_path, ARM_FACTORED), ARM_PROPS, ARM_ACTIONS)
+    assert relation(e, ARM_ACTIONS) == relation(f, ARM_ACTIONS)
+    assert len(relation(e, ARM_ACTIONS)[0]) == 5
+
+
+@pytest.mark.parametrize("which", ["cross", "arm"])
+def test_both_forms_give_the_same_verdicts(tmp_path: Path, which: str) -> None:
+    task = load_task(ROOT / ("tasks/cross_road" if which == "cross" else "tasks/red_blocks"))
+    c = cross_road() if which == "cross" else red_blocks()
+    e = load_model(task.model, task.prop_names, list(c.actions))
+    f = load_model(write(tmp_path, CROSS_FACTORED if which == "cross" else ARM_FACTORED), task.prop_names, list(c.actions))
+    for s in task.specs:
+        r1 = check_spec(e, c, s.name, s.ltl, s.assume_a1, list(task.assumptions))
+        r2 = check_spec(f, c, s.name, s.ltl, s.assume_a1, list(task.assumptions))
+        assert (r1.under_a1.holds, r1.without_a1.holds) == (r2.under_a1.holds, r2.without_a1.holds), s.name
+        for a, b in ((r1.under_a1, r2.under_a1), (r1.without_a1, r2.without_a1)):
+            if a.counterexample and not a.counterexample.lasso:
+                assert b.counterexample is not None
+                assert len(a.counterexample.steps) == len(b.counterexample.steps)
+
+
+def test_parcel_sort_model_fits_its_task() -> None:
+    t = load_task(ROOT / "tasks/parcel_sort")
+    m = load_model(t.model, t.prop_names, t.action_names)
+    assert m.kind == "factored" and set(m.props) == set(t.prop_names)
+    init = list(m.initial_states())
+    assert len(init) == 8 and all(not m.label(s)["parcel_scanned"] for s in init)
+    empty = next(s for s in init if not any(m.label(s).values()))
+    assert m.successors(empty, "scan_parcel") == []            # nothing to scan: impossible
+    assert len(m.successors(empty, "noop")) == 8                # any parcel may arrive
+
+
+def test_unlabelled_props_are_free(tmp_path: Path) -> None:
+    m = load_model(ROOT / "tasks/red_blocks/model.yaml", ARM_PROPS, ARM_ACTIONS)
+    assert "block_on_table" not in m.props
+
+
+BAD = [
+    ("format: verifsa.model/2\nkind: explicit\n", 1, "format must be"),
+    ("format: verifsa.model/1\nkind: symbolic\n", 2, "kind must be explicit or factored"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_pedestrian_crossing, wet]\nstates: {a: x}\n", 3, "'wet' is not a prop"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_pedestrian_crossing]\nstates:\n  a: at_pedestrian_crossing\n"
+     "  b: at_pedestrian_crossing | !at_pedestrian_crossing\ntransitions: []\n", 6, "must fix every prop"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_pedestrian_crossing]\nstates:\n  a: at_pedestrian_crossing\n"
+     "transitions:\n  - {from: a, to: z, on: noop}\n", 7, "to state 'z' is not a state"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_pedestrian_crossing]\nstates:\n  a: at_pedestrian_crossing\n"
+     "transitions:\n  - {from: a, to: a, on: jump}\n", 7, "unknown proposition 'jump'"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_pedestrian_crossing]\nstates:\n  a: at_pedestrian_crossing\n"
+     "transitions:\n  - {from: a, to: a, on: noop & cross_road}\n", 7, "holds for no action"),
+    ("format: verifsa.model/1\nkind: factored\nvars: [at_other_side]\nactions:\n  fly: {set: [at_other_side]}\n", 5, "'fly' is not an action"),
+    ("format: verifsa.model/1\nkind: factored\nvars: [at_other_side]\nactions:\n  noop: {pre: \"at_other_side &\"}\n", 5, "formula ends early"),
+    ("format: verifsa.model/1\nkind: factored\nvars: [at_other_side]\nactions:\n  noop: {set: [at_other_side], clear: [at_other_side]}\n", 5, "both sets/clears"),
+    ("format: verifsa.model/1\nkind: factored\nvars: [at_other_side]\ninvariants: [\"at_other_side | \"]\n", 4, "invariant"),
+    ("format: verifsa.model/1\nkind: explicit\nprops: [at_other_side\n", None, "not valid YAML"),
+]
+
+
+@pytest.mark.parametrize("text,line,why", BAD)
+def test_bad_model_files_quote_the_line(tmp_path: Path, text: str, line: int | None, why: str) -> None:
+    p = write(tmp_path, text)
+    with pytest.raises(ModelError) as e:
+        load_model(p, CROSS_PROPS, CROSS_ACTIONS)
+    msg = str(e.value)
+    assert why in msg, msg
+    if line is not None:
+        assert f"{p}:{line}:" in msg, msg
+        assert text.splitlines()[line - 1].strip() in msg, msg

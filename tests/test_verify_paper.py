@@ -1,0 +1,109 @@
+"""The paper's two examples through the real checkers (Spin, the explicit checker, stormpy): the
+results issue 3 asks for, checked whatever they turn out to be."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from synth.fsa import Controller, Edge
+from synth.task import load_task
+from synth.verify import Verification, verify_task
+from synth.verify.examples import cross_road, red_blocks
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def cross() -> Verification:
+    return verify_task(load_task(ROOT / "tasks/cross_road"), cross_road(), calibration=None)
+
+
+@pytest.fixture(scope="module")
+def arm() -> Verification:
+    return verify_task(load_task(ROOT / "tasks/red_blocks"), red_blocks(), calibration=None)
+
+
+def spec(v: Verification, name: str):  # type: ignore[no-untyped-def]
+    return next(s for s in v.specs if s.name == name)
+
+
+def test_cross_road_safety_holds_under_a1_and_fails_without(cross: Verification) -> None:
+    s = spec(cross, "no_cross_on_red")
+    assert s.under_a1.holds and s.under_a1.checker == "spin" and "explicit checker agrees" in s.under_a1.note
+    assert not s.without_a1.holds
+    cex = s.without_a1.counterexample
+    assert cex is not None and len(cex.steps) == 3          # shortest: approach, misread green, cross
+    last = cex.steps[-1]
+    assert last.action == "cross_road" and last.label["traffic_light_is_green"] is False
+    assert last.obs["traffic_light_is_green"] == "T"         # the misperception that breaks it
+    assert [st.q_from for st in cex.steps] == ["q1", "q2", "q3"]
+
+
+def test_cross_road_liveness_fails_because_q1_waits_at_the_crossing(cross: Verification) -> None:
+    s = spec(cross, "reach_other_side")
+    assert not s.under_a1.holds
+    cex = s.under_a1.counterexample
+    assert cex is not None and cex.lasso
+    assert any(st.loop_start for st in cex.steps)
+    loop = cex.steps[next(i for i, st in enumerate(cex.steps) if st.loop_start):]
+    # the run that never reaches the other side: q1 at the crossing, taking its self-loop
+    assert all(st.q_from == "q1" and st.q_to == "q1" and st.label["at_pedestrian_crossing"] for st in loop)
+    assert all(not st.label["at_other_side"] for st in cex.steps)
+    assert "certain" in s.under_a1.checked and "traffic_light_is_green" in s.under_a1.checked
+
+
+def test_cross_road_liveness_holds_when_q1_does_not_wait() -> None:
+    """The liveness check can say "holds": with q1's crossing edge going on to q2 (and q3
+    re-approaching when it finds itself away from the crossing) F at_other_side holds under A1."""
+    c = cross_road()
+    edges = list(c.edges)
+    edges[1] = Edge(0, 1, "at_pedestrian_crossing", "noop", "VP")
+    fixed = Controller(c.task, c.props, c.actions, 0, c.states, tuple(edges))
+    v = verify_task(load_task(ROOT / "tasks/cross_road"), fixed, calibration=None)
+    live = spec(v, "reach_other_side")
+    assert live.under_a1.holds, live.under_a1.counterexample
+    assert not live.without_a1.holds
+    assert spec(v, "no_cross_on_red").under_a1.holds
+
+
+def test_cross_road_dead_end_is_a_finding_not_a_failure(cross: Verification) -> None:
+    d = cross.dead_ends["A1"]
+    assert not d.holds and d.counterexample is not None and d.counterexample.dead_end
+    assert "no transition for cross_road" in d.counterexample.steps[-1].note
+    assert not cross.ok                       # because of the liveness spec, not the dead end
+
+
+def test_red_blocks_safety_holds_under_a1(arm: Verification) -> None:
+    for name in ("never_place_yellow", "place_only_red"):
+        s = spec(arm, name)
+        assert s.under_a1.holds, name
+        assert not s.without_a1.holds, name
+        cex = s.without_a1.counterexample
+        assert cex is not None and cex.steps[-1].action == "place_block"
+    assert arm.ok
+    assert arm.dead_ends["A1"].holds         # the arm model has a transition for every action
+
+
+def test_verification_json_format(cross: Verification) -> None:
+    d = json.loads(json.dumps(cross.to_json()))
+    assert d["format"] == "verifsa.verification/1" and d["ok"] is False
+    names = [s["name"] for s in d["specs"]]
+    assert names == ["no_cross_on_red", "reach_other_side"]
+    s0 = d["specs"][0]
+    for key in ("name", "formula", "assume_a1", "holds", "checker", "version", "states", "seconds", "counterexample"):
+        assert key in s0
+    assert s0["version"].startswith("Spin Version")
+    assert s0["without_a1"]["counterexample"]["steps"][2]["action"] == "cross_road"
+    assert d["specs"][1]["under_a1"]["counterexample"]["lasso"] is True
+
+
+def test_markdown_and_text(cross: Verification) -> None:
+    md = cross.markdown()
+    assert "| no_cross_on_red |" in md and "### Counterexample: reach_other_side under A1" in md
+    assert "| step | model state | label | perception saw | controller | action | note |" in md
+    txt = cross.text()
+    assert "FAIL reach_other_side" in txt and "counterexample for reach_other_side under A1" in txt
+    assert "q1 -> q1" in txt
