@@ -74,3 +74,6 @@ qemu-can: $(QEMU_INITRD) ## CAN: the qemu guest (Debian kernel + busybox initram
 hil-can: $(QEMU_INITRD) ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
 	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil
+
+# `make bench`: bench/bench_can.py boots the guest with tools/qemu/tests/bench.sh.
+BENCH_DEPS += qemu-can
