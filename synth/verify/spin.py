@@ -72,6 +72,16 @@ def check(p: Product, kind: promela.Kind, *, invariant: ltl.Ltl | None = None,
     """Check one property of the product with Spin. keep: copy model.pml there (debugging)."""
     t0 = time.perf_counter()
     text, layout = promela.generate(p, kind, invariant=invariant, formula=formula)
+    out, replay = run_promela(text, kind, max_depth=max_depth, optimize=optimize, timeout=timeout, keep=keep)
+    errors, states, depth = parse_pan(out)
+    cex = parse_trail(replay, layout, p) if replay is not None else None
+    return SpinResult(errors == 0, states, depth, time.perf_counter() - t0, cex, out)
+
+
+def run_promela(text: str, kind: promela.Kind, *, max_depth: int = DEFAULT_DEPTH, optimize: bool = False,
+                timeout: float = 600.0, keep: Path | None = None) -> tuple[str, str | None]:
+    """Run Spin and pan on a Promela text in a fresh temporary directory: (pan's output, the
+    trail replay or None when pan found no error). pan's output is checked by parse_pan."""
     with tempfile.TemporaryDirectory(prefix="verifsa-spin-") as tmp:
         d = Path(tmp)
         (d / "model.pml").write_text(text, encoding="utf-8")
@@ -84,15 +94,12 @@ def check(p: Product, kind: promela.Kind, *, invariant: ltl.Ltl | None = None,
         _run(["gcc", *flags, "-o", "pan", "pan.c"], d, "gcc (pan)", timeout)
         args = ["./pan", f"-m{max_depth}"] + (["-a"] if kind == "ltl" else [])
         out = _run(args, d, "pan", timeout)
-        errors, states, depth = parse_pan(out)
-        cex = None
-        if errors:
-            trail = d / "model.pml.trail"
-            if not trail.exists():
-                raise CheckerError(f"pan reported {errors} error(s) but wrote no trail:\n{out[-2000:]}")
-            replay = _run(["spin", "-T", "-B", "-t", "model.pml"], d, "spin -t (trail replay)", timeout)
-            cex = parse_trail(replay, layout, p)
-    return SpinResult(errors == 0, states, depth, time.perf_counter() - t0, cex, out)
+        errors, _, _ = parse_pan(out)
+        if not errors:
+            return out, None
+        if not (d / "model.pml.trail").exists():
+            raise CheckerError(f"pan reported {errors} error(s) but wrote no trail:\n{out[-2000:]}")
+        return out, _run(["spin", "-T", "-B", "-t", "model.pml"], d, "spin -t (trail replay)", timeout)
 
 
 _ERR = re.compile(r"errors:\s*(\d+)")
