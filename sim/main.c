@@ -52,7 +52,9 @@ static const char usage[] =
   "script mode:\n"
   "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
   "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
-  "                        NAME#ID (explicit action id), wait:S (run S seconds)\n"
+  "                        NAME#ID (explicit action id), wait:S (run S seconds),\n"
+  "                        oracle:N (red_blocks: the paper's controller on the true props,\n"
+  "                        at most N cycles or until no red block is left)\n"
   "  --truth-every S       also print truth every S seconds of sim time\n"
   "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
   "                        'frame' JSON line with the camera pose and projected objects\n"
@@ -509,6 +511,50 @@ static int runFor(vfSim* s, vfFirmware* fw, double S, double truth_every, double
   return until_idle && fw->busy ? -1 : 0;
 }
 
+// Send action name with the next seq and run until it ends; its final state, or -1.
+static int sendAndWait(vfSim* s, vfFirmware* fw, const char* name, int64_t* seq,
+                       double truth_every, double* next_truth) {
+  vfFwCmd cmd;
+  memset(&cmd, 0, sizeof(cmd));
+  cmd.seq = ++*seq;
+  snprintf(cmd.name, sizeof(cmd.name), "%s", name);
+  for (int i = 0; i < s->scene->naction; i++) {
+    if (!strcmp(name, s->scene->action[i])) {
+      cmd.action = s->scene->action_id[i];
+    }
+  }
+  cmd.timeout_ms = 60000;
+  vf_fwCommand(fw, &cmd);
+  if (runFor(s, fw, 120, truth_every, next_truth, 1) < 0) {
+    return -1;
+  }
+  printTruth(s);
+  return fw->last.state;
+}
+
+// The paper's red_blocks controller driven by the truth (an oracle perception), at most n
+// cycles or until no red block is left: target, classify, then place if red, leave if yellow.
+static int runOracle(vfSim* s, vfFirmware* fw, int n, int64_t* seq, double truth_every,
+                     double* next_truth) {
+  for (int k = 0; k < n && !g_stop; k++) {          // bounded: n cycles
+    vfTruth t;
+    vf_simTruth(s, &t);
+    if (t.red_on_table == 0) {
+      return 0;
+    }
+    if (sendAndWait(s, fw, "target_one_block", seq, truth_every, next_truth) != VF_FW_DONE ||
+        sendAndWait(s, fw, "classify_color", seq, truth_every, next_truth) != VF_FW_DONE) {
+      return -1;
+    }
+    vf_simTruth(s, &t);
+    const char* next = t.value[2] ? "place_block" : t.value[3] ? "leave_block" : NULL;
+    if (!next || sendAndWait(s, fw, next, seq, truth_every, next_truth) != VF_FW_DONE) {
+      return -1;
+    }
+  }
+  return 0;
+}
+
 static int scriptMode(vfSim* s, const vfArgs* a) {
   vfFirmware fw;
   vf_fwInit(&fw, s);
@@ -552,6 +598,17 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
         break;
       }
       if (runFor(s, &fw, S, a->truth_every, &next_truth, 0) < 0) {
+        rc = 1;
+        break;
+      }
+    } else if (!strncmp(tok, "oracle:", 7)) {
+      double N;
+      if (parseNum(tok + 7, 1, 1e5, &N) != 0 || strcmp(s->scene->name, "red_blocks")) {
+        fprintf(stderr, "vf-sim: bad step '%s' (oracle:N is for red_blocks)\n", tok);
+        rc = 2;
+        break;
+      }
+      if (runOracle(s, &fw, (int)N, &seq, a->truth_every, &next_truth) < 0) {
         rc = 1;
         break;
       }

@@ -40,8 +40,6 @@
 #define MAX_START      12        // blocks at the start (the rest of the pool is for additions)
 
 static const double home_tip[3] = {0.15, 0.25, 0.75};   // home: tool tip up and aside
-static const double bin_above[3] = {BIN_X, BIN_Y, 0.56};
-static const double bin_drop[3] = {BIN_X, BIN_Y, 0.47};
 
 enum { A_TARGET = 0, A_CLASSIFY, A_PLACE, A_LEAVE, A_HOME };
 enum { MARK_GRASP = 2, MARK_RELEASE = 3 };
@@ -98,7 +96,7 @@ static int onTable(const vfSim* s, const vfBlocks* b, int i) {
 static int inBin(const vfSim* s, const vfBlocks* b, int i) {
   const mjtNum* p = blockPos(s, b, i);
   return b->grasped != i && fabs(p[0] - BIN_X) < BIN_HALF && fabs(p[1] - BIN_Y) < BIN_HALF &&
-         p[2] < BIN_TOP + 0.02 && p[2] > 0.25;
+         p[2] < BIN_TOP + 0.10 && p[2] > 0.25;
 }
 
 // Set a block's free joint to rest at (x, y) on a surface of height z with yaw, at rest.
@@ -288,6 +286,21 @@ static void blocksControl(vfSim* s) {
       vf_simEvent(s, "added block %d (%s)", i, color_name[c]);
     }
   }
+  // gravity compensation of a held block: J^T (0, 0, m g) at its centre, on the arm's joints
+  for (int i = 0; i < VF_ARM_NJ; i++) {
+    s->arm_extra[i] = 0;
+  }
+  if (b->grasped >= 0) {
+    mjtNum jacp[3*64];
+    if (s->m->nv <= 64) {
+      int body = b->body[b->grasped];
+      mj_jac(s->m, s->d, jacp, NULL, s->d->xipos + 3*body, b->arm.hand);
+      double w = s->m->body_mass[body] * -s->m->opt.gravity[2];
+      for (int i = 0; i < VF_ARM_NJ; i++) {
+        s->arm_extra[i] = jacp[2*s->m->nv + b->arm.dof[i]] * w;
+      }
+    }
+  }
   // blocks that reach the bin are counted once
   for (int i = 0; i < VF_MAXBLOCK; i++) {
     if (b->state[i] == B_PLAY && inBin(s, b, i)) {
@@ -390,11 +403,33 @@ static int blocksStart(vfSim* s, int a, char* reason, int reason_sz) {
       rc |= vf_armSettle(&b->arm);
       rc |= vf_armMark(&b->arm, MARK_GRASP);
       rc |= vf_armLine(&b->arm, lift, 0.3);
-      rc |= vf_armJoint(&b->arm, bin_above, 1.2);
-      rc |= vf_armLine(&b->arm, bin_drop, 0.2);
+      // drop spot: the 3x3 grid cell in the bin with the fewest blocks, above what is there
+      int nbin[9] = {0};
+      double top = 0.30;
+      for (int i = 0; i < VF_MAXBLOCK; i++) {
+        if (b->state[i] == B_BIN) {
+          const mjtNum* q = blockPos(s, b, i);
+          int cx = (int)lround((q[0] - BIN_X) / 0.07), cy = (int)lround((q[1] - BIN_Y) / 0.07);
+          if (abs(cx) <= 1 && abs(cy) <= 1) {
+            nbin[3*(cy + 1) + cx + 1]++;
+          }
+          top = fmax(top, q[2] + BLOCK_H);
+        }
+      }
+      int cell = 4;                                   // centre first, then the others in turn
+      for (int c = 0; c < 9; c++) {
+        if (nbin[c] < nbin[cell]) {
+          cell = c;
+        }
+      }
+      double above[3] = {BIN_X + 0.07*(cell % 3 - 1), BIN_Y + 0.07*(cell / 3 - 1), 0.56};
+      double drop[3] = {above[0], above[1], fmax(0.47, top + 2*BLOCK_H + 0.02)};
+      above[2] = fmax(above[2], drop[2] + 0.05);
+      rc |= vf_armJoint(&b->arm, above, 1.2);
+      rc |= vf_armLine(&b->arm, drop, 0.2);
       rc |= vf_armSettle(&b->arm);
       rc |= vf_armMark(&b->arm, MARK_RELEASE);
-      rc |= vf_armLine(&b->arm, bin_above, 0.3);
+      rc |= vf_armLine(&b->arm, above, 0.3);
     } else {
       vf_simEvent(s, "left block %d (%s)", tg, color_name[b->color[tg]]);
       b->targeted = -1;

@@ -199,6 +199,7 @@ struct vfSim_ {
   int            occluder_root;  // root body whose geoms count as occluders in frames, -1 none
   int            narm;           // gravity-compensated dofs (arm joints)
   int            arm_dof[8];     // their dof addresses
+  double         arm_extra[8];   // extra compensation on them, e.g. a held load [N m]
 };
 
 // Install MuJoCo's error and warning handlers (never the default one, which waits for Enter).

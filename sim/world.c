@@ -232,7 +232,7 @@ int vf_simTick(vfSim* s) {
     mj_step1(s->m, s->d);
     // gravity compensation of the arm: cancel the bias force (gravity, Coriolis) on its dofs
     for (int i = 0; i < s->narm; i++) {
-      s->d->qfrc_applied[s->arm_dof[i]] = s->d->qfrc_bias[s->arm_dof[i]];
+      s->d->qfrc_applied[s->arm_dof[i]] = s->d->qfrc_bias[s->arm_dof[i]] + s->arm_extra[i];
     }
     mj_step2(s->m, s->d);
   }
