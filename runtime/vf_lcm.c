@@ -17,6 +17,17 @@
 
 #define VFL_BUF 1024                // bytes of each encode buffer (the largest message is < 400)
 
+// LCM's core caches, per channel name, the subscriptions that match it; the first message seen on
+// a name fills that cache in LCM's receive thread, and filling it allocates (GRegex matching). It
+// is liblcm's internal lcm_has_handlers() (hidden, but linked statically from liblcm.a) that fills
+// it: calling it at start-up for every channel of the vf bus moves those allocations into start-up.
+// Channels not named here (cameras' VF_CAM_*) still cost one cache fill each, once, in LCM's
+// thread; their fragmented (> 64 KB) messages are reassembled in buffers LCM allocates: give the
+// executor an LCM URL (port) without camera traffic where that matters (docs/runtime.md).
+int lcm_has_handlers(lcm_t* lcm, const char* channel);
+
+static void warm(lcm_t* lcm, const char* channel) { (void)lcm_has_handlers(lcm, channel); }
+
 static struct {
     lcm_t* lcm;
     lcm_subscription_t* props_sub;
@@ -96,6 +107,8 @@ int vfl_open(const char* url, const vflChannels* ch, vflPropsFn fn, void* user) 
         fprintf(stderr, "vf-exec: lcm_subscribe(\"%s\") failed\n", L.ch.props);
         return -VFT_EIO;
     }
+    for (int i = 0; i < 5; i++) warm(L.lcm, L.names[i]);  // bound: the five channels above
+    warm(L.lcm, "VF_SIM_TRUTH");
     return 0;
 }
 
@@ -240,6 +253,8 @@ static int bk_open(vftLink* link, const vftOptions* opt) {
     }
     A.sub = lcm_subscribe(A.lcm, A.status_channel, on_arm_status, NULL);
     if (!A.sub) return -VFT_EIO;
+    warm(A.lcm, A.status_channel);  // after subscribing: the cache must include this subscription
+    warm(A.lcm, A.cmd_channel);
     link->backend = &vft_lcm;
     link->impl = &A;
     return 0;

@@ -1,0 +1,305 @@
+"""The executor over real LCM (udpm) inside a network namespace this test creates.
+
+A test publisher sends proposition messages (good and malformed) and an arm responder (a real
+LCM peer in the namespace, answering arm_cmd_t with BUSY then DONE on VF_ARM_STATUS) plays the
+actuator; the test reads VF_ACTION, VF_ARM_CMD and VF_EXEC_STATUS back. vf-exec is the
+allocation-counting variant (runtime/vf_alloc.c interposes malloc & co. for the whole process,
+LCM's and glib's threads included): after start-up it must not allocate at all, and it must
+stop cleanly (exit 0) on SIGTERM. Nothing is sent on the host's interfaces.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import re
+import signal
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import pytest
+
+from netns import URL, Netns, require_root
+from synth.schema import schema_hash_signed
+from test_runtime_support import build_exec, task_case, write
+
+lcm = pytest.importorskip("lcm")
+vf = pytest.importorskip("vf")
+from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t  # noqa: E402
+
+
+def now_us() -> int:
+    return int(time.time() * 1e6)
+
+
+@dataclass
+class Peer:
+    """The test's LCM side: publisher, arm responder, and a reader of everything the executor says."""
+
+    lc: Any
+    actions: "queue.Queue[Any]" = field(default_factory=queue.Queue)
+    cmds: "queue.Queue[Any]" = field(default_factory=queue.Queue)
+    status: list[Any] = field(default_factory=list)
+    answer: Callable[[Any], list[int]] | None = None  # cmd -> arm states to send (default BUSY, DONE)
+    stop: threading.Event = field(default_factory=threading.Event)
+    done_utime: dict[int, int] = field(default_factory=dict)
+
+    def start(self) -> None:
+        self.lc.subscribe("VF_ACTION", lambda ch, data: self.actions.put(action_t.decode(data)))
+        self.lc.subscribe("VF_EXEC_STATUS", lambda ch, data: self.status.append(exec_status_t.decode(data)))
+        self.lc.subscribe("VF_ARM_CMD", self._on_cmd)
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        while not self.stop.is_set():
+            self.lc.handle_timeout(20)
+
+    def _on_cmd(self, ch: str, data: bytes) -> None:
+        cmd = arm_cmd_t.decode(data)
+        self.cmds.put(cmd)
+        for st in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
+            m = arm_status_t()
+            m.utime, m.seq, m.state, m.error = now_us(), cmd.seq, st, 0
+            m.reason = b"\0" * 64
+            if st == arm_status_t.DONE:
+                self.done_utime[cmd.seq] = m.utime
+            self.lc.publish("VF_ARM_STATUS", m.encode())
+
+    def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
+              schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = ()) -> None:
+        m = props_t()
+        m.utime = now_us() if utime is None else utime
+        m.seq = seq
+        m.schema = schema_hash_signed(props) if schema is None else schema
+        m.nprops = len(values) if nprops is None else nprops
+        m.value = (values + [0] * 32)[:32]
+        m.score = ((scores or [0.9 if v == 1 else (0.1 if v == 0 else 0.3) for v in values]) + [0.0] * 32)[:32]
+        self.lc.publish("VF_PROPS", m.encode())
+
+    def raw(self, channel: str, data: bytes) -> None:
+        self.lc.publish(channel, data)
+
+    def last_status(self, timeout: float = 3.0, where: Callable[[Any], bool] = lambda s: True) -> Any:
+        end = time.time() + timeout
+        while time.time() < end:
+            if self.status and where(self.status[-1]):
+                return self.status[-1]
+            time.sleep(0.02)
+        last = self.status[-1] if self.status else None
+        shown = {k: getattr(last, k) for k in last.__slots__} if last is not None else None
+        raise AssertionError(f"no matching exec_status_t within {timeout} s (last: {shown})")
+
+
+def take(q: "queue.Queue[Any]", timeout: float = 3.0) -> Any:
+    try:
+        return q.get(timeout=timeout)
+    except queue.Empty:
+        raise AssertionError(f"nothing arrived within {timeout} s") from None
+
+
+@pytest.fixture(scope="module")
+def red_exe(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    task, c = task_case("red_blocks")
+    d = write(c, tmp_path_factory.mktemp("red"), task=task,
+              calibration=__import__("synth.codegen", fromlist=["Calibration"]).Calibration(
+                  task.perception.t, task.perception.f, 0.98, 0.975))
+    return build_exec(d, count=True)
+
+
+def run_exec(ns: Netns, exe: Path, *args: str) -> Any:
+    import subprocess
+    return ns.popen([str(exe), "--lcm-url", URL, "--stale-ms", "2000", *args], stdout=subprocess.PIPE,
+                    stderr=subprocess.PIPE, text=True)
+
+
+def stop_exec(ns: Netns, p: Any) -> tuple[int, str]:
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=10)
+    return p.returncode, err
+
+
+def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
+    require_root()
+    task, c = task_case("red_blocks")
+    P = c.props
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL))
+            peer.start()
+        p = run_exec(ns, red_exe, "-v")
+        try:
+            st = peer.last_status(5.0)
+            assert st.mode == exec_status_t.STALE and st.state == 0 and st.verified == 1
+            assert st.p_min == pytest.approx(0.975)
+
+            # one full cycle of the paper's arm controller: target, classify, place, back to q1
+            seq = 0
+            expect = [([1, 0, 0, 0], 0, 1, 1), ([1, 1, 0, 0], 1, 2, 2), ([1, 1, 1, 0], 2, 3, 3), ([1, 0, 0, 0], 3, 0, 0)]
+            for values, q, q2, act in expect:
+                seq += 1
+                peer.props(seq, values, props=P)
+                a = take(peer.actions)
+                assert (a.props_seq, a.state_from, a.state_to, a.action, a.kind) == (seq, q, q2, act, action_t.TAKE)
+                if act:
+                    cmd = take(peer.cmds)
+                    assert (cmd.action, cmd.name) == (act, c.actions[act])
+                    assert cmd.timeout_ms == task.action(c.actions[act]).timeout_ms
+                    peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+                    time.sleep(0.01)  # the next props are captured after DONE
+            # uncertain: UNC, stays
+            seq += 1
+            peer.props(seq, [2, 0, 0, 0], props=P)
+            a = take(peer.actions)
+            assert (a.state_from, a.state_to, a.action, a.kind) == (0, 0, 0, action_t.UNC)
+
+            # malformed proposition messages: dropped and counted, never acted on
+            seq += 1
+            peer.props(seq, [1, 0, 0, 0], schema=schema_hash_signed(("x",)), props=P)         # schema
+            peer.props(seq, [1, 0, 0, 0, 0], props=P)                                          # nprops 5
+            peer.props(seq, [1, 0, 0, 0], nprops=33, props=P)                                 # nprops 33
+            peer.props(seq, [1, 0, 3, 0], props=P)                                             # value 3
+            peer.props(seq, [1, 0, 0, 0], scores=[math.nan, 0.1, 0.1, 0.1], props=P)          # NaN score
+            peer.props(seq, [1, 0, 0, 0], scores=[1.5, 0.1, 0.1, 0.1], props=P)               # score > 1
+            peer.props(seq, [1, 0, 0, 0], utime=now_us() + 60_000_000, props=P)               # from the future
+            peer.props(seq - 1, [1, 0, 0, 0], props=P)                                         # repeated seq
+            peer.props(1, [1, 0, 0, 0], props=P)                                               # old seq
+            good = props_t()
+            good.utime, good.seq, good.schema, good.nprops = now_us(), seq, schema_hash_signed(P), 4
+            good.value, good.score = [1, 0, 0, 0] + [0] * 28, [0.9, 0.1, 0.1, 0.1] + [0.0] * 28
+            data = good.encode()
+            peer.raw("VF_PROPS", data[:-7])                                                    # truncated
+            peer.raw("VF_PROPS", data + b"\0")                                                 # padded
+            peer.raw("VF_PROPS", b"\xff" * len(data))                                          # wrong type hash
+            peer.raw("VF_PROPS", b"")                                                          # empty
+            # malformed arm reports
+            peer.raw("VF_ARM_STATUS", b"\0" * 10)                                              # bad size
+            bad_state = arm_status_t()
+            bad_state.utime, bad_state.seq, bad_state.state, bad_state.reason = now_us(), 1, 9, b"\0" * 64
+            peer.raw("VF_ARM_STATUS", bad_state.encode())                                      # state 9
+            unknown = arm_status_t()
+            unknown.utime, unknown.seq, unknown.state, unknown.reason = now_us(), 99, 2, b"\0" * 64
+            peer.raw("VF_ARM_STATUS", unknown.encode())                                        # seq never sent
+            time.sleep(0.3)
+            assert peer.actions.empty(), "a malformed message was acted on"
+
+            # still alive and correct after all that: the same seq now passes
+            peer.props(seq, [1, 0, 0, 0], props=P)
+            a = take(peer.actions)
+            assert (a.props_seq, a.state_to, a.action) == (seq, 1, 1)
+            take(peer.cmds)
+            st = peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 4)
+
+            st = peer.last_status(3.0, lambda s: s.received == 19)
+            assert (st.rej_schema, st.rej_value, st.rej_seq, st.rej_decode, st.rej_old) == (3, 4, 2, 4, 0)
+            assert st.rej_arm == 3 and st.arm_received == 8 + 3
+            assert st.rejected == 3 + 4 + 2 + 4 + 3
+            assert (st.decisions, st.unc_steps, st.blocked, st.actions) == (6, 1, 0, 4)
+            assert st.n_certain == 4  # q1, q2, q3 and q1 again; q4's `true` edge evaluates nothing
+            assert st.bound == pytest.approx(0.975 ** 4)
+            assert st.state == 1
+            # status rate: >= 5 Hz
+            t0 = len(peer.status)
+            time.sleep(1.0)
+            assert len(peer.status) - t0 >= 5
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
+    m = re.search(r"allocations after start-up: (\d+) \(main thread (\d+)\)", err)
+    assert m, err
+    assert (int(m.group(1)), int(m.group(2))) == (0, 0), err
+    assert "q1 -> q2 [block_on_table / target_one_block]" in err  # a readable line per transition
+    assert "stop (signal)" in err
+
+
+def test_action_timeout_faults_and_stops_acting(red_exe: Path) -> None:
+    require_root()
+    _, c = task_case("red_blocks")
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL), answer=lambda cmd: [arm_status_t.BUSY])  # never DONE
+            peer.start()
+        p = run_exec(ns, red_exe, "--action-timeout-ms", "300")
+        try:
+            peer.last_status(5.0)
+            peer.props(1, [1, 0, 0, 0], props=c.props)
+            take(peer.actions)
+            take(peer.cmds)
+            st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+            assert b"not DONE" in bytes(st.fault)
+            time.sleep(0.05)
+            peer.props(2, [1, 1, 0, 0], props=c.props)
+            st = peer.last_status(3.0, lambda s: s.ignored == 1)
+            assert peer.actions.empty() and st.actions == 1 and st.mode == exec_status_t.FAULT
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
+    assert "FAULT in q2" in err
+
+
+def test_arm_failed_faults(red_exe: Path) -> None:
+    require_root()
+    _, c = task_case("red_blocks")
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL), answer=lambda cmd: [arm_status_t.BUSY, arm_status_t.FAILED])
+            peer.start()
+        p = run_exec(ns, red_exe)
+        try:
+            peer.last_status(5.0)
+            peer.props(1, [1, 0, 0, 0], props=c.props)
+            take(peer.cmds)
+            st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+            assert b"FAILED" in bytes(st.fault)
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
+
+
+def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) -> None:
+    require_root()
+    task, c = task_case("cross_road")
+    exe = build_exec(write(c, tmp_path, task=task, verified=False))
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL))
+            peer.start()
+        p = run_exec(ns, exe, "--allow-unverified", "--p-min", "0.5")
+        try:
+            st = peer.last_status(5.0)
+            assert st.verified == 0 and st.p_min == 0.5
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0 and "UNVERIFIED" in err
+
+
+def test_bad_arguments_are_quoted(red_exe: Path) -> None:
+    import subprocess
+    for args, quoted in ((["--stale-ms", "-5"], '"-5"'), (["--p-min", "nan"], '"nan"'), (["--frobnicate"], '"--frobnicate"'),
+                         (["--props-channel", "VF.*"], '"VF.*"'), (["--transport", "carrier-pigeon"], '"carrier-pigeon"'),
+                         (["--status-ms", "500"], '"500"'), (["--stale-ms"], "needs a value")):
+        r = subprocess.run([str(red_exe), *args], capture_output=True, text=True, timeout=10)
+        assert r.returncode == 2 and quoted in r.stderr, (args, r.stderr)
+    h = subprocess.run([str(red_exe), "--help"], capture_output=True, text=True, timeout=10)
+    assert h.returncode == 0
+    for opt in ("--lcm-url", "--props-channel", "--action-channel", "--status-channel", "--arm-cmd-channel",
+                "--arm-status-channel", "--stale-ms", "--action-timeout-ms", "--max-skew-ms", "--status-ms", "--p-min",
+                "--transport", "--can", "--allow-unverified", "--duration-s", "--verbose", "--quiet", "--help"):
+        assert opt in h.stdout, opt
+    _ = struct  # (struct kept for readers composing raw frames)
