@@ -19,7 +19,7 @@
 #define WALK_SPEED   1.4         // [m/s]
 #define PED_Z        0.15        // pedestrian base height on the sidewalk [m]
 
-static const double start_xy[2] = {-6.0, -4.0};       // where the pedestrian starts
+static const double start_xy[2] = {-3.5, -4.2};       // where the pedestrian starts
 static const double kerb_xy[2] = {0.0, -3.6};         // near kerb of the crosswalk
 static const double far_xy[2] = {0.0, 3.6};           // far kerb
 
@@ -184,10 +184,10 @@ static int roadRandomize(vfSim* s, vfRng* g) {
     p[0] = kerb_xy[0] + vf_rngRange(g, -1.2, 1.2);
     p[1] = kerb_xy[1] + vf_rngRange(g, -0.8, 0.5);
   } else if (u < 0.6) {                                 // elsewhere on the near sidewalk
-    p[0] = vf_rngUniform(g) < 0.5 ? vf_rngRange(g, -7, -2) : vf_rngRange(g, 2, 7);
+    p[0] = vf_rngUniform(g) < 0.5 ? vf_rngRange(g, -4, -1.8) : vf_rngRange(g, 1.8, 4.5);
     p[1] = vf_rngRange(g, -4.8, -3.1);
   } else if (u < 0.8) {                                 // on the other side
-    p[0] = vf_rngRange(g, -6, 6);
+    p[0] = vf_rngRange(g, -3.5, 4);
     p[1] = vf_rngRange(g, 3.1, 4.8);
   } else {                                              // on the road, crossing
     p[0] = vf_rngRange(g, -1.2, 1.2);
