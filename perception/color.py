@@ -46,7 +46,9 @@ def roi_px(rule: ColorRule, w: int, h: int) -> tuple[int, int, int, int]:
 
 def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: int) -> tuple[float, list[Detection]]:
     """Score one prop from the frame's colour masks; the detections are its blobs."""
-    x0, y0, x1, y1 = roi_px(rule, w, h)
+    rx0, ry0, rx1, ry1 = roi_px(rule, w, h)
+    # "feet" looks for blobs anywhere and scores where they stand; the others look inside roi
+    x0, y0, x1, y1 = (0, 0, w, h) if rule.kind == "feet" else (rx0, ry0, rx1, ry1)
     m = masks[rule.colors[0]][y0:y1, x0:x1]
     for c in rule.colors[1:]:
         m = cv2.bitwise_or(m, masks[c][y0:y1, x0:x1])
@@ -62,6 +64,13 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
         bx, by, bw, bh = cv2.boundingRect(c)
         if rule.kind == "area":
             s = min(1.0, area / full)
+        elif rule.kind == "feet":
+            fx, fy = x0 + bx + bw / 2.0, y0 + by + bh   # in frame coordinates
+            dx = max(rx0 - fx, 0.0, fx - rx1)
+            dy = max(ry0 - fy, 0.0, fy - ry1)
+            s = min(1.0, area / full) * max(0.0, 1.0 - float(np.hypot(dx, dy)) / (rule.margin * np.sqrt(scale)))
+            if s <= 0.0:
+                continue
         else:
             mo = cv2.moments(c)
             mx, my = (mo["m10"] / mo["m00"], mo["m01"] / mo["m00"]) if mo["m00"] > 0 else (bx + bw / 2, by + bh / 2)
@@ -77,9 +86,12 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
         s = float(s)
         dets.append(Detection(prop, rule.label or prop, (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh), s))
         best = max(best, s)
-    if best < HIDDEN_SCORE and "glare" in masks:
-        # nothing seen, but a glare spot could hide an object: at most HIDDEN_SCORE (uncertain)
-        g = masks["glare"][y0:y1, x0:x1]
+    if best < HIDDEN_SCORE and rule.hide:
+        # nothing (whole) seen, but a glare spot or the arm could hide an object: at most
+        # HIDDEN_SCORE, i.e. uncertain rather than false
+        g = masks[rule.hide[0]][y0:y1, x0:x1]
+        for c in rule.hide[1:]:
+            g = cv2.bitwise_or(g, masks[c][y0:y1, x0:x1])
         if rule.kind == "area":
             hidden = float(cv2.countNonZero(g)) / full
         else:
@@ -88,12 +100,6 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
             hidden = 2.0 * cv2.countNonZero(c) / max(1, c.size)
         best = max(best, HIDDEN_SCORE * min(1.0, hidden))
     return best, dets
-
-
-def glare_mask(hsv: Image) -> Mask:
-    """Specular highlights: nearly white (value >= 245, saturation <= 50)."""
-    m: Mask = cv2.inRange(hsv, np.array((0, 0, 245), np.uint8), np.array((179, 50, 255), np.uint8))
-    return m
 
 
 class ColorBackend(Backend):
@@ -109,9 +115,8 @@ class ColorBackend(Backend):
         h, w = rgb.shape[:2]
         props = self.props_of(camera)
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-        needed = {c for p in props for c in self.scene.rules[p].colors}
+        needed = {c for p in props for c in self.scene.rules[p].colors + self.scene.rules[p].hide}
         masks = {c: color_mask(hsv, c) for c in needed}
-        masks["glare"] = glare_mask(hsv)
         scores: dict[str, float] = {}
         dets: list[Detection] = []
         for p in props:

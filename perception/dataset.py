@@ -1,9 +1,13 @@
 """Labelled frames: the simulator's dataset mode output (docs/sim.md), read into Samples.
 
-A dataset folder holds labels.jsonl, one JSON object per sample, and the PNG frames it names:
-    {"frames": {"overhead": "000000_overhead.png", "wrist": "000000_wrist.png"},
-     "props": {"block_on_table": 1, "block_targeted": 0, ...}, ...}
-Frame paths are relative to the folder. Other keys (objects, boxes, occlusion and glare flags)
+A dataset folder holds labels.jsonl, one JSON object per sample, and the PNG frames it names.
+The simulator writes one camera frame per line (`vf-sim dataset`, cameras in turn):
+    {"file": "000000_overhead.png", "frame": 0, "camera": "overhead", "variation": true,
+     "props": {"block_on_table": true, ...}, "value": [1, ...], "objects": [{"id": 3, "kind": "red",
+     "box": [...], "in_view": true, "pixels": 96, "occluded": false, "glare": true}, ...], "cam": {...}}
+`write()` (synthetic sets) writes several cameras per line:
+    {"frames": {"overhead": "000000_overhead.png", "wrist": "000000_wrist.png"}, "props": {...}}
+Frame paths are relative to the folder; every line's props are the truth of all props. Other keys (objects, boxes, occlusion and glare flags)
 are kept in Sample.tags where they say why a frame is hard. `write()` writes the same format
 (for synthetic sets and tests).
 """
@@ -32,13 +36,15 @@ def _read_png(path: Path) -> Image:
 
 
 def _tags(rec: dict[str, Any]) -> list[str]:
+    """Why a frame may be hard: the sim's per-object occluded / glare flags (objects in view)."""
     tags = [str(t) for t in rec.get("tags", [])]
-    for o in rec.get("objects", []) if isinstance(rec.get("objects"), list) else []:
-        if not isinstance(o, dict):
+    objs = rec.get("objects")
+    for o in objs if isinstance(objs, list) else []:
+        if not isinstance(o, dict) or o.get("in_view") is False:
             continue
         for flag in ("occluded", "glare"):
             if o.get(flag):
-                tags.append(f"{o.get('camera', '')}:{o.get('kind', 'object')}:{flag}".lstrip(":"))
+                tags.append(f"{o.get('kind', 'object')} {o.get('id', '')} {flag}".replace("  ", " "))
     return tags
 
 
@@ -52,6 +58,10 @@ def _props(rec: dict[str, Any], where: str) -> dict[str, bool]:
             raise DatasetError(f"{where}: prop {k!r} has value {v!r}, not 0 or 1")
         out[str(k)] = bool(v)
     return out
+
+
+def line_of(rec: dict[str, Any]) -> str:
+    return json.dumps(rec)[:160]
 
 
 def records(folder: Path) -> Iterator[tuple[int, dict[str, Any]]]:
@@ -79,8 +89,12 @@ def load(folder: str | Path, cameras: Sequence[str] | None = None, limit: int = 
     for n, rec in records(root):
         where = f"{root / LABELS}:{n}"
         fr = rec.get("frames")
+        if fr is None and isinstance(rec.get("file"), str) and isinstance(rec.get("camera"), str):
+            fr = {rec["camera"]: rec["file"]}       # the sim's format: one camera frame per line
         if not isinstance(fr, dict) or not fr:
-            raise DatasetError(f"{where}: 'frames' must map camera names to PNG files, got {fr!r}")
+            raise DatasetError(f"{where}: need 'frames' (camera -> PNG) or 'file' and 'camera', got {line_of(rec)}")
+        if cameras is not None and not any(c in cameras for c in fr):
+            continue
         frames = {str(c): _read_png(root / str(f)) for c, f in fr.items() if cameras is None or c in cameras}
         out.append(Sample(frames, _props(rec, where), _tags(rec)))
         if limit and len(out) >= limit:

@@ -31,11 +31,16 @@ class HsvRange:
 
 # Colour classes. Red wraps around H = 0 and needs two boxes. Saturation floors keep specular
 # highlights (glare: low saturation, high value) and grey surfaces out of every class.
+# Measured on vf-sim frames with the variation on: table H 11..44, S 25..82; the arm (bluish
+# grey) H 106..117, S 45..56; a block under a glare spot keeps S 75..116.
 COLORS: dict[str, tuple[HsvRange, ...]] = {
-    "red": (HsvRange((0, 120, 60), (8, 255, 255)), HsvRange((172, 120, 60), (179, 255, 255))),
-    "yellow": (HsvRange((20, 120, 80), (34, 255, 255)),),
+    "red": (HsvRange((0, 90, 60), (8, 255, 255)), HsvRange((168, 90, 60), (179, 255, 255))),
+    "yellow": (HsvRange((20, 95, 80), (36, 255, 255)),),
+    "arm": (HsvRange((95, 35, 40), (135, 120, 230)),),
+    "glare": (HsvRange((0, 0, 245), (179, 50, 255)),),
     "green": (HsvRange((45, 120, 80), (85, 255, 255)),),
-    "blue": (HsvRange((100, 120, 50), (130, 255, 255)),),
+    "lamp_green": (HsvRange((45, 120, 150), (90, 255, 255)),),   # lit lamp: brighter than the grass
+    "blue": (HsvRange((100, 90, 40), (130, 255, 255)),),
 }
 
 
@@ -48,11 +53,18 @@ class ColorRule:
     over full_px, the area of one fully visible object at 320x240, clipped to [0, 1]. A fully
     visible object scores 1; a partly occluded or glare-washed one its visible fraction.
 
+    kind "feet" (a figure standing in a region): for each blob, its visibility min(1, area /
+    full_px) times how close its foot point (bottom centre of its box) is to roi: 1 inside,
+    falling linearly to 0 at `margin` px (at 320x240) outside.
+
     kind "centered" (an object under the camera's optical axis, at an unknown distance): for
     the blob nearest the image centre, r = distance of its centroid from the centre over its
     side (sqrt of its area), so the score does not depend on the distance; score 1 for
     r <= r_lo, 0 for r >= r_hi, linear between; times the blob's solidity ramp (area over its
-    convex hull's: a glare spot or occluder biting into the block lowers it)."""
+    convex hull's: a glare spot or occluder biting into the block lowers it).
+
+    When nothing is seen, pixels of a `hide` class (a glare spot; the arm over the table) that
+    could cover an object raise the score to at most color.HIDDEN_SCORE: uncertain, not false."""
 
     colors: tuple[str, ...]
     roi: Box
@@ -62,15 +74,17 @@ class ColorRule:
     kind: str = "area"
     r_lo: float = 0.3
     r_hi: float = 0.7
+    hide: tuple[str, ...] = ("glare",)   # colour classes that could hide the object (see color.py)
+    margin: float = 8.0                  # "feet": soft edge of the region [px at 320x240]
 
     def __post_init__(self) -> None:
-        for c in self.colors:
+        for c in self.colors + self.hide:
             if c not in COLORS:
                 raise SceneError(f"unknown colour class {c!r}; known: {sorted(COLORS)}")
         x0, y0, x1, y1 = self.roi
         if not (0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1):
             raise SceneError(f"roi {self.roi!r} is not a box inside [0, 1]^2")
-        if self.kind not in ("area", "centered") or not 0 <= self.r_lo < self.r_hi:
+        if self.kind not in ("area", "centered", "feet") or not 0 <= self.r_lo < self.r_hi:
             raise SceneError(f"rule kind {self.kind!r} (r_lo {self.r_lo}, r_hi {self.r_hi}) is not area or centered with r_lo < r_hi")
         if self.full_px <= 0 or self.min_px < 0:
             raise SceneError(f"full_px must be > 0 and min_px >= 0, got {self.full_px}, {self.min_px}")
@@ -111,13 +125,13 @@ class Scene:
         return None
 
 
-# red_blocks (sim/models/red_blocks.xml): the overhead camera at z = 1.45 looks down (fovy 50,
+# red_blocks (sim/models/red_blocks.xml): the overhead camera at z = 1.30 looks down (fovy 50,
 # focal 257 px at 320x240) on the table top (z = 0.40, 0.70 m x 0.90 m): the table spans about
-# x 50..270, y 34..206 px, a 4 cm block about 10 x 10 px. Bin B lies right of the table, at the
-# frame's edge, outside the ROI. The wrist camera (fovy 60, focal 208 px) looks down along the
-# tool axis from 0.09 to 0.28 m above a targeted block's top: the block is 30..90 px wide, and
-# the sim's truth block_targeted means "within 2 cm (half a block) horizontally", i.e. r <= 0.5.
-TABLE_ROI: Box = (0.156, 0.142, 0.844, 0.858)
+# x 30..290, y 20..220 px, a 4 cm block about 12 x 12 px (its sides add a little). Bin B lies
+# outside the frame. The wrist camera (fovy 60, focal 208 px) looks along the tool axis from
+# 0.09 to 0.28 m above a targeted block's top: the block is 30..90 px wide, and the sim's truth
+# block_targeted means "within 2 cm (half a block) horizontally", i.e. r <= 0.5.
+TABLE_ROI: Box = (0.09, 0.08, 0.91, 0.92)
 WRIST_ROI: Box = (0.0, 0.0, 1.0, 1.0)
 RED_BLOCKS = Scene(
     name="red_blocks",
@@ -125,23 +139,30 @@ RED_BLOCKS = Scene(
     grounding={"block_on_table": "overhead", "block_targeted": "wrist",
                "block_red": "wrist", "block_yellow": "wrist"},
     rules={
-        "block_on_table": ColorRule(("red", "yellow"), TABLE_ROI, full_px=100.0, min_px=8.0, label="block"),
+        "block_on_table": ColorRule(("red", "yellow"), TABLE_ROI, full_px=150.0, min_px=10.0, label="block",
+                                    hide=("glare", "arm")),
         "block_targeted": ColorRule(("red", "yellow"), WRIST_ROI, full_px=900.0, min_px=300.0, label="block", kind="centered"),
         "block_red": ColorRule(("red",), WRIST_ROI, full_px=900.0, min_px=300.0, label="red", kind="centered"),
         "block_yellow": ColorRule(("yellow",), WRIST_ROI, full_px=900.0, min_px=300.0, label="yellow", kind="centered"),
     },
 )
 
-# cross_road: a street camera facing the crossing from the pedestrian's kerb. The traffic light
-# stands at the top right; the pedestrian (blue) is near (bottom band) or across (middle band).
+# cross_road (sim/scene_road.c): the street camera looks across the road from behind the near
+# sidewalk. Measured on vf-sim frames: a pedestrian at the near kerb of the crosswalk (the truth
+# at_pedestrian_crossing: |x| < 1.5 m, -4.6 < y < -2.9) has the foot of its blue blob at
+# x 126..196, y 165..180 px (5..95 %), area 235..410 px; on the far side (y > 2.9 m) at y
+# 102..120; walking on the road in between at y 126..163, area 60..280 px. The traffic light's green lamp is about 27 px at (200, 69).
 CROSS_ROAD = Scene(
     name="cross_road",
     cameras={"street": Camera("VF_CAM_STREET")},
     grounding={"at_pedestrian_crossing": "street", "traffic_light_is_green": "street", "at_other_side": "street"},
     rules={
-        "at_pedestrian_crossing": ColorRule(("blue",), (0.25, 0.62, 0.75, 1.0), full_px=900.0, min_px=30.0, label="pedestrian"),
-        "traffic_light_is_green": ColorRule(("green",), (0.75, 0.0, 1.0, 0.45), full_px=120.0, min_px=8.0, label="green light"),
-        "at_other_side": ColorRule(("blue",), (0.25, 0.2, 0.75, 0.5), full_px=300.0, min_px=15.0, label="pedestrian"),
+        "at_pedestrian_crossing": ColorRule(("blue",), (0.39, 0.69, 0.62, 0.8), full_px=250.0, min_px=20.0,
+                                            label="pedestrian", kind="feet", margin=6.0, hide=()),
+        "traffic_light_is_green": ColorRule(("lamp_green",), (0.55, 0.15, 0.70, 0.34), full_px=14.0, min_px=3.0,
+                                            label="green light", hide=("glare",)),
+        "at_other_side": ColorRule(("blue",), (0.0, 0.38, 1.0, 0.5), full_px=40.0, min_px=8.0,
+                                   label="pedestrian", kind="feet", margin=6.0, hide=()),
     },
 )
 

@@ -56,13 +56,13 @@ def _occlude(img: Image, x: float, y0: float, y1: float, width: float) -> None:
 
 def overhead(rng: np.random.Generator, n_red: int, n_yellow: int, occlude: float = 0.0,
              glare: float = 0.0, gain: float = 1.0) -> Sample:
-    """Table seen from above, blocks of side ~13 px; bin B (grey) on the right. occlude/glare:
+    """Table seen from above, blocks of side 13 px; bin B (blue) at the right edge. occlude/glare:
     the fraction of the first block hidden behind the arm / washed out by a highlight."""
     img = _background(rng, (78, 80, 84), gain)
     tx0, ty0, tx1, ty1 = (int(TABLE_ROI[0] * W), int(TABLE_ROI[1] * H), int(TABLE_ROI[2] * W), int(TABLE_ROI[3] * H))
     cv2.rectangle(img, (tx0, ty0), (tx1, ty1), _shade(TABLE, gain), -1)
     cv2.rectangle(img, (307, 160), (W, 215), _shade((50, 75, 150), gain), -1)   # bin B at the edge
-    side = 10.2
+    side = 13.0
     colors = [RED] * n_red + [YELLOW] * n_yellow
     rng.shuffle(colors)  # type: ignore[arg-type]
     placed: list[tuple[float, float]] = []

@@ -90,11 +90,11 @@ def test_silent_camera_means_nothing_published(frames: dict[str, np.ndarray]) ->
 def test_uncertain_frames_give_u(frames: dict[str, np.ndarray]) -> None:
     rng = np.random.default_rng(1)
     p = make()
-    occluded = S.overhead(rng, 1, 0, occlude=0.5).frames["overhead"]
+    occluded = S.overhead(rng, 1, 0, occlude=0.7).frames["overhead"]
     glare = S.wrist(rng, "red", glare=0.7).frames["wrist"]
     p.on_image("VF_CAM_OVERHEAD", image(occluded, 1_000_000, 1), now=0.0)
     got = p.on_image("VF_CAM_WRIST", image(glare, 1_000_000, 1), now=0.0)
     assert got is not None
-    # half-hidden block on the table: U; a glare spot on the optical axis hides the targeted
+    # a block 70 % hidden on the table: U; a glare spot on the optical axis hides the targeted
     # block's colour, so targeted, red and yellow are all U
     assert got.values == [2, 2, 2, 2], got.scores
