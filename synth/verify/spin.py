@@ -32,6 +32,8 @@ from .product import OBS, Counterexample, Product, Step
 
 DEFAULT_DEPTH = 1_000_000
 MEMLIM_MB = 4096
+HASH_BITS = 20     # pan -w: 2^20 slots (8 MB); pan's default 2^24 costs ~0.1 s of page faults per
+                   # run; the size only changes speed (collisions are chained), never the verdict
 
 
 @dataclass
@@ -68,18 +70,20 @@ def _run(cmd: list[str], cwd: Path, what: str, timeout: float) -> str:
 
 def check(p: Product, kind: promela.Kind, *, invariant: ltl.Ltl | None = None,
           formula: ltl.Ltl | None = None, max_depth: int = DEFAULT_DEPTH, optimize: bool = False,
-          timeout: float = 600.0, keep: Path | None = None) -> SpinResult:
+          hash_bits: int = HASH_BITS, timeout: float = 600.0, keep: Path | None = None) -> SpinResult:
     """Check one property of the product with Spin. keep: copy model.pml there (debugging)."""
     t0 = time.perf_counter()
     text, layout = promela.generate(p, kind, invariant=invariant, formula=formula)
-    out, replay = run_promela(text, kind, max_depth=max_depth, optimize=optimize, timeout=timeout, keep=keep)
+    out, replay = run_promela(text, kind, max_depth=max_depth, optimize=optimize, hash_bits=hash_bits,
+                              timeout=timeout, keep=keep)
     errors, states, depth = parse_pan(out)
     cex = parse_trail(replay, layout, p) if replay is not None else None
     return SpinResult(errors == 0, states, depth, time.perf_counter() - t0, cex, out)
 
 
 def run_promela(text: str, kind: promela.Kind, *, max_depth: int = DEFAULT_DEPTH, optimize: bool = False,
-                timeout: float = 600.0, keep: Path | None = None) -> tuple[str, str | None]:
+                hash_bits: int = HASH_BITS, timeout: float = 600.0,
+                keep: Path | None = None) -> tuple[str, str | None]:
     """Run Spin and pan on a Promela text in a fresh temporary directory: (pan's output, the
     trail replay or None when pan found no error). pan's output is checked by parse_pan."""
     with tempfile.TemporaryDirectory(prefix="verifsa-spin-") as tmp:
@@ -92,7 +96,7 @@ def run_promela(text: str, kind: promela.Kind, *, max_depth: int = DEFAULT_DEPTH
         flags = ["-O2" if optimize else "-O0", f"-DMEMLIM={MEMLIM_MB}", "-DNOREDUCE", "-w"]
         flags += ["-DSAFETY", "-DBFS"] if kind in ("safety", "dead") else []
         _run(["gcc", *flags, "-o", "pan", "pan.c"], d, "gcc (pan)", timeout)
-        args = ["./pan", f"-m{max_depth}"] + (["-a"] if kind == "ltl" else [])
+        args = ["./pan", f"-m{max_depth}", f"-w{hash_bits}"] + (["-a"] if kind == "ltl" else [])
         out = _run(args, d, "pan", timeout)
         errors, _, _ = parse_pan(out)
         if not errors:
