@@ -1,0 +1,133 @@
+// vf_lat.c: LCM round-trip latency, C to C (bench/bench_runtime.py, inside a network namespace).
+//   vf_lat echo URL                    answer every BENCH_PING with a BENCH_PONG (the raw baseline peer)
+//   vf_lat ping URL N                  N round trips PING (196 B) -> PONG (45 B, the sizes of props_t/action_t)
+//   vf_lat props URL N SCHEMA NPROPS   N round trips props_t on VF_PROPS -> action_t on VF_ACTION (vf-exec)
+// Prints "p50_us p99_us mean_us n" over the N measured round trips (after 100 warm-up ones).
+#define _POSIX_C_SOURCE 200809L
+#include <poll.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <lcm/lcm.h>
+
+#include "vf_action_t.h"
+#include "vf_props_t.h"
+
+#define MAX_N 100000           // round trips measured at most
+#define WARMUP 100             // round trips not measured
+#define WAIT_MS 2000           // a round trip that takes longer is a failure
+
+static lcm_t* lc;
+static int64_t got_seq;
+static double rtt[MAX_N];
+
+static double now_us(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e6 + (double)ts.tv_nsec / 1e3;
+}
+
+static int64_t wall_us(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    return (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
+}
+
+static void on_ping(const lcm_recv_buf_t* rb, const char* ch, void* u) {
+    (void)ch;
+    (void)u;
+    uint8_t reply[45];
+    memset(reply, 0, sizeof reply);
+    memcpy(reply, rb->data, rb->data_size < 8 ? rb->data_size : 8);  // echo the seq
+    if (lcm_publish(lc, "BENCH_PONG", reply, sizeof reply) != 0) fprintf(stderr, "vf_lat: publish failed\n");
+}
+
+static void on_pong(const lcm_recv_buf_t* rb, const char* ch, void* u) {
+    (void)ch;
+    (void)u;
+    int64_t s = 0;
+    if (rb->data_size >= 8) memcpy(&s, rb->data, 8);
+    got_seq = s;
+}
+
+static void on_action(const lcm_recv_buf_t* rb, const char* ch, void* u) {
+    (void)ch;
+    (void)u;
+    vf_action_t a;
+    if (vf_action_t_decode(rb->data, 0, (int)rb->data_size, &a) >= 0) got_seq = a.props_seq;
+}
+
+static int wait_for(int64_t seq) {
+    double end = now_us() + WAIT_MS * 1000.0;
+    while (got_seq != seq) {  // bound: WAIT_MS
+        int ms = (int)((end - now_us()) / 1000.0);
+        if (ms <= 0) return -1;
+        struct pollfd p = {lcm_get_fileno(lc), POLLIN, 0};
+        if (poll(&p, 1, ms) > 0 && lcm_handle(lc) != 0) return -1;
+    }
+    return 0;
+}
+
+static int cmp(const void* a, const void* b) {
+    double x = *(const double*)a, y = *(const double*)b;
+    return (x > y) - (x < y);
+}
+
+int main(int argc, char** argv) {
+    if (argc < 3) {
+        fprintf(stderr, "usage: vf_lat echo|ping|props URL [N [SCHEMA NPROPS]]\n");
+        return 2;
+    }
+    lc = lcm_create(argv[2]);
+    if (!lc) {
+        fprintf(stderr, "vf_lat: lcm_create(%s) failed\n", argv[2]);
+        return 1;
+    }
+    if (!strcmp(argv[1], "echo")) {
+        if (!lcm_subscribe(lc, "BENCH_PING", on_ping, NULL)) return 1;
+        for (;;)  // bound: until killed (the benchmark ends it by PID)
+            if (lcm_handle(lc) != 0) return 1;
+    }
+    long n = argc > 3 ? strtol(argv[3], NULL, 10) : 1000;
+    if (n < 1 || n > MAX_N) return 2;
+    int props = !strcmp(argv[1], "props");
+    vf_props_t m;
+    memset(&m, 0, sizeof m);
+    if (props) {
+        if (argc < 6 || !lcm_subscribe(lc, "VF_ACTION", on_action, NULL)) return 2;
+        m.schema = (int64_t)strtoull(argv[4], NULL, 0);
+        m.nprops = (int32_t)strtol(argv[5], NULL, 10);
+        for (int i = 0; i < 32; i++) m.score[i] = 0.1f;  // all F (value 0)
+    } else if (!lcm_subscribe(lc, "BENCH_PONG", on_pong, NULL)) {
+        return 1;
+    }
+    uint8_t buf[512];
+    memset(buf, 0, sizeof buf);
+    for (long i = 0; i < n + WARMUP; i++) {  // bound: n + WARMUP
+        int64_t seq = i + 1;
+        double t0 = now_us();
+        int len = 196;
+        if (props) {
+            m.seq = seq;
+            m.utime = wall_us();
+            len = vf_props_t_encode(buf, 0, sizeof buf, &m);
+            if (len < 0 || lcm_publish(lc, "VF_PROPS", buf, (unsigned)len) != 0) return 1;
+        } else {
+            memcpy(buf, &seq, 8);
+            if (lcm_publish(lc, "BENCH_PING", buf, (unsigned)len) != 0) return 1;
+        }
+        if (wait_for(seq) != 0) {
+            fprintf(stderr, "vf_lat: round trip %lld timed out\n", (long long)seq);
+            return 1;
+        }
+        if (i >= WARMUP) rtt[i - WARMUP] = now_us() - t0;
+    }
+    double sum = 0;
+    for (long i = 0; i < n; i++) sum += rtt[i];  // bound: n
+    qsort(rtt, (size_t)n, sizeof rtt[0], cmp);
+    printf("%.2f %.2f %.2f %ld\n", rtt[n / 2], rtt[(n * 99) / 100], sum / (double)n, n);
+    lcm_destroy(lc);
+    return 0;
+}
