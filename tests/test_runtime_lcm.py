@@ -219,6 +219,41 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
     assert "stop (signal)" in err
 
 
+def test_sanitized_executor_over_lcm(tmp_path: Path) -> None:
+    """vf-exec built with ASan/UBSan: a cycle with malformed input, then a clean stop."""
+    require_root()
+    import os
+    task, c = task_case("red_blocks")
+    exe = build_exec(write(c, tmp_path, task=task), san=True)
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL))
+            peer.start()
+        env = {**os.environ, "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
+        import subprocess
+        p = ns.popen([str(exe), "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            peer.last_status(10.0)
+            peer.props(1, [1, 0, 0, 0], props=c.props)
+            take(peer.cmds)
+            peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 1)
+            time.sleep(0.01)
+            for junk in (b"", b"\x00" * 3, b"\xff" * 500, props_t().encode()[:20]):
+                peer.raw("VF_PROPS", junk)
+                peer.raw("VF_ARM_STATUS", junk)
+            peer.props(2, [1, 1, 0, 0], props=c.props)
+            take(peer.cmds)
+            st = peer.last_status(3.0, lambda s: s.rej_decode == 4 and s.rej_arm == 4)
+            assert st.decisions == 2
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
+    assert "runtime error" not in err and "AddressSanitizer" not in err, err
+
+
 def test_action_timeout_faults_and_stops_acting(red_exe: Path) -> None:
     require_root()
     _, c = task_case("red_blocks")
