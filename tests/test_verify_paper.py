@@ -107,3 +107,20 @@ def test_markdown_and_text(cross: Verification) -> None:
     txt = cross.text()
     assert "FAIL reach_other_side" in txt and "counterexample for reach_other_side under A1" in txt
     assert "q1 -> q1" in txt
+
+
+def test_cross_road_liveness_fails_only_from_the_crossing(tmp_path: Path) -> None:
+    """Started anywhere but at the crossing, F at_other_side holds under A1 (with the task's
+    G F traffic_light_is_green and the perception fairness), and without that assumption it
+    fails: the verdict above is exactly q1's wait, and the assumption is what makes it hold."""
+    from synth.verify.check import check_spec
+    from synth.verify.model import load_model
+    task = load_task(ROOT / "tasks/cross_road")
+    text = (ROOT / "tasks/cross_road/model.yaml").read_text()
+    assert "\ninitial: all\n" in text
+    p = tmp_path / "model.yaml"
+    p.write_text(text.replace("\ninitial: all\n", "\ninitial: [s000, s010, s001, s011, s101, s111]\n"))
+    c = cross_road()
+    m = load_model(p, task.prop_names, list(c.actions))
+    assert check_spec(m, c, "live", "F at_other_side", True, list(task.assumptions)).under_a1.holds
+    assert not check_spec(m, c, "live", "F at_other_side", True, []).under_a1.holds

@@ -108,7 +108,7 @@ def random_factored(rng: random.Random, props: Sequence[str], actions: Sequence[
     for a in actions:
         for _ in range(rng.randint(1, 2)):
             guard = tuple(sorted({i: rng.randint(0, 1) for i in rng.sample(range(k), rng.randint(0, min(2, k)))}.items()))
-            ch = {i: (0, 1) for i in free}
+            ch: dict[int, tuple[int, ...]] = {i: (0, 1) for i in free}
             for i in rng.sample(range(k), rng.randint(0, min(2, k))):
                 ch[i] = rng.choice(((0,), (1,), (0, 1)))
             commands.append(Command(guard, a, tuple(sorted(ch.items()))))
