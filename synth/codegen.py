@@ -101,10 +101,8 @@ def task_calibration(task: Task, calibration: Mapping[str, Any] | None) -> Calib
         cal = load_calibration(task.perception.calibration)
     else:
         return None
-    want = (task.perception.t, task.perception.f)
-    if not (math.isclose(cal.t, want[0], abs_tol=1e-9) and math.isclose(cal.f, want[1], abs_tol=1e-9)):
-        raise CodegenError(f"calibration of {task.name!r} was measured at t={cal.t}, f={cal.f}, but the task's "
-                           f"thresholds are true={want[0]}, false={want[1]}: recalibrate or fix the thresholds")
+    # p_t, p_f hold for the calibration's own thresholds, which perception runs with when they
+    # differ from task.yaml's (perception/task_io.py); the table records them as measured.
     return cal
 
 
@@ -232,7 +230,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
 
     cal = calibration
-    cal_comment = (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r})."
+    cal_comment = (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}); "
+                   "perception evaluates with these thresholds."
                    if cal else "// Calibration: none (the executor reports p_min 0 unless given --p-min).")
 
     h = "\n".join(banner + [

@@ -131,6 +131,15 @@ def test_calibration_is_baked_in(tmp_path: Path) -> None:
     assert float(h[6]) == 0.975
 
 
+def test_calibration_at_other_thresholds_is_recorded_as_measured(tmp_path: Path) -> None:
+    # perception runs with the calibration's thresholds (perception/task_io.py): the table keeps them
+    task, c = task_case("red_blocks")
+    cal = {"format": "verifsa.calibration/1", "t": 0.6, "f": 0.1, "p_t": 0.99, "p_f": 0.98}
+    write_table(task, c, tmp_path, verified=True, calibration=cal)
+    src = (tmp_path / "vf_table.c").read_text()
+    assert ".t = 0.6," in src and ".f = 0.1," in src and ".p_f = 0.98," in src
+
+
 def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
     task, c = task_case("red_blocks")
     root = tmp_path / "pkg"
@@ -147,7 +156,7 @@ def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
     ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": float("nan"), "p_f": 0.9}, "nan"),
     ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": 1.5, "p_f": 0.9}, "1.5"),
     ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_f": 0.9}, "'p_t'"),
-    ({"format": "verifsa.calibration/1", "t": 0.5, "f": 0.2, "p_t": 0.9, "p_f": 0.9}, "t=0.5"),
+    ({"format": "verifsa.calibration/1", "t": 0.5, "f": 0.2, "p_t": 0.9, "p_f": True}, "True"),
 ])
 def test_bad_calibration_is_refused_with_a_quote(tmp_path: Path, cal: dict[str, object], why: str) -> None:
     task, c = task_case("red_blocks")
