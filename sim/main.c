@@ -12,6 +12,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "can_endpoint.h"
 #include "firmware.h"
 #include "lcm_io.h"
 #include "vfsim.h"
@@ -46,6 +47,7 @@ static const char usage[] =
   "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
   "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
   "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
+  "  --can IFACE           run: arm commands and status also on SocketCAN IFACE (docs/can.md)\n"
   "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
   "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
   "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
@@ -69,6 +71,7 @@ typedef struct {
   char      frames[VF_PATHLEN];  // script: frame folder, "" none
   int       n;                   // dataset: frames
   char      out[VF_PATHLEN];     // dataset: folder
+  char      can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
 } vfArgs;
 
 //---------------------------------- arguments -----------------------------------------------------
@@ -179,6 +182,8 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
       a->n = (int)x;
     } else if (!strcmp(k, "--out")) {
       bad = copyStr(a->out, sizeof(a->out), v);
+    } else if (!strcmp(k, "--can")) {
+      bad = copyStr(a->can, sizeof(a->can), v);
     } else {
       fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
       return -1;
@@ -360,7 +365,7 @@ static int framesShoot(vfFrames* fr, vfSim* s, int k, vfObject* obj) {
 
 //---------------------------------- run mode ------------------------------------------------------
 
-static int runMode(vfSim* s) {
+static int runMode(vfSim* s, const char* can_iface) {
   vfFirmware fw;
   vf_fwInit(&fw, s);
   char err[256];
@@ -369,8 +374,18 @@ static int runMode(vfSim* s) {
     fprintf(stderr, "vf-sim: LCM: %s\n", err);
     return 1;
   }
+  vfCan* can = NULL;  // --can: commands and status also on SocketCAN (can_endpoint.h)
+  if (can_iface[0]) {
+    can = vf_canMake(can_iface, &fw, 1, err, sizeof(err));
+    if (!can) {
+      fprintf(stderr, "vf-sim: CAN: %s\n", err);
+      vf_lcmFree(l);
+      return 1;
+    }
+  }
   vfFrames fr;
   if (framesMake(&fr, s, 0) < 0) {
+    vf_canFree(can);
     vf_lcmFree(l);
     return 1;
   }
@@ -391,7 +406,12 @@ static int runMode(vfSim* s) {
       break;
     }
     double wait = s->opt.realtime > 0 ? mono0 + s->d->time / s->opt.realtime - vf_monoS() : 0;
-    if (vf_lcmHandle(l, wait) < 0) {
+    if (can && vf_canHandle(can, wait) < 0) {
+      fprintf(stderr, "vf-sim: CAN receive failed\n");
+      rc = 1;
+      break;
+    }
+    if (vf_lcmHandle(l, can ? 0 : wait) < 0) {
       fprintf(stderr, "vf-sim: LCM receive failed\n");
       rc = 1;
       break;
@@ -444,6 +464,7 @@ static int runMode(vfSim* s) {
          (long long)fw.refused, (long long)fw.done, (long long)fw.failed);
   fflush(stdout);
   framesFree(&fr);
+  vf_canFree(can);
   vf_lcmFree(l);
   return rc;
 }
@@ -822,7 +843,7 @@ int main(int argc, char** argv) {
   } else if (!strcmp(a.mode, "dataset")) {
     rc = datasetMode(&s, &a);
   } else {
-    rc = runMode(&s);
+    rc = runMode(&s, a.can);
   }
   vf_simFree(&s);
   if (fflush(stdout) != 0) {
