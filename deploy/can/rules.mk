@@ -43,7 +43,8 @@ CAN_LCM_CFLAGS := -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -I
 CAN_LCM_LIBS := $(CAN_PYSITE)/lib/liblcm.a $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0) -lpthread -lm
 $(CAN_BUILD)/props_pub: tools/qemu/src/props_pub.c $(LCMSTAMP) deploy/can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/props_pub.c gen/lcmtypes/c/vf_props_t.c $(CAN_LCM_LIBS) -o $@
+	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/props_pub.c gen/lcmtypes/c/vf_props_t.c gen/lcmtypes/c/vf_sim_truth_t.c \
+	    $(CAN_LCM_LIBS) -o $@
 $(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(LCMSTAMP) deploy/can/rules.mk
 	@mkdir -p $(@D)
 	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/rtt.c runtime/can_proto.c runtime/can_sock.c \

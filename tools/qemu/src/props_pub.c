@@ -1,12 +1,18 @@
-// props_pub: a stand-in for perception in the CAN guest tests. Publishes props_t on VF_PROPS
-// every PERIOD ms, captured "now", with the values read from a small file each period, so a
-// test script steers the executor by rewriting that file (echo TFFF > /tmp/props).
+// props_pub: a stand-in for perception in the CAN guest tests. Publishes props_t on VF_PROPS.
 //
 //   props_pub --lcm-url URL --props a,b,c,d --file PATH [--period-ms 100] [--duration-s S]
+//     every PERIOD ms, captured "now", with the values read from a small file each period, so a
+//     test script steers the executor by rewriting that file (echo TFFF > /tmp/props);
+//   props_pub --lcm-url URL --from-truth [--duration-s S]
+//     perfect perception: each VF_SIM_TRUTH from vf-sim becomes a props_t with the true values
+//     (certain, score 1), captured "now" (the sim's utime runs ahead of the wall clock when it
+//     runs faster than real time); prints "TRUTH ..." when the sim's event changes and
+//     "EPISODE END ..." and exits 0 once no red block is left on the table (the task's end).
 //
 // The file holds one letter per prop, in --props order: T, F or U (anything else: U). Scores are
 // 1 for T/F and 0.5 for U. The schema is FNV-1a 64 over the names joined by '\n' (DESIGN.md 8).
-// Exit status: 0 after --duration-s or SIGTERM/SIGINT, 1 on an LCM failure, 2 on bad usage.
+// Exit status: 0 after --duration-s, SIGTERM/SIGINT or (--from-truth) the task's end; 1 on an LCM
+// failure or (--from-truth) no end within --duration-s; 2 on bad usage.
 #define _DEFAULT_SOURCE
 #include <errno.h>
 #include <signal.h>
@@ -18,6 +24,7 @@
 #include <lcm/lcm.h>
 
 #include "vf_props_t.h"
+#include "vf_sim_truth_t.h"
 
 #define PROPS_MAX   32   // props_t.value[32]
 #define NAMES_MAX   512  // bytes of the --props list
@@ -30,6 +37,66 @@ static int64_t now_us(clockid_t id) {
   struct timespec ts;
   if (clock_gettime(id, &ts) != 0) return -1;
   return (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
+}
+
+// --from-truth: VF_SIM_TRUTH -> VF_PROPS.
+typedef struct {
+  lcm_t *lcm;
+  int64_t seq;
+  int32_t last_events;
+  int ended;
+  int failed;
+} truth_ctx;
+
+static void on_truth(const lcm_recv_buf_t *rb, const char *ch, const vf_sim_truth_t *t, void *u) {
+  (void)rb;
+  (void)ch;
+  truth_ctx *x = u;
+  if (t->nprops < 1 || t->nprops > PROPS_MAX) return;
+  vf_props_t m;
+  memset(&m, 0, sizeof m);
+  m.utime = now_us(CLOCK_REALTIME);
+  m.seq = ++x->seq;
+  m.schema = t->schema;
+  m.nprops = t->nprops;
+  for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= PROPS_MAX
+    m.value[i] = t->value[i] ? 1 : 0;
+    m.score[i] = 1.0f;
+  }
+  if (vf_props_t_publish(x->lcm, "VF_PROPS", &m) != 0) {
+    fprintf(stderr, "props_pub: publish failed\n");
+    x->failed = 1;
+  }
+  if (t->nevents != x->last_events) {
+    x->last_events = t->nevents;
+    printf("TRUTH sim_time=%.2f red_on_table=%d yellow_on_table=%d red_in_bin=%d yellow_in_bin=%d unsafe=%d event=%s\n",
+           t->sim_time, t->red_on_table, t->yellow_on_table, t->red_in_bin, t->yellow_in_bin, t->unsafe,
+           t->event ? t->event : "");
+    fflush(stdout);
+  }
+  if (t->red_on_table == 0 && !x->ended) {
+    x->ended = 1;
+    printf("EPISODE END sim_time=%.2f red_in_bin=%d yellow_in_bin=%d unsafe=%d\n", t->sim_time, t->red_in_bin,
+           t->yellow_in_bin, t->unsafe);
+    fflush(stdout);
+  }
+}
+
+static int from_truth(const char *url, double duration_s) {
+  truth_ctx x = {lcm_create(url), 0, -1, 0, 0};
+  if (!x.lcm) { fprintf(stderr, "props_pub: lcm_create(%s) failed\n", url); return 1; }
+  if (!vf_sim_truth_t_subscribe(x.lcm, "VF_SIM_TRUTH", on_truth, &x)) {
+    fprintf(stderr, "props_pub: subscribe failed\n");
+    return 1;
+  }
+  int64_t t0 = now_us(CLOCK_MONOTONIC);
+  while (running && !x.ended && !x.failed) {  // bound: --duration-s, a signal or the task's end
+    if (duration_s > 0 && now_us(CLOCK_MONOTONIC) - t0 > (int64_t)(duration_s * 1e6)) break;
+    if (lcm_handle_timeout(x.lcm, 100) < 0) { fprintf(stderr, "props_pub: lcm failed\n"); x.failed = 1; }
+  }
+  lcm_destroy(x.lcm);
+  if (!x.ended && !x.failed) fprintf(stderr, "props_pub: the episode did not end\n");
+  return x.ended && !x.failed ? 0 : 1;
 }
 
 static uint64_t fnv1a64(const char *s, size_t n) {
@@ -45,16 +112,29 @@ int main(int argc, char **argv) {
   const char *url = NULL, *names = NULL, *path = NULL;
   long period_ms = 100;
   double duration_s = 0;
-  for (int i = 1; i + 1 < argc; i += 2) {  // bound: argc
-    if (!strcmp(argv[i], "--lcm-url")) url = argv[i + 1];
-    else if (!strcmp(argv[i], "--props")) names = argv[i + 1];
-    else if (!strcmp(argv[i], "--file")) path = argv[i + 1];
-    else if (!strcmp(argv[i], "--period-ms")) period_ms = strtol(argv[i + 1], NULL, 10);
-    else if (!strcmp(argv[i], "--duration-s")) duration_s = strtod(argv[i + 1], NULL);
-    else { fprintf(stderr, "props_pub: unknown option %s\n", argv[i]); return 2; }
+  int truth = 0;
+  for (int i = 1; i < argc; i++) {  // bound: argc
+    const char *k = argv[i];
+    if (!strcmp(k, "--from-truth")) { truth = 1; continue; }
+    if (i + 1 >= argc) { fprintf(stderr, "props_pub: %s needs a value\n", k); return 2; }
+    const char *v = argv[++i];
+    if (!strcmp(k, "--lcm-url")) url = v;
+    else if (!strcmp(k, "--props")) names = v;
+    else if (!strcmp(k, "--file")) path = v;
+    else if (!strcmp(k, "--period-ms")) period_ms = strtol(v, NULL, 10);
+    else if (!strcmp(k, "--duration-s")) duration_s = strtod(v, NULL);
+    else { fprintf(stderr, "props_pub: unknown option %s\n", k); return 2; }
   }
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGTERM, &sa, NULL) != 0 || sigaction(SIGINT, &sa, NULL) != 0) {
+    perror("props_pub: sigaction");
+    return 1;
+  }
+  if (truth && url) return from_truth(url, duration_s);
   if (!url || !names || !path || period_ms < 1 || period_ms > 10000 || strlen(names) >= NAMES_MAX) {
-    fprintf(stderr, "usage: props_pub --lcm-url URL --props a,b,... --file PATH [--period-ms MS] [--duration-s S]\n");
+    fprintf(stderr, "usage: props_pub --lcm-url URL (--props a,b,... --file PATH [--period-ms MS] | --from-truth) [--duration-s S]\n");
     return 2;
   }
   char joined[NAMES_MAX];
@@ -64,14 +144,6 @@ int main(int argc, char **argv) {
     if (*c == ',') { *c = '\n'; nprops++; }
   if (nprops > PROPS_MAX) { fprintf(stderr, "props_pub: more than %d props\n", PROPS_MAX); return 2; }
   int64_t schema = (int64_t)fnv1a64(joined, strlen(joined));
-
-  struct sigaction sa;
-  memset(&sa, 0, sizeof sa);
-  sa.sa_handler = on_signal;
-  if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGTERM, &sa, NULL) != 0 || sigaction(SIGINT, &sa, NULL) != 0) {
-    perror("props_pub: sigaction");
-    return 1;
-  }
   lcm_t *lcm = lcm_create(url);
   if (!lcm) { fprintf(stderr, "props_pub: lcm_create(%s) failed\n", url); return 1; }
   int64_t t0 = now_us(CLOCK_MONOTONIC), seq = 0;
