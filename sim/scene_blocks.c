@@ -114,11 +114,21 @@ static void putBlock(vfSim* s, vfBlocks* b, int i, double x, double y, double z,
   }
 }
 
-// Park block i on the floor behind the arm, out of every camera.
+// Park block i on the floor behind the arm, out of every camera, without contacts (held there
+// by blocksControl): parked blocks cost no collision work.
 static void parkBlock(vfSim* s, vfBlocks* b, int i) {
   putBlock(s, b, i, -1.6 - 0.12*(i % 4), -0.6 + 0.12*(i / 4), 0, 0);
   b->state[i] = B_PARKED;
   b->stamp[i] = 0;
+  s->m->geom_contype[b->geom[i]] = 0;
+  s->m->geom_conaffinity[b->geom[i]] = 0;
+}
+
+// Give a block its contacts back when it comes into play.
+static void unparkBlock(vfSim* s, vfBlocks* b, int i) {
+  b->state[i] = B_PLAY;
+  s->m->geom_contype[b->geom[i]] = 1;
+  s->m->geom_conaffinity[b->geom[i]] = 1;
 }
 
 static void colorBlock(vfSim* s, vfBlocks* b, int i, int c) {
@@ -159,7 +169,7 @@ static int addBlock(vfSim* s, vfBlocks* b, vfRng* r, int c, const double* avoid)
     return -1;
   }
   putBlock(s, b, i, xy[0], xy[1], TABLE_Z, vf_rngRange(r, 0, M_PI));
-  b->state[i] = B_PLAY;
+  unparkBlock(s, b, i);
   colorBlock(s, b, i, c);
   mj_kinematics(s->m, s->d);
   return i;
@@ -301,10 +311,12 @@ static void blocksControl(vfSim* s) {
       }
     }
   }
-  // blocks that reach the bin are counted once
+  // blocks that reach the bin are counted once; parked blocks stay where they are
   for (int i = 0; i < VF_MAXBLOCK; i++) {
     if (b->state[i] == B_PLAY && inBin(s, b, i)) {
       b->state[i] = B_BIN;
+    } else if (b->state[i] == B_PARKED) {
+      putBlock(s, b, i, -1.6 - 0.12*(i % 4), -0.6 + 0.12*(i / 4), 0, 0);
     }
   }
 }
@@ -572,6 +584,7 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
     if (i < VF_MAXBLOCK) {
       putBlock(s, b, i, BIN_X + vf_rngRange(r, -0.06, 0.06), BIN_Y + vf_rngRange(r, -0.06, 0.06),
                0.30 + 0.04*k, vf_rngRange(r, 0, M_PI));
+      unparkBlock(s, b, i);
       b->state[i] = B_BIN;
       colorBlock(s, b, i, vf_rngUniform(r) < 0.5 ? C_RED : C_YELLOW);
     }
