@@ -39,6 +39,7 @@ def hil() -> dict:
 def test_guest_verdict(hil):
     assert hil["tests"].get("smoke") == "PASS"
     assert hil["tests"].get("peer") == "PASS"
+    assert hil["tests"].get("episode") == "PASS"
 
 
 def test_smoke_capture_decodes_against_dbc(hil):
@@ -78,6 +79,29 @@ def test_peer_capture_decodes_against_dbc(hil):
     log = (OUT / "files" / "peer" / "exec.log").read_text()
     assert "FAULT in" in log and "CAN arm silent" in log
     assert "rejected 4 (" in log and "arm 4)" in log  # length, range, reserved, never-sent seq
+
+
+def test_episode_same_decisions_and_frames(hil):
+    """The red-block episode over CAN took the LCM run's decisions; its frames follow the DBC."""
+    files = OUT / "files" / "episode"
+    lcm = (files / "decisions_lcm.txt").read_text().splitlines()
+    can = (files / "decisions_can.txt").read_text().splitlines()
+    assert lcm == can and len(can) >= 6
+    assert can[:3] == ["q1 -> q2 [block_on_table / target_one_block]", "q2 -> q3 [block_targeted / classify_color]",
+                       "q3 -> q4 [block_targeted & block_red / place_block]"]
+    recs = capture.decode_file(files / "candump.log")
+    assert all(r.name for r in recs), [r for r in recs if not r.name][:3]  # nothing malformed on the bus
+    ids = {1: "target_one_block", 2: "classify_color", 3: "place_block", 4: "leave_block"}
+    cmds = [r.signals for r in recs if r.name == "ARM_CMD"]
+    assert [c["seq"] for c in cmds] == list(range(1, len(cmds) + 1))  # no repeats needed on vcan
+    commanded = [d.split(" / ")[1].rstrip("]") for d in can if not d.endswith("/ noop]")]
+    assert [ids[c["action"]] for c in cmds] == commanded
+    status = [(r.signals["seq"], r.signals["state"]) for r in recs if r.name == "ARM_STATUS"]
+    assert all(state != 3 for _, state in status)  # no FAILED
+    for c in cmds[:-1]:  # every command but the last (the episode ends while it runs): BUSY, DONE
+        assert [st for seq, st in status if seq == c["seq"]] == [1, 2], (c, status)
+    beats = [r for r in recs if r.name == "ARM_HEARTBEAT"]
+    assert len(beats) > 50 and all((b.signals["counter"] - a.signals["counter"]) % 256 == 1 for a, b in zip(beats, beats[1:]))
 
 
 def test_runner_fails_without_verdict(tmp_path):

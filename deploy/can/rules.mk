@@ -54,21 +54,24 @@ $(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(LCMSTAMP) depl
 QEMU_KVER   := $(QEMU_BUILD)/kernel.version
 QEMU_INITRD := $(QEMU_BUILD)/initramfs.cpio
 CAN_MODULES := can can-raw can-dev vcan
-HIL_CAN_TESTS ?= smoke peer
+HIL_CAN_TESTS ?= smoke peer episode
 # Binaries the guest tests run: ours, the executor (runtime/rules.mk builds it with the SocketCAN
 # backend), can-utils (the independent peer), iproute2 (ip -d link).
 CAN_EXEC := build/$(TASKNAME)/vf-exec
-CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest $(CAN_BUILD)/props_pub $(CAN_BUILD)/rtt $(CAN_EXEC)
+CAN_SIM := build/sim/vf-sim
+CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest $(CAN_BUILD)/props_pub $(CAN_BUILD)/rtt $(CAN_EXEC) $(CAN_SIM)
 CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /sbin/ip
 CAN_GUEST_FILES := $(wildcard tools/qemu/tests/*.sh) deploy/can/verifsa.dbc
+CAN_GUEST_MODELS := sim/models/red_blocks.xml
 
 $(QEMU_KVER): tools/qemu/fetch-kernel tools/qemu/extract-vmlinux.py | $(STAMP)
 	tools/qemu/fetch-kernel
 
-$(QEMU_INITRD): $(QEMU_KVER) tools/qemu/mkinitramfs.py tools/qemu/init $(CAN_GUEST_BINS) $(CAN_GUEST_FILES) deploy/can/rules.mk
+$(QEMU_INITRD): $(QEMU_KVER) tools/qemu/mkinitramfs.py tools/qemu/init $(CAN_GUEST_BINS) $(CAN_GUEST_FILES) $(CAN_GUEST_MODELS) deploy/can/rules.mk
 	python3 tools/qemu/mkinitramfs.py --kernel-root $(QEMU_BUILD)/kernel --release $$(cat $(QEMU_KVER)) \
 	    $(addprefix --module ,$(CAN_MODULES)) $(addprefix --bin ,$(CAN_GUEST_TOOLS) $(CAN_GUEST_BINS)) \
-	    $(foreach f,$(CAN_GUEST_FILES),--file $(f):/tests/$(notdir $(f))) --init tools/qemu/init -o $@
+	    $(foreach f,$(CAN_GUEST_FILES),--file $(f):/tests/$(notdir $(f))) \
+	    $(foreach f,$(CAN_GUEST_MODELS),--file $(f):/models/$(notdir $(f))) --init tools/qemu/init -o $@
 
 qemu-can: $(QEMU_INITRD) ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in build/qemu/
 
