@@ -12,7 +12,7 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal, Mapping, Sequence
 
 from .errors import BackendError
 from .frames import Image
@@ -63,9 +63,10 @@ class Backend(ABC):
         """Scores of the props `camera` grounds, from one H x W x 3 RGB frame of it."""
 
 
-def make_backend(name: str, scene: Scene, props: Sequence[str], weights: Path | None = None) -> Backend:
+def make_backend(name: str, scene: Scene, props: Sequence[str], weights: Path | None = None,
+                 queries: Mapping[str, str] | None = None) -> Backend:
     """Build a backend by name. weights: cnn's ONNX folder (default perception/weights),
-    owlvit's local model folder (required)."""
+    owlvit's local model folder (required). queries: prop -> text (task.yaml), for owlvit."""
     if name == "color":
         from .color import ColorBackend
         return ColorBackend(scene, props)
@@ -76,5 +77,5 @@ def make_backend(name: str, scene: Scene, props: Sequence[str], weights: Path | 
         from .openvocab import OpenVocabBackend
         if weights is None:
             raise BackendError("the owlvit backend needs --weights DIR, a local OWL-ViT model folder")
-        return OpenVocabBackend(scene, props, weights)
+        return OpenVocabBackend(scene, props, weights, queries)
     raise BackendError(f"unknown backend {name!r}; known: {', '.join(BACKENDS)}")

@@ -85,7 +85,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     task, scene = task_io.load(a.task)
     name = a.backend or task.perception.backend
     th = task_io.thresholds(task, name, a.calibration)
-    backend = make_backend(name, scene, task.prop_names, a.weights)
+    backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     per = Perceiver(task.prop_names, backend, th.t, th.f, stale_s=a.stale_ms / 1000.0,
                     max_skew_us=int(a.max_skew_ms * 1000))
     print(f"perception: thresholds from {th.source}", file=sys.stderr)
@@ -101,7 +101,7 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 
     task, scene = task_io.load(a.task)
     name = a.backend or task.perception.backend
-    backend = make_backend(name, scene, task.prop_names, a.weights)
+    backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     t0 = time.perf_counter()
     samples = dataset.load(a.data, backend.cameras)
     table = score_samples(backend, samples)
@@ -146,7 +146,7 @@ def _cmd_draw(a: argparse.Namespace) -> int:
     task, scene = task_io.load(a.task)
     name = a.backend or task.perception.backend
     th = task_io.thresholds(task, name, a.calibration)
-    backend = make_backend(name, scene, task.prop_names, a.weights)
+    backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     a.out.mkdir(parents=True, exist_ok=True)
     for i, s in enumerate(dataset.load(a.data, backend.cameras, a.n)):
         res = {c: backend.score(c, s.frames[c]) for c in backend.cameras if c in s.frames}
