@@ -1,0 +1,180 @@
+"""vf-sim's run mode over real LCM (udpm) inside a network namespace this test creates:
+the command protocol (BUSY/DONE, refused commands), camera frames and truth on their channels,
+and a clean stop on SIGTERM.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import select
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import lcm
+import numpy as np
+import pytest
+
+from netns import URL, Netns
+from synth.schema import schema_hash_signed
+from vf import arm_cmd_t, arm_status_t, image_t, sim_truth_t
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = ROOT / "build" / "sim" / "vf-sim"
+PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
+
+
+@pytest.fixture(scope="module")
+def sim() -> Path:
+    r = subprocess.run(["make", "-s", str(SIM.relative_to(ROOT))], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return SIM
+
+
+class Bus:
+    """An LCM client inside the namespace that collects what the sim publishes."""
+
+    def __init__(self, ns: Netns) -> None:
+        self.status: queue.Queue[arm_status_t] = queue.Queue()
+        self.truth: list[sim_truth_t] = []
+        self.frames: dict[str, list[image_t]] = {}
+        with ns.entered():   # udpm opens its sockets at the first subscribe: do it in here
+            self.lc = lcm.LCM(URL)
+            self.lc.subscribe("VF_ARM_STATUS", lambda c, d: self.status.put(arm_status_t.decode(d)))
+            self.lc.subscribe("VF_SIM_TRUTH", lambda c, d: self.truth.append(sim_truth_t.decode(d)))
+            self.lc.subscribe("VF_CAM_.*", lambda c, d: self.frames.setdefault(c, []).append(image_t.decode(d)))
+            self.lc.publish("VF_TEST_HELLO", b"")      # and the send socket
+        self.seq = 0
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            r, _, _ = select.select([self.lc.fileno()], [], [], left)
+            if r:
+                self.lc.handle()
+
+    def send(self, name: str, action: int, seq: int | None = None) -> int:
+        m = arm_cmd_t()
+        if seq is None:
+            self.seq += 1
+            seq = self.seq
+        m.utime, m.seq, m.action, m.name, m.timeout_ms = int(time.time() * 1e6), seq, action, name, 20000
+        self.lc.publish("VF_ARM_CMD", m.encode())
+        return seq
+
+    def wait_status(self, seq: int, states: set[int], timeout: float = 20.0) -> arm_status_t:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.pump(0.02)
+            while not self.status.empty():
+                st = self.status.get()
+                self.log.append(st)
+                if st.seq == seq and st.state in states:
+                    return st
+        raise AssertionError(f"no status {states} for seq {seq}; got {[(s.seq, s.state) for s in self.log]}")
+
+    log: list[arm_status_t] = []
+
+
+def wait_ready(bus: Bus, timeout: float = 10.0) -> None:
+    end = time.monotonic() + timeout
+    while not bus.truth and time.monotonic() < end:
+        bus.pump(0.05)
+    assert bus.truth, "the sim published no truth"
+
+
+def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
+    S = arm_status_t
+    with Netns("sim") as ns:
+        bus = Bus(ns)
+        bus.log = []
+        proc = ns.popen([str(sim), "--seed", "4", "--red", "1", "--yellow", "1", "--realtime", "3",
+                         "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_ready(bus)
+
+        # a good command: BUSY, then DONE
+        s1 = bus.send("target_one_block", 1)
+        assert bus.wait_status(s1, {S.BUSY, S.FAILED}).state == S.BUSY
+        done = bus.wait_status(s1, {S.DONE, S.FAILED})
+        assert done.state == S.DONE and done.error == S.E_NONE
+
+        # refused: repeated seq, unknown action, id that does not match the name
+        assert bus.wait_status(bus.send("classify_color", 2, seq=s1), {S.FAILED}).error == S.E_BAD_SEQ
+        unknown = bus.wait_status(bus.send("fly", 7), {S.FAILED})
+        assert unknown.error == S.E_UNKNOWN_ACTION
+        assert bytes(unknown.reason).rstrip(b"\0").decode() == "unknown action 'fly'"
+        assert bus.wait_status(bus.send("place_block", 4), {S.FAILED}).error == S.E_UNKNOWN_ACTION
+
+        # busy: classify runs, place sent meanwhile is refused and never runs
+        s_cls = bus.send("classify_color", 2)
+        assert bus.wait_status(s_cls, {S.BUSY}).state == S.BUSY
+        s_busy = bus.send("place_block", 3)
+        assert bus.wait_status(s_busy, {S.FAILED}).error == S.E_BUSY
+        assert bus.wait_status(s_cls, {S.DONE, S.FAILED}).state == S.DONE
+        t = bus.truth[-1]
+        assert t.value[1] == 1 and t.red_in_bin + t.yellow_in_bin == 0
+        colour = "red" if t.value[2] else "yellow"
+
+        # place it: truth counts it in the bin
+        s_place = bus.send("place_block", 3)
+        assert bus.wait_status(s_place, {S.DONE, S.FAILED}, timeout=30).state == S.DONE
+        bus.pump(0.3)
+        t = bus.truth[-1]
+        assert getattr(t, f"{colour}_in_bin") == 1 and t.targeted == -1
+        assert t.unsafe == (1 if colour == "yellow" else 0) and "in bin" in t.event
+
+        # truth: schema, props, monotonic seq and sim time, utime = epoch + sim time
+        assert all(x.schema == schema_hash_signed(PROPS) and x.nprops == 4 for x in bus.truth)
+        seqs = [x.seq for x in bus.truth]
+        assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+        times = [x.sim_time for x in bus.truth]
+        assert times == sorted(times) and times[-1] > 5
+        d = [x.utime - x.sim_time * 1e6 for x in bus.truth]
+        assert max(d) - min(d) < 2000
+
+        # frames: both cameras, 320x240 RGB8, 15 per sim second
+        assert set(bus.frames) == {"VF_CAM_OVERHEAD", "VF_CAM_WRIST"}
+        for ch, frames in bus.frames.items():
+            f = frames[-1]
+            assert (f.width, f.height, f.format, f.size) == (320, 240, image_t.RGB8, 320 * 240 * 3)
+            img = np.frombuffer(f.data, np.uint8).reshape(240, 320, 3)
+            assert img.std() > 5
+            rate = (len(frames) - 1) / ((frames[-1].utime - frames[0].utime) / 1e6)
+            assert 13 < rate < 17, (ch, rate)
+            assert [x.seq for x in frames] == sorted({x.seq for x in frames})
+
+        # every status answers a command; refusals got no BUSY
+        busy = {s.seq for s in bus.log if s.state == S.BUSY}
+        assert busy == {s1, s_cls, s_place}
+
+        # clean stop on SIGTERM, with a summary
+        assert ns.stop(proc) == 0
+        out, err = proc.communicate()
+        summary = json.loads(out.strip().splitlines()[-1])
+        assert summary["type"] == "summary" and summary["accepted"] == 3 and summary["refused"] == 4
+        assert summary["publish_errors"] == 0
+        assert "stopped (signal)" in err
+
+
+def test_cross_road_over_lcm_and_duration(sim: Path) -> None:
+    S = arm_status_t
+    with Netns("simr") as ns:
+        bus = Bus(ns)
+        bus.log = []
+        proc = ns.popen([str(sim), "--scene", "cross_road", "--seed", "1", "--realtime", "4", "--duration", "16",
+                         "--fps", "5", "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                        text=True)
+        wait_ready(bus)
+        s1 = bus.send("approach_pedestrian_crossing", 1)
+        bus.wait_status(s1, {S.DONE, S.FAILED})
+        while proc.poll() is None:
+            bus.pump(0.1)
+        assert proc.returncode == 0                       # --duration ends it by itself
+        bus.pump(0.2)
+        assert set(bus.frames) == {"VF_CAM_STREET"}
+        assert bus.truth[-1].sim_time == pytest.approx(16, abs=0.05)
+        assert any(x.value[0] == 1 for x in bus.truth)
+        greens = {x.value[1] for x in bus.truth}
+        assert greens == {0, 1}
