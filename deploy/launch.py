@@ -80,7 +80,7 @@ def monitor(lc: Any, live: Live, sup: Supervisor, end_text: str, duration: float
             _say(f"monitor: could not decode a {channel} message: {e}")
 
     subs = [lc.subscribe(ch, on) for ch in ("VF_EXEC_STATUS", "VF_PROPS", "VF_SIM_TRUTH", "VF_ACTION")]
-    clauses = parse_end(end_text)
+    clauses = parse_end(end_text, live.controller.props)
     start = last_print = time.monotonic()
     tty = sys.stderr.isatty()
     try:
@@ -107,7 +107,8 @@ def monitor(lc: Any, live: Live, sup: Supervisor, end_text: str, duration: float
         if tty and not quiet:
             print(file=sys.stderr)
         for s in subs:
-            lc.unsubscribe(s)
+            if s is not None:
+                lc.unsubscribe(s)
 
 
 def run(task: Task, args: argparse.Namespace) -> int:
@@ -119,7 +120,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
     use_ns = os.geteuid() == 0 and not args.no_netns
     url = args.lcm_url or URL
     end_text = args.end or str(task.extra.get("run", {}).get("end", "state == final"))
-    parse_end(end_text)  # reject a bad condition before anything starts
+    parse_end(end_text, controller.props)  # reject a bad condition before anything starts
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     parts = stack.parts(task, gen, run_dir, url, args)
@@ -135,13 +136,12 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 sup.start(p)
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
                 time.sleep(0.2 if p.name != "logger" else 0.3)
-            if ns is not None:
-                with ns.entered():
-                    lc = lcm.LCM(url)
-            else:
-                lc = lcm.LCM(url)
             live = Live(controller)
-            out = monitor(lc, live, sup, end_text, float(args.duration), args.quiet)
+            # LCM makes its receive socket lazily, at the first subscribe: the whole monitor
+            # runs with this thread inside the namespace so that every socket is made there.
+            with (ns.entered() if ns is not None else _nullctx()):
+                lc = lcm.LCM(url)
+                out = monitor(lc, live, sup, end_text, float(args.duration), args.quiet)
         finally:
             sup.stop_all()
     elapsed = time.time() - t0

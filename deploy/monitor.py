@@ -2,8 +2,9 @@
 
 The end condition comes from task.yaml's `run.end` (or --end): clauses joined by `and`,
 each `<name> <op> <integer>` over the simulator's truth counters (red_on_table, red_in_bin,
-yellow_in_bin, added, ...), or `state == final` (the executor is in the controller's end
-state). Bad conditions are rejected at start with the text quoted.
+yellow_in_bin, added, ...) or a prop's true value (0 or 1, e.g. `at_other_side == 1`);
+`state == final` (the executor is in the controller's end state); `mode == RUN` (or !=, with
+RUN, WAIT_ACTION, UNC, STALE, FAULT). Bad conditions are rejected at start, quoted.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import operator
 import re
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from synth.errors import VerifsaError
 from synth.fsa import Controller
@@ -29,25 +30,31 @@ class Clause:
     value: int | str
 
 
-def parse_end(text: str) -> list[Clause]:
+def parse_end(text: str, props: Sequence[str] = ()) -> list[Clause]:
     out: list[Clause] = []
+    modes = {v: k for k, v in MODES.items()}
     for part in re.split(r"\s+and\s+", text.strip()):
-        m = re.fullmatch(r"\s*([a-z_]+)\s*(==|!=|>=|<=|>|<)\s*(-?\d+|final)\s*", part)
+        m = re.fullmatch(r"\s*([a-z_][a-z0-9_]*)\s*(==|!=|>=|<=|>|<)\s*(-?\d+|[A-Za-z_]+)\s*", part)
         if not m:
             raise VerifsaError(f"end condition {text!r}: cannot read {part!r} "
-                               f"(expected NAME OP INTEGER, or state == final)")
+                               f"(expected NAME OP INTEGER, state == final, or mode == RUN)")
         name, op, val = m.groups()
         if name == "state":
             if val != "final" or op not in ("==", "!="):
                 raise VerifsaError(f"end condition {text!r}: state can only be compared with 'final'")
             out.append(Clause(name, op, "final"))
-        elif name in TRUTH_FIELDS:
-            if val == "final":
-                raise VerifsaError(f"end condition {text!r}: {name} is a number")
+        elif name == "mode":
+            if val not in modes or op not in ("==", "!="):
+                raise VerifsaError(f"end condition {text!r}: mode compares with == or != to one of "
+                                   f"{', '.join(modes)}, got {part.strip()!r}")
+            out.append(Clause(name, op, modes[val]))
+        elif name in TRUTH_FIELDS or name in props:
+            if not re.fullmatch(r"-?\d+", val):
+                raise VerifsaError(f"end condition {text!r}: {name} is a number, got {val!r}")
             out.append(Clause(name, op, int(val)))
         else:
             raise VerifsaError(f"end condition {text!r}: unknown name {name!r} "
-                               f"(known: state, {', '.join(TRUTH_FIELDS)})")
+                               f"(known: state, mode, {', '.join(TRUTH_FIELDS + tuple(props))})")
     return out
 
 
@@ -74,6 +81,13 @@ class Live:
                     return False
                 at_end = self.status.state in self.final_states()
                 if at_end != (c.op == "=="):
+                    return False
+            elif c.name == "mode":
+                if self.status is None or not OPS[c.op](self.status.mode, c.value):
+                    return False
+            elif c.name in self.controller.props:
+                k = self.controller.props.index(c.name)
+                if self.truth is None or k >= self.truth.nprops or not OPS[c.op](self.truth.value[k], c.value):
                     return False
             else:
                 if self.truth is None or not OPS[c.op](getattr(self.truth, c.name), c.value):

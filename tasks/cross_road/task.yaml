@@ -41,4 +41,4 @@ n_max: 20
 sim:
   scene: cross_road
 run:
-  end: "state == final"
+  end: "state == final and at_other_side == 1"

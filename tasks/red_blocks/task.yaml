@@ -55,4 +55,4 @@ sim:
   yellow: 2
   add_rate_per_min: 1.0
 run:
-  end: "red_on_table == 0"
+  end: "red_on_table == 0 and mode != WAIT_ACTION"
