@@ -6,7 +6,7 @@
 SIM_BIN     := build/sim/vf-sim
 SIM_SRC     := $(addprefix sim/,main.c world.c arm.c render.c png.c firmware.c lcm_io.c \
                  scene_blocks.c scene_road.c can_endpoint.c) runtime/can_proto.c runtime/can_sock.c
-SIM_HDR     := $(wildcard sim/*.h)
+SIM_HDR     := $(wildcard sim/*.h) runtime/can_proto.h runtime/can_sock.h
 SIM_LCMC    := $(addprefix gen/lcmtypes/c/,vf_arm_cmd_t.c vf_arm_status_t.c vf_image_t.c vf_sim_truth_t.c)
 SIM_LCMDIR   = $(firstword $(wildcard $(VENV)/lib/python3*/site-packages/include/lcm))
 SIM_LCMPFX   = $(patsubst %/include/lcm,%,$(SIM_LCMDIR))
