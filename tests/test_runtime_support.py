@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import random
 import shlex
 import subprocess
@@ -149,9 +150,30 @@ def write(controller: Controller, outdir: Path, *, verified: bool = True, timeou
 
 
 def _cc(args: Sequence[str], out: Path) -> Path:
-    r = subprocess.run([*args, "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise AssertionError(f"compile failed: {' '.join(args)}\n{r.stderr}")
+    """Compile args into out, through a cache under build/_test/cache keyed by the command and
+    the bytes of every file it names (and the runtime headers), so reruns do not recompile."""
+    import hashlib
+    import shutil
+    h = hashlib.sha256("\0".join(args).encode())
+    for a in args:
+        p = Path(a) if Path(a).is_absolute() else ROOT / a
+        if p.is_file():
+            h.update(p.read_bytes())
+    for hdr in sorted((ROOT / "runtime").glob("*.h")) + sorted((ROOT / "tests" / "c").glob("*.c")):
+        h.update(hdr.read_bytes())
+    for d in (a[2:] for a in args if a.startswith("-I")):
+        for hdr in sorted(Path(d).glob("*.h")):
+            h.update(hdr.read_bytes())
+    cached = ROOT / "build" / "_test" / "cache" / h.hexdigest()[:24] / out.name
+    if not cached.exists():
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cached.with_name(cached.name + f".tmp{os.getpid()}")
+        r = subprocess.run([*args, "-o", str(tmp)], cwd=ROOT, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise AssertionError(f"compile failed: {' '.join(args)}\n{r.stderr}")
+        tmp.replace(cached)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(cached, out)
     return out
 
 
