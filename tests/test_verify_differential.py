@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import random
 
+import pytest
+
 from synth import logic
 from synth.verify import explicit, ltl, spin
 from synth.verify.examples import random_controller, random_explicit, random_factored, random_safety
@@ -82,6 +84,7 @@ def make_case(seed: int) -> tuple[Product, ltl.Ltl]:
     return make_product(m, c, mode, ltl.atoms(psi)), psi  # type: ignore[arg-type]
 
 
+@pytest.mark.slow   # 240 Spin runs, ~0.35 s of gcc each: about 90 s on 2 idle cores
 def test_spin_and_explicit_checker_agree_on_random_products() -> None:
     outcomes = {True: 0, False: 0}
     dead_checked = 0

@@ -208,10 +208,13 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     w("  d_step { " + "; ".join(rec) + " }")
     w("}")
 
+    # one inline site of step() (pan's code grows with each): the first step chooses the
+    # initial state, the others move M; every path has exactly one first step, so BFS depth
+    # stays the same function of the step count on every path
     w("active proctype product() {")
-    w("  atomic { init_state(); step() };")
+    w("  bit started;")
     w("  do")
-    w("  :: atomic { move(); step() }")
+    w("  :: atomic { if :: started -> move() :: else -> init_state(); started = 1 fi; step() }")
     w("  od;")
     w("dead_end:")
     w('  printf("@@D\\n");')
