@@ -33,6 +33,8 @@ static const char usage[] =
   "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
   "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
   "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
+  "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
+  "            the physics for --duration s; print frames/s and steps/s as JSON\n"
   "\n"
   "options:\n"
   "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
@@ -113,7 +115,8 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
   int i = 1;
   if (argc > 1 && argv[1][0] != '-') {
     if (copyStr(a->mode, sizeof(a->mode), argv[1]) || (strcmp(a->mode, "run") &&
-        strcmp(a->mode, "script") && strcmp(a->mode, "dataset") && strcmp(a->mode, "info"))) {
+        strcmp(a->mode, "script") && strcmp(a->mode, "dataset") && strcmp(a->mode, "info") &&
+        strcmp(a->mode, "bench"))) {
       fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
       return -1;
     }
@@ -785,6 +788,50 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
   return rc;
 }
 
+//---------------------------------- bench ---------------------------------------------------------
+
+static int benchMode(vfSim* s, const vfArgs* a) {
+  vfFrames fr;
+  if (framesMake(&fr, s, 0) < 0) {
+    return 1;
+  }
+  double fps = 0;
+  if (fr.ncam > 0) {
+    vfObject obj[VF_MAXOBJ];
+    if (framesShoot(&fr, s, 0, obj) < 0) {            // warm-up: shaders, textures
+      framesFree(&fr);
+      return 1;
+    }
+    double t0 = vf_monoS();
+    for (int i = 0; i < a->n && !g_stop; i++) {
+      if (framesShoot(&fr, s, i % fr.ncam, obj) < 0) {
+        framesFree(&fr);
+        return 1;
+      }
+    }
+    double dt = vf_monoS() - t0;
+    fps = dt > 0 ? a->n / dt : 0;
+  }
+  int ncam = fr.ncam;
+  framesFree(&fr);
+  double steps = 0;
+  if (s->opt.duration > 0) {
+    double t0 = vf_monoS(), sim0 = s->d->time;
+    while (!g_stop && s->d->time - sim0 < s->opt.duration) {
+      if (vf_simTick(s) < 0) {
+        return 1;
+      }
+    }
+    double dt = vf_monoS() - t0;
+    steps = dt > 0 ? (s->d->time - sim0) / s->m->opt.timestep / dt : 0;
+  }
+  printf("{\"type\": \"bench\", \"frames\": %d, \"fps\": %.1f, \"steps_per_s\": %.0f, "
+         "\"width\": %d, \"height\": %d, \"shadows\": %s, \"cameras\": %d}\n",
+         ncam > 0 ? a->n : 0, fps, steps, s->opt.width, s->opt.height,
+         s->opt.shadows ? "true" : "false", ncam);
+  return 0;
+}
+
 //---------------------------------- info ----------------------------------------------------------
 
 static int infoMode(const vfSim* s) {
@@ -842,6 +889,8 @@ int main(int argc, char** argv) {
     rc = scriptMode(&s, &a);
   } else if (!strcmp(a.mode, "dataset")) {
     rc = datasetMode(&s, &a);
+  } else if (!strcmp(a.mode, "bench")) {
+    rc = benchMode(&s, &a);
   } else {
     rc = runMode(&s, a.can);
   }

@@ -7,7 +7,7 @@
   <option timestep="0.002"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="2048" offsamples="0"/>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4" specular="0.05 0.05 0.05"/>
   </visual>
   <asset>

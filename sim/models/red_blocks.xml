@@ -9,7 +9,7 @@
   <option timestep="0.002" gravity="0 0 -9.81"/>
   <visual>
     <global offwidth="1280" offheight="960"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="2048" offsamples="0"/>
     <headlight ambient="0.25 0.25 0.25" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
   </visual>
   <default>
