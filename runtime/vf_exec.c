@@ -77,7 +77,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
         if (p->value[i] != VF_F && p->value[i] != VF_T && p->value[i] != VF_U) return reject(e, VFE_RVALUE, out, now);
         if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return reject(e, VFE_RVALUE, out, now);  // NaN too
     }
-    if (p->seq <= 0 || p->utime <= 0 || p->utime > now.real_us + e->cfg.max_skew_us)
+    if (p->seq <= 0 || p->utime <= 0 || (e->cfg.max_skew_us > 0 && p->utime > now.real_us + e->cfg.max_skew_us))
         return reject(e, VFE_RVALUE, out, now);
     if (e->have_seq && p->seq <= e->last_seq) return reject(e, VFE_RSEQ, out, now);
     e->have_seq = 1;
@@ -154,7 +154,7 @@ int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOu
     }
     if (!running(e) || st->seq != e->cmd_seq) return 0;  // idle, late or repeated report
     if (st->state == VFT_DONE) {
-        e->done_utime = st->utime > e->cmd_utime ? st->utime : e->cmd_utime;
+        e->done_utime = st->utime;  // the actuator's clock, the one props are stamped with
         e->cmd_action = 0;
         update_mode(e, now, out);
         return 1;

@@ -38,7 +38,7 @@ typedef struct vfeTime_ {
 // Start-up configuration.
 typedef struct vfeConfig_ {
     int64_t stale_us;              // props older than this count as U (> 0)
-    int64_t max_skew_us;           // props captured further than this in the future: rejected
+    int64_t max_skew_us;           // props captured further than this in the future: rejected; 0 off
     int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
     double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
     int     allow_unverified;      // 1: accept a table marked unverified (reported in status)

@@ -104,7 +104,8 @@ static void usage(FILE* f) {
         "      --stale-ms MS             props captured more than MS ago count as U (default 1000)\n"
         "      --action-timeout-ms MS    FAULT deadline for every action (default: each action's\n"
         "                                timeout_ms from the task package)\n"
-        "      --max-skew-ms MS          reject props captured more than MS in the future (default 1000)\n"
+        "      --max-skew-ms MS          reject props captured more than MS in the future (default 1000;\n"
+        "                                0 = off, for a simulator not running in real time)\n"
         "      --status-ms MS            status period, 1..%d (default 100)\n"
         "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
         "                                table's calibration, %s)\n"
@@ -337,7 +338,7 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
     int64_t started = G.e.cmd_utime;
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
     if (rc < 0) logf_(2, "arm status rejected (%d)", err);
-    if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(st->utime - started) / 1e6);
+    if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
     log_mode(&out);
     if (out.mode_changed) publish_status(t);
 }

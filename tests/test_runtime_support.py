@@ -313,7 +313,7 @@ class RefExec:
         for v, s in zip(p.values[:np_], p.scores[:np_]):
             if v not in (0, 1, 2) or not (0.0 <= s <= 1.0):  # NaN fails the comparison
                 return self._reject(R_VALUE, real)
-        if p.seq <= 0 or p.utime <= 0 or p.utime > real + self.skew_us:
+        if p.seq <= 0 or p.utime <= 0 or (self.skew_us > 0 and p.utime > real + self.skew_us):
             return self._reject(R_VALUE, real)
         if self.have_seq and p.seq <= self.last_seq:
             return self._reject(R_SEQ, real)
@@ -360,7 +360,7 @@ class RefExec:
         if not self.cmd_action or seq != self.cmd_seq:
             return 0
         if state == 2:
-            self.done_utime = max(utime, self.cmd_utime)
+            self.done_utime = utime
             self.cmd_action = ""
             self._update(real)
             return 1

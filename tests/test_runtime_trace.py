@@ -230,3 +230,19 @@ def test_stale_props_count_as_uncertain(tmp_path: Path) -> None:
     assert r.ref.mode == STALE
     r.counters()
     r.chk.close()
+
+
+def test_max_skew_zero_accepts_a_clock_ahead(tmp_path: Path) -> None:
+    """--max-skew-ms 0: a simulator running ahead of the wall clock is not rejected."""
+    c = paper_red_blocks()
+    exe = build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS))
+    chk = Check(exe)
+    assert chk.ask(f"I {T0} 0 {STALE_MS} 0 0 0.9 0") == ["i", "0"]
+    ahead = T0 + 60_000_000
+    sch = schema_hash(c.props)
+    got = chk.ask(f"P {T0 + 10} 10 1 {ahead} {sch:#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")
+    assert got[:3] == ["p", "0", "1"] and got[10] == "1"
+    assert chk.ask(f"A {T0 + 20} 20 0 1 {ahead + 5} 2 0") == ["a", "1", "0"]
+    assert chk.ask(f"P {T0 + 30} 30 2 {ahead + 1} {sch:#x} 4 1 1 0 0 0.9 0.9 0.1 0.1")[1] == "-5"  # before DONE
+    assert chk.ask(f"P {T0 + 40} 40 3 {ahead + 9} {sch:#x} 4 1 1 0 0 0.9 0.9 0.1 0.1")[10] == "1"
+    chk.close()
