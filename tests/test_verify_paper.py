@@ -124,3 +124,27 @@ def test_cross_road_liveness_fails_only_from_the_crossing(tmp_path: Path) -> Non
     m = load_model(p, task.prop_names, list(c.actions))
     assert check_spec(m, c, "live", "F at_other_side", True, list(task.assumptions)).under_a1.holds
     assert not check_spec(m, c, "live", "F at_other_side", True, []).under_a1.holds
+
+
+def test_assume_a1_false_counts_the_verdict_without_a1() -> None:
+    import dataclasses
+    from synth.task import Spec
+    task = load_task(ROOT / "tasks/red_blocks")
+    strict = dataclasses.replace(task, specs=(Spec("never_place_yellow", "G !(place_block & block_yellow)", False),))
+    v = verify_task(strict, red_blocks(), calibration=None)
+    s = v.specs[0]
+    assert s.under_a1.holds and not s.without_a1.holds
+    assert not s.holds and not v.ok and s.deciding is s.without_a1
+    assert "counterexample for never_place_yellow without A1" in v.text()
+    assert v.to_json()["specs"][0]["counterexample"]["steps"][-1]["action"] == "place_block"
+
+
+def test_a_bad_spec_names_the_task_file_and_spec() -> None:
+    import dataclasses
+    from synth.errors import FormulaError
+    from synth.task import Spec
+    task = load_task(ROOT / "tasks/red_blocks")
+    bad = dataclasses.replace(task, specs=(Spec("oops", "G !(place_block & blue)"),))
+    with pytest.raises(FormulaError) as e:
+        verify_task(bad, red_blocks(), calibration=None)
+    assert "task.yaml: spec 'oops'" in str(e.value) and "unknown name 'blue'" in str(e.value)

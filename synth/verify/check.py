@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import CheckerError
+from ..errors import CheckerError, FormulaError
 from ..fsa import Controller
 from ..task import Task
 from . import explicit, ltl, spin
@@ -98,6 +98,13 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None)
     if list(controller.props) != task.prop_names:
         raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
     system = load_model(task.model, task.prop_names, list(controller.actions))
+    names = list(controller.props) + list(controller.actions)
+    for s in task.specs:
+        for what, text in [(f"spec {s.name!r}", s.ltl)] + [("assumption", a) for a in task.assumptions]:
+            try:
+                ltl.parse(text, names)
+            except FormulaError as e:
+                raise FormulaError(f"{task.root / 'task.yaml'}: {what}: {e}") from None
     specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
     guarantee = None
