@@ -55,12 +55,17 @@ QEMU_KVER   := $(QEMU_BUILD)/kernel.version
 QEMU_INITRD := $(QEMU_BUILD)/initramfs.cpio
 CAN_MODULES := can can-raw can-dev vcan
 HIL_CAN_TESTS ?= smoke peer episode
+# Guest time from executed instructions (8 ns each; real time while idle): the heartbeat rules
+# have 500 ms deadlines, and on a loaded host a TCG guest's clock otherwise jumps whenever qemu
+# is descheduled (seen here: 0.5 s gaps in a 100 ms heartbeat at load 8 on 2 cores). The bench
+# runs without it, on the wall clock.
+HIL_CAN_ICOUNT ?= shift=3,sleep=on
 # Binaries the guest tests run: ours, the executor (runtime/rules.mk builds it with the SocketCAN
 # backend), can-utils (the independent peer), iproute2 (ip -d link).
 CAN_EXEC := build/$(TASKNAME)/vf-exec
 CAN_SIM := build/sim/vf-sim
 CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest $(CAN_BUILD)/props_pub $(CAN_BUILD)/rtt $(CAN_EXEC) $(CAN_SIM)
-CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /sbin/ip
+CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /usr/bin/cangen /sbin/ip
 CAN_GUEST_FILES := $(wildcard tools/qemu/tests/*.sh) deploy/can/verifsa.dbc
 CAN_GUEST_MODELS := sim/models/red_blocks.xml
 
@@ -77,7 +82,8 @@ qemu-can: $(QEMU_INITRD) ## CAN: the qemu guest (Debian kernel + busybox initram
 
 hil-can: $(QEMU_INITRD) ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
-	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil
+	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil \
+	    --timeout 420 --test-timeout 180 --icount $(HIL_CAN_ICOUNT)
 
 # `make bench`: bench/bench_can.py boots the guest with tools/qemu/tests/bench.sh.
 BENCH_DEPS += qemu-can

@@ -83,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
            "-nodefaults", "-nic", "none", "-display", "none", "-monitor", "none", "-no-reboot",
            "-kernel", args.kernel, "-initrd", args.initrd, "-append", append,
            "-serial", f"file:{console}", "-serial", f"file:{guest}"]
+    if args.icount:
+        cmd += ["-icount", args.icount]
     t0 = time.monotonic()
     try:
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
@@ -141,6 +143,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--mem", type=int, default=512, help="guest memory, MiB")
     ap.add_argument("--smp", type=int, default=1)
     ap.add_argument("--append", default="", help="more kernel command line (name=value reach the tests' environment)")
+    ap.add_argument("--icount", default="", help="qemu -icount argument, e.g. shift=3,sleep=on (guest time from instructions)")
     ap.add_argument("--echo", action="store_true", help="print the guest's test output even on PASS")
     return run(ap.parse_args(argv[1:]))
 

@@ -23,18 +23,13 @@ wait_for() {
 }
 count() { grep -c "$1" "$2" 2>/dev/null || true; }
 
-arm_heartbeat() {  # ARM_HEARTBEAT every 100 ms while /tmp/arm_alive exists
-    c=0
-    while [ -f /tmp/arm_alive ]; do
-        cansend vcan0 "711#$(printf %02X "$c")00" || echo "cansend heartbeat failed"
-        c=$(((c + 1) % 256)); sleep 0.1
-    done
-}
-
+# The arm's heartbeat: cangen (can-utils) sends 711#<counter lo><counter hi> every 100 ms, the
+# 16-bit incrementing payload (-D i) giving the counter byte and a state byte that stays IDLE
+# (0) for the first 25.6 s, far longer than this test. A C program keeps the period under load;
+# a shell loop of cansend calls did not.
 echo FFFF > "$PROPS"
-touch /tmp/arm_alive
 candump_start "$CAP"
-arm_heartbeat & HB_PID=$!
+cangen vcan0 -I 711 -L 2 -D i -g 100 & HB_PID=$!
 props_pub --lcm-url "$URL" --props block_on_table,block_targeted,block_red,block_yellow --file "$PROPS" & PUB_PID=$!
 vf-exec --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG" 2>&1 & EXEC_PID=$!
 
@@ -70,8 +65,7 @@ cansend vcan0 111#0300000002000000; cansend vcan0 111#0300000002000000
 # 5
 expect "next target_one_block commanded (seq 4)" wait_for ' 110#0400000001204E00$' "$CAP" 5
 cansend vcan0 111#0400000001000000
-rm -f /tmp/arm_alive
-wait "$HB_PID"
+kill "$HB_PID"; wait "$HB_PID"
 expect "executor in FAULT after the arm fell silent" wait_for 'FAULT' "$LOG" 3
 expect "executor heartbeat says FAULT (mode 4)" wait_for ' 710#[0-9A-F][0-9A-F]04$' "$CAP" 2
 echo TFFF > "$PROPS"
