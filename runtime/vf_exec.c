@@ -140,9 +140,15 @@ void vfe_onPropsError(vfeExec* e, int reason) {
 }
 
 static void fault(vfeExec* e, vfeTime now, vfeOut* out, const char* why) {
-    vft_copyString(e->fault, VFE_FAULT_MAX, why);
+    vft_copyString(e->fault, VFE_FAULT_MAX, why && why[0] ? why : "fault");
     e->cmd_action = 0;
     update_mode(e, now, out);
+}
+
+void vfe_fault(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
+    int8_t before = e->mode;
+    fault(e, now, out, why);
+    out->mode_before = before;
 }
 
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out) {

@@ -121,6 +121,9 @@ void vfe_onPropsError(vfeExec* e, int reason);
 // finished the running command (DONE), 0 when accepted otherwise, -1 when rejected (counted).
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out);
 
+// FAULT now, for a reason found outside the core (e.g. the transport could not send the command).
+void vfe_fault(vfeExec* e, vfeTime now, const char* why, vfeOut* out);
+
 // Time passed: action deadline -> FAULT, props too old -> STALE. out->mode_changed says.
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out);
 

@@ -255,6 +255,10 @@ static int bk_open(vftLink* link, const vftOptions* opt) {
     if (!A.sub) return -VFT_EIO;
     warm(A.lcm, A.status_channel);  // after subscribing: the cache must include this subscription
     warm(A.lcm, A.cmd_channel);
+    if (A.own) {  // its own instance on a shared bus also sees the executor's default channels
+        const char* const others[] = {"VF_PROPS", "VF_ACTION", "VF_EXEC_STATUS", "VF_SIM_TRUTH"};
+        for (int i = 0; i < 4; i++) warm(A.lcm, others[i]);  // bound: the four names above
+    }
     link->backend = &vft_lcm;
     link->impl = &A;
     return 0;

@@ -309,10 +309,9 @@ static void on_props(void* user, const vfeProps* p, int err) {
             if (src < 0) {
                 char why[256];  // truncated to VFE_FAULT_MAX
                 snprintf(why, sizeof why, "sending %s (cmd %" PRId64 ") failed (%d)", out.cmd.name, out.cmd.seq, src);
-                vft_copyString(G.e.fault, VFE_FAULT_MAX, why);
-                G.e.cmd_action = 0;
-                G.e.mode = VFE_FAULT;
-                out.mode_changed = 1;
+                int8_t before = out.mode_before;
+                vfe_fault(&G.e, t, why, &out);
+                out.mode_before = before;
             }
         }
         if (vfl_publishAction(t.real_us, &out) < 0) G.io_error = 1;

@@ -338,3 +338,30 @@ def test_bad_arguments_are_quoted(red_exe: Path) -> None:
                 "--transport", "--can", "--allow-unverified", "--duration-s", "--verbose", "--quiet", "--help"):
         assert opt in h.stdout, opt
     _ = struct  # (struct kept for readers composing raw frames)
+
+
+def test_lcm_transport_with_its_own_instance(red_exe: Path) -> None:
+    """--transport lcm --transport-arg URL: the actuator side on its own lcm_t (its own fd polled)."""
+    require_root()
+    _, c = task_case("red_blocks")
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL))
+            peer.start()
+        p = run_exec(ns, red_exe, "--transport", "lcm", "--transport-arg", URL)
+        try:
+            peer.last_status(5.0)
+            for seq, values in ((1, [1, 0, 0, 0]), (2, [1, 1, 0, 0])):
+                peer.props(seq, values, props=c.props)
+                cmd = take(peer.cmds)
+                peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+                time.sleep(0.01)
+            st = peer.last_status(3.0, lambda s: s.state == 2)
+            assert st.actions == 2 and st.rejected == 0
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
+    assert "allocations after start-up: 0 (main thread 0)" in err, err
