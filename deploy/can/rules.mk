@@ -78,9 +78,13 @@ $(QEMU_INITRD): $(QEMU_KVER) tools/qemu/mkinitramfs.py tools/qemu/init $(CAN_GUE
 	    $(foreach f,$(CAN_GUEST_FILES),--file $(f):/tests/$(notdir $(f))) \
 	    $(foreach f,$(CAN_GUEST_MODELS),--file $(f):/models/$(notdir $(f))) --init tools/qemu/init -o $@
 
-qemu-can: $(QEMU_INITRD) ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in build/qemu/
+# The executor in the guest runs TASK's generated table: made first if missing (a sub-make, so
+# that this make sees the new file), as on a fresh machine where `make test` comes before `make gen`.
+qemu-can: ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in build/qemu/
+	@test -f gen/$(TASKNAME)/vf_table.c || $(MAKE) --no-print-directory gen TASK=$(TASK)
+	@$(MAKE) --no-print-directory $(QEMU_INITRD)
 
-hil-can: $(QEMU_INITRD) ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
+hil-can: qemu-can ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
 	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil \
 	    --timeout 420 --test-timeout 180 --icount $(HIL_CAN_ICOUNT)
