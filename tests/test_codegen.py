@@ -40,6 +40,20 @@ def test_regeneration_is_byte_identical(tmp_path: Path) -> None:
                                                               verified=True, calibration=None)
 
 
+def test_same_bytes_under_any_hash_seed(tmp_path: Path) -> None:
+    import os
+    import sys
+    code = ("import sys; sys.path[:0] = ['tests', '.']\n"
+            "from test_runtime_support import task_case\n"
+            "from synth.codegen import render\n"
+            "t, c = task_case('red_blocks')\n"
+            "f = render(c, timeouts={a.name: a.timeout_ms for a in t.actions}, verified=True, calibration=None)\n"
+            "sys.stdout.write(f['vf_table.c'] + f['vf_table.h'])\n")
+    outs = {subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}).stdout for seed in ("0", "1", "12345")}
+    assert len(outs) == 1
+
+
 def test_banner_no_timestamps_no_paths(tmp_path: Path) -> None:
     task, c = task_case("cross_road")
     for p in write_table(task, c, tmp_path, verified=True):

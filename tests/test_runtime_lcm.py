@@ -117,8 +117,8 @@ def run_exec(ns: Netns, exe: Path, *args: str) -> Any:
                     stderr=subprocess.PIPE, text=True)
 
 
-def stop_exec(ns: Netns, p: Any) -> tuple[int, str]:
-    p.send_signal(signal.SIGTERM)
+def stop_exec(ns: Netns, p: Any, sig: int = signal.SIGTERM) -> tuple[int, str]:
+    p.send_signal(sig)
     out, err = p.communicate(timeout=10)
     return p.returncode, err
 
@@ -317,11 +317,11 @@ def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) ->
             st = peer.last_status(5.0)
             assert st.verified == 0 and st.p_min == 0.5
         finally:
-            rc, err = stop_exec(ns, p)
+            rc, err = stop_exec(ns, p, signal.SIGINT)
             with ns.entered():
                 peer.stop.set()
                 peer.thread.join(2)
-    assert rc == 0 and "UNVERIFIED" in err
+    assert rc == 0 and "UNVERIFIED" in err and "stop (signal)" in err
 
 
 def test_bad_arguments_are_quoted(red_exe: Path) -> None:
