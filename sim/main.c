@@ -56,7 +56,8 @@ static const char usage[] =
   "script mode:\n"
   "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
   "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
-  "                        NAME#ID (explicit action id), wait:S (run S seconds),\n"
+  "                        NAME#ID (explicit action id), NAME~MS (timeout, default 60000),\n"
+  "                        wait:S (run S seconds),\n"
   "                        oracle:N (red_blocks: the paper's controller on the true props,\n"
   "                        at most N cycles or until no red block is left)\n"
   "  --truth-every S       also print truth every S seconds of sim time\n"
@@ -643,7 +644,13 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
       char* name = tok + nowait;
       char* at = strchr(name, '@');
       char* hash = strchr(name, '#');
+      char* tilde = strchr(name, '~');
       cmd.seq = seq + 1;
+      cmd.timeout_ms = 60000;
+      if (tilde) {
+        *tilde = 0;
+        cmd.timeout_ms = atoi(tilde + 1);
+      }
       if (at) {
         *at = 0;
         cmd.seq = atoll(at + 1);
@@ -660,7 +667,6 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
           }
         }
       }
-      cmd.timeout_ms = 60000;
       if (cmd.seq > seq) {
         seq = cmd.seq;
       }

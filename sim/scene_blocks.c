@@ -363,8 +363,11 @@ static int riseIfLow(vfBlocks* b, const mjData* d, double z) {
   return 0;
 }
 
+static void release(vfSim* s, vfBlocks* b);
+
 static int blocksStart(vfSim* s, int a, char* reason, int reason_sz) {
   vfBlocks* b = s->sc;
+  release(s, b);                       // an action cut short (timeout) may have held a block
   vf_armClear(&b->arm);
   b->phase = 0;
   int rc = 0;

@@ -195,6 +195,19 @@ def test_refused_commands_are_never_executed(sim: Path) -> None:
     assert "unknown action 'fly_away'" in reasons[0] and "busy" in reasons[-1]
 
 
+def test_timeout_fails_the_action_and_releases_the_block(sim: Path) -> None:
+    out = script(sim, "target_one_block,place_block~2500,home,wait:1", "--seed", "1", "--red", "1",
+                 "--yellow", "0")
+    st = of(out, "status")
+    assert (st[3]["seq"], st[3]["state"], st[3]["error"]) == (2, "FAILED", 5)
+    assert st[3]["reason"] == "timeout after 2500 ms"
+    assert statuses(out)[-1] == (3, "DONE", 0)
+    end = of(out, "truth")[-1]
+    assert end["red_in_bin"] == 0 and end["targeted"] == -1
+    z = end["objects"][0]["pos"][2]
+    assert z < 0.45                                    # let go: back on the table (or the floor)
+
+
 def test_preconditions_fail_without_moving(sim: Path) -> None:
     out = script(sim, "classify_color,place_block,leave_block", "--seed", "1")
     assert [e for _, s, e in statuses(out) if s == "FAILED"] == [E_PRECONDITION] * 3
