@@ -118,6 +118,7 @@ void vf_fwTick(vfFirmware* fw) {
   if (r == VF_RUNNING && fw->timeout_ms > 0 &&
       (fw->sim->d->time - fw->t_start) * 1000 > fw->timeout_ms) {
     snprintf(reason, sizeof(reason), "timeout after %d ms", fw->timeout_ms);
+    fw->sim->scene->abort(fw->sim);
     r = VF_E_MOTION;
   }
   if (r == VF_RUNNING) {

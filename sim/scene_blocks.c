@@ -686,6 +686,13 @@ static void blocksVary(vfSim* s, vfRng* r) {
   }
 }
 
+static void blocksAbort(vfSim* s) {
+  vfBlocks* b = s->sc;
+  release(s, b);
+  vf_armClear(&b->arm);                // the reference stays: the arm holds where it is
+  b->action = -1;
+}
+
 const vfScene vf_sceneBlocks = {
   .name = "red_blocks",
   .model = "red_blocks.xml",
@@ -707,4 +714,5 @@ const vfScene vf_sceneBlocks = {
   .randomize = blocksRandomize,
   .objects = blocksObjects,
   .vary = blocksVary,
+  .abort = blocksAbort,
 };

@@ -239,6 +239,11 @@ static void roadVary(vfSim* s, vfRng* g) {
   }
 }
 
+static void roadAbort(vfSim* s) {
+  vfRoad* r = s->sc;
+  r->action = -1;                      // the pedestrian stops where it is
+}
+
 const vfScene vf_sceneRoad = {
   .name = "cross_road",
   .model = "cross_road.xml",
@@ -260,4 +265,5 @@ const vfScene vf_sceneRoad = {
   .randomize = roadRandomize,
   .objects = roadObjects,
   .vary = roadVary,
+  .abort = roadAbort,
 };

@@ -171,6 +171,8 @@ typedef struct {
   int  (*objects)(vfSim* s, vfObject* obj, int maxobj);
   // Visual variation: jitter lights and colours from r (called before a frame when enabled).
   void (*vary)(vfSim* s, vfRng* r);
+  // Stop the running action now (the firmware gave up on it: timeout); the arm holds still.
+  void (*abort)(vfSim* s);
 } vfScene;
 
 extern const vfScene vf_sceneBlocks;       // scene_blocks.c

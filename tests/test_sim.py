@@ -196,12 +196,14 @@ def test_refused_commands_are_never_executed(sim: Path) -> None:
 
 
 def test_timeout_fails_the_action_and_releases_the_block(sim: Path) -> None:
-    out = script(sim, "target_one_block,place_block~2500,home,wait:1", "--seed", "1", "--red", "1",
+    out = script(sim, "target_one_block,place_block~2500,wait:1,home", "--seed", "1", "--red", "1",
                  "--yellow", "0")
     st = of(out, "status")
     assert (st[3]["seq"], st[3]["state"], st[3]["error"]) == (2, "FAILED", 5)
     assert st[3]["reason"] == "timeout after 2500 ms"
     assert statuses(out)[-1] == (3, "DONE", 0)
+    let_go = [t for t in of(out, "truth") if t["t"] > st[3]["t"]][0]     # after wait:1, before home
+    assert let_go["objects"][0]["pos"][2] < 0.45
     end = of(out, "truth")[-1]
     assert end["red_in_bin"] == 0 and end["targeted"] == -1
     z = end["objects"][0]["pos"][2]
