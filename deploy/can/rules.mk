@@ -61,8 +61,8 @@ HIL_CAN_TESTS ?= smoke peer episode
 # runs without it, on the wall clock.
 HIL_CAN_ICOUNT ?= shift=3,sleep=on
 # Binaries the guest tests run: ours, the executor (runtime/rules.mk builds it with the SocketCAN
-# backend), can-utils (the independent peer), iproute2 (ip -d link).
-CAN_EXEC := build/$(TASKNAME)/vf-exec
+# backend; the counting build, so the tests see that nothing is allocated after start-up), can-utils (the independent peer), iproute2 (ip -d link).
+CAN_EXEC := build/$(TASKNAME)/vf-exec-count  # vf-exec + the allocation counter (prints it at stop)
 CAN_SIM := build/sim/vf-sim
 CAN_GUEST_BINS := $(CAN_BUILD)/can_selftest $(CAN_BUILD)/props_pub $(CAN_BUILD)/rtt $(CAN_EXEC) $(CAN_SIM)
 CAN_GUEST_TOOLS := /usr/bin/candump /usr/bin/cansend /usr/bin/cangen /sbin/ip

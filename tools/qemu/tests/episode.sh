@@ -13,7 +13,7 @@ run_episode() {  # run_episode lcm|can
     [ "$mode" = can ] && candump_start "$OUT/candump.log"
     vf-sim $SIM_ARGS --lcm-url "$URL" $extra > "$OUT/sim_$mode.out" 2> "$OUT/sim_$mode.err" & SIM=$!
     sleep 1
-    vf-exec --lcm-url "$URL" $extra -v > "$OUT/exec_$mode.log" 2>&1 & EXEC=$!
+    vf-exec-count --lcm-url "$URL" $extra -v > "$OUT/exec_$mode.log" 2>&1 & EXEC=$!
     props_pub --lcm-url "$URL" --from-truth --duration-s 75 > "$OUT/truth_$mode.log"
     rc=$?
     sleep 0.3
@@ -33,6 +33,7 @@ expect "CAN episode reaches its end (no red block on the table)" run_episode can
 for m in lcm can; do
     expect "$m: no unsafe event, no yellow block in the bin" grep -q 'EPISODE END .* yellow_in_bin=0 unsafe=0' "$OUT/truth_$m.log"
     expect "$m: executor never in FAULT" sh -c "! grep -q FAULT '$OUT/exec_$m.log'"
+    expect "$m: nothing allocated after start-up" grep -q 'allocations after start-up: 0 (main thread 0)' "$OUT/exec_$m.log"
 done
 echo "--- decisions (lcm | can)"; paste "$OUT/decisions_lcm.txt" "$OUT/decisions_can.txt"
 expect "same decisions over CAN as over LCM" cmp "$OUT/decisions_lcm.txt" "$OUT/decisions_can.txt"

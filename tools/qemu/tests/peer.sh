@@ -31,7 +31,7 @@ echo FFFF > "$PROPS"
 candump_start "$CAP"
 cangen vcan0 -I 711 -L 2 -D i -g 100 & HB_PID=$!
 props_pub --lcm-url "$URL" --props block_on_table,block_targeted,block_red,block_yellow --file "$PROPS" & PUB_PID=$!
-vf-exec --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG" 2>&1 & EXEC_PID=$!
+vf-exec-count --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG" 2>&1 & EXEC_PID=$!
 
 # 1
 expect "executor heartbeat on the bus" wait_for ' 710#' "$CAP" 5
@@ -73,7 +73,9 @@ sleep 1
 expect "nothing commanded after FAULT" [ "$(count ' 110#05' "$CAP")" -eq 0 ]
 expect "executor still running (FAULT is a mode, not a crash)" kill -0 "$EXEC_PID"
 
-kill "$EXEC_PID"; wait "$EXEC_PID"; echo "vf-exec exit status $?"
+kill "$EXEC_PID"; wait "$EXEC_PID"; rc=$?
+expect "vf-exec stopped cleanly on SIGTERM" [ "$rc" -eq 0 ]
+expect "nothing allocated after start-up (CAN backend, FAULT path included)" grep -q 'allocations after start-up: 0 (main thread 0)' "$LOG"
 kill "$PUB_PID"; wait "$PUB_PID"
 candump_stop
 echo "--- exec log"; cat "$LOG"
