@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterator
 
 from .. import logic
+from ..errors import CheckerError
 from . import ltl
 from .product import OBS, Counterexample, Product, Step
 
@@ -112,7 +113,6 @@ def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False,
                     parent[n2] = (node, m)
                     queue.append(n2)
                     if len(parent) > max_states:
-                        from ..errors import CheckerError
                         raise CheckerError(f"explicit checker: more than {max_states} product states; use Spin")
     return Outcome(True, len(parent), time.perf_counter() - t0, None)
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from .. import logic
+from ..errors import ModelError
 from ..fsa import Controller
 from .model import System
 
@@ -51,7 +52,6 @@ def make_product(system: System, controller: Controller, mode: Mode, names: set[
     """The product for checking a formula whose atoms are `names`."""
     missing = set(system.props) - set(controller.props)
     if missing:
-        from ..errors import ModelError
         raise ModelError(f"model {system.name!r} labels props the controller does not have: {sorted(missing)}")
     free = tuple(p for p in controller.props if p not in system.props)
     return Product(system, controller, mode, free, tuple(p for p in free if p in names))

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from .. import logic
 from ..errors import CheckerError
 from . import ltl, promela
 from .product import OBS, Counterexample, Product, Step
@@ -137,7 +138,6 @@ def parse_pan(out: str) -> tuple[int, int, int]:
 
 def parse_trail(replay: str, layout: promela.Layout, p: Product) -> Counterexample:
     """The steps of a replayed trail (the @@S/@@V/@@E records the Promela prints)."""
-    c, sysm = p.controller, p.system
     steps: list[Step] = []
     vals: list[int] | None = None
     loop_next = False
@@ -165,7 +165,6 @@ def parse_trail(replay: str, layout: promela.Layout, p: Product) -> Counterexamp
         steps[-1] = Step(last.index, last.model_state, last.label, last.obs, last.q_from, last.q_to,
                          last.kind, last.action, last.edge, last.first_enabled, last.loop_start,
                          f"the model has no transition for {last.action} in {last.model_state}")
-    del c, sysm
     return Counterexample(steps, dead_end=dead, lasso=lasso)
 
 
@@ -184,7 +183,6 @@ def _step(r: dict[str, int], index: int, loop: bool, p: Product, layout: promela
     first = True
     if edge is not None:
         val = {x: obs[x] == "T" for x in rel}
-        from .. import logic
         enabled = [k for k, ed in enumerate(c.out(qf)) if logic.evaluate(ed.formula(c.props), val)]
         first = bool(enabled) and enabled[0] == edge
     return Step(index, sysm.describe(s), label, obs, c.states[qf].name, c.states[qt].name, kind,

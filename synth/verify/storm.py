@@ -23,9 +23,9 @@ from typing import Mapping
 
 from .. import logic
 from ..errors import CheckerError
+from ..fsa import Controller
 from . import ltl
 from .model import System
-from ..fsa import Controller
 
 MAX_STATES = 500_000
 
@@ -164,5 +164,7 @@ def _decide(system: System, c: Controller, s: tuple[int, ...], q: int, truth: di
                 ids[key] = len(rows)
                 rows.append([])
                 todo.append((s2, q2))
+                if len(rows) > MAX_STATES:
+                    raise CheckerError(f"exact probability: more than {MAX_STATES} MDP states")
             out.append([(ids[key], 1.0)])
     return out
