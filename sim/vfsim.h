@@ -218,7 +218,8 @@ int vf_simMake(vfSim* s, const vfScene* scene, const vfOptions* opt, char* err, 
 void vf_simFree(vfSim* s);
 
 // Advance one control tick: scene control, then physics steps (mj_step1, gravity compensation,
-// mj_step2). Returns VF_OK or VF_EMUJOCO.
+// mj_step2). Returns VF_OK, or VF_EMUJOCO after a MuJoCo error or a warning that breaks the run
+// (bad qpos/qvel/qacc/ctrl, contact or constraint buffer full; printed).
 int vf_simTick(vfSim* s);
 
 // Record an event (printf format): counts it, keeps it as the latest, calls the hook.

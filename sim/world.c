@@ -236,7 +236,21 @@ int vf_simTick(vfSim* s) {
     }
     mj_step2(s->m, s->d);
   }
-  return vf_mujocoFailed() ? VF_EMUJOCO : VF_OK;
+  if (vf_mujocoFailed()) {
+    return VF_EMUJOCO;
+  }
+  // a bad number or a full buffer makes MuJoCo reset the data or drop contacts: the run would
+  // go on with a teleported or broken scene, so it is an error here
+  static const int fatal[] = {mjWARN_CONTACTFULL, mjWARN_CNSTRFULL, mjWARN_BADQPOS,
+                              mjWARN_BADQVEL, mjWARN_BADQACC, mjWARN_BADCTRL};
+  for (int i = 0; i < (int)(sizeof(fatal) / sizeof(fatal[0])); i++) {
+    if (s->d->warning[fatal[i]].number > 0) {
+      fprintf(stderr, "vf-sim: simulation broke at t = %.3f s: MuJoCo warning %d (info %d)\n",
+              s->d->time, fatal[i], s->d->warning[fatal[i]].lastinfo);
+      return VF_EMUJOCO;
+    }
+  }
+  return VF_OK;
 }
 
 void vf_simEvent(vfSim* s, const char* fmt, ...) {
