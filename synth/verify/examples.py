@@ -51,6 +51,24 @@ def red_blocks() -> Controller:
         (3, 0, "true", "noop")])
 
 
+PARCEL_PROPS = ("parcel_at_scanner", "parcel_scanned", "label_readable", "parcel_sealed")
+PARCEL_ACTIONS = ("noop", "scan_parcel", "reject_parcel", "push_parcel", "run_belt")
+
+
+def parcel_sort() -> Controller:
+    """tasks/parcel_sort's controller as the synthesis front end builds it from its transcript."""
+    return _c("parcel_sort", PARCEL_PROPS, PARCEL_ACTIONS, 4, [
+        (0, 1, "parcel_at_scanner", "scan_parcel"),
+        (0, 0, "!parcel_at_scanner", "noop"),
+        (1, 2, "parcel_scanned & (!label_readable | !parcel_sealed)", "reject_parcel"),
+        (1, 2, "parcel_scanned & label_readable & parcel_sealed", "push_parcel"),
+        (1, 1, "(!parcel_scanned | !label_readable | !parcel_sealed) & "
+               "(!parcel_scanned | label_readable & parcel_sealed)", "noop"),
+        (2, 3, "!parcel_at_scanner", "noop"),
+        (2, 2, "parcel_at_scanner", "run_belt"),
+        (3, 0, "true", "noop")])
+
+
 # --- random instances ------------------------------------------------------------------------
 
 def _literal(rng: random.Random, names: Sequence[str]) -> logic.Formula:

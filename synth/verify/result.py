@@ -15,6 +15,8 @@ if TYPE_CHECKING:
 
 FORMAT = "verifsa.verification/1"
 MODE_TEXT = {"A1": "under A1", "noA1": "without A1"}
+NO_CALIBRATION = ("no calibration file, so no probability is stated (Theorems 1 and 2 need perception's "
+                  "calibration.json, named by the task's perception.calibration)")
 
 
 @dataclass(frozen=True)
@@ -123,6 +125,8 @@ class Verification:
             L += ["", f"### Counterexample: {title} ({kind})", "", tables.markdown(cex)]
         if self.guarantee is not None:
             L += ["", self.guarantee.markdown()]
+        else:
+            L += ["", NO_CALIBRATION]
         return "\n".join(L) + "\n"
 
     def text(self) -> str:
@@ -140,4 +144,6 @@ class Verification:
                 L.append(tables.text(s.deciding.counterexample))
         if self.guarantee is not None:
             L.append(self.guarantee.text())
+        else:
+            L.append(f"  guarantee: {NO_CALIBRATION}")
         return "\n".join(L) + "\n"
