@@ -226,6 +226,28 @@ static int parseCameras(const vfSim* s, const char* list, int* cam, char names[]
   return n;
 }
 
+// mkdir -p: make dir and its missing parents; 0, or -1 with errno set.
+static int makeDirs(const char* dir) {
+  char buf[VF_PATHLEN];
+  if (copyStr(buf, sizeof(buf), dir) != 0) {
+    errno = ENAMETOOLONG;
+    return -1;
+  }
+  for (char* p = buf + 1; ; p++) {
+    if (*p == '/' || *p == 0) {
+      char c = *p;
+      *p = 0;
+      if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+        return -1;
+      }
+      *p = c;
+      if (!c) {
+        return 0;
+      }
+    }
+  }
+}
+
 //---------------------------------- JSON output ---------------------------------------------------
 
 static void jsonStr(FILE* f, const char* str) {
@@ -590,7 +612,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
   vfFrames fr;
   memset(&fr, 0, sizeof(fr));
   if (a->frames[0]) {
-    if (mkdir(a->frames, 0777) != 0 && errno != EEXIST) {
+    if (makeDirs(a->frames) != 0) {
       fprintf(stderr, "vf-sim: cannot make %s\n", a->frames);
       return 1;
     }
@@ -697,7 +719,7 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
     fprintf(stderr, "vf-sim: dataset needs --out DIR\n");
     return 2;
   }
-  if (mkdir(a->out, 0777) != 0 && errno != EEXIST) {
+  if (makeDirs(a->out) != 0) {
     fprintf(stderr, "vf-sim: cannot make %s: %s\n", a->out, strerror(errno));
     return 1;
   }
