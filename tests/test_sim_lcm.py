@@ -141,7 +141,8 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
             assert (f.width, f.height, f.format, f.size) == (320, 240, image_t.RGB8, 320 * 240 * 3)
             img = np.frombuffer(f.data, np.uint8).reshape(240, 320, 3)
             assert img.std() > 5
-            rate = (len(frames) - 1) / ((frames[-1].utime - frames[0].utime) / 1e6)
+            # by seq, not by count: udp may drop a frame under load, the sim's rate is what counts
+            rate = (frames[-1].seq - frames[0].seq) / ((frames[-1].utime - frames[0].utime) / 1e6)
             assert 13 < rate < 17, (ch, rate)
             assert [x.seq for x in frames] == sorted({x.seq for x in frames})
 
