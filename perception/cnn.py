@@ -24,9 +24,9 @@ from .scenes import Scene
 
 WEIGHTS = Path(__file__).resolve().parent / "weights"
 META_FORMAT = "verifsa.cnn/1"
-# Network input size (width, height) per camera: the overhead camera keeps more pixels because
-# its blocks are about 10 px wide at 320x240.
-INPUT_SIZE: dict[str, tuple[int, int]] = {"overhead": (160, 120), "wrist": (80, 60), "street": (80, 60)}
+# Network input size (width, height) per camera, multiples of 32 (train_cnn's pooling grid): the
+# overhead and street cameras keep more pixels (blocks of 12 px, a distant pedestrian of 8 px).
+INPUT_SIZE: dict[str, tuple[int, int]] = {"overhead": (160, 128), "wrist": (96, 64), "street": (160, 128)}
 
 
 def preprocess(rgb: Image, size: tuple[int, int]) -> npt.NDArray[np.float32]:

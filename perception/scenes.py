@@ -148,21 +148,22 @@ RED_BLOCKS = Scene(
 )
 
 # cross_road (sim/scene_road.c): the street camera looks across the road from behind the near
-# sidewalk. Measured on vf-sim frames: a pedestrian at the near kerb of the crosswalk (the truth
-# at_pedestrian_crossing: |x| < 1.5 m, -4.6 < y < -2.9) has the foot of its blue blob at
-# x 126..196, y 165..180 px (5..95 %), area 235..410 px; on the far side (y > 2.9 m) at y
-# 102..120; walking on the road in between at y 126..163, area 60..280 px. The traffic light's green lamp is about 27 px at (200, 69).
+# sidewalk. Measured on vf-sim frames (seed 5, variation on): a pedestrian at the near kerb of
+# the crosswalk (the truth at_pedestrian_crossing: |x| < 1.5 m, -4.6 < y < -2.9) has the foot of
+# its blue blob at x 95..184, y 182..201 px (5..95 %), area 600..920 px; on the far side
+# (y > 2.9 m) at y 118..134, area 50..200; walking on the road in between at y 141..180. The
+# traffic light's lit green lamp is about 70 px at (198, 72).
 CROSS_ROAD = Scene(
     name="cross_road",
     cameras={"street": Camera("VF_CAM_STREET")},
     grounding={"at_pedestrian_crossing": "street", "traffic_light_is_green": "street", "at_other_side": "street"},
     rules={
-        "at_pedestrian_crossing": ColorRule(("blue",), (0.39, 0.69, 0.62, 0.8), full_px=250.0, min_px=20.0,
+        "at_pedestrian_crossing": ColorRule(("blue",), (0.29, 0.76, 0.59, 0.86), full_px=600.0, min_px=30.0,
                                             label="pedestrian", kind="feet", margin=6.0, hide=()),
-        "traffic_light_is_green": ColorRule(("lamp_green",), (0.55, 0.15, 0.70, 0.34), full_px=14.0, min_px=3.0,
+        "traffic_light_is_green": ColorRule(("lamp_green",), (0.55, 0.15, 0.70, 0.40), full_px=40.0, min_px=6.0,
                                             label="green light", hide=("glare",)),
-        "at_other_side": ColorRule(("blue",), (0.0, 0.38, 1.0, 0.5), full_px=40.0, min_px=8.0,
-                                   label="pedestrian", kind="feet", margin=6.0, hide=()),
+        "at_other_side": ColorRule(("blue",), (0.0, 0.48, 1.0, 0.565), full_px=120.0, min_px=8.0,
+                                   label="pedestrian", kind="feet", margin=4.0, hide=()),
     },
 )
 

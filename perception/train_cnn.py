@@ -7,8 +7,10 @@ variation on, e.g.
     build/sim/vf-sim dataset --scene red_blocks --n 1500 --seed 11 --out data/red_blocks_train --variation on
     .venv/bin/python -m perception train-cnn --task tasks/red_blocks --data data/red_blocks_train
 
-One network per camera: four 3x3 convolutions (16-32-32-32 channels, three of stride 2), global
-max and mean pooling concatenated, one linear layer, a sigmoid per prop the camera grounds.
+One network per camera: four 3x3 convolutions (8-16-32-32 channels, three of stride 2), a global
+max pool (is the object anywhere) and a 4 x 4 mean-pool grid (where is it: the wrist props need
+"under the optical axis") concatenated, one linear layer, a sigmoid per prop the camera grounds.
+Input sizes are multiples of 32 so the grid pools export to ONNX as plain AveragePool.
 Deterministic: one thread, fixed seeds, deterministic algorithms, a fixed batch order, so a
 run on the same data reproduces the committed weights.
 """
@@ -30,6 +32,8 @@ from .errors import DatasetError
 from .scenes import Scene
 from .synthetic import Sample
 
+GRID = (4, 4)
+
 
 def _torch() -> Any:
     import torch
@@ -46,18 +50,18 @@ def build_net(n_out: int) -> Any:
         def __init__(self) -> None:
             super().__init__()
             self.features = nn.Sequential(
-                nn.Conv2d(3, 16, 3, 2, 1), nn.ReLU(),
+                nn.Conv2d(3, 8, 3, 2, 1), nn.ReLU(),
+                nn.Conv2d(8, 16, 3, 2, 1), nn.ReLU(),
                 nn.Conv2d(16, 32, 3, 2, 1), nn.ReLU(),
-                nn.Conv2d(32, 32, 3, 2, 1), nn.ReLU(),
                 nn.Conv2d(32, 32, 3, 1, 1), nn.ReLU(),
             )
-            self.max = nn.AdaptiveMaxPool2d(1)
-            self.avg = nn.AdaptiveAvgPool2d(1)
-            self.head = nn.Linear(64, n_out)
+            self.max = nn.AdaptiveMaxPool2d(1)          # is it anywhere (translation-free)
+            self.grid = nn.AdaptiveAvgPool2d(GRID)      # where is it (a coarse 4 x 4 map)
+            self.head = nn.Linear(32 + 32 * GRID[0] * GRID[1], n_out)
 
         def forward(self, x: Any) -> Any:
             h = self.features(x)
-            z = torch.cat([self.max(h), self.avg(h)], dim=1).flatten(1)
+            z = torch.cat([self.max(h).flatten(1), self.grid(h).flatten(1)], dim=1)
             return torch.sigmoid(self.head(z))
 
     return TinyNet()

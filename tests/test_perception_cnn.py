@@ -63,7 +63,7 @@ def test_training_reproduces_its_weights(tiny: tuple[Path, dict[str, object], li
 
 def test_preprocess_shape_and_range() -> None:
     x = preprocess(np.full((240, 320, 3), 255, np.uint8), INPUT_SIZE["overhead"])
-    assert x.shape == (1, 3, 120, 160) and x.dtype == np.float32 and float(x.max()) == 1.0
+    assert x.shape == (1, 3, 128, 160) and x.dtype == np.float32 and float(x.max()) == 1.0
 
 
 @pytest.mark.parametrize("scene,props", [(RED_BLOCKS, PROPS),

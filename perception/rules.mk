@@ -1,0 +1,45 @@
+# perception/: labelled sim data, cnn training, calibration (issue 6). Included by the Makefile.
+#   make perception-data        render the labelled datasets (vf-sim dataset mode, variation on)
+#   make perception-calibrate   calibrate the color backend: tasks/<t>/calibration.json + .png
+#   make perception-train       train the cnn backend: perception/weights/<scene>_<camera>.onnx
+#   make perception-calibrate-cnn   calibrate the cnn backend: tasks/<t>/calibration.cnn.json
+# Seeds: cal (calibration) 21, train 11, val (bench) 2; the color rules were fitted on seeds 1
+# and 5, so the calibration set is frames the rules have never seen.
+
+PERC_DATA   := build/perception/data
+PERC_TARGET := 0.995
+PERC_SCENES := red_blocks cross_road
+PERC_PY      = PYTHONPATH=$(CURDIR)/gen/lcmtypes/python $(PY) -m perception
+
+# $(call perc_dataset,scene,purpose,seed,frames)
+define perc_dataset
+$(PERC_DATA)/$(1)_$(2)/labels.jsonl: $(SIM_BIN)
+	rm -rf $$(@D)
+	$(SIM_BIN) dataset --scene $(1) --n $(4) --seed $(3) --out $$(@D) --variation on
+endef
+$(eval $(call perc_dataset,red_blocks,cal,21,2000))
+$(eval $(call perc_dataset,red_blocks,train,11,2000))
+$(eval $(call perc_dataset,red_blocks,val,2,600))
+$(eval $(call perc_dataset,cross_road,cal,21,800))
+$(eval $(call perc_dataset,cross_road,train,11,1200))
+$(eval $(call perc_dataset,cross_road,val,2,300))
+
+PERC_SETS := $(foreach s,$(PERC_SCENES),$(foreach p,cal train val,$(PERC_DATA)/$(s)_$(p)/labels.jsonl))
+
+.PHONY: perception-data perception-calibrate perception-train perception-calibrate-cnn
+perception-data: $(PERC_SETS) ## render perception's labelled datasets (sim dataset mode)
+
+perception-calibrate: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_cal/labels.jsonl) ## calibrate the color backend (tasks/*/calibration.json)
+	$(foreach s,$(PERC_SCENES),$(PERC_PY) calibrate --task tasks/$(s) --backend color \
+	  --data $(PERC_DATA)/$(s)_cal --target-accuracy $(PERC_TARGET) --on-lower &&) true
+
+perception-train: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_train/labels.jsonl) ## train the cnn backend (perception/weights)
+	$(foreach s,$(PERC_SCENES),$(PERC_PY) train-cnn --task tasks/$(s) --data $(PERC_DATA)/$(s)_train \
+	  --recipe "$(SIM_BIN) dataset --scene $(s) --seed 11 --variation on (perception/rules.mk)" &&) true
+
+perception-calibrate-cnn: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_cal/labels.jsonl)
+	$(foreach s,$(PERC_SCENES),$(PERC_PY) calibrate --task tasks/$(s) --backend cnn \
+	  --data $(PERC_DATA)/$(s)_cal --target-accuracy $(PERC_TARGET) --on-lower &&) true
+
+# The benchmarks compare the backends on the validation sets.
+BENCH_DEPS += $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_val/labels.jsonl)
