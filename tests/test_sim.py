@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import subprocess
+import time
 from pathlib import Path
 from typing import Any
 
@@ -376,3 +378,28 @@ def test_dataset_cross_road(sim: Path, tmp_path: Path) -> None:
         x, y = project(lab["cam"], light["pos"])
         b, g, r = img[int(y), int(x)].astype(int)
         assert (g > r) == p["traffic_light_is_green"], lab["file"]
+
+
+# ---------------------------------------------------------------- run mode without a network
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_run_mode_stops_cleanly_on_signal(sim: Path, sig: int) -> None:
+    """memq:// keeps LCM in the process: the run loop, pacing and frames without any network."""
+    p = subprocess.Popen([str(sim), "--lcm-url", "memq://", "--realtime", "1", "--seed", "2"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.5)
+        assert p.poll() is None
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=10)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["type"] == "summary" and summary["publish_errors"] == 0
+    assert 0.3 < summary["sim_time"] < 5 and summary["realtime_factor"] == pytest.approx(1, abs=0.25)
+    assert summary["frames"] >= 2 * 15 * 0.3
+    assert "stopped (signal)" in err
