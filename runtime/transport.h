@@ -11,6 +11,8 @@
 // - Every status report, valid or not, reaches the executor through on_status: valid ones with
 //   err == 0, malformed ones with st == NULL and err < 0 (a VFT_E* code), so that the executor
 //   counts them. The executor decides what a valid report means (seq, state); backends do not.
+// - A backend that watches the actuator's heartbeat (can) reports its silence once through
+//   on_status with st == NULL and err == -VFT_ESILENT; the executor declares FAULT.
 // - Non-negative return = success; negative = one of the VFT_E* codes below. On VFT_EIO, errno
 //   is the syscall's.
 #ifndef VF_TRANSPORT_H
@@ -33,6 +35,7 @@
 #define VFT_ESIZE   3   // frame or message of the wrong size (truncated, padded)
 #define VFT_EDECODE 4   // frame or message does not decode (LCM type hash, CAN id, checksum)
 #define VFT_ERANGE  5   // a field is out of range (state not IDLE..FAILED, seq < 0, id > 255)
+#define VFT_ESILENT 6   // the actuator went silent (its heartbeat stopped): the executor FAULTs
 
 // One command to the actuator (executor -> arm). Mirrors vf_arm_cmd_t.
 typedef struct vftCmd_ {

@@ -335,6 +335,14 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
     vfeTime t = now();
     vfeOut out;
     int64_t started = G.e.cmd_utime;
+    if (err == -VFT_ESILENT) {  // the transport lost the actuator's heartbeat (CAN): FAULT now
+        memset(&out, 0, sizeof out);
+        out.mode_before = G.e.mode;
+        vfe_fault(&G.e, t, "arm silent: heartbeat lost", &out);
+        log_mode(&out);
+        if (out.mode_changed) publish_status(t);
+        return;
+    }
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
     if (rc < 0) logf_(2, "arm status rejected (%d)", err);
     if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
