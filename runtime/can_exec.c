@@ -6,7 +6,6 @@
 
 #define US_PER_MS 1000
 #define MODE_STALE 3  // exec_status_t.STALE: the executor's mode before its first props
-#define SILENT_REASON "CAN arm silent"  // short: the executor keeps 63 bytes of its FAULT text
 
 #if VF_CAN_HEARTBEAT_TIMEOUT_MS < 2 * VF_CAN_HEARTBEAT_PERIOD_MS
 #error "the heartbeat timeout must cover at least two periods"
@@ -118,7 +117,7 @@ int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct ca
 }
 
 int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
-                     int *ntx, vftStatus *st, int64_t real_us) {
+                     int *ntx) {
   *ntx = 0;
   if (mode >= 0 && mode <= VF_CAN_MODE_MAX) x->mode = (int8_t)mode;
   if (now_us >= x->hb_next_us) {
@@ -134,17 +133,8 @@ int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame 
   if (x->arm_alive && now_us - x->arm_last_us > VF_CAN_HEARTBEAT_TIMEOUT_MS * US_PER_MS) {
     x->arm_alive = 0;
     x->n.silences++;
-    if (x->cmd_open) {
-      x->cmd_open = 0;  // reported once; the executor faults on it
-      memset(st, 0, sizeof *st);
-      st->utime = real_us;
-      st->seq = x->cmd_seq;
-      st->state = VFT_FAILED;
-      st->error = 5;  // arm_status_t.E_MOTION: the arm's motion state is unknown
-      copy_reason(st->reason, VFT_REASON_MAX, SILENT_REASON);
-      return 1;
-    }
-    return 0;
+    x->cmd_open = 0;  // the executor faults on the report: nothing is repeated any more
+    return 1;
   }
   if (x->cmd_open && !x->cmd_answered && x->arm_alive && x->cmd_repeats < VF_CAN_CMD_RETRIES &&
       now_us - x->cmd_sent_us >= VF_CAN_CMD_RETRY_MS * US_PER_MS) {

@@ -7,10 +7,10 @@
 // - Arm heartbeat: alive while a heartbeat with a NEW counter value arrived within
 //   VF_CAN_HEARTBEAT_TIMEOUT_MS (a frame repeating the last counter does not count; gaps in the
 //   counter are counted as lost heartbeats). ARM_STATUS frames do not count as heartbeats.
-// - Silence: when the arm stops being alive while a command is open (sent, no DONE/FAILED
-//   yet), one report FAILED / E_MOTION with reason "CAN arm silent" is produced for that
-//   command, so the executor declares FAULT at once. While silent, or before the arm was ever
-//   heard, commands are refused (-VF_CAN_E_SILENT): the executor faults on the failed send.
+// - Silence: when the arm stops being alive (after it was heard), vf_can_exec_poll says so once;
+//   the backend reports it as -VFT_ESILENT and the executor declares FAULT at once, with or
+//   without a command running. While silent, or before the arm was ever heard, commands are
+//   refused (-VF_CAN_E_SILENT): the executor faults on the failed send.
 // - Commands: encoded per the DBC; an open command with no status at all for it after
 //   VF_CAN_CMD_RETRY_MS is sent again unchanged (same seq), at most VF_CAN_CMD_RETRIES times;
 //   the firmware answers a repeated seq with its current status and never runs it twice.
@@ -81,9 +81,9 @@ int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct ca
 
 // Time passed (call at least every VF_CAN_HEARTBEAT_PERIOD_MS): writes the frames due now into
 // tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command) and checks the arm's
-// heartbeat. Returns 1 when *st holds a report to deliver (the arm just went silent with a
-// command open: FAILED / E_MOTION), else 0. mode < 0 keeps the last mode.
+// heartbeat. Returns 1 when the arm just went silent (once per silence; an open command is
+// closed: no repeats), else 0. mode < 0 keeps the last mode.
 int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
-                     int *ntx, vftStatus *st, int64_t real_us);
+                     int *ntx);
 
 #endif  // VF_CAN_EXEC_H

@@ -38,11 +38,12 @@ static int rx(vf_can_exec *x, struct can_frame f, int64_t t, vftStatus *st, int 
   return vf_can_exec_rx(x, &f, t, t + 1000000, st, err);
 }
 
-// Poll at t; returns the number of frames, copies them to tx; *rep set to the report flag.
+// Poll at t; returns the number of frames, copies them to tx; *rep set to the silence flag.
 static int poll_at(vf_can_exec *x, int64_t t, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
                    vftStatus *st, int *rep) {
+  (void)st;
   int ntx = -1;
-  *rep = vf_can_exec_poll(x, t, mode, tx, &ntx, st, t + 1000000);
+  *rep = vf_can_exec_poll(x, t, mode, tx, &ntx);
   return ntx;
 }
 
@@ -106,14 +107,29 @@ static void test_status_stops_repeats_and_done_closes(void) {
   CHECK(rx(&x, status(5, VF_CAN_ARM_DONE, 0), 330 * MS, &st, &err) == 1 && st.state == VFT_DONE);
   CHECK(rx(&x, status(5, VF_CAN_ARM_FAILED, 4), 340 * MS, &st, &err) == 1 &&
         strcmp(st.reason, "E_PRECONDITION") == 0 && st.error == 4);
-  // Silence with no command open: no report, but the next command is refused.
+  // Silence with no command open: reported too (the executor faults), and commands are refused.
   n = poll_at(&x, 700 * MS, 0, tx, &st, &rep);
-  CHECK(rep == 0 && !x.arm_alive && x.n.silences == 1);
+  CHECK(rep == 1 && !x.arm_alive && x.n.silences == 1);
+  n = poll_at(&x, 800 * MS, 0, tx, &st, &rep);
+  CHECK(rep == 0);  // once per silence
   cmd.seq = 6;
   CHECK(vf_can_exec_cmd(&x, &cmd, 710 * MS, &f) == -VF_CAN_E_SILENT);
   // The arm comes back: commands go again.
   (void)rx(&x, arm_hb(2), 800 * MS, &st, &err);
   CHECK(x.arm_alive && vf_can_exec_cmd(&x, &cmd, 810 * MS, &f) == 0);
+}
+
+static void test_never_heard_is_not_a_silence(void) {
+  vf_can_exec x;
+  vf_can_exec_init(&x, 0);
+  struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+  vftStatus st;
+  int rep = 0, reports = 0;
+  for (int64_t t = 0; t < 5000 * MS; t += 100 * MS) {  // 50 polls
+    (void)poll_at(&x, t, 3, tx, &st, &rep);
+    reports += rep;
+  }
+  CHECK(reports == 0 && x.n.silences == 0 && !x.arm_heard);  // start-up order is free
 }
 
 static void test_silence_with_command_open_reports_once(void) {
@@ -132,9 +148,8 @@ static void test_silence_with_command_open_reports_once(void) {
     (void)poll_at(&x, t, 1, tx, &st, &rep);
     if (rep) {
       reports++;
-      CHECK(st.seq == 9 && st.state == VFT_FAILED && st.error == 5);
-      CHECK(strstr(st.reason, "silent") != NULL);
       CHECK(t > VF_CAN_HEARTBEAT_TIMEOUT_MS * MS && t <= (VF_CAN_HEARTBEAT_TIMEOUT_MS + 100) * MS);
+      CHECK(!x.cmd_open);  // no repeats after the silence
     }
   }
   CHECK(reports == 1);
@@ -197,6 +212,7 @@ static void test_heartbeats(void) {
 int main(void) {
   test_refused_until_heard_then_repeats();
   test_status_stops_repeats_and_done_closes();
+  test_never_heard_is_not_a_silence();
   test_silence_with_command_open_reports_once();
   test_malformed_frames();
   test_heartbeats();

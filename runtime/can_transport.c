@@ -34,15 +34,14 @@ static void log_frame(const char *dir, const struct can_frame *f) {
   fprintf(stderr, "\n");
 }
 
-// Send what the protocol says is due now; deliver a silence report. Returns the number of
-// reports delivered (0 or 1), or -VFT_EIO (errno set) when the socket fails.
+// Send what the protocol says is due now; report the arm's silence (-VFT_ESILENT). Returns the
+// number of reports delivered (0 or 1), or -VFT_EIO (errno set) when the socket fails.
 static int service(int mode) {
-  int64_t now = mono(), real = vf_can_now_us();
-  if (now < 0 || real < 0) return -VFT_EIO;
+  int64_t now = mono();
+  if (now < 0) return -VFT_EIO;
   struct can_frame tx[VF_CAN_EXEC_MAX_TX];
   int ntx = 0;
-  vftStatus st;
-  int report = vf_can_exec_poll(&S.x, now, mode, tx, &ntx, &st, real);
+  int silent = vf_can_exec_poll(&S.x, now, mode, tx, &ntx);
   for (int i = 0; i < ntx; i++) {  // <= VF_CAN_EXEC_MAX_TX
     int rc = vf_can_sock_send(S.fd, &tx[i]);
     if (rc == -VF_CAN_E_AGAIN) {
@@ -52,12 +51,13 @@ static int service(int mode) {
     if (rc < 0) return -VFT_EIO;
     log_frame("tx", &tx[i]);
   }
-  if (report) {
-    if (S.verbose >= 1) fprintf(stderr, "can: %s: arm silent, reporting cmd %lld FAILED\n", S.iface,
-                                (long long)st.seq);
-    S.on_status(S.user, &st, 0);
+  if (silent) {
+    if (S.verbose >= 1)
+      fprintf(stderr, "can: %s: arm silent (no new heartbeat for %d ms)%s\n", S.iface,
+              VF_CAN_HEARTBEAT_TIMEOUT_MS, S.x.cmd_seq ? "" : ", no command sent yet");
+    S.on_status(S.user, NULL, -VFT_ESILENT);  // the executor declares FAULT
   }
-  return report;
+  return silent;
 }
 
 static int can_open(vftLink *link, const vftOptions *opt) {

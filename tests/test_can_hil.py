@@ -77,7 +77,7 @@ def test_peer_capture_decodes_against_dbc(hil):
     assert bad == sorted(["length 6, DBC says 8", "out of range", "reserved field not 0",
                           "ID not in the DBC", "extended ID"]), bad
     log = (OUT / "files" / "peer" / "exec.log").read_text()
-    assert "FAULT in" in log and "CAN arm silent" in log
+    assert "FAULT in" in log and "arm silent: heartbeat lost" in log
     assert "rejected 4 (" in log and "arm 4)" in log  # length, range, reserved, never-sent seq
 
 

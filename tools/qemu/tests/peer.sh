@@ -6,6 +6,7 @@
 #   3 targeted: classify (seq 2)    4 red: place (seq 3), unanswered: repeated 3 times; then
 #     malformed, stale and foreign frames change nothing; BUSY, BUSY, DONE, DONE
 #   5 target (seq 4), BUSY, then the arm falls silent: the executor ends in FAULT, sends nothing more
+#   6 a second executor, idle: the arm falls silent with no command running: FAULT as well
 . /tests/lib.sh
 URL='udpm://239.255.76.67:7667?ttl=0'
 CAP="$OUT/candump.log"
@@ -76,6 +77,19 @@ expect "executor still running (FAULT is a mode, not a crash)" kill -0 "$EXEC_PI
 kill "$EXEC_PID"; wait "$EXEC_PID"; rc=$?
 expect "vf-exec stopped cleanly on SIGTERM" [ "$rc" -eq 0 ]
 expect "nothing allocated after start-up (CAN backend, FAULT path included)" grep -q 'allocations after start-up: 0 (main thread 0)' "$LOG"
+
+# 6 a second executor, idle (no block): the arm falls silent with no command running: FAULT too
+echo FFFF > "$PROPS"
+cangen vcan0 -I 711 -L 2 -D i -g 100 & HB_PID=$!
+LOG2="$OUT/exec_idle.log"
+vf-exec-count --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG2" 2>&1 & EXEC_PID=$!
+sleep 1.5
+expect "idle executor not in FAULT while the arm beats" sh -c "! grep -q FAULT '$LOG2'"
+kill "$HB_PID"; wait "$HB_PID"
+expect "idle executor in FAULT after the arm fell silent" wait_for 'FAULT' "$LOG2" 3
+kill "$EXEC_PID"; wait "$EXEC_PID"
+expect "idle executor commanded nothing" sh -c "! grep -q 'commanded' '$LOG2'"
+
 kill "$PUB_PID"; wait "$PUB_PID"
 candump_stop
 echo "--- exec log"; cat "$LOG"
