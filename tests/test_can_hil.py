@@ -115,3 +115,19 @@ def test_runner_fails_without_verdict(tmp_path):
     assert r.returncode == 1, r.stdout
     v = json.loads((tmp_path / "o" / "verdict.json").read_text())
     assert not v["pass"] and v["qemu_rc"] == 0  # qemu said 0; the runner still failed it
+
+
+def test_guest_log_parsing(tmp_path):
+    """The runner's reading of the guest's lines: files come back, odd paths and cut files do not."""
+    sys.path.insert(0, str(ROOT / "tools" / "qemu"))
+    import importlib
+    run = importlib.import_module("run")
+    text = "\n".join(["junk", "VF-RESULT a PASS rc=0", "VF-RESULT b FAIL rc=1",
+                      "VF-FILE a/x.txt", "aGVs", "bG8K", "VF-FILE-END",
+                      "VF-FILE ../evil", "eA==", "VF-FILE-END",
+                      "VF-VERDICT FAIL", "VF-FILE a/cut.txt", "eA=="])
+    got = run.parse_guest_log(text, tmp_path)
+    assert got["results"] == {"a": "PASS", "b": "FAIL"} and got["verdict"] == "FAIL"
+    assert (tmp_path / "files" / "a" / "x.txt").read_text() == "hello\n"
+    assert got["files"] == ["a/x.txt"] and any("evil" in s for s in got["setup_fail"])
+    assert not (tmp_path / "evil").exists() and got["truncated_file"] == "a/cut.txt"
