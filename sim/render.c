@@ -85,6 +85,7 @@ static GLenum glError(void) {
 
 #define VF_OSMESA_W 64           // OSMesa's own buffer; MuJoCo renders into its offscreen FBO
 #define VF_OSMESA_H 64
+#define VF_NOISE_N  65536        // noise table size (a power of 2)
 
 struct vfRender_ {
   vfGL           gl;             // backend
@@ -392,9 +393,27 @@ void vf_renderVary(unsigned char* rgb, int width, int height, vfRng* vr,
     }
   }
 
-  // sensor noise: Gaussian, sigma drawn per frame
-  double sigma = vf_rngRange(vr, 1.0, 6.0);
+  // sensor noise: Gaussian, sigma drawn per frame; samples from a fixed table of N(0,1) in
+  // 1/256 steps, indexed by a per-frame xorshift stream (a normal per byte cost 20 ms a frame)
+  static int16_t table[VF_NOISE_N];
+  static int table_made = 0;
+  if (!table_made) {
+    vfRng tr;
+    vf_rngSeed(&tr, 0x6E6F697365ULL, 0);
+    for (int i = 0; i < VF_NOISE_N; i++) {
+      double g = vf_rngNormal(&tr);
+      g = g > 4 ? 4 : g < -4 ? -4 : g;
+      table[i] = (int16_t)lround(256 * g);
+    }
+    table_made = 1;
+  }
+  int sig = (int)lround(256 * vf_rngRange(vr, 1.0, 6.0));      // sigma in 1/256
+  uint64_t x = vf_rngNext(vr) | 1;
   for (size_t i = 0; i < (size_t)width*height*3; i++) {
-    rgb[i] = clampByte(rgb[i] + sigma*vf_rngNormal(vr));
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+    int v = rgb[i] + ((table[x & (VF_NOISE_N - 1)] * sig) >> 16);
+    rgb[i] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
   }
 }

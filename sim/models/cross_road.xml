@@ -16,7 +16,7 @@
   <worldbody>
     <light name="sun" pos="0 0 20" dir="0.2 0.3 -1" directional="true" castshadow="false"
            diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
-    <geom name="ground" type="plane" size="20 20 0.1" rgba="0.35 0.45 0.30 1"/>
+    <geom name="ground" type="plane" size="20 20 4" rgba="0.35 0.45 0.30 1"/>
     <geom name="road" type="box" size="12 3 0.005" pos="0 0 0.005" rgba="0.22 0.22 0.24 1"/>
     <geom name="walk_near" type="box" size="12 1 0.075" pos="0 -4 0.075" rgba="0.62 0.62 0.60 1"/>
     <geom name="walk_far" type="box" size="12 1 0.075" pos="0 4 0.075" rgba="0.62 0.62 0.60 1"/>

@@ -25,7 +25,7 @@
   <worldbody>
     <light name="sun" pos="0.4 0.3 2.5" dir="0 0 -1" directional="true" castshadow="false"
            diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
-    <geom name="floor" type="plane" size="3 3 0.1" rgba="0.30 0.31 0.33 1"/>
+    <geom name="floor" type="plane" size="3 3 0.5" rgba="0.30 0.31 0.33 1"/>
     <!-- table: top surface at z = 0.40, x in [0.20, 0.90], y in [-0.45, 0.45] -->
     <body name="table" pos="0.55 0 0">
       <geom name="table_top" type="box" size="0.35 0.45 0.02" pos="0 0 0.38" rgba="0.62 0.56 0.48 1"/>
