@@ -1,4 +1,4 @@
-"""`python -m perception <command>`: run, calibrate, train-cnn, draw, synth-data.
+"""`python -m perception <command>`: run, calibrate, train-cnn, draw, examples, synth-data.
 
 Exit status: 0 success, 2 a user error (bad task, data, thresholds; the message quotes it).
 """
@@ -68,6 +68,11 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--out", type=Path, required=True, help="output folder for PNGs")
     d.add_argument("--n", type=int, default=8, help="samples to draw (default %(default)s)")
     d.add_argument("--calibration", type=Path, default=None, help="calibration file for t and f")
+
+    e = sub.add_parser("examples", help="draw one labelled sim frame per situation (certain, uncertain and why) for the docs")
+    e.add_argument("--task", required=True, type=Path, help="task package folder")
+    e.add_argument("--data", required=True, type=Path, help="sim dataset folder")
+    e.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder (default %(default)s)")
 
     s = sub.add_parser("synth-data", help="write a synthetic labelled dataset (drawn frames, for tests and docs)")
     s.add_argument("--task", required=True, type=Path, help="task package folder")
@@ -160,6 +165,14 @@ def _cmd_draw(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_examples(a: argparse.Namespace) -> int:
+    from .examples import write_examples
+
+    for p in write_examples(a.task, a.data, a.out):
+        print(f"perception: wrote {p}")
+    return 0
+
+
 def _cmd_synth(a: argparse.Namespace) -> int:
     from . import dataset, task_io
     from .synthetic import SCENE_SETS
@@ -173,7 +186,7 @@ def _cmd_synth(a: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     a = _parser().parse_args(argv)
     cmds = {"run": _cmd_run, "calibrate": _cmd_calibrate, "train-cnn": _cmd_train, "draw": _cmd_draw,
-            "synth-data": _cmd_synth}
+            "synth-data": _cmd_synth, "examples": _cmd_examples}
     try:
         return cmds[a.cmd](a)
     except VerifsaError as e:

@@ -8,7 +8,7 @@ object scores 0, a fully visible one 1, a partly occluded or glare-washed one in
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -19,7 +19,7 @@ from .errors import BackendError
 from .frames import Image
 from .scenes import COLORS, REF_H, REF_W, ColorRule, Scene
 
-Mask = npt.NDArray[np.uint8]
+Mask = npt.NDArray[Any]   # H x W uint8, 255 where set
 SOLID_LO, SOLID_HI = 0.6, 0.9   # solidity ramp of "centered" rules: <= 0.6 halves the score, >= 0.9 full
 HIDDEN_SCORE = 0.5              # the most a glare spot that could hide an object scores
 
@@ -33,7 +33,7 @@ def color_mask(hsv: Image, color: str) -> Mask:
     return m
 
 
-def px_area(contour: npt.NDArray[np.int32]) -> float:
+def px_area(contour: npt.NDArray[Any]) -> float:
     """Pixels a filled contour covers: its polygon area plus half its perimeter (the polygon runs
     through pixel centres), plus one; exact for axis-aligned rectangles."""
     return float(cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True) + 1.0)
@@ -50,8 +50,8 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
     # "feet" looks for blobs anywhere and scores where they stand; the others look inside roi
     x0, y0, x1, y1 = (0, 0, w, h) if rule.kind == "feet" else (rx0, ry0, rx1, ry1)
     m = masks[rule.colors[0]][y0:y1, x0:x1]
-    for c in rule.colors[1:]:
-        m = cv2.bitwise_or(m, masks[c][y0:y1, x0:x1])
+    for name in rule.colors[1:]:
+        m = cv2.bitwise_or(m, masks[name][y0:y1, x0:x1])
     scale = (w * h) / float(REF_W * REF_H)
     full, min_px = rule.full_px * scale, rule.min_px * scale
     cnts, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -90,14 +90,14 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
         # nothing (whole) seen, but a glare spot or the arm could hide an object: at most
         # HIDDEN_SCORE, i.e. uncertain rather than false
         g = masks[rule.hide[0]][y0:y1, x0:x1]
-        for c in rule.hide[1:]:
-            g = cv2.bitwise_or(g, masks[c][y0:y1, x0:x1])
+        for name in rule.hide[1:]:
+            g = cv2.bitwise_or(g, masks[name][y0:y1, x0:x1])
         if rule.kind == "area":
             hidden = float(cv2.countNonZero(g)) / full
         else:
             r = max(2, int(0.04 * h))
-            c = g[max(0, int(cy) - r):int(cy) + r, max(0, int(cx) - r):int(cx) + r]
-            hidden = 2.0 * cv2.countNonZero(c) / max(1, c.size)
+            disk = g[max(0, int(cy) - r):int(cy) + r, max(0, int(cx) - r):int(cx) + r]
+            hidden = 2.0 * cv2.countNonZero(disk) / max(1, disk.size)
         best = max(best, HIDDEN_SCORE * min(1.0, hidden))
     return best, dets
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -11,7 +12,7 @@ from .errors import FrameError
 
 RGB8, GRAY8 = 0, 1
 CHANNELS = {RGB8: 3, GRAY8: 1}
-Image = npt.NDArray[np.uint8]   # H x W x 3, RGB, row-major, top row first
+Image = npt.NDArray[Any]   # H x W x 3 uint8, RGB, row-major, top row first (cv2 stubs return loose types)
 
 
 @dataclass(frozen=True)

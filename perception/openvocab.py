@@ -35,7 +35,8 @@ class OpenVocabBackend(Backend):
         except ImportError as e:
             raise BackendError(f"owlvit: needs torch and transformers ({e})") from None
         try:
-            self.processor: Any = AutoProcessor.from_pretrained(str(model_dir), local_files_only=True)
+            self.processor: Any = AutoProcessor.from_pretrained(  # type: ignore[no-untyped-call]
+                str(model_dir), local_files_only=True)
             self.model: Any = AutoModelForZeroShotObjectDetection.from_pretrained(
                 str(model_dir), local_files_only=True).eval()
         except (OSError, ValueError, KeyError) as e:

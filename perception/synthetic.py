@@ -34,7 +34,8 @@ def _background(rng: np.random.Generator, color: RGB, gain: float) -> Image:
     img = np.empty((H, W, 3), np.float32)
     img[:] = color
     img += rng.normal(0.0, 4.0, img.shape)
-    return np.clip(img * gain, 0, 255).astype(np.uint8)
+    out: Image = np.clip(img * gain, 0, 255).astype(np.uint8)
+    return out
 
 
 def _shade(color: RGB, gain: float) -> RGB:
@@ -64,7 +65,7 @@ def overhead(rng: np.random.Generator, n_red: int, n_yellow: int, occlude: float
     cv2.rectangle(img, (307, 160), (W, 215), _shade((50, 75, 150), gain), -1)   # bin B at the edge
     side = 13.0
     colors = [RED] * n_red + [YELLOW] * n_yellow
-    rng.shuffle(colors)  # type: ignore[arg-type]
+    rng.shuffle(colors)
     placed: list[tuple[float, float]] = []
     for c in colors:
         for _ in range(50):  # rejection sampling for non-overlapping blocks, bounded

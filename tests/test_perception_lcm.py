@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -33,10 +34,10 @@ def _image(rgb: np.ndarray, utime: int, seq: int) -> bytes:
     return bytes(m.encode())
 
 
-def _drain(lc: object, q: "queue.Queue[object]", seconds: float) -> list[object]:
+def _drain(lc: Any, q: "queue.Queue[Any]", seconds: float) -> list[Any]:
     end, out = time.monotonic() + seconds, []
     while time.monotonic() < end:
-        lc.handle_timeout(20)  # type: ignore[attr-defined]
+        lc.handle_timeout(20)
     while not q.empty():
         out.append(q.get())
     return out
@@ -55,20 +56,21 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
                          "--backend", "color", "--lcm-url", URL, "--stale-ms", "400", "--log-s", "0.5",
                          "--draw", str(tmp_path / "draw"), "--draw-every", "5"],
                         cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
-        q: "queue.Queue[object]" = queue.Queue()
+        q: "queue.Queue[Any]" = queue.Queue()
         with ns.entered():   # udpm opens its receive socket at the first subscribe: do it in here
             lc = lcm.LCM(URL)
             lc.subscribe("VF_PROPS", lambda ch, data: q.put(props_t.decode(data)))
             lc.handle_timeout(1)
         # send frame pairs until the process answers (it needs a moment to start)
-        seq, got, t0 = 0, [], time.monotonic()
+        seq, t0 = 0, time.monotonic()
+        got: list[Any] = []
         while not got and time.monotonic() - t0 < 20:
             seq += 1
             ut = 1_700_000_000_000_000 + seq * 33_000
             lc.publish("VF_CAM_OVERHEAD", _image(over, ut, seq))
             lc.publish("VF_CAM_WRIST", _image(wrist, ut + 1000, seq))
             got = _drain(lc, q, 0.05)
-        assert got, f"no props_t within 20 s; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        assert got, f"no props_t within 20 s; stderr: {proc.stderr.read() if proc.stderr and proc.poll() is not None else ''}"
         # a burst of good frames, with a malformed one and a wrong-size one in between
         for i in range(10):
             seq += 1
@@ -97,6 +99,7 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
             time.sleep(0.01)
         assert _drain(lc, q, 0.5) == []
         rc = ns.stop(proc)
+        assert proc.stderr is not None
         err = proc.stderr.read()
         assert rc == 0, err
     assert "perception: stopped:" in err

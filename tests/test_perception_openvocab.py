@@ -42,9 +42,9 @@ def tiny_owlvit(tmp_path_factory: pytest.TempPathFactory) -> Path:
                            image_size=64, patch_size=16),
         projection_dim=32)
     torch.manual_seed(0)
-    OwlViTForObjectDetection(cfg).eval().save_pretrained(d)
+    OwlViTForObjectDetection(cfg).eval().save_pretrained(d)  # type: ignore[no-untyped-call]
     ip = OwlViTImageProcessor(size={"height": 64, "width": 64}, crop_size={"height": 64, "width": 64})
-    OwlViTProcessor(image_processor=ip, tokenizer=tok).save_pretrained(d)
+    OwlViTProcessor(image_processor=ip, tokenizer=tok).save_pretrained(d)  # type: ignore[no-untyped-call]
     return d
 
 
@@ -64,10 +64,13 @@ def test_adapter_scores_every_prop_of_a_camera(tiny_owlvit: Path) -> None:
 
 
 def test_adapter_uses_the_task_queries(tiny_owlvit: Path) -> None:
+    from perception.openvocab import OpenVocabBackend
     b = make_backend("owlvit", RED_BLOCKS, PROPS, tiny_owlvit, QUERIES)
+    assert isinstance(b, OpenVocabBackend)
     img = np.zeros((240, 320, 3), np.uint8)
     red = b.detect("wrist", img)[0][:, 1]             # block_red is the wrist camera's second prop
     other = make_backend("owlvit", RED_BLOCKS, PROPS, tiny_owlvit, {**QUERIES, "block_red": "zzz"})
+    assert isinstance(other, OpenVocabBackend)
     assert not torch.equal(other.detect("wrist", img)[0][:, 1], red)   # the text reaches the model
 
 
