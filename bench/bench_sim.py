@@ -30,11 +30,11 @@ def _json(args: list[str], timeout: float = 300) -> dict[str, Any]:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def _rtf(cameras: str, seconds: float = 20) -> float:
+def _rtf(cameras: str, seconds: float = 20, scene: str = "red_blocks", variation: str = "off") -> float:
     # an episode's worth of arm motion would change little: rendering dominates; memq:// keeps
     # the frames in-process (published and dropped), so no network is needed
-    s = _json(["run", "--realtime", "0", "--duration", str(seconds), "--cameras", cameras,
-               "--lcm-url", "memq://", "--red", "3", "--yellow", "2"])
+    s = _json(["run", "--realtime", "0", "--duration", str(seconds), "--cameras", cameras, "--scene", scene,
+               "--variation", variation, "--lcm-url", "memq://"])
     return float(s["realtime_factor"])
 
 
@@ -44,9 +44,15 @@ def run() -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     on = _rtf("overhead,wrist")
     off = _rtf("none")
+    var = _rtf("overhead,wrist", variation="on")
+    street = _rtf("street", scene="cross_road")
     rows.append(dict(bench="sim", case="realtime factor, overhead+wrist 320x240 @15 Hz, 1 core", value=round(on, 2),
                      unit="x", baseline=round(off, 2), target=">= 3"))
     rows.append(dict(bench="sim", case="realtime factor, cameras off, 1 core", value=round(off, 2), unit="x"))
+    rows.append(dict(bench="sim", case="realtime factor, overhead+wrist, variation on, 1 core", value=round(var, 2),
+                     unit="x", baseline=round(on, 2), target=">= 3"))
+    rows.append(dict(bench="sim", case="realtime factor, cross_road street camera, 1 core", value=round(street, 2),
+                     unit="x", target=">= 3"))
     for w, h in ((320, 240), (640, 480)):
         fps = {}
         for shadows in ("off", "on"):

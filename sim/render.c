@@ -370,26 +370,30 @@ void vf_renderVary(unsigned char* rgb, int width, int height, vfRng* vr,
     }
   }
 
-  // blur: 3x3 box filter, now and then (motion, focus)
+  // blur: 3x3 box filter, now and then (motion, focus); separable: row sums, then columns
   if (vf_rngUniform(vr) < 0.3) {
     size_t n = (size_t)width*height*3;
-    unsigned char* src = malloc(n);
-    if (src) {
-      memcpy(src, rgb, n);
-      for (int y = 1; y < height-1; y++) {
-        for (int x = 1; x < width-1; x++) {
-          for (int k = 0; k < 3; k++) {
-            int sum = 0;
-            for (int dy = -1; dy <= 1; dy++) {
-              for (int dx = -1; dx <= 1; dx++) {
-                sum += src[3*((size_t)(y+dy)*width + x+dx) + k];
-              }
-            }
-            rgb[3*((size_t)y*width + x) + k] = (unsigned char)(sum / 9);
-          }
+    uint16_t* rows = malloc(n * sizeof(uint16_t));
+    if (rows) {
+      int w3 = width*3;
+      for (int y = 0; y < height; y++) {
+        const unsigned char* src = rgb + (size_t)y*w3;
+        uint16_t* dst = rows + (size_t)y*w3;
+        for (int i = 0; i < w3; i++) {
+          int l = i >= 3 ? i - 3 : i, r = i + 3 < w3 ? i + 3 : i;
+          dst[i] = (uint16_t)(src[l] + src[i] + src[r]);
         }
       }
-      free(src);
+      for (int y = 0; y < height; y++) {
+        const uint16_t* up = rows + (size_t)(y > 0 ? y - 1 : y)*w3;
+        const uint16_t* mid = rows + (size_t)y*w3;
+        const uint16_t* dn = rows + (size_t)(y + 1 < height ? y + 1 : y)*w3;
+        unsigned char* dst = rgb + (size_t)y*w3;
+        for (int i = 0; i < w3; i++) {
+          dst[i] = (unsigned char)((up[i] + mid[i] + dn[i] + 4) / 9);
+        }
+      }
+      free(rows);
     }
   }
 
