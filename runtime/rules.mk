@@ -45,7 +45,7 @@ build/%/msgs.a: $(LCMSTAMP) runtime/rules.mk
 build/%/vf-exec: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) build/%/msgs.a runtime/rules.mk
 	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
 
-build/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) runtime/vf_alloc.c build/%/msgs.a runtime/rules.mk
+build/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) runtime/vf_alloc.c build/%/msgs.a runtime/rules.mk
 	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) runtime/vf_alloc.c gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
 
 build/%/vf-check: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_HDRS) tests/c/vf_check.c runtime/rules.mk
