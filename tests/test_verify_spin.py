@@ -4,13 +4,12 @@ non-determinism is kept, variables are wide enough, shortest counterexamples, te
 
 from __future__ import annotations
 
-import glob
 import tempfile
 from pathlib import Path
 
 import pytest
 
-from synth.errors import CheckerError
+from synth.errors import CheckerError, FormulaError
 from synth.fsa import Controller, Edge, State
 from synth.verify import explicit, ltl, promela, spin
 from synth.verify.check import check_spec
@@ -116,16 +115,42 @@ def test_generated_promela_avoids_the_known_traps() -> None:
             assert " if " not in body and "::" not in body, line
 
 
-def test_counterexamples_are_shortest_and_checks_clean_up() -> None:
-    before = set(glob.glob(str(Path(tempfile.gettempdir()) / "verifsa-spin-*")))
+def test_counterexamples_are_shortest_and_checks_clean_up(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))    # a private temp root: others run checks too
     c = cross_road()
     m = load_model(ROOT / "tasks/cross_road/model.yaml", list(c.props), list(c.actions))
-    r = check_spec(m, c, "s", "G !(cross_road & !traffic_light_is_green)", True, [])
+    r = check_spec(m, c, "s", "G !(cross_road & !traffic_light_is_green)", True, ["G F traffic_light_is_green"])
     cex = r.without_a1.counterexample
     assert cex is not None and len(cex.steps) == 3   # no 2-step path crosses: q1 never crosses
-    after = set(glob.glob(str(Path(tempfile.gettempdir()) / "verifsa-spin-*")))
-    assert after == before
+    live = check_spec(m, c, "l", "F at_other_side", True, ["G F traffic_light_is_green"])
+    assert not live.under_a1.holds
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_spin_version_is_reported() -> None:
     assert spin.version().startswith("Spin Version")
+
+
+def test_ltl_runs_skip_the_state_before_the_first_step() -> None:
+    """Spin's never claim reads the global state before the first step (every variable 0, so
+    model state 0 and action noop). Here state 0 is labelled `goal` but is not initial, and the
+    only run stays in s1: F goal and `goal` (at the first step) must both fail."""
+    labels = (("goal", (((0, 0),),)), ("bad", ()))
+    cmds = (Command(((0, 0),), "noop", ((0, (0,)),)), Command(((0, 1),), "noop", ((0, (1,)),)))
+    m = System("m", "explicit", ("state",), (2,), labels, (((0, 1),),), cmds, TRUE_DNF, ("s0", "s1"))
+    p = make_product(m, idle(), "A1", set())
+    fair = ltl.Un("G", ltl.Un("F", ltl.Atom("__certain")))
+    for text in ("F goal", "goal", "!bad U goal"):
+        r = spin.check(p, "ltl", formula=ltl.Bin("->", fair, ltl.parse(text, PROPS)))
+        assert not r.holds, text
+        assert r.counterexample is not None and r.counterexample.steps[0].model_state == "s1"
+    # and the first step's letter is the first position: `!goal` holds at it
+    for text in ("!goal", "G !goal", "!goal U bad | G !goal"):
+        assert spin.check(p, "ltl", formula=ltl.Bin("->", fair, ltl.parse(text, PROPS))).holds, text
+
+
+def test_next_operator_is_rejected_with_a_reason() -> None:
+    c = cross_road()
+    m = load_model(ROOT / "tasks/cross_road/model.yaml", list(c.props), list(c.actions))
+    with pytest.raises(FormulaError, match="next operator X is not supported"):
+        check_spec(m, c, "s", "G (cross_road -> X at_other_side)", True, [])

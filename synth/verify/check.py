@@ -53,6 +53,10 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
     f = ltl.parse(text, names)
     psi = ltl.invariant_body(f)
     assume = [ltl.parse(a, names) for a in assumptions]
+    for g in [f] + assume:
+        if ltl.uses_next(g):
+            raise FormulaError(f"{ltl.to_str(g)!r}: the next operator X is not supported (Debian's Spin "
+                               f"{spin.version()!r} is built without it, and X is not stutter-invariant)")
     checks: dict[str, CheckResult] = {}
     for mode in MODES:
         if psi is not None:

@@ -5,7 +5,8 @@ Syntax of the task's `specs` and `assumptions`: proposition and action names, `t
 (`<>`), `X`, and the binary `U`, `R` (`V`), `W`. Unary operators bind tightest, then `U R W`
 (right associative), then `&`, `|`, `->` (right associative), `<->`. Formulas are immutable
 values; `to_spin` prints one fully parenthesised for Spin's `ltl` blocks, with the names mapped
-to Promela macros, so that Spin's own precedence never matters.
+to Promela macros, so that Spin's own precedence never matters. `X` parses, but the checker
+rejects it: Debian's Spin is built without the next operator.
 """
 
 from __future__ import annotations
@@ -166,6 +167,15 @@ def atoms(f: Ltl) -> set[str]:
     if isinstance(f, Un):
         return atoms(f.arg)
     return atoms(f.left) | atoms(f.right)
+
+
+def uses_next(f: Ltl) -> bool:
+    """Whether X occurs in f."""
+    if isinstance(f, (Atom, Bool)):
+        return False
+    if isinstance(f, Un):
+        return f.op == "X" or uses_next(f.arg)
+    return uses_next(f.left) or uses_next(f.right)
 
 
 def is_propositional(f: Ltl) -> bool:

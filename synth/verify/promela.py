@@ -15,7 +15,8 @@ Variables are `byte` or `short`, never `unsigned` bit-fields or `hidden` (Spin t
 `hidden unsigned x : 12` to 8 bits), and there is no `mtype` (Spin numbers mtypes in reverse).
 
 Check kinds: "safety" asserts ψ in every record (G ψ); "dead" asserts at a dead end; "ltl" adds
-an `ltl` block. At a dead end (M has no successor for the action) the path ends: in assertion
+an `ltl` block `(!started U (started && formula))`: the claim reads the initial all-zero state
+before the first step, a letter of no step, and this skips it. At a dead end (M has no successor for the action) the path ends: in assertion
 runs the process terminates normally (a valid end state, so pan does not report a bogus
 "invalid end state"); in ltl runs Spin extends the ended run by stuttering its last state, where `dead` and `unc`
 are 1, so the fairness "perception is certain infinitely often" excludes it (docs/verification.md).
@@ -120,6 +121,7 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     if obs_decl:
         w(f"byte {', '.join(obs_decl)};   /* observations 0 F, 1 T, 2 U (scratch) */")
     w("bit unc;   /* the step was UNC */")
+    w("bit started;  /* the first step has been taken */")
     w("bit dead;  /* the path has ended (dead end) */")
     for x in c.props:
         if x in sysm.props:
@@ -212,9 +214,8 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     # initial state, the others move M; every path has exactly one first step, so BFS depth
     # stays the same function of the step count on every path
     w("active proctype product() {")
-    w("  bit started;")
     w("  do")
-    w("  :: atomic { if :: started -> move() :: else -> init_state(); started = 1 fi; step() }")
+    w("  :: atomic { if :: started -> move() :: else -> started = 1; init_state() fi; step() }")
     w("  od;")
     w("dead_end:")
     w('  printf("@@D\\n");')
@@ -231,5 +232,8 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     w("}")
     if kind == "ltl":
         assert formula is not None
-        w(f"ltl spec {{ {ltl.to_spin(formula, names)} }}")
+        # The never claim also reads the global state before the first step (every variable
+        # 0, a letter of no step). `started` is 0 exactly there, so (!started U (started && φ))
+        # says φ from position 1, the first step's letter (this Spin has no X operator).
+        w(f"ltl spec {{ ((!started) U (started && {ltl.to_spin(formula, names)})) }}")
     return "\n".join(L) + "\n", Layout(tuple(fields), obs_props)
