@@ -1,9 +1,11 @@
 // can_transport: the SocketCAN actuator backend "can" of transport.h (vft_can), chosen with
 // vf-exec --can IFACE. A raw AF_CAN socket filtered to ARM_STATUS and ARM_HEARTBEAT
-// (can_sock.h), the protocol rules of can_exec.h, every syscall checked, never blocking.
+// (can_sock.h), the protocol rules of can_exec.h, every syscall checked, never blocking after
+// open() (which waits up to CAN_OPEN_WAIT_MS for the arm's first heartbeat).
 // One link per process (static state). docs/can.md describes the protocol and its rules.
 #define _DEFAULT_SOURCE
 #include <errno.h>
+#include <poll.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -14,6 +16,8 @@
 
 #define CAN_IFACE_DEFAULT   "can0"  // --can without an interface is not possible; --transport can
 #define CAN_HANDLE_MAX_RX   64      // frames read per handle() call (the rest on the next one)
+#define CAN_OPEN_WAIT_MS    1000    // open() waits this long for the arm's first heartbeat
+#define CAN_OPEN_MAX_RX     256     // frames looked at while waiting (heartbeats, stray frames)
 
 static struct {
   int fd;                 // the socket, -1 when closed
@@ -60,6 +64,39 @@ static int service(int mode) {
   return silent;
 }
 
+// Start-up: wait up to CAN_OPEN_WAIT_MS for the arm's first heartbeat, sending ours, so that the
+// executor's first decision does not meet an arm it has not heard yet (commands to it are
+// refused: FAULT). Other frames are counted and dropped (no command was sent yet). Returns 1
+// heard, 0 not heard (not an error: the arm may start later), -VFT_EIO.
+static int wait_for_arm(void) {
+  int64_t t0 = mono();
+  if (t0 < 0) return -VFT_EIO;
+  for (int i = 0; i < CAN_OPEN_MAX_RX && !S.x.arm_heard; i++) {  // bound: CAN_OPEN_MAX_RX
+    int64_t now = mono();
+    if (now < 0) return -VFT_EIO;
+    int64_t left_ms = CAN_OPEN_WAIT_MS - (now - t0) / 1000;
+    if (left_ms <= 0) break;
+    if (service(-1) < 0) return -VFT_EIO;  // our heartbeat when due
+    struct pollfd p = {.fd = S.fd, .events = POLLIN};
+    int n = poll(&p, 1, (int)(left_ms < VF_CAN_HEARTBEAT_PERIOD_MS ? left_ms : VF_CAN_HEARTBEAT_PERIOD_MS));
+    if (n < 0 && errno != EINTR) return -VFT_EIO;
+    struct can_frame f;
+    int64_t real = 0;
+    int rc = vf_can_sock_recv(S.fd, &f, &real);
+    if (rc == -VF_CAN_E_AGAIN || rc == -VF_CAN_E_LEN) continue;
+    if (rc < 0) return -VFT_EIO;
+    vftStatus st;
+    int err = 0;
+    (void)vf_can_exec_rx(&S.x, &f, mono(), real, &st, &err);  // before any command: dropped
+  }
+  if (S.verbose >= 1) {
+    if (S.x.arm_heard) fprintf(stderr, "can: %s: arm heard\n", S.iface);
+    else fprintf(stderr, "can: %s: arm not heard within %d ms; commands are refused until it is\n",
+                 S.iface, CAN_OPEN_WAIT_MS);
+  }
+  return S.x.arm_heard;
+}
+
 static int can_open(vftLink *link, const vftOptions *opt) {
   if (link == NULL || opt == NULL || opt->on_status == NULL || S.fd >= 0) return -VFT_EARG;
   S.iface = opt->arg ? opt->arg : CAN_IFACE_DEFAULT;
@@ -83,6 +120,13 @@ static int can_open(vftLink *link, const vftOptions *opt) {
   S.verbose = opt->verbose;
   S.tx_dropped = 0;
   vf_can_exec_init(&S.x, now);
+  if (wait_for_arm() < 0) {
+    int saved = errno;
+    (void)vf_can_sock_close(S.fd);
+    S.fd = -1;
+    errno = saved;
+    return -VFT_EIO;
+  }
   link->backend = &vft_can;
   link->impl = &S;
   return 0;
