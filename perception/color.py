@@ -22,6 +22,7 @@ from .scenes import COLORS, REF_H, REF_W, ColorRule, Scene
 Mask = npt.NDArray[Any]   # H x W uint8, 255 where set
 SOLID_LO, SOLID_HI = 0.6, 0.9   # solidity ramp of "centered" rules: <= 0.6 halves the score, >= 0.9 full
 HIDDEN_SCORE = 0.5              # the most a glare spot that could hide an object scores
+GLARE_CORE_PX = 13              # smallest glare core kept [px at 320x240]
 
 
 def color_mask(hsv: Image, color: str) -> Mask:
@@ -89,10 +90,12 @@ def score_rule(masks: dict[str, Mask], rule: ColorRule, prop: str, w: int, h: in
     if best < HIDDEN_SCORE and rule.hide:
         # nothing (whole) seen, but a glare spot or the arm could hide an object: at most
         # HIDDEN_SCORE, i.e. uncertain rather than false
+        if rule.kind == "feet":   # where a figure standing in roi would be seen
+            x0, y0, x1, y1 = rx0, max(0, int(ry0 - rule.body_up * np.sqrt(scale))), rx1, ry1
         g = masks[rule.hide[0]][y0:y1, x0:x1]
         for name in rule.hide[1:]:
             g = cv2.bitwise_or(g, masks[name][y0:y1, x0:x1])
-        if rule.kind == "area":
+        if rule.kind in ("area", "feet"):
             hidden = float(cv2.countNonZero(g)) / full
         else:
             r = max(2, int(0.04 * h))
@@ -116,7 +119,14 @@ class ColorBackend(Backend):
         props = self.props_of(camera)
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         needed = {c for p in props for c in self.scene.rules[p].colors + self.scene.rules[p].hide}
-        masks = {c: color_mask(hsv, c) for c in needed}
+        masks = {c: color_mask(hsv, c) for c in needed if c != "glare_core"}
+        if "glare_core" in needed:
+            # a glare spot has a round saturated core >= 13 px across; thin white things (zebra
+            # stripes) do not: an opening of the glare mask keeps only the cores
+            k = max(3, int(round(GLARE_CORE_PX * np.sqrt(w * h / float(REF_W * REF_H)))) | 1)
+            raw = masks["glare"] if "glare" in masks else color_mask(hsv, "glare")
+            masks["glare_core"] = cv2.morphologyEx(raw, cv2.MORPH_OPEN,
+                                                   cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
         scores: dict[str, float] = {}
         dets: list[Detection] = []
         for p in props:

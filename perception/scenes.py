@@ -38,6 +38,7 @@ COLORS: dict[str, tuple[HsvRange, ...]] = {
     "yellow": (HsvRange((20, 95, 80), (36, 255, 255)),),
     "arm": (HsvRange((95, 35, 40), (135, 120, 230)),),
     "glare": (HsvRange((0, 0, 245), (179, 50, 255)),),
+    "glare_core": (HsvRange((0, 0, 245), (179, 50, 255)),),   # glare, opened (color.py): no stripes
     "green": (HsvRange((45, 120, 80), (85, 255, 255)),),
     "lamp_green": (HsvRange((45, 120, 150), (90, 255, 255)),),   # lit lamp: brighter than the grass
     "blue": (HsvRange((100, 90, 40), (130, 255, 255)),),
@@ -55,7 +56,8 @@ class ColorRule:
 
     kind "feet" (a figure standing in a region): for each blob, its visibility min(1, area /
     full_px) times how close its foot point (bottom centre of its box) is to roi: 1 inside,
-    falling linearly to 0 at `margin` px (at 320x240) outside.
+    falling linearly to 0 at `margin` px (at 320x240) outside. Its hide region is roi extended
+    up by body_up px, where a figure standing in roi would be seen.
 
     kind "centered" (an object under the camera's optical axis, at an unknown distance): for
     the blob nearest the image centre, r = distance of its centroid from the centre over its
@@ -76,6 +78,7 @@ class ColorRule:
     r_hi: float = 0.7
     hide: tuple[str, ...] = ("glare",)   # colour classes that could hide the object (see color.py)
     margin: float = 8.0                  # "feet": soft edge of the region [px at 320x240]
+    body_up: float = 0.0                 # "feet": a figure standing in roi reaches this far up [px]
 
     def __post_init__(self) -> None:
         for c in self.colors + self.hide:
@@ -158,12 +161,14 @@ CROSS_ROAD = Scene(
     cameras={"street": Camera("VF_CAM_STREET")},
     grounding={"at_pedestrian_crossing": "street", "traffic_light_is_green": "street", "at_other_side": "street"},
     rules={
-        "at_pedestrian_crossing": ColorRule(("blue",), (0.29, 0.76, 0.59, 0.86), full_px=600.0, min_px=30.0,
-                                            label="pedestrian", kind="feet", margin=6.0, hide=()),
+        "at_pedestrian_crossing": ColorRule(("blue",), (0.26, 0.76, 0.61, 0.86), full_px=600.0, min_px=30.0,
+                                            label="pedestrian", kind="feet", margin=6.0, hide=("glare_core",),
+                                            body_up=85.0),
         "traffic_light_is_green": ColorRule(("lamp_green",), (0.55, 0.15, 0.70, 0.40), full_px=40.0, min_px=6.0,
                                             label="green light", hide=("glare",)),
         "at_other_side": ColorRule(("blue",), (0.0, 0.48, 1.0, 0.565), full_px=120.0, min_px=8.0,
-                                   label="pedestrian", kind="feet", margin=4.0, hide=()),
+                                   label="pedestrian", kind="feet", margin=4.0, hide=("glare_core",),
+                                   body_up=45.0),
     },
 )
 
