@@ -175,7 +175,7 @@ def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
 def test_bad_calibration_is_refused_with_a_quote(tmp_path: Path, cal: dict[str, object], why: str) -> None:
     task, c = task_case("red_blocks")
     with pytest.raises(CodegenError, match=re.escape(why)):
-        write_table(task, c, tmp_path, verified=True, calibration=cal)  # type: ignore[arg-type]
+        write_table(task, c, tmp_path, verified=True, calibration=cal)
     assert not (tmp_path / "vf_table.c").exists()
 
 

@@ -14,7 +14,6 @@ import math
 import queue
 import re
 import signal
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -337,7 +336,6 @@ def test_bad_arguments_are_quoted(red_exe: Path) -> None:
                 "--arm-status-channel", "--stale-ms", "--action-timeout-ms", "--max-skew-ms", "--status-ms", "--p-min",
                 "--transport", "--can", "--allow-unverified", "--duration-s", "--verbose", "--quiet", "--help"):
         assert opt in h.stdout, opt
-    _ = struct  # (struct kept for readers composing raw frames)
 
 
 def test_lcm_transport_with_its_own_instance(red_exe: Path) -> None:
