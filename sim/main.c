@@ -423,6 +423,7 @@ static int runMode(vfSim* s, const char* can_iface) {
   vfObject obj[VF_MAXOBJ];
   double period = 1.0 / s->opt.fps, next_frame = 0;
   s->epoch_us = vf_wallUs();
+  s->wall_stamps = s->opt.realtime > 0;  // paced: stamps are the wall clock (vfsim.h)
   double mono0 = vf_monoS();
   fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n",
           s->scene->name, (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam,

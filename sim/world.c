@@ -316,6 +316,9 @@ double vf_monoS(void) {
 }
 
 int64_t vf_simUtime(const vfSim* s) {
+  if (s->wall_stamps) {
+    return vf_wallUs();
+  }
   return s->epoch_us + (int64_t)llround(s->d->time * 1e6);
 }
 

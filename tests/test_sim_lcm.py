@@ -125,25 +125,27 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         assert getattr(t, f"{colour}_in_bin") == 1 and t.targeted == -1
         assert t.unsafe == (1 if colour == "yellow" else 0) and "in bin" in t.event
 
-        # truth: schema, props, monotonic seq and sim time, utime = epoch + sim time
+        # truth: schema, props, monotonic seq and sim time; a paced run stamps the wall clock
         assert all(x.schema == schema_hash_signed(PROPS) and x.nprops == 4 for x in bus.truth)
         seqs = [x.seq for x in bus.truth]
         assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
         times = [x.sim_time for x in bus.truth]
         assert times == sorted(times) and times[-1] > 5
-        d = [x.utime - x.sim_time * 1e6 for x in bus.truth]
-        assert max(d) - min(d) < 2000
+        stamps = [x.utime for x in bus.truth]
+        assert stamps == sorted(stamps)
+        assert abs(bus.truth[-1].utime - time.time() * 1e6) < 1.0e6  # fresh: the wall clock, not sim time
 
-        # frames: both cameras, 320x240 RGB8, 15 per sim second
+        # frames: both cameras, 320x240 RGB8, 15 per sim second (checked with the summary below)
         assert set(bus.frames) == {"VF_CAM_OVERHEAD", "VF_CAM_WRIST"}
+        wall_rates = {}
         for ch, frames in bus.frames.items():
             f = frames[-1]
             assert (f.width, f.height, f.format, f.size) == (320, 240, image_t.RGB8, 320 * 240 * 3)
             img = np.frombuffer(f.data, np.uint8).reshape(240, 320, 3)
             assert img.std() > 5
             # by seq, not by count: udp may drop a frame under load, the sim's rate is what counts
-            rate = (frames[-1].seq - frames[0].seq) / ((frames[-1].utime - frames[0].utime) / 1e6)
-            assert 13 < rate < 17, (ch, rate)
+            # stamps are wall clock: frames per wall second = 15 x the achieved real-time factor
+            wall_rates[ch] = (frames[-1].seq - frames[0].seq) / ((frames[-1].utime - frames[0].utime) / 1e6)
             assert [x.seq for x in frames] == sorted({x.seq for x in frames})
 
         # every status answers a command; refusals got no BUSY
@@ -157,6 +159,8 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         assert summary["type"] == "summary" and summary["accepted"] == 3 and summary["refused"] == 4
         assert summary["publish_errors"] == 0
         assert "stopped (signal)" in err
+        for ch, rate in wall_rates.items():
+            assert 12 < rate / summary["realtime_factor"] < 18, (ch, rate, summary["realtime_factor"])
 
 
 def test_cross_road_over_lcm_and_duration(sim: Path) -> None:
