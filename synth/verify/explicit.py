@@ -140,3 +140,120 @@ def _trace(p: Product, parent: dict[Node, tuple[Node, _Move] | None], last: Node
                           c.states[q].name, c.states[mv.q_to].name, mv.kind, mv.action, mv.edge,
                           mv.first, False, note))
     return Counterexample(steps, dead_end=dead)
+
+
+# --- liveness, for the differential test of Spin's ltl runs ---------------------------------
+
+def liveness(p: Product, goal: ltl.Ltl, fair: list[ltl.Ltl], *, recurrent: bool,
+             max_states: int = 200_000) -> Outcome:
+    """Whether every fair infinite run satisfies F goal (recurrent=False) or G F goal
+    (recurrent=True); goal and each fairness condition are conditions on one step's letter, and
+    a run is fair when every condition holds infinitely often. The atom `__certain` means the
+    step was not UNC. Runs that reach a dead end are finite and do not count (as in Spin's ltl
+    runs). A violation is a reachable strongly connected set of non-goal steps that contains a
+    step satisfying each fairness condition (for F goal, reached through non-goal steps only)."""
+    t0 = time.perf_counter()
+    c = p.controller
+    edges: dict[Node, list[tuple[Node, bool, list[bool]]]] = {}
+    init = []
+    seen: set[Node] = set()
+    for s in p.system.initial_states():
+        n0 = (s, c.initial)
+        if n0 not in seen:
+            seen.add(n0)
+            init.append(n0)
+    todo = list(init)
+    while todo:
+        node = todo.pop()
+        s, q = node
+        out: list[tuple[Node, bool, list[bool]]] = []
+        for m in _moves(p, s, q):
+            base = _letter(p, s, m)
+            unc = m.kind == "UNC"
+
+            def letter(name: str, base: Callable[[str], bool] = base, unc: bool = unc) -> bool:
+                return (not unc) if name == "__certain" else base(name)
+            g = ltl.holds(goal, letter)
+            fs = [ltl.holds(f, letter) for f in fair]
+            for s2 in p.system.successors(s, m.action):
+                n2 = (s2, m.q_to)
+                out.append((n2, g, fs))
+                if n2 not in seen:
+                    seen.add(n2)
+                    todo.append(n2)
+                    if len(seen) > max_states:
+                        raise CheckerError(f"explicit checker: more than {max_states} product states")
+        edges[node] = out
+    # F goal: only nodes reachable through non-goal steps matter
+    if not recurrent:
+        reach: set[Node] = set(init)
+        stack = list(init)
+        while stack:
+            n = stack.pop()
+            for n2, g, _ in edges[n]:
+                if not g and n2 not in reach:
+                    reach.add(n2)
+                    stack.append(n2)
+    else:
+        reach = seen
+    sub = {n: [(n2, fs) for n2, g, fs in edges[n] if not g and n2 in reach] for n in reach}
+    comp = _sccs(sub)
+    violated = False
+    need = len(fair)
+    got: dict[int, set[int]] = {}
+    for n, outs in sub.items():
+        for n2, fs in outs:
+            if comp[n] == comp[n2]:
+                got.setdefault(comp[n], set()).update(i for i, v in enumerate(fs) if v)
+                if need == 0:
+                    got[comp[n]].add(-1)
+    for k, sat in got.items():
+        if need == 0 or len(sat) == need:
+            violated = True
+            break
+    return Outcome(not violated, len(seen), time.perf_counter() - t0, None)
+
+
+def _sccs(graph: dict[Node, list[tuple[Node, list[bool]]]]) -> dict[Node, int]:
+    """Tarjan's strongly connected components, iteratively: node -> component number."""
+    index: dict[Node, int] = {}
+    low: dict[Node, int] = {}
+    on: set[Node] = set()
+    stack: list[Node] = []
+    comp: dict[Node, int] = {}
+    counter = 0
+    for root in graph:
+        if root in index:
+            continue
+        work: list[tuple[Node, int]] = [(root, 0)]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            n, i = work[-1]
+            succ = graph[n]
+            if i < len(succ):
+                work[-1] = (n, i + 1)
+                m = succ[i][0]
+                if m not in index:
+                    index[m] = low[m] = counter
+                    counter += 1
+                    stack.append(m)
+                    on.add(m)
+                    work.append((m, 0))
+                elif m in on:
+                    low[n] = min(low[n], index[m])
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[n])
+            if low[n] == index[n]:
+                while True:
+                    m = stack.pop()
+                    on.discard(m)
+                    comp[m] = index[n]
+                    if m == n:
+                        break
+    return comp
