@@ -12,14 +12,13 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 EXE = ROOT / "build" / "can" / "can_exec_test"
 
 
 def test_can_exec_rules():
-    if not EXE.exists():
-        pytest.fail(f"{EXE} missing: run `make can-host` (make test builds it)")
+    # `make test` builds can-host first; this makes the file runnable alone too (idempotent).
+    b = subprocess.run(["make", "-s", "--no-print-directory", "can-host"], cwd=ROOT, capture_output=True, text=True)
+    assert b.returncode == 0, b.stdout + b.stderr
     r = subprocess.run([str(EXE)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "PASS" in r.stdout, r.stdout + r.stderr

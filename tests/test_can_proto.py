@@ -35,9 +35,14 @@ def db() -> cantools.database.can.Database:
     return cantools.database.load_file(str(DBC), strict=True)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def built() -> None:
+    """`make test` builds can-host first; this makes the file runnable alone too (idempotent)."""
+    r = subprocess.run(["make", "-s", "--no-print-directory", "can-host"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
 def codec(lines: list[str]) -> list[str]:
-    if not CODEC.exists():
-        pytest.fail(f"{CODEC} missing: run `make can-host` (make test builds it)")
     r = subprocess.run([str(CODEC)], input="".join(l + "\n" for l in lines), capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr
