@@ -45,6 +45,7 @@ typedef struct {
     const char* transport_arg;
     int allow_unverified;
     double duration_s;
+    int64_t clock_offset_us;         // added to CLOCK_REALTIME (replay: the log's age, negative)
     int verbose;                     // 0 quiet, 1 normal, 2 verbose, 3 every message
     int print_table;
 } Options;
@@ -70,7 +71,7 @@ static int64_t clock_us(clockid_t id) {
 }
 
 static vfeTime now(void) {
-    vfeTime t = {clock_us(CLOCK_REALTIME), clock_us(CLOCK_MONOTONIC)};
+    vfeTime t = {clock_us(CLOCK_REALTIME) + G.o.clock_offset_us, clock_us(CLOCK_MONOTONIC)};
     return t;
 }
 
@@ -114,6 +115,9 @@ static void usage(FILE* f) {
         "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
         "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
         "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
+        "      --clock-offset-us US      add US to the wall clock the executor compares capture times\n"
+        "                                with and stamps its messages with (replay of a log: its age,\n"
+        "                                negative; default 0)\n"
         "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
         "  -q, --quiet                   log errors only\n"
         "      --print-table             print the table and exit\n"
@@ -234,6 +238,9 @@ static int parse_args(int argc, char** argv, Options* o) {
         } else if (!strcmp(a, "--duration-s")) {
             NEEDS_VALUE();
             rc = parse_real(a, v, 0.0, 1e7, &o->duration_s);
+        } else if (!strcmp(a, "--clock-offset-us")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, -4000000000000000LL, 4000000000000000LL, &o->clock_offset_us);
         } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
             o->verbose++;
         } else if (!strcmp(a, "-vv")) {

@@ -363,3 +363,27 @@ def test_lcm_transport_with_its_own_instance(red_exe: Path) -> None:
                 peer.thread.join(2)
     assert rc == 0, err
     assert "allocations after start-up: 0 (main thread 0)" in err, err
+
+
+def test_clock_offset_for_replay(red_exe: Path) -> None:
+    """--clock-offset-us: props stamped an hour ago are fresh for an executor whose clock is an hour back."""
+    require_root()
+    _, c = task_case("red_blocks")
+    hour = 3_600_000_000
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL))
+            peer.start()
+        p = run_exec(ns, red_exe, "--clock-offset-us", str(-hour))
+        try:
+            st = peer.last_status(5.0)
+            assert abs(st.utime - (now_us() - hour)) < 5_000_000
+            peer.props(1, [1, 0, 0, 0], utime=now_us() - hour, props=c.props)
+            a = take(peer.actions)
+            assert (a.kind, a.action) == (action_t.TAKE, 1)
+        finally:
+            rc, err = stop_exec(ns, p)
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
+    assert rc == 0, err
