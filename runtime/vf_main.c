@@ -351,7 +351,9 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
         return;
     }
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
-    if (rc < 0) logf_(2, "arm status rejected (%d)", err);
+    if (rc < 0 && (err < 0 || !st)) logf_(2, "arm status rejected: malformed (transport error %d)", err);
+    else if (rc < 0) logf_(2, "arm status rejected: seq %" PRId64 " state %d (last command sent: %" PRId64 ")", st->seq,
+                           (int)st->state, G.e.cmd_seq);
     if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
     log_mode(&out);
     if (out.mode_changed) publish_status(t);
