@@ -53,6 +53,7 @@ def test_cross_road_liveness_fails_because_q1_waits_at_the_crossing(cross: Verif
     assert all(st.q_from == "q1" and st.q_to == "q1" and st.label["at_pedestrian_crossing"] for st in loop)
     assert all(not st.label["at_other_side"] for st in cex.steps)
     assert "certain" in s.under_a1.checked and "traffic_light_is_green" in s.under_a1.checked
+    assert "explicit fair-cycle check agrees" in s.under_a1.note
 
 
 def test_cross_road_liveness_holds_when_q1_does_not_wait() -> None:

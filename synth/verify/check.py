@@ -23,7 +23,7 @@ from ..fsa import Controller
 from ..task import Task
 from . import explicit, ltl, spin
 from .model import System, load_model
-from .product import Counterexample, Mode, make_product
+from .product import Counterexample, Mode, Product, make_product
 from .result import CheckResult, SpecResult, Verification
 
 MODES: tuple[Mode, ...] = ("A1", "noA1")
@@ -81,10 +81,31 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
             atoms = ltl.atoms(full) - {CERTAIN}
             p = make_product(system, controller, mode, atoms)
             r = spin.check(p, "ltl", formula=full, max_depth=max_depth)
+            note = _cross_check_liveness(p, f, assume, r.holds, name) if cross_check else ""
             checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
                                        ltl.to_str(full).replace(CERTAIN, "certain"),
-                                       "ltl (acceptance cycles, nested DFS)", r.counterexample, "")
+                                       "ltl (acceptance cycles, nested DFS)", r.counterexample, note)
     return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
+
+
+def _cross_check_liveness(p: Product, f: ltl.Ltl, assume: list[ltl.Ltl], holds: bool, name: str) -> str:
+    """The explicit checker's verdict on F ψ / G F ψ under G F assumptions; CheckerError when it
+    disagrees with Spin; "" for other shapes."""
+    recurrent = ltl.gf_body(f) is not None
+    goal = ltl.gf_body(f) if recurrent else (f.arg if isinstance(f, ltl.Un) and f.op == "F" else None)
+    bodies = [ltl.gf_body(a) for a in assume]
+    if goal is None or not ltl.is_propositional(goal) or any(b is None for b in bodies):
+        return ""
+    cert = ltl.Atom(CERTAIN)
+    conds: list[ltl.Ltl] = [ltl.Bin("&", b, cert) for b in bodies if b is not None] or [cert]
+    try:
+        e = explicit.liveness(p, goal, conds, recurrent=recurrent, max_states=EXPLICIT_CAP)
+    except CheckerError:
+        return f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+    if e.holds != holds:
+        raise CheckerError(f"spec {name!r} ({p.mode}): Spin says holds={holds}, the explicit fair-cycle "
+                           f"check holds={e.holds}; the result is not trusted")
+    return f"explicit fair-cycle check agrees ({e.states} states, {e.seconds:.3f} s)"
 
 
 def check_dead_ends(system: System, controller: Controller, mode: Mode) -> CheckResult:
