@@ -109,12 +109,15 @@ class Verification:
              f"Verdict: **{'every spec holds' if self.ok else 'a spec FAILS'}** "
              f"(A1 → Φ for specs with assume_a1, Φ without A1 otherwise). Model `{self.model}`, "
              f"controller sha256 `{self.controller_sha256[:16]}…`.", "",
-             "| spec | formula | assume_a1 | under A1 | without A1 | states (A1) | checker |",
-             "|---|---|---|---|---|---|---|"]
+             "| spec | formula | assume_a1 | under A1 | without A1 | states (A1) | checker | second checker |",
+             "|---|---|---|---|---|---|---|---|"]
         for s in self.specs:
             formula = s.formula.replace("|", "\\|")
+            second = "agrees" if "agrees" in s.under_a1.note and "agrees" in s.without_a1.note else \
+                (s.under_a1.note or "-")
             L.append(f"| {s.name} | `{formula}` | {s.assume_a1} | {_yn(s.under_a1.holds)} | "
-                     f"{_yn(s.without_a1.holds)} | {s.under_a1.states} | {s.under_a1.checker} ({s.under_a1.method}) |")
+                     f"{_yn(s.without_a1.holds)} | {s.under_a1.states} | {s.under_a1.checker} ({s.under_a1.method}) "
+                     f"| {second} |")
         L.append("")
         de = self.dead_ends
         L.append(f"Dead ends (an action the model has no transition for; the path ends, see docs/verification.md): "
