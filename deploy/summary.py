@@ -56,19 +56,24 @@ def read_log(path: Path, frames: bool = True) -> Recording:
     return rec
 
 
-def a1_check(rec: Recording, props: Sequence[str], only_seq: set[int] | None = None) -> dict[str, Any]:
-    """Certain evaluations and those the truth shows were wrong (A1 violations), per prop;
-    only_seq: count only the props messages with these seq numbers (those acted on)."""
+def a1_check(rec: Recording, props: Sequence[str],
+             relevant: dict[int, set[str]] | None = None) -> dict[str, Any]:
+    """Certain evaluations and those the truth shows were wrong (A1 violations), per prop.
+
+    relevant: count only the props messages with these seq numbers, and of each only the
+    props the deciding state reads (R(q)): the evaluations the executor acted on."""
     times = [t.utime for t in rec.truth]
     per = {p: {"certain": 0, "wrong": 0, "uncertain": 0} for p in props}
     for m in rec.props:
-        if only_seq is not None and m.seq not in only_seq:
+        if relevant is not None and m.seq not in relevant:
             continue
         i = bisect.bisect_right(times, m.utime) - 1
         if i < 0:
             continue
         truth = rec.truth[i]
         for k, p in enumerate(props[: m.nprops]):
+            if relevant is not None and p not in relevant[m.seq]:
+                continue
             v = m.value[k]
             if v == 2:
                 per[p]["uncertain"] += 1
@@ -93,7 +98,8 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
             n = names.get(a.action, f"#{a.action}")
             taken[n] = taken.get(n, 0) + 1
     st = rec.status[-1] if rec.status else None
-    a1 = a1_check(rec, c.props, {a.props_seq for a in rec.actions})
+    reads = {q: set(c.relevant(q)) for q in range(len(c.states))}
+    a1 = a1_check(rec, c.props, {a.props_seq: reads.get(a.state_from, set()) for a in rec.actions})
     a1_all = a1_check(rec, c.props)
     out: dict[str, Any] = {
         "task": task.name, "stopped": reason.splitlines()[0], "elapsed_s": round(elapsed, 2),
@@ -101,7 +107,7 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
         "uncertain_halts": sum(1 for a in rec.actions if a.kind == 1),
         "blocked": sum(1 for a in rec.actions if a.kind == 2),
         "actions": taken,
-        "a1_acted_on": a1,        # the evaluations the executor decided on
+        "a1_acted_on": a1,        # the evaluations the executor decided on (props of R(q) only)
         "a1_published": a1_all,   # every evaluation perception published (also during motion)
     }
     if last_truth is not None:

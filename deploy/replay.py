@@ -1,0 +1,158 @@
+"""`make replay LOG=…`: play a recorded run into a fresh executor and compare its decisions.
+
+lcm-logplayer plays the log's inputs of the executor (VF_PROPS and VF_ARM_STATUS) at the
+recorded pace, in a network namespace of its own; a fresh executor with the same table
+decides on them and publishes on VF_*_REPLAY channels, so its output never mixes with the
+recorded VF_ACTION. Its clock is shifted by the log's age (--clock-offset-us), so recorded
+capture times look as old to it as they did live. The decisions are compared one by one:
+the same sequence passes (exit 0); the first difference is shown step by step (exit 1).
+
+With --perception, the recorded camera frames are played instead of the recorded
+propositions, and a fresh perception process (optionally with other thresholds: --t, --f)
+grounds them: the comparison then shows how the decisions would change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from synth.errors import VerifsaError
+from synth.fsa import Controller
+from synth.task import load_task
+
+from . import stack
+from .netns import URL, Netns
+from .procs import Part, Supervisor
+from .summary import read_log
+
+KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
+
+
+@dataclass(frozen=True)
+class Decision:
+    props_seq: int
+    state_from: int
+    state_to: int
+    action: int
+    kind: int
+
+    @staticmethod
+    def of(a: Any) -> "Decision":
+        return Decision(a.props_seq, a.state_from, a.state_to, a.action, a.kind)
+
+    def show(self, c: Controller) -> str:
+        names = dict(zip(c.action_ids, c.actions))
+        return (f"props #{self.props_seq:<6} {c.states[self.state_from].name:>3} -> {c.states[self.state_to].name:<3} "
+                f"{names.get(self.action, self.action):<28} {KINDS.get(self.kind, self.kind)}")
+
+
+def compare(c: Controller, rec: list[Decision], got: list[Decision], context: int = 3) -> tuple[bool, str]:
+    """(same, report): the first difference with some context, step by step."""
+    n = min(len(rec), len(got))
+    first = next((i for i in range(n) if rec[i] != got[i]), None)
+    if first is None and len(rec) == len(got):
+        return True, f"replay: {len(rec)} decisions, all identical to the recording"
+    if first is None:
+        first = n
+    lines = [f"replay: decisions differ at step {first + 1} (recorded {len(rec)}, replayed {len(got)}):",
+             f"  {'step':>5}  {'recorded':<62} replayed"]
+    for i in range(max(0, first - context), min(max(len(rec), len(got)), first + context + 1)):
+        r = rec[i].show(c) if i < len(rec) else "(none)"
+        g = got[i].show(c) if i < len(got) else "(none)"
+        mark = "  " if i < n and rec[i] == got[i] else "!!"
+        lines.append(f"{mark}{i + 1:>5}  {r:<62} {g}")
+    return False, "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    import lcm
+    from vf import action_t
+
+    task = load_task(args.task)
+    log = Path(args.log)
+    if not log.is_file():
+        raise VerifsaError(f"no log file {str(log)!r} (make run writes logs/<run>/run.lcmlog)")
+    gen = Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
+    c = Controller.load(gen / "controller.json")
+    recording = read_log(log, frames=False)
+    recorded = [Decision.of(a) for a in recording.actions]
+    if not recorded:
+        raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
+    first_event = _first_event_utime(log)
+    out_dir = Path(args.out) if args.out else log.parent / "replay"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    channels = "VF_ARM_STATUS|VF_CAM_.*" if args.perception else "VF_PROPS|VF_ARM_STATUS"
+    got: list[Decision] = []
+
+    with Netns("replay") as ns:
+        sup = Supervisor(out_dir, ns)
+        try:
+            with ns.entered():
+                lc = lcm.LCM(URL)
+                lc.subscribe("VF_ACTION_REPLAY", lambda ch, data: got.append(Decision.of(action_t.decode(data))))
+            if args.perception:
+                pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL]
+                for opt in ("t", "f"):
+                    if getattr(args, opt) is not None:
+                        pcmd += [f"--{opt}", str(getattr(args, opt))]
+                sup.start(Part("perception", pcmd))
+            offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
+                          "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
+            # the executor's clock: the log's time, so recorded capture times are as old as they were
+            start = time.time() + 1.0
+            offset = first_event - int(start * 1e6)
+            sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
+            time.sleep(max(0.0, start - time.time()))
+            player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, "-e",
+                                                  f"^({channels})$", str(log)]))
+            with ns.entered():
+                while player.proc is not None and player.proc.poll() is None:
+                    lc.handle_timeout(50)
+                    dead = [p for p in sup.dead() if p is not player]
+                    if dead:
+                        raise VerifsaError(f"replay: {dead[0].name} died:\n{dead[0].tail()}")
+                end = time.monotonic() + 1.5  # decisions still in flight
+                while time.monotonic() < end:
+                    lc.handle_timeout(50)
+        finally:
+            sup.stop_all()
+    same, report = compare(c, recorded, got)
+    print(report)
+    (out_dir / "compare.txt").write_text(report + "\n")
+    return 0 if same else 1
+
+
+def _first_event_utime(log: Path) -> int:
+    import lcm
+    ev_log = lcm.EventLog(str(log), "r")
+    try:
+        for ev in ev_log:
+            return int(ev.timestamp)
+    finally:
+        ev_log.close()
+    raise VerifsaError(f"{log} is empty")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m deploy.replay", description=__doc__.splitlines()[0])
+    p.add_argument("log", help="the run's LCM log, logs/<run>/run.lcmlog")
+    p.add_argument("--task", default="tasks/red_blocks", help="the run's task package")
+    p.add_argument("--out", help="where the replay's logs go (default logs/<run>/replay/)")
+    p.add_argument("--perception", action="store_true", help="re-run perception on the recorded frames")
+    p.add_argument("--t", type=float, help="with --perception: another true threshold")
+    p.add_argument("--f", type=float, help="with --perception: another false threshold")
+    args = p.parse_args(argv)
+    try:
+        return run(args)
+    except (VerifsaError, PermissionError, FileNotFoundError) as e:
+        print(f"replay: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
