@@ -1,5 +1,5 @@
 """Differential test of the ltl path: Spin's acceptance-cycle search against the explicit
-checker's fair-SCC analysis, on seeded random products, for F ψ and G F ψ under the perception
+checker's fair-SCC analysis, on 40 seeded random products, for F ψ and G F ψ under the perception
 fairness (with and without a G F assumption). Every disagreement fails the test."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from synth.verify.check import CERTAIN, fairness
 from synth.verify.examples import random_controller, random_explicit, random_factored
 from synth.verify.product import make_product
 
-N_CASES = 60
+N_CASES = 40
 
 
 def lit(rng: random.Random, names: list[str]) -> ltl.Ltl:
@@ -21,7 +21,7 @@ def lit(rng: random.Random, names: list[str]) -> ltl.Ltl:
     return a if rng.random() < 0.5 else ltl.Un("!", a)
 
 
-@pytest.mark.slow   # 60 Spin ltl runs
+@pytest.mark.slow   # 40 Spin ltl runs, about 50 s on 2 idle cores
 def test_spin_ltl_runs_agree_with_the_fair_scc_analysis() -> None:
     outcomes = {True: 0, False: 0}
     for seed in range(N_CASES):

@@ -153,7 +153,11 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
             if g == "0":
                 continue
             body = "; ".join(f"v{i} = {v}" for i, v in assigned.items())
-            w(f"  :: d_step {{ {g}{'; ' + body if body else ''} }}   /* {cmd.where} */")
+            what = cmd.where
+            if sysm.kind == "explicit":
+                src, dst = sysm.state_names[cmd.guard[0][1]], sysm.state_names[assigned[0]]
+                what = f"{src} -{cmd.action}-> {dst}, {cmd.where}"
+            w(f"  :: d_step {{ {g}{'; ' + body if body else ''} }}   /* {what} */")
     w("  :: else -> goto dead_end")
     w("  fi")
     w("}")
