@@ -46,11 +46,21 @@ def draw_camera(rgb: Image, result: CameraScores, values: Mapping[str, int], nam
 
 def draw_panel(props: Sequence[str], scores: Sequence[float], values: Sequence[int], width: int,
                header: str = "") -> Image:
-    rows = len(props) + (1 if header else 0)
+    per_line = max(20, (width - 12) // 7)    # characters of FONT at scale 0.4 in the width
+    words, lines, cur = header.split(), [], ""
+    for wd in words:                          # wrap the header at word boundaries
+        if cur and len(cur) + 1 + len(wd) > per_line:
+            lines.append(cur)
+            cur = wd
+        else:
+            cur = f"{cur} {wd}".strip()
+    if cur:
+        lines.append(cur)
+    rows = len(props) + len(lines)
     panel = np.full((14 + 16 * rows, width, 3), 255, np.uint8)
     y = 14
-    if header:
-        _text(panel, header, (6, y), (60, 60, 60), outline=False)
+    for line in lines:
+        _text(panel, line, (6, y), (60, 60, 60), outline=False)
         y += 16
     for p, s, v in zip(props, scores, values):
         col = VALUE_COLOR[Value(v)]

@@ -36,13 +36,22 @@ SITUATIONS: dict[str, list[tuple[str, Pred]]] = {
          and _seen(r)[0]["occluded"] and v["block_on_table"] == 2),
         ("u_glare_on_target", lambda r, v: r["camera"] == "wrist" and (_target(r) or {}).get("glare", False)
          and 2 in (v["block_red"], v["block_yellow"])),
-        ("u_off_centre", lambda r, v: r["camera"] == "wrist" and v["block_targeted"] == 2 and not (_target(r) or {}).get("glare")),
+        ("u_wrist_washed_out", lambda r, v: r["camera"] == "wrist" and v["block_targeted"] == 2
+         and not (_target(r) or {}).get("glare")),
     ],
     "cross_road": [
         ("certain_street", lambda r, v: all(x != 2 for x in v.values()) and r["props"]["at_pedestrian_crossing"]),
         ("u_street", lambda r, v: 2 in v.values()),
     ],
 }
+
+
+def _save_small(bgr: Any, path: Path) -> None:
+    """PNG with a 96-colour palette (a third of the bytes; the drawings have few colours)."""
+    from PIL import Image
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    Image.fromarray(rgb).quantize(colors=96, method=Image.Quantize.MEDIANCUT,
+                                  dither=Image.Dither.NONE).save(path, optimize=True)
 
 
 def write_examples(task_dir: Path, data: Path, out: Path, backend_name: str = "color") -> list[Path]:
@@ -69,7 +78,7 @@ def write_examples(task_dir: Path, data: Path, out: Path, backend_name: str = "c
                 img = compose({cam: s.frames[cam]}, {cam: res}, props, scores, [values[p] for p in props],
                               f"truth {truth}" + (f" [{tags}]" if tags else ""))
                 path = out / f"perception_{scene.name}_{name}.png"
-                cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+                _save_small(img, path)
                 written.append(path)
                 del todo[name]
                 break

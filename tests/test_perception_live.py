@@ -37,7 +37,8 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
         sim = ns.popen([str(SIM), "run", "--scene", "red_blocks", "--seed", "4", "--variation", "on",
                         "--realtime", "2", "--lcm-url", URL], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         per = ns.popen([sys.executable, "-m", "perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
-                        "--lcm-url", URL, "--log-s", "1"], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+                        "--lcm-url", URL, "--log-s", "1", "--draw", str(tmp_path / "draw"),
+                        "--draw-every", "15"], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         with ns.entered():
             lc = lcm.LCM(URL)
             lc.subscribe("VF_PROPS", lambda ch, d: props.append(props_t.decode(d)))
@@ -94,3 +95,4 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
     colour = 2 if tr.value[2] else 3
     assert m.value[colour] == 1 and m.value[5 - colour] == 0
     assert done1 < done2
+    assert list((tmp_path / "draw").glob("props_*.png"))    # the fig: arm-obs drawings of the run
