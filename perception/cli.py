@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="publish nothing once a needed camera has been silent this long (default %(default)s)")
     r.add_argument("--max-skew-ms", type=float, default=500.0,
                    help="drop a frame older than the newest frame of another camera by more than this (default %(default)s)")
+    r.add_argument("--max-age-ms", type=float, default=0.0,
+                   help="drop a frame captured longer ago than this by the wall clock; 0 (default) off: "
+                        "only for sources that stamp wall-clock capture times (a paced vf-sim, real cameras)")
     r.add_argument("--log-s", type=float, default=5.0, help="log the counters every N seconds (default %(default)s)")
     r.add_argument("--duration", type=float, default=0.0, help="stop after N seconds (0: run until SIGTERM)")
 
@@ -92,7 +95,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     th = task_io.thresholds(task, name, a.calibration)
     backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     per = Perceiver(task.prop_names, backend, th.t, th.f, stale_s=a.stale_ms / 1000.0,
-                    max_skew_us=int(a.max_skew_ms * 1000))
+                    max_skew_us=int(a.max_skew_ms * 1000), max_age_us=int(a.max_age_ms * 1000))
     print(f"perception: thresholds from {th.source}", file=sys.stderr)
     return node.run(per, a.lcm_url, a.draw, a.draw_every, a.log_s, a.duration, task.name)
 

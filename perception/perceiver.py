@@ -3,7 +3,9 @@
 on_image() takes one raw VF_CAM_* message and returns the props_t to publish, or None. Each
 frame is checked (decodes, size field, dimensions of its camera), checked for lateness
 (not newer than the last frame of its camera, or older than the newest frame of any fresh
-camera by more than max_skew_us), scored by the backend for the props its camera grounds,
+camera by more than max_skew_us, or, with max_age_us > 0, captured longer ago than that by
+the wall clock: for a paced sim or real cameras, whose utime is the wall clock at capture),
+scored by the backend for the props its camera grounds,
 and the task's props are evaluated by Algorithm 1 with the calibrated thresholds.
 
 A message is published only when every camera the task needs has delivered a valid frame
@@ -15,6 +17,7 @@ captured after the action finished.
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -66,8 +69,9 @@ class Published:
 
 class Perceiver:
     def __init__(self, props: Sequence[str], backend: Backend, t: float, f: float,
-                 stale_s: float = 1.0, max_skew_us: int = 500_000,
-                 decode: Callable[[bytes], Any] | None = None) -> None:
+                 stale_s: float = 1.0, max_skew_us: int = 500_000, max_age_us: int = 0,
+                 decode: Callable[[bytes], Any] | None = None,
+                 wall_us: Callable[[], int] = lambda: time.time_ns() // 1000) -> None:
         if not 1 <= len(props) <= MAX_PROPS:
             raise ValueError(f"props_t carries 1..{MAX_PROPS} props, got {len(props)}")
         self.props = list(props)
@@ -75,6 +79,8 @@ class Perceiver:
         self.t, self.f = t, f
         self.stale_s = stale_s
         self.max_skew_us = max_skew_us
+        self.max_age_us = max_age_us   # > 0: also drop frames captured longer ago (wall clock)
+        self._wall_us = wall_us
         self.schema = schema_hash_signed(self.props)
         self.counters = Counters()
         self.seq = 0
@@ -109,7 +115,8 @@ class Perceiver:
         # restarted: its next frame starts it afresh), or too old against the other cameras
         own = self._fresh(st, now) and (frame.seq <= st.seq or frame.utime <= st.utime)
         others = [c.utime for n, c in self.cams.items() if n != cam and self._fresh(c, now)]
-        if own or (others and frame.utime < max(others) - self.max_skew_us):
+        old = self.max_age_us > 0 and frame.utime < self._wall_us() - self.max_age_us
+        if own or old or (others and frame.utime < max(others) - self.max_skew_us):
             k.late += 1
             return None
         result = self.backend.score(cam, frame.rgb)

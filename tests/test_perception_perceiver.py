@@ -38,6 +38,7 @@ def make() -> Perceiver:
 def test_task_props_are_grounded_in_task_order() -> None:
     task = load_task("tasks/red_blocks")
     assert task.prop_names == PROPS
+    assert schema_hash_signed(PROPS) & 0xFFFFFFFFFFFFFFFF == 0xC0E106501BC3E320   # docs/sim.md's value
     assert [RED_BLOCKS.camera_of(p) for p in PROPS] == ["overhead", "wrist", "wrist", "wrist"]
 
 
@@ -73,6 +74,15 @@ def test_drops_and_counts_bad_frames(frames: dict[str, np.ndarray]) -> None:
     assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 700_000, 1), now=0.02) is None
     k = p.counters
     assert (k.received, k.valid, k.late, k.malformed, k.wrong_size, k.unknown, k.published) == (8, 1, 3, 2, 1, 1, 0)
+
+
+def test_frames_older_than_max_age_are_late(frames: dict[str, np.ndarray]) -> None:
+    p = Perceiver(PROPS, ColorBackend(RED_BLOCKS, PROPS), t=0.7, f=0.3, max_age_us=300_000,
+                  wall_us=lambda: 10_000_000)
+    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 9_600_000, 1), now=0.0) is None
+    assert p.counters.late == 1                      # 400 ms old by the wall clock
+    p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 9_800_000, 2), now=0.0)
+    assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 9_900_000, 1), now=0.0) is not None
 
 
 def test_silent_camera_means_nothing_published(frames: dict[str, np.ndarray]) -> None:
