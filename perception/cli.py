@@ -132,11 +132,12 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 def _cmd_train(a: argparse.Namespace) -> int:
     from . import dataset, task_io
     from .cnn import WEIGHTS
-    from .train_cnn import train
+    from .train_cnn import data_info, train
 
     task, scene = task_io.load(a.task)
     samples = dataset.load(a.data, scene.cameras_for(task.prop_names))
-    meta = train(scene, task.prop_names, samples, a.out or WEIGHTS, a.epochs, a.seed, a.recipe or f"--data {a.data}")
+    meta = train(scene, task.prop_names, samples, a.out or WEIGHTS, a.epochs, a.seed, a.recipe or f"--data {a.data}",
+                 data_info(a.data))
     for cam, m in meta["cameras"].items():
         print(f"perception: {cam}: {m['onnx']} loss {m['loss'][-1]} train accuracy {m['train_accuracy_at_0.5']} "
               f"({m['n_train']} frames, {m['seconds']} s)")

@@ -126,12 +126,27 @@ def predict_torch(net: Any, x: npt.NDArray[np.float32]) -> npt.NDArray[np.float3
     return out
 
 
+def data_info(folder: Path) -> dict[str, Any]:
+    """What identifies a training set: its labels' sha256 and the sim's meta.json (if any)."""
+    info: dict[str, Any] = {"path": str(folder)}
+    labels = folder / "labels.jsonl"
+    if labels.is_file():
+        info["labels_sha256"] = hashlib.sha256(labels.read_bytes()).hexdigest()
+    meta = folder / "meta.json"
+    if meta.is_file():
+        try:
+            info["sim_meta"] = json.loads(meta.read_text(encoding="utf-8"))
+        except json.JSONDecodeError:
+            info["sim_meta"] = None
+    return info
+
+
 def train(scene: Scene, props: Sequence[str], samples: Sequence[Sample], out: Path, epochs: int = 12,
-          seed: int = 7, recipe: str = "") -> dict[str, Any]:
+          seed: int = 7, recipe: str = "", data: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train one net per camera of the task, export ONNX into out, write out/<scene>.json."""
     out.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Any] = {"format": META_FORMAT, "scene": scene.name, "recipe": recipe, "epochs": epochs,
-                            "seed": seed, "n_samples": len(samples), "cameras": {}}
+                            "seed": seed, "n_samples": len(samples), "data": data or {}, "cameras": {}}
     for cam in scene.cameras_for(props):
         cprops = scene.props_of(cam, props)
         x, y = tensors(samples, cam, cprops)
