@@ -79,7 +79,14 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     }
     if (p->seq <= 0 || p->utime <= 0 || (e->cfg.max_skew_us > 0 && p->utime > now.real_us + e->cfg.max_skew_us))
         return reject(e, VFE_RVALUE, out, now);
-    if (e->have_seq && p->seq <= e->last_seq) return reject(e, VFE_RSEQ, out, now);
+    if (e->have_seq && p->seq <= e->last_seq) {
+        // A seq that goes back is a replay or a duplicate, except from a restarted publisher:
+        // accepted only once the props are stale (nothing valid for stale_ms) and only with a
+        // capture time newer than every one accepted so far, so no old message gets through.
+        int stale_now = now.real_us - e->last_utime > e->cfg.stale_us;
+        if (!stale_now || p->utime <= e->last_utime) return reject(e, VFE_RSEQ, out, now);
+        e->n.restarts++;
+    }
     e->have_seq = 1;
     e->last_seq = p->seq;
     if (e->fault[0] || running(e)) {  // only after DONE are props accepted again

@@ -67,6 +67,7 @@ typedef struct vfeCounters_ {
     int64_t stale;                 // stale props messages, plus entries into STALE mode
     int64_t actions;               // non-noop actions commanded
     int64_t n_certain;             // N: decisions on certain evaluations (TAKE or BLOCKED)
+    int64_t restarts;              // publisher restarts accepted (seq went back after STALE)
 } vfeCounters;
 
 // What one event produced, for the caller to publish and log.

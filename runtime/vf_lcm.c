@@ -172,6 +172,7 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.stale = e->n.stale;
     m.actions = e->n.actions;
     m.cmd_seq = e->cmd_seq;
+    m.restarts = e->n.restarts;
     m.n_certain = e->n.n_certain;
     m.p_min = e->cfg.p_min;
     m.bound = e->bound;

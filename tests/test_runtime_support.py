@@ -272,7 +272,7 @@ class RefExec:
     fault: str = ""
     n: dict[str, int] = field(default_factory=lambda: {k: 0 for k in (
         "received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm", "arm_received",
-        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain")})
+        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts")})
 
     def __post_init__(self) -> None:
         self.state = self.c.initial
@@ -316,7 +316,10 @@ class RefExec:
         if p.seq <= 0 or p.utime <= 0 or (self.skew_us > 0 and p.utime > real + self.skew_us):
             return self._reject(R_VALUE, real)
         if self.have_seq and p.seq <= self.last_seq:
-            return self._reject(R_SEQ, real)
+            # a restarted publisher: only once stale, and only with a newer capture time
+            if not (real - self.last_utime > self.stale_us and p.utime > self.last_utime):
+                return self._reject(R_SEQ, real)
+            self.n["restarts"] += 1
         self.have_seq, self.last_seq = True, p.seq
         if self.fault or self.cmd_action:
             self.n["ignored"] += 1

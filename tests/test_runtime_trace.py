@@ -90,7 +90,8 @@ class Runner:
                                      "stale", "actions", "n_certain")] + [str(self.ref.rejected())]
         assert got[1:17] == want, f"counters: C {got[1:17]}, Python {want}"
         assert float(got[17]) == pytest.approx(self.ref.bound, rel=1e-12, abs=0)
-        assert got[18:] == [str(self.ref.state), str(self.ref.mode)]
+        assert got[18:20] == [str(self.ref.state), str(self.ref.mode)]
+        assert got[20:] == [str(self.ref.n["restarts"])]
         return got
 
 
@@ -246,3 +247,27 @@ def test_max_skew_zero_accepts_a_clock_ahead(tmp_path: Path) -> None:
     assert chk.ask(f"P {T0 + 30} 30 2 {ahead + 1} {sch:#x} 4 1 1 0 0 0.9 0.9 0.1 0.1")[1] == "-5"  # before DONE
     assert chk.ask(f"P {T0 + 40} 40 3 {ahead + 9} {sch:#x} 4 1 1 0 0 0.9 0.9 0.1 0.1")[10] == "1"
     chk.close()
+
+
+def test_a_restarted_publisher_is_accepted_only_once_stale_and_newer(tmp_path: Path) -> None:
+    """Perception dies and comes back with seq 1: the executor holds (stale) and then goes on,
+    but a seq that goes back while the props are fresh, or an old capture, stays rejected."""
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    ms = 1000
+    for k in range(1, 4):  # a live publisher: seq 1..3, every 50 ms; no block on the table
+        r.props(T0 + k * 50 * ms, k * 50 * ms, Props(T0 + k * 50 * ms - 10 * ms, k, [0, 0, 0, 0], [0.1] * 4))
+    # seq back to 1 while fresh: a duplicate or replay, rejected
+    r.props(T0 + 200 * ms, 200 * ms, Props(T0 + 190 * ms, 1, [0, 0, 0, 0], [0.1] * 4))
+    assert r.counters()[5] == "1"  # rej_seq
+    # perception silent for 2 s: stale; an old capture with a low seq is still rejected
+    r.tick(T0 + 2_200 * ms, 2_200 * ms)
+    assert r.ref.mode == STALE
+    r.props(T0 + 2_210 * ms, 2_210 * ms, Props(T0 + 100 * ms, 1, [1, 0, 0, 0], [0.9] * 4))
+    assert r.ref.n["restarts"] == 0 and r.ref.n["rej_seq"] == 2
+    # the restarted publisher: seq 1 with a fresh capture time is accepted and decided on
+    got = r.props(T0 + 2_300 * ms, 2_300 * ms, Props(T0 + 2_290 * ms, 1, [1, 0, 0, 0], [0.9] * 4))
+    assert got[1:3] == ["0", "1"] and r.ref.n["restarts"] == 1  # rc 0, decided
+    assert got[4] == "1" and got[6] == "1"  # q1 -> q2 with target_one_block
+    r.counters()
+    r.chk.close()

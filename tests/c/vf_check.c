@@ -138,12 +138,13 @@ int main(void) {
             }
             case 'C': {
                 const vfeCounters* c = &E.n;
-                printf("c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d\n",
+                printf("c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld\n",
                        (long long)c->received, (long long)c->rej_schema, (long long)c->rej_decode,
                        (long long)c->rej_value, (long long)c->rej_seq, (long long)c->rej_old, (long long)c->rej_arm,
                        (long long)c->arm_received, (long long)c->ignored, (long long)c->decisions,
                        (long long)c->unc_steps, (long long)c->blocked, (long long)c->stale, (long long)c->actions,
-                       (long long)c->n_certain, (long long)vfe_rejected(&E), E.bound, (int)E.state, (int)E.mode);
+                       (long long)c->n_certain, (long long)vfe_rejected(&E), E.bound, (int)E.state, (int)E.mode,
+                       (long long)c->restarts);
                 break;
             }
             case 'H':
