@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
         raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
-    first_event = _first_event_utime(log)
+    first_event, seen = _log_times(log)
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
     channels = "VF_ARM_STATUS|VF_CAM_.*" if args.perception else "VF_PROPS|VF_ARM_STATUS"
@@ -121,21 +121,39 @@ def run(args: argparse.Namespace) -> int:
                     lc.handle_timeout(50)
         finally:
             sup.stop_all()
-    same, report = compare(c, recorded, got)
+    # The run's executor was stopped before the logger: props logged after its last message
+    # (action or status) may never have reached it, so decisions on them are not compared.
+    same, report = compare(c, recorded, [d for d in got if d.props_seq in seen])
     print(report)
     (out_dir / "compare.txt").write_text(report + "\n")
     return 0 if same else 1
 
 
-def _first_event_utime(log: Path) -> int:
+def _log_times(log: Path) -> tuple[int, set[int]]:
+    """The log's first timestamp, and the seq of every VF_PROPS message logged before the
+    recorded executor's last message (those it surely could have decided on)."""
     import lcm
+    from vf import props_t
+
+    first: int | None = None
+    last_exec = 0
+    props: list[tuple[int, int]] = []
     ev_log = lcm.EventLog(str(log), "r")
     try:
         for ev in ev_log:
-            return int(ev.timestamp)
+            first = int(ev.timestamp) if first is None else first
+            if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
+                last_exec = int(ev.timestamp)
+            elif ev.channel == "VF_PROPS":
+                try:
+                    props.append((int(ev.timestamp), props_t.decode(ev.data).seq))
+                except ValueError:
+                    pass
     finally:
         ev_log.close()
-    raise VerifsaError(f"{log} is empty")
+    if first is None:
+        raise VerifsaError(f"{log} is empty")
+    return first, {seq for t, seq in props if t <= last_exec}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
