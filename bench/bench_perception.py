@@ -75,6 +75,43 @@ def _timing(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[
     ]
 
 
+def _memq(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[str, Any]]:
+    """The same path with LCM in it: image_t published on the in-process memq provider, the
+    perceiver's handler scores it and publishes props_t, the bench's handler receives it."""
+    import lcm
+    from vf import props_t
+
+    task, scene = task_io.load(task_dir)
+    backend = make_backend(backend_name, scene, task.prop_names, _weights(backend_name))
+    per = Perceiver(task.prop_names, backend, 0.7, 0.3, stale_s=1e9, max_skew_us=1 << 62)
+    lc = lcm.LCM("memq://")
+    got: list[float] = []
+
+    def on_frame(ch: str, data: bytes) -> None:
+        p = per.on_image(ch, data, 0.0)
+        if p is not None:
+            lc.publish("VF_PROPS", per.props_t(p).encode())
+
+    lc.subscribe("VF_CAM_.*", on_frame)
+    lc.subscribe("VF_PROPS", lambda ch, data: got.append(time.perf_counter()) if props_t.decode(data) else None)
+    frames = [(c, s.frames[c]) for s in samples for c in s.frames if c in backend.cameras][:60]
+    lat = []
+    for i in range(N_TIMED + 10):
+        c, img = frames[i % len(frames)]
+        data = _image_bytes(img, 3_000_000 + 10_000 * i, 1000 + i)
+        n = len(got)
+        t0 = time.perf_counter()
+        lc.publish(scene.cameras[c].channel, data)
+        while len(got) == n and time.perf_counter() - t0 < 1.0:   # bounded: 1 s per frame
+            lc.handle_timeout(100)
+        if i >= 10 and len(got) > n:
+            lat.append(got[-1] - t0)
+    a = np.asarray(lat) * 1e3
+    case = f"{backend_name} {task.name} 320x240 1 core, LCM memq"
+    return [{"bench": "perception", "case": f"{case}: frame published -> props received p50", "value": round(float(np.percentile(a, 50)), 3), "unit": "ms"},
+            {"bench": "perception", "case": f"{case}: frame published -> props received p99", "value": round(float(np.percentile(a, 99)), 3), "unit": "ms"}]
+
+
 def _weights(name: str) -> Path | None:
     return Path(os.environ["VF_OWLVIT_DIR"]) if name == "owlvit" and os.environ.get("VF_OWLVIT_DIR") else None
 
@@ -108,6 +145,7 @@ def run() -> list[dict[str, Any]]:
             for b in backends:
                 try:
                     rows += _timing(b, ROOT / "tasks" / task, samples)
+                    rows += _memq(b, ROOT / "tasks" / task, samples)
                     acc[b] = _accuracy(b, ROOT / "tasks" / task, samples)
                 except PerceptionError as e:
                     print(f"bench_perception: {b} on {task}: {e}", file=sys.stderr)
