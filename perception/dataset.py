@@ -22,8 +22,7 @@ import cv2
 import numpy as np
 
 from .errors import DatasetError
-from .frames import Image
-from .synthetic import Sample
+from .frames import Image, Sample
 
 LABELS = "labels.jsonl"
 

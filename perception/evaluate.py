@@ -8,7 +8,7 @@ import numpy as np
 
 from .backend import Backend
 from .calibration import ScoreTable
-from .synthetic import Sample
+from .frames import Sample
 
 
 def score_samples(backend: Backend, samples: Sequence[Sample]) -> ScoreTable:

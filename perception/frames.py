@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,16 @@ class Frame:
     utime: int      # capture time [us]
     seq: int
     rgb: Image
+
+
+@dataclass
+class Sample:
+    """One labelled scene state: frames by camera name, the true value of props, and tags that
+    say why it may be hard (occluded, glare)."""
+
+    frames: dict[str, Image]
+    truth: dict[str, bool]
+    tags: list[str] = field(default_factory=list)
 
 
 class WrongSize(FrameError):

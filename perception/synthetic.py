@@ -8,12 +8,10 @@ training data come from the simulator's dataset mode (dataset.py), not from here
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import cv2
 import numpy as np
 
-from .frames import Image
+from .frames import Image, Sample
 from .scenes import CROSS_ROAD, RED_BLOCKS, TABLE_ROI, WRIST_ROI
 
 W, H = 320, 240
@@ -21,13 +19,6 @@ RGB = tuple[int, int, int]
 RED: RGB = (200, 30, 30)
 YELLOW: RGB = (225, 200, 35)
 TABLE: RGB = (150, 120, 88)
-
-
-@dataclass
-class Sample:
-    frames: dict[str, Image]
-    truth: dict[str, bool]
-    tags: list[str] = field(default_factory=list)
 
 
 def _background(rng: np.random.Generator, color: RGB, gain: float) -> Image:

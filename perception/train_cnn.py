@@ -30,7 +30,7 @@ import numpy.typing as npt
 from .cnn import INPUT_SIZE, META_FORMAT, preprocess
 from .errors import DatasetError
 from .scenes import Scene
-from .synthetic import Sample
+from .frames import Sample
 
 GRID = (4, 4)
 

@@ -10,6 +10,7 @@ import pytest
 
 from perception import synthetic as S
 from perception.cnn import INPUT_SIZE, WEIGHTS, CnnBackend, preprocess
+from perception.frames import Sample
 from perception.scenes import CROSS_ROAD, RED_BLOCKS
 
 torch = pytest.importorskip("torch")
@@ -19,14 +20,14 @@ PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object], list[S.Sample]]:
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object], list[Sample]]:
     out = tmp_path_factory.mktemp("w")
     samples = S.red_blocks_set(seed=4, n=24)
     meta = train(RED_BLOCKS, PROPS, samples, out, epochs=2, seed=3, recipe="synthetic seed 4 n 24")
     return out, meta, samples
 
 
-def test_short_training_run_writes_onnx_and_meta(tiny: tuple[Path, dict[str, object], list[S.Sample]]) -> None:
+def test_short_training_run_writes_onnx_and_meta(tiny: tuple[Path, dict[str, object], list[Sample]]) -> None:
     out, meta, _ = tiny
     assert (out / "red_blocks.json").is_file()
     cams = meta["cameras"]
@@ -37,7 +38,7 @@ def test_short_training_run_writes_onnx_and_meta(tiny: tuple[Path, dict[str, obj
         assert len(c["loss"]) == 2 and all(np.isfinite(c["loss"]))
 
 
-def test_onnx_through_opencv_equals_torch(tiny: tuple[Path, dict[str, object], list[S.Sample]]) -> None:
+def test_onnx_through_opencv_equals_torch(tiny: tuple[Path, dict[str, object], list[Sample]]) -> None:
     out, _, samples = tiny
     backend = CnnBackend(RED_BLOCKS, PROPS, out)
     for cam in ("overhead", "wrist"):
@@ -53,7 +54,7 @@ def test_onnx_through_opencv_equals_torch(tiny: tuple[Path, dict[str, object], l
         assert set(scores) == set(props) and all(0.0 <= v <= 1.0 for v in scores.values())
 
 
-def test_training_reproduces_its_weights(tiny: tuple[Path, dict[str, object], list[S.Sample]], tmp_path: Path) -> None:
+def test_training_reproduces_its_weights(tiny: tuple[Path, dict[str, object], list[Sample]], tmp_path: Path) -> None:
     out, meta, samples = tiny
     again = train(RED_BLOCKS, PROPS, samples, tmp_path, epochs=2, seed=3, recipe="synthetic seed 4 n 24")
     for cam, c in again["cameras"].items():
