@@ -1,8 +1,10 @@
 """Promela for the product M ⊗ C̄ (DESIGN.md section 6), for the Spin adapter (spin.py).
 
 Each product step is one `atomic` block of a fixed number of transitions, the same on every
-branch: M's move on the previous action, the free picks, the observation, the controller's
-choice, and a record. Each phase is one `if` whose options are `d_step`s: the non-determinism is
+branch: M's move on the previous action, the free picks, one observation slot per observed prop
+(it chooses in the states whose guards read the prop and does nothing elsewhere; one `if` per
+prop keeps pan's code linear in the props instead of one option per state and observation), the
+controller's choice, and a record. Each phase is one `if` whose options are `d_step`s: the non-determinism is
 in the choice of option (Spin explores all of them), and a `d_step` body is deterministic (an
 `if` inside a `d_step` would silently lose its non-determinism, so there is none). Two
 consequences: Spin's never claim, which does not interleave inside a non-blocking atomic block,
@@ -171,36 +173,37 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
         for vals in itertools.product((0, 1), repeat=len(p.tracked)):
             w("  :: d_step { " + "; ".join(f"fr{pidx[x]} = {v}" for x, v in zip(p.tracked, vals)) + " }")
         w("  fi;")
-    w("  if")
-    for q in range(len(c.states)):
-        rel = c.relevant(q)
-        opts: list[list[str]] = []
-        for x in rel:
-            i = pidx[x]
-            if p.a1 and x in sysm.props:
-                opts.append([f"ob{i} = (L_{i} -> 1 : 0)", f"ob{i} = 2"])
-            elif p.a1 and x in p.tracked:
-                opts.append([f"ob{i} = fr{i}", f"ob{i} = 2"])
-            else:
-                opts.append([f"ob{i} = 0", f"ob{i} = 1", f"ob{i} = 2"])
-        for combo in itertools.product(*opts):
-            w(f"  :: d_step {{ q == {q}; qf = q{''.join('; ' + s for s in combo)} }}   /* {c.states[q].name} */")
-    w("  fi;")
+    # one slot per observed prop: it chooses the prop's observation in the states whose
+    # guards read it and does nothing elsewhere, so every step has the same transitions
+    for x in obs_props:
+        i = pidx[x]
+        where = "(" + " || ".join(f"q == {q}" for q in range(len(c.states)) if x in c.relevant(q)) + ")"
+        if p.a1 and x in sysm.props:
+            seen = [f"(L_{i} -> 1 : 0)", "2"]
+        elif p.a1 and x in p.tracked:
+            seen = [f"fr{i}", "2"]
+        else:
+            seen = ["0", "1", "2"]
+        w(f"  if   /* observation of {x} */")
+        for v in seen:
+            w(f"  :: d_step {{ {where}; ob{i} = {v} }}")
+        w(f"  :: d_step {{ !{where}; skip }}")
+        w("  fi;")
     w("  if")
     for q in range(len(c.states)):
         rel = c.relevant(q)
         sure = _and(*[f"ob{pidx[x]} != 2" for x in rel])
         if rel:
             anyu = "(" + " || ".join(f"ob{pidx[x]} == 2" for x in rel) + ")"
-            w(f"  :: d_step {{ q == {q} && {anyu}; kd = 1; a = 0 }}   /* {c.states[q].name}: UNC */")
+            w(f"  :: d_step {{ q == {q} && {anyu}; qf = q; kd = 1; a = 0 }}   /* {c.states[q].name}: UNC */")
         guards = []
         for k, ed in enumerate(c.out(q)):
             gx = _guard(ed.formula(c.props), pidx)
             guards.append(gx)
-            w(f"  :: d_step {{ q == {q} && {_and(sure, gx)}; e = {k}; q = {ed.dst}; a = {c.actions.index(ed.action)} }}"
+            w(f"  :: d_step {{ q == {q} && {_and(sure, gx)}; qf = q; e = {k}; q = {ed.dst}; a = {c.actions.index(ed.action)} }}"
               f"   /* {c.states[q].name} -[{ed.guard} / {ed.action}]-> {c.states[ed.dst].name} */")
         none = "(!(" + " || ".join(guards) + "))" if guards else "1"
-        w(f"  :: d_step {{ q == {q} && {_and(sure, none)}; kd = 2; a = 0 }}   /* {c.states[q].name}: blocked */")
+        w(f"  :: d_step {{ q == {q} && {_and(sure, none)}; qf = q; kd = 2; a = 0 }}   /* {c.states[q].name}: blocked */")
     w("  fi;")
     rec = ["unc = (kd == 1)", 'printf("@@S\\n")']
     for k in range(0, len(fields), 8):
