@@ -6,7 +6,8 @@ Python checker's time on the same product as the baseline where it is small enou
 the time of `verifsa gen` (synthesis, verification, codegen) for both paper tasks; and each
 paper safety check alone (target: under a second). Synthetic models are factored (k state
 variables, one of them free), controllers random with R(q) ≤ 3 props; the spec G (p0 | !p0)
-holds, so the search explores the whole product.
+holds, so the search explores the whole product. "states" is pan's "states, stored": in -DBFS
+runs pan also stores the states between the phases of a step (about 4 to 8 per product step).
 """
 
 from __future__ import annotations
