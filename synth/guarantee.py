@@ -285,7 +285,7 @@ class Guarantee:
         if self.exact:
             L += ["", "Exact probability by stormpy (perception errs at the calibrated rates, everything else "
                   "adversarial), beside Theorem 2's bound for the same number of evaluations:", "",
-                  "| spec | horizon (steps) | evaluations N | Theorem 2 bound | exact P (stormpy) | MDP states |",
+                  "| spec | horizon (steps) | evaluations N | Theorem 2 bound (worst per-prop rate) | exact P (stormpy) | MDP states |",
                   "|---|---|---|---|---|---|"]
             for r in self.exact:
                 b = "n/a" if r.bound is None else f"{r.bound:.4g}"
@@ -297,7 +297,7 @@ class Guarantee:
         for r in self.exact:
             b = "n/a" if r.bound is None else f"{r.bound:.4g}"
             L.append(f"    exact (stormpy) {r.spec}: P = {r.probability:.6g} over {r.horizon} steps "
-                     f"(Theorem 2 bound for N = {r.evaluations}: {b})")
+                     f"(Theorem 2 with the worst per-prop rate, N = {r.evaluations} prop evaluations: {b})")
         return "\n".join(L)
 
 

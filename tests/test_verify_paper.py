@@ -16,9 +16,29 @@ from synth.verify.examples import cross_road, red_blocks
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def paper_cross_task():  # type: ignore[no-untyped-def]
+    """tasks/cross_road with the unconditional liveness question F at_other_side beside the
+    paper's safety spec (the package itself asks it from the kerb, where it holds)."""
+    import dataclasses
+    from synth.task import Spec
+    task = load_task(ROOT / "tasks/cross_road")
+    safety = next(s for s in task.specs if s.name == "no_cross_on_red")
+    return dataclasses.replace(task, specs=(safety, Spec("reach_other_side", "F at_other_side")))
+
+
 @pytest.fixture(scope="module")
 def cross() -> Verification:
-    return verify_task(load_task(ROOT / "tasks/cross_road"), cross_road(), calibration=None)
+    return verify_task(paper_cross_task(), cross_road(), calibration=None)
+
+
+def test_the_cross_road_package_holds_from_the_kerb() -> None:
+    """The task package's own liveness spec, F at_other_side for a pedestrian who starts away
+    from the crossing and not yet across, holds under A1: make gen writes its table."""
+    v = verify_task(load_task(ROOT / "tasks/cross_road"), cross_road(), calibration=None)
+    assert [s.name for s in v.specs] == ["no_cross_on_red", "reach_other_side_from_the_kerb"]
+    live = v.specs[1]
+    assert live.under_a1.holds and not live.without_a1.holds
+    assert v.ok
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +83,7 @@ def test_cross_road_liveness_holds_when_q1_does_not_wait() -> None:
     edges = list(c.edges)
     edges[1] = Edge(0, 1, "at_pedestrian_crossing", "noop", "VP")
     fixed = Controller(c.task, c.props, c.actions, 0, c.states, tuple(edges))
-    v = verify_task(load_task(ROOT / "tasks/cross_road"), fixed, calibration=None)
+    v = verify_task(paper_cross_task(), fixed, calibration=None)
     live = spec(v, "reach_other_side")
     assert live.under_a1.holds, live.under_a1.counterexample
     assert not live.without_a1.holds

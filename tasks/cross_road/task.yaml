@@ -28,9 +28,12 @@ specs:
   - name: no_cross_on_red
     ltl: "G !(cross_road & !traffic_light_is_green)"
     note: the paper's safety spec
-  - name: reach_other_side
-    ltl: "F at_other_side"
-    note: liveness; fails for the paper's controller, see docs/verification.md
+  - name: reach_other_side_from_the_kerb
+    ltl: "(!at_pedestrian_crossing & !at_other_side) -> F at_other_side"
+    note: >-
+      liveness from where the pedestrian starts, away from the crossing; the unconditional
+      F at_other_side fails for the paper's controller (q1 waits forever when it starts at the
+      crossing), see docs/verification.md
 assumptions:
   - "G F traffic_light_is_green"
 perception:
