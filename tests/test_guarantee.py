@@ -132,7 +132,7 @@ def test_exact_probability_is_never_below_theorem_2(tmp_path: Path, which: str) 
     d = v.to_json()["guarantee"]
     assert d["theorem1_p_a1"] == 0.975
     assert d["p_t_lower"] == pytest.approx(g.clopper_pearson_lower(983, 1000))
-    assert "Theorem 1" in v.text() and "exact (stormpy)" in v.text() and "| Theorem 2 bound |" in v.markdown()
+    assert "Theorem 1" in v.text() and "exact (stormpy)" in v.text() and "| Theorem 2 bound (worst per-prop rate) |" in v.markdown()
     if which == "cross":
         assert d["theorem2_p_phi"] is None          # the liveness spec is not proved: ẽ is false
     else:
