@@ -133,10 +133,18 @@ def test_exact_probability_is_never_below_theorem_2(tmp_path: Path, which: str) 
     assert d["theorem1_p_a1"] == 0.975
     assert d["p_t_lower"] == pytest.approx(g.clopper_pearson_lower(983, 1000))
     assert "Theorem 1" in v.text() and "exact (stormpy)" in v.text() and "| Theorem 2 bound (worst per-prop rate) |" in v.markdown()
-    if which == "cross":
-        assert d["theorem2_p_phi"] is None          # the liveness spec is not proved: ẽ is false
-    else:
-        assert d["theorem2_p_phi"] == pytest.approx(0.975 ** task.n_max)
+    assert d["theorem2_p_phi"] == pytest.approx(0.975 ** task.n_max)  # every spec is proved: ẽ holds
+
+
+def test_no_theorem_2_when_a_spec_is_not_proved(tmp_path: Path) -> None:
+    """With the unconditional F at_other_side (q1 waits at the crossing) ẽ is false: Theorem 2
+    gives nothing, although Theorem 1 still does."""
+    import dataclasses
+    from synth.task import Spec
+    task = load_task(ROOT / "tasks/cross_road")
+    task = dataclasses.replace(task, specs=task.specs[:1] + (Spec("reach_other_side", "F at_other_side"),))
+    d = verify_task(task, cross_road(), calibration=paper_calibration(tmp_path)).to_json()["guarantee"]
+    assert d["theorem1_p_a1"] == 0.975 and d["theorem2_p_phi"] is None
 
 
 def test_perfect_perception_gives_probability_one_and_a_broken_controller_less(tmp_path: Path) -> None:
