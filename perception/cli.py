@@ -61,7 +61,7 @@ def _parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train-cnn", help="train the cnn backend's networks (torch), export ONNX")
     _common(t, data=True)
-    t.add_argument("--epochs", type=int, default=12, help="default %(default)s")
+    t.add_argument("--epochs", type=int, default=20, help="default %(default)s")
     t.add_argument("--seed", type=int, default=7, help="default %(default)s")
     t.add_argument("--out", type=Path, default=None, help="weights folder (default perception/weights)")
     t.add_argument("--recipe", default="", help="how the data was made (stored in the weights' metadata)")

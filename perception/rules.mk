@@ -11,7 +11,7 @@ PERC_DATA   := build/perception/data
 PERC_TARGET_red_blocks := 0.995
 PERC_TARGET_cross_road := 0.99
 PERC_TARGET_CNN_red_blocks := 0.98
-PERC_TARGET_CNN_cross_road := 0.99
+PERC_TARGET_CNN_cross_road := 0.995
 PERC_SCENES := red_blocks cross_road
 PERC_PY      = PYTHONPATH=$(CURDIR)/gen/lcmtypes/python $(PY) -m perception
 

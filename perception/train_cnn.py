@@ -141,7 +141,7 @@ def data_info(folder: Path) -> dict[str, Any]:
     return info
 
 
-def train(scene: Scene, props: Sequence[str], samples: Sequence[Sample], out: Path, epochs: int = 12,
+def train(scene: Scene, props: Sequence[str], samples: Sequence[Sample], out: Path, epochs: int = 20,
           seed: int = 7, recipe: str = "", data: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train one net per camera of the task, export ONNX into out, write out/<scene>.json."""
     out.mkdir(parents=True, exist_ok=True)
