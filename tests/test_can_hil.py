@@ -60,10 +60,23 @@ def test_peer_capture_decodes_against_dbc(hil):
     # target (1), classify (2), place (3) sent once and repeated 3 times unanswered, target (4);
     # nothing after the FAULT. Timeouts are the task package's.
     assert cmds == [(1, 1, 20000), (2, 2, 20000)] + [(3, 3, 30000)] * 4 + [(4, 1, 20000)]
-    hbs = [r for r in recs if r.name == "EXEC_HEARTBEAT"]
+    every = [r for r in recs if r.name == "EXEC_HEARTBEAT"]
+    # the capture spans two executors (peer.sh starts a second one for the idle-silence
+    # check); each starts its heartbeat counter at 0: split there, then check the first
+    sessions: list[list] = [[]]
+    for r in every:
+        if sessions[-1] and r.signals["counter"] == 0 \
+                and (r.signals["counter"] - sessions[-1][-1].signals["counter"]) % 256 != 1:
+            sessions.append([])
+        sessions[-1].append(r)
+    assert len(sessions) <= 2, [len(x) for x in sessions]
+    hbs = sessions[0]
     assert len(hbs) > 30
     counters = [r.signals["counter"] for r in hbs]
     assert all((b - a) % 256 == 1 for a, b in zip(counters, counters[1:])), counters
+    if len(sessions) == 2:  # the idle executor counts from 0 too (its FAULT is checked in the guest)
+        idle = [r.signals["counter"] for r in sessions[1]]
+        assert all((b - a) % 256 == 1 for a, b in zip(idle, idle[1:])), idle
     gaps = sorted(b.time - a.time for a, b in zip(hbs, hbs[1:]))
     assert 0.05 < gaps[len(gaps) // 2] < 0.2, gaps  # median period ~100 ms (DBC GenMsgCycleTime)
     modes = [r.signals["mode"] for r in hbs]
