@@ -424,6 +424,7 @@ static int runMode(vfSim* s, const char* can_iface) {
   double period = 1.0 / s->opt.fps, next_frame = 0;
   s->epoch_us = vf_wallUs();
   s->wall_stamps = s->opt.realtime > 0;  // paced: stamps are the wall clock (vfsim.h)
+  s->tick_us = s->epoch_us;
   double mono0 = vf_monoS();
   fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n",
           s->scene->name, (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam,
@@ -446,6 +447,7 @@ static int runMode(vfSim* s, const char* can_iface) {
     if (g_stop) {
       break;
     }
+    s->tick_us = vf_wallUs();  // one stamp for everything this tick sends (vfsim.h)
     if (vf_simTick(s) < 0) {
       rc = 1;
       break;

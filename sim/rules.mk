@@ -21,9 +21,10 @@ sim: $(SIM_BIN) ## build the simulator (build/sim/vf-sim)
 $(SIM_BIN): $(SIM_SRC) $(SIM_HDR) $(LCMSTAMP) sim/rules.mk
 	@mkdir -p $(@D)
 	$(CC) $(SIM_CFLAGS) -Isim -Igen/lcmtypes/c -I$(SIM_LCMPFX)/include $$(pkg-config --cflags glib-2.0) \
-	  -o $@ $(SIM_SRC) $(SIM_LCMC) \
+	  -o $@.tmp $(SIM_SRC) $(SIM_LCMC) \
 	  -L$(SIM_LCMPFX)/lib -Wl,-rpath,$(abspath $(SIM_LCMPFX)/lib) -llcm $$(pkg-config --libs glib-2.0) \
 	  $(SIM_LDLIBS)
+	mv -f $@.tmp $@  # a running vf-sim keeps its old file; none sees a half-written one
 
 TEST_DEPS  += $(SIM_BIN)
 BENCH_DEPS += $(SIM_BIN)

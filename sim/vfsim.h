@@ -198,6 +198,7 @@ struct vfSim_ {
   double         ctrl_dt;        // control tick [s] (several physics steps)
   int64_t        epoch_us;       // wall time of sim time 0 [us, UNIX epoch]
   int            wall_stamps;    // 1: stamp messages with the wall clock (paced run mode)
+  int64_t        tick_us;        // wall clock at the start of the current tick (wall_stamps)
   void*          sc;             // scene state (owned by the scene)
   int            occluder_root;  // root body whose geoms count as occluders in frames, -1 none
   int            narm;           // gravity-compensated dofs (arm joints)
@@ -229,10 +230,11 @@ void vf_simEvent(vfSim* s, const char* fmt, ...) __attribute__((format(printf, 2
 // Current truth.
 void vf_simTruth(vfSim* s, vfTruth* t);
 
-// The time stamped on messages [us, UNIX epoch]: the wall clock now when wall_stamps is set
-// (a paced run: a camera stamps its capture time, and a sim that falls behind real time
-// does not send frames that look old), else sim time mapped to wall time, epoch_us + time
-// (script and unpaced modes: reproducible traces).
+// The time stamped on messages [us, UNIX epoch]: with wall_stamps, the wall clock read once
+// at the start of the tick (tick_us), so frames, truth and status of one tick carry one stamp
+// (a paced run: a camera stamps its capture time, and a sim that falls behind real time does
+// not send frames that look old); else sim time mapped to wall time, epoch_us + time (script
+// and unpaced modes: reproducible traces).
 int64_t vf_simUtime(const vfSim* s);
 
 // Project the objects' bounding boxes into camera cam (width x height) and flag the ones cut by

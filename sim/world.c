@@ -317,7 +317,7 @@ double vf_monoS(void) {
 
 int64_t vf_simUtime(const vfSim* s) {
   if (s->wall_stamps) {
-    return vf_wallUs();
+    return s->tick_us;
   }
   return s->epoch_us + (int64_t)llround(s->d->time * 1e6);
 }
