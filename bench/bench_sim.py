@@ -27,7 +27,8 @@ def _json(args: list[str], timeout: float = 300) -> dict[str, Any]:
     r = subprocess.run(_one_core(args), capture_output=True, text=True, timeout=timeout, env=ENV)
     if r.returncode != 0:
         raise RuntimeError(f"vf-sim {' '.join(args)}: rc {r.returncode}: {r.stderr.strip()}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    out: dict[str, Any] = json.loads(r.stdout.strip().splitlines()[-1])
+    return out
 
 
 def _rtf(cameras: str, seconds: float = 20, scene: str = "red_blocks", variation: str = "off") -> float:

@@ -34,7 +34,12 @@ def _mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
     out.lines = {}
     out.line = node.start_mark.line + 1
     for knode, vnode in node.value:
-        key = loader.construct_object(knode, deep=True)
+        if isinstance(knode, yaml.ScalarNode) and knode.tag == "tag:yaml.org,2002:bool":
+            # YAML 1.1 reads the keys true/false/on/off/yes/no as booleans ({true: 0.8}
+            # would lose its key); a mapping key is kept as the word that was written
+            key: Any = knode.value
+        else:
+            key = loader.construct_object(knode, deep=True)
         out[key] = loader.construct_object(vnode, deep=True)
         out.lines[key] = knode.start_mark.line + 1
     return out

@@ -9,6 +9,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_synth_and_deploy_type_check() -> None:
-    r = subprocess.run([sys.executable, "-m", "mypy", "synth", "deploy"], cwd=ROOT, capture_output=True, text=True)
+def test_python_rooms_type_check() -> None:
+    r = subprocess.run([sys.executable, "-m", "mypy", "synth", "deploy", "perception", "bench"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

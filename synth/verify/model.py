@@ -221,8 +221,6 @@ def _explicit(src: SourceFile, d: LineDict, task_props: list[str], actions: list
     where: dict[tuple[int, str], str] = {}
     for k, t in enumerate(trans):
         ln = line_of(trans, k)
-        if isinstance(t, dict) and True in t and "on" not in t:
-            t = {("on" if k is True else k): v for k, v in t.items()}  # YAML 1.1 reads `on:` as true
         if not isinstance(t, dict) or set(t) - {"from", "to", "on"} or not {"from", "to"} <= set(t):
             raise src.fail(ln, f"a transition is {{from, to, on}}, got {t!r}")
         for end in ("from", "to"):

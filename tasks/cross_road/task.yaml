@@ -38,7 +38,8 @@ assumptions:
   - "G F traffic_light_is_green"
 perception:
   calibration: calibration.json
-  thresholds: {true: 0.45, false: 0.2}
+  # calibrated on the simulator's dataset (calibration.json; the paper's were 0.45 / 0.2)
+  thresholds: {true: 0.71, false: 0.29}
   backend: color
 n_max: 20
 sim:

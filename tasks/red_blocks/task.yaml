@@ -46,7 +46,8 @@ specs:
 assumptions: []
 perception:
   calibration: calibration.json
-  thresholds: {true: 0.45, false: 0.2}
+  # calibrated on the simulator's dataset (calibration.json; the paper's were 0.45 / 0.2)
+  thresholds: {true: 0.81, false: 0.48}
   backend: color
 n_max: 40
 sim:
