@@ -115,6 +115,7 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
             "red_removed": last_truth.red_in_bin, "red_left_on_table": last_truth.red_on_table,
             "yellow_placed": max(t.yellow_in_bin for t in rec.truth),
             "blocks_added": last_truth.added,
+            "unsafe_events": last_truth.unsafe,   # as the sim saw them: yellow placed, crossing on red
             "time_to_clear_s": None if clear is None else round((clear - first_t) / 1e6, 2),
         })
     if st is not None:
@@ -164,7 +165,8 @@ def timeline_png(c: Controller, rec: Recording, path: Path) -> None:
                 ax.plot([x], [a.state_from], "|", color="#f0ad4e", ms=6)
     ax.set_yticks(range(len(c.states)))
     ax.set_yticklabels([s.name for s in c.states], fontsize=8)
-    ax.set_title("controller state; ^ actions, | uncertain halts", fontsize=9)
+    ax.set_ylim(-0.5, len(c.states) - 0.1)
+    ax.set_title("controller state; ^ actions, | uncertain halts", fontsize=9, pad=16)
     ax = axes[2]
     if rec.truth:
         tt = [(t.utime - t0) / 1e6 for t in rec.truth]
@@ -180,50 +182,56 @@ def timeline_png(c: Controller, rec: Recording, path: Path) -> None:
 
 
 def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float = 15.0) -> int:
-    """The cameras side by side with the proposition panel of the latest props; frames written."""
+    """The cameras side by side with the detections drawn (the backend scores each recorded
+    frame again) and the panel of the latest published props, like the paper's fig: arm-obs.
+    Returns the number of video frames written."""
     import cv2
     import numpy as np
 
-    from perception.draw import draw_panel
+    from perception import task_io
+    from perception.backend import make_backend
+    from perception.draw import compose
 
     if not rec.frames:
         return 0
-    cams = sorted(rec.frames)
+    _, scene = task_io.load(str(task.root))
+    backend = make_backend(task.perception.backend, scene, list(c.props))
+    cams = [cam for cam in sorted(rec.frames) if cam in backend.cameras] or sorted(rec.frames)
     base = rec.frames[cams[0]]
     ptimes = [m.utime for m in rec.props]
     idx = {cam: 0 for cam in cams}
     writer = None
     n = 0
     for f in base:
-        tiles = []
+        frames: dict[str, Any] = {}
         for cam in cams:
             seq = rec.frames[cam]
             while idx[cam] + 1 < len(seq) and seq[idx[cam] + 1].utime <= f.utime:
                 idx[cam] += 1
             g = seq[idx[cam]]
-            if g.format != 0 or g.size != g.width * g.height * 3:
-                continue
-            img = np.frombuffer(bytes(g.data), np.uint8).reshape(g.height, g.width, 3)
-            tiles.append(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        if not tiles:
+            if g.format == 0 and g.size == g.width * g.height * 3:
+                frames[cam] = np.frombuffer(bytes(g.data), np.uint8).reshape(g.height, g.width, 3)
+        if not frames:
             continue
-        h = max(t.shape[0] for t in tiles)
-        top = np.hstack([np.pad(t, ((0, h - t.shape[0]), (0, 0), (0, 0))) for t in tiles])
+        results = {cam: backend.score(cam, rgb) for cam, rgb in frames.items()}
         i = bisect.bisect_right(ptimes, f.utime) - 1
+        t = (f.utime - base[0].utime) / 1e6
         if i >= 0:
             m = rec.props[i]
-            panel = draw_panel(list(c.props), list(m.score[: m.nprops]), list(m.value[: m.nprops]),
-                               top.shape[1], header=f"{task.name}  t={(f.utime - base[0].utime) / 1e6:6.2f} s")
+            scores, values = list(m.score[: m.nprops]), list(m.value[: m.nprops])
+            header = f"{task.name}  t={t:6.2f} s  props #{m.seq}"
         else:
-            panel = draw_panel(list(c.props), [0.0] * len(c.props), [2] * len(c.props), top.shape[1], "no props yet")
-        frame = np.vstack([top, panel])
-        if frame.shape[0] % 2 or frame.shape[1] % 2:
-            frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]
+            scores, values, header = [0.0] * len(c.props), [2] * len(c.props), f"{task.name}  t={t:6.2f} s  no props yet"
+        frame = compose(frames, results, list(c.props), scores, values, header)
+        frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]  # even size for the codec
         if writer is None:
             writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (frame.shape[1], frame.shape[0]))
             if not writer.isOpened():
                 raise RuntimeError(f"OpenCV cannot write {path} (mp4v)")
-        writer.write(frame)
+        elif (frame.shape[1], frame.shape[0]) != (w, h):
+            continue  # a camera missing from this instant: keep the video's size
+        h, w = frame.shape[:2]
+        writer.write(np.ascontiguousarray(frame))
         n += 1
     if writer is not None:
         writer.release()
