@@ -9,7 +9,10 @@ the same sequence passes (exit 0); the first difference is shown step by step (e
 
 With --perception, the recorded camera frames are played instead of the recorded
 propositions, and a fresh perception process (optionally with other thresholds: --t, --f)
-grounds them: the comparison then shows how the decisions would change.
+grounds them: the comparison of the controller's moves (TAKE decisions) then shows how the
+decisions would change. This is open loop: the recorded world does not react to a different
+decision (the recorded arm reports answer whatever command has their seq), so read the
+comparison up to the first difference.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -40,10 +43,11 @@ class Decision:
     state_to: int
     action: int
     kind: int
+    utime: int = field(default=0, compare=False)  # when it was decided (the replay's clock = log time)
 
     @staticmethod
     def of(a: Any) -> "Decision":
-        return Decision(a.props_seq, a.state_from, a.state_to, a.action, a.kind)
+        return Decision(a.props_seq, a.state_from, a.state_to, a.action, a.kind, a.utime)
 
     def show(self, c: Controller) -> str:
         names = dict(zip(c.action_ids, c.actions))
@@ -83,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
         raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
-    first_event, seen = _log_times(log)
+    first_event, seen, last_exec = _log_times(log)
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
     channels = "VF_ARM_STATUS|VF_CAM_.*" if args.perception else "VF_PROPS|VF_ARM_STATUS"
@@ -121,17 +125,27 @@ def run(args: argparse.Namespace) -> int:
                     lc.handle_timeout(50)
         finally:
             sup.stop_all()
-    # The run's executor was stopped before the logger: props logged after its last message
-    # (action or status) may never have reached it, so decisions on them are not compared.
-    same, report = compare(c, recorded, [d for d in got if d.props_seq in seen])
+    if args.perception:
+        # fresh perception publishes its own props (other seq numbers, maybe other values):
+        # compare what the controller did, the TAKE decisions, and count the halts
+        def takes(ds: list[Decision]) -> list[Decision]:
+            return [Decision(0, d.state_from, d.state_to, d.action, d.kind) for d in ds if d.kind == 0]
+        same, report = compare(c, takes(recorded), takes([d for d in got if d.utime <= last_exec]))
+        unc = (sum(d.kind == 1 for d in recorded), sum(d.kind == 1 for d in got))
+        report += f"\nreplay: uncertain halts recorded {unc[0]}, with fresh perception {unc[1]}"
+    else:
+        # The run's executor was stopped before the logger: props logged after its last message
+        # (action or status) may never have reached it, so decisions on them are not compared.
+        same, report = compare(c, recorded, [d for d in got if d.props_seq in seen])
     print(report)
     (out_dir / "compare.txt").write_text(report + "\n")
     return 0 if same else 1
 
 
-def _log_times(log: Path) -> tuple[int, set[int]]:
-    """The log's first timestamp, and the seq of every VF_PROPS message logged before the
-    recorded executor's last message (those it surely could have decided on)."""
+def _log_times(log: Path) -> tuple[int, set[int], int]:
+    """The log's first timestamp; the seq of every VF_PROPS message logged before the
+    recorded executor's last message (those it surely could have decided on); and the time
+    of that last message."""
     import lcm
     from vf import props_t
 
@@ -153,7 +167,7 @@ def _log_times(log: Path) -> tuple[int, set[int]]:
         ev_log.close()
     if first is None:
         raise VerifsaError(f"{log} is empty")
-    return first, {seq for t, seq in props if t <= last_exec}
+    return first, {seq for t, seq in props if t <= last_exec}, last_exec
 
 
 def main(argv: Sequence[str] | None = None) -> int:

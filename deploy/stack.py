@@ -39,7 +39,7 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     sim_cfg = task.extra.get("sim", {}) or {}
     scene = str(sim_cfg.get("scene", task.name))
     py = str(ROOT / ".venv" / "bin" / "python")
-    env = {"PYTHONPATH": f"{ROOT / 'gen' / 'lcmtypes' / 'python'}:{ROOT}"}
+    env = {"PYTHONPATH": str(ROOT)}  # the vf messages come from .venv's verifsa-lcmtypes.pth
     logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
     sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]

@@ -36,6 +36,10 @@ def _parser() -> argparse.ArgumentParser:
     _common(r)
     r.add_argument("--lcm-url", default=DEFAULT_URL, help="LCM provider URL (default: %(default)s)")
     r.add_argument("--calibration", type=Path, default=None, help="calibration file (default: the task's, for this backend)")
+    r.add_argument("--t", type=float, default=None,
+                   help="true threshold instead of the calibrated one (what-if replays: p_t no longer applies)")
+    r.add_argument("--f", type=float, default=None,
+                   help="false threshold instead of the calibrated one (what-if replays: p_f no longer applies)")
     r.add_argument("--draw", type=Path, default=None, metavar="DIR", help="write annotated frames (fig: arm-obs) into DIR")
     r.add_argument("--draw-every", type=int, default=10, help="draw every N-th published message (default %(default)s)")
     r.add_argument("--stale-ms", type=float, default=1000.0,
@@ -93,6 +97,15 @@ def _cmd_run(a: argparse.Namespace) -> int:
     task, scene = task_io.load(a.task)
     name = a.backend or task.perception.backend
     th = task_io.thresholds(task, name, a.calibration)
+    if a.t is not None or a.f is not None:
+        t = th.t if a.t is None else a.t
+        f = th.f if a.f is None else a.f
+        if not 0.0 <= f < t <= 1.0:
+            print(f"perception: error: thresholds need 0 <= f < t <= 1, got t={t} f={f}", file=sys.stderr)
+            return 2
+        print(f"perception: warning: thresholds t={t} f={f} given on the command line; the calibration's "
+              f"p_t and p_f (measured at t={th.t} f={th.f}) do not apply", file=sys.stderr)
+        th = task_io.Thresholds(t, f, "command line", None)
     backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     per = Perceiver(task.prop_names, backend, th.t, th.f, stale_s=a.stale_ms / 1000.0,
                     max_skew_us=int(a.max_skew_ms * 1000), max_age_us=int(a.max_age_ms * 1000))

@@ -58,6 +58,12 @@ def test_red_blocks_clears_every_red_block_never_a_yellow_and_replays(tmp_path: 
     r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks"],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
+    # the recorded frames through a fresh perception process, same calibrated thresholds: the
+    # controller makes the same moves
+    r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks",
+                        "--perception", "--out", str(tmp_path / "replay-perception")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
 
 
 def test_cross_road_crosses_only_on_green_and_reaches_the_other_side(tmp_path: Path) -> None:
