@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from .errors import CalibrationError
 from .evalprop import check_thresholds
-from .stats import clopper_pearson_lower
+from synth.stats import clopper_pearson_lower
 
 FORMAT = "verifsa.calibration/1"
 CONFIDENCE = 0.95

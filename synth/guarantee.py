@@ -11,12 +11,14 @@ calibration.json (perception/ writes it), format "verifsa.calibration/1":
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import VerifsaError
+from .stats import clopper_pearson_lower
+
+__all__ = ["clopper_pearson_lower", "theorem1", "theorem2", "load_calibration", "compute", "CalibrationError"]
 
 if TYPE_CHECKING:
     from .fsa import Controller
@@ -45,68 +47,7 @@ def theorem2(p_t: float, p_f: float, n_max: int) -> float:
     return theorem1(p_t, p_f) ** n_max
 
 
-# --- Clopper–Pearson -------------------------------------------------------------------------
-
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (modified Lentz)."""
-    tiny, eps = 1e-300, 1e-15
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 10_000):   # converges in O(sqrt(max(a, b))) terms
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c if abs(1.0 + aa / c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c if abs(1.0 + aa / c) > tiny else tiny
-        dl = d * c
-        h *= dl
-        if abs(dl - 1.0) < eps:
-            return h
-    raise ArithmeticError(f"incomplete beta did not converge for a={a}, b={b}, x={x}")
-
-
-def betainc(a: float, b: float, x: float) -> float:
-    """The regularized incomplete beta function I_x(a, b)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return math.exp(ln) * _betacf(a, b, x) / a
-    return 1.0 - math.exp(ln) * _betacf(b, a, 1.0 - x) / b
-
-
-def clopper_pearson_lower(k: int, n: int, confidence: float = 0.95) -> float:
-    """One-sided Clopper–Pearson lower bound: the p_L with P[X ≥ k | n, p_L] = 1 - confidence,
-    so that p ≥ p_L holds with the stated confidence. 0 when k = 0; α^(1/n) when k = n."""
-    if not (0 <= k <= n) or n == 0:
-        raise ValueError(f"need 0 <= k <= n and n > 0, got k={k}, n={n}")
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if k == 0:
-        return 0.0
-    alpha = 1.0 - confidence
-    if k == n:
-        return float(alpha ** (1.0 / n))
-    lo, hi = 0.0, k / n     # P[X >= k | p] = I_p(k, n - k + 1) increases with p
-    for _ in range(200):
-        mid = (lo + hi) / 2.0
-        if betainc(k, n - k + 1, mid) < alpha:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-13:
-            break
-    return lo
-
+# --- Clopper–Pearson: synth/stats.py (perception's calibration uses the same one) ----------
 
 # --- calibration files -----------------------------------------------------------------------
 

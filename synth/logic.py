@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import re
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator, Mapping, Sequence, Union
+from typing import Callable, Iterable, Iterator, Mapping, Sequence, TypeVar, Union
 
 from .errors import FormulaError
 
@@ -45,6 +45,7 @@ class Or:
 
 
 Formula = Union[Const, Var, Not, And, Or]
+T = TypeVar("T")
 
 TRUE = Const(True)
 FALSE = Const(False)
@@ -88,16 +89,21 @@ def tokenize(text: str) -> list[tuple[str, int]]:
     return out
 
 
-class _Parser:
-    def __init__(self, text: str, names: Sequence[str] | None) -> None:
+class Cursor:
+    """A cursor over (token, column) pairs, shared by the recursive-descent parsers of guards
+    (here) and of LTL (verify/ltl.py): errors name the column and quote the formula."""
+
+    what = "formula"
+
+    def __init__(self, text: str, toks: list[tuple[str, int]], names: Sequence[str] | None) -> None:
         self.text = text
-        self.toks = tokenize(text)
+        self.toks = toks
         self.i = 0
         self.names = set(names) if names is not None else None
 
     def fail(self, why: str) -> FormulaError:
         col = self.toks[self.i][1] if self.i < len(self.toks) else len(self.text)
-        return FormulaError(f"{why} at column {col + 1} of formula {self.text!r}")
+        return FormulaError(f"{why} at column {col + 1} of {self.what} {self.text!r}")
 
     def peek(self) -> str | None:
         return self.toks[self.i][0] if self.i < len(self.toks) else None
@@ -107,13 +113,22 @@ class _Parser:
         self.i += 1
         return tok
 
-    def parse(self) -> Formula:
+    def whole(self, top: "Callable[[], T]") -> "T":
+        """Parse all of the text with top, the grammar's start rule."""
         if not self.toks:
-            raise FormulaError(f"empty formula {self.text!r}")
-        f = self.disjunction()
+            raise FormulaError(f"empty {self.what} {self.text!r}")
+        f = top()
         if self.peek() is not None:
             raise self.fail(f"unexpected {self.peek()!r}")
         return f
+
+
+class _Parser(Cursor):
+    def __init__(self, text: str, names: Sequence[str] | None) -> None:
+        super().__init__(text, tokenize(text), names)
+
+    def parse(self) -> Formula:
+        return self.whole(self.disjunction)
 
     def disjunction(self) -> Formula:
         args = [self.conjunction()]

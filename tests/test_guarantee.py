@@ -66,10 +66,10 @@ def test_clopper_pearson_matches_the_binomial_tail(k: int, n: int, conf: float) 
     assert got <= k / n
 
 
-def test_clopper_pearson_agrees_with_perceptions_implementation() -> None:
-    stats = pytest.importorskip("perception.stats")
-    for k, n in ((983, 1000), (975, 1000), (10, 12), (1, 2), (4999, 5000)):
-        assert g.clopper_pearson_lower(k, n, 0.95) == pytest.approx(stats.clopper_pearson_lower(k, n, 0.95), abs=1e-7)
+def test_perception_writes_the_bounds_synth_reads() -> None:
+    """One implementation (synth/stats.py) serves the calibration writer and the guarantee."""
+    from perception import calibration
+    assert calibration.clopper_pearson_lower is g.clopper_pearson_lower
 
 
 def test_clopper_pearson_rejects_impossible_counts() -> None:

@@ -16,7 +16,7 @@ from perception.calibration import (FORMAT, ScoreTable, calibrate, choose_thresh
 from perception.errors import CalibrationError
 from perception.evalprop import Value, eval_prop, eval_scores
 from perception.plot import plot_calibration
-from perception.stats import betainc, clopper_pearson_lower, clopper_pearson_upper
+from synth.stats import betainc, clopper_pearson_lower, clopper_pearson_upper
 
 # A hand-computed example: 10 (score, truth) pairs.
 S = np.array([0.05, 0.10, 0.15, 0.30, 0.40, 0.50, 0.60, 0.80, 0.90, 0.95])

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence, Union
 
 from ..errors import FormulaError
+from ..logic import Cursor
 
 
 @dataclass(frozen=True)
@@ -65,32 +66,14 @@ def _tokens(text: str) -> list[tuple[str, int]]:
         pos = m.end()
 
 
-class _Parser:
+class _Parser(Cursor):
+    what = "LTL formula"
+
     def __init__(self, text: str, names: Sequence[str] | None) -> None:
-        self.text = text
-        self.toks = _tokens(text)
-        self.i = 0
-        self.names = None if names is None else set(names)
-
-    def fail(self, why: str) -> FormulaError:
-        col = self.toks[self.i][1] + 1 if self.i < len(self.toks) else len(self.text) + 1
-        return FormulaError(f"{why} at column {col} of LTL formula {self.text!r}")
-
-    def peek(self) -> str | None:
-        return self.toks[self.i][0] if self.i < len(self.toks) else None
-
-    def take(self) -> str:
-        tok = self.toks[self.i][0]
-        self.i += 1
-        return tok
+        super().__init__(text, _tokens(text), names)
 
     def parse(self) -> Ltl:
-        if not self.toks:
-            raise FormulaError(f"empty LTL formula {self.text!r}")
-        f = self.iff()
-        if self.peek() is not None:
-            raise self.fail(f"unexpected {self.peek()!r}")
-        return f
+        return self.whole(self.iff)
 
     def iff(self) -> Ltl:
         f = self.implies()

@@ -1,4 +1,5 @@
-"""Clopper–Pearson bounds for a binomial proportion, without scipy.
+"""Clopper–Pearson bounds for a binomial proportion, without scipy: the one implementation that
+perception's calibration (writing calibration.json) and the guarantee (reading it) share.
 
 The lower bound at confidence c for k successes in n trials is the c-quantile-complement of
 Beta(k, n - k + 1): the p_L with P[Bin(n, p_L) >= k] = 1 - c (one-sided). We report one-sided
