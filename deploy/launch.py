@@ -48,8 +48,9 @@ def _say(msg: str) -> None:
     print(f"run: {msg}", file=sys.stderr, flush=True)
 
 
-def monitor(lc: Any, live: Live, sup: Supervisor, end_text: str, duration: float, quiet: bool) -> Outcome:
-    """Handle LCM until the run ends; print a status line twice a second."""
+def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
+    """Subscribe `live` to the channels the status line reads; before any part starts, so that
+    the first action is seen too."""
     from vf import action_t, exec_status_t, props_t, sim_truth_t
 
     def on(channel: str, data: bytes) -> None:
@@ -79,7 +80,12 @@ def monitor(lc: Any, live: Live, sup: Supervisor, end_text: str, duration: float
         except (ValueError, IndexError) as e:  # a malformed message is the executor's business
             _say(f"monitor: could not decode a {channel} message: {e}")
 
-    subs = [lc.subscribe(ch, on) for ch in ("VF_EXEC_STATUS", "VF_PROPS", "VF_SIM_TRUTH", "VF_ACTION")]
+    return [lc.subscribe(ch, on) for ch in ("VF_EXEC_STATUS", "VF_PROPS", "VF_SIM_TRUTH", "VF_ACTION")]
+
+
+def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str, duration: float,
+            quiet: bool) -> Outcome:
+    """Handle LCM until the run ends; print a status line twice a second."""
     clauses = parse_end(end_text, live.controller.props)
     start = last_print = time.monotonic()
     tty = sys.stderr.isatty()
@@ -131,17 +137,21 @@ def run(task: Task, args: argparse.Namespace) -> int:
     t0 = time.time()
     with (ns if ns is not None else _nullctx()):
         sup = Supervisor(run_dir, ns)
+        live = Live(controller)
+        # LCM makes its receive socket lazily, at the first subscribe: the launcher's subscriber
+        # is made with this thread inside the namespace, so the socket is made there (and stays).
+        with (ns.entered() if ns is not None else _nullctx()):
+            lc = lcm.LCM(url)
+            subs = subscribe(lc, live, args.quiet)
+        if not args.quiet:
+            _say(f"props (in this order on the status line): {' '.join(controller.props)}")
         try:
             for p in parts:
                 sup.start(p)
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
                 time.sleep(0.2 if p.name != "logger" else 0.3)
-            live = Live(controller)
-            # LCM makes its receive socket lazily, at the first subscribe: the whole monitor
-            # runs with this thread inside the namespace so that every socket is made there.
             with (ns.entered() if ns is not None else _nullctx()):
-                lc = lcm.LCM(url)
-                out = monitor(lc, live, sup, end_text, float(args.duration), args.quiet)
+                out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet)
         finally:
             sup.stop_all()
     elapsed = time.time() - t0

@@ -101,7 +101,10 @@ class Live:
             s = self.status
             name = c.states[s.state].name if 0 <= s.state < len(c.states) else f"?{s.state}"
             parts.append(f"{name} {MODES.get(s.mode, s.mode)}")
-            parts.append(f"N={s.n_certain} bound={s.bound:.3f} unc={s.unc_steps} rej={s.rejected}")
+            # rej_old (props captured before the last action finished) is the protocol working;
+            # the rest of `rejected` is bad input, which the operator should notice.
+            parts.append(f"N={s.n_certain} bound={s.bound:.3f} unc={s.unc_steps} "
+                         f"bad={s.rejected - s.rej_old} old={s.rej_old}")
         else:
             parts.append("executor: no status yet")
         if self.props is not None:
@@ -109,7 +112,9 @@ class Live:
             parts.append(f"props={vals}")
         if self.truth is not None:
             t = self.truth
-            parts.append(f"red table/bin {t.red_on_table}/{t.red_in_bin} yellow bin {t.yellow_in_bin}")
+            parts.append("truth=" + "".join("FT"[v] if v in (0, 1) else "?" for v in t.value[: t.nprops]))
+            if t.red_on_table + t.red_in_bin + t.yellow_on_table + t.yellow_in_bin > 0:  # a scene with blocks
+                parts.append(f"red table/bin {t.red_on_table}/{t.red_in_bin} yellow bin {t.yellow_in_bin}")
         if self.last_action:
             parts.append(f"last={self.last_action}")
         return " | ".join(parts)

@@ -7,6 +7,12 @@ recorded VF_ACTION. Its clock is shifted by the log's age (--clock-offset-us), s
 capture times look as old to it as they did live. The decisions are compared one by one:
 the same sequence passes (exit 0); the first difference is shown step by step (exit 1).
 
+What is played is what the recorded executor received, no more: a copy of the log's inputs
+(`logs/<run>/replay/inputs.lcmlog`) without the propositions published before the recorded
+executor was listening (it decides on every proposition message it accepts while not waiting
+for an action, so those before its first decision never reached it) and without those
+logged after its last message (it was stopped before the logger).
+
 With --perception, the recorded camera frames are played instead of the recorded
 propositions, and a fresh perception process (optionally with other thresholds: --t, --f)
 grounds them: the comparison of the controller's moves (TAKE decisions) then shows how the
@@ -87,10 +93,10 @@ def run(args: argparse.Namespace) -> int:
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
         raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
-    first_event, seen, last_exec = _log_times(log)
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
-    channels = "VF_ARM_STATUS|VF_CAM_.*" if args.perception else "VF_PROPS|VF_ARM_STATUS"
+    inputs = out_dir / "inputs.lcmlog"
+    first_event, last_exec = _write_inputs(log, inputs, recorded[0].props_seq, args.perception)
     got: list[Decision] = []
 
     with Netns("replay") as ns:
@@ -112,8 +118,7 @@ def run(args: argparse.Namespace) -> int:
             offset = first_event - int(start * 1e6)
             sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
             time.sleep(max(0.0, start - time.time()))
-            player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, "-e",
-                                                  f"^({channels})$", str(log)]))
+            player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, str(inputs)]))
             with ns.entered():
                 while player.proc is not None and player.proc.poll() is None:
                     lc.handle_timeout(50)
@@ -134,40 +139,50 @@ def run(args: argparse.Namespace) -> int:
         unc = (sum(d.kind == 1 for d in recorded), sum(d.kind == 1 for d in got))
         report += f"\nreplay: uncertain halts recorded {unc[0]}, with fresh perception {unc[1]}"
     else:
-        # The run's executor was stopped before the logger: props logged after its last message
-        # (action or status) may never have reached it, so decisions on them are not compared.
-        same, report = compare(c, recorded, [d for d in got if d.props_seq in seen])
+        same, report = compare(c, recorded, got)
     print(report)
     (out_dir / "compare.txt").write_text(report + "\n")
     return 0 if same else 1
 
 
-def _log_times(log: Path) -> tuple[int, set[int], int]:
-    """The log's first timestamp; the seq of every VF_PROPS message logged before the
-    recorded executor's last message (those it surely could have decided on); and the time
-    of that last message."""
+def _write_inputs(log: Path, dest: Path, first_seq: int, perception: bool) -> tuple[int, int]:
+    """Copy into dest the executor's inputs that the recorded executor received: VF_ARM_STATUS,
+    and VF_PROPS from seq first_seq (its first decision's) up to its last message; with
+    perception, the camera frames instead of the props. Returns (the copy's first timestamp,
+    the time of the recorded executor's last message)."""
     import lcm
     from vf import props_t
 
-    first: int | None = None
     last_exec = 0
-    props: list[tuple[int, int]] = []
-    ev_log = lcm.EventLog(str(log), "r")
+    src = lcm.EventLog(str(log), "r")
     try:
-        for ev in ev_log:
-            first = int(ev.timestamp) if first is None else first
+        for ev in src:
             if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
                 last_exec = int(ev.timestamp)
-            elif ev.channel == "VF_PROPS":
-                try:
-                    props.append((int(ev.timestamp), props_t.decode(ev.data).seq))
-                except ValueError:
-                    pass
     finally:
-        ev_log.close()
+        src.close()
+    first: int | None = None
+    src, out = lcm.EventLog(str(log), "r"), lcm.EventLog(str(dest), "w", overwrite=True)
+    try:
+        for ev in src:
+            ch, t = ev.channel, int(ev.timestamp)
+            if ch == "VF_PROPS" and not perception:
+                try:
+                    seq = props_t.decode(ev.data).seq
+                except ValueError:
+                    seq = first_seq  # undecodable: played, for the executor to reject as it did live
+                keep = first_seq <= seq and t <= last_exec
+            else:
+                keep = ch == "VF_ARM_STATUS" or (perception and ch.startswith("VF_CAM_"))
+            if keep:
+                out.write_event(t, ch, ev.data)
+                first = t if first is None else first
+    finally:
+        src.close()
+        out.close()
     if first is None:
-        raise VerifsaError(f"{log} is empty")
-    return first, {seq for t, seq in props if t <= last_exec}, last_exec
+        raise VerifsaError(f"{log} holds none of the executor's inputs to play")
+    return first, last_exec
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -62,3 +62,63 @@ def test_end_conditions_parse() -> None:
     cs = parse_end("red_on_table == 0 and mode != WAIT_ACTION and block_red == 1", ["block_red"])
     assert [(c.name, c.op, c.value) for c in cs] == [("red_on_table", "==", 0), ("mode", "!=", 1),
                                                      ("block_red", "==", 1)]
+
+
+def test_replay_plays_only_what_the_recorded_executor_received(tmp_path: Path) -> None:
+    # Live, perception published props #1 just before the executor subscribed: its first decision
+    # is on #2, and props logged after its last message never reached it. The replayed inputs
+    # must start at #2, stop at the executor's last message, and keep every arm status.
+    import lcm
+    from vf import arm_status_t, exec_status_t, props_t
+
+    from deploy.replay import _write_inputs
+
+    def props(seq: int) -> bytes:
+        m = props_t()
+        m.seq, m.nprops = seq, 0
+        return m.encode()
+
+    log = tmp_path / "run.lcmlog"
+    w = lcm.EventLog(str(log), "w")
+    events = [(1000, "VF_PROPS", props(1)), (1100, "VF_EXEC_STATUS", exec_status_t().encode()),
+              (1200, "VF_PROPS", props(2)), (1300, "VF_ARM_STATUS", arm_status_t().encode()),
+              (1400, "VF_CAM_WRIST", b"frame"), (1500, "VF_PROPS", b"\x01junk"),
+              (1600, "VF_EXEC_STATUS", exec_status_t().encode()), (1700, "VF_PROPS", props(3)),
+              (1800, "VF_ARM_STATUS", arm_status_t().encode())]
+    for t, ch, data in events:
+        w.write_event(t, ch, data)
+    w.close()
+
+    def played(perception: bool) -> tuple[tuple[int, int], list[tuple[int, str]]]:
+        dest = tmp_path / f"inputs-{perception}.lcmlog"
+        times = _write_inputs(log, dest, 2, perception)
+        r = lcm.EventLog(str(dest), "r")
+        out = [(int(ev.timestamp), ev.channel) for ev in r]
+        r.close()
+        return times, out
+
+    assert played(False) == ((1200, 1600), [(1200, "VF_PROPS"), (1300, "VF_ARM_STATUS"), (1500, "VF_PROPS"),
+                                            (1800, "VF_ARM_STATUS")])
+    assert played(True) == ((1300, 1600), [(1300, "VF_ARM_STATUS"), (1400, "VF_CAM_WRIST"),
+                                           (1800, "VF_ARM_STATUS")])
+
+
+def test_status_line_separates_bad_input_from_old_frames() -> None:
+    from vf import exec_status_t, props_t, sim_truth_t
+
+    from deploy.monitor import Live
+    from synth.pipeline import synthesize
+    from synth.task import load_task
+
+    live = Live(synthesize(load_task(ROOT / "tasks/red_blocks")))
+    s = exec_status_t()
+    s.rejected, s.rej_old, s.rej_value, s.n_certain, s.bound = 7, 5, 2, 3, 0.99
+    live.status = s
+    p = props_t()
+    p.nprops, p.value = 4, [1, 2, 0, 0] + [0] * (len(p.value) - 4)
+    live.props = p
+    t = sim_truth_t()
+    t.nprops, t.value, t.red_on_table, t.red_in_bin = 4, [1, 1, 0, 0] + [0] * (len(t.value) - 4), 2, 1
+    live.truth = t
+    line = live.line()
+    assert "bad=2 old=5" in line and "props=TUFF" in line and "truth=TTFF" in line and "red table/bin 2/1" in line
