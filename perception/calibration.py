@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from .errors import CalibrationError
 from .evalprop import check_thresholds
-from synth.stats import clopper_pearson_lower
+from synth.stats import Counts, clopper_pearson_lower
 
 FORMAT = "verifsa.calibration/1"
 CONFIDENCE = 0.95
@@ -58,36 +58,6 @@ class ScoreTable:
             s, y = self.scores[:, j], self.truth[:, j]
         keep = y >= 0
         return s[keep], y[keep] == 1
-
-
-@dataclass(frozen=True)
-class Counts:
-    n_pred_true: int
-    n_correct_true: int
-    n_pred_false: int
-    n_correct_false: int
-    n_uncertain: int
-    n_samples: int
-
-    @property
-    def p_t(self) -> float:
-        """correct / predicted-true; 0 when nothing is predicted true (no evidence, no credit)."""
-        return self.n_correct_true / self.n_pred_true if self.n_pred_true else 0.0
-
-    @property
-    def p_f(self) -> float:
-        return self.n_correct_false / self.n_pred_false if self.n_pred_false else 0.0
-
-    def lower(self, confidence: float) -> tuple[float, float]:
-        return (clopper_pearson_lower(self.n_correct_true, self.n_pred_true, confidence),
-                clopper_pearson_lower(self.n_correct_false, self.n_pred_false, confidence))
-
-    def fields(self, confidence: float) -> dict[str, Any]:
-        lt, lf = self.lower(confidence)
-        return {"p_t": self.p_t, "p_f": self.p_f, "n_pred_true": self.n_pred_true,
-                "n_correct_true": self.n_correct_true, "n_pred_false": self.n_pred_false,
-                "n_correct_false": self.n_correct_false, "n_uncertain": self.n_uncertain,
-                "n_samples": self.n_samples, "p_t_lower": lt, "p_f_lower": lf}
 
 
 def count(scores: npt.NDArray[np.float64], truth: npt.NDArray[np.bool_], t: float, f: float) -> Counts:

@@ -72,15 +72,9 @@ def _out_dir(args: argparse.Namespace, task: Task) -> Path:
     return Path(args.out) if args.out else Path("gen") / task.root.resolve().name
 
 
-def _calibration(task: Task) -> tuple[Path | None, dict[str, Any] | None]:
+def _calibration(task: Task) -> Path | None:
     p = task.perception.calibration
-    if p is None or not p.is_file():
-        return None, None
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as e:
-        raise VerifsaError(f"{p}: not valid JSON: {e}") from None
-    return p, data
+    return p if p is not None and p.is_file() else None
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
@@ -90,7 +84,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
     syn = _synth(args, task)
     md = _write_controller(syn, out)
     from .verify import verify_task
-    cal_path, cal = _calibration(task)
+    cal_path = _calibration(task)
     _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
     v = verify_task(task, syn.controller, calibration=cal_path)
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
@@ -98,12 +92,12 @@ def cmd_gen(args: argparse.Namespace) -> int:
     print(v.text())
     from .codegen import write_table
     if v.ok:
-        files = write_table(task, syn.controller, out, verified=True, calibration=cal)
+        files = write_table(task, syn.controller, out, verified=True)
         _say(f"{task.name}: every spec holds; wrote {', '.join(str(f) for f in files)}")
         _say(f"{task.name}: report in {out / 'report.md'}, diagram in {out / 'controller.svg'}")
         return 0
     if args.allow_unverified:
-        files = write_table(task, syn.controller, out, verified=False, calibration=cal)
+        files = write_table(task, syn.controller, out, verified=False)
         _say(f"{task.name}: SPECS FAIL; wrote an UNVERIFIED table as asked ({', '.join(str(f) for f in files)}); "
              "the executor refuses it unless started with --allow-unverified")
         return 1
@@ -146,7 +140,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     else:
         c = _synth(args, task).controller
     from .verify import verify_task
-    cal_path, _ = _calibration(task)
+    cal_path = _calibration(task)
     v = verify_task(task, c, calibration=cal_path)
     print(v.text())
     if args.json:

@@ -21,12 +21,11 @@ executor refuses it unless started with --allow-unverified.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 from . import __version__, logic
 from .errors import VerifsaError
@@ -36,7 +35,6 @@ from .task import NOOP, Task
 
 GENERATOR_VERSION = "1"          # bump whenever the generated text changes for the same inputs
 TABLE_FORMAT = 1                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
-CALIBRATION_FORMAT = "verifsa.calibration/1"
 
 # = the VF_MAX_* limits of runtime/vf_core.h (a test checks them). The generator refuses a
 # controller beyond them rather than emit a table the executor would reject.
@@ -57,53 +55,36 @@ class CodegenError(VerifsaError):
 
 @dataclass(frozen=True)
 class Calibration:
+    """What the table records of the calibration: the thresholds and the measured accuracies."""
+
     t: float
     f: float
     p_t: float
     p_f: float
+
+    def __post_init__(self) -> None:
+        for k in ("t", "f", "p_t", "p_f"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 <= v <= 1.0:
+                raise CodegenError(f"calibration: {k} must be a number in [0, 1], got {v!r}")
 
     @property
     def p_min(self) -> float:
         return min(self.p_t, self.p_f)
 
 
-def parse_calibration(d: Any, where: str = "calibration") -> Calibration:
-    """Validate a calibration mapping ({"format": "verifsa.calibration/1", "t", "f", "p_t", "p_f", ...})."""
-    if not isinstance(d, dict):
-        raise CodegenError(f"{where}: calibration must be a JSON object, got {type(d).__name__}")
-    if d.get("format") != CALIBRATION_FORMAT:
-        raise CodegenError(f"{where}: format must be {CALIBRATION_FORMAT!r}, got {d.get('format')!r}")
-    vals: dict[str, float] = {}
-    for key in ("t", "f", "p_t", "p_f"):
-        v = d.get(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) \
-                or not 0.0 <= float(v) <= 1.0:
-            raise CodegenError(f"{where}: {key!r} must be a number in [0, 1], got {v!r}")
-        vals[key] = float(v)
-    return Calibration(vals["t"], vals["f"], vals["p_t"], vals["p_f"])
-
-
-def load_calibration(path: Path) -> Calibration:
-    """Read and validate a calibration.json file."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CodegenError(f"{path}: cannot read calibration: {exc}") from None
-    return parse_calibration(data, str(path))
-
-
-def task_calibration(task: Task, calibration: Mapping[str, Any] | None) -> Calibration | None:
-    """The calibration to bake in: the given mapping, else the task's calibration file when it
-    exists, else None (uncalibrated: the executor reports p_min 0 unless given --p-min)."""
-    if calibration is not None:
-        cal = parse_calibration(dict(calibration), f"calibration for {task.name!r}")
-    elif task.perception.calibration is not None and task.perception.calibration.is_file():
-        cal = load_calibration(task.perception.calibration)
-    else:
+def task_calibration(task: Task) -> Calibration | None:
+    """The task's calibration.json, read and checked by synth.guarantee (the one reader of that
+    format), as the table records it; None when the task has none (uncalibrated: the executor
+    reports p_min 0 unless given --p-min). p_t and p_f hold for the calibration's own
+    thresholds, which perception runs with when they differ from task.yaml's
+    (perception/task_io.py); the table records them as measured."""
+    path = task.perception.calibration
+    if path is None or not path.is_file():
         return None
-    # p_t, p_f hold for the calibration's own thresholds, which perception runs with when they
-    # differ from task.yaml's (perception/task_io.py); the table records them as measured.
-    return cal
+    from .guarantee import load_calibration
+    cal = load_calibration(path)
+    return Calibration(cal.t, cal.f, cal.p_t, cal.p_f)
 
 
 # --- C text ----------------------------------------------------------------------------------
@@ -341,15 +322,15 @@ def check_against_task(task: Task, controller: Controller) -> dict[str, int]:
 
 
 def write_table(task: Task, controller: Controller, outdir: Path, *, verified: bool,
-                calibration: dict[str, Any] | None = None) -> list[Path]:
+                calibration: Calibration | None = None) -> list[Path]:
     """Write vf_table.h and vf_table.c for controller into outdir (gen/<task>/); returns their
     paths. verified=False marks the table unverified (only on the user's explicit request).
-    calibration: a calibration mapping; None reads the task's calibration.json when present.
+    calibration: what to record; None reads the task's calibration.json when present.
     Files whose text is unchanged are left alone (same bytes, same mtime)."""
     if controller.task != task.name:
         raise CodegenError(f"controller is for task {controller.task!r}, not {task.name!r}")
     timeouts = check_against_task(task, controller)
-    cal = task_calibration(task, calibration)
+    cal = calibration if calibration is not None else task_calibration(task)
     files = render(controller, timeouts=timeouts, verified=verified, calibration=cal)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import VerifsaError
-from .stats import clopper_pearson_lower
+from .stats import Counts, clopper_pearson_lower
 
 __all__ = ["clopper_pearson_lower", "theorem1", "theorem2", "load_calibration", "compute", "CalibrationError"]
 
@@ -50,24 +50,6 @@ def theorem2(p_t: float, p_f: float, n_max: int) -> float:
 # --- Clopper–Pearson: synth/stats.py (perception's calibration uses the same one) ----------
 
 # --- calibration files -----------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Counts:
-    p_t: float
-    p_f: float
-    n_pred_true: int
-    n_correct_true: int
-    n_pred_false: int
-    n_correct_false: int
-    n_uncertain: int
-    n_samples: int
-
-    def lower(self, confidence: float) -> tuple[float, float]:
-        """Clopper–Pearson lower bounds on p_t and p_f from the counts."""
-        lt = clopper_pearson_lower(self.n_correct_true, self.n_pred_true, confidence) if self.n_pred_true else 0.0
-        lf = clopper_pearson_lower(self.n_correct_false, self.n_pred_false, confidence) if self.n_pred_false else 0.0
-        return lt, lf
-
 
 @dataclass(frozen=True)
 class Calibration:
@@ -111,11 +93,14 @@ def _counts(path: Path, text: str, d: Any, where: str) -> Counts:
         v = d.get(k)
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             raise _fail(path, text, k, f"{where}: {k} must be a count (integer >= 0), got {v!r}")
-    c = Counts(float(d["p_t"]), float(d["p_f"]), *(int(d[k]) for k in _INTS))
+    c = Counts(*(int(d[k]) for k in _INTS))
     if c.n_correct_true > c.n_pred_true or c.n_correct_false > c.n_pred_false:
         raise _fail(path, text, "n_correct_true", f"{where}: more correct than predicted ({c})")
     if c.n_pred_true + c.n_pred_false + c.n_uncertain > c.n_samples:
         raise _fail(path, text, "n_samples", f"{where}: predictions exceed n_samples ({c})")
+    for k, counted in (("p_t", c.p_t), ("p_f", c.p_f)):
+        if abs(float(d[k]) - counted) > 1e-9:  # the rate must be the counts' (what the bounds are of)
+            raise _fail(path, text, k, f"{where}: {k} = {d[k]!r} disagrees with its counts, which give {counted!r}")
     return c
 
 

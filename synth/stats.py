@@ -1,5 +1,6 @@
-"""Clopper–Pearson bounds for a binomial proportion, without scipy: the one implementation that
-perception's calibration (writing calibration.json) and the guarantee (reading it) share.
+"""Algorithm 1's outcome counts and Clopper–Pearson bounds for a binomial proportion, without
+scipy: the one implementation that perception's calibration (writing calibration.json) and the
+guarantee (reading it) share.
 
 The lower bound at confidence c for k successes in n trials is the c-quantile-complement of
 Beta(k, n - k + 1): the p_L with P[Bin(n, p_L) >= k] = 1 - c (one-sided). We report one-sided
@@ -11,6 +12,8 @@ by bisection, which is monotone and cannot fail to converge.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 _EPS = 1e-15
 _TINY = 1e-300
@@ -92,3 +95,38 @@ def clopper_pearson_upper(k: int, n: int, confidence: float = 0.95) -> float:
     if k == n:
         return 1.0
     return 1.0 - clopper_pearson_lower(n - k, n, confidence)
+
+
+@dataclass(frozen=True)
+class Counts:
+    """What Algorithm 1 did on labelled frames at thresholds (t, f): how many evaluations it
+    made true and how many of those were right, the same for false, how many it left uncertain."""
+
+    n_pred_true: int
+    n_correct_true: int
+    n_pred_false: int
+    n_correct_false: int
+    n_uncertain: int
+    n_samples: int
+
+    @property
+    def p_t(self) -> float:
+        """correct / predicted-true; 0 when nothing is predicted true (no evidence, no credit)."""
+        return self.n_correct_true / self.n_pred_true if self.n_pred_true else 0.0
+
+    @property
+    def p_f(self) -> float:
+        return self.n_correct_false / self.n_pred_false if self.n_pred_false else 0.0
+
+    def lower(self, confidence: float) -> tuple[float, float]:
+        """One-sided Clopper–Pearson lower bounds on p_t and p_f (0 without evidence)."""
+        return (clopper_pearson_lower(self.n_correct_true, self.n_pred_true, confidence),
+                clopper_pearson_lower(self.n_correct_false, self.n_pred_false, confidence))
+
+    def fields(self, confidence: float) -> dict[str, Any]:
+        """The counts as calibration.json writes them, with p_t, p_f and their lower bounds."""
+        lt, lf = self.lower(confidence)
+        return {"p_t": self.p_t, "p_f": self.p_f, "n_pred_true": self.n_pred_true,
+                "n_correct_true": self.n_correct_true, "n_pred_false": self.n_pred_false,
+                "n_correct_false": self.n_correct_false, "n_uncertain": self.n_uncertain,
+                "n_samples": self.n_samples, "p_t_lower": lt, "p_f_lower": lf}

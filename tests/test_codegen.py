@@ -18,6 +18,7 @@ import pytest
 
 from synth import codegen
 from synth.codegen import CodegenError, write_table
+from synth.guarantee import CalibrationError
 from synth.fsa import Controller, Edge
 from synth.schema import schema_hash
 from synth.task import load_task
@@ -134,8 +135,7 @@ def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:
 
 def test_calibration_is_baked_in(tmp_path: Path) -> None:
     task, c = task_case("red_blocks")
-    cal = {"format": "verifsa.calibration/1", "t": task.perception.t, "f": task.perception.f, "p_t": 0.98,
-           "p_f": 0.975, "n": 400}
+    cal = codegen.Calibration(task.perception.t, task.perception.f, 0.98, 0.975)
     write_table(task, c, tmp_path, verified=True, calibration=cal)
     src = (tmp_path / "vf_table.c").read_text()
     assert ".has_calibration = 1," in src and ".p_t = 0.98," in src and ".p_f = 0.975," in src
@@ -148,35 +148,54 @@ def test_calibration_is_baked_in(tmp_path: Path) -> None:
 def test_calibration_at_other_thresholds_is_recorded_as_measured(tmp_path: Path) -> None:
     # perception runs with the calibration's thresholds (perception/task_io.py): the table keeps them
     task, c = task_case("red_blocks")
-    cal = {"format": "verifsa.calibration/1", "t": 0.6, "f": 0.1, "p_t": 0.99, "p_f": 0.98}
-    write_table(task, c, tmp_path, verified=True, calibration=cal)
+    write_table(task, c, tmp_path, verified=True, calibration=codegen.Calibration(0.6, 0.1, 0.99, 0.98))
     src = (tmp_path / "vf_table.c").read_text()
     assert ".t = 0.6," in src and ".f = 0.1," in src and ".p_f = 0.98," in src
+
+
+def _calibration_file(task_dir: Path, **over: object) -> None:
+    """A calibration.json for the task as perception writes it (counts 97/100 and 97/100), with
+    fields replaced by `over`."""
+    d: dict[str, object] = {"format": "verifsa.calibration/1", "backend": "color", "t": 0.81, "f": 0.48,
+                            "p_t": 0.97, "p_f": 0.97, "n_pred_true": 100, "n_correct_true": 97,
+                            "n_pred_false": 100, "n_correct_false": 97, "n_uncertain": 0, "n_samples": 200,
+                            "confidence": 0.95, "p_t_lower": 0.9, "p_f_lower": 0.9}
+    d.update(over)
+    (task_dir / "calibration.json").write_text(json.dumps(d, indent=1))
 
 
 def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
     task, c = task_case("red_blocks")
     root = tmp_path / "pkg"
     shutil.copytree(task.root, root)
-    (root / "calibration.json").write_text(json.dumps({"format": "verifsa.calibration/1", "t": task.perception.t,
-                                                       "f": task.perception.f, "p_t": 0.99, "p_f": 0.97}))
-    t2 = load_task(root)
-    write_table(t2, c, tmp_path / "out", verified=True)
-    assert ".p_f = 0.97," in (tmp_path / "out" / "vf_table.c").read_text()
+    _calibration_file(root, n_correct_false=96, p_f=0.96)
+    write_table(load_task(root), c, tmp_path / "out", verified=True)
+    src = (tmp_path / "out" / "vf_table.c").read_text()
+    assert ".p_t = 0.97," in src and ".p_f = 0.96," in src
 
 
-@pytest.mark.parametrize("cal, why", [
-    ({"format": "other/1", "t": 0.45, "f": 0.2, "p_t": 0.9, "p_f": 0.9}, "'other/1'"),
-    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": float("nan"), "p_f": 0.9}, "nan"),
-    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_t": 1.5, "p_f": 0.9}, "1.5"),
-    ({"format": "verifsa.calibration/1", "t": 0.45, "f": 0.2, "p_f": 0.9}, "'p_t'"),
-    ({"format": "verifsa.calibration/1", "t": 0.5, "f": 0.2, "p_t": 0.9, "p_f": True}, "True"),
+@pytest.mark.parametrize("over, why", [
+    ({"format": "other/1"}, "'other/1'"),
+    ({"p_t": float("nan")}, "nan"),
+    ({"p_t": 1.5}, "1.5"),
+    ({"p_t": 0.99}, "p_t = 0.99 disagrees with its counts, which give 0.97"),
+    ({"n_correct_true": True}, "True"),
 ])
-def test_bad_calibration_is_refused_with_a_quote(tmp_path: Path, cal: dict[str, object], why: str) -> None:
+def test_a_bad_calibration_file_stops_the_table(tmp_path: Path, over: dict[str, object], why: str) -> None:
+    # one reader for calibration.json (synth.guarantee): what the guarantee refuses, no table records
     task, c = task_case("red_blocks")
-    with pytest.raises(CodegenError, match=re.escape(why)):
-        write_table(task, c, tmp_path, verified=True, calibration=cal)
-    assert not (tmp_path / "vf_table.c").exists()
+    root = tmp_path / "pkg"
+    shutil.copytree(task.root, root)
+    _calibration_file(root, **over)
+    with pytest.raises(CalibrationError, match=re.escape(why)):
+        write_table(load_task(root), c, tmp_path / "out", verified=True)
+    assert not (tmp_path / "out" / "vf_table.c").exists()
+
+
+@pytest.mark.parametrize("bad", [float("nan"), 1.5, -0.1, True])
+def test_calibration_values_must_be_rates(bad: float) -> None:
+    with pytest.raises(CodegenError, match=re.escape(repr(bad))):
+        codegen.Calibration(0.5, 0.2, bad, 0.9)
 
 
 def test_controller_must_fit_the_task(tmp_path: Path) -> None:

@@ -23,6 +23,7 @@ from typing import Any, Callable
 import pytest
 
 from netns import URL, Netns, require_root
+from synth.codegen import Calibration
 from synth.schema import schema_hash_signed
 from test_runtime_support import build_exec, task_case, write
 
@@ -105,8 +106,7 @@ def take(q: "queue.Queue[Any]", timeout: float = 3.0) -> Any:
 def red_exe(tmp_path_factory: pytest.TempPathFactory) -> Path:
     task, c = task_case("red_blocks")
     d = write(c, tmp_path_factory.mktemp("red"), task=task,
-              calibration=__import__("synth.codegen", fromlist=["Calibration"]).Calibration(
-                  task.perception.t, task.perception.f, 0.98, 0.975))
+              calibration=Calibration(task.perception.t, task.perception.f, 0.98, 0.975))
     return build_exec(d, count=True)
 
 

@@ -139,9 +139,7 @@ def write(controller: Controller, outdir: Path, *, verified: bool = True, timeou
     """Generate the table for controller into outdir (through write_table when task is given)."""
     outdir.mkdir(parents=True, exist_ok=True)
     if task is not None:
-        cal = None if calibration is None else {"format": codegen.CALIBRATION_FORMAT, "t": calibration.t,
-                                                 "f": calibration.f, "p_t": calibration.p_t, "p_f": calibration.p_f}
-        codegen.write_table(task, controller, outdir, verified=verified, calibration=cal)
+        codegen.write_table(task, controller, outdir, verified=verified, calibration=calibration)
         return outdir
     files = codegen.render(controller, timeouts=timeouts or {}, verified=verified, calibration=calibration)
     for name, text in files.items():
