@@ -10,6 +10,7 @@ stop cleanly (exit 0) on SIGTERM. Nothing is sent on the host's interfaces.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import queue
 import re
@@ -18,7 +19,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import pytest
 
@@ -110,106 +111,119 @@ def red_exe(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return build_exec(d, count=True)
 
 
-def run_exec(ns: Netns, exe: Path, *args: str) -> Any:
+@dataclass
+class ExecRun:
+    """A running vf-exec and its Peer; after the `with`, its exit status and stderr."""
+
+    peer: Peer
+    rc: int = -1
+    err: str = ""
+
+
+@contextlib.contextmanager
+def executor(exe: Path, *args: str, answer: Callable[[Any], list[int]] | None = None, sig: int = signal.SIGTERM,
+             stale_ms: str | None = "2000", env: dict[str, str] | None = None) -> Iterator[ExecRun]:
+    """vf-exec in a network namespace of its own with a Peer beside it; on leaving, the executor
+    is stopped with `sig` (its exit status and stderr land in run.rc and run.err) and the Peer."""
     import subprocess
-    return ns.popen([str(exe), "--lcm-url", URL, "--stale-ms", "2000", *args], stdout=subprocess.PIPE,
-                    stderr=subprocess.PIPE, text=True)
-
-
-def stop_exec(ns: Netns, p: Any, sig: int = signal.SIGTERM) -> tuple[int, str]:
-    p.send_signal(sig)
-    out, err = p.communicate(timeout=10)
-    return p.returncode, err
+    with Netns("rt") as ns:
+        with ns.entered():
+            peer = Peer(lcm.LCM(URL), answer=answer)
+            peer.start()
+        cmd = [str(exe), "--lcm-url", URL, *(["--stale-ms", stale_ms] if stale_ms else []), *args]
+        p = ns.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        run = ExecRun(peer)
+        try:
+            yield run
+        finally:
+            p.send_signal(sig)
+            _, run.err = p.communicate(timeout=10)
+            run.rc = p.returncode
+            with ns.entered():
+                peer.stop.set()
+                peer.thread.join(2)
 
 
 def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
     require_root()
     task, c = task_case("red_blocks")
     P = c.props
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL))
-            peer.start()
-        p = run_exec(ns, red_exe, "-v")
-        try:
-            st = peer.last_status(5.0)
-            assert st.mode == exec_status_t.STALE and st.state == 0 and st.verified == 1
-            assert st.p_min == pytest.approx(0.975)
+    with executor(red_exe, "-v") as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.mode == exec_status_t.STALE and st.state == 0 and st.verified == 1
+        assert st.p_min == pytest.approx(0.975)
 
-            # one full cycle of the paper's arm controller: target, classify, place, back to q1
-            seq = 0
-            expect = [([1, 0, 0, 0], 0, 1, 1), ([1, 1, 0, 0], 1, 2, 2), ([1, 1, 1, 0], 2, 3, 3), ([1, 0, 0, 0], 3, 0, 0)]
-            for values, q, q2, act in expect:
-                seq += 1
-                peer.props(seq, values, props=P)
-                a = take(peer.actions)
-                assert (a.props_seq, a.state_from, a.state_to, a.action, a.kind) == (seq, q, q2, act, action_t.TAKE)
-                if act:
-                    cmd = take(peer.cmds)
-                    assert (cmd.action, cmd.name) == (act, c.actions[act])
-                    assert cmd.timeout_ms == task.action(c.actions[act]).timeout_ms
-                    peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
-                    time.sleep(0.01)  # the next props are captured after DONE
-            # uncertain: UNC, stays
+        # one full cycle of the paper's arm controller: target, classify, place, back to q1
+        seq = 0
+        expect = [([1, 0, 0, 0], 0, 1, 1), ([1, 1, 0, 0], 1, 2, 2), ([1, 1, 1, 0], 2, 3, 3), ([1, 0, 0, 0], 3, 0, 0)]
+        for values, q, q2, act in expect:
             seq += 1
-            peer.props(seq, [2, 0, 0, 0], props=P)
+            peer.props(seq, values, props=P)
             a = take(peer.actions)
-            assert (a.state_from, a.state_to, a.action, a.kind) == (0, 0, 0, action_t.UNC)
+            assert (a.props_seq, a.state_from, a.state_to, a.action, a.kind) == (seq, q, q2, act, action_t.TAKE)
+            if act:
+                cmd = take(peer.cmds)
+                assert (cmd.action, cmd.name) == (act, c.actions[act])
+                assert cmd.timeout_ms == task.action(c.actions[act]).timeout_ms
+                peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+                time.sleep(0.01)  # the next props are captured after DONE
+        # uncertain: UNC, stays
+        seq += 1
+        peer.props(seq, [2, 0, 0, 0], props=P)
+        a = take(peer.actions)
+        assert (a.state_from, a.state_to, a.action, a.kind) == (0, 0, 0, action_t.UNC)
 
-            # malformed proposition messages: dropped and counted, never acted on
-            seq += 1
-            peer.props(seq, [1, 0, 0, 0], schema=schema_hash_signed(("x",)), props=P)         # schema
-            peer.props(seq, [1, 0, 0, 0, 0], props=P)                                          # nprops 5
-            peer.props(seq, [1, 0, 0, 0], nprops=33, props=P)                                 # nprops 33
-            peer.props(seq, [1, 0, 3, 0], props=P)                                             # value 3
-            peer.props(seq, [1, 0, 0, 0], scores=[math.nan, 0.1, 0.1, 0.1], props=P)          # NaN score
-            peer.props(seq, [1, 0, 0, 0], scores=[1.5, 0.1, 0.1, 0.1], props=P)               # score > 1
-            peer.props(seq, [1, 0, 0, 0], utime=now_us() + 60_000_000, props=P)               # from the future
-            peer.props(seq - 1, [1, 0, 0, 0], props=P)                                         # repeated seq
-            peer.props(1, [1, 0, 0, 0], props=P)                                               # old seq
-            good = props_t()
-            good.utime, good.seq, good.schema, good.nprops = now_us(), seq, schema_hash_signed(P), 4
-            good.value, good.score = [1, 0, 0, 0] + [0] * 28, [0.9, 0.1, 0.1, 0.1] + [0.0] * 28
-            data = good.encode()
-            peer.raw("VF_PROPS", data[:-7])                                                    # truncated
-            peer.raw("VF_PROPS", data + b"\0")                                                 # padded
-            peer.raw("VF_PROPS", b"\xff" * len(data))                                          # wrong type hash
-            peer.raw("VF_PROPS", b"")                                                          # empty
-            # malformed arm reports
-            peer.raw("VF_ARM_STATUS", b"\0" * 10)                                              # bad size
-            bad_state = arm_status_t()
-            bad_state.utime, bad_state.seq, bad_state.state, bad_state.reason = now_us(), 1, 9, b"\0" * 64
-            peer.raw("VF_ARM_STATUS", bad_state.encode())                                      # state 9
-            unknown = arm_status_t()
-            unknown.utime, unknown.seq, unknown.state, unknown.reason = now_us(), 99, 2, b"\0" * 64
-            peer.raw("VF_ARM_STATUS", unknown.encode())                                        # seq never sent
-            time.sleep(0.3)
-            assert peer.actions.empty(), "a malformed message was acted on"
+        # malformed proposition messages: dropped and counted, never acted on
+        seq += 1
+        peer.props(seq, [1, 0, 0, 0], schema=schema_hash_signed(("x",)), props=P)         # schema
+        peer.props(seq, [1, 0, 0, 0, 0], props=P)                                          # nprops 5
+        peer.props(seq, [1, 0, 0, 0], nprops=33, props=P)                                 # nprops 33
+        peer.props(seq, [1, 0, 3, 0], props=P)                                             # value 3
+        peer.props(seq, [1, 0, 0, 0], scores=[math.nan, 0.1, 0.1, 0.1], props=P)          # NaN score
+        peer.props(seq, [1, 0, 0, 0], scores=[1.5, 0.1, 0.1, 0.1], props=P)               # score > 1
+        peer.props(seq, [1, 0, 0, 0], utime=now_us() + 60_000_000, props=P)               # from the future
+        peer.props(seq - 1, [1, 0, 0, 0], props=P)                                         # repeated seq
+        peer.props(1, [1, 0, 0, 0], props=P)                                               # old seq
+        good = props_t()
+        good.utime, good.seq, good.schema, good.nprops = now_us(), seq, schema_hash_signed(P), 4
+        good.value, good.score = [1, 0, 0, 0] + [0] * 28, [0.9, 0.1, 0.1, 0.1] + [0.0] * 28
+        data = good.encode()
+        peer.raw("VF_PROPS", data[:-7])                                                    # truncated
+        peer.raw("VF_PROPS", data + b"\0")                                                 # padded
+        peer.raw("VF_PROPS", b"\xff" * len(data))                                          # wrong type hash
+        peer.raw("VF_PROPS", b"")                                                          # empty
+        # malformed arm reports
+        peer.raw("VF_ARM_STATUS", b"\0" * 10)                                              # bad size
+        bad_state = arm_status_t()
+        bad_state.utime, bad_state.seq, bad_state.state, bad_state.reason = now_us(), 1, 9, b"\0" * 64
+        peer.raw("VF_ARM_STATUS", bad_state.encode())                                      # state 9
+        unknown = arm_status_t()
+        unknown.utime, unknown.seq, unknown.state, unknown.reason = now_us(), 99, 2, b"\0" * 64
+        peer.raw("VF_ARM_STATUS", unknown.encode())                                        # seq never sent
+        time.sleep(0.3)
+        assert peer.actions.empty(), "a malformed message was acted on"
 
-            # still alive and correct after all that: the same seq now passes
-            peer.props(seq, [1, 0, 0, 0], props=P)
-            a = take(peer.actions)
-            assert (a.props_seq, a.state_to, a.action) == (seq, 1, 1)
-            take(peer.cmds)
-            st = peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 4)
+        # still alive and correct after all that: the same seq now passes
+        peer.props(seq, [1, 0, 0, 0], props=P)
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_to, a.action) == (seq, 1, 1)
+        take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 4)
 
-            st = peer.last_status(3.0, lambda s: s.received == 19)
-            assert (st.rej_schema, st.rej_value, st.rej_seq, st.rej_decode, st.rej_old) == (3, 4, 2, 4, 0)
-            assert st.rej_arm == 3 and st.arm_received == 8 + 3
-            assert st.rejected == 3 + 4 + 2 + 4 + 3
-            assert (st.decisions, st.unc_steps, st.blocked, st.actions) == (6, 1, 0, 4)
-            assert st.n_certain == 4  # q1, q2, q3 and q1 again; q4's `true` edge evaluates nothing
-            assert st.bound == pytest.approx(0.975 ** 4)
-            assert st.state == 1
-            # status rate: >= 5 Hz
-            t0 = len(peer.status)
-            time.sleep(1.0)
-            assert len(peer.status) - t0 >= 5
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+        st = peer.last_status(3.0, lambda s: s.received == 19)
+        assert (st.rej_schema, st.rej_value, st.rej_seq, st.rej_decode, st.rej_old) == (3, 4, 2, 4, 0)
+        assert st.rej_arm == 3 and st.arm_received == 8 + 3
+        assert st.rejected == 3 + 4 + 2 + 4 + 3
+        assert (st.decisions, st.unc_steps, st.blocked, st.actions) == (6, 1, 0, 4)
+        assert st.n_certain == 4  # q1, q2, q3 and q1 again; q4's `true` edge evaluates nothing
+        assert st.bound == pytest.approx(0.975 ** 4)
+        assert st.state == 1
+        # status rate: >= 5 Hz
+        t0 = len(peer.status)
+        time.sleep(1.0)
+        assert len(peer.status) - t0 >= 5
+    rc, err = run.rc, run.err
     assert rc == 0, err
     m = re.search(r"allocations after start-up: (\d+) \(main thread (\d+)\)", err)
     assert m, err
@@ -224,31 +238,22 @@ def test_sanitized_executor_over_lcm(tmp_path: Path) -> None:
     import os
     task, c = task_case("red_blocks")
     exe = build_exec(write(c, tmp_path, task=task), san=True)
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL))
-            peer.start()
-        env = {**os.environ, "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
-        import subprocess
-        p = ns.popen([str(exe), "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        try:
-            peer.last_status(10.0)
-            peer.props(1, [1, 0, 0, 0], props=c.props)
-            take(peer.cmds)
-            peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 1)
-            time.sleep(0.01)
-            for junk in (b"", b"\x00" * 3, b"\xff" * 500, props_t().encode()[:20]):
-                peer.raw("VF_PROPS", junk)
-                peer.raw("VF_ARM_STATUS", junk)
-            peer.props(2, [1, 1, 0, 0], props=c.props)
-            take(peer.cmds)
-            st = peer.last_status(3.0, lambda s: s.rej_decode == 4 and s.rej_arm == 4)
-            assert st.decisions == 2
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    env = {**os.environ, "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
+    with executor(exe, stale_ms=None, env=env) as run:
+        peer = run.peer
+        peer.last_status(10.0)
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        take(peer.cmds)
+        peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 1)
+        time.sleep(0.01)
+        for junk in (b"", b"\x00" * 3, b"\xff" * 500, props_t().encode()[:20]):
+            peer.raw("VF_PROPS", junk)
+            peer.raw("VF_ARM_STATUS", junk)
+        peer.props(2, [1, 1, 0, 0], props=c.props)
+        take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.rej_decode == 4 and s.rej_arm == 4)
+        assert st.decisions == 2
+    rc, err = run.rc, run.err
     assert rc == 0, err
     assert "runtime error" not in err and "AddressSanitizer" not in err, err
 
@@ -256,27 +261,19 @@ def test_sanitized_executor_over_lcm(tmp_path: Path) -> None:
 def test_action_timeout_faults_and_stops_acting(red_exe: Path) -> None:
     require_root()
     _, c = task_case("red_blocks")
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL), answer=lambda cmd: [arm_status_t.BUSY])  # never DONE
-            peer.start()
-        p = run_exec(ns, red_exe, "--action-timeout-ms", "300")
-        try:
-            peer.last_status(5.0)
-            peer.props(1, [1, 0, 0, 0], props=c.props)
-            take(peer.actions)
-            take(peer.cmds)
-            st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
-            assert b"not DONE" in bytes(st.fault)
-            time.sleep(0.05)
-            peer.props(2, [1, 1, 0, 0], props=c.props)
-            st = peer.last_status(3.0, lambda s: s.ignored == 1)
-            assert peer.actions.empty() and st.actions == 1 and st.mode == exec_status_t.FAULT
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    with executor(red_exe, "--action-timeout-ms", "300", answer=lambda cmd: [arm_status_t.BUSY]) as run:  # never DONE
+        peer = run.peer
+        peer.last_status(5.0)
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        take(peer.actions)
+        take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+        assert b"not DONE" in bytes(st.fault)
+        time.sleep(0.05)
+        peer.props(2, [1, 1, 0, 0], props=c.props)
+        st = peer.last_status(3.0, lambda s: s.ignored == 1)
+        assert peer.actions.empty() and st.actions == 1 and st.mode == exec_status_t.FAULT
+    rc, err = run.rc, run.err
     assert rc == 0, err
     assert "FAULT in q2" in err
 
@@ -284,22 +281,14 @@ def test_action_timeout_faults_and_stops_acting(red_exe: Path) -> None:
 def test_arm_failed_faults(red_exe: Path) -> None:
     require_root()
     _, c = task_case("red_blocks")
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL), answer=lambda cmd: [arm_status_t.BUSY, arm_status_t.FAILED])
-            peer.start()
-        p = run_exec(ns, red_exe)
-        try:
-            peer.last_status(5.0)
-            peer.props(1, [1, 0, 0, 0], props=c.props)
-            take(peer.cmds)
-            st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
-            assert b"FAILED" in bytes(st.fault)
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    with executor(red_exe, answer=lambda cmd: [arm_status_t.BUSY, arm_status_t.FAILED]) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+        assert b"FAILED" in bytes(st.fault)
+    rc, err = run.rc, run.err
     assert rc == 0, err
 
 
@@ -307,19 +296,11 @@ def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) ->
     require_root()
     task, c = task_case("cross_road")
     exe = build_exec(write(c, tmp_path, task=task, verified=False))
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL))
-            peer.start()
-        p = run_exec(ns, exe, "--allow-unverified", "--p-min", "0.5")
-        try:
-            st = peer.last_status(5.0)
-            assert st.verified == 0 and st.p_min == 0.5
-        finally:
-            rc, err = stop_exec(ns, p, signal.SIGINT)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    with executor(exe, "--allow-unverified", "--p-min", "0.5", sig=signal.SIGINT) as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.verified == 0 and st.p_min == 0.5
+    rc, err = run.rc, run.err
     assert rc == 0 and "UNVERIFIED" in err and "stop (signal)" in err
 
 
@@ -342,25 +323,17 @@ def test_lcm_transport_with_its_own_instance(red_exe: Path) -> None:
     """--transport lcm --transport-arg URL: the actuator side on its own lcm_t (its own fd polled)."""
     require_root()
     _, c = task_case("red_blocks")
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL))
-            peer.start()
-        p = run_exec(ns, red_exe, "--transport", "lcm", "--transport-arg", URL)
-        try:
-            peer.last_status(5.0)
-            for seq, values in ((1, [1, 0, 0, 0]), (2, [1, 1, 0, 0])):
-                peer.props(seq, values, props=c.props)
-                cmd = take(peer.cmds)
-                peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
-                time.sleep(0.01)
-            st = peer.last_status(3.0, lambda s: s.state == 2)
-            assert st.actions == 2 and st.rejected == 0
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    with executor(red_exe, "--transport", "lcm", "--transport-arg", URL) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        for seq, values in ((1, [1, 0, 0, 0]), (2, [1, 1, 0, 0])):
+            peer.props(seq, values, props=c.props)
+            cmd = take(peer.cmds)
+            peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+            time.sleep(0.01)
+        st = peer.last_status(3.0, lambda s: s.state == 2)
+        assert st.actions == 2 and st.rejected == 0
+    rc, err = run.rc, run.err
     assert rc == 0, err
     assert "allocations after start-up: 0 (main thread 0)" in err, err
 
@@ -370,20 +343,12 @@ def test_clock_offset_for_replay(red_exe: Path) -> None:
     require_root()
     _, c = task_case("red_blocks")
     hour = 3_600_000_000
-    with Netns("rt") as ns:
-        with ns.entered():
-            peer = Peer(lcm.LCM(URL))
-            peer.start()
-        p = run_exec(ns, red_exe, "--clock-offset-us", str(-hour))
-        try:
-            st = peer.last_status(5.0)
-            assert abs(st.utime - (now_us() - hour)) < 5_000_000
-            peer.props(1, [1, 0, 0, 0], utime=now_us() - hour, props=c.props)
-            a = take(peer.actions)
-            assert (a.kind, a.action) == (action_t.TAKE, 1)
-        finally:
-            rc, err = stop_exec(ns, p)
-            with ns.entered():
-                peer.stop.set()
-                peer.thread.join(2)
+    with executor(red_exe, "--clock-offset-us", str(-hour)) as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert abs(st.utime - (now_us() - hour)) < 5_000_000
+        peer.props(1, [1, 0, 0, 0], utime=now_us() - hour, props=c.props)
+        a = take(peer.actions)
+        assert (a.kind, a.action) == (action_t.TAKE, 1)
+    rc, err = run.rc, run.err
     assert rc == 0, err
