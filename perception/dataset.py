@@ -21,6 +21,8 @@ from typing import Any, Iterator, Sequence
 import cv2
 import numpy as np
 
+from synth.jsonl import read_objects
+
 from .errors import DatasetError
 from .frames import Image, Sample
 
@@ -64,21 +66,7 @@ def line_of(rec: dict[str, Any]) -> str:
 
 
 def records(folder: Path) -> Iterator[tuple[int, dict[str, Any]]]:
-    path = folder / LABELS
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as e:
-        raise DatasetError(f"cannot read {path}: {e.strerror} (make one with the sim's dataset mode)") from None
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as e:
-            raise DatasetError(f"{path}:{n}: not valid JSON ({e.msg}): {line[:120]!r}") from None
-        if not isinstance(rec, dict):
-            raise DatasetError(f"{path}:{n}: each line must be an object, got {line[:120]!r}")
-        yield n, rec
+    return read_objects(folder / LABELS, DatasetError, "make one with the sim's dataset mode")
 
 
 def load(folder: str | Path, cameras: Sequence[str] | None = None, limit: int = 0) -> list[Sample]:

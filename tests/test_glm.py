@@ -40,6 +40,17 @@ def test_bad_transcripts_are_rejected_with_the_line(tmp_path: Path) -> None:
     p.write_text('{"prompt": "a", "completion": "b"}\n{"prompt": "a", "completion": "c"}\n')
     with pytest.raises(GlmError, match="two different completions"):
         Transcript.load(p)
+    p.write_text('{"prompt": "a", "completion": "b"}\n\n{"prompt": "a", completion: "b"}\n')
+    with pytest.raises(GlmError, match=r"t.jsonl:3: not valid JSON .*completion: "):
+        Transcript.load(p)
+    p.write_text('["prompt", "a"]\n')
+    with pytest.raises(GlmError, match=r"t.jsonl:1: each line must be a JSON object, got '\["):
+        Transcript.load(p)
+    p.write_bytes(b'{"prompt": "\xff"}\n')
+    with pytest.raises(GlmError, match="not UTF-8"):
+        Transcript.load(p)
+    with pytest.raises(GlmError, match="cannot read .*missing.jsonl"):
+        Transcript.load(tmp_path / "missing.jsonl")
 
 
 @pytest.mark.parametrize("task", ["cross_road", "red_blocks"])

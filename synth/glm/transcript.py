@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from ..errors import GlmError
+from ..jsonl import read_objects
 from .base import Exchange
 
 
@@ -20,21 +21,10 @@ class Transcript:
 
     @staticmethod
     def load(path: Path) -> "Transcript":
-        try:
-            lines = path.read_text(encoding="utf-8").splitlines()
-        except OSError as e:
-            raise GlmError(f"cannot read transcript {path}: {e.strerror}") from None
         t = Transcript(path)
-        for n, line in enumerate(lines, 1):
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as e:
-                raise GlmError(f"{path}:{n}: not a JSON record ({e.msg}): {line[:80]!r}") from None
-            if not isinstance(rec, dict) or not isinstance(rec.get("prompt"), str) \
-                    or not isinstance(rec.get("completion"), str):
-                raise GlmError(f"{path}:{n}: a record needs string 'prompt' and 'completion': {line[:80]!r}")
+        for n, rec in read_objects(path, GlmError):
+            if not isinstance(rec.get("prompt"), str) or not isinstance(rec.get("completion"), str):
+                raise GlmError(f"{path}:{n}: a record needs string 'prompt' and 'completion': {json.dumps(rec)[:120]!r}")
             try:
                 t.add(Exchange(rec["prompt"], rec["completion"], str(rec.get("model", "")), str(rec.get("source", ""))))
             except GlmError as e:

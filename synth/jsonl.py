@@ -1,0 +1,32 @@
+"""JSON-lines files (one JSON object a line, blank lines allowed): the one reader behind the
+language-model transcripts and perception's labelled datasets. Errors name the file and line
+and quote the line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterator
+
+from .errors import VerifsaError
+
+
+def read_objects(path: Path, error: type[VerifsaError], hint: str = "") -> Iterator[tuple[int, dict[str, Any]]]:
+    """(line number, object) for each non-blank line of path; `error` is raised, quoting the
+    line, for a line that is not a JSON object, and for an unreadable file (with `hint`)."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as e:
+        raise error(f"cannot read {path}: {e.strerror}{f' ({hint})' if hint else ''}") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text (byte {e.start})") from None
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise error(f"{path}:{n}: not valid JSON ({e.msg}): {line[:120]!r}") from None
+        if not isinstance(rec, dict):
+            raise error(f"{path}:{n}: each line must be a JSON object, got {line[:120]!r}")
+        yield n, rec
