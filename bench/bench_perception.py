@@ -29,6 +29,7 @@ from perception.backend import make_backend  # noqa: E402
 from perception.calibration import count  # noqa: E402
 from perception.errors import PerceptionError  # noqa: E402
 from perception.evaluate import score_samples  # noqa: E402
+from perception.frames import image_t_bytes  # noqa: E402
 from perception.perceiver import Perceiver  # noqa: E402
 
 DATA = ROOT / "build" / "perception" / "data"
@@ -36,21 +37,13 @@ TARGET_FPS = {"color": 100.0, "cnn": 30.0}
 N_TIMED = 300
 
 
-def _image_bytes(rgb: np.ndarray, utime: int, seq: int) -> bytes:
-    from vf import image_t
-    m = image_t()
-    m.utime, m.seq, m.width, m.height, m.format = utime, seq, rgb.shape[1], rgb.shape[0], 0
-    m.data = rgb.tobytes()
-    m.size = len(m.data)
-    return bytes(m.encode())
-
 
 def _timing(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[str, Any]]:
     task, scene = task_io.load(task_dir)
     backend = make_backend(backend_name, scene, task.prop_names, _weights(backend_name))
     per = Perceiver(task.prop_names, backend, 0.7, 0.3, stale_s=1e9, max_skew_us=1 << 62)
     frames = [(c, s.frames[c]) for s in samples for c in s.frames if c in backend.cameras][:60]
-    msgs = [(scene.cameras[c].channel, _image_bytes(img, 1_000_000 + 10_000 * i, i + 1)) for i, (c, img) in enumerate(frames)]
+    msgs = [(scene.cameras[c].channel, image_t_bytes(img, 1_000_000 + 10_000 * i, i + 1)) for i, (c, img) in enumerate(frames)]
     for ch, data in msgs[:10]:   # warm up (first DNN run allocates)
         per.on_image(ch, data, 0.0)
     per = Perceiver(task.prop_names, backend, 0.7, 0.3, stale_s=1e9, max_skew_us=1 << 62)
@@ -58,7 +51,7 @@ def _timing(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[
     for i in range(N_TIMED):
         ch, _ = msgs[i % len(msgs)]
         c, img = frames[i % len(frames)]
-        data = _image_bytes(img, 2_000_000 + 10_000 * i, 100 + i)
+        data = image_t_bytes(img, 2_000_000 + 10_000 * i, 100 + i)
         t0 = time.perf_counter()
         got = per.on_image(ch, data, 0.0)
         if got is not None:
@@ -98,7 +91,7 @@ def _memq(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[st
     lat = []
     for i in range(N_TIMED + 10):
         c, img = frames[i % len(frames)]
-        data = _image_bytes(img, 3_000_000 + 10_000 * i, 1000 + i)
+        data = image_t_bytes(img, 3_000_000 + 10_000 * i, 1000 + i)
         n = len(got)
         t0 = time.perf_counter()
         lc.publish(scene.cameras[c].channel, data)

@@ -54,3 +54,14 @@ def frame_from_image_t(camera: str, msg: object, width: int, height: int) -> Fra
     arr = np.frombuffer(bytes(data), dtype=np.uint8).reshape(h, w, ch)
     rgb = np.ascontiguousarray(np.repeat(arr, 3, axis=2)) if ch == 1 else arr
     return Frame(camera, int(getattr(msg, "utime")), int(getattr(msg, "seq")), rgb)
+
+
+def image_t_bytes(rgb: Image, utime: int, seq: int) -> bytes:
+    """The inverse of frame_from_image_t: an H x W x 3 RGB array as an encoded vf.image_t, for
+    what feeds perception without a camera (tests, the benchmark)."""
+    from vf import image_t
+    m = image_t()
+    m.utime, m.seq, m.height, m.width, m.format = utime, seq, rgb.shape[0], rgb.shape[1], RGB8
+    m.data = np.ascontiguousarray(rgb, dtype=np.uint8).tobytes()
+    m.size = len(m.data)
+    return bytes(m.encode())

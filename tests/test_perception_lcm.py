@@ -18,20 +18,13 @@ import pytest
 
 from netns import URL, Netns
 from perception import synthetic as S
+from perception.frames import image_t_bytes
 from synth.schema import schema_hash_signed
 
 ROOT = Path(__file__).resolve().parents[1]
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 pytestmark = pytest.mark.netns
 
-
-def _image(rgb: np.ndarray, utime: int, seq: int) -> bytes:
-    from vf import image_t
-    m = image_t()
-    m.utime, m.seq, m.height, m.width, m.format = utime, seq, rgb.shape[0], rgb.shape[1], 0
-    m.data = rgb.tobytes()
-    m.size = len(m.data)
-    return bytes(m.encode())
 
 
 def _drain(lc: Any, q: "queue.Queue[Any]", seconds: float) -> list[Any]:
@@ -67,19 +60,19 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
         while not got and time.monotonic() - t0 < 20:
             seq += 1
             ut = 1_700_000_000_000_000 + seq * 33_000
-            lc.publish("VF_CAM_OVERHEAD", _image(over, ut, seq))
-            lc.publish("VF_CAM_WRIST", _image(wrist, ut + 1000, seq))
+            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, ut, seq))
+            lc.publish("VF_CAM_WRIST", image_t_bytes(wrist, ut + 1000, seq))
             got = _drain(lc, q, 0.05)
         assert got, f"no props_t within 20 s; stderr: {proc.stderr.read() if proc.stderr and proc.poll() is not None else ''}"
         # a burst of good frames, with a malformed one and a wrong-size one in between
         for i in range(10):
             seq += 1
             ut = 1_700_000_000_000_000 + seq * 33_000
-            lc.publish("VF_CAM_OVERHEAD", _image(over, ut, seq))
+            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, ut, seq))
             if i == 3:
                 lc.publish("VF_CAM_WRIST", b"\x13\x37 not an image")
-                lc.publish("VF_CAM_WRIST", _image(np.zeros((60, 80, 3), np.uint8), ut, seq))
-            lc.publish("VF_CAM_WRIST", _image(wrist, ut + 1000, seq))
+                lc.publish("VF_CAM_WRIST", image_t_bytes(np.zeros((60, 80, 3), np.uint8), ut, seq))
+            lc.publish("VF_CAM_WRIST", image_t_bytes(wrist, ut + 1000, seq))
             time.sleep(0.01)
         got += _drain(lc, q, 0.5)
         assert len(got) >= 10
@@ -95,7 +88,7 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
         # one camera alone (the wrist camera silent for > 400 ms): still nothing
         for i in range(5):
             seq += 1
-            lc.publish("VF_CAM_OVERHEAD", _image(over, 1_700_000_000_000_000 + seq * 33_000, seq))
+            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, 1_700_000_000_000_000 + seq * 33_000, seq))
             time.sleep(0.01)
         assert _drain(lc, q, 0.5) == []
         rc = ns.stop(proc)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from perception.color import ColorBackend
-from perception.frames import RGB8
+from perception.frames import RGB8, image_t_bytes
 from perception.perceiver import Perceiver
 from perception.scenes import RED_BLOCKS
 from perception import synthetic as S
@@ -16,13 +16,6 @@ from vf import image_t, props_t
 
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 
-
-def image(rgb: np.ndarray, utime: int, seq: int) -> bytes:
-    m = image_t()
-    m.utime, m.seq, m.height, m.width = utime, seq, rgb.shape[0], rgb.shape[1]
-    m.format, m.data = RGB8, rgb.tobytes()
-    m.size = len(m.data)
-    return bytes(m.encode())
 
 
 @pytest.fixture()
@@ -44,34 +37,34 @@ def test_task_props_are_grounded_in_task_order() -> None:
 
 def test_publishes_once_every_camera_has_a_frame(frames: dict[str, np.ndarray]) -> None:
     p = make()
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_000_000, 1), now=0.0) is None
-    got = p.on_image("VF_CAM_WRIST", image(frames["wrist"], 1_010_000, 1), now=0.01)
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 1), now=0.0) is None
+    got = p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_010_000, 1), now=0.01)
     assert got is not None
     assert got.values == [1, 1, 1, 0] and got.scores[0] == 1.0 and got.scores[3] == 0.0
     assert got.utime == 1_000_000 and got.seq == 1          # the oldest capture time it used
     m = props_t.decode(p.props_t(got).encode())
     assert m.schema == schema_hash_signed(PROPS) and m.nprops == 4 and list(m.value[:4]) == [1, 1, 1, 0]
     assert m.seq == 1 and m.utime == 1_000_000
-    got2 = p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_040_000, 2), now=0.04)
+    got2 = p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_040_000, 2), now=0.04)
     assert got2 is not None and got2.seq == 2 and got2.utime == 1_010_000
     assert p.counters.published == 2 and p.counters.withheld == 1
 
 
 def test_drops_and_counts_bad_frames(frames: dict[str, np.ndarray]) -> None:
     p = make()
-    p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_000_000, 5), now=0.0)
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_000_000, 5), now=0.01) is None  # repeated
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 990_000, 6), now=0.01) is None    # older
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 5), now=0.0)
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 5), now=0.01) is None  # repeated
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 990_000, 6), now=0.01) is None    # older
     assert p.on_image("VF_CAM_OVERHEAD", b"\x00garbage", now=0.01) is None                            # malformed
     m = image_t()
     m.utime, m.seq, m.width, m.height, m.format, m.data = 2_000_000, 9, 320, 240, RGB8, b"\x01" * 100
     m.size = 100
     assert p.on_image("VF_CAM_OVERHEAD", m.encode(), now=0.01) is None                               # size field wrong
     small = np.zeros((120, 160, 3), np.uint8)
-    assert p.on_image("VF_CAM_WRIST", image(small, 1_000_100, 1), now=0.01) is None                   # wrong size
-    assert p.on_image("VF_CAM_STREET", image(frames["wrist"], 1_000_100, 1), now=0.01) is None        # not this task's
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(small, 1_000_100, 1), now=0.01) is None                   # wrong size
+    assert p.on_image("VF_CAM_STREET", image_t_bytes(frames["wrist"], 1_000_100, 1), now=0.01) is None        # not this task's
     # a wrist frame 300 ms older than the newest overhead frame is late (max skew 200 ms)
-    assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 700_000, 1), now=0.02) is None
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 700_000, 1), now=0.02) is None
     k = p.counters
     assert (k.received, k.valid, k.late, k.malformed, k.wrong_size, k.unknown, k.published) == (8, 1, 3, 2, 1, 1, 0)
 
@@ -79,22 +72,22 @@ def test_drops_and_counts_bad_frames(frames: dict[str, np.ndarray]) -> None:
 def test_frames_older_than_max_age_are_late(frames: dict[str, np.ndarray]) -> None:
     p = Perceiver(PROPS, ColorBackend(RED_BLOCKS, PROPS), t=0.7, f=0.3, max_age_us=300_000,
                   wall_us=lambda: 10_000_000)
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 9_600_000, 1), now=0.0) is None
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 9_600_000, 1), now=0.0) is None
     assert p.counters.late == 1                      # 400 ms old by the wall clock
-    p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 9_800_000, 2), now=0.0)
-    assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 9_900_000, 1), now=0.0) is not None
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 9_800_000, 2), now=0.0)
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 9_900_000, 1), now=0.0) is not None
 
 
 def test_silent_camera_means_nothing_published(frames: dict[str, np.ndarray]) -> None:
     p = make()
-    p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_000_000, 1), now=0.0)
-    assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 1_000_000, 1), now=0.0) is not None
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 1), now=0.0)
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_000_000, 1), now=0.0) is not None
     # the wrist camera goes silent: overhead frames keep coming, nothing is published after 1 s
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 1_500_000, 2), now=0.5) is not None
-    assert p.on_image("VF_CAM_OVERHEAD", image(frames["overhead"], 2_100_000, 3), now=1.1) is None
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_500_000, 2), now=0.5) is not None
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 2_100_000, 3), now=1.1) is None
     assert p.counters.withheld == 2
     # it comes back (a restarted camera may start its seq again): publishing resumes
-    assert p.on_image("VF_CAM_WRIST", image(frames["wrist"], 2_110_000, 1), now=1.2) is not None
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 2_110_000, 1), now=1.2) is not None
 
 
 def test_uncertain_frames_give_u(frames: dict[str, np.ndarray]) -> None:
@@ -102,8 +95,8 @@ def test_uncertain_frames_give_u(frames: dict[str, np.ndarray]) -> None:
     p = make()
     occluded = S.overhead(rng, 1, 0, occlude=0.7).frames["overhead"]
     glare = S.wrist(rng, "red", glare=0.7).frames["wrist"]
-    p.on_image("VF_CAM_OVERHEAD", image(occluded, 1_000_000, 1), now=0.0)
-    got = p.on_image("VF_CAM_WRIST", image(glare, 1_000_000, 1), now=0.0)
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(occluded, 1_000_000, 1), now=0.0)
+    got = p.on_image("VF_CAM_WRIST", image_t_bytes(glare, 1_000_000, 1), now=0.0)
     assert got is not None
     # a block 70 % hidden on the table: U; a glare spot on the optical axis hides the targeted
     # block's colour, so targeted, red and yellow are all U
