@@ -7,7 +7,8 @@ proposition-evaluation accuracies of the paper's figure `fig: stats`. Theorem 1 
 P[A1] >= min(p_t, p_f) per certain evaluation. Beyond the paper: one-sided Clopper–Pearson
 lower bounds at a stated confidence, per-proposition figures, and a threshold search.
 
-The output is `calibration.json`, format "verifsa.calibration/1" (synth's guarantee reads it).
+The output is `calibration.json`, format "verifsa.calibration/1"; synth.guarantee.load_calibration
+reads it, for the guarantee and for perception's own thresholds alike.
 """
 
 from __future__ import annotations
@@ -184,52 +185,6 @@ def calibrate(table: ScoreTable, backend: str, t: float | None = None, f: float 
                      "n_pred_false": c_all.n_pred_false.tolist(), "n_correct_false": c_all.n_correct_false.tolist(),
                      "p_true_lower": lt, "p_false_lower": lf}
     return doc
-
-
-def _req(doc: dict[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
-    v = doc.get(key)
-    if isinstance(v, bool) or not isinstance(v, kind):
-        raise CalibrationError(f"{where}: {key!r} must be {kind}, got {v!r}")
-    return v
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """The fields of calibration.json the runtime needs (validated when loaded)."""
-
-    backend: str
-    t: float
-    f: float
-    p_t: float
-    p_f: float
-    p_t_lower: float
-    p_f_lower: float
-    path: Path
-
-
-def load_calibration(path: str | Path) -> Calibration:
-    """Read and validate calibration.json; errors name the file and quote the bad field."""
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise CalibrationError(f"cannot read {p}: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise CalibrationError(f"{p}:{e.lineno}: not valid JSON: {e.msg}") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        got = doc.get("format") if isinstance(doc, dict) else doc
-        raise CalibrationError(f"{p}: format must be {FORMAT!r}, got {got!r}")
-    num = (int, float)
-    vals = {k: float(_req(doc, k, num, str(p))) for k in ("t", "f", "p_t", "p_f", "p_t_lower", "p_f_lower")}
-    try:
-        check_thresholds(vals["t"], vals["f"])
-    except ValueError as e:
-        raise CalibrationError(f"{p}: {e}") from None
-    for k in ("p_t", "p_f", "p_t_lower", "p_f_lower"):
-        if not (0.0 <= vals[k] <= 1.0) or math.isnan(vals[k]):
-            raise CalibrationError(f"{p}: {k!r} must be in [0, 1], got {vals[k]!r}")
-    return Calibration(_req(doc, "backend", str, str(p)), vals["t"], vals["f"], vals["p_t"], vals["p_f"],
-                       vals["p_t_lower"], vals["p_f_lower"], p)
 
 
 def write_calibration(doc: dict[str, Any], path: Path) -> None:

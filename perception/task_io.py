@@ -6,9 +6,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from synth.guarantee import Calibration, load_calibration
 from synth.task import Task, load_task
 
-from .calibration import Calibration, load_calibration
 from .errors import CalibrationError
 from .scenes import Scene, scene_for
 

@@ -119,6 +119,10 @@ def load_calibration(path: Path) -> Calibration:
         v = d.get(k)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
             raise _fail(path, text, k, f"{k} must be a number in [0, 1], got {v!r}")
+    if not float(d["f"]) < float(d["t"]):  # Algorithm 1 needs f < t for three values
+        raise _fail(path, text, "t", f"thresholds need 0 <= f < t <= 1, got t={d['t']!r}, f={d['f']!r}")
+    if not isinstance(d.get("backend", ""), str):
+        raise _fail(path, text, "backend", f"backend must be the name of a perception backend, got {d['backend']!r}")
     if not 0.0 < float(d["confidence"]) < 1.0:
         raise _fail(path, text, "confidence", f"confidence must be in (0, 1), got {d['confidence']!r}")
     per = d.get("per_prop", {})

@@ -86,7 +86,10 @@ def test_calibration_file_loads_and_bad_ones_quote_the_line(tmp_path: Path) -> N
                            ({"format": "x"}, "format must be", '"format"'),
                            ({"n_correct_true": 1001}, "more correct than predicted", '"n_correct_true"'),
                            ({"n_samples": 10}, "exceed n_samples", '"n_samples"'),
-                           ({"n_uncertain": -1}, "must be a count", '"n_uncertain"')):
+                           ({"n_uncertain": -1}, "must be a count", '"n_uncertain"'),
+                           ({"p_t": 0.99}, "disagrees with its counts, which give 0.983", '"p_t"'),
+                           ({"t": 0.1}, "thresholds need 0 <= f < t <= 1, got t=0.1, f=0.2", '"t"'),
+                           ({"backend": 7}, "backend must be the name", '"backend"')):
         p = paper_calibration(tmp_path, **over)
         with pytest.raises(g.CalibrationError) as e:
             g.load_calibration(p)

@@ -11,9 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from perception.calibration import (FORMAT, ScoreTable, calibrate, choose_thresholds, count, curves,
-                                    load_calibration, write_calibration)
+from perception.calibration import FORMAT, ScoreTable, calibrate, choose_thresholds, count, curves, write_calibration
 from perception.errors import CalibrationError
+from synth import guarantee
+from synth.guarantee import load_calibration
 from perception.evalprop import Value, eval_prop, eval_scores
 from perception.plot import plot_calibration
 from synth.stats import betainc, clopper_pearson_lower, clopper_pearson_upper
@@ -141,5 +142,5 @@ def test_calibration_errors_quote_input(tmp_path: Path) -> None:
         ScoreTable(("a", "b"), np.array([[0.5, 1.5]]), np.array([[1, 0]], dtype=np.int8))
     bad = tmp_path / "c.json"
     bad.write_text(json.dumps({"format": "verifsa.calibration/0"}))
-    with pytest.raises(CalibrationError, match="verifsa.calibration/0"):
+    with pytest.raises(guarantee.CalibrationError, match="verifsa.calibration/0"):
         load_calibration(bad)
