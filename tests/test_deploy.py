@@ -122,3 +122,16 @@ def test_status_line_separates_bad_input_from_old_frames() -> None:
     live.truth = t
     line = live.line()
     assert "bad=2 old=5" in line and "props=TUFF" in line and "truth=TTFF" in line and "red table/bin 2/1" in line
+
+
+def test_the_robot_side_imports_only_synths_shared_modules() -> None:
+    # perception runs on the robot: it may read task packages and calibration files through synth,
+    # but never pull in the offline tool chain (model checking, language models, code generation)
+    code = ("import sys, perception.cli, perception.node, perception.task_io\n"
+            "print(' '.join(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('synth', 'stormpy', 'openai', 'transformers'))))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    allowed = {"synth", "synth.errors", "synth.guarantee", "synth.jsonl", "synth.logic", "synth.schema",
+               "synth.stats", "synth.task", "synth.yamlio"}
+    assert set(r.stdout.split()) <= allowed, set(r.stdout.split()) - allowed
