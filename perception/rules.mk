@@ -41,7 +41,7 @@ perception-train: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_train
 	$(foreach s,$(PERC_SCENES),$(PERC_PY) train-cnn --task tasks/$(s) --data $(PERC_DATA)/$(s)_train \
 	  --recipe "$(SIM_BIN) dataset --scene $(s) --seed 11 --variation on (perception/rules.mk)" &&) true
 
-perception-calibrate-cnn: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_cal/labels.jsonl)
+perception-calibrate-cnn: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_cal/labels.jsonl) ## calibrate the cnn backend (tasks/*/calibration.cnn.json)
 	$(foreach s,$(PERC_SCENES),$(PERC_PY) calibrate --task tasks/$(s) --backend cnn \
 	  --data $(PERC_DATA)/$(s)_cal --target-accuracy $(PERC_TARGET_CNN_$(s)) --on-lower &&) true
 
