@@ -95,8 +95,13 @@ def run(args: argparse.Namespace) -> int:
         raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
-    inputs = out_dir / "inputs.lcmlog"
-    first_event, last_exec = _write_inputs(log, inputs, recorded[0].props_seq, args.perception)
+    if args.perception:  # the frames, as logged (no copy: they are most of the log)
+        first_event, last_exec = _log_span(log)
+        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(log)]
+    else:
+        inputs = out_dir / "inputs.lcmlog"
+        first_event, last_exec = _write_inputs(log, inputs, recorded[0].props_seq)
+        play = [str(inputs)]
     got: list[Decision] = []
 
     with Netns("replay") as ns:
@@ -118,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
             offset = first_event - int(start * 1e6)
             sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
             time.sleep(max(0.0, start - time.time()))
-            player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, str(inputs)]))
+            player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, *play]))
             with ns.entered():
                 while player.proc is not None and player.proc.poll() is None:
                     lc.handle_timeout(50)
@@ -145,35 +150,46 @@ def run(args: argparse.Namespace) -> int:
     return 0 if same else 1
 
 
-def _write_inputs(log: Path, dest: Path, first_seq: int, perception: bool) -> tuple[int, int]:
-    """Copy into dest the executor's inputs that the recorded executor received: VF_ARM_STATUS,
-    and VF_PROPS from seq first_seq (its first decision's) up to its last message; with
-    perception, the camera frames instead of the props. Returns (the copy's first timestamp,
-    the time of the recorded executor's last message)."""
+def _log_span(log: Path) -> tuple[int, int]:
+    """(the log's first timestamp, the time of the recorded executor's last message)."""
     import lcm
-    from vf import props_t
 
+    first: int | None = None
     last_exec = 0
     src = lcm.EventLog(str(log), "r")
     try:
         for ev in src:
+            first = int(ev.timestamp) if first is None else first
             if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
                 last_exec = int(ev.timestamp)
     finally:
         src.close()
+    if first is None:
+        raise VerifsaError(f"{log} is empty")
+    return first, last_exec
+
+
+def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
+    """Copy into dest what the recorded executor received: VF_ARM_STATUS, and VF_PROPS from seq
+    first_seq (its first decision's) up to its last message. Returns (the copy's first
+    timestamp, the time of the recorded executor's last message)."""
+    import lcm
+    from vf import props_t
+
+    _, last_exec = _log_span(log)
     first: int | None = None
     src, out = lcm.EventLog(str(log), "r"), lcm.EventLog(str(dest), "w", overwrite=True)
     try:
         for ev in src:
             ch, t = ev.channel, int(ev.timestamp)
-            if ch == "VF_PROPS" and not perception:
+            if ch == "VF_PROPS":
                 try:
                     seq = props_t.decode(ev.data).seq
                 except ValueError:
                     seq = first_seq  # undecodable: played, for the executor to reject as it did live
                 keep = first_seq <= seq and t <= last_exec
             else:
-                keep = ch == "VF_ARM_STATUS" or (perception and ch.startswith("VF_CAM_"))
+                keep = ch == "VF_ARM_STATUS"
             if keep:
                 out.write_event(t, ch, ev.data)
                 first = t if first is None else first

@@ -89,18 +89,12 @@ def test_replay_plays_only_what_the_recorded_executor_received(tmp_path: Path) -
         w.write_event(t, ch, data)
     w.close()
 
-    def played(perception: bool) -> tuple[tuple[int, int], list[tuple[int, str]]]:
-        dest = tmp_path / f"inputs-{perception}.lcmlog"
-        times = _write_inputs(log, dest, 2, perception)
-        r = lcm.EventLog(str(dest), "r")
-        out = [(int(ev.timestamp), ev.channel) for ev in r]
-        r.close()
-        return times, out
-
-    assert played(False) == ((1200, 1600), [(1200, "VF_PROPS"), (1300, "VF_ARM_STATUS"), (1500, "VF_PROPS"),
-                                            (1800, "VF_ARM_STATUS")])
-    assert played(True) == ((1300, 1600), [(1300, "VF_ARM_STATUS"), (1400, "VF_CAM_WRIST"),
-                                           (1800, "VF_ARM_STATUS")])
+    dest = tmp_path / "inputs.lcmlog"
+    assert _write_inputs(log, dest, 2) == (1200, 1600)
+    r = lcm.EventLog(str(dest), "r")
+    played = [(int(ev.timestamp), ev.channel) for ev in r]
+    r.close()
+    assert played == [(1200, "VF_PROPS"), (1300, "VF_ARM_STATUS"), (1500, "VF_PROPS"), (1800, "VF_ARM_STATUS")]
 
 
 def test_status_line_separates_bad_input_from_old_frames() -> None:
