@@ -57,6 +57,7 @@ static struct {
     const vftBackend* backend;
     int64_t t0_mono;
     int io_error;
+    char io_why[VFE_FAULT_MAX];  // the first I/O error, the FAULT reason on the way out
 } G;
 
 // --- clock and log ------------------------------------------------------------------------
@@ -275,14 +276,20 @@ static void print_table(const vfTable* t) {
     }
 }
 
+// An I/O error ends the main loop; the first one is the FAULT reason of the last status.
+static void io_fail(const char* what) {
+    if (!G.io_error) snprintf(G.io_why, sizeof G.io_why, "I/O error: %s", what);
+    G.io_error = 1;
+}
+
 // --- events -------------------------------------------------------------------------------
 
 static void publish_status(vfeTime t) {
-    if (vfl_publishStatus(t.real_us, &G.e) < 0) G.io_error = 1;
+    if (vfl_publishStatus(t.real_us, &G.e) < 0) io_fail("publishing the status (LCM)");
     vftHeartbeat hb = {t.real_us, G.e.state, G.e.mode, G.e.cmd_seq};
     if (G.backend->heartbeat(&G.link, &hb) < 0) {
         logf_(0, "ERROR: %s heartbeat failed: %s", G.backend->name, strerror(errno));
-        G.io_error = 1;
+        io_fail("sending the heartbeat to the actuator");
     }
 }
 
@@ -321,7 +328,7 @@ static void on_props(void* user, const vfeProps* p, int err) {
                 out.mode_before = before;
             }
         }
-        if (vfl_publishAction(t.real_us, &out) < 0) G.io_error = 1;
+        if (vfl_publishAction(t.real_us, &out) < 0) io_fail("publishing the decision (LCM)");
         const vfState* s = &tb->states[d->state_from];
         if (d->kind == VF_TAKE && (d->state_to != d->state_from || d->action != 0)) {
             const vfEdge* e = &tb->edges[s->edge0 + d->edge];
@@ -435,16 +442,16 @@ int main(int argc, char** argv) {
         if (n < 0) {
             if (errno == EINTR) continue;
             logf_(0, "ERROR: poll: %s", strerror(errno));
-            G.io_error = 1;
+            io_fail("poll");
             break;
         }
         if (n > 0 && (fds[0].revents & (POLLIN | POLLERR | POLLHUP))) {
-            if (vfl_handle() < 0) G.io_error = 1;
+            if (vfl_handle() < 0) io_fail("receiving (LCM)");
         }
         if (n > 0 && nfds > 1 && (fds[1].revents & (POLLIN | POLLERR | POLLHUP))) {
             if (G.backend->handle(&G.link) < 0) {
                 logf_(0, "ERROR: transport %s failed", G.backend->name);
-                G.io_error = 1;
+                io_fail("receiving from the actuator");
             }
         }
         tn = now();
@@ -459,6 +466,12 @@ int main(int argc, char** argv) {
         if (tn.mono_us >= end_mono) break;
     }
 
+    if (G.io_error && G.e.mode != VFE_FAULT) {  // the last status says why nothing acts any more
+        vfeOut out;
+        memset(&out, 0, sizeof out);
+        vfe_fault(&G.e, now(), G.io_why, &out);
+        log_mode(&out);
+    }
     long allocs = vf_allocCount ? vf_allocCount() : -1;
     long allocs_main = vf_allocCountMain ? vf_allocCountMain() : -1;
     publish_status(now());

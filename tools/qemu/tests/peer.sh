@@ -7,6 +7,8 @@
 #     malformed, stale and foreign frames change nothing; BUSY, BUSY, DONE, DONE
 #   5 target (seq 4), BUSY, then the arm falls silent: the executor ends in FAULT, sends nothing more
 #   6 a second executor, idle: the arm falls silent with no command running: FAULT as well
+#   7 a third executor, the arm beating: the CAN interface goes down under it: its last status
+#     is FAULT with the I/O error as the reason, and it exits 1 (the unit does not restart it)
 . /tests/lib.sh
 URL='udpm://239.255.76.67:7667?ttl=0'
 CAP="$OUT/candump.log"
@@ -90,8 +92,23 @@ expect "idle executor in FAULT after the arm fell silent" wait_for 'FAULT' "$LOG
 kill "$EXEC_PID"; wait "$EXEC_PID"
 expect "idle executor commanded nothing" sh -c "! grep -q 'commanded' '$LOG2'"
 
-kill "$PUB_PID"; wait "$PUB_PID"
 candump_stop
+
+# 7 the bus goes away under a running executor (outside any capture: candump ends with it)
+cangen vcan0 -I 711 -L 2 -D i -g 100 & HB_PID=$!
+LOG3="$OUT/exec_down.log"
+vf-exec-count --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG3" 2>&1 & EXEC_PID=$!
+sleep 1
+expect "executor running while the arm beats" sh -c "! grep -q FAULT '$LOG3'"
+ip link set vcan0 down
+if wait_for 'stop (I/O error)' "$LOG3" 3; then wait "$EXEC_PID"; rc=$?; else kill "$EXEC_PID"; wait "$EXEC_PID"; rc=-1; fi
+kill "$HB_PID" 2>/dev/null; wait "$HB_PID" 2>/dev/null
+ip link set vcan0 up
+expect "executor stopped with exit status 1 when vcan0 went down (got $rc)" [ "$rc" -eq 1 ]
+expect "its last mode is FAULT, the I/O error the reason" grep -q 'FAULT in q1: I/O error: .* actuator' "$LOG3"
+expect "nothing allocated after start-up on the I/O error path" grep -q 'allocations after start-up: 0 (main thread 0)' "$LOG3"
+
+kill "$PUB_PID"; wait "$PUB_PID"
 echo "--- exec log"; cat "$LOG"
 echo "--- capture: $(wc -l < "$CAP") frames"
 finish
