@@ -171,34 +171,41 @@ def _log_span(log: Path) -> tuple[int, int]:
 
 def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
     """Copy into dest what the recorded executor received: VF_ARM_STATUS, and VF_PROPS from seq
-    first_seq (its first decision's) up to its last message. Returns (the copy's first
-    timestamp, the time of the recorded executor's last message)."""
+    first_seq (its first decision's) up to its last message. One pass over the log (the inputs
+    are small; the frames are not kept). Returns (the copy's first timestamp, the time of the
+    recorded executor's last message)."""
     import lcm
     from vf import props_t
 
-    _, last_exec = _log_span(log)
-    first: int | None = None
-    src, out = lcm.EventLog(str(log), "r"), lcm.EventLog(str(dest), "w", overwrite=True)
+    last_exec = 0
+    inputs: list[tuple[int, str, bytes, bool]] = []  # (time, channel, data, is a props message)
+    src = lcm.EventLog(str(log), "r")
     try:
         for ev in src:
             ch, t = ev.channel, int(ev.timestamp)
-            if ch == "VF_PROPS":
+            if ch in ("VF_ACTION", "VF_EXEC_STATUS"):
+                last_exec = t
+            elif ch == "VF_ARM_STATUS":
+                inputs.append((t, ch, ev.data, False))
+            elif ch == "VF_PROPS":
                 try:
                     seq = props_t.decode(ev.data).seq
                 except ValueError:
                     seq = first_seq  # undecodable: played, for the executor to reject as it did live
-                keep = first_seq <= seq and t <= last_exec
-            else:
-                keep = ch == "VF_ARM_STATUS"
-            if keep:
-                out.write_event(t, ch, ev.data)
-                first = t if first is None else first
+                if first_seq <= seq:
+                    inputs.append((t, ch, ev.data, True))
     finally:
         src.close()
-        out.close()
-    if first is None:
+    kept = [(t, ch, data) for t, ch, data, is_props in inputs if not is_props or t <= last_exec]
+    if not kept:
         raise VerifsaError(f"{log} holds none of the executor's inputs to play")
-    return first, last_exec
+    out = lcm.EventLog(str(dest), "w", overwrite=True)
+    try:
+        for t, ch, data in kept:
+            out.write_event(t, ch, data)
+    finally:
+        out.close()
+    return kept[0][0], last_exec
 
 
 def main(argv: Sequence[str] | None = None) -> int:
