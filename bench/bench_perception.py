@@ -37,7 +37,6 @@ TARGET_FPS = {"color": 100.0, "cnn": 30.0}
 N_TIMED = 300
 
 
-
 def _timing(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[str, Any]]:
     task, scene = task_io.load(task_dir)
     backend = make_backend(backend_name, scene, task.prop_names, _weights(backend_name))

@@ -26,7 +26,6 @@ PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 pytestmark = pytest.mark.netns
 
 
-
 def _drain(lc: Any, q: "queue.Queue[Any]", seconds: float) -> list[Any]:
     end, out = time.monotonic() + seconds, []
     while time.monotonic() < end:

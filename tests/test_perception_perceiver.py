@@ -17,7 +17,6 @@ from vf import image_t, props_t
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 
 
-
 @pytest.fixture()
 def frames() -> dict[str, np.ndarray]:
     rng = np.random.default_rng(5)
