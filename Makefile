@@ -10,7 +10,8 @@ STAMP    := $(VENV)/.bootstrap-stamp
 LCMGEN   := $(VENV)/bin/lcm-gen
 LCMTYPES := $(wildcard lcmtypes/*.lcm)
 LCMSTAMP := gen/lcmtypes/.stamp
-export PYTHONPATH := $(CURDIR)/gen/lcmtypes/python
+# This checkout's code first, whichever checkout the .venv's editable install points at.
+export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 
 .PHONY: help bootstrap lcmgen gen run test replay bench clean
 .DEFAULT_GOAL := help
