@@ -10,6 +10,15 @@ last step forward; the end state loops on (true, noop). A step's clauses give ed
     VP until C    (C, noop) -> next           stay (!C, VP)
     go to step j  (true, noop) -> q_j
 
+E^E is the event's PDDL effect, or the condition itself when the grammar read E as one.
+With task.grammar.guard_preconditions (docs/grammar.md, "Guarded acting edges") every edge
+that takes an action conjoins the action's precondition, which changes two rules:
+
+    wait E VP     (E^E & VP^C, VP) -> next    stay (!(E^E & VP^C), noop)
+    VP until C    (C, noop) -> next           (!C & VP^C, VP) -> stay    (!C & !VP^C, noop) -> stay
+
+A missing precondition (an answer with none) conjoins nothing.
+
 Several clauses in one step: their forward edges in sentence order, then one stay edge whose
 guard is the conjunction of theirs (the state stays when no clause applies). A `go to step j`
 after other clauses sends their forward edges to q_j. An `until` clause must stand alone in
@@ -84,6 +93,13 @@ def _need(info: ActionInfo, part: str, step: int) -> Formula:
     return f
 
 
+def _pre_or_true(info: ActionInfo | None, vp: g.VP | None) -> Formula:
+    """The precondition a guarded acting edge conjoins: none for noop, true when unanswered."""
+    if vp is None or vp.negated or info is None or info.precondition is None:
+        return logic.TRUE
+    return info.precondition
+
+
 def _action(info: ActionInfo | None, vp: g.VP | None) -> str:
     if vp is None or vp.negated:
         return NOOP
@@ -98,6 +114,7 @@ def build_controller(task: Task, texts: list[str], steps: list[list[g.Sentence]]
     every condition phrase was matched, for the report."""
     n = len(steps)
     order = task.prop_names
+    guarded = task.grammar.guard_preconditions
     edges: list[Edge] = []
     end_used = False
 
@@ -108,6 +125,7 @@ def build_controller(task: Task, texts: list[str], steps: list[list[g.Sentence]]
         step = i + 1
         forward: list[_Draft] = []
         stays: list[_Draft] = []
+        loops: list[_Draft] = []       # acting self-loops (guarded until): never merged or redirected
         jump: int | None = None
         for k, s in enumerate(sentences):
             c = s.clause
@@ -139,9 +157,14 @@ def build_controller(task: Task, texts: list[str], steps: list[list[g.Sentence]]
                 forward.append(_Draft(i + 1, guard, _action(infos.get(c.vp.text), c.vp), "if", note))
                 stays.append(_Draft(i, logic.Not(guard), NOOP, "if", note))
             elif isinstance(c, g.Wait):
-                eff = _need(infos[c.event.text], "effect", step)
-                act = _action(infos.get(c.vp.text) if c.vp else None, c.vp)
-                forward.append(_Draft(i + 1, eff, act, c.rule, note))
+                if c.cond is not None:
+                    eff = cond_to_formula(task, c.cond, cond_matches)
+                else:
+                    eff = _need(infos[c.event.text], "effect", step)
+                vinfo = infos.get(c.vp.text) if c.vp else None
+                if guarded:
+                    eff = logic.conj(eff, _pre_or_true(vinfo, c.vp))
+                forward.append(_Draft(i + 1, eff, _action(vinfo, c.vp), c.rule, note))
                 stays.append(_Draft(i, logic.Not(eff), NOOP, c.rule, note))
             else:
                 assert isinstance(c, g.Until)
@@ -149,16 +172,22 @@ def build_controller(task: Task, texts: list[str], steps: list[list[g.Sentence]]
                     raise GrammarError(f"step {step}: an 'until' sentence must be the step's only one: {s.text!r}")
                 cond = cond_to_formula(task, c.cond, cond_matches)
                 forward.append(_Draft(i + 1, cond, NOOP, "until", note))
-                stays.append(_Draft(i, logic.Not(cond), _action(infos.get(c.vp.text), c.vp), "until", note))
+                act = _action(infos.get(c.vp.text), c.vp)
+                if guarded and act != NOOP:
+                    pre = _pre_or_true(infos.get(c.vp.text), c.vp)
+                    loops.append(_Draft(i, logic.conj(logic.Not(cond), pre), act, "until", note))
+                    stays.append(_Draft(i, logic.conj(logic.Not(cond), logic.Not(pre)), NOOP, "until", note))
+                else:
+                    stays.append(_Draft(i, logic.Not(cond), act, "until", note))
         if jump is not None:
             for d in forward:
                 d.dst = jump
-        drafts = forward
+        drafts = forward + loops
         if len(stays) == 1:
-            drafts = forward + stays
+            drafts = drafts + stays
         elif stays:
             merged = logic.conj(*(d.guard for d in stays))
-            drafts = forward + [_Draft(i, merged, NOOP, stays[0].rule, "none of the step's sentences applies")]
+            drafts = drafts + [_Draft(i, merged, NOOP, stays[0].rule, "none of the step's sentences applies")]
         for d in drafts:
             text = canon(d.guard)
             if text == "false":

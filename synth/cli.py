@@ -84,9 +84,12 @@ def cmd_gen(args: argparse.Namespace) -> int:
     syn = _synth(args, task)
     md = _write_controller(syn, out)
     from .verify import verify_task
+    from .verify.implicit import precondition_specs
     cal_path = _calibration(task)
-    _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
-    v = verify_task(task, syn.controller, calibration=cal_path)
+    pres = precondition_specs(task, syn.infos)
+    _say(f"{task.name}: verifying {len(task.specs)} specs and {len([p for p in pres if not p.skipped])} "
+         "pre:<action> specs with Spin (under A1 and without)")
+    v = verify_task(task, syn.controller, calibration=cal_path, preconditions=pres)
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
     (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
     print(v.text())
@@ -126,22 +129,22 @@ def cmd_query(args: argparse.Namespace) -> int:
 
 def cmd_parse(args: argparse.Namespace) -> int:
     task = load_task(args.task) if args.task else None
-    from .matcher import is_action_phrase
+    from .matcher import is_action_phrase, is_condition_phrase
     is_action = (lambda s: is_action_phrase(task, s)) if task else None
-    for s in g.parse_step(args.text, is_action):
+    is_condition = (lambda s: is_condition_phrase(task, s)) if task else None
+    for s in g.parse_step(args.text, is_action, is_condition):
         print(f"{s.clause.rule:6s} {g.clause_str(s.clause)}    <- {s.text!r}")
     return 0
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
     task = load_task(args.task)
-    if args.controller:
-        c = Controller.load(args.controller)
-    else:
-        c = _synth(args, task).controller
+    syn = _synth(args, task)     # also for a loaded controller: the pre:<action> specs need the PDDL answers
+    c = Controller.load(args.controller) if args.controller else syn.controller
     from .verify import verify_task
+    from .verify.implicit import precondition_specs
     cal_path = _calibration(task)
-    v = verify_task(task, c, calibration=cal_path)
+    v = verify_task(task, c, calibration=cal_path, preconditions=precondition_specs(task, syn.infos))
     print(v.text())
     if args.json:
         Path(args.json).write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
@@ -179,12 +182,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("parse", help="parse one step's text with the keyword grammar and print the clauses")
     s.add_argument("text", help='a step, e.g. "If the block is red, place it. If it is yellow, leave it."')
-    s.add_argument("--task", help="also split `wait E VP` before the task's action phrases")
+    s.add_argument("--task", help="also split `wait E VP` before the task's action phrases, and read E as a condition "
+                        "over the task's props where it is one")
     s.set_defaults(fn=cmd_parse)
 
     s = sub.add_parser("verify", help="check a controller against the task's model and specs")
     s.add_argument("task", help="task package directory")
-    s.add_argument("--controller", help="controller.json to check (default: synthesize it)")
+    s.add_argument("--controller", help="controller.json to check (default: synthesize it; the task's PDDL answers are "
+                        "read either way, for the pre:<action> specs)")
     s.add_argument("--json", help="also write verification.json here")
     _backend_args(s)
     s.set_defaults(fn=cmd_verify)

@@ -11,7 +11,10 @@ A step may hold several sentences; each sentence is one clause:
 
 C is a condition: `or` binds loosest, then `and`, then `no`/`not` (a leading `no`/`not`, or
 one `not`/`n't` inside the phrase: "the label is not readable"). E is an event phrase whose
-PDDL effect becomes the guard; VP is an action phrase whose PDDL precondition does. A VP
+PDDL effect becomes the guard; VP is an action phrase whose PDDL precondition does. When the
+caller's is_condition says that E is a whole condition over the task's props ("the battery is
+full or the task is urgent"), the Wait clause carries it as `cond` and E is not an event (an
+extension of Table 1, docs/grammar.md). A VP
 starting with `do not`, `don't`, `not` or `never` is a negated action: it does nothing.
 
 This module is syntax only: which proposition or action a phrase names is matcher.py's job.
@@ -74,9 +77,10 @@ class If:
 
 @dataclass(frozen=True)
 class Wait:
-    event: VP                      # its PDDL effect is the guard
+    event: VP                      # its PDDL effect is the guard (unless cond is set)
     vp: VP | None                  # None: just wait
     rule: str = "wait"             # "wait" or "after"
+    cond: "Cond | None" = None     # E read as a condition over the task's props: the guard itself
 
 
 @dataclass(frozen=True)
@@ -176,6 +180,17 @@ def parse_cond(text: str, where: str = "") -> Cond:
 
 # --- clause parsing ------------------------------------------------------------------------
 
+Test = Callable[[str], bool]
+
+
+def _wait(event: str, vp: VP | None, where: str, rule: str, is_condition: Test | None) -> Wait:
+    """A wait/after clause; E is a condition when is_condition accepts its whole text."""
+    t = _uncap(_clean(event))
+    if is_condition is not None and t and is_condition(t):
+        return Wait(VP(t), vp, rule, parse_cond(t, where))
+    return Wait(make_vp(event, where), vp, rule)
+
+
 _GOTO = re.compile(r"^(?:then\s+|and\s+)?(?:go|jump|return|loop)\s+(?:back\s+)?to\s+step\s+(\d+)$"
                    r"|^repeat\s+(?:from\s+)?step\s+(\d+)$", re.I)
 _IF = re.compile(r"^if\s+(.+?)(?:\s*,\s*then\s+|\s*,\s*|\s+then\s+)(.+)$", re.I)
@@ -190,9 +205,10 @@ _INFIX = {
 }
 
 
-def parse_sentence(text: str, is_action: Callable[[str], bool] | None = None) -> Clause:
+def parse_sentence(text: str, is_action: Test | None = None, is_condition: Test | None = None) -> Clause:
     """One sentence to one clause. is_action (optional) lets `wait E VP` without a separator
-    be split where the rest of the sentence is a known action phrase."""
+    be split where the rest of the sentence is a known action phrase; is_condition (optional)
+    says whether an E of wait/after is a condition over the task's props (parse_cond reads it)."""
     s = _clean(text)
     if not s:
         raise GrammarError(f"empty sentence in {text!r}")
@@ -209,7 +225,7 @@ def parse_sentence(text: str, is_action: Callable[[str], bool] | None = None) ->
     if re.match(r"^wait\b", s, re.I):
         m = _WAIT2.match(s)
         if m:
-            return Wait(make_vp(m.group(1), text), make_vp(m.group(2), text))
+            return _wait(m.group(1), make_vp(m.group(2), text), text, "wait", is_condition)
         m1 = _WAIT1.match(s)
         if not m1:
             raise GrammarError(f"'wait' needs an event to wait for, in {text!r}")
@@ -219,11 +235,11 @@ def parse_sentence(text: str, is_action: Callable[[str], bool] | None = None) ->
             for i in range(1, len(words)):
                 tail = " ".join(words[i:])
                 if is_action(tail):
-                    return Wait(make_vp(" ".join(words[:i]), text), make_vp(tail, text))
-        return Wait(make_vp(rest, text), None)
+                    return _wait(" ".join(words[:i]), make_vp(tail, text), text, "wait", is_condition)
+        return _wait(rest, None, text, "wait", is_condition)
     m = _AFTER_PRE.match(s)
     if m:
-        return Wait(make_vp(m.group(1), text), make_vp(m.group(2), text), rule="after")
+        return _wait(m.group(1), make_vp(m.group(2), text), text, "after", is_condition)
     found = {k: r.match(s) for k, r in _INFIX.items()}
     hits = [k for k, v in found.items() if v]
     if len(hits) > 1:
@@ -237,17 +253,17 @@ def parse_sentence(text: str, is_action: Callable[[str], bool] | None = None) ->
         if k == "until":
             return Until(make_vp(left, text), parse_cond(right, text))
         if k == "after":
-            return Wait(make_vp(right, text), make_vp(left, text), rule="after")
+            return _wait(right, make_vp(left, text), text, "after", is_condition)
         return If(parse_cond(right, text), make_vp(left, text))
     return Plain(make_vp(s, text))
 
 
-def parse_step(text: str, is_action: Callable[[str], bool] | None = None) -> list[Sentence]:
+def parse_step(text: str, is_action: Test | None = None, is_condition: Test | None = None) -> list[Sentence]:
     """A step's text to its clauses, one per sentence, in order."""
     sentences = split_sentences(text)
     if not sentences:
         raise GrammarError(f"step has no text: {text!r}")
-    return [Sentence(s, parse_sentence(s, is_action)) for s in sentences]
+    return [Sentence(s, parse_sentence(s, is_action, is_condition)) for s in sentences]
 
 
 # --- printing (for reports, round-trip tests and `verifsa parse`) ---------------------------
@@ -275,9 +291,10 @@ def clause_str(c: Clause) -> str:
     if isinstance(c, If):
         return f"[if] {cond_str(c.cond)}, {vp_str(c.vp)}"
     if isinstance(c, Wait):
+        e = vp_str(c.event) if c.cond is None else cond_str(c.cond)
         if c.rule == "after":
-            return f"{vp_str(c.vp)} [after] {vp_str(c.event)}"
-        return f"[wait] {vp_str(c.event)} {vp_str(c.vp)}"
+            return f"{vp_str(c.vp)} [after] {e}"
+        return f"[wait] {e} {vp_str(c.vp)}"
     if isinstance(c, Until):
         return f"{vp_str(c.vp)} [until] {cond_str(c.cond)}"
     return vp_str(c.vp)

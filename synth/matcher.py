@@ -11,6 +11,8 @@ a Match that says why it was chosen, for report.md.
   words. Failing that, when all its content words occur in a phrase of exactly one prop
   ("it is red" in "the block is red"); a phrase that fits several props is an error naming
   them. Extra words never match ("the traffic light is blue" is not "... is green").
+- An event phrase of `wait`/`after` is a condition (is_condition_phrase) when the grammar reads it
+  as one (and / or / not) and each of its condition phrases names a prop by the rule above.
 - A PDDL atom names prop P only exactly: its name equals P's name (`at other_side` ->
   at_other_side), or its words equal those of P's name or one of P's phrases.
 """
@@ -21,7 +23,8 @@ import re
 from dataclasses import dataclass
 from typing import Sequence
 
-from .errors import MatchError
+from . import grammar as g
+from .errors import GrammarError, MatchError
 from .task import Task
 
 STOPWORDS = frozenset(
@@ -81,6 +84,27 @@ def is_action_phrase(task: Task, phrase: str) -> bool:
         return True
     except MatchError:
         return False
+
+
+def is_condition_phrase(task: Task, phrase: str) -> bool:
+    """Whether a whole phrase is a condition over the task's props (see the module's rule)."""
+    try:
+        cond = g.parse_cond(phrase)
+    except GrammarError:
+        return False
+
+    def names_props(c: g.Cond) -> bool:
+        if isinstance(c, g.Atom):
+            try:
+                match_prop(task, c.text)
+                return True
+            except MatchError:
+                return False
+        if isinstance(c, g.CNot):
+            return names_props(c.arg)
+        return all(names_props(a) for a in c.args)
+
+    return names_props(cond)
 
 
 def _jaccard(a: Sequence[str], b: Sequence[str]) -> float:

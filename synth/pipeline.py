@@ -15,7 +15,7 @@ from .errors import GlmError
 from .fsa import Controller
 from .glm.base import Backend, Exchange
 from .glm.replay import ReplayBackend
-from .matcher import Match, is_action_phrase, match_action
+from .matcher import Match, is_action_phrase, is_condition_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
 from .prompts import pddl_prompt, steps_prompt
 from .steps import split_steps
@@ -65,7 +65,8 @@ def _verb_phrases(steps: list[list[g.Sentence]]) -> list[tuple[g.VP, bool]]:
         for s in sentences:
             c = s.clause
             if isinstance(c, g.Wait):
-                add(c.event, True)
+                if c.cond is None:     # a condition over the props is no event to ask about
+                    add(c.event, True)
                 add(c.vp, False)
             elif isinstance(c, (g.Plain, g.If, g.Until)):
                 add(c.vp, False)
@@ -79,7 +80,8 @@ def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
     ex = be.complete(steps_prompt(task))
     syn.exchanges.append(ex)
     syn.step_texts = split_steps(ex.completion)
-    syn.steps = [g.parse_step(t, lambda s: is_action_phrase(task, s)) for t in syn.step_texts]
+    syn.steps = [g.parse_step(t, lambda s: is_action_phrase(task, s), lambda s: is_condition_phrase(task, s))
+                 for t in syn.step_texts]
 
     for vp, is_event in _verb_phrases(syn.steps):
         prompt = pddl_prompt(vp.text)

@@ -101,6 +101,10 @@ def synthesis_markdown(syn: Synthesis) -> str:
     out += ["", "## Controller", "",
             "Every state also has the UNC self-loop: when a proposition its guards read is uncertain, "
             "it stays and does nothing (DESIGN.md section 5).", "",
+            ("Edge rules: guarded acting edges (`grammar.guard_preconditions: true`): every edge that takes an "
+             "action also requires that action's precondition (docs/grammar.md)." if t.grammar.guard_preconditions
+             else "Edge rules: the paper's literal Table 1 (`grammar.guard_preconditions: false`): the acting "
+             "edges of `until` and `wait`/`after` do not check the action's precondition (docs/grammar.md)."), "",
             controller_table(c), "", "![controller](controller.svg)", ""]
     if syn.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in syn.warnings] + [""]

@@ -18,6 +18,7 @@ from .yamlio import LineDict, LineList, SourceFile, line_of
 NOOP = "noop"
 MAX_PROPS = 32
 Backend = Literal["replay", "openai"]
+Preconditions = Literal["report", "enforce"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,13 @@ class GlmConfig:
 
 
 @dataclass(frozen=True)
+class GrammarConfig:
+    """Which edge rules synth/build.py applies (docs/grammar.md, "Guarded acting edges")."""
+
+    guard_preconditions: bool = True   # False: the paper's literal Table 1 (the shipped tasks)
+
+
+@dataclass(frozen=True)
 class PerceptionConfig:
     calibration: Path | None     # calibration.json (perception/ writes it)
     t: float                     # true threshold: score >= t is T
@@ -75,6 +83,8 @@ class Task:
     perception: PerceptionConfig
     n_max: int
     extra: dict[str, Any] = field(default_factory=dict)  # sections other parts own (sim, run)
+    grammar: GrammarConfig = GrammarConfig()
+    preconditions: Preconditions = "report"   # enforce: a failing pre:<action> spec fails gen
 
     @property
     def prop_names(self) -> list[str]:
@@ -235,8 +245,27 @@ def load_task(path: str | Path) -> Task:
     if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
         raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
 
+    grammar, preconditions = _grammar(src, d)
+
     known = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
-             "assumptions", "perception", "n_max"}
+             "assumptions", "perception", "n_max", "grammar", "preconditions"}
     extra = {k: v for k, v in d.items() if k not in known}
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
-                tuple(specs), assumptions, perception, n_max, extra)
+                tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions)
+
+
+def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions]:
+    """`grammar: {guard_preconditions: BOOL}` (default true) and `preconditions: report|enforce`."""
+    gr = d.get("grammar", {})
+    if gr is None or not isinstance(gr, dict):
+        raise src.fail(line_of(d, "grammar"), f"'grammar' must be a mapping, got {gr!r}")
+    unknown = sorted(str(k) for k in gr if k != "guard_preconditions")
+    if unknown:
+        raise src.fail(line_of(gr, unknown[0]), f"unknown key {unknown[0]!r} in 'grammar' (known: guard_preconditions)")
+    guard = gr.get("guard_preconditions", True)
+    if not isinstance(guard, bool):
+        raise src.fail(line_of(gr, "guard_preconditions"), f"guard_preconditions must be true or false, got {guard!r}")
+    pre = d.get("preconditions", "report")
+    if pre not in ("report", "enforce"):
+        raise src.fail(line_of(d, "preconditions"), f"preconditions must be report or enforce, got {pre!r}")
+    return GrammarConfig(guard), pre  # type: ignore[return-value]

@@ -10,18 +10,23 @@ observation):
 - any other Φ: (assumptions ∧ fairness) → Φ over the infinite runs (Spin `ltl`, pan -a), where
   fairness is "perception is certain infinitely often": G F certain, and for every assumption
   G F ψ also G F (ψ ∧ certain) (a step is certain when it is not UNC).
+
+The implicit specs pre:<action> (implicit.py) are safety specs G (a -> P_a), checked the same
+way; they count for `ok` only with task.yaml `preconditions: enforce`.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Sequence
 
 from ..errors import CheckerError, FormulaError
 from ..fsa import Controller
 from ..task import Task
 from . import explicit, ltl, spin
+from .implicit import Precondition, untracked
 from .model import System, load_model
 from .product import Counterexample, Mode, Product, make_product
 from .result import CheckResult, SpecResult, Verification
@@ -116,9 +121,11 @@ def check_dead_ends(system: System, controller: Controller, mode: Mode) -> Check
                        "no step takes an action the model cannot take", "dead ends (assertions, BFS)", cex, "")
 
 
-def verify_task(task: Task, controller: Controller, *, calibration: Path | None) -> Verification:
-    """Check every spec of the task under A1 and without A1; the guarantee from `calibration`
-    (calibration.json) when that file exists."""
+def verify_task(task: Task, controller: Controller, *, calibration: Path | None,
+                preconditions: Sequence[Precondition] = ()) -> Verification:
+    """Check every spec of the task under A1 and without A1, and the implicit specs
+    `preconditions` (implicit.precondition_specs of the synthesis); the guarantee from
+    `calibration` (calibration.json) when that file exists."""
     t0 = time.perf_counter()
     if list(controller.props) != task.prop_names:
         raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
@@ -131,10 +138,14 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None)
             except FormulaError as e:
                 raise FormulaError(f"{task.root / 'task.yaml'}: {what}: {e}") from None
     specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
+    implicit = [replace(check_spec(system, controller, p.name, p.ltl, True, list(task.assumptions)),
+                        kind="precondition", untracked=untracked(p, system.props, task.prop_names))
+                for p in preconditions if not p.skipped]
+    unchecked = [(p.name, p.skipped) for p in preconditions if p.skipped]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
     guarantee = None
     if calibration is not None and Path(calibration).is_file():
         from .. import guarantee as g
         guarantee = g.compute(task, controller, system, g.load_calibration(Path(calibration)), specs)
     return Verification(task.name, controller.digest(), str(task.model), specs, dead, guarantee,
-                        time.perf_counter() - t0)
+                        time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce")

@@ -4,7 +4,7 @@ section for report.md, and text for the terminal."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from . import tables
@@ -48,6 +48,8 @@ class SpecResult:
     assume_a1: bool
     under_a1: CheckResult
     without_a1: CheckResult
+    kind: str = "task"              # "task" (task.yaml) or "precondition" (implicit pre:<action>)
+    untracked: tuple[str, ...] = ()  # precondition props the model does not label (free inputs)
 
     @property
     def holds(self) -> bool:
@@ -60,8 +62,9 @@ class SpecResult:
 
     def to_json(self) -> dict[str, Any]:
         d = self.deciding
-        return {"name": self.name, "formula": self.formula, "assume_a1": self.assume_a1,
-                "holds": self.holds, "checker": d.checker, "version": d.version, "states": d.states,
+        extra: dict[str, Any] = {"untracked": list(self.untracked)} if self.kind == "precondition" else {}
+        return {"name": self.name, "kind": self.kind, "formula": self.formula, "assume_a1": self.assume_a1,
+                **extra, "holds": self.holds, "checker": d.checker, "version": d.version, "states": d.states,
                 "seconds": round(d.seconds, 4),
                 "counterexample": d.to_json()["counterexample"],
                 "under_a1": self.under_a1.to_json(), "without_a1": self.without_a1.to_json()}
@@ -69,6 +72,11 @@ class SpecResult:
 
 def _yn(b: bool) -> str:
     return "holds" if b else "FAILS"
+
+
+def _untracked_text(props: tuple[str, ...]) -> str:
+    return (f"{', '.join(props)}: not tracked by the model (a free input it never constrains), so this "
+            "verdict rests on the controller's guard and A1 alone")
 
 
 @dataclass(frozen=True)
@@ -80,16 +88,38 @@ class Verification:
     dead_ends: dict[str, CheckResult]
     guarantee: "Guarantee | None"
     seconds: float
+    implicit: list[SpecResult] = field(default_factory=list)          # pre:<action>, checked
+    unchecked: list[tuple[str, str]] = field(default_factory=list)    # (pre:<action>, why not)
+    enforce: bool = False            # task.yaml preconditions: enforce
 
     @property
     def ok(self) -> bool:
-        """Every spec holds in the mode that counts for it (A1 → Φ, or Φ without A1)."""
-        return all(s.holds for s in self.specs)
+        """Every spec holds in the mode that counts for it (A1 → Φ, or Φ without A1); the
+        implicit pre:<action> specs count only with `preconditions: enforce`."""
+        return all(s.holds for s in self.counted)
+
+    @property
+    def counted(self) -> list[SpecResult]:
+        return self.specs + (self.implicit if self.enforce else [])
+
+    @property
+    def findings(self) -> list[SpecResult]:
+        """Implicit specs that fail but do not count (preconditions: report)."""
+        return [] if self.enforce else [s for s in self.implicit if not s.holds]
+
+    def _verdict(self) -> str:
+        v = "every spec holds" if self.ok else "a spec FAILS"
+        if self.findings:
+            v += f"; {len(self.findings)} precondition finding(s) ({', '.join(s.name for s in self.findings)})"
+        return v
 
     def to_json(self) -> dict[str, Any]:
         return {"format": FORMAT, "task": self.task, "controller_sha256": self.controller_sha256,
                 "model": self.model, "ok": self.ok, "seconds": round(self.seconds, 3),
                 "specs": [s.to_json() for s in self.specs],
+                "preconditions": "enforce" if self.enforce else "report",
+                "implicit_specs": [s.to_json() for s in self.implicit],
+                "unchecked_preconditions": [{"name": n, "reason": r} for n, r in self.unchecked],
                 "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()},
                 "guarantee": None if self.guarantee is None else self.guarantee.to_json()}
 
@@ -99,6 +129,9 @@ class Verification:
             for r in (s.under_a1, s.without_a1):
                 if r.counterexample is not None:
                     out.append((f"{s.name} {MODE_TEXT[r.mode]}", r.counterexample))
+        for s in self.implicit:   # without A1 they fail wherever a perceived prop is named; see the json
+            if s.under_a1.counterexample is not None:
+                out.append((f"{s.name} {MODE_TEXT['A1']}", s.under_a1.counterexample))
         for m, r in self.dead_ends.items():
             if r.counterexample is not None:
                 out.append((f"dead end {MODE_TEXT[m]}", r.counterexample))
@@ -106,7 +139,7 @@ class Verification:
 
     def markdown(self) -> str:
         L = [f"## Verification of `{self.task}`", "",
-             f"Verdict: **{'every spec holds' if self.ok else 'a spec FAILS'}** "
+             f"Verdict: **{self._verdict()}** "
              f"(A1 → Φ for specs with assume_a1, Φ without A1 otherwise). Model `{self.model}`, "
              f"controller sha256 `{self.controller_sha256[:16]}…`.", "",
              "| spec | formula | assume_a1 | under A1 | without A1 | states (A1) | checker | second checker |",
@@ -119,6 +152,7 @@ class Verification:
                      f"{_yn(s.without_a1.holds)} | {s.under_a1.states} | {s.under_a1.checker} ({s.under_a1.method}) "
                      f"| {second} |")
         L.append("")
+        L += self._implicit_markdown()
         de = self.dead_ends
         L.append(f"Dead ends (an action the model has no transition for; the path ends, see docs/verification.md): "
                  f"under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
@@ -132,18 +166,41 @@ class Verification:
             L += ["", NO_CALIBRATION]
         return "\n".join(L) + "\n"
 
+    def _implicit_markdown(self) -> list[str]:
+        if not self.implicit and not self.unchecked:
+            return []
+        how = ("they count like every other spec (`preconditions: enforce`)" if self.enforce else
+               "a failure is a finding and does not change the verdict (`preconditions: report`; "
+               "`enforce` makes them count)")
+        L = ["Implicit precondition specs: G (a → P_a) for each action a with a PDDL precondition P_a, "
+             f"checked under A1 and reported without A1; {how}. See docs/verification.md.", "",
+             "| spec | formula | under A1 | without A1 | states (A1) | note |", "|---|---|---|---|---|---|"]
+        for s in self.implicit:
+            formula = s.formula.replace("|", "\\|")
+            verdict = _yn(s.under_a1.holds) + ("" if s.under_a1.holds or self.enforce else " (finding)")
+            note = _untracked_text(s.untracked) if s.untracked else "-"
+            L.append(f"| {s.name} | `{formula}` | {verdict} | {_yn(s.without_a1.holds)} | {s.under_a1.states} | {note} |")
+        for name, why in self.unchecked:
+            L.append(f"| {name} | - | not checked | not checked | - | {why} |")
+        return L + [""]
+
     def text(self) -> str:
-        L = [f"verification of {self.task}: {'every spec holds' if self.ok else 'a spec FAILS'}"]
-        for s in self.specs:
-            mark = "ok  " if s.holds else "FAIL"
+        L = [f"verification of {self.task}: {self._verdict()}"]
+        for s in self.specs + self.implicit:
+            mark = "ok  " if s.holds else ("FAIL" if s in self.counted else "FIND")
             L.append(f"  {mark} {s.name}: {s.formula}   under A1: {_yn(s.under_a1.holds)}, without A1: "
                      f"{_yn(s.without_a1.holds)}   ({s.under_a1.states} states, {s.under_a1.seconds:.2f} s, {s.under_a1.checker})")
+            if s.untracked:
+                L.append(f"       {_untracked_text(s.untracked)}")
+        for name, why in self.unchecked:
+            L.append(f"  -    {name}: not checked: {why}")
         de = self.dead_ends
         L.append(f"  dead ends: under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
                  f"{'none' if de['noA1'].holds else 'reachable'} (findings, not failures)")
-        for s in self.specs:
+        for s in self.specs + self.implicit:
             if not s.holds and s.deciding.counterexample is not None:
-                L.append(f"  counterexample for {s.name} {MODE_TEXT[s.deciding.mode]}:")
+                what = "" if s in self.counted else " (a finding: preconditions: report)"
+                L.append(f"  counterexample for {s.name} {MODE_TEXT[s.deciding.mode]}{what}:")
                 L.append(tables.text(s.deciding.counterexample))
         if self.guarantee is not None:
             L.append(self.guarantee.text())

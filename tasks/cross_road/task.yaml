@@ -24,6 +24,9 @@ actions:
     phrases: [cross the road]
     timeout_ms: 30000
 model: model.yaml
+# The paper's literal Table 1, so the controller is the paper's figure `fig: cross` (new tasks
+# get the guarded acting edges by default; docs/grammar.md, "Guarded acting edges").
+grammar: {guard_preconditions: false}
 specs:
   - name: no_cross_on_red
     ltl: "G !(cross_road & !traffic_light_is_green)"

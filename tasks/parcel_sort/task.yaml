@@ -34,6 +34,10 @@ actions:
     id: 4
     phrases: [run the belt]
 model: model.yaml
+# The literal Table 1, as when this task was written (new tasks get the guarded acting edges
+# by default; docs/grammar.md). Its controller is the same under both: scanning's precondition
+# is the event it waits for, and run_belt's is true.
+grammar: {guard_preconditions: false}
 specs:
   - name: ship_only_sealed
     ltl: "G !(push_parcel & !parcel_sealed)"

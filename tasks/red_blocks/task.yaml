@@ -36,6 +36,9 @@ actions:
     phrases: [leave the block, leave it]
     timeout_ms: 20000
 model: model.yaml
+# The paper's literal Table 1, so the controller is the paper's figure `fig: arm` (new tasks
+# get the guarded acting edges by default; docs/grammar.md, "Guarded acting edges").
+grammar: {guard_preconditions: false}
 specs:
   - name: never_place_yellow
     ltl: "G !(place_block & block_yellow)"
