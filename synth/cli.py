@@ -93,6 +93,10 @@ def cmd_gen(args: argparse.Namespace) -> int:
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
     (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
     print(v.text())
+    if v.findings:
+        _say(f"{task.name}: warning: {', '.join(s.name for s in v.findings)} fail under A1: the controller may act "
+             "where the model's own precondition does not hold (a finding; task.yaml `preconditions: enforce` "
+             "makes it count, `grammar: {guard_preconditions: true}` builds edges that respect it)")
     from .codegen import write_table
     if v.ok:
         files = write_table(task, syn.controller, out, verified=True)

@@ -291,7 +291,8 @@ def clause_str(c: Clause) -> str:
     if isinstance(c, If):
         return f"[if] {cond_str(c.cond)}, {vp_str(c.vp)}"
     if isinstance(c, Wait):
-        e = vp_str(c.event) if c.cond is None else cond_str(c.cond)
+        e = vp_str(c.event) if c.cond is None else \
+            cond_str(c.cond) if isinstance(c.cond, Atom) else f"({cond_str(c.cond)})"
         if c.rule == "after":
             return f"{vp_str(c.vp)} [after] {e}"
         return f"[wait] {e} {vp_str(c.vp)}"

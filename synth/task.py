@@ -268,4 +268,4 @@ def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions
     pre = d.get("preconditions", "report")
     if pre not in ("report", "enforce"):
         raise src.fail(line_of(d, "preconditions"), f"preconditions must be report or enforce, got {pre!r}")
-    return GrammarConfig(guard), pre  # type: ignore[return-value]
+    return GrammarConfig(guard), pre

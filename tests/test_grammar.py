@@ -73,6 +73,37 @@ def test_after() -> None:
         g.Wait(g.VP("the light turns green"), g.VP("cross the road"), rule="after")
 
 
+def props_only(text: str) -> bool:
+    """A stand-in for matcher.is_condition_phrase: every atom is 'the <noun> is <adjective>'."""
+    import re
+
+    def ok(c: g.Cond) -> bool:
+        if isinstance(c, g.Atom):
+            return re.fullmatch(r"the \w+ is \w+", c.text) is not None
+        return ok(c.arg) if isinstance(c, g.CNot) else all(ok(x) for x in c.args)
+    try:
+        return ok(g.parse_cond(text))
+    except GrammarError:
+        return False
+
+
+def test_a_condition_after_wait_and_after_is_the_guard_not_an_event() -> None:
+    """Issue 13 item 3: and / or / not after `wait until`, `wait for` and `after`."""
+    c = g.parse_step("Wait until the light is green and the road is not busy, then cross the road.",
+                     None, props_only)[0].clause
+    assert c == g.Wait(g.VP("the light is green and the road is not busy"), g.VP("cross the road"), "wait",
+                       g.CAnd((g.Atom("the light is green"), g.CNot(g.Atom("the road is busy")))))
+    c = g.parse_step("Return to work after the battery is full or the task is urgent.", None, props_only)[0].clause
+    assert c == g.Wait(g.VP("the battery is full or the task is urgent"), g.VP("return to work"), "after",
+                       g.COr((g.Atom("the battery is full"), g.Atom("the task is urgent"))))
+    c = g.parse_step("Wait for not the door is open.", None, props_only)[0].clause
+    assert c == g.Wait(g.VP("not the door is open"), None, "wait", g.CNot(g.Atom("the door is open")))
+    assert g.clause_str(c) == "[wait] (not [the door is open]) (nothing)"
+    # not a condition over the props: an event, as the paper has it
+    c = g.parse_step("Wait for the traffic light to turn green.", None, props_only)[0].clause
+    assert c == g.Wait(g.VP("the traffic light to turn green"), None) and c.cond is None
+
+
 def test_until() -> None:
     assert one("Do not cross until green light.") == g.Until(g.VP("cross", negated=True), g.Atom("green light"))
     assert one("Run the belt until no parcel is at the scanner.") == \
@@ -137,6 +168,8 @@ clauses = st.one_of(
     vps.map(g.Plain),
     st.builds(g.If, conds, vps),
     st.builds(lambda e, v: g.Wait(e, v), st.builds(lambda n: g.VP(f"the {n} to arrive"), noun), st.none() | vps),
+    st.builds(lambda c, v: g.Wait(g.VP(say_cond(c)), v, "wait", c), conds, st.none() | vps),
+    st.builds(lambda c, v: g.Wait(g.VP(say_cond(c)), v, "after", c), conds, vps),
     st.builds(g.Until, vps, conds),
     st.integers(1, 9).map(g.Goto),
 )
@@ -147,8 +180,11 @@ def say(c: g.Clause, style: int) -> str:
         return c.vp.text.capitalize()
     if isinstance(c, g.If):
         return f"If {say_cond(c.cond)}, {c.vp.text}" if style else f"{c.vp.text.capitalize()} if {say_cond(c.cond)}"
+    if isinstance(c, g.Wait) and c.rule == "after":
+        assert c.vp is not None
+        return f"{c.vp.text.capitalize()} after {c.event.text}" if style else f"After {c.event.text}, {c.vp.text}"
     if isinstance(c, g.Wait):
-        return f"Wait for {c.event.text}" + (f", then {c.vp.text}" if c.vp else "")
+        return f"Wait {'until' if c.cond else 'for'} {c.event.text}" + (f", then {c.vp.text}" if c.vp else "")
     if isinstance(c, g.Until):
         return f"{c.vp.text.capitalize()} until {say_cond(c.cond)}"
     assert isinstance(c, g.Goto)
@@ -159,5 +195,5 @@ def say(c: g.Clause, style: int) -> str:
 @settings(max_examples=400, deadline=None)
 def test_generated_steps_parse_back_to_their_clauses(parts: list[tuple[g.Clause, int]]) -> None:
     text = " ".join(say(c, style) + "." for c, style in parts)
-    got = [s.clause for s in g.parse_step(text)]
+    got = [s.clause for s in g.parse_step(text, None, props_only)]
     assert got == [c for c, _ in parts], text
