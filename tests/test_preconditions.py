@@ -153,6 +153,20 @@ def test_parcel_sort_lists_the_action_with_nothing_to_check() -> None:
     assert pres["pre:push_parcel"].precondition == "parcel_scanned & label_readable & parcel_sealed"
 
 
+def test_the_guarded_cup_table_steps_like_the_reference_and_never_pours_without_a_cup(tmp_path: Path) -> None:
+    """The guarded edges reach the C table and the Python reference step unchanged: the compiled
+    step equals synth.semantics.step everywhere, and neither pours unless the cup is seen."""
+    from synth.semantics import Tri, step
+    from test_runtime_step import cases, compare
+    from test_runtime_support import build_check, write
+    task = load_task(DATA / "cup")
+    c = synthesize(task)
+    compare(c, build_check(write(c, tmp_path, task=task)))
+    cup = c.props.index("cup_on_table")
+    poured = [v for q, v in cases(c) if step(c, q, {p: Tri(x) for p, x in zip(c.props, v)}).action == "pour_water"]
+    assert poured and all(v[cup] == Tri.T for v in poured)
+
+
 # --- issue 13 item 3: a condition after `wait until` / `after` is the guard ---------------------
 
 def test_conditions_with_and_or_not_after_wait_and_after_are_guards_without_an_event_query() -> None:
