@@ -27,7 +27,6 @@ class Precondition:
 
     action: str
     precondition: str            # canonical text; "" when there is nothing to check
-    phrases: tuple[str, ...]     # the verb phrases whose answers gave it
     skipped: str = ""            # why there is nothing to check ("" when checked)
 
     @property
@@ -51,17 +50,16 @@ def precondition_specs(task: Task, infos: Mapping[str, ActionInfo]) -> list[Prec
         got = by_action.get(a)
         if not got:
             continue
-        phrases = tuple(vp for vp, _ in got)
         bare = [vp for vp, pre in got if pre is None]
         if bare:
-            out.append(Precondition(a, "", phrases, f"the answer for {bare[0]!r} gives no precondition"))
+            out.append(Precondition(a, "", f"the answer for {bare[0]!r} gives no precondition"))
             continue
         pre = logic.simplify(logic.disj(*(p for _, p in got if p is not None)), task.prop_names)
         text = logic.to_str(pre)
         if text == "true":
-            out.append(Precondition(a, "", phrases, "its precondition is true (no constraint)"))
+            out.append(Precondition(a, "", "its precondition is true (no constraint)"))
         else:
-            out.append(Precondition(a, text, phrases))
+            out.append(Precondition(a, text))
     return out
 
 
