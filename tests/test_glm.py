@@ -11,7 +11,7 @@ from chat_server import ChatServer
 from synth.errors import GlmError
 from synth.glm.openai_backend import OpenAIBackend
 from synth.glm.replay import ReplayBackend
-from synth.glm.transcript import Transcript
+from synth.glm.transcript import Recording, Transcript
 from synth.pipeline import synthesize
 from synth.task import load_task
 
@@ -57,8 +57,10 @@ def test_bad_transcripts_are_rejected_with_the_line(tmp_path: Path) -> None:
 def test_openai_backend_records_a_transcript_that_replays_to_the_same_controller(task: str, tmp_path: Path) -> None:
     with ChatServer(paper_answers(task)) as srv:
         rec = tmp_path / "recorded.jsonl"
-        be = OpenAIBackend(srv.base_url, "tiny-test-model", api_key_env="VERIFSA_TEST_NO_KEY", record=rec)
+        recording = Recording(rec)
+        be = OpenAIBackend(srv.base_url, "tiny-test-model", api_key_env="VERIFSA_TEST_NO_KEY", record=recording)
         live = synthesize(load_task(ROOT / "tasks" / task), be)
+        recording.commit()
         assert all(r["temperature"] == 0 for r in srv.requests)
         assert all(r["model"] == "tiny-test-model" for r in srv.requests)
     pkg = tmp_path / task
