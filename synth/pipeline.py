@@ -6,20 +6,24 @@ exchange, parse and match, which report.md shows (the provenance of the controll
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable, TypeVar
 
 from . import grammar as g
 from .build import ActionInfo, build_controller, pddl_to_formula
-from .errors import GlmError
+from .errors import GlmError, MatchError, PddlError, StepsError
 from .fsa import Controller
-from .glm.base import Backend, Exchange
+from .glm.base import Backend, Exchange, Tag
 from .glm.replay import ReplayBackend
+from .glm.transcript import Recording
 from .matcher import Match, is_action_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
-from .prompts import pddl_prompt, steps_prompt
+from .prompts import STEPS_REMINDER, clip, pddl_prompt, pddl_reminder, reask_prompt, steps_prompt
 from .steps import split_steps
 from .task import Task
+
+T = TypeVar("T")
 
 
 @dataclass
@@ -34,10 +38,17 @@ class Synthesis:
     cond_matches: list[Match] = field(default_factory=list)
     controller: Controller | None = None
     warnings: list[str] = field(default_factory=list)
+    answers: dict[str, Exchange] = field(default_factory=dict)  # the usable PDDL answer of each phrase
+    round: int = 0                                              # the repair round that gave the steps
+
+    @property
+    def http_retries(self) -> int:
+        """How often the HTTP client resent a request, over every exchange (recorded ones too)."""
+        return sum(ex.http_retries for ex in self.exchanges)
 
 
 def make_backend(task: Task, backend: str | None = None, *, base_url: str = "", model: str = "",
-                 record: Path | None = None) -> Backend:
+                 record: Recording | None = None) -> Backend:
     """The backend task.yaml names, or the one given on the command line."""
     kind = backend or task.glm.backend
     if kind == "replay":
@@ -72,28 +83,87 @@ def _verb_phrases(steps: list[list[g.Sentence]]) -> list[tuple[g.VP, bool]]:
     return out
 
 
-def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
-    be = backend if backend is not None else make_backend(task)
-    syn = Synthesis(task, be.name)
-
-    ex = be.complete(steps_prompt(task))
+def _ask(syn: Synthesis, be: Backend, prompt: str, tag: Tag) -> Exchange:
+    ex = replace(be.complete(prompt, tag), kind=tag.kind, round=tag.round, attempt=tag.attempt)
     syn.exchanges.append(ex)
-    syn.step_texts = split_steps(ex.completion)
+    return ex
+
+
+def _with_reasks(syn: Synthesis, be: Backend, prompt: str, tag: Tag, reminder: str,
+                 use: Callable[[Exchange], T], first: Exchange | None = None) -> T:
+    """use(answer), asking again with a format reminder that quotes what was wrong while the
+    answer is unusable (use raises StepsError, PddlError or MatchError), at most glm.retries
+    times; then the last error, saying how often it was asked."""
+    ex = first if first is not None else _ask(syn, be, prompt, tag)
+    retries = syn.task.glm.retries
+    for attempt in range(1, retries + 2):
+        try:
+            return use(ex)
+        except (StepsError, PddlError, MatchError) as e:
+            if attempt > retries:
+                if retries:
+                    raise type(e)(f"{e} (still unusable after {retries} re-ask{'s' if retries > 1 else ''} "
+                                  "with a format reminder; all answers are in the transcript)") from None
+                raise
+            again = reask_prompt(prompt, str(e), reminder, attempt, retries)
+            if isinstance(be, ReplayBackend) and not be.has(again):
+                raise  # a replay re-asks only what its transcript holds; else the error as it is
+            ex = _ask(syn, be, again, replace(tag, attempt=attempt))
+    raise AssertionError("unreachable")
+
+
+def _ask_steps(syn: Synthesis, be: Backend, prompt: str, tag: Tag) -> None:
+    task = syn.task
+
+    def use(ex: Exchange) -> list[str]:
+        return split_steps(ex.completion)
+
+    syn.step_texts = _with_reasks(syn, be, prompt, tag, STEPS_REMINDER, use)
     syn.steps = [g.parse_step(t, lambda s: is_action_phrase(task, s)) for t in syn.step_texts]
 
+
+def _pddl_info(task: Task, vp: str, is_event: bool, prompt: str, ex: Exchange) -> tuple[PddlAnswer, ActionInfo]:
+    """The answer read for vp's role (its action not yet matched); an unusable one raises
+    PddlError or MatchError."""
+    ans = parse_answer(ex.completion, prompt)
+    atoms: list[Match] = []
+    pre = pddl_to_formula(task, ans.precondition, prompt, atoms) if ans.precondition is not None else None
+    n_pre = len(atoms)
+    eff = pddl_to_formula(task, ans.effect, prompt, atoms) if ans.effect is not None else None
+    if is_event and len(atoms) == n_pre:
+        raise PddlError(f"{vp!r} is an event, whose effect is the guard, but the answer to {prompt!r} names no "
+                        f"predicate in its effect (an empty effect would be the guard true): "
+                        f"{clip(ex.completion)!r}")
+    return ans, ActionInfo(vp, prompt, None, pre, eff, tuple(atoms), ans.notes)
+
+
+def _define_phrases(syn: Synthesis, be: Backend, prior: Synthesis | None, tag: Tag) -> None:
+    """PDDL for every verb phrase of the steps; phrases the prior synthesis defined reuse its
+    answers (a repair round asks only for new phrases)."""
+    task = syn.task
     for vp, is_event in _verb_phrases(syn.steps):
         prompt = pddl_prompt(vp.text)
-        ex = be.complete(prompt)
-        syn.exchanges.append(ex)
-        ans = parse_answer(ex.completion, prompt)
-        syn.pddl[vp.text] = ans
-        atoms: list[Match] = []
-        pre = pddl_to_formula(task, ans.precondition, prompt, atoms) if ans.precondition is not None else None
-        eff = pddl_to_formula(task, ans.effect, prompt, atoms) if ans.effect is not None else None
-        act = None if is_event else match_action(task, vp.text, ans.action)
-        syn.infos[vp.text] = ActionInfo(vp.text, prompt, act, pre, eff, tuple(atoms), ans.notes)
-        syn.warnings.extend(ans.notes)
+        known = prior.answers.get(vp.text) if prior is not None else None
 
+        def use(ex: Exchange, vp: str = vp.text, is_event: bool = is_event,
+                prompt: str = prompt) -> tuple[Exchange, PddlAnswer, ActionInfo]:
+            return (ex, *_pddl_info(task, vp, is_event, prompt, ex))
+
+        ex, ans, info = _with_reasks(syn, be, prompt, replace(tag, kind="pddl"), pddl_reminder(task, is_event),
+                                     use, first=known)
+        if not is_event:  # which action the phrase names is the task's business, not the answer's
+            info = replace(info, action=match_action(task, vp.text, ans.action))
+        syn.answers[vp.text] = ex
+        syn.pddl[vp.text] = ans
+        syn.infos[vp.text] = info
+        syn.warnings.extend(ans.notes)
+        if info.action is not None and not info.atoms:
+            syn.warnings.append(f"action phrase {vp.text!r} ({info.action.name}) is UNCONSTRAINED: the answer to "
+                                f"{prompt!r} names no proposition, so nothing guards it: {clip(ex.completion)!r}")
+
+
+def _construct(syn: Synthesis) -> None:
+    task = syn.task
     c = build_controller(task, syn.step_texts, syn.steps, syn.infos, syn.cond_matches)
     syn.controller = c
     for q in range(len(c.states)):
@@ -107,6 +177,24 @@ def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
     for a in task.actions:
         if a.name not in used:
             syn.warnings.append(f"action {a.name!r} of the task is used by no edge of the controller")
+
+
+def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
+    be = backend if backend is not None else make_backend(task)
+    syn = Synthesis(task, be.name)
+    _ask_steps(syn, be, steps_prompt(task), Tag("steps"))
+    _define_phrases(syn, be, None, Tag("pddl"))
+    _construct(syn)
+    return syn
+
+
+def revise(prior: Synthesis, backend: Backend, prompt: str, round_no: int) -> Synthesis:
+    """The synthesis from the model's answer to a repair prompt: its steps, PDDL asked only for
+    phrases prior did not define, a new controller. Its exchanges are prior's and this round's."""
+    syn = Synthesis(prior.task, backend.name, exchanges=list(prior.exchanges), round=round_no)
+    _ask_steps(syn, backend, prompt, Tag("repair", round_no))
+    _define_phrases(syn, backend, prior, Tag("pddl", round_no))
+    _construct(syn)
     return syn
 
 

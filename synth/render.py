@@ -73,10 +73,16 @@ def synthesis_markdown(syn: Synthesis) -> str:
     out = [f"# {t.name}: controller report", "",
            f"Task: {t.description}", "",
            f"Language model: backend `{syn.backend}`"
-           + (f", transcript `{t.glm.transcript.name}`" if syn.backend == "replay" else ""), "",
+           + (f", transcript `{t.glm.transcript.name}`" if syn.backend == "replay" else "")
+           + (f"; HTTP retries by the client: {syn.http_retries}" if syn.backend != "replay" or syn.http_retries
+              else ""), "",
            "## Prompts and answers", ""]
     for ex in syn.exchanges:
         who = f" ({ex.model})" if ex.model else ""
+        marks = ([f"repair round {ex.round}"] if ex.round else []) + \
+            ([f"re-ask {ex.attempt}: the answer before was unusable"] if ex.attempt else [])
+        if marks:
+            out += [f"**{'; '.join(marks)}**", ""]
         out += ["```text", ex.prompt, "```", f"Answer{who}:", "```text", ex.completion, "```", ""]
     out += ["## Steps parsed by the keyword grammar (Table 1)", "",
             "| step | sentence | rule | parse |", "|---|---|---|---|"]

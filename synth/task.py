@@ -50,6 +50,8 @@ class GlmConfig:
     base_url: str = ""
     model: str = ""
     api_key_env: str = "OPENAI_API_KEY"
+    repair: int = 0              # counterexample-guided repair rounds `verifsa gen` may run
+    retries: int = 2             # re-asks, with a format reminder, of an unusable answer
 
 
 @dataclass(frozen=True)
@@ -140,6 +142,16 @@ def _number(src: SourceFile, d: Any, key: str, default: float | None = None) -> 
     return float(v)
 
 
+def _count(src: SourceFile, d: Any, key: str, default: int) -> int:
+    """A non-negative integer setting (absent: default)."""
+    if not isinstance(d, dict) or key not in d:
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise src.fail(line_of(d, key), f"{key!r} must be a non-negative integer, got {v!r}")
+    return v
+
+
 def load_task(path: str | Path) -> Task:
     """Load and validate a task package directory (or its task.yaml)."""
     p = Path(path)
@@ -167,6 +179,8 @@ def load_task(path: str | Path) -> Task:
         base_url=_str(src, g, "base_url", required=False),
         model=_str(src, g, "model", required=False),
         api_key_env=_str(src, g, "api_key_env", required=False, default="OPENAI_API_KEY"),
+        repair=_count(src, g, "repair", 0),
+        retries=_count(src, g, "retries", 2),
     )
 
     props: list[Prop] = []
