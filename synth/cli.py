@@ -30,19 +30,31 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["replay", "openai"], help="language-model backend (default: task.yaml's glm.backend)")
     p.add_argument("--base-url", default="", help="OpenAI-compatible endpoint, e.g. http://127.0.0.1:8000/v1 (openai backend)")
     p.add_argument("--model", default="", help="model name at the endpoint (openai backend)")
-    p.add_argument("--record", type=Path, help="write every exchange to this transcript (openai backend)")
+    p.add_argument("--record", type=Path,
+                   help="write every exchange to this transcript (openai backend); it is recorded into "
+                        "<name>.partial.jsonl beside it and moved into place only when the command succeeds")
 
 
-def _synth(args: argparse.Namespace, task: Task) -> Any:
-    from .pipeline import make_backend, synthesize_full
-    be = make_backend(task, args.backend, base_url=args.base_url, model=args.model, record=args.record)
-    _say(f"{task.name}: asking the language model ({be.name}) for steps and PDDL")
-    syn = synthesize_full(task, be)
-    assert syn.controller is not None
+def _backend(args: argparse.Namespace, task: Task) -> Any:
+    from .pipeline import make_backend
+    return make_backend(task, args.backend, base_url=args.base_url, model=args.model,
+                        record=getattr(args, "recording", None))
+
+
+def _announce(task: Task, syn: Any) -> None:
     c = syn.controller
     _say(f"{task.name}: {len(syn.step_texts)} steps -> {len(c.states)} states, {len(c.edges)} edges")
     for w in syn.warnings:
         _say(f"warning: {w}")
+
+
+def _synth(args: argparse.Namespace, task: Task, be: Any = None) -> Any:
+    from .pipeline import synthesize_full
+    be = be if be is not None else _backend(args, task)
+    _say(f"{task.name}: asking the language model ({be.name}) for steps and PDDL")
+    syn = synthesize_full(task, be)
+    assert syn.controller is not None
+    _announce(task, syn)
     return syn
 
 
@@ -77,16 +89,40 @@ def _calibration(task: Task) -> Path | None:
     return p if p is not None and p.is_file() else None
 
 
+def _repair_rounds(args: argparse.Namespace, task: Task, be: Any) -> int:
+    """--repair K; else a replay repairs as many rounds as its transcript records, a live
+    backend as many as task.yaml's glm.repair allows."""
+    if args.repair is not None:
+        return int(args.repair)
+    return int(be.rounds) if be.name == "replay" else task.glm.repair
+
+
 def cmd_gen(args: argparse.Namespace) -> int:
     task = load_task(args.task)
     out = _out_dir(args, task)
     _prepare_out(out)
-    syn = _synth(args, task)
+    be = _backend(args, task)
+    syn = _synth(args, task, be)
     md = _write_controller(syn, out)
-    from .verify import verify_task
+    from .verify import Verification, verify_task
     cal_path = _calibration(task)
-    _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
-    v = verify_task(task, syn.controller, calibration=cal_path)
+
+    def verify(s: Any) -> Verification:
+        _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
+        return verify_task(task, s.controller, calibration=cal_path)
+
+    def revised(s: Any) -> None:
+        _announce(task, s)
+        _write_controller(s, out)
+
+    v = verify(syn)
+    k = _repair_rounds(args, task, be)
+    if not v.ok and k > 0:
+        from . import repair
+        from .render import synthesis_markdown
+        rounds = repair.run(syn, v, be, k, verify, _say, on_synthesis=revised)
+        syn, v = rounds[-1].syn, rounds[-1].verification
+        md = synthesis_markdown(syn) + "\n" + repair.markdown(rounds, k)
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
     (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
     print(v.text())
@@ -101,6 +137,8 @@ def cmd_gen(args: argparse.Namespace) -> int:
         _say(f"{task.name}: SPECS FAIL; wrote an UNVERIFIED table as asked ({', '.join(str(f) for f in files)}); "
              "the executor refuses it unless started with --allow-unverified")
         return 1
+    if k > 0:
+        _say(f"{task.name}: a spec still does not hold after {k} repair round{'s' if k != 1 else ''}")
     _say(f"{task.name}: a spec does not hold; no C table written (see the counterexample above, "
          f"and {out / 'report.md'})")
     return 1
@@ -148,6 +186,22 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 0 if v.ok else 1
 
 
+def cmd_transcript_show(args: argparse.Namespace) -> int:
+    from .glm.transcript import Transcript, conversation
+    sys.stdout.write(conversation(Transcript.load(Path(args.file))))
+    return 0
+
+
+def _rounds(text: str) -> int:
+    try:
+        k = int(text)
+    except ValueError:
+        k = -1
+    if k < 0:
+        raise argparse.ArgumentTypeError(f"K must be a non-negative integer, got {text[:200]!r}")
+    return k
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="verifsa", description=__doc__.splitlines()[0] if __doc__ else None,
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -163,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output folder (default gen/<task folder name>)")
     s.add_argument("--allow-unverified", action="store_true",
                    help="write the C table even if a spec fails, marked UNVERIFIED (exit status stays 1)")
+    s.add_argument("--repair", type=_rounds, metavar="K",
+                   help="when a spec fails, send its counterexample back to the model and rebuild, at most K "
+                        "rounds (default: task.yaml's glm.repair, 0; replay: the rounds its transcript records)")
     _backend_args(s)
     s.set_defaults(fn=cmd_gen)
 
@@ -188,20 +245,36 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="also write verification.json here")
     _backend_args(s)
     s.set_defaults(fn=cmd_verify)
+
+    s = sub.add_parser("transcript", help="read language-model transcripts")
+    tsub = s.add_subparsers(dest="transcript_cmd", required=True, metavar="COMMAND")
+    t = tsub.add_parser("show", help="print a transcript as a readable conversation, rounds and re-asks marked",
+                        description="Print every exchange of a transcript.jsonl: the prompt and the answer, with "
+                                    "the model, backend, endpoint, temperature and time where recorded; repair "
+                                    "rounds and re-asks of unusable answers are marked.")
+    t.add_argument("file", help="a transcript, e.g. tasks/red_blocks/transcript.jsonl")
+    t.set_defaults(fn=cmd_transcript_show)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    rec = None
+    if getattr(args, "record", None) is not None:
+        from .glm.transcript import Recording
+        rec = args.recording = Recording(args.record)
+    rc = 2
     try:
-        rc: int = args.fn(args)
-        return rc
+        rc = args.fn(args)
     except VerifsaError as e:
         print(f"verifsa: error: {e}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("verifsa: interrupted", file=sys.stderr)
-        return 130
+        rc = 130
+    finally:
+        if rec is not None:  # the transcript replaces the old one only when the whole command succeeded
+            _say(rec.commit() if rc == 0 else rec.abandon())
+    return rc
 
 
 if __name__ == "__main__":

@@ -4,6 +4,11 @@ It answers POST /v1/chat/completions from a prompt -> completion table (e.g. a t
 transcript), the way vLLM, llama.cpp or Ollama answer: the real HTTP protocol the openai
 client speaks. It records every request body, can fail the first N requests with HTTP 500
 (to exercise retries) and answers 404 for a model it does not serve.
+
+A script makes it a model that reacts: `respond(prompt)` is asked first and may return the
+answer (e.g. revised steps for a repair prompt, a fixed answer for a re-ask); `None` falls back
+to the table. With `die_after=N` it answers N requests and then, like a crashed server, closes
+every later connection without a response.
 """
 
 from __future__ import annotations
@@ -12,15 +17,20 @@ import json
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Any
+from typing import Any, Callable
 
 
 class ChatServer:
-    def __init__(self, answers: dict[str, str], model: str = "tiny-test-model", fail_first: int = 0) -> None:
+    def __init__(self, answers: dict[str, str], model: str = "tiny-test-model", fail_first: int = 0,
+                 respond: Callable[[str], str | None] | None = None, die_after: int | None = None) -> None:
         self.answers = answers
         self.model = model
         self.fail_first = fail_first
+        self.respond = respond
+        self.die_after = die_after
+        self.answered = 0
         self.requests: list[dict[str, Any]] = []
+        self.lock = threading.Lock()
         outer = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -38,7 +48,14 @@ class ChatServer:
             def do_POST(self) -> None:  # noqa: N802 (http.server's name)
                 n = int(self.headers.get("Content-Length", "0"))
                 body = json.loads(self.rfile.read(n) or b"{}")
-                outer.requests.append(body)
+                with outer.lock:
+                    outer.requests.append(body)
+                    dead = outer.die_after is not None and outer.answered >= outer.die_after
+                    if not dead:
+                        outer.answered += 1
+                if dead:  # a crashed server: the connection closes without any response
+                    self.close_connection = True
+                    return
                 if self.path.rstrip("/") != "/v1/chat/completions":
                     return self._send(404, {"error": {"message": f"no route {self.path}"}})
                 if outer.fail_first > 0:
@@ -47,7 +64,8 @@ class ChatServer:
                 if body.get("model") != outer.model:
                     return self._send(404, {"error": {"message": f"model {body.get('model')!r} not found"}})
                 prompt = body["messages"][-1]["content"]
-                text = outer.answers.get(prompt, "I do not know.")
+                scripted = outer.respond(prompt) if outer.respond is not None else None
+                text = scripted if scripted is not None else outer.answers.get(prompt, "I do not know.")
                 self._send(200, {
                     "id": f"chatcmpl-{len(outer.requests)}", "object": "chat.completion",
                     "created": int(time.time()), "model": outer.model,
@@ -59,6 +77,11 @@ class ChatServer:
 
         self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+
+    @property
+    def prompts(self) -> list[str]:
+        """The prompt of every request, in order."""
+        return [str(r["messages"][-1]["content"]) for r in self.requests if r.get("messages")]
 
     @property
     def base_url(self) -> str:
