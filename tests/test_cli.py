@@ -17,7 +17,8 @@ def verifsa(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "synth", *args], cwd=cwd, capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("sub", [[], ["gen"], ["controller"], ["query"], ["parse"], ["verify"]])
+@pytest.mark.parametrize("sub", [[], ["gen"], ["controller"], ["query"], ["parse"], ["verify"], ["transcript"],
+                                 ["transcript", "show"]])
 def test_help_on_every_command(sub: list[str]) -> None:
     r = verifsa(*sub, "--help")
     assert r.returncode == 0 and "usage: verifsa" in r.stdout
