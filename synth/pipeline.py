@@ -131,8 +131,8 @@ def _pddl_info(task: Task, vp: str, is_event: bool, prompt: str, ex: Exchange) -
     n_pre = len(atoms)
     eff = pddl_to_formula(task, ans.effect, prompt, atoms) if ans.effect is not None else None
     if is_event and len(atoms) == n_pre:
-        raise PddlError(f"the effect names no predicate in {clip(ex.completion, 120)!r} (answer to {prompt!r}); "
-                        f"{vp!r} is an event, whose effect is the guard, and an empty one would be `true`")
+        raise PddlError(f"the effect names no predicate in {clip(ex.completion, 120)!r}, but an event's effect is its "
+                        f"guard and an empty one would be `true` (answer to {prompt!r})")
     return ans, ActionInfo(vp, prompt, None, pre, eff, tuple(atoms), ans.notes)
 
 

@@ -62,6 +62,7 @@ def test_an_event_whose_effect_names_no_atom_is_reasked_never_the_guard_true(tmp
     assert len(reask) == 1
     assert "the effect names no predicate in 'Action: unknown\\nPrecondition: ()\\nEffect: ()'" in reask[0]
     assert "using only the predicates at_pedestrian_crossing, traffic_light_is_green" in reask[0]
+    assert reask[0] in (ROOT / "docs/grammar.md").read_text()   # the documented re-ask is the one sent
     recs = Transcript.load(tmp_path / "t.jsonl").by_prompt
     assert recs[reask[0]].attempt == 1 and recs[reask[0]].kind == "pddl" and recs[EVENT].attempt == 0
 
