@@ -8,11 +8,13 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
 from chat_server import ChatServer
 from synth.errors import MatchError, PddlError, StepsError
+from synth.fsa import Controller
 from synth.glm.openai_backend import OpenAIBackend
 from synth.glm.transcript import Recording, Transcript
 from synth.pipeline import synthesize, synthesize_full
@@ -31,7 +33,10 @@ def paper() -> dict[str, str]:
     return {p: ex.completion for p, ex in Transcript.load(CROSS / "transcript.jsonl").by_prompt.items()}
 
 
-def fixed_on_reask(prompt0: str, bad: str, n: int = 1) -> tuple[dict[str, str], object]:
+Script = Callable[[str], "str | None"]
+
+
+def fixed_on_reask(prompt0: str, bad: str, n: int = 1) -> tuple[dict[str, str], Script]:
     """Paper answers, except that prompt0 is answered `bad` until re-ask n."""
     answers = {**paper()}
     good = answers[prompt0]
@@ -44,8 +49,8 @@ def fixed_on_reask(prompt0: str, bad: str, n: int = 1) -> tuple[dict[str, str], 
     return answers, script
 
 
-def run_live(answers: dict[str, str], script: object, rec: Path) -> tuple[object, list[str]]:
-    with ChatServer(answers, model=MODEL, respond=script) as srv:  # type: ignore[arg-type]
+def run_live(answers: dict[str, str], script: Script, rec: Path) -> tuple[Controller, list[str]]:
+    with ChatServer(answers, model=MODEL, respond=script) as srv:
         recording = Recording(rec)
         be = OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY", record=recording)
         try:
@@ -103,7 +108,7 @@ def test_without_retries_the_first_unusable_answer_is_the_error(tmp_path: Path) 
     y.write_text(y.read_text().replace("  backend: replay\n", "  backend: replay\n  retries: 0\n", 1))
     assert load_task(pkg).glm.retries == 0
     answers, script = fixed_on_reask(CROSS_PDDL, "Action: cross\nPrecondition: (holding_hands)")
-    with ChatServer(answers, model=MODEL, respond=script) as srv:  # type: ignore[arg-type]
+    with ChatServer(answers, model=MODEL, respond=script) as srv:
         with pytest.raises(MatchError, match="holding_hands"):
             synthesize(load_task(pkg), OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY"))
         assert not [p for p in srv.prompts if "re-ask" in p]

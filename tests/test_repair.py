@@ -50,21 +50,22 @@ def package(tmp_path: Path) -> Path:
     return pkg
 
 
-def live_gen(srv: ChatServer, pkg: Path, out: Path, k: int) -> subprocess.CompletedProcess[str]:
-    return verifsa("gen", str(pkg), "--out", str(out), "--backend", "openai", "--base-url", srv.base_url,
-                   "--model", MODEL, "--repair", str(k), "--record", str(pkg / "transcript.jsonl"),
-                   env={"OPENAI_API_KEY": "sk-secret-never-recorded"})
+def live_gen(pkg: Path, out: Path, k: int, revised: str) -> tuple[subprocess.CompletedProcess[str], list[str], str]:
+    """`verifsa gen --repair k --record` against a server whose first steps are CARELESS and whose
+    answer to every repair prompt is `revised`; the run, the prompts the server got, its URL."""
+    def script(prompt: str) -> str | None:
+        return revised if "(repair round " in prompt else None
+
+    with ChatServer({STEPS: CARELESS, **PDDL}, model=MODEL, respond=script) as srv:
+        r = verifsa("gen", str(pkg), "--out", str(out), "--backend", "openai", "--base-url", srv.base_url,
+                    "--model", MODEL, "--repair", str(k), "--record", str(pkg / "transcript.jsonl"),
+                    env={"OPENAI_API_KEY": "sk-secret-never-recorded"})
+        return r, srv.prompts, srv.base_url
 
 
 def test_repair_adds_the_colour_check_and_the_transcript_replays_it(tmp_path: Path) -> None:
     pkg = package(tmp_path)
-
-    def script(prompt: str) -> str | None:
-        return CAREFUL if "repair round 1" in prompt else None
-
-    with ChatServer({STEPS: CARELESS, **PDDL}, model=MODEL, respond=script) as srv:
-        r = live_gen(srv, pkg, tmp_path / "live", k=3)
-        prompts = srv.prompts
+    r, prompts, url = live_gen(pkg, tmp_path / "live", 3, CAREFUL)
     assert r.returncode == 0, r.stderr
     assert "repair round 1 of 3" in r.stderr and "repair round 2" not in r.stderr
     # the repair prompt: the task, the previous steps, the failing spec in words and LTL, the run in words
@@ -96,7 +97,7 @@ def test_repair_adds_the_colour_check_and_the_transcript_replays_it(tmp_path: Pa
     assert "sk-secret" not in text and not (pkg / "transcript.partial.jsonl").exists()
     recs = [json.loads(ln) for ln in text.splitlines()]
     assert {r["backend"] for r in recs} == {"openai"} and {r["model"] for r in recs} == {MODEL}
-    assert {r["base_url"] for r in recs} == {srv.base_url} and {r["temperature"] for r in recs} == {0}
+    assert {r["base_url"] for r in recs} == {url} and {r["temperature"] for r in recs} == {0}
     assert all(r["time"].endswith("+00:00") for r in recs)
     assert [r["round"] for r in recs if r["kind"] == "repair"] == [1]
     # plain `verifsa gen` replays the whole repair and ends in the same controller, byte for byte
@@ -107,19 +108,13 @@ def test_repair_adds_the_colour_check_and_the_transcript_replays_it(tmp_path: Pa
         assert (tmp_path / "replayed" / f).read_bytes() == (live / f).read_bytes(), f
     shown = verifsa("transcript", "show", str(pkg / "transcript.jsonl"))
     assert shown.returncode == 0 and "=== round 1: repair ===" in shown.stdout
-    assert "1 repair round" in shown.stdout and f"openai {srv.base_url}" in shown.stdout
+    assert "1 repair round" in shown.stdout and f"openai {url}" in shown.stdout
 
 
 def test_a_model_that_never_repairs_exhausts_k_and_keeps_the_old_transcript(tmp_path: Path) -> None:
     pkg = package(tmp_path)
     old = (pkg / "transcript.jsonl").read_bytes()
-
-    def script(prompt: str) -> str | None:
-        return CARELESS if "repair round" in prompt else None
-
-    with ChatServer({STEPS: CARELESS, **PDDL}, model=MODEL, respond=script) as srv:
-        r = live_gen(srv, pkg, tmp_path / "out", k=2)
-        prompts = srv.prompts
+    r, prompts, _ = live_gen(pkg, tmp_path / "out", 2, CARELESS)
     assert r.returncode == 1, r.stderr
     assert "a spec still does not hold after 2 repair rounds" in r.stderr
     assert len([p for p in prompts if "repair round" in p]) == 2
