@@ -38,7 +38,7 @@ class Synthesis:
     cond_matches: list[Match] = field(default_factory=list)
     controller: Controller | None = None
     warnings: list[str] = field(default_factory=list)
-    answers: dict[str, Exchange] = field(default_factory=dict)  # the usable PDDL answer of each phrase
+    answers: dict[str, Exchange] = field(default_factory=dict)  # the usable PDDL answer of each phrase so far
     round: int = 0                                              # the repair round that gave the steps
 
     @property
@@ -136,13 +136,13 @@ def _pddl_info(task: Task, vp: str, is_event: bool, prompt: str, ex: Exchange) -
     return ans, ActionInfo(vp, prompt, None, pre, eff, tuple(atoms), ans.notes)
 
 
-def _define_phrases(syn: Synthesis, be: Backend, prior: Synthesis | None, tag: Tag) -> None:
-    """PDDL for every verb phrase of the steps; phrases the prior synthesis defined reuse its
-    answers (a repair round asks only for new phrases)."""
+def _define_phrases(syn: Synthesis, be: Backend, tag: Tag) -> None:
+    """PDDL for every verb phrase of the steps; a phrase with an answer in syn.answers (from an
+    earlier round) reuses it: a repair round asks only for new phrases."""
     task = syn.task
     for vp, is_event in _verb_phrases(syn.steps):
         prompt = pddl_prompt(vp.text)
-        known = prior.answers.get(vp.text) if prior is not None else None
+        known = syn.answers.get(vp.text)
 
         def use(ex: Exchange, vp: str = vp.text, is_event: bool = is_event,
                 prompt: str = prompt) -> tuple[Exchange, PddlAnswer, ActionInfo]:
@@ -182,7 +182,7 @@ def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
     be = backend if backend is not None else make_backend(task)
     syn = Synthesis(task, be.name)
     _ask_steps(syn, be, steps_prompt(task), Tag("steps"))
-    _define_phrases(syn, be, None, Tag("pddl"))
+    _define_phrases(syn, be, Tag("pddl"))
     _construct(syn)
     return syn
 
@@ -190,9 +190,10 @@ def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
 def revise(prior: Synthesis, backend: Backend, prompt: str, round_no: int) -> Synthesis:
     """The synthesis from the model's answer to a repair prompt: its steps, PDDL asked only for
     phrases prior did not define, a new controller. Its exchanges are prior's and this round's."""
-    syn = Synthesis(prior.task, backend.name, exchanges=list(prior.exchanges), round=round_no)
+    syn = Synthesis(prior.task, backend.name, exchanges=list(prior.exchanges), answers=dict(prior.answers),
+                    round=round_no)
     _ask_steps(syn, backend, prompt, Tag("repair", round_no))
-    _define_phrases(syn, backend, prior, Tag("pddl", round_no))
+    _define_phrases(syn, backend, Tag("pddl", round_no))
     _construct(syn)
     return syn
 

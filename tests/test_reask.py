@@ -17,7 +17,7 @@ from synth.errors import MatchError, PddlError, StepsError
 from synth.fsa import Controller
 from synth.glm.openai_backend import OpenAIBackend
 from synth.glm.transcript import Recording, Transcript
-from synth.pipeline import synthesize, synthesize_full
+from synth.pipeline import revise, synthesize, synthesize_full
 from synth.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -151,3 +151,17 @@ def test_http_retries_are_reported_on_stderr_and_in_the_report(tmp_path: Path) -
     assert "HTTP retries by the client: 2" in (tmp_path / "o" / "report.md").read_text()
     recs = [json.loads(ln) for ln in (tmp_path / "t.jsonl").read_text().splitlines()]
     assert [r["http_retries"] for r in recs] == [2, 0, 0, 0]
+
+
+def test_a_repair_round_asks_pddl_only_for_phrases_no_earlier_round_defined() -> None:
+    short = "1. Approach the pedestrian crossing.\n2. Cross the road."
+    answers = {**paper(), "round 1": short, "round 2": paper()[STEPS]}
+    with ChatServer(answers, model=MODEL) as srv:
+        be = OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY")
+        syn0 = synthesize_full(load_task(CROSS), be)
+        syn1 = revise(syn0, be, "round 1", 1)
+        syn2 = revise(syn1, be, "round 2", 2)   # the event is back: its answer from round 0 serves
+        prompts = srv.prompts
+    assert prompts == [STEPS, *[p for p in paper() if p != STEPS], "round 1", "round 2"]
+    assert syn2.controller == syn0.controller and len(syn1.controller.states) == 3
+    assert [(ex.kind, ex.round) for ex in syn2.exchanges][-2:] == [("repair", 1), ("repair", 2)]

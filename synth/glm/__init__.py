@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .base import Backend, Exchange
+from .base import Backend, Exchange, Tag
 from .replay import ReplayBackend
-from .transcript import Transcript
+from .transcript import Recording, Transcript
 
-__all__ = ["Backend", "Exchange", "ReplayBackend", "Transcript"]
+__all__ = ["Backend", "Exchange", "Recording", "ReplayBackend", "Tag", "Transcript"]

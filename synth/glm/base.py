@@ -5,15 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-# What a prompt asks for (a transcript record's "kind"): the task's steps, a verb phrase's PDDL,
-# revised steps after a failed verification (repair).
-KINDS = ("steps", "pddl", "repair")
-
-
 @dataclass(frozen=True)
 class Tag:
-    """Where in a synthesis a prompt is asked: its kind, the repair round (0: the first steps)
-    and the re-ask attempt (0: the first asking; n: the n-th re-ask with a format reminder)."""
+    """Where in a synthesis a prompt is asked: its kind ("steps", "pddl", or "repair": revised
+    steps after a failed verification), the repair round (0: the first steps) and the re-ask
+    attempt (0: the first asking; n: the n-th re-ask with a format reminder)."""
 
     kind: str = ""
     round: int = 0

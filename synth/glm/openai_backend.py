@@ -15,18 +15,25 @@ import os
 import sys
 from datetime import datetime, timezone
 from typing import Any, Callable
+from urllib.parse import urlsplit, urlunsplit
 
 import openai
 
 from ..errors import GlmError
+from ..prompts import clip as _clip
 from .base import Exchange, Tag
 from .transcript import Recording
 
 TEMPERATURE = 0
 
 
-def _clip(text: str, n: int = 200) -> str:
-    return text if len(text) <= n else text[:n] + "…"
+def _public(url: str) -> str:
+    """The endpoint as a transcript may hold it: without user name or password in it."""
+    u = urlsplit(url)
+    if u.username is None and u.password is None:
+        return url
+    host = (u.hostname or "") + (f":{u.port}" if u.port else "")
+    return urlunsplit((u.scheme, host, u.path, u.query, u.fragment))
 
 
 def _stderr(msg: str) -> None:
@@ -48,14 +55,13 @@ class OpenAIBackend:
         self.model = model
         self.base_url = base_url
         self.say = say
-        self.http_retries = 0          # over all requests of this backend
         self._attempts = 0
         self._statuses: list[str] = []
         hooks: dict[str, list[Callable[[Any], None]]] = {"request": [self._on_request], "response": [self._on_response]}
         self.client = openai.OpenAI(base_url=base_url or None, api_key=key or "not-needed",
                                     timeout=timeout_s, max_retries=retries,
                                     http_client=openai.DefaultHttpxClient(timeout=timeout_s, event_hooks=hooks))
-        self.endpoint = str(self.client.base_url).rstrip("/")
+        self.endpoint = _public(str(self.client.base_url).rstrip("/"))
         self.record = record
 
     def _on_request(self, request: Any) -> None:
@@ -68,7 +74,6 @@ class OpenAIBackend:
     def _retried(self, prompt: str) -> int:
         n = max(self._attempts - 1, 0)
         if n:
-            self.http_retries += n
             why = ", ".join(self._statuses) or "no response (connection failed or timed out)"
             self.say(f"warning: {self.endpoint} needed {n} HTTP retr{'y' if n == 1 else 'ies'} ({why}) "
                      f"for prompt {_clip(prompt, 80)!r}")

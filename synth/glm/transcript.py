@@ -39,8 +39,8 @@ def _exchange(rec: dict[str, Any]) -> Exchange:
         if f.name in ("prompt", "completion") or f.name not in rec:
             continue
         v = rec[f.name]
-        if not isinstance(v, _TYPES[f.name]) or isinstance(v, bool) or (isinstance(v, int) and f.name in
-                                                                          ("round", "attempt", "http_retries") and v < 0):
+        counts = f.name in ("round", "attempt", "http_retries")
+        if isinstance(v, bool) or not isinstance(v, _TYPES[f.name]) or (counts and isinstance(v, int) and v < 0):
             raise GlmError(f"field {f.name!r} has the wrong type or value: {json.dumps(v)[:120]}")
         kw[f.name] = v
     return Exchange(rec["prompt"], rec["completion"], **kw)
@@ -98,16 +98,18 @@ class Recording:
     def __init__(self, target: Path) -> None:
         self.target = target
         self.transcript = Transcript(partial_path(target))
+        self.written = False           # whether this run wrote the partial file
 
     def add(self, ex: Exchange) -> None:
         self.transcript.add(ex)
         self.transcript.save()
+        self.written = True
 
     def commit(self) -> str:
         """Move the finished transcript into place; a sentence saying what was done."""
         part = self.transcript.path
-        if not part.exists():
-            return f"nothing was asked, {self.target} is unchanged"
+        if not self.written:
+            return f"nothing was asked, so {self.target} is unchanged"
         os.replace(part, self.target)
         return f"recorded {len(self.transcript.by_prompt)} exchanges into {self.target}"
 
@@ -115,7 +117,7 @@ class Recording:
         """The run failed: keep target as it is and say where the partial transcript is."""
         part = self.transcript.path
         kept = f"{self.target} is unchanged" if self.target.exists() else f"{self.target} was not written"
-        if not part.exists():
+        if not self.written:
             return f"the run failed before any answer; {kept}"
         return (f"the run failed, so {kept}; the {len(self.transcript.by_prompt)} exchanges of this run are in "
                 f"{part}")
