@@ -145,7 +145,12 @@ def run(task: Task, args: argparse.Namespace) -> int:
             subs = subscribe(lc, live, args.quiet)
         if not args.quiet:
             _say(f"props (in this order on the status line): {' '.join(controller.props)}")
+        view = None
         try:
+            if args.view:  # before any part starts, so the page sees the first action too
+                from .view.launch import start_view
+                view = start_view(task, url, ns.name if ns is not None else "", run_dir)
+                _say(f"view at {view.url} (the browser view; it ends with the run)")
             for p in parts:
                 sup.start(p)
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
@@ -154,6 +159,8 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet)
         finally:
             sup.stop_all()
+            if view is not None:
+                view.stop()
     elapsed = time.time() - t0
     _say(f"stopped: {out.reason} after {elapsed:.1f} s")
     from .summary import write_outputs
@@ -189,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", default="logs", help="where logs/<run>/ goes")
     p.add_argument("--no-video", action="store_true", help="skip the camera video")
     p.add_argument("--quiet", action="store_true", help="no live status")
+    p.add_argument("--view", action="store_true", help="serve the live browser view on 127.0.0.1 (make run VIEW=1)")
     return p
 
 

@@ -41,6 +41,17 @@ def _setns(fd: int) -> None:
         raise OSError(err, f"setns: {os.strerror(err)}")
 
 
+@contextlib.contextmanager
+def entered_named(name: str) -> Iterator[None]:
+    """This thread inside the existing namespace `name` for the body (e.g. the view's receiver)."""
+    with open("/proc/thread-self/ns/net") as home, open(f"/run/netns/{name}") as target:
+        _setns(target.fileno())
+        try:
+            yield
+        finally:
+            _setns(home.fileno())
+
+
 class Netns:
     def __init__(self, tag: str = "run") -> None:
         self.name = f"vf-{tag}-{os.getpid()}-{next(_counter)}"
@@ -67,15 +78,9 @@ class Netns:
     def run(self, cmd: Sequence[str], **kw: Any) -> subprocess.CompletedProcess[Any]:
         return subprocess.run(["ip", "netns", "exec", self.name, *cmd], **kw)
 
-    @contextlib.contextmanager
-    def entered(self) -> Iterator[None]:
+    def entered(self) -> contextlib.AbstractContextManager[None]:
         """Run the body with this thread inside the namespace (sockets made here stay there)."""
-        with open("/proc/thread-self/ns/net") as home, open(f"/run/netns/{self.name}") as target:
-            _setns(target.fileno())
-            try:
-                yield
-            finally:
-                _setns(home.fileno())
+        return entered_named(self.name)
 
     def stop(self, p: subprocess.Popen[Any], timeout: float = 5.0) -> int:
         """End one process started here, by its PID: SIGTERM, then SIGKILL."""

@@ -1,10 +1,11 @@
 # deploy/: the launcher behind `make run` and replay behind `make replay`. Included by the Makefile.
 
 DURATION ?=
+VIEW     ?=
 LOG      ?=
 
-run: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## run TASK in the simulator, hardware in the loop; logs/<run>/ (DURATION=s to stop early)
-	$(PY) -m deploy.launch --task $(TASK) $(if $(DURATION),--duration $(DURATION) --duration-ok)
+run: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## run TASK in the simulator, hardware in the loop; logs/<run>/ (DURATION=s to stop early, VIEW=1 browser view)
+	$(PY) -m deploy.launch --task $(TASK) $(if $(DURATION),--duration $(DURATION) --duration-ok) $(if $(VIEW),--view)
 
 replay: $(LCMSTAMP) build/$(TASKNAME)/vf-exec ## replay LOG=logs/<run>/run.lcmlog into a fresh executor, compare decisions
 	@test -n "$(LOG)" || { echo "make replay needs LOG=logs/<run>/run.lcmlog" >&2; exit 2; }

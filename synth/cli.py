@@ -188,7 +188,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="also write verification.json here")
     _backend_args(s)
     s.set_defaults(fn=cmd_verify)
+
+    for name, text in (("view", "serve the browser view of a recorded run: view LOG [--task T] [--port N]"),
+                       ("export", "write a recorded run as MCAP for Foxglove: export LOG --mcap OUT.mcap")):
+        s = sub.add_parser(name, help=text, add_help=False, prefix_chars="\0")  # deploy/ parses the rest
+        s.add_argument("rest", nargs=argparse.REMAINDER)
+        s.set_defaults(fn=_deploy_cmd)
     return p
+
+
+def _deploy_cmd(args: argparse.Namespace) -> int:
+    """verifsa view / export: deploy.view's and deploy.export_mcap's own command lines."""
+    if args.cmd == "view":
+        from deploy.view.server import main as view_main
+        return view_main(["replay", *args.rest])
+    from deploy.export_mcap import main as export_main
+    return export_main(args.rest)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
