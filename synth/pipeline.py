@@ -17,6 +17,7 @@ from .glm.base import Backend, Exchange
 from .glm.replay import ReplayBackend
 from .matcher import Match, is_action_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
+from .progress import track
 from .prompts import pddl_prompt, steps_prompt
 from .steps import split_steps
 from .task import Task
@@ -81,7 +82,7 @@ def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
     syn.step_texts = split_steps(ex.completion)
     syn.steps = [g.parse_step(t, lambda s: is_action_phrase(task, s)) for t in syn.step_texts]
 
-    for vp, is_event in _verb_phrases(syn.steps):
+    for vp, is_event in track(_verb_phrases(syn.steps), "asking for PDDL", lambda x: x[0].text):
         prompt = pddl_prompt(vp.text)
         ex = be.complete(prompt)
         syn.exchanges.append(ex)

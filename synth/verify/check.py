@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ..errors import CheckerError, FormulaError
 from ..fsa import Controller
+from ..progress import track
 from ..task import Task
 from . import explicit, ltl, spin
 from .model import System, load_model
@@ -130,7 +131,8 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None)
                 ltl.parse(text, names)
             except FormulaError as e:
                 raise FormulaError(f"{task.root / 'task.yaml'}: {what}: {e}") from None
-    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
+    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions))
+             for s in track(task.specs, "Spin", lambda s: s.name)]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
     guarantee = None
     if calibration is not None and Path(calibration).is_file():
