@@ -21,6 +21,7 @@ import argparse
 import base64
 import json
 import os
+import struct
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -154,16 +155,16 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
                             pts, labels = [], []
                             for d in res.detections:
                                 k = c.props.index(d.prop) if d.prop in c.props else -1
-                                r, g, b, a = VALUE_RGBA[last_values[k] if k >= 0 else 2]
+                                r, g, b, al = VALUE_RGBA[last_values[k] if k >= 0 else 2]
                                 x0, y0, x1, y1 = d.box
                                 pts.append({"timestamp": _time(img.utime), "type": 2, "thickness": 1.0,
                                             "points": [{"x": x0, "y": y0}, {"x": x1, "y": y0},
                                                        {"x": x1, "y": y1}, {"x": x0, "y": y1}],
-                                            "outline_color": {"r": r, "g": g, "b": b, "a": a},
+                                            "outline_color": {"r": r, "g": g, "b": b, "a": al},
                                             "outline_colors": [], "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0}})
                                 labels.append({"timestamp": _time(img.utime), "position": {"x": x0, "y": max(0, y0 - 3)},
                                                "text": f"{d.label} {d.score:.2f}", "font_size": 10.0,
-                                               "text_color": {"r": r, "g": g, "b": b, "a": a},
+                                               "text_color": {"r": r, "g": g, "b": b, "a": al},
                                                "background_color": {"r": 1, "g": 1, "b": 1, "a": 0.6}})
                             o.put(f"/camera/{cam}/detections", IMAGE_ANNOTATIONS,
                                   {"circles": [], "points": pts, "labels": labels}, t, img.utime)
@@ -201,9 +202,9 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
                         tr = sim_truth_t.decode(ev.data)
                         m4["values"] = {p: int(v) for p, v in zip(c.props, tr.value[: tr.nprops])}
                         o.put("/sim/truth", _schema_of("verifsa.SimTruth", m4), m4, t, m4["utime"])
-                except (ValueError, IndexError) as e:
+                except (ValueError, IndexError, struct.error) as e:
                     print(f"export: skipped an undecodable {ch[:80]} message: {str(e)[:200]}", file=sys.stderr)
-            w.finish()
+            w.finish()  # type: ignore[no-untyped-call]
         os.replace(tmp, out_path)
     finally:
         log.close()

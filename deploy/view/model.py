@@ -12,6 +12,7 @@ from __future__ import annotations
 import bisect
 import json
 import re
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -145,7 +146,7 @@ class Decoder:
                 self.frames += 1
                 return [{"k": "frame", "t": t, "cam": channel[len("VF_CAM_"):].lower(), "id": self.frames,
                          "seq": img.seq, "w": img.width, "h": img.height}]
-        except (ValueError, IndexError) as e:
+        except (ValueError, IndexError, struct.error) as e:
             return [{"k": "bad", "t": t, "channel": channel[:80], "error": str(e)[:200]}]
         return []
 

@@ -288,6 +288,8 @@ async def serve(hub: Hub, port: int, announce: str, on_loop: Callable[[], None] 
     try:
         await stop.wait()
     finally:
+        for ws in list(hub.clients):   # else cleanup waits for the pages to hang up
+            await ws.close()
         await runner.cleanup()
 
 

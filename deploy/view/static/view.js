@@ -57,8 +57,11 @@ function setupDiagram() {
 function renderDiagram(st, act) {
   for (const g of Object.values(nodes)) g.classList.remove("current", "unc", "blocked");
   for (const { el } of edgeEls) el.classList.remove("taken", "taken-unc");
-  // the executor's own report (published on every mode change, so right after each decision)
-  const q = st ? st.state : meta.initial;
+  // the state by the executor's latest word: its status (5 Hz and on every mode change) or,
+  // when newer, its latest decision (a step without an action changes no mode)
+  const byAct = act && (!st || act.t >= st.t);
+  const q = byAct ? act.to : (st ? st.state : meta.initial);
+  const stateT = byAct ? act.t : (st ? st.t : "");
   if (act && act.from !== q) act = null;   // the latest decision was made in another state
   if (nodes[q]) {
     nodes[q].classList.add("current");
@@ -67,7 +70,7 @@ function renderDiagram(st, act) {
   }
   $("state-name").textContent = meta.states[q] ? meta.states[q].name : `?${q}`;
   $("exec-mode").textContent = st ? st.mode_name : "no status yet";
-  $("state").dataset.t = st ? st.t : "";
+  $("state").dataset.t = stateT;
   const take = lastTake(T);
   if (take) {
     for (const { el, info } of edgeEls)
@@ -103,7 +106,8 @@ function uncertainText(act) {
   const reads = (meta.states[act.from] || { reads: [] }).reads;
   if (!p) return `props #${act.props_seq}`;
   const u = reads.filter((name) => p.values[meta.props.indexOf(name)] === "U");
-  return (u.length ? u.map((n) => `${n} = U`).join(", ") : "props uncertain or stale");
+  // none of them U: the executor found the props older than its stale limit (decided as all U)
+  return (u.length ? u.map((n) => `${n} = U`).join(", ") : `props #${p.seq} too old (stale: all U)`);
 }
 
 // --- the other panels -------------------------------------------------------------------------
@@ -174,12 +178,14 @@ function renderCams(t) {
 function logRow(e) {
   switch (e.k) {
     case "action":
-      if (e.kind === "UNC") return ["halt", `halt (uncertain) at ${e.from_name}: ${uncertainText(e)}`];
+      if (e.kind === "UNC") return ["unc", `halt (uncertain) at ${e.from_name}: ${uncertainText(e)}`];
       if (e.kind === "BLOCKED") return ["blocked", `blocked at ${e.from_name}: no guard holds`];
       if (e.action !== "noop") return ["action", `action ${e.action}: ${e.from_name} -> ${e.to_name}`];
       if (e.from !== e.to) return ["action", `step ${e.from_name} -> ${e.to_name} (no action)`];
       return null;
-    case "reject": return ["reject", `rejected ${e.n} (${e.reason}), ${e.total} so far`];
+    case "reject":   // rej_old is the protocol working (captured before the action finished), not bad input
+      return e.reason === "old" ? ["old", `dropped ${e.n} captured before the action finished, ${e.total} so far`]
+        : ["reject", `rejected ${e.n} (${e.reason}), ${e.total} so far`];
     case "fault": return ["fault", `FAULT: ${e.reason || "(no reason)"}`];
     case "a1": return ["a1", `A1 violation: ${e.prop} = ${e.value} acted on, truth ${e.truth} (props #${e.props_seq})`];
     case "bad": return ["bad", `undecodable ${e.channel}: ${e.error}`];
@@ -241,7 +247,7 @@ function nextWhere(pred, dir = 1) {
 function setupReplay() {
   $("replay").hidden = false;
   const s = $("slider");
-  s.min = meta.span[0]; s.max = meta.span[1]; s.step = 1000;
+  s.min = meta.span[0]; s.max = meta.span[1]; s.step = "any";
   follow = false; T = meta.span[0];
   s.addEventListener("input", () => seek(Number(s.value)));
   $("next-halt").onclick = () => nextWhere((e) => e.k === "action" && e.kind === "UNC");
