@@ -19,6 +19,7 @@ export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 help: ## list the targets
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-25s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
 	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)"
+	@echo "  make run VIEW=1: also the browser view; verifsa view LOG, verifsa export LOG --mcap OUT.mcap"
 
 bootstrap: $(STAMP) ## install missing Debian packages and the pinned .venv (idempotent)
 

@@ -247,3 +247,38 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     assert r.returncode == 0, r.stderr
     got = check_mcap(log, out)
     assert any(m["kind_name"] == "UNC" for m in got["/executor/decision"])
+
+
+def test_make_run_view_serves_on_loopback_only_and_ends_with_the_run(tmp_path: Path) -> None:
+    """`make run VIEW=1` (deploy.launch --view): the URL is printed, the page answers there, the
+    port is bound on 127.0.0.1 and on no other address, and the server is gone after the run."""
+    import re
+    import urllib.request
+
+    require_root()
+    build()
+    p = subprocess.Popen([sys.executable, "-m", "deploy.launch", "--task", "tasks/red_blocks", "--view",
+                          "--duration", "6", "--duration-ok", "--quiet", "--no-video", "--log-dir", str(tmp_path)],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stderr is not None
+        line = until(lambda: p.stderr.readline() if p.stderr else "", 60, "a line")
+        while "view at" not in line:
+            line = p.stderr.readline()
+            assert line, "the launcher ended without printing the view's URL"
+        m = re.search(r"view at http://127\.0\.0\.1:(\d+)/", line)
+        assert m, line
+        port = m.group(1)
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/meta.json", timeout=10) as r:
+            assert b'"mode": "live"' in r.read()
+        listen = subprocess.run(["ss", "-Htln"], capture_output=True, text=True).stdout.splitlines()
+        local = [ln.split()[3] for ln in listen if ln.split()[3].endswith(f":{port}")]
+        assert local == [f"127.0.0.1:{port}"], listen
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+        listen = subprocess.run(["ss", "-Htln"], capture_output=True, text=True).stdout
+        assert f":{port} " not in listen
+    finally:
+        if p.poll() is None:
+            p.terminate()
+            p.wait(30)
