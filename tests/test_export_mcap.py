@@ -88,7 +88,8 @@ def check_mcap(log: Path, out: Path, decodable: set[int] | None = None) -> dict[
 def _log(path: Path) -> list[int]:
     """A log with every channel the stack records (the frames from perception's synthetic
     scenes), in LCM's own format; a VF_PROPS message is garbage and a VF_EXEC_STATUS one cut
-    short. Returns their indexes."""
+    short (returns their indexes), and the third props message is certain and wrong (the truth
+    has a block on the table): an A1 violation, acted on in q1."""
     import lcm
     from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t, sim_truth_t
 
@@ -108,7 +109,7 @@ def _log(path: Path) -> list[int]:
             n += 1
         p = props_t()
         p.utime, p.seq, p.nprops = t, k + 1, 4
-        p.value = [1, 1 if k else 2, 1, 0] + [0] * 28
+        p.value = [0 if k == 2 else 1, 1 if k else 2, 1, 0] + [0] * 28   # k = 2: no block, says perception
         p.score = [0.9, 0.9 if k else 0.6, 0.9, 0.1] + [0.0] * 28
         log.write_event(t + 2000, "VF_PROPS", p.encode())
         n += 1

@@ -218,6 +218,9 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
                 assert text(d, "#diagram g.node.current title") == f"s{q}"
                 assert panel_t("#props") == latest("VF_PROPS", when)[0]
                 assert panel_t("#cams") == latest("VF_CAM", when)[0]
+                assert panel_t("#bound") == st_t
+                arm = [x[0] for k in ("VF_ARM_CMD", "VF_ARM_STATUS") for x in rec.get(k, []) if x[0] <= when]
+                assert panel_t("#arm") == max(arm, default=0)
                 rows = log_rows(d, "action")
                 assert rows and rows[-1] == action_text(c, a), (rows[-3:], action_text(c, a))
         shot(d, tmp_path / "replay.png")
@@ -262,7 +265,7 @@ def test_make_run_view_serves_on_loopback_only_and_ends_with_the_run(tmp_path: P
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert p.stderr is not None
-        line = until(lambda: p.stderr.readline() if p.stderr else "", 60, "a line")
+        line = p.stderr.readline()
         while "view at" not in line:
             line = p.stderr.readline()
             assert line, "the launcher ended without printing the view's URL"
@@ -276,8 +279,8 @@ def test_make_run_view_serves_on_loopback_only_and_ends_with_the_run(tmp_path: P
         assert local == [f"127.0.0.1:{port}"], listen
         out, err = p.communicate(timeout=120)
         assert p.returncode == 0, err
-        listen = subprocess.run(["ss", "-Htln"], capture_output=True, text=True).stdout
-        assert f":{port} " not in listen
+        after = subprocess.run(["ss", "-Htln"], capture_output=True, text=True).stdout
+        assert f":{port} " not in after
     finally:
         if p.poll() is None:
             p.terminate()

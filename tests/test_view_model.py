@@ -53,6 +53,8 @@ def test_bad_messages_become_events_that_quote_them(tmp_path: Path) -> None:
     kinds = [e["kind"] for e in hub.events if e["k"] == "action"]
     assert kinds == ["UNC"] + ["TAKE"] * 5
     assert hub.meta["span"][0] < hub.meta["span"][1]
+    a1 = [e for e in hub.events if e["k"] == "a1"]
+    assert [(e["prop"], e["value"], e["truth"], e["props_seq"]) for e in a1] == [("block_on_table", "F", "T", 3)]
     frame = next(e for e in hub.events if e["k"] == "frame")
     got = hub.frame_bytes(frame["id"])
     assert got is not None and hub.art.jpeg(got[0], got[1], ["T", "T", "T", "F"])[:2] == b"\xff\xd8"   # a JPEG

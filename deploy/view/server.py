@@ -33,6 +33,7 @@ from .model import ROOT, Decoder, meta
 STATIC = Path(__file__).resolve().parent / "static"
 HOST = "127.0.0.1"
 LIVE_FRAME_HZ = 4.0     # frames offered to the page per camera and second, live (the CPU is shared)
+LIVE_KEEP = 50_000      # events kept live (a new page gets these; minutes of a run), also in the page
 
 
 class Art:
@@ -103,6 +104,10 @@ class Hub:
     # live: called on the loop's thread through call_soon_threadsafe
     def push(self, evs: list[dict[str, Any]]) -> None:
         self.add(evs)
+        if len(self.events) > LIVE_KEEP + 1000:   # drop the oldest, a thousand at a time
+            del self.events[: len(self.events) - LIVE_KEEP]
+            i = bisect.bisect_left(self.props_t, self.events[0]["t"])
+            del self.props_t[:i], self.props_v[:i]
         if not self._pending and self.loop is not None:
             self.loop.call_later(0.1, self._flush)
         self._pending.extend(evs)
@@ -150,7 +155,11 @@ def make_app(hub: Hub) -> Any:
         got = hub.frame_bytes(fid)
         if got is None:
             raise web.HTTPNotFound(text=f"frame {fid} is not (or no longer) held")
-        cam, data, t = got[0], got[1], int(request.query.get("t", "0") or 0)
+        cam, data = got
+        try:
+            t = int(request.query.get("t", "0") or 0)
+        except ValueError:
+            raise web.HTTPBadRequest(text=f"t {request.query.get('t', '')[:80]!r} is not a time in us")
         try:
             body = await asyncio.get_running_loop().run_in_executor(None, hub.art.jpeg, cam, data, hub.values_at(t))
         except ValueError as e:

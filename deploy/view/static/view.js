@@ -36,6 +36,11 @@ function ingest(events) {
     if (e.k === "props") propsBySeq.set(e.seq, e);
   }
   if (!t0 && all.length) t0 = all[0].t;
+  if (meta && meta.mode === "live" && all.length > 51000) {   // as the server: the last 50 000 events
+    const cut = all[all.length - 50000].t;
+    all = all.slice(-50000);
+    for (const k of KINDS) by[k] = by[k].filter((e) => e.t >= cut);
+  }
 }
 
 // --- the diagram -----------------------------------------------------------------------------
