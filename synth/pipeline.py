@@ -19,6 +19,7 @@ from .glm.replay import ReplayBackend
 from .glm.transcript import Recording
 from .matcher import Match, is_action_phrase, is_condition_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
+from .progress import track
 from .prompts import STEPS_REMINDER, clip, pddl_prompt, pddl_reminder, reask_prompt, steps_prompt
 from .steps import split_steps
 from .task import Task
@@ -142,7 +143,7 @@ def _define_phrases(syn: Synthesis, be: Backend, tag: Tag) -> None:
     """PDDL for every verb phrase of the steps; a phrase with an answer in syn.answers (from an
     earlier round) reuses it: a repair round asks only for new phrases."""
     task = syn.task
-    for vp, is_event in _verb_phrases(syn.steps):
+    for vp, is_event in track(_verb_phrases(syn.steps), "asking for PDDL", lambda x: x[0].text):
         prompt = pddl_prompt(vp.text)
         known = syn.answers.get(vp.text)
 

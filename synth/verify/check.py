@@ -24,6 +24,7 @@ from typing import Sequence
 
 from ..errors import CheckerError, FormulaError
 from ..fsa import Controller
+from ..progress import track
 from ..task import Task
 from . import explicit, ltl, spin
 from .implicit import Precondition, untracked
@@ -137,10 +138,11 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None,
                 ltl.parse(text, names)
             except FormulaError as e:
                 raise FormulaError(f"{task.root / 'task.yaml'}: {what}: {e}") from None
-    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
+    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions))
+             for s in track(task.specs, "Spin", lambda s: s.name)]
     implicit = [replace(check_spec(system, controller, p.name, p.ltl, True, list(task.assumptions)),
                         kind="precondition", untracked=untracked(p, system.props, task.prop_names))
-                for p in preconditions if not p.skipped]
+                for p in track([p for p in preconditions if not p.skipped], "Spin", lambda p: p.name)]
     unchecked = [(p.name, p.skipped) for p in preconditions if p.skipped]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
     guarantee = None
