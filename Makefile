@@ -38,6 +38,7 @@ $(LCMSTAMP): $(LCMTYPES) $(STAMP)
 TEST_DEPS  :=
 BENCH_DEPS :=
 include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk)
+include $(wildcard tests/fuzz/rules.mk)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
 	$(VENV)/bin/verifsa gen $(TASK)

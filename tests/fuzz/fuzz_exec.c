@@ -1,0 +1,394 @@
+// fuzz_exec.c: libFuzzer harness of the executor's input side, against a real generated table
+// (gen/<task>/vf_table.c, -Igen/<task>). Every message takes the executor's own path: the bytes
+// are published on an in-process LCM bus (memq://), vf_lcm.c's receive callbacks decode them
+// (props_t through vfl_open's subscription, arm_status_t through the vft_lcm backend sharing that
+// bus) and hand them to vfe_onProps / vfe_onPropsError / vfe_onArmStatus as vf_main.c does;
+// clock events go to vfe_tick. After every event the harness checks, and abort()s if one fails:
+//   - every decision equals the reference step: vf_step (the table's semantics, runtime/vf_core.c)
+//     and ref_step (fuzz_ref.h: DESIGN.md section 5 written out literal by literal) on the values of the
+//     decoded message (all U when it was stale), from the state the executor was in;
+//   - no decision and no command while an action runs or in FAULT; FAULT is never left;
+//   - nothing is acted on from a rejected message: no decision, no command, state, decision and
+//     command counters unchanged, exactly one rejection counted; a decided message has valid
+//     values and scores, the table's schema and nprops, a newer seq (or a counted restart) and a
+//     capture time after the last DONE;
+//   - a non-noop TAKE commands exactly that action (id, timeout, next seq); a tick past the
+//     deadline FAULTs; DONE only finishes the running command;
+//   - the state index is always in range, the mode one of the five.
+//
+// Input: one config byte, then events until the input ends (tests/fuzz/README.md has the format;
+// tests/fuzz/make_corpus.py writes the seeds).
+#define _POSIX_C_SOURCE 200809L
+#include <lcm/lcm.h>
+#include <math.h>
+
+#include "fuzz_input.h"
+#include "fuzz_ref.h"
+#include "transport.h"
+#include "vf_arm_status_t.h"
+#include "vf_core.h"
+#include "vf_exec.h"
+#include "vf_lcm.h"
+#include "vf_props_t.h"
+#include "vf_table.h"
+
+#define T0_REAL_US 1700000000000000LL   // the harness's wall clock at the start of each input
+#define T0_MONO_US 1000000LL            // and its monotonic clock
+#define MSG_MAX 1024                    // bytes of one message (raw events are cut to it)
+
+// ===== The executor API, in one place: adapt this section when vf_exec.h changes =============
+
+static const vfeConfig CONFIGS[4] = {
+    // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified
+    {500000, 0, 0, -1.0, 0},            // vf-exec's defaults: 500 ms stale, no skew check
+    {100000, 200000, 0, -1.0, 0},       // short stale, 200 ms skew limit
+    {1000000, 0, 50, 0.5, 0},           // 50 ms action timeout override
+    {2000000, 1000, 0, -1.0, 0},        // long stale, 1 ms skew limit
+};
+
+static vfeExec E;                       // the executor under test
+static vfeTime NOW;                     // the clock of the current event
+
+static void ex_init(int config) {
+    char err[256];
+    int rc = vfe_init(&E, &vf_table, &CONFIGS[config], NOW, err, sizeof err);
+    if (rc != 0) fprintf(stderr, "fuzz_exec: vfe_init: %s\n", err);
+    FZ_CHECK(rc == 0);
+}
+
+static int ex_props(const vfeProps* p, vfeOut* out) { return vfe_onProps(&E, p, NOW, out); }
+static void ex_propsError(int reason) { vfe_onPropsError(&E, reason); }
+static int ex_arm(const vftStatus* st, int err, vfeOut* out) { return vfe_onArmStatus(&E, st, err, NOW, out); }
+static void ex_tick(vfeOut* out) { vfe_tick(&E, NOW, out); }
+static void ex_fault(const char* why, vfeOut* out) { vfe_fault(&E, NOW, why, out); }
+
+// What is observable of the executor (what exec_status_t publishes).
+typedef struct exView_ {
+    int32_t state;
+    int8_t mode;
+    int faulted;                        // a fault reason is set
+    int64_t received, rejected, ignored, decisions, actions, restarts, arm_received, rej_arm;
+} exView;
+
+static exView ex_view(void) {
+    exView v;
+    v.state = E.state;
+    v.mode = E.mode;
+    v.faulted = E.fault[0] != 0;
+    v.received = E.n.received;
+    v.rejected = vfe_rejected(&E) - E.n.rej_arm;  // props rejected, whatever the reason
+    v.ignored = E.n.ignored;
+    v.decisions = E.n.decisions;
+    v.actions = E.n.actions;
+    v.restarts = E.n.restarts;
+    v.arm_received = E.n.arm_received;
+    v.rej_arm = E.n.rej_arm;
+    return v;
+}
+
+// The content rules a props message must meet before anything is decided on it (vf_exec.h):
+// the table's schema and nprops, values F/T/U, scores in [0, 1], seq and utime positive, not
+// captured further in the future than max_skew_us.
+static int ex_propsValid(const vfeProps* p) {
+    const vfTable* t = &vf_table;
+    if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return 0;
+    for (int i = 0; i < t->nprops; i++) {
+        if (p->value[i] < VF_F || p->value[i] > VF_U) return 0;
+        if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return 0;
+    }
+    if (p->seq <= 0 || p->utime <= 0) return 0;
+    if (E.cfg.max_skew_us > 0 && p->utime > NOW.real_us + E.cfg.max_skew_us) return 0;
+    return 1;
+}
+
+// A props message rejected as captured before the last DONE (VFE_ROLD) still takes its seq: later
+// messages must be newer than it (vf_exec.c checks the capture time after the seq).
+static int ex_takesSeq(int rc) { return rc == -VFE_ROLD; }
+
+// The props of a DONE must be captured after it: the bound a DONE report sets (its utime).
+static int64_t ex_doneBound(const vftStatus* st) { return st->utime; }
+
+// ===== The harness's own record of what the executor was told ================================
+
+static struct {
+    int running;                        // a command was sent and no DONE for it yet
+    int64_t cmd_seq;                    // the last command's seq (0: none)
+    int32_t cmd_action;                 // its action index
+    int64_t deadline_mono;              // FAULT after this without DONE
+    int faulted;                        // FAULT seen (never left)
+    int have_seq;
+    int64_t last_seq;                   // seq of the last props accepted (decided or ignored)
+    int64_t max_utime;                  // newest capture time accepted
+    int64_t done_bound;                 // props must be captured after this (last DONE)
+    int64_t pub_seq;                    // the fuzzed publisher's seq counter
+    int delivered;                      // callbacks since the last publish
+} S;
+
+static void check_always(void) {
+    exView v = ex_view();
+    FZ_CHECK(v.state >= 0 && v.state < vf_table.nstates);
+    FZ_CHECK(v.mode >= VFE_RUN && v.mode <= VFE_FAULT);
+    FZ_CHECK((v.mode == VFE_FAULT) == v.faulted);
+    if (S.faulted) FZ_CHECK(v.mode == VFE_FAULT);  // FAULT is never left
+    S.faulted = v.mode == VFE_FAULT;
+    if (S.faulted) S.running = 0;
+    else FZ_CHECK(S.running == (v.mode == VFE_WAIT_ACTION));
+}
+
+// What a command must be: the decided edge's action, its timeout, the next seq.
+static void check_command(const vfeOut* out) {
+    const vfAction* a = &vf_table.actions[out->decision.action];
+    FZ_CHECK(out->decided && out->decision.kind == VF_TAKE && out->decision.action != 0);
+    FZ_CHECK(out->cmd.action == a->id);
+    FZ_CHECK(out->cmd.timeout_ms == (E.cfg.action_timeout_ms > 0 ? E.cfg.action_timeout_ms : a->timeout_ms));
+    FZ_CHECK(out->cmd.seq == S.cmd_seq + 1);
+    FZ_CHECK(strncmp(out->cmd.name, a->name, VFT_NAME_MAX - 1) == 0);
+}
+
+static void on_props(void* user, const vfeProps* p, int err) {
+    (void)user;
+    S.delivered++;
+    exView b = ex_view();
+    int32_t q = E.state;
+    if (err < 0) {  // undecodable: counted, nothing else
+        ex_propsError(-err);
+        exView a = ex_view();
+        FZ_CHECK(a.received == b.received + 1 && a.rejected == b.rejected + 1);
+        FZ_CHECK(a.state == b.state && a.decisions == b.decisions && a.actions == b.actions && a.mode == b.mode);
+        return;
+    }
+    vfeOut out;
+    int rc = ex_props(p, &out);
+    exView a = ex_view();
+    FZ_CHECK(a.received == b.received + 1);
+    int seq_taken = rc >= 0 || ex_takesSeq(rc);
+    if (rc < 0) {  // rejected: nothing acted on
+        FZ_CHECK(!out.decided && !out.command);
+        FZ_CHECK(a.rejected == b.rejected + 1 && a.ignored == b.ignored && a.decisions == b.decisions);
+        FZ_CHECK(a.state == b.state && a.actions == b.actions);
+        if (!seq_taken) {
+            FZ_CHECK(a.restarts == b.restarts);
+            check_always();
+            return;
+        }
+    }
+    // accepted, or rejected after its seq was taken: its content was valid, its seq newer or a
+    // counted restart
+    FZ_CHECK(ex_propsValid(p));
+    if (S.have_seq && p->seq <= S.last_seq) {
+        FZ_CHECK(a.restarts == b.restarts + 1 && p->utime > S.max_utime);
+    } else {
+        FZ_CHECK(a.restarts == b.restarts);
+    }
+    S.have_seq = 1;
+    S.last_seq = p->seq;
+    if (rc < 0) {
+        check_always();
+        return;
+    }
+    FZ_CHECK(a.rejected == b.rejected);
+    if (p->utime > S.max_utime) S.max_utime = p->utime;
+    if (rc == VFE_IGNORED) {
+        FZ_CHECK(S.running || S.faulted);
+        FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.ignored == b.ignored + 1);
+        FZ_CHECK(a.decisions == b.decisions && a.actions == b.actions);
+        check_always();
+        return;
+    }
+    FZ_CHECK(rc == VFE_DECIDED && out.decided);
+    FZ_CHECK(!S.running && !S.faulted);  // no decision while an action runs or in FAULT
+    FZ_CHECK(p->utime > S.done_bound);   // captured after the last DONE
+    FZ_CHECK(a.decisions == b.decisions + 1 && out.props_seq == p->seq && out.dec_seq == a.decisions);
+    // the decision is the reference step from the state the executor was in
+    int all_u = NOW.real_us - p->utime > E.cfg.stale_us;
+    FZ_CHECK(out.stale == all_u);
+    vfDecision ref, core;
+    ref_step(&vf_table, q, p->value, all_u, &ref);
+    uint32_t bits = 0, unc = 0;
+    for (int i = 0; i < vf_table.nprops; i++) {
+        if (p->value[i] == VF_T) bits |= 1u << i;
+        if (p->value[i] == VF_U || all_u) unc |= 1u << i;
+    }
+    vf_step(&vf_table, q, bits, unc, &core);
+    FZ_CHECK(same_decision(&ref, &core));
+    FZ_CHECK(same_decision(&out.decision, &ref));
+    FZ_CHECK(a.state == ref.state_to);
+    // act: a non-noop TAKE commands its action, nothing else does
+    int acts = ref.kind == VF_TAKE && ref.action != 0;
+    FZ_CHECK(out.command == acts && a.actions == b.actions + acts);
+    if (acts) {
+        check_command(&out);
+        S.running = 1;
+        S.cmd_seq = out.cmd.seq;
+        S.cmd_action = out.decision.action;
+        S.deadline_mono = NOW.mono_us + (int64_t)out.cmd.timeout_ms * 1000;
+    }
+    check_always();
+}
+
+static void on_arm_status(void* user, const vftStatus* st, int err) {
+    (void)user;
+    S.delivered++;
+    exView b = ex_view();
+    vfeOut out;
+    int rc = ex_arm(err < 0 ? NULL : st, err, &out);
+    exView a = ex_view();
+    FZ_CHECK(a.arm_received == b.arm_received + 1);
+    FZ_CHECK(!out.decided && !out.command);
+    FZ_CHECK(a.state == b.state && a.decisions == b.decisions && a.actions == b.actions);
+    if (rc < 0) {  // rejected: nothing changed but its counter
+        FZ_CHECK(rc == -1 && a.rej_arm == b.rej_arm + 1 && a.mode == b.mode);
+        check_always();
+        return;
+    }
+    FZ_CHECK(err == 0 && st && a.rej_arm == b.rej_arm);
+    FZ_CHECK(st->seq >= 0 && st->seq <= S.cmd_seq);  // never a report on a command not sent
+    int for_running = S.running && st->seq == S.cmd_seq;
+    if (rc == 1) {  // DONE: only of the running command
+        FZ_CHECK(for_running && st->state == VFT_DONE && a.mode != VFE_WAIT_ACTION);
+        S.running = 0;
+        S.done_bound = ex_doneBound(st);
+    } else {
+        FZ_CHECK(rc == 0);
+        if (for_running && st->state == VFT_FAILED) FZ_CHECK(a.mode == VFE_FAULT);
+    }
+    check_always();
+}
+
+// ===== Events ==================================================================================
+
+static lcm_t* BUS;
+static int TRACE;
+static const char* PROPS_CH = "VF_PROPS";
+static const char* STATUS_CH = "VF_ARM_STATUS";
+
+static void setup(void) {
+    if (BUS) return;
+    TRACE = getenv("FUZZ_TRACE") != NULL;
+    vflChannels ch = {PROPS_CH, "VF_ACTION", "VF_EXEC_STATUS", "VF_ARM_CMD", STATUS_CH};
+    FZ_CHECK(vfl_open("memq://", &ch, on_props, NULL) == 0);
+    BUS = (lcm_t*)vfl_lcm();
+    static vftLink link;
+    vftOptions opt;
+    memset(&opt, 0, sizeof opt);
+    opt.lcm = BUS;
+    opt.on_status = on_arm_status;
+    FZ_CHECK(vft_lcm.open(&link, &opt) == 0);
+}
+
+// Publish on the bus and let vf_lcm.c's callbacks take it: exactly one delivery per message.
+static void deliver(const char* channel, const uint8_t* buf, int n) {
+    S.delivered = 0;
+    FZ_CHECK(lcm_publish(BUS, channel, buf, (unsigned)n) == 0);
+    FZ_CHECK(vfl_handle() == 1);
+    FZ_CHECK(S.delivered == 1);
+}
+
+static void ev_props(fzIn* in) {
+    const vfTable* t = &vf_table;
+    vf_props_t m;
+    memset(&m, 0, sizeof m);
+    uint8_t f = fz_u8(in);
+    int64_t age = (int64_t)fz_u16(in) * 100;           // 0 .. 6.5 s old
+    m.utime = f & 0x01 ? NOW.real_us + age / 10 : NOW.real_us - age;  // or from the future
+    S.pub_seq += (int8_t)fz_u8(in);                    // +1 normally; repeats, gaps, restarts
+    m.seq = S.pub_seq;
+    m.schema = f & 0x02 ? (int64_t)fz_u64(in) : (int64_t)t->schema;
+    m.nprops = f & 0x04 ? (int32_t)(fz_u8(in) % 40) - 4 : t->nprops;
+    for (int i = 0; i < VF_MAX_PROPS; i += 4) {
+        uint8_t v = i < t->nprops ? fz_u8(in) : 0;
+        for (int k = 0; k < 4; k++) {
+            int x = (v >> (2 * k)) & 3;
+            m.value[i + k] = (int8_t)(x < 3 ? x : (f & 0x08 ? (int8_t)fz_u8(in) : VF_U));
+            m.score[i + k] = m.value[i + k] == VF_U ? 0.5f : 0.95f;
+        }
+    }
+    if (f & 0x10) {  // one odd score
+        static const float odd[8] = {NAN, -0.0f, -1e-6f, 1.0f, 1.000001f, INFINITY, -INFINITY, 0.0f};
+        uint8_t k = fz_u8(in);
+        m.score[k % VF_MAX_PROPS] = odd[(k >> 5) & 7];
+    }
+    uint8_t buf[MSG_MAX];
+    int n = vf_props_t_encode(buf, 0, sizeof buf, &m);
+    FZ_CHECK(n > 0);
+    if (f & 0x20) n -= fz_u8(in) % 9;                  // truncated
+    if (f & 0x40) buf[fz_u8(in) % n] ^= fz_u8(in);     // one byte flipped
+    deliver(PROPS_CH, buf, n);
+}
+
+static void ev_arm(fzIn* in) {
+    vf_arm_status_t m;
+    memset(&m, 0, sizeof m);
+    uint8_t f = fz_u8(in);
+    m.seq = S.cmd_seq + (int)(fz_u8(in) % 5) - 2;     // around the last command
+    m.state = (int8_t)(f & 0x04 ? (int8_t)fz_u8(in) : (f & 3));
+    m.utime = NOW.real_us + (int64_t)(int16_t)fz_u16(in) * 100;
+    m.error = f & 0x08 ? (int32_t)fz_u32(in) : m.state == VFT_FAILED ? 5 : 0;
+    if (f & 0x10) fz_bytes(in, m.reason, sizeof m.reason);
+    else memcpy(m.reason, "E_MOTION", 8);
+    uint8_t buf[MSG_MAX];
+    int n = vf_arm_status_t_encode(buf, 0, sizeof buf, &m);
+    FZ_CHECK(n > 0);
+    if (f & 0x20) n -= fz_u8(in) % 9;
+    if (f & 0x40) buf[fz_u8(in) % n] ^= fz_u8(in);
+    deliver(STATUS_CH, buf, n);
+}
+
+static void ev_raw(fzIn* in, const char* channel) {
+    uint8_t buf[MSG_MAX];
+    size_t n = fz_bytes(in, buf, fz_u16(in) % MSG_MAX);
+    deliver(channel, buf, (int)n);
+}
+
+static void ev_tick(fzIn* in, int64_t scale) {
+    int64_t dt = (int64_t)fz_u16(in) * scale;
+    NOW.mono_us += dt;
+    NOW.real_us += dt;
+    uint8_t j = fz_u8(in);
+    if (j & 0x80) NOW.real_us += (int64_t)(int8_t)(j << 1) * 1000;  // the wall clock steps
+    exView b = ex_view();
+    vfeOut out;
+    int late = S.running && NOW.mono_us > S.deadline_mono;
+    ex_tick(&out);
+    exView a = ex_view();
+    FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.decisions == b.decisions);
+    if (late) FZ_CHECK(a.mode == VFE_FAULT);  // no DONE by the deadline: FAULT
+    check_always();
+}
+
+static void ev_fault(void) {  // as vf_main.c when sending a command fails
+    vfeOut out;
+    ex_fault("fuzz: injected fault", &out);
+    FZ_CHECK(ex_view().mode == VFE_FAULT);
+    check_always();
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+    setup();
+    fzIn in = {data, size};
+    memset(&S, 0, sizeof S);
+    NOW.real_us = T0_REAL_US;
+    NOW.mono_us = T0_MONO_US;
+    ex_init(fz_u8(&in) % 4);
+    check_always();
+    for (int k = 0; fz_left(&in) && k < 4096; k++) {  // bound: 4096 events per input
+        switch (fz_u8(&in) % 8) {
+            case 0: case 1: ev_props(&in); break;
+            case 2: ev_arm(&in); break;
+            case 3: ev_raw(&in, PROPS_CH); break;
+            case 4: ev_raw(&in, STATUS_CH); break;
+            case 5: ev_tick(&in, 100); break;        // up to 6.5 s
+            case 6: ev_tick(&in, 10000); break;      // up to 11 min
+            default: if (fz_u8(&in) == 0xFA) ev_fault(); break;
+        }
+    }
+    if (TRACE) {  // FUZZ_TRACE=1: what one input did (to check that seeds reach decisions)
+        exView v = ex_view();
+        fprintf(stderr, "fuzz_exec: received %lld rejected %lld ignored %lld decisions %lld actions %lld "
+                "arm %lld (rejected %lld) restarts %lld; state %d mode %s\n", (long long)v.received,
+                (long long)v.rejected, (long long)v.ignored, (long long)v.decisions, (long long)v.actions,
+                (long long)v.arm_received, (long long)v.rej_arm, (long long)v.restarts, (int)v.state,
+                vfe_modeName(v.mode));
+    }
+    return 0;
+}

@@ -1,0 +1,178 @@
+"""Write the seed corpora of the libFuzzer harnesses into tests/fuzz/corpus/<harness>/.
+
+The seeds are small, real inputs in each harness's event format (tests/fuzz/README.md): props_t
+and arm_status_t messages encoded by the generated Python LCM code (the encoder perception and the
+sim use), an episode of the task's table driven through its commands, CAN frames encoded as the
+DBC says, and the generated tables themselves. Rerun after a message, table or format change:
+
+    PYTHONPATH=.:gen/lcmtypes/python .venv/bin/python tests/fuzz/make_corpus.py [task ...]
+
+It rewrites the seed-* files and keeps every other file (reproducers of fixed bugs: crash-*).
+"""
+
+from __future__ import annotations
+
+import random
+import re
+import struct
+import sys
+from pathlib import Path
+
+from vf import arm_status_t, props_t
+
+ROOT = Path(__file__).resolve().parents[2]
+CORPUS = ROOT / "tests" / "fuzz" / "corpus"
+T0_REAL_US = 1700000000000000  # = fuzz_exec.c's clock at the start of each input
+
+
+def table_info(task: str) -> tuple[int, int]:
+    """(nprops, schema) of gen/<task>/vf_table.h."""
+    h = (ROOT / "gen" / task / "vf_table.h").read_text()
+    n = re.search(r"#define VF_TABLE_NPROPS (\d+)", h)
+    s = re.search(r"#define VF_TABLE_SCHEMA (0x[0-9a-f]+)ULL", h)
+    if not n or not s:
+        raise SystemExit(f"make_corpus: gen/{task}/vf_table.h has no NPROPS/SCHEMA: run make gen TASK=tasks/{task}")
+    return int(n.group(1)), int(s.group(1), 16)
+
+
+# --- fuzz_exec events --------------------------------------------------------------------------
+
+def ev_props(values: list[int], age_100us: int = 0, seq_delta: int = 1) -> bytes:
+    """A structured props event: op 0, flags 0, age, seq delta, 2 bits per prop."""
+    packed = bytearray()
+    for i in range(0, len(values), 4):
+        b = 0
+        for k, v in enumerate(values[i:i + 4]):
+            b |= v << (2 * k)
+        packed.append(b)
+    return bytes([0, 0]) + struct.pack("<Hb", age_100us, seq_delta) + bytes(packed)
+
+
+def ev_arm(state: int, seq_from_last: int = 0, dt_100us: int = 0) -> bytes:
+    """A structured arm status event about the last command (seq_from_last in -2..2)."""
+    return bytes([2, state & 3, seq_from_last + 2]) + struct.pack("<h", dt_100us)
+
+
+def ev_raw(op: int, msg: bytes) -> bytes:
+    return bytes([op]) + struct.pack("<H", len(msg)) + msg
+
+
+def ev_tick(dt_100us: int, large: bool = False) -> bytes:
+    return bytes([6 if large else 5]) + struct.pack("<H", dt_100us) + b"\x00"
+
+
+def props_msg(nprops: int, schema: int, seq: int, utime: int, values: list[int]) -> bytes:
+    m = props_t()
+    m.utime, m.seq, m.nprops = utime, seq, nprops
+    m.schema = schema - (1 << 64) if schema >= 1 << 63 else schema
+    m.value = values + [0] * (32 - len(values))
+    m.score = [0.5 if v == 2 else 0.95 for v in m.value]
+    return bytes(m.encode())
+
+
+def status_msg(seq: int, state: int, utime: int, error: int = 0, reason: bytes = b"") -> bytes:
+    m = arm_status_t()
+    m.utime, m.seq, m.state, m.error = utime, seq, state, error
+    m.reason = reason + b"\0" * (64 - len(reason))
+    return bytes(m.encode())
+
+
+def exec_seeds(task: str) -> dict[str, bytes]:
+    nprops, schema = table_info(task)
+    rng = random.Random(15)
+    seeds: dict[str, bytes] = {}
+    # an episode: props, then DONE of whatever was commanded, 10 ms later the next props
+    walk = bytearray([0])
+    for _ in range(24):
+        walk += ev_props([rng.choice((0, 1, 1, 2)) if rng.random() < 0.9 else 1 for _ in range(nprops)])
+        walk += ev_arm(1) + ev_arm(2) + ev_tick(100)
+    seeds["seed-episode"] = bytes(walk)
+    # every prop T, then every prop F, in turn, with DONEs: reaches the actions of most guards
+    flip = bytearray([0])
+    for k in range(3 * nprops):
+        flip += ev_props([1 if (i + k) % 3 else 0 for i in range(nprops)]) + ev_arm(2) + ev_tick(50)
+    seeds["seed-flip"] = bytes(flip)
+    # real messages, as perception and the sim encode them (raw events), in the harness's time
+    raw = bytearray([0])
+    t = T0_REAL_US
+    for seq in range(1, 6):
+        raw += ev_raw(3, props_msg(nprops, schema, seq, t, [1] * nprops))
+        raw += ev_raw(4, status_msg(seq, 2, t + 1000))
+        raw += ev_tick(100)
+        t += 10000
+    raw += ev_raw(4, status_msg(9, 3, t, 5, b"E_MOTION"))
+    seeds["seed-raw-messages"] = bytes(raw)
+    # what is rejected: stale, replayed, truncated, NaN, wrong schema; then a timeout and a FAILED
+    bad = bytearray([1])
+    bad += ev_props([1] * nprops, age_100us=20000)                    # 2 s old: stale, decided as all U
+    bad += ev_props([1] * nprops, seq_delta=0)                        # repeated seq
+    bad += bytes([0, 0x10]) + struct.pack("<Hb", 0, 1) + bytes([0x55] * ((nprops + 3) // 4)) + bytes([0])  # NaN score
+    bad += bytes([0, 0x02]) + struct.pack("<Hb", 0, 1) + struct.pack("<Q", schema ^ 1) + bytes((nprops + 3) // 4)
+    bad += bytes([0, 0x20]) + struct.pack("<Hb", 0, 1) + bytes((nprops + 3) // 4) + bytes([3])  # truncated by 3
+    bad += ev_raw(3, props_msg(nprops, schema, 99, T0_REAL_US, [1] * nprops)[:-1])
+    bad += ev_props([1] * nprops) + ev_tick(65535, large=True)        # an action left running: timeout
+    bad += ev_props([0] * nprops)                                     # in FAULT: ignored
+    seeds["seed-rejected"] = bytes(bad)
+    failed = bytearray([2]) + ev_props([1] * nprops) + ev_arm(1) + ev_arm(3) + ev_props([1] * nprops)
+    seeds["seed-failed"] = bytes(failed) + bytes([7, 0xFA])
+    return seeds
+
+
+# --- CAN ---------------------------------------------------------------------------------------
+
+def can_record(sel: int, can_id: int, data: bytes) -> bytes:
+    """fuzz_can_codec record: selector, ID, DLC, 8 data bytes."""
+    return bytes([sel]) + struct.pack("<IB", can_id, len(data)) + data.ljust(8, b"\0")
+
+
+def can_codec_seeds() -> dict[str, bytes]:
+    return {
+        "seed-arm-cmd": can_record(0, 0x110, bytes.fromhex("0100000003307500")),       # seq 1 place_block 30 s
+        "seed-arm-status": can_record(1, 0x111, bytes.fromhex("0100000002000000")),    # seq 1 DONE
+        "seed-failed": can_record(1, 0x111, bytes.fromhex("0700000003040000")),        # seq 7 FAILED E_PRECONDITION
+        "seed-heartbeats": can_record(2, 0x710, bytes([7, 1])) + can_record(3, 0x711, bytes([255, 0])),
+        "seed-bad": can_record(1, 0x111 | 0x80000000, bytes.fromhex("0100000009000000")),  # EFF flag, state 9
+    }
+
+
+def can_exec_seeds() -> dict[str, bytes]:
+    hb = lambda: bytes([0, 0])                 # next arm heartbeat counter, state IDLE
+    poll = lambda ms: bytes([4 | 0x80]) + struct.pack("<H", ms * 10)  # time passes (100 us units)
+    cmd = bytes([3, 2])                        # next seq, action 3
+    status = lambda state, rel=1: bytes([1 | (rel << 6), state])  # about the last command
+    episode = poll(0) + hb() + poll(50) + cmd + poll(100) + hb() + status(1) + poll(100) + hb() + status(2)
+    lost = poll(0) + hb() + cmd + b"".join(poll(100) + hb() for _ in range(12))        # repeats, then none
+    silent = poll(0) + hb() + cmd + status(1) + poll(300) + poll(300) + cmd
+    frames = bytes([2]) + struct.pack("<IB", 0x111, 8) + bytes.fromhex("0100000002000000")
+    return {"seed-episode": episode, "seed-lost-status": lost, "seed-silence": silent, "seed-frame": frames}
+
+
+def table_seeds(ntables: int) -> dict[str, bytes]:
+    seeds = {f"seed-table-{k}": bytes([k, 0]) for k in range(ntables)}
+    seeds["seed-edge-target"] = bytes([0, 1, 1, 0, 0, 0, 1])          # one edge's dst moved by -1
+    seeds["seed-grow-props"] = bytes([1, 1, 9, 0, 0, 0, 2])            # two more props
+    return seeds
+
+
+def write(harness: str, seeds: dict[str, bytes]) -> None:
+    d = CORPUS / harness
+    d.mkdir(parents=True, exist_ok=True)
+    for old in d.glob("seed-*"):
+        old.unlink()
+    for name, data in seeds.items():
+        (d / name).write_bytes(data)
+    print(f"make_corpus: {len(seeds)} seeds in {d.relative_to(ROOT)}")
+
+
+def main(argv: list[str]) -> int:
+    tasks = argv or ["red_blocks", "cross_road"]
+    for task in tasks:
+        write(f"exec_{task}", exec_seeds(task))
+    write("can_codec", can_codec_seeds())
+    write("can_exec", can_exec_seeds())
+    write("table", table_seeds(3))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
