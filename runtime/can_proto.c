@@ -137,7 +137,7 @@ const char *vf_can_strerror(int code) {
       "peer silent (heartbeat lost)",
       "not valid in this state",
   };
+  if (code < -VF_CAN_E_MAX || code > VF_CAN_E_MAX) return "unknown error";  // before negating: INT_MIN
   if (code < 0) code = -code;
-  if (code > VF_CAN_E_MAX) return "unknown error";
   return text[code];
 }

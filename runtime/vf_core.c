@@ -51,7 +51,7 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         FAIL(VF_ESCHEMA, "schema hash 0x%016llx of the prop names differs from the table's 0x%016llx",
              (unsigned long long)h, (unsigned long long)t->schema);
     uint32_t all = t->nprops == 32 ? 0xFFFFFFFFu : ((1u << t->nprops) - 1u);
-    if (t->actions[0].id != 0 || strcmp(t->actions[0].name, "noop") != 0) FAIL(VF_EINDEX, "action 0 is not noop");
+    if (t->actions[0].id != 0 || !t->actions[0].name || strcmp(t->actions[0].name, "noop") != 0) FAIL(VF_EINDEX, "action 0 is not noop");
     for (int a = 1; a < t->nactions; a++)  // bound: nactions <= VF_MAX_ACTIONS
         if (t->actions[a].id < 1 || t->actions[a].id > 255 || t->actions[a].timeout_ms <= 0 || !t->actions[a].name)
             FAIL(VF_EINDEX, "action %d: id %d (1..255), timeout %d ms (> 0)", a, (int)t->actions[a].id,
@@ -69,7 +69,7 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates) FAIL(VF_EINDEX, "state %s edge %d: target %d", s->name, k, (int)e->dst);
             if (e->action < 0 || e->action >= t->nactions) FAIL(VF_EINDEX, "state %s edge %d: action %d", s->name, k, (int)e->action);
-            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 || e->cube0 + e->ncubes > t->ncubes)
+            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 || e->cube0 > t->ncubes - e->ncubes)  // no overflow
                 FAIL(VF_EINDEX, "state %s edge %d: cubes %d+%d of %d", s->name, k, (int)e->cube0, (int)e->ncubes, (int)t->ncubes);
             for (int c = 0; c < e->ncubes; c++) {  // bound: ncubes <= VF_MAX_CUBES
                 const vfCube* cb = &t->cubes[e->cube0 + c];
