@@ -27,6 +27,9 @@ def read_objects(path: Path, error: type[VerifsaError], hint: str = "") -> Itera
             rec = json.loads(line)
         except json.JSONDecodeError as e:
             raise error(f"{path}:{n}: not valid JSON ({e.msg}): {line[:120]!r}") from None
+        except (ValueError, RecursionError) as e:  # an integer of > 4300 digits; nesting too deep
+            why = "nested too deeply" if isinstance(e, RecursionError) else str(e)[:80]
+            raise error(f"{path}:{n}: not valid JSON ({why}): {line[:120]!r}") from None
         if not isinstance(rec, dict):
             raise error(f"{path}:{n}: each line must be a JSON object, got {line[:120]!r}")
         yield n, rec

@@ -7,6 +7,7 @@ file and line and quote it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -195,9 +196,10 @@ def load_task(path: str | Path) -> Task:
             raise src.fail(line_of(item, "name"), f"action name {aname!r} is used twice, reserved, or a prop name")
         if any(a.id == aid for a in actions):
             raise src.fail(line_of(item, "id"), f"action id {aid} is used twice")
-        timeout = int(_number(src, item, "timeout_ms", 20000))
+        timeout_f = _number(src, item, "timeout_ms", 20000)
+        timeout = int(timeout_f) if math.isfinite(timeout_f) else 0  # .inf / .nan: refused below
         if timeout <= 0:
-            raise src.fail(line_of(item, "timeout_ms"), f"timeout_ms must be positive, got {timeout}")
+            raise src.fail(line_of(item, "timeout_ms"), f"timeout_ms must be positive, got {item.get('timeout_ms')!r}")
         actions.append(Action(aname, aid, _phrases(src, item), timeout))
 
     model = root / _str(src, d, "model")

@@ -25,7 +25,14 @@ class LineList(list[Any]):
 
 
 class _Loader(yaml.SafeLoader):
-    pass
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        # PyYAML's scalar constructors raise ValueError/IndexError on some tagged or date-like
+        # scalars (`!!int abc`, `!!float` with no value, `2001-02-30`): a YAML error at the node
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ValueError, IndexError, TypeError) as e:
+            what = repr(node.value)[:120] if isinstance(node, yaml.ScalarNode) else node.tag
+            raise yaml.constructor.ConstructorError(None, None, f"cannot read {what} ({e})", node.start_mark) from None
 
 
 def _mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
@@ -40,6 +47,11 @@ def _mapping(loader: _Loader, node: yaml.MappingNode) -> LineDict:
             key: Any = knode.value
         else:
             key = loader.construct_object(knode, deep=True)
+        try:
+            hash(key)
+        except TypeError:  # a list or mapping as a key: `? [1, 2]` or `{[1]: 2}`
+            raise yaml.constructor.ConstructorError(None, None, f"a key must be a scalar, got {key!r:.120}",
+                                                    knode.start_mark) from None
         out[key] = loader.construct_object(vnode, deep=True)
         out.lines[key] = knode.start_mark.line + 1
     return out
@@ -67,12 +79,16 @@ class SourceFile:
             self.text = path.read_text(encoding="utf-8")
         except OSError as e:
             raise error(f"cannot read {path}: {e.strerror}") from None
+        except UnicodeDecodeError as e:
+            raise error(f"{path}: not UTF-8 text (byte {e.start})") from None
         try:
             self.data: Any = yaml.load(self.text, Loader=_Loader)  # noqa: S506 (safe loader)
         except yaml.YAMLError as e:
             mark = getattr(e, "problem_mark", None)
             where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
             raise error(f"{where}: not valid YAML: {getattr(e, 'problem', e)}") from None
+        except RecursionError:
+            raise error(f"{path}: not valid YAML: nested too deeply") from None
 
     def fail(self, line: int | None, why: str) -> VerifsaError:
         if line is None:

@@ -208,7 +208,7 @@ def _explicit(src: SourceFile, d: LineDict, task_props: list[str], actions: list
         initial: Dnf = TRUE_DNF
     elif isinstance(init, list) and init:
         for k, n in enumerate(init):
-            if n not in index:
+            if not isinstance(n, str) or n not in index:
                 raise src.fail(line_of(init, k), f"initial state {n!r} is not a state (known: {', '.join(names)})")
         initial = tuple(((0, index[n]),) for n in init)
     else:
@@ -224,7 +224,7 @@ def _explicit(src: SourceFile, d: LineDict, task_props: list[str], actions: list
         if not isinstance(t, dict) or set(t) - {"from", "to", "on"} or not {"from", "to"} <= set(t):
             raise src.fail(ln, f"a transition is {{from, to, on}}, got {t!r}")
         for end in ("from", "to"):
-            if t[end] not in index:
+            if not isinstance(t[end], str) or t[end] not in index:
                 raise src.fail(ln, f"{end} state {t[end]!r} is not a state (known: {', '.join(names)})")
         acts = _actions_of(src, ln, t.get("on", NOOP), actions)
         if not acts:

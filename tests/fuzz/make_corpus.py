@@ -136,10 +136,16 @@ def can_codec_seeds() -> dict[str, bytes]:
 
 
 def can_exec_seeds() -> dict[str, bytes]:
-    hb = lambda: bytes([0, 0])                 # next arm heartbeat counter, state IDLE
-    poll = lambda ms: bytes([4 | 0x80]) + struct.pack("<H", ms * 10)  # time passes (100 us units)
-    cmd = bytes([3, 2])                        # next seq, action 3
-    status = lambda state, rel=1: bytes([1 | (rel << 6), state])  # about the last command
+    def hb() -> bytes:  # the next arm heartbeat counter, state IDLE
+        return bytes([0, 0])
+
+    def poll(ms: int) -> bytes:  # time passes (100 us units), then poll
+        return bytes([4 | 0x80]) + struct.pack("<H", ms * 10)
+
+    def status(state: int) -> bytes:  # a status about the last command
+        return bytes([1 | (1 << 6), state])
+
+    cmd = bytes([3, 2])  # the next seq, action 3
     episode = poll(0) + hb() + poll(50) + cmd + poll(100) + hb() + status(1) + poll(100) + hb() + status(2)
     lost = poll(0) + hb() + cmd + b"".join(poll(100) + hb() for _ in range(12))        # repeats, then none
     silent = poll(0) + hb() + cmd + status(1) + poll(300) + poll(300) + cmd
