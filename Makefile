@@ -18,7 +18,7 @@ export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 
 help: ## list the targets
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-25s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
-	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)"
+	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)  FUZZ_S=<s> (make fuzz)"
 	@echo "  make run VIEW=1: also the browser view; verifsa view LOG, verifsa export LOG --mcap OUT.mcap"
 
 bootstrap: $(STAMP) ## install missing Debian packages and the pinned .venv (idempotent)
@@ -39,6 +39,7 @@ $(LCMSTAMP): $(LCMTYPES) $(STAMP)
 TEST_DEPS  :=
 BENCH_DEPS :=
 include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk)
+include $(wildcard tests/fuzz/rules.mk)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
 	$(VENV)/bin/verifsa gen $(TASK)
