@@ -40,6 +40,7 @@ from .procs import Part, Supervisor
 from .summary import read_log
 
 KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
+CLOCK_LAG_US = 250_000  # more than lcm-logplayer takes to start; well within --max-skew-ms
 
 
 @dataclass(frozen=True)
@@ -118,9 +119,12 @@ def run(args: argparse.Namespace) -> int:
                 sup.start(Part("perception", pcmd))
             offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
                           "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
-            # the executor's clock: the log's time, so recorded capture times are as old as they were
+            # the executor's clock: the log's time, so recorded capture times are as old as they were,
+            # held CLOCK_LAG_US behind it: the player starts a little after `start`, and a clock
+            # ahead of the recording would see a DONE stamped just after its command was sent as
+            # stamped before the replayed command, and reject it (docs/runtime.md, arm reports)
             start = time.time() + 1.0
-            offset = first_event - int(start * 1e6)
+            offset = first_event - int(start * 1e6) - CLOCK_LAG_US
             sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
             time.sleep(max(0.0, start - time.time()))
             player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, *play]))

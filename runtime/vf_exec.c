@@ -133,6 +133,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
         vft_copyString(c->name, VFT_NAME_MAX, a->name);
         e->cmd_action = d->action;
         e->cmd_utime = now.real_us;
+        e->cmd_rejected = 0;
         e->deadline_mono_us = now.mono_us + (int64_t)c->timeout_ms * 1000;
         e->n.actions++;
     }
@@ -158,25 +159,45 @@ void vfe_fault(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
     out->mode_before = before;
 }
 
+// Why a well-formed report cannot be trusted (VFE_A*), or 0. Its utime is the actuator's clock,
+// the one props are stamped with; the executor's clock bounds it: never before the command it
+// reports on was sent (a DONE stamped earlier would let a frame from before the action through),
+// never beyond max_skew_us ahead (a DONE from the future would make every later frame "old").
+static int arm_distrust(const vfeExec* e, const vftStatus* st, vfeTime now) {
+    if ((st->state == VFT_DONE || st->state == VFT_FAILED) && st->seq == 0) return VFE_ANOSEQ;
+    if (st->utime <= 0) return VFE_ATIME;
+    if (e->cfg.max_skew_us > 0 && st->utime > now.real_us + e->cfg.max_skew_us) return VFE_ATIME;
+    if (st->seq > 0 && st->seq == e->cmd_seq && st->utime < e->cmd_utime) return VFE_ATIME;
+    return 0;
+}
+
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out) {
     clear_out(e, out);
     e->n.arm_received++;
-    if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > e->cmd_seq) {
-        e->n.rej_arm++;  // malformed, or a report on a command never sent
-        return -1;
+    int why = 0;
+    if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > e->cmd_seq)
+        why = VFE_ABAD;  // malformed, or a report on a command never sent
+    else
+        why = arm_distrust(e, st, now);
+    if (why) {
+        e->n.rej_arm++;
+        if (st && running(e) && st->seq == e->cmd_seq && (st->state == VFT_DONE || st->state == VFT_FAILED))
+            e->cmd_rejected = (int8_t)why;  // named in the timeout's FAULT reason
+        return -why;
     }
     if (!running(e) || st->seq != e->cmd_seq) return 0;  // idle, late or repeated report
     if (st->state == VFT_DONE) {
-        e->done_utime = st->utime;  // the actuator's clock, the one props are stamped with
+        // props must be captured after the action: after its DONE and after its command was sent
+        e->done_utime = st->utime > e->cmd_utime ? st->utime : e->cmd_utime;
         e->cmd_action = 0;
         update_mode(e, now, out);
         return 1;
     }
     if (st->state == VFT_FAILED) {
-        char why[256];  // truncated to VFE_FAULT_MAX by fault()
-        snprintf(why, sizeof why, "%s (cmd %lld) FAILED: error %d %s", e->table->actions[e->cmd_action].name,
+        char why_s[256];  // truncated to VFE_FAULT_MAX by fault()
+        snprintf(why_s, sizeof why_s, "%s (cmd %lld) FAILED: error %d %s", e->table->actions[e->cmd_action].name,
                  (long long)st->seq, (int)st->error, st->reason);
-        fault(e, now, out, why);
+        fault(e, now, out, why_s);
     }
     return 0;
 }
@@ -185,8 +206,9 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
     clear_out(e, out);
     if (running(e) && now.mono_us > e->deadline_mono_us) {
         char why[256];  // truncated to VFE_FAULT_MAX by fault()
-        snprintf(why, sizeof why, "%s (cmd %lld) not DONE within its timeout",
-                 e->table->actions[e->cmd_action].name, (long long)e->cmd_seq);
+        snprintf(why, sizeof why, "%s (cmd %lld) not DONE within its timeout%s",
+                 e->table->actions[e->cmd_action].name, (long long)e->cmd_seq,
+                 e->cmd_rejected ? " (its report had a bad time)" : "");
         fault(e, now, out, why);
         return;
     }
@@ -195,6 +217,12 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
 
 int64_t vfe_rejected(const vfeExec* e) {
     return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_arm;
+}
+
+const char* vfe_armReasonName(int reason) {
+    static const char* const names[] = {"ok", "malformed or seq of no command sent", "DONE/FAILED with seq 0",
+                                        "utime <= 0, before its command was sent, or beyond max skew ahead"};
+    return reason >= 0 && reason <= VFE_ATIME ? names[reason] : "?";
 }
 
 const char* vfe_modeName(int mode) {

@@ -27,6 +27,11 @@
 #define VFE_RSEQ      4     // seq not newer than the last accepted one     (rej_seq)
 #define VFE_ROLD      5     // captured before the last action's DONE       (rej_old)
 
+// Rejection reasons of vfe_onArmStatus (negated; all counted in rej_arm).
+#define VFE_ABAD      1     // malformed, state not IDLE..FAILED, or seq of no command sent
+#define VFE_ANOSEQ    2     // DONE or FAILED with seq 0 (a report on no command)
+#define VFE_ATIME     3     // utime <= 0, before its command was sent, or beyond max_skew ahead
+
 #define VFE_FAULT_MAX 64    // bytes of the fault reason (= exec_status_t.fault)
 
 // Times of one event: wall clock for capture times, monotonic clock for deadlines.
@@ -38,7 +43,7 @@ typedef struct vfeTime_ {
 // Start-up configuration.
 typedef struct vfeConfig_ {
     int64_t stale_us;              // props older than this count as U (> 0)
-    int64_t max_skew_us;           // props captured further than this in the future: rejected; 0 off
+    int64_t max_skew_us;           // props / arm reports stamped further than this in the future: rejected; 0 off
     int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
     double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
     int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
@@ -58,7 +63,7 @@ typedef struct vfeProps_ {
 typedef struct vfeCounters_ {
     int64_t received;              // props messages arrived (valid or not)
     int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
-    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq)
+    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
     int64_t arm_received;          // arm status reports arrived (valid or not)
     int64_t ignored;               // valid props not acted on (action running, FAULT)
     int64_t decisions;             // steps taken (one action_t each)
@@ -93,11 +98,12 @@ typedef struct vfeExec_ {
     int64_t   last_seq;            // last accepted props seq
     int64_t   last_utime;          // capture time of the last accepted props (0: none)
     int64_t   start_mono_us;       // start time (STALE until the first fresh props)
-    int64_t   done_utime;          // props must be captured after this (last DONE)
+    int64_t   done_utime;          // props must be captured after this: max(DONE utime, its command's send time)
     int64_t   dec_seq;             // decisions so far
     int64_t   cmd_seq;             // last command seq (0: none)
     int32_t   cmd_action;          // action index of the running command
-    int64_t   cmd_utime;           // wall time the running command was sent
+    int64_t   cmd_utime;           // wall time the last command was sent
+    int8_t    cmd_rejected;        // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
     int64_t   deadline_mono_us;    // FAULT if no DONE by then
     int8_t    last_kind;           // kind of the last decision (-1: none)
     double    bound;               // p_min^N
@@ -119,7 +125,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out);
 void vfe_onPropsError(vfeExec* e, int reason);
 
 // An arm status report arrived (st NULL and err < 0 when malformed). Returns 1 when it
-// finished the running command (DONE), 0 when accepted otherwise, -1 when rejected (counted).
+// finished the running command (DONE), 0 when accepted otherwise, or a negated VFE_A* reason
+// when rejected (counted in rej_arm, never acted on): malformed or seq of no command sent; DONE
+// or FAILED with seq 0; utime <= 0, before the send time of the command it reports on, or more
+// than max_skew_us ahead of now.real_us (when max_skew_us > 0).
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out);
 
 // FAULT now, for a reason found outside the core (e.g. the transport could not send the command).
@@ -135,5 +144,6 @@ int64_t vfe_rejected(const vfeExec* e);
 const char* vfe_modeName(int mode);
 const char* vfe_kindName(int kind);
 const char* vfe_reasonName(int reason);
+const char* vfe_armReasonName(int reason);
 
 #endif  // VF_EXEC_H

@@ -106,8 +106,10 @@ static void usage(FILE* f) {
         "      --stale-ms MS             props captured more than MS ago count as U (default 1000)\n"
         "      --action-timeout-ms MS    FAULT deadline for every action (default: each action's\n"
         "                                timeout_ms from the task package)\n"
-        "      --max-skew-ms MS          reject props captured more than MS in the future (default 1000;\n"
-        "                                0 = off, for a simulator not running in real time)\n"
+        "      --max-skew-ms MS          reject props captured, and arm reports stamped, more than MS in\n"
+        "                                the future (default 1000; 0 = off, for a simulator not running\n"
+        "                                in real time). An arm report stamped before its command was\n"
+        "                                sent is rejected whatever MS is\n"
         "      --status-ms MS            status period, 1..%d (default 100)\n"
         "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
         "                                table's calibration, %s)\n"
@@ -359,8 +361,9 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
     }
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
     if (rc < 0 && (err < 0 || !st)) logf_(2, "arm status rejected: malformed (transport error %d)", err);
-    else if (rc < 0) logf_(2, "arm status rejected: seq %" PRId64 " state %d (last command sent: %" PRId64 ")", st->seq,
-                           (int)st->state, G.e.cmd_seq);
+    else if (rc < 0) logf_(rc == -VFE_ATIME ? 1 : 2, "arm status rejected (%s): seq %" PRId64 " state %d utime %" PRId64
+                           " (now %" PRId64 ", last command %" PRId64 " sent at %" PRId64 ")", vfe_armReasonName(-rc),
+                           st->seq, (int)st->state, st->utime, t.real_us, G.e.cmd_seq, G.e.cmd_utime);
     if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
     log_mode(&out);
     if (out.mode_changed) publish_status(t);

@@ -57,6 +57,13 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
   const vfScene* sc = fw->sim->scene;
   char reason[VF_NAMELEN];
 
+  // A command arrives between ticks: its answers (BUSY, a refusal, an instant DONE) are stamped
+  // now, not with the last tick's start, which can be before the command was sent (the executor
+  // rejects a report stamped before its command: docs/runtime.md). The next tick stamps afresh.
+  if (fw->sim->wall_stamps) {
+    fw->sim->tick_us = vf_wallUs();
+  }
+
   // refusals: never executed, the accepted seq stays
   if (cmd->seq <= fw->last_seq) {
     snprintf(reason, sizeof(reason), "seq %lld not after %lld", (long long)cmd->seq,

@@ -45,7 +45,9 @@ class Peer:
     actions: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     cmds: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     status: list[Any] = field(default_factory=list)
-    answer: Callable[[Any], list[int]] | None = None  # cmd -> arm states to send (default BUSY, DONE)
+    # cmd -> arm reports to send (default BUSY, DONE): a state, or (state, utime, seq) with None for
+    # "now" / "the command's seq"
+    answer: Callable[[Any], list[Any]] | None = None
     stop: threading.Event = field(default_factory=threading.Event)
     done_utime: dict[int, int] = field(default_factory=dict)
 
@@ -63,13 +65,17 @@ class Peer:
     def _on_cmd(self, ch: str, data: bytes) -> None:
         cmd = arm_cmd_t.decode(data)
         self.cmds.put(cmd)
-        for st in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
-            m = arm_status_t()
-            m.utime, m.seq, m.state, m.error = now_us(), cmd.seq, st, 0
-            m.reason = b"\0" * 64
-            if st == arm_status_t.DONE:
-                self.done_utime[cmd.seq] = m.utime
-            self.lc.publish("VF_ARM_STATUS", m.encode())
+        for rep in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
+            st, utime, seq = rep if isinstance(rep, tuple) else (rep, None, None)
+            self.arm(cmd.seq if seq is None else seq, st, utime)
+
+    def arm(self, seq: int, state: int, utime: int | None = None) -> None:
+        m = arm_status_t()
+        m.utime, m.seq, m.state, m.error = now_us() if utime is None else utime, seq, state, 0
+        m.reason = b"\0" * 64
+        if state == arm_status_t.DONE:
+            self.done_utime[seq] = m.utime
+        self.lc.publish("VF_ARM_STATUS", m.encode())
 
     def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
               schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = ()) -> None:
@@ -290,6 +296,41 @@ def test_arm_failed_faults(red_exe: Path) -> None:
         assert b"FAILED" in bytes(st.fault)
     rc, err = run.rc, run.err
     assert rc == 0, err
+
+
+def test_done_with_a_bad_time_or_no_seq_is_rejected_and_a_later_valid_done_works(red_exe: Path) -> None:
+    """Issue 11 item 1, through the real executor: DONE stamped 1 (before its command), DONE an
+    hour in the future, DONE with seq 0: each rejected and counted in rej_arm, none acted on
+    (the executor keeps waiting and ignores props); then a valid DONE ends the command."""
+    require_root()
+    _, c = task_case("red_blocks")
+    hour = 3_600_000_000
+    bad = lambda cmd: [arm_status_t.BUSY, (arm_status_t.DONE, 1, None), (arm_status_t.DONE, now_us() + hour, None),
+                       (arm_status_t.DONE, None, 0)]
+    with executor(red_exe, "-v", answer=bad) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        cmd = take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.arm_received == 4)
+        assert (st.rej_arm, st.rejected, st.mode, st.cmd_seq) == (3, 3, exec_status_t.WAIT_ACTION, cmd.seq)
+        take(peer.actions)
+        peer.props(2, [1, 1, 0, 0], props=c.props)  # still waiting: not acted on
+        st = peer.last_status(3.0, lambda s: s.ignored == 1)
+        assert st.mode == exec_status_t.WAIT_ACTION and st.decisions == 1
+        assert peer.actions.empty() and peer.cmds.empty()
+        peer.arm(cmd.seq, arm_status_t.DONE)  # the valid DONE, stamped now
+        st = peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION)
+        assert st.rej_arm == 3 and st.rej_old == 0
+        time.sleep(0.01)
+        peer.props(3, [1, 1, 0, 0], props=c.props)  # captured after the DONE: decided on
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_from, a.state_to, a.action) == (3, 1, 2, 2)
+        assert take(peer.cmds).seq == cmd.seq + 1
+    rc, err = run.rc, run.err
+    assert rc == 0, err
+    assert "arm status rejected (utime <= 0, before its command was sent" in err, err
+    assert "allocations after start-up: 0 (main thread 0)" in err, err
 
 
 def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) -> None:

@@ -231,6 +231,7 @@ class Check:
 
 RUN, WAIT_ACTION, UNC, STALE, FAULT = range(5)
 R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD = 1, 2, 3, 4, 5
+A_BAD, A_NOSEQ, A_TIME = 1, 2, 3   # arm report rejections (vf_exec.h VFE_A*)
 IGNORED = 1
 
 
@@ -354,14 +355,23 @@ class RefExec:
         return 0, (d, cmd, stale)
 
     def on_arm(self, seq: int, utime: int, state: int, real: int, valid: bool = True) -> int:
+        """1 DONE of the running command, 0 accepted, -A_* rejected (rej_arm)."""
         self.n["arm_received"] += 1
+        why = 0
         if not valid or not 0 <= state <= 3 or seq < 0 or seq > self.cmd_seq:
+            why = A_BAD
+        elif state in (2, 3) and seq == 0:
+            why = A_NOSEQ
+        elif (utime <= 0 or (self.skew_us > 0 and utime > real + self.skew_us)
+              or (seq > 0 and seq == self.cmd_seq and utime < self.cmd_utime)):
+            why = A_TIME
+        if why:
             self.n["rej_arm"] += 1
-            return -1
+            return -why
         if not self.cmd_action or seq != self.cmd_seq:
             return 0
         if state == 2:
-            self.done_utime = utime
+            self.done_utime = max(utime, self.cmd_utime)
             self.cmd_action = ""
             self._update(real)
             return 1

@@ -271,3 +271,43 @@ def test_a_restarted_publisher_is_accepted_only_once_stale_and_newer(tmp_path: P
     assert got[4] == "1" and got[6] == "1"  # q1 -> q2 with target_one_block
     r.counters()
     r.chk.close()
+
+
+def test_arm_reports_with_bad_times_or_no_seq_are_rejected_and_counted(tmp_path: Path) -> None:
+    """Issue 11 item 1: a DONE stamped 1, stamped before its command was sent, stamped an hour
+    ahead, or with seq 0 is rejected (rej_arm) and never acted on; a later valid DONE works, and
+    the props after it must be captured after both the DONE and the command's send time."""
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    sent = T0 + 1_000
+    got = r.props(sent, 1_000, Props(T0, 1, [1, 0, 0, 0], [0.9] * 4))
+    assert got[10] == "1" and r.ref.mode == WAIT_ACTION  # target_one_block, cmd 1 sent at `sent`
+    hour = 3_600_000_000
+    for seq, utime, state, why in ((1, 1, 2, 3), (1, sent - 1, 2, 3), (1, sent + 20_000 + hour, 2, 3),
+                                   (0, sent + 20_000, 2, 2), (0, sent + 20_000, 3, 2), (1, 0, 3, 3), (1, -5, 2, 3)):
+        assert r.chk.ask(f"A {sent + 20_000} 21000 0 {seq} {utime} {state} 0") == ["a", str(-why), str(WAIT_ACTION)]
+        assert r.ref.on_arm(seq, utime, state, sent + 20_000) == -why
+    # still waiting: a frame now is not acted on
+    assert r.props(sent + 30_000, 31_000, Props(sent + 25_000, 2, [1, 1, 0, 0], [0.9] * 4))[1] == "1"  # ignored
+    assert r.counters()[7] == "7"  # rej_arm
+    r.arm(sent + 40_000, 41_000, 1, sent + 35_000, 2)  # the valid DONE
+    assert r.ref.mode != WAIT_ACTION
+    assert r.props(sent + 50_000, 51_000, Props(sent + 35_000, 3, [1, 1, 0, 0], [0.9] * 4))[1] == "-5"  # = DONE: old
+    got = r.props(sent + 60_000, 61_000, Props(sent + 36_000, 4, [1, 1, 0, 0], [0.9] * 4))
+    assert got[1:3] == ["0", "1"] and got[10] == "1"  # classify_color
+    r.counters()
+    r.chk.close()
+
+
+def test_max_skew_zero_still_rejects_a_done_before_its_command(tmp_path: Path) -> None:
+    """--max-skew-ms 0 turns off only the future bound: a DONE stamped before its command was
+    sent is rejected whatever the skew setting."""
+    c = paper_red_blocks()
+    exe = build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS))
+    chk = Check(exe)
+    assert chk.ask(f"I {T0} 0 {STALE_MS} 0 0 0.9 0") == ["i", "0"]
+    sch = schema_hash(c.props)
+    assert chk.ask(f"P {T0 + 10} 10 1 {T0 + 5} {sch:#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")[10] == "1"
+    assert chk.ask(f"A {T0 + 20} 20 0 1 {T0 + 9} 2 0") == ["a", "-3", "1"]  # before the send at T0+10
+    assert chk.ask(f"A {T0 + 30} 30 0 1 {T0 + 3_600_000_000} 2 0") == ["a", "1", "0"]  # ahead: not checked
+    chk.close()

@@ -47,6 +47,7 @@ class Bus:
             self.lc.subscribe("VF_CAM_.*", lambda c, d: self.frames.setdefault(c, []).append(image_t.decode(d)))
             self.lc.publish("VF_TEST_HELLO", b"")      # and the send socket
         self.seq = 0
+        self.sent: dict[int, int] = {}  # seq -> utime of its last send
 
     def pump(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -61,6 +62,7 @@ class Bus:
             self.seq += 1
             seq = self.seq
         m.utime, m.seq, m.action, m.name, m.timeout_ms = int(time.time() * 1e6), seq, action, name, 20000
+        self.sent[seq] = m.utime
         self.lc.publish("VF_ARM_CMD", m.encode())
         return seq
 
@@ -72,6 +74,9 @@ class Bus:
                 st = self.status.get()
                 self.log.append(st)
                 if st.seq == seq and st.state in states:
+                    # a paced sim stamps the wall clock: never before the command was sent (the
+                    # executor rejects such a report), refusals and instant answers included
+                    assert st.utime >= self.sent[seq], (seq, st.state, st.utime - self.sent[seq])
                     return st
         raise AssertionError(f"no status {states} for seq {seq}; got {[(s.seq, s.state) for s in self.log]}")
 
