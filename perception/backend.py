@@ -32,15 +32,18 @@ class Detection:
 
 @dataclass
 class CameraScores:
-    """One camera frame's scores, for exactly the props that camera grounds."""
+    """One camera frame's scores, for the props that camera grounds. A score is a float in
+    [0, 1], or NaN where the backend cannot tell (Algorithm 1 makes NaN, and a prop left out,
+    U). Anything else is a broken backend: BackendError (the live path makes that frame's
+    props U, perception/perceiver.py)."""
 
     scores: dict[str, float]
     detections: list[Detection] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         for p, s in self.scores.items():
-            if not (isinstance(s, float) and math.isfinite(s) and 0.0 <= s <= 1.0):
-                raise BackendError(f"score of {p!r} is {s!r}, not a float in [0, 1]")
+            if not (isinstance(s, float) and (math.isnan(s) or 0.0 <= s <= 1.0)):
+                raise BackendError(f"score of {p!r} is {str(s)[:200]!r}, not a float in [0, 1] or NaN")
 
 
 class Backend(ABC):

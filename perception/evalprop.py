@@ -5,7 +5,10 @@
     otherwise   -> U
 
 The values are those of props_t: 0 = F, 1 = T, 2 = U. A score that is NaN is U (it is neither
->= t nor <= f), so a broken backend can never produce a certain value.
+>= t nor <= f), so a broken backend can never produce a certain value. What runs keeps this
+promise: the live path (perception/perceiver.py) scores a prop the backend left out as NaN,
+so it is U, never F; a NaN from a backend is U there too and never stops the process; and a
+frame whose backend raised has every prop of its camera U.
 """
 
 from __future__ import annotations

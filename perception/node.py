@@ -40,11 +40,16 @@ def run(perceiver: Perceiver, url: str, draw_dir: Path | None = None, draw_every
     if draw_dir is not None:
         draw_dir.mkdir(parents=True, exist_ok=True)
 
+    said = [""]
+
     def on_frame(channel: str, data: bytes) -> None:
         got = perceiver.on_image(channel, data, time.monotonic())
         if got is None:
             return
         lc.publish(PROPS_CHANNEL, perceiver.props_t(got).encode())
+        if perceiver.last_error != said[0]:  # a broken backend: said once per distinct message
+            said[0] = perceiver.last_error
+            print(f"perception: error: {said[0]} (its camera's props published as U)", file=sys.stderr, flush=True)
         if draw_dir is not None and draw_every > 0 and got.seq % draw_every == 1 % draw_every:
             draw_published(got, perceiver, draw_dir / f"props_{got.seq:06d}.png", task_name)
 

@@ -8,6 +8,11 @@ the wall clock: for a paced sim or real cameras, whose utime is the wall clock a
 scored by the backend for the props its camera grounds,
 and the task's props are evaluated by Algorithm 1 with the calibrated thresholds.
 
+Missing means U, always: a prop no camera's backend scored, a NaN score, and every prop of a
+frame whose backend raised (a broken score, an engine error: counted in backend_errors, the
+message kept in last_error) are U, never F; they are counted in `unscored` and published with
+score 0 (props_t carries scores in [0, 1]; its value says U).
+
 A message is published only when every camera the task needs has delivered a valid frame
 within stale_s (receive time): a silent camera makes the process publish nothing, and the
 executor then sees stale props and halts. utime is the oldest capture time among the frames
@@ -17,6 +22,7 @@ captured after the action finished.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Sequence
@@ -41,6 +47,8 @@ class Counters:
     unknown: int = 0        # dropped: a channel of a camera this task does not use
     published: int = 0      # props_t messages sent
     withheld: int = 0       # valid frames after which nothing was sent (a needed camera silent)
+    unscored: int = 0       # published prop values that are U for want of a score (missing, NaN, backend error)
+    backend_errors: int = 0 # frames whose backend raised (their camera's props published as U)
 
     def line(self) -> str:
         return " ".join(f"{k}={v}" for k, v in asdict(self).items())
@@ -82,6 +90,8 @@ class Perceiver:
         self.max_age_us = max_age_us   # > 0: also drop frames captured longer ago (wall clock)
         self._wall_us = wall_us
         self.schema = schema_hash_signed(self.props)
+        self.index = {p: i for i, p in enumerate(self.props)}
+        self.last_error = ""       # the last backend error, one line (also counted)
         self.counters = Counters()
         self.seq = 0
         self.cams: dict[str, _Cam] = {c: _Cam() for c in backend.cameras}
@@ -119,18 +129,25 @@ class Perceiver:
         if own or old or (others and frame.utime < max(others) - self.max_skew_us):
             k.late += 1
             return None
-        result = self.backend.score(cam, frame.rgb)
+        try:
+            result = self.backend.score(cam, frame.rgb)
+        except Exception as e:  # noqa: BLE001 (a broken backend must not stop perception: its props are U)
+            k.backend_errors += 1
+            self.last_error = f"backend {self.backend.name} on {cam}: {type(e).__name__}: {str(e)[:200]}"
+            result = CameraScores({})
         k.valid += 1
         st.seq, st.utime, st.rx, st.result, st.frame = frame.seq, frame.utime, now, result, frame
         if not all(self._fresh(c, now) and c.result is not None for c in self.cams.values()):
             k.withheld += 1
             return None
-        scores = [0.0] * len(self.props)
+        scores = [math.nan] * len(self.props)  # missing means U: NaN is U under Algorithm 1
         for c in self.cams.values():
             assert c.result is not None
             for p, s in c.result.scores.items():
-                scores[self.props.index(p)] = s
+                if p in self.index:  # a score for a prop the task does not have is not published
+                    scores[self.index[p]] = s
         values = eval_scores(np.asarray(scores), self.t, self.f).tolist()
+        k.unscored += sum(1 for s in scores if math.isnan(s))
         self.seq += 1
         k.published += 1
         frames = {n: c.frame for n, c in self.cams.items() if c.frame is not None}
@@ -138,10 +155,11 @@ class Perceiver:
         return Published(min(c.utime for c in self.cams.values()), self.seq, values, scores, frames, results)
 
     def props_t(self, p: Published) -> Any:
-        """The vf.props_t message of a decision (fixed arrays padded with F / 0.0)."""
+        """The vf.props_t message of a decision (fixed arrays padded with F / 0.0; a prop without
+        a score is U with score 0.0)."""
         from vf import props_t
         m = props_t()
         m.utime, m.seq, m.schema, m.nprops = p.utime, p.seq, self.schema, len(self.props)
         m.value = p.values + [0] * (MAX_PROPS - len(p.values))
-        m.score = [float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
+        m.score = [0.0 if math.isnan(s) else float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
         return m

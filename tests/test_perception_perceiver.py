@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from perception.backend import CameraScores
 from perception.color import ColorBackend
 from perception.frames import RGB8, image_t_bytes
 from perception.perceiver import Perceiver
@@ -100,3 +101,46 @@ def test_uncertain_frames_give_u(frames: dict[str, np.ndarray]) -> None:
     # a block 70 % hidden on the table: U; a glare spot on the optical axis hides the targeted
     # block's colour, so targeted, red and yellow are all U
     assert got.values == [2, 2, 2, 2], got.scores
+
+
+class _Altered(ColorBackend):
+    """The real color backend with its output changed the way a broken backend changes it."""
+
+    def __init__(self, change: str) -> None:
+        super().__init__(RED_BLOCKS, PROPS)
+        self.change = change
+
+    def score(self, camera: str, rgb: np.ndarray) -> CameraScores:
+        got = super().score(camera, rgb)
+        if camera != "wrist":
+            return got
+        s = dict(got.scores)
+        if self.change == "omit":
+            del s["block_red"]
+        elif self.change == "nan":
+            s["block_red"] = float("nan")
+        elif self.change == "raise":
+            return CameraScores({"block_red": 7.5})  # BackendError: not a score
+        return CameraScores(s, got.detections)
+
+
+@pytest.mark.parametrize("change", ["omit", "nan", "raise"])
+def test_a_prop_without_a_score_is_uncertain_never_false(frames: dict[str, np.ndarray], change: str) -> None:
+    """Issue 11 item 2: a prop the backend leaves out, or scores NaN, is published as U (not as
+    a certain F), and the process goes on; a backend that raises makes its camera's props U."""
+    p = Perceiver(PROPS, _Altered(change), t=0.7, f=0.3, stale_s=1.0, max_skew_us=200_000)
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 1), now=0.0)
+    got = p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_010_000, 1), now=0.01)
+    assert got is not None
+    wrist_u = [2, 2, 2] if change == "raise" else [1, 2, 0]   # targeted, red, yellow
+    assert got.values == [1, *wrist_u]
+    m = props_t.decode(p.props_t(got).encode())
+    assert list(m.value[:4]) == [1, *wrist_u]
+    assert all(0.0 <= s <= 1.0 for s in m.score[:4])          # what the executor accepts (NaN is rej_value)
+    assert m.score[2] == 0.0
+    assert p.counters.unscored == (3 if change == "raise" else 1)
+    assert p.counters.backend_errors == (1 if change == "raise" else 0)
+    if change == "raise":
+        assert "7.5" in p.last_error
+    # it goes on: the next frames are published too
+    assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_040_000, 2), now=0.04) is not None
