@@ -107,8 +107,8 @@ def _latency_rows(table: Path, c: Any) -> list[dict[str, Any]]:
                       stderr=subprocess.PIPE, text=True)
         time.sleep(0.3)
         rss_idle = _proc_kib(ex.pid, "VmRSS")
-        vx = ns.run([str(lat), "props", URL, str(ROUND_TRIPS), str(schema_hash_signed(c.props)), str(len(c.props))],
-                    capture_output=True, text=True, timeout=120)
+        vx = ns.run([str(lat), "props", URL, str(ROUND_TRIPS), str(schema_hash_signed(c.props)), str(len(c.props)),
+                     hex(s.table_calib_digest(table))], capture_output=True, text=True, timeout=120)
         hwm = _proc_kib(ex.pid, "VmHWM")
         rss = _proc_kib(ex.pid, "VmRSS")
         ns.stop(ex)

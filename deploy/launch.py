@@ -24,7 +24,7 @@ from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import Task, load_task
 
-from . import stack
+from . import calibcheck, stack
 from .monitor import Live, parse_end
 from .netns import URL, Netns
 from .procs import Supervisor
@@ -120,6 +120,8 @@ def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str
 def run(task: Task, args: argparse.Namespace) -> int:
     gen = ROOT / "gen" / task.root.resolve().name
     controller = Controller.load(gen / "controller.json")
+    # the table's calibration must be the one perception runs with: refuse before anything starts
+    calibcheck.check(task, args.backend or task.perception.backend, stack.exec_binary(task))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.log_dir) / f"{stamp}-{task.root.resolve().name}"
     run_dir.mkdir(parents=True, exist_ok=False)

@@ -119,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
                 sup.start(Part("perception", pcmd))
             offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
                           "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
+            if args.perception and (args.t is not None or args.f is not None):
+                offset_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
             # the executor's clock: the log's time, so recorded capture times are as old as they were,
             # held CLOCK_LAG_US behind it: the player starts a little after `start`, and a clock
             # ahead of the recording would see a DONE stamped just after its command was sent as
@@ -152,6 +154,17 @@ def run(args: argparse.Namespace) -> int:
     print(report)
     (out_dir / "compare.txt").write_text(report + "\n")
     return 0 if same else 1
+
+
+def _what_if_digest(task: Any, t: float | None, f: float | None) -> int:
+    """The calibration digest of a perception run with other thresholds (perception/task_io.py),
+    for the replayed executor to accept: the what-if of --t/--f (unsigned)."""
+    from perception import task_io
+    try:
+        th = task_io.overridden(task_io.thresholds(task, task.perception.backend), t, f)
+    except ValueError as e:
+        raise VerifsaError(f"replay: {e}") from None
+    return th.digest & 0xFFFFFFFFFFFFFFFF
 
 
 def _log_span(log: Path) -> tuple[int, int]:

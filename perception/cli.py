@@ -98,18 +98,21 @@ def _cmd_run(a: argparse.Namespace) -> int:
     name = a.backend or task.perception.backend
     th = task_io.thresholds(task, name, a.calibration)
     if a.t is not None or a.f is not None:
-        t = th.t if a.t is None else a.t
-        f = th.f if a.f is None else a.f
-        if not 0.0 <= f < t <= 1.0:
-            print(f"perception: error: thresholds need 0 <= f < t <= 1, got t={t} f={f}", file=sys.stderr)
+        try:
+            new = task_io.overridden(th, a.t, a.f)
+        except ValueError as e:
+            print(f"perception: error: {e}", file=sys.stderr)
             return 2
-        print(f"perception: warning: thresholds t={t} f={f} given on the command line; the calibration's "
-              f"p_t and p_f (measured at t={th.t} f={th.f}) do not apply", file=sys.stderr)
-        th = task_io.Thresholds(t, f, "command line", None)
+        print(f"perception: warning: thresholds t={new.t} f={new.f} given on the command line; the calibration's "
+              f"p_t and p_f (measured at t={th.t} f={th.f}) do not apply, and an executor refuses these props "
+              f"unless started with --calib-digest", file=sys.stderr)
+        th = new
     backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     per = Perceiver(task.prop_names, backend, th.t, th.f, stale_s=a.stale_ms / 1000.0,
-                    max_skew_us=int(a.max_skew_ms * 1000), max_age_us=int(a.max_age_ms * 1000))
-    print(f"perception: thresholds from {th.source}", file=sys.stderr)
+                    max_skew_us=int(a.max_skew_ms * 1000), max_age_us=int(a.max_age_ms * 1000),
+                    calib_digest=th.digest)
+    print(f"perception: thresholds from {th.source}; calibration digest 0x{th.digest & (2**64 - 1):016x}",
+          file=sys.stderr)
     return node.run(per, a.lcm_url, a.draw, a.draw_every, a.log_s, a.duration, task.name)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from .backend import Backend, CameraScores
 from .evalprop import eval_scores
 from .frames import Frame, WrongSize, frame_from_image_t
-from synth.schema import schema_hash_signed
+from synth.schema import calib_digest_signed, schema_hash_signed
 
 MAX_PROPS = 32
 
@@ -79,7 +79,10 @@ class Perceiver:
     def __init__(self, props: Sequence[str], backend: Backend, t: float, f: float,
                  stale_s: float = 1.0, max_skew_us: int = 500_000, max_age_us: int = 0,
                  decode: Callable[[bytes], Any] | None = None,
-                 wall_us: Callable[[], int] = lambda: time.time_ns() // 1000) -> None:
+                 wall_us: Callable[[], int] = lambda: time.time_ns() // 1000,
+                 calib_digest: int | None = None) -> None:
+        """calib_digest: what every props_t carries (perception/task_io.py Thresholds.digest);
+        None: that of t, f without a calibration file."""
         if not 1 <= len(props) <= MAX_PROPS:
             raise ValueError(f"props_t carries 1..{MAX_PROPS} props, got {len(props)}")
         self.props = list(props)
@@ -90,6 +93,7 @@ class Perceiver:
         self.max_age_us = max_age_us   # > 0: also drop frames captured longer ago (wall clock)
         self._wall_us = wall_us
         self.schema = schema_hash_signed(self.props)
+        self.calib_digest = calib_digest_signed(t, f, "") if calib_digest is None else calib_digest
         self.index = {p: i for i, p in enumerate(self.props)}
         self.last_error = ""       # the last backend error, one line (also counted)
         self.counters = Counters()
@@ -160,6 +164,7 @@ class Perceiver:
         from vf import props_t
         m = props_t()
         m.utime, m.seq, m.schema, m.nprops = p.utime, p.seq, self.schema, len(self.props)
+        m.calib_digest = self.calib_digest
         m.value = p.values + [0] * (MAX_PROPS - len(p.values))
         m.score = [0.0 if math.isnan(s) else float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
         return m

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from synth.guarantee import Calibration, load_calibration
+from synth.schema import calib_digest_signed
 from synth.task import Task, load_task
 
 from .errors import CalibrationError
@@ -19,6 +20,17 @@ class Thresholds:
     f: float
     source: str              # the calibration file, or "task.yaml" when there is none
     calibration: Calibration | None
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the calibration file's bytes as read ("" without one)."""
+        return self.calibration.sha256 if self.calibration else ""
+
+    @property
+    def digest(self) -> int:
+        """The calibration digest every props_t carries (synth/schema.py; signed int64): the
+        executor refuses props whose digest is not its table's."""
+        return calib_digest_signed(self.t, self.f, self.sha256)
 
 
 def load(task_dir: str | Path) -> tuple[Task, Scene]:
@@ -49,3 +61,16 @@ def thresholds(task: Task, backend: str, path: Path | None = None) -> Thresholds
         print(f"perception: note: {p.name} thresholds t={cal.t} f={cal.f} differ from task.yaml "
               f"t={task.perception.t} f={task.perception.f}; using the calibrated ones", file=sys.stderr)
     return Thresholds(cal.t, cal.f, str(p), cal)
+
+
+def overridden(th: Thresholds, t: float | None, f: float | None) -> Thresholds:
+    """th with t and/or f replaced (what-if runs: the calibration's p_t, p_f no longer apply, so
+    there is no calibration, and the digest is that of the new thresholds without a file).
+    Raises ValueError unless 0 <= f < t <= 1."""
+    if t is None and f is None:
+        return th
+    nt = th.t if t is None else t
+    nf = th.f if f is None else f
+    if not 0.0 <= nf < nt <= 1.0:
+        raise ValueError(f"thresholds need 0 <= f < t <= 1, got t={nt} f={nf}")
+    return Thresholds(nt, nf, "command line", None)

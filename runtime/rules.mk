@@ -6,7 +6,8 @@
 #   make build/<task>/vf-check            table + core + executor driven over stdin, ASan/UBSan (tests)
 #   make runtime-flags                    the compiler and linker flags below, for the tests
 #
-# The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}).
+# The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}); it is
+# remade when the task's calibration.json or task.yaml is newer.
 
 VF_CC      ?= gcc
 VF_PYSITE  := $(VENV)/lib/python3.11/site-packages
@@ -34,6 +35,15 @@ VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c 
 
 exec: build/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec)
 
+# A table is remade (verifsa gen) when what its calibration digest is made of changed: the task's
+# calibration.json (recalibration) and task.yaml (thresholds, the calibration's name); the
+# executor and make run refuse props and runs of another calibration (docs/runtime.md). touch:
+# gen leaves an unchanged file alone, and make must not remake it again.
+VF_REGEN = $(VENV)/bin/verifsa gen tasks/$* && touch gen/$*/vf_table.c gen/$*/vf_table.h
+gen/%/vf_table.c gen/%/vf_table.h: tasks/%/task.yaml tasks/%/calibration.json
+	$(VF_REGEN)
+gen/%/vf_table.c gen/%/vf_table.h: tasks/%/task.yaml
+	$(VF_REGEN)
 gen/%/vf_table.c gen/%/vf_table.h:
 	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
 

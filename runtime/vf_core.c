@@ -30,6 +30,28 @@ uint64_t vf_schemaHash(const char* const* names, int n) {
     return h;
 }
 
+static uint64_t fnv_byte(uint64_t h, unsigned char b) { return (h ^ b) * 0x100000001B3ULL; }
+
+uint64_t vf_calibDigest(double t, double f, const char* sha256) {
+    _Static_assert(sizeof(double) == sizeof(uint64_t), "double must be IEEE-754 binary64");
+    uint64_t h = 0xCBF29CE484222325ULL;
+    const double th[2] = {t, f};
+    for (int k = 0; k < 2; k++) {  // bound: 2 thresholds
+        uint64_t bits;
+        memcpy(&bits, &th[k], sizeof bits);
+        for (int i = 7; i >= 0; i--) h = fnv_byte(h, (unsigned char)(bits >> (8 * i)));  // bound: 8 bytes, big-endian
+    }
+    for (int i = 0; sha256 && sha256[i] != 0 && i < 64; i++) h = fnv_byte(h, (unsigned char)sha256[i]);  // bound: 64
+    return h;
+}
+
+static int hex64_or_empty(const char* s) {
+    int n = 0;
+    for (; s[n] != 0 && n <= 64; n++)  // bound: 65 bytes
+        if (!((s[n] >= '0' && s[n] <= '9') || (s[n] >= 'a' && s[n] <= 'f'))) return 0;
+    return n == 0 || n == 64;
+}
+
 #define FAIL(code, ...) do { if (err) snprintf(err, (size_t)errsz, __VA_ARGS__); return -(code); } while (0)
 
 int vf_checkTable(const vfTable* t, char* err, int errsz) {
@@ -82,6 +104,12 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
     if (next_edge != t->nedges) FAIL(VF_EINDEX, "%d edges belong to no state", (int)(t->nedges - next_edge));
     if (t->has_calibration && !(t->p_t >= 0.0 && t->p_t <= 1.0 && t->p_f >= 0.0 && t->p_f <= 1.0))
         FAIL(VF_ELIMIT, "calibration p_t %g, p_f %g not in [0, 1]", t->p_t, t->p_f);
+    if (!t->calib_file || !t->calib_sha256 || !hex64_or_empty(t->calib_sha256))
+        FAIL(VF_ECALIB, "calibration file sha256 is not 64 lowercase hex characters");
+    uint64_t cd = vf_calibDigest(t->t, t->f, t->calib_sha256);
+    if (cd != t->calib_digest)
+        FAIL(VF_ECALIB, "calibration digest 0x%016llx of t %.17g, f %.17g and sha256 \"%s\" differs from the table's "
+             "0x%016llx", (unsigned long long)cd, t->t, t->f, t->calib_sha256, (unsigned long long)t->calib_digest);
     return 0;
 }
 

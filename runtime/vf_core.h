@@ -8,7 +8,7 @@
 
 #include <stdint.h>
 
-#define VF_TABLE_FORMAT 1          // layout of vfTable; bump on any change, codegen must match
+#define VF_TABLE_FORMAT 2          // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
 #define VF_MAX_PROPS     32        // bits of a proposition mask (= props_t.MAX_PROPS)
@@ -37,6 +37,7 @@
 #define VF_EINDEX   3   // an index (state, edge, cube, action) is out of range
 #define VF_ESCHEMA  4   // the schema hash does not match the prop names
 #define VF_EMASK    5   // a mask names a bit >= nprops, or a cube's value is not within its care
+#define VF_ECALIB   6   // the calibration digest does not match the thresholds and file sha256
 
 // One conjunction of literals: a guard cube holds iff (bits & care) == value.
 typedef struct vfCube_ {
@@ -91,8 +92,11 @@ typedef struct vfTable_ {
     int32_t nactions;              // actions, noop first
     const vfAction* actions;       // (nactions x 1)
     int32_t has_calibration;       // 1: p_t, p_f come from calibration.json
-    double t, f;                   // thresholds the calibration was measured at
+    double t, f;                   // thresholds perception runs with: the calibration's (else task.yaml's)
     double p_t, p_f;               // accuracies (Theorem 1); 0 when uncalibrated
+    const char* calib_file;        // calibration file, relative to the task folder ("": none)
+    const char* calib_sha256;      // SHA-256 of its bytes, 64 lowercase hex ("": none)
+    uint64_t calib_digest;         // vf_calibDigest(t, f, calib_sha256): props_t.calib_digest must equal it
 } vfTable;
 
 // One decision of vf_step.
@@ -110,7 +114,12 @@ uint64_t vf_fnv1a64(const void* data, int n);
 // Schema hash of names[0..n): FNV-1a 64 over the names joined by '\n' (= synth/schema.py).
 uint64_t vf_schemaHash(const char* const* names, int n);
 
-// Check a table once at start-up: format, limits, indices, masks, schema hash.
+// Calibration digest (= synth/schema.py calib_digest): FNV-1a 64 over t and f, each as its 8
+// IEEE-754 binary64 bytes big-endian, then the bytes of sha256 (64 hex characters, or none).
+// Nullable: sha256 (= ""). Reads at most 64 bytes of it.
+uint64_t vf_calibDigest(double t, double f, const char* sha256);
+
+// Check a table once at start-up: format, limits, indices, masks, schema hash, calibration digest.
 // Returns 0 or a negated VF_E* code, with a message in err[errsz]. Nullable: err.
 int vf_checkTable(const vfTable* t, char* err, int errsz);
 

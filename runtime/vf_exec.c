@@ -46,7 +46,10 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
     }
     e->table = t;
     e->cfg = *cfg;
-    if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration ? fmin(t->p_t, t->p_f) : 0.0;
+    e->calib = cfg->calib_override ? cfg->calib_digest : t->calib_digest;
+    // another calibration's props: the table's p_t, p_f do not describe them (0 unless --p-min)
+    int other = cfg->calib_override && cfg->calib_digest != t->calib_digest;
+    if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration && !other ? fmin(t->p_t, t->p_f) : 0.0;
     e->state = t->initial;
     e->mode = VFE_STALE;
     e->start_mono_us = now.mono_us;
@@ -61,6 +64,7 @@ static int reject(vfeExec* e, int reason, vfeOut* out, vfeTime now) {
         case VFE_RDECODE: e->n.rej_decode++; break;
         case VFE_RVALUE:  e->n.rej_value++; break;
         case VFE_RSEQ:    e->n.rej_seq++; break;
+        case VFE_RCALIB:  e->n.rej_calib++; break;
         default:          e->n.rej_old++; break;
     }
     update_mode(e, now, out);
@@ -73,6 +77,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->n.received++;
     // sense: validate
     if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return reject(e, VFE_RSCHEMA, out, now);
+    if ((uint64_t)p->calib != e->calib) return reject(e, VFE_RCALIB, out, now);  // other thresholds or calibration
     for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= VF_MAX_PROPS
         if (p->value[i] != VF_F && p->value[i] != VF_T && p->value[i] != VF_U) return reject(e, VFE_RVALUE, out, now);
         if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return reject(e, VFE_RVALUE, out, now);  // NaN too
@@ -216,7 +221,8 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
 }
 
 int64_t vfe_rejected(const vfeExec* e) {
-    return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_arm;
+    return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_calib +
+           e->n.rej_arm;
 }
 
 const char* vfe_armReasonName(int reason) {
@@ -236,6 +242,6 @@ const char* vfe_kindName(int kind) {
 }
 
 const char* vfe_reasonName(int reason) {
-    static const char* const names[] = {"ok", "schema", "decode", "value", "seq", "old"};
-    return reason >= 0 && reason <= VFE_ROLD ? names[reason] : "?";
+    static const char* const names[] = {"ok", "schema", "decode", "value", "seq", "old", "calib"};
+    return reason >= 0 && reason <= VFE_RCALIB ? names[reason] : "?";
 }

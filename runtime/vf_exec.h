@@ -26,6 +26,7 @@
 #define VFE_RVALUE    3     // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
 #define VFE_RSEQ      4     // seq not newer than the last accepted one     (rej_seq)
 #define VFE_ROLD      5     // captured before the last action's DONE       (rej_old)
+#define VFE_RCALIB    6     // calibration digest not the expected one       (rej_calib)
 
 // Rejection reasons of vfe_onArmStatus (negated; all counted in rej_arm).
 #define VFE_ABAD      1     // malformed, state not IDLE..FAILED, or seq of no command sent
@@ -47,6 +48,8 @@ typedef struct vfeConfig_ {
     int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
     double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
     int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
+    int     calib_override;        // 1: expect calib_digest instead of the table's (what-if replays)
+    uint64_t calib_digest;         // with calib_override: the props' calibration digest to accept
 } vfeConfig;
 
 // A decoded proposition message (props_t without the transport).
@@ -54,6 +57,7 @@ typedef struct vfeProps_ {
     int64_t utime;                 // capture time [us, UNIX epoch]
     int64_t seq;                   // publisher sequence number, from 1
     int64_t schema;                // schema hash as the int64 on the wire
+    int64_t calib;                 // calibration digest as the int64 on the wire
     int32_t nprops;                // valid entries (= table nprops)
     int8_t  value[VF_MAX_PROPS];   // VF_F, VF_T, VF_U
     float   score[VF_MAX_PROPS];   // confidence in [0, 1]
@@ -63,6 +67,7 @@ typedef struct vfeProps_ {
 typedef struct vfeCounters_ {
     int64_t received;              // props messages arrived (valid or not)
     int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
+    int64_t rej_calib;             // props dropped: calibration digest not the expected one
     int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
     int64_t arm_received;          // arm status reports arrived (valid or not)
     int64_t ignored;               // valid props not acted on (action running, FAULT)
@@ -92,6 +97,7 @@ typedef struct vfeOut_ {
 typedef struct vfeExec_ {
     const vfTable* table;          // the checked table
     vfeConfig cfg;                 // configuration (p_min resolved)
+    uint64_t  calib;               // calibration digest props must carry (the table's, or the override)
     int32_t   state;               // current controller state
     int8_t    mode;                // VFE_* mode
     int       have_seq;            // 1 once a props seq was accepted

@@ -74,6 +74,7 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
     p.utime = m.utime;
     p.seq = m.seq;
     p.schema = m.schema;
+    p.calib = m.calib_digest;
     p.nprops = m.nprops;
     memcpy(p.value, m.value, sizeof p.value);
     memcpy(p.score, m.score, sizeof p.score);
@@ -173,6 +174,8 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.actions = e->n.actions;
     m.cmd_seq = e->cmd_seq;
     m.restarts = e->n.restarts;
+    m.calib_digest = (int64_t)e->calib;
+    m.rej_calib = e->n.rej_calib;
     m.n_certain = e->n.n_certain;
     m.p_min = e->cfg.p_min;
     m.bound = e->bound;

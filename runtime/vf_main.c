@@ -44,6 +44,8 @@ typedef struct {
     const char* transport;
     const char* transport_arg;
     int allow_unverified;
+    int calib_override;              // --calib-digest given
+    uint64_t calib_digest;
     double duration_s;
     int64_t clock_offset_us;         // added to CLOCK_REALTIME (replay: the log's age, negative)
     int verbose;                     // 0 quiet, 1 normal, 2 verbose, 3 every message
@@ -117,6 +119,10 @@ static void usage(FILE* f) {
         "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
         "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
         "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
+        "      --calib-digest HEX        accept props of this calibration digest instead of the table's\n"
+        "                                (0x%016llx: thresholds and calibration file of make gen): a\n"
+        "                                what-if replay with other thresholds; p_min is then 0 unless\n"
+        "                                --p-min; says so in status and log\n"
         "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
         "      --clock-offset-us US      add US to the wall clock the executor compares capture times\n"
         "                                with and stamps its messages with (replay of a log: its age,\n"
@@ -130,7 +136,7 @@ static void usage(FILE* f) {
         "Channel names are [A-Za-z0-9_-]. Exit status: 0 clean stop, 1 run-time failure, 2 bad usage\n"
         "or refused table.\n",
         vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED", VFL_URL_DEFAULT,
-        STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0");
+        STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0", (unsigned long long)vf_table.calib_digest);
 }
 
 static int bad(const char* opt, const char* val, const char* want) {
@@ -192,6 +198,9 @@ static int parse_args(int argc, char** argv, Options* o) {
             printf("vf-exec %s; table format %d; task %s; IR sha256 %s; %s; generator %s\n", VF_EXEC_VERSION,
                    VF_TABLE_FORMAT, vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED",
                    vf_table.generator);
+            printf("calibration digest 0x%016llx; file %s; sha256 %s; t %.17g; f %.17g\n",
+                   (unsigned long long)vf_table.calib_digest, vf_table.calib_file[0] ? vf_table.calib_file : "none",
+                   vf_table.calib_sha256[0] ? vf_table.calib_sha256 : "none", vf_table.t, vf_table.f);
             return 1;
         } else if (!strcmp(a, "-u") || !strcmp(a, "--lcm-url")) {
             NEEDS_VALUE();
@@ -238,6 +247,14 @@ static int parse_args(int argc, char** argv, Options* o) {
             o->transport_arg = v;
         } else if (!strcmp(a, "--allow-unverified")) {
             o->allow_unverified = 1;
+        } else if (!strcmp(a, "--calib-digest")) {
+            NEEDS_VALUE();
+            char* end = NULL;
+            errno = 0;
+            unsigned long long d = strtoull(v, &end, 16);
+            if (!*v || *v == '-' || *end || errno) return bad(a, v, "is not a hexadecimal 64-bit digest");
+            o->calib_override = 1;
+            o->calib_digest = (uint64_t)d;
         } else if (!strcmp(a, "--duration-s")) {
             NEEDS_VALUE();
             rc = parse_real(a, v, 0.0, 1e7, &o->duration_s);
@@ -386,7 +403,7 @@ int main(int argc, char** argv) {
     }
 
     vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000, (int32_t)G.o.action_timeout_ms, G.o.p_min,
-                     G.o.allow_unverified};
+                     G.o.allow_unverified, G.o.calib_override, G.o.calib_digest};
     char err[256];
     if (vfe_init(&G.e, &vf_table, &cfg, now(), err, sizeof err) < 0) {
         fprintf(stderr, "vf-exec: %s\n", err);
@@ -418,6 +435,12 @@ int main(int argc, char** argv) {
           G.backend->name, G.o.transport_arg ? " " : "", G.o.transport_arg ? G.o.transport_arg : "", G.o.stale_ms,
           G.e.cfg.p_min, G.o.p_min >= 0 ? " (--p-min)" : (t->has_calibration ? " (calibration)" : " (uncalibrated)"));
     if (!t->verified) logf_(0, "WARNING: running an UNVERIFIED table (--allow-unverified)");
+    logf_(1, "calibration digest 0x%016llx (%s, sha256 %.16s, t %g, f %g): props carrying another are refused",
+          (unsigned long long)t->calib_digest, t->calib_file[0] ? t->calib_file : "no calibration file",
+          t->calib_sha256[0] ? t->calib_sha256 : "none", t->t, t->f);
+    if (G.e.calib != t->calib_digest)
+        logf_(0, "WARNING: accepting props of calibration digest 0x%016llx instead (--calib-digest): the table's "
+              "p_t, p_f do not apply", (unsigned long long)G.e.calib);
     logf_(1, "start in %s (step %d: \"%.60s\")", t->states[G.e.state].name, (int)t->states[G.e.state].step,
           t->states[G.e.state].text);
 
@@ -480,11 +503,12 @@ int main(int argc, char** argv) {
     publish_status(now());
     const vfeCounters* c = &G.e.n;
     logf_(1, "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
-          ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", arm %" PRId64 "), ignored %" PRId64 ", decisions %" PRId64
+          ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", calib %" PRId64 ", arm %" PRId64 "), ignored %" PRId64
+          ", decisions %" PRId64
           ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64 ", N %" PRId64 ", bound %.6g",
           g_stop ? "signal" : (G.io_error ? "I/O error" : "duration"), G.e.table->states[G.e.state].name,
           vfe_modeName(G.e.mode), c->received, vfe_rejected(&G.e), c->rej_schema, c->rej_decode, c->rej_value,
-          c->rej_seq, c->rej_old, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked, c->stale, c->actions,
+          c->rej_seq, c->rej_old, c->rej_calib, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked, c->stale, c->actions,
           c->n_certain, G.e.bound);
     if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);
     G.backend->close(&G.link);

@@ -8,7 +8,9 @@ outdir (gen/<task>/). The table is what runtime/ (the C executor) steps:
 - a guard is a list of cubes (care mask, value mask), from logic.cubes();
 - each state's edges are in priority order, with R(q) (the relevant props) as a mask;
 - actions carry their wire id, name and FAULT timeout from the task package;
-- p_t and p_f come from the task's calibration.json when there is one.
+- p_t and p_f come from the task's calibration.json when there is one;
+- the calibration digest (synth/schema.py: thresholds t, f and the calibration file's SHA-256)
+  names what perception must run with; the executor refuses props that carry another one.
 
 Every row carries a comment naming the state, its step text and the grammar rule. A banner
 names the generator version and the IR hash; a format guard (`#error Regenerate`) stops the
@@ -30,11 +32,11 @@ from typing import Mapping, Sequence
 from . import __version__, logic
 from .errors import VerifsaError
 from .fsa import Controller
-from .schema import schema_hash
+from .schema import calib_digest, schema_hash
 from .task import NOOP, Task
 
-GENERATOR_VERSION = "1"          # bump whenever the generated text changes for the same inputs
-TABLE_FORMAT = 1                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
+GENERATOR_VERSION = "2"          # bump whenever the generated text changes for the same inputs
+TABLE_FORMAT = 2                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
 
 # = the VF_MAX_* limits of runtime/vf_core.h (a test checks them). The generator refuses a
 # controller beyond them rather than emit a table the executor would reject.
@@ -55,18 +57,24 @@ class CodegenError(VerifsaError):
 
 @dataclass(frozen=True)
 class Calibration:
-    """What the table records of the calibration: the thresholds and the measured accuracies."""
+    """What the table records of the calibration: the thresholds, the measured accuracies, and
+    the file they come from (its name in the task folder and the SHA-256 of its bytes; both ""
+    for a calibration given by hand)."""
 
     t: float
     f: float
     p_t: float
     p_f: float
+    sha256: str = ""
+    file: str = ""
 
     def __post_init__(self) -> None:
         for k in ("t", "f", "p_t", "p_f"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 <= v <= 1.0:
                 raise CodegenError(f"calibration: {k} must be a number in [0, 1], got {v!r}")
+        if not re.fullmatch(r"(?:[0-9a-f]{64})?", self.sha256):
+            raise CodegenError(f"calibration: sha256 must be 64 lowercase hex characters, got {self.sha256[:80]!r}")
 
     @property
     def p_min(self) -> float:
@@ -84,7 +92,15 @@ def task_calibration(task: Task) -> Calibration | None:
         return None
     from .guarantee import load_calibration
     cal = load_calibration(path)
-    return Calibration(cal.t, cal.f, cal.p_t, cal.p_f)
+    return Calibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, path))
+
+
+def calibration_name(task: Task, path: Path) -> str:
+    """How the table names a calibration file: relative to the task folder (no absolute paths)."""
+    try:
+        return path.resolve().relative_to(task.root.resolve()).as_posix()
+    except ValueError:
+        return path.name
 
 
 # --- C text ----------------------------------------------------------------------------------
@@ -136,9 +152,11 @@ def _mask(m: int) -> str:
 
 
 def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
-           calibration: Calibration | None) -> dict[str, str]:
+           calibration: Calibration | None, thresholds: tuple[float, float] | None = None) -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
-    non-noop action. Raises CodegenError when the controller exceeds the executor's limits."""
+    non-noop action. thresholds: (t, f) perception runs with when there is no calibration
+    (task.yaml's; None: 0, 0). Raises CodegenError when the controller exceeds the executor's
+    limits."""
     c = controller
     name = c.task
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
@@ -211,9 +229,16 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
 
     cal = calibration
-    cal_comment = (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}); "
-                   "perception evaluates with these thresholds."
-                   if cal else "// Calibration: none (the executor reports p_min 0 unless given --p-min).")
+    t, f = (cal.t, cal.f) if cal else (thresholds or (0.0, 0.0))
+    sha = cal.sha256 if cal else ""
+    cfile = cal.file if cal else ""
+    cdigest = calib_digest(t, f, sha)
+    cal_comment = "\n".join([
+        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}); "
+         "perception evaluates with these thresholds."
+         if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
+        f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
+        f"digest 0x{cdigest:016x} (props_t.calib_digest must carry it)."])
 
     h = "\n".join(banner + [
         "",
@@ -234,6 +259,9 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"#define VF_TABLE_NPROPS {len(props)}",
         f"#define VF_TABLE_NSTATES {len(c.states)}",
         f"#define VF_TABLE_SCHEMA 0x{schema:016x}ULL",
+        f"#define VF_TABLE_CALIB_DIGEST 0x{cdigest:016x}ULL",
+        f"#define VF_TABLE_CALIB_FILE {c_string(cfile)}",
+        f"#define VF_TABLE_CALIB_SHA256 {c_string(sha)}",
         "",
         "// The table (static const, defined in vf_table.c).",
         "extern const vfTable vf_table;",
@@ -291,10 +319,13 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .nactions = {len(c.actions)},",
         "    .actions = vf_actions,",
         f"    .has_calibration = {1 if cal else 0},",
-        f"    .t = {c_double(cal.t if cal else 0.0)},",
-        f"    .f = {c_double(cal.f if cal else 0.0)},",
+        f"    .t = {c_double(t)},",
+        f"    .f = {c_double(f)},",
         f"    .p_t = {c_double(cal.p_t if cal else 0.0)},",
         f"    .p_f = {c_double(cal.p_f if cal else 0.0)},",
+        f"    .calib_file = {c_string(cfile)},",
+        f"    .calib_sha256 = {c_string(sha)},",
+        f"    .calib_digest = 0x{cdigest:016x}ULL,",
         "};",
         "",
     ])
@@ -331,7 +362,8 @@ def write_table(task: Task, controller: Controller, outdir: Path, *, verified: b
         raise CodegenError(f"controller is for task {controller.task!r}, not {task.name!r}")
     timeouts = check_against_task(task, controller)
     cal = calibration if calibration is not None else task_calibration(task)
-    files = render(controller, timeouts=timeouts, verified=verified, calibration=cal)
+    files = render(controller, timeouts=timeouts, verified=verified, calibration=cal,
+                   thresholds=(task.perception.t, task.perception.f))
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

@@ -10,6 +10,7 @@ calibration.json (perception/ writes it), format "verifsa.calibration/1":
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,7 @@ class Calibration:
     p_t_lower_file: float
     p_f_lower_file: float
     per_prop: dict[str, Counts] = field(default_factory=dict)
+    sha256: str = ""             # SHA-256 of the bytes read (the calibration digest names it)
 
     @property
     def p_t(self) -> float:
@@ -106,10 +108,13 @@ def _counts(path: Path, text: str, d: Any, where: str) -> Counts:
 
 def load_calibration(path: Path) -> Calibration:
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
         d = json.loads(text)
     except OSError as e:
         raise CalibrationError(f"cannot read {path}: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise CalibrationError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except json.JSONDecodeError as e:
         raise CalibrationError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:
@@ -130,7 +135,8 @@ def load_calibration(path: Path) -> Calibration:
         raise _fail(path, text, "per_prop", f"per_prop must map prop names to counts, got {per!r}")
     return Calibration(path, str(d.get("backend", "")), float(d["t"]), float(d["f"]), float(d["confidence"]),
                        _counts(path, text, d, "calibration"), float(d["p_t_lower"]), float(d["p_f_lower"]),
-                       {str(k): _counts(path, text, v, f"per_prop[{k!r}]") for k, v in per.items()})
+                       {str(k): _counts(path, text, v, f"per_prop[{k!r}]") for k, v in per.items()},
+                       hashlib.sha256(raw).hexdigest())
 
 
 # --- the guarantee of a verified controller --------------------------------------------------
@@ -163,6 +169,7 @@ class Guarantee:
     per_prop: dict[str, tuple[float, float]]
     exact: list[ExactRow]
     note: str = ""
+    sha256: str = ""                   # of the calibration file read (synth/schema.py calib_digest)
 
     @property
     def p_a1(self) -> float:
@@ -190,12 +197,20 @@ class Guarantee:
                 "exact": [{"spec": r.spec, "horizon_steps": r.horizon, "evaluations": r.evaluations,
                            "theorem2_bound": r.bound, "probability": r.probability, "mdp_states": r.states,
                            "seconds": round(r.seconds, 4), "checker": r.version} for r in self.exact],
-                **({"note": self.note} if self.note else {})}
+                **({"note": self.note} if self.note else {}),
+                **({"sha256": self.sha256, "calib_digest": f"0x{self.digest:016x}"} if self.sha256 else {})}
+
+    @property
+    def digest(self) -> int:
+        from .schema import calib_digest
+        return calib_digest(self.t, self.f, self.sha256)
 
     def _lines(self) -> list[str]:
         ok = self.proved
         L = [f"Calibration `{self.calibration}` (backend {self.backend}): t = {self.t}, f = {self.f}, "
              f"p_t = {self.p_t:.4f}, p_f = {self.p_f:.4f}.",
+             *([f"Binding: the file's sha256 {self.sha256}, calibration digest 0x{self.digest:016x}: the "
+                "executor acts only on props that carry it (thresholds and file as here)."] if self.sha256 else []),
              f"Theorem 1: P[A1] >= min(p_t, p_f) = {self.p_a1:.4f} per certain evaluation.",
              (f"Theorem 2: P[Phi] >= min(p_t, p_f)^N_max = {self.p_a1:.4f}^{self.n_max} = {self.p_phi:.4g}."
               if ok else "Theorem 2: does not apply (A1 -> Phi is not proved for every spec)."),
@@ -265,4 +280,4 @@ def compute(task: "Task", controller: "Controller", system: "System", cal: Calib
         exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version))
     per = {k: (v.p_t, v.p_f) for k, v in cal.per_prop.items()}
     return Guarantee(str(cal.path), cal.backend, cal.t, cal.f, cal.p_t, cal.p_f, cal.confidence, lo_t, lo_f,
-                     task.n_max, proved, per, exact, note)
+                     task.n_max, proved, per, exact, note, cal.sha256)

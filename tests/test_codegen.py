@@ -7,6 +7,7 @@ text that survives any step text.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import shutil
@@ -20,7 +21,7 @@ from synth import codegen
 from synth.codegen import CodegenError, write_table
 from synth.guarantee import CalibrationError
 from synth.fsa import Controller, Edge
-from synth.schema import schema_hash
+from synth.schema import calib_digest, file_sha256, schema_hash
 from synth.task import load_task
 from test_runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
                                   paper_red_blocks, synthetic, task_case, write)
@@ -88,7 +89,8 @@ def test_format_guard_stops_a_stale_table(tmp_path: Path) -> None:
     fake = tmp_path / "inc"
     fake.mkdir()
     text = (ROOT / "runtime" / "vf_core.h").read_text()
-    (fake / "vf_core.h").write_text(text.replace("#define VF_TABLE_FORMAT 1 ", "#define VF_TABLE_FORMAT 2 "))
+    (fake / "vf_core.h").write_text(text.replace(f"#define VF_TABLE_FORMAT {codegen.TABLE_FORMAT} ",
+                                                          f"#define VF_TABLE_FORMAT {codegen.TABLE_FORMAT + 1} "))
     f = flags()
     r = subprocess.run([*f["CC"], "-std=c11", f"-I{fake}", "-c", str(tmp_path / "t" / "vf_table.c"), "-o",
                         str(tmp_path / "x.o")], capture_output=True, text=True)
@@ -114,6 +116,53 @@ def test_tampered_table_is_refused(tmp_path: Path) -> None:
     chk = Check(build_check(d))
     out, _ = chk.p.communicate("H\n", timeout=30)
     assert chk.p.returncode == 1 and "schema hash" in out
+
+
+def test_calibration_digest_in_c_equals_python(tmp_path: Path) -> None:
+    """The calibration digest (synth/schema.py) is computed byte for byte the same in C
+    (vf_calibDigest), and a table written from the task's calibration.json carries the digest
+    of its thresholds and the file's SHA-256, which vf_checkTable recomputes."""
+    task, c = task_case("red_blocks")
+    write_table(task, c, tmp_path, verified=True)
+    assert task.perception.calibration is not None
+    sha = file_sha256(task.perception.calibration)
+    chk = Check(build_check(tmp_path))
+    cases = [(0.81, 0.48, sha), (0.81, 0.48, ""), (0.1 + 0.2, 0.0, "0" * 64), (1.0, 5e-324, "f" * 64),
+             (0.71, 0.29, hashlib.sha256(b"x").hexdigest())]
+    for t, f, h in cases:
+        assert chk.ask(f"D {t!r} {f!r} {h or '-'}") == ["d", f"0x{calib_digest(t, f, h):016x}"], (t, f, h)
+    head = chk.ask("H")
+    chk.close()
+    want = calib_digest(0.81, 0.48, sha)
+    assert int(head[7], 16) == want
+    assert f"#define VF_TABLE_CALIB_DIGEST 0x{want:016x}ULL" in (tmp_path / "vf_table.h").read_text()
+    src = (tmp_path / "vf_table.c").read_text()
+    assert f'.calib_sha256 = "{sha}",' in src and '.calib_file = "calibration.json",' in src
+    # the digest binds the file's bytes: any edit of calibration.json gives another table
+    root = tmp_path / "pkg"
+    shutil.copytree(task.root, root)
+    cal = root / "calibration.json"
+    cal.write_bytes(cal.read_bytes() + b"\n")
+    write_table(load_task(root), c, tmp_path / "edited", verified=True)
+    assert f"0x{want:016x}" not in (tmp_path / "edited" / "vf_table.h").read_text()
+    # an uncalibrated task: task.yaml's thresholds and no file
+    task2, c2 = task_case("parcel_sort")
+    write_table(task2, c2, tmp_path / "uncal", verified=True)
+    want2 = calib_digest(task2.perception.t, task2.perception.f, "")
+    assert f"0x{want2:016x}" in (tmp_path / "uncal" / "vf_table.h").read_text()
+    with pytest.raises(ValueError, match="64 lowercase hex"):
+        calib_digest(0.5, 0.2, "ABC")
+
+
+def test_table_with_a_tampered_calibration_is_refused(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    write_table(task, c, tmp_path, verified=True)
+    src = (tmp_path / "vf_table.c").read_text()
+    assert "    .t = 0.81,\n" in src
+    (tmp_path / "vf_table.c").write_text(src.replace("    .t = 0.81,\n", "    .t = 0.8,\n"))
+    chk = Check(build_check(tmp_path))
+    out, _ = chk.p.communicate("H\n", timeout=30)
+    assert chk.p.returncode == 1 and "calibration digest" in out, out
 
 
 def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:

@@ -129,3 +129,26 @@ def test_the_robot_side_imports_only_synths_shared_modules() -> None:
     allowed = {"synth", "synth.errors", "synth.guarantee", "synth.jsonl", "synth.logic", "synth.schema",
                "synth.stats", "synth.task", "synth.yamlio"}
     assert set(r.stdout.split()) <= allowed, set(r.stdout.split()) - allowed
+
+
+def test_make_run_refuses_a_calibration_changed_after_gen(executor: None, tmp_path: Path) -> None:
+    """Issue 11 item 3: calibration.json edited after make gen (the bound in the table describes
+    another system): the launcher refuses before starting anything, naming the file; with the
+    file as gen read it, the check passes; another backend's calibration is named too."""
+    from deploy import calibcheck
+    from synth.task import load_task
+    pkg = tmp_path / "red_blocks"  # gen/red_blocks and build/red_blocks/vf-exec are this task's
+    shutil.copytree(ROOT / "tasks" / "red_blocks", pkg)
+    exe = ROOT / "build" / "red_blocks" / "vf-exec"
+    calibcheck.check(load_task(pkg), "color", exe)  # as make gen read it: no error
+    with pytest.raises(VerifsaError, match=r"calibration\.cnn\.json, another calibration"):
+        calibcheck.check(load_task(pkg), "cnn", exe)
+    cal = pkg / "calibration.json"
+    cal.write_bytes(cal.read_bytes().replace(b'"t": 0.81', b'"t": 0.80'))
+    logs = tmp_path / "logs"
+    r = subprocess.run([sys.executable, "-m", "deploy.launch", "--task", str(pkg), "--no-netns", "--quiet",
+                        "--log-dir", str(logs), "--duration", "1"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{cal} changed after make gen" in r.stderr and "make gen TASK=" in r.stderr, r.stderr
+    assert not logs.exists()  # nothing started, nothing written

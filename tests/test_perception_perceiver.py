@@ -144,3 +144,23 @@ def test_a_prop_without_a_score_is_uncertain_never_false(frames: dict[str, np.nd
         assert "7.5" in p.last_error
     # it goes on: the next frames are published too
     assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_040_000, 2), now=0.04) is not None
+
+
+def test_props_carry_the_calibration_digest_of_the_thresholds_and_file_used(frames: dict[str, np.ndarray]) -> None:
+    """Issue 11 item 3: every props_t names the thresholds and calibration file perception runs
+    with (the executor refuses another table's); other thresholds give another digest."""
+    from perception import task_io
+    from synth.schema import calib_digest_signed, file_sha256
+    task = load_task("tasks/red_blocks")
+    th = task_io.thresholds(task, "color")
+    assert task.perception.calibration is not None
+    want = calib_digest_signed(th.t, th.f, file_sha256(task.perception.calibration))
+    assert th.digest == want and th.sha256 == file_sha256(task.perception.calibration)
+    p = Perceiver(PROPS, ColorBackend(RED_BLOCKS, PROPS), th.t, th.f, calib_digest=th.digest)
+    p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 1), now=0.0)
+    got = p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_010_000, 1), now=0.01)
+    assert got is not None and props_t.decode(p.props_t(got).encode()).calib_digest == want
+    what_if = task_io.overridden(th, 0.9, None)
+    assert what_if.calibration is None and what_if.digest == calib_digest_signed(0.9, th.f, "") != want
+    with pytest.raises(ValueError, match="0 <= f < t <= 1"):
+        task_io.overridden(th, 0.1, 0.2)

@@ -25,8 +25,9 @@ import pytest
 
 from netns import URL, Netns, require_root
 from synth.codegen import Calibration
-from synth.schema import schema_hash_signed
-from test_runtime_support import build_exec, task_case, write
+from synth.guarantee import load_calibration
+from synth.schema import calib_digest, file_sha256, schema_hash_signed
+from test_runtime_support import build_exec, table_calib_digest, task_case, write
 
 lcm = pytest.importorskip("lcm")
 vf = pytest.importorskip("vf")
@@ -42,6 +43,7 @@ class Peer:
     """The test's LCM side: publisher, arm responder, and a reader of everything the executor says."""
 
     lc: Any
+    calib: int = 0                 # the table's calibration digest (unsigned): props carry it
     actions: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     cmds: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     status: list[Any] = field(default_factory=list)
@@ -78,11 +80,14 @@ class Peer:
         self.lc.publish("VF_ARM_STATUS", m.encode())
 
     def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
-              schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = ()) -> None:
+              schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = (),
+              calib: int | None = None) -> None:
         m = props_t()
         m.utime = now_us() if utime is None else utime
         m.seq = seq
         m.schema = schema_hash_signed(props) if schema is None else schema
+        d = self.calib if calib is None else calib
+        m.calib_digest = d - (1 << 64) if d >= (1 << 63) else d
         m.nprops = len(values) if nprops is None else nprops
         m.value = (values + [0] * 32)[:32]
         m.score = ((scores or [0.9 if v == 1 else (0.1 if v == 0 else 0.3) for v in values]) + [0.0] * 32)[:32]
@@ -134,7 +139,7 @@ def executor(exe: Path, *args: str, answer: Callable[[Any], list[int]] | None = 
     import subprocess
     with Netns("rt") as ns:
         with ns.entered():
-            peer = Peer(lcm.LCM(URL), answer=answer)
+            peer = Peer(lcm.LCM(URL), calib=table_calib_digest(exe.parent), answer=answer)
             peer.start()
         cmd = [str(exe), "--lcm-url", URL, *(["--stale-ms", stale_ms] if stale_ms else []), *args]
         p = ns.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -333,6 +338,47 @@ def test_done_with_a_bad_time_or_no_seq_is_rejected_and_a_later_valid_done_works
     assert "allocations after start-up: 0 (main thread 0)" in err, err
 
 
+def test_props_of_another_calibration_are_refused(tmp_path: Path) -> None:
+    """Issue 11 item 3: the table (written from tasks/red_blocks/calibration.json) expects its
+    calibration digest; props evaluated with other thresholds or another calibration file carry
+    another one and are refused (rej_calib, in rejected), never acted on. The status reports
+    the digest expected. --calib-digest (what-if replays) accepts another, with p_min 0."""
+    require_root()
+    task, c = task_case("red_blocks")
+    d = write(c, tmp_path, task=task)
+    exe = build_exec(d, count=True)
+    assert task.perception.calibration is not None
+    cal = load_calibration(task.perception.calibration)
+    want = calib_digest(cal.t, cal.f, file_sha256(task.perception.calibration))
+    other = calib_digest(0.7, 0.3, "")  # what a perception on other thresholds would send
+    with executor(exe) as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.calib_digest & 0xFFFFFFFFFFFFFFFF == want == peer.calib
+        assert st.p_min == pytest.approx(min(cal.p_t, cal.p_f))
+        peer.props(1, [1, 0, 0, 0], props=c.props, calib=other)
+        peer.props(2, [1, 0, 0, 0], props=c.props, calib=want ^ 1)
+        st = peer.last_status(3.0, lambda s: s.received == 2)
+        assert (st.rej_calib, st.rejected, st.decisions) == (2, 2, 0)
+        time.sleep(0.2)
+        assert peer.actions.empty() and peer.cmds.empty()
+        peer.props(3, [1, 0, 0, 0], props=c.props)  # the table's digest: decided on
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_to, a.action) == (3, 1, 1)
+    assert run.rc == 0, run.err
+    assert f"calibration digest 0x{want:016x} (calibration.json" in run.err, run.err
+    with executor(exe, "--calib-digest", f"{other:x}") as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.calib_digest & 0xFFFFFFFFFFFFFFFF == other and st.p_min == 0.0
+        peer.props(1, [1, 0, 0, 0], props=c.props, calib=other)
+        assert take(peer.actions).action == 1
+        peer.props(2, [1, 0, 0, 0], props=c.props)  # now the table's own digest is the other one
+        st = peer.last_status(3.0, lambda s: s.rej_calib == 1)
+    assert run.rc == 0, run.err
+    assert "--calib-digest" in run.err and "do not apply" in run.err
+
+
 def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) -> None:
     require_root()
     task, c = task_case("cross_road")
@@ -349,14 +395,16 @@ def test_bad_arguments_are_quoted(red_exe: Path) -> None:
     import subprocess
     for args, quoted in ((["--stale-ms", "-5"], '"-5"'), (["--p-min", "nan"], '"nan"'), (["--frobnicate"], '"--frobnicate"'),
                          (["--props-channel", "VF.*"], '"VF.*"'), (["--transport", "carrier-pigeon"], '"carrier-pigeon"'),
-                         (["--status-ms", "500"], '"500"'), (["--stale-ms"], "needs a value")):
+                         (["--status-ms", "500"], '"500"'), (["--stale-ms"], "needs a value"),
+                         (["--calib-digest", "0xzz"], '"0xzz"')):
         r = subprocess.run([str(red_exe), *args], capture_output=True, text=True, timeout=10)
         assert r.returncode == 2 and quoted in r.stderr, (args, r.stderr)
     h = subprocess.run([str(red_exe), "--help"], capture_output=True, text=True, timeout=10)
     assert h.returncode == 0
     for opt in ("--lcm-url", "--props-channel", "--action-channel", "--status-channel", "--arm-cmd-channel",
                 "--arm-status-channel", "--stale-ms", "--action-timeout-ms", "--max-skew-ms", "--status-ms", "--p-min",
-                "--transport", "--can", "--allow-unverified", "--duration-s", "--verbose", "--quiet", "--help"):
+                "--transport", "--can", "--allow-unverified", "--calib-digest", "--duration-s", "--verbose", "--quiet",
+                "--help"):
         assert opt in h.stdout, opt
 
 

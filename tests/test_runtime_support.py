@@ -175,6 +175,14 @@ def _cc(args: Sequence[str], out: Path) -> Path:
     return out
 
 
+def table_calib_digest(table_dir: Path) -> int:
+    """The calibration digest a generated table expects (VF_TABLE_CALIB_DIGEST of its header)."""
+    import re
+    m = re.search(r"#define VF_TABLE_CALIB_DIGEST 0x([0-9a-f]{16})ULL", (table_dir / codegen.HEADER).read_text())
+    assert m, f"no VF_TABLE_CALIB_DIGEST in {table_dir / codegen.HEADER}"
+    return int(m.group(1), 16)
+
+
 def build_check(table_dir: Path, out: Path | None = None) -> Path:
     """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan."""
     f = flags()
@@ -230,7 +238,7 @@ class Check:
 # --- the executor-level reference ---------------------------------------------------------
 
 RUN, WAIT_ACTION, UNC, STALE, FAULT = range(5)
-R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD = 1, 2, 3, 4, 5
+R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD, R_CALIB = 1, 2, 3, 4, 5, 6
 A_BAD, A_NOSEQ, A_TIME = 1, 2, 3   # arm report rejections (vf_exec.h VFE_A*)
 IGNORED = 1
 
@@ -243,6 +251,7 @@ class Props:
     scores: list[float]
     schema: int | None = None      # None: the table's
     nprops: int | None = None      # None: the table's
+    calib: int | None = None       # calibration digest (unsigned); None: the table's
 
 
 @dataclass
@@ -254,6 +263,7 @@ class RefExec:
     skew_us: int
     timeouts: dict[str, int]
     p_min: float
+    calib: int = 0                 # the table's calibration digest (unsigned)
     action_ids: dict[str, int] = field(default_factory=dict)
     state: int = 0
     mode: int = STALE
@@ -271,7 +281,7 @@ class RefExec:
     fault: str = ""
     n: dict[str, int] = field(default_factory=lambda: {k: 0 for k in (
         "received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm", "arm_received",
-        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts")})
+        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts", "rej_calib")})
 
     def __post_init__(self) -> None:
         self.state = self.c.initial
@@ -296,7 +306,7 @@ class RefExec:
 
     def _reject(self, why: int, real: int) -> tuple[int, Any]:
         key = {R_SCHEMA: "rej_schema", R_DECODE: "rej_decode", R_VALUE: "rej_value", R_SEQ: "rej_seq",
-               R_OLD: "rej_old"}[why]
+               R_OLD: "rej_old", R_CALIB: "rej_calib"}[why]
         self.n[key] += 1
         self._update(real)
         return -why, None
@@ -309,6 +319,8 @@ class RefExec:
         nprops = np_ if p.nprops is None else p.nprops
         if schema != self.schema or nprops != np_:
             return self._reject(R_SCHEMA, real)
+        if p.calib is not None and p.calib != self.calib:
+            return self._reject(R_CALIB, real)
         for v, s in zip(p.values[:np_], p.scores[:np_]):
             if v not in (0, 1, 2) or not (0.0 <= s <= 1.0):  # NaN fails the comparison
                 return self._reject(R_VALUE, real)
@@ -388,7 +400,8 @@ class RefExec:
         self._update(real)
 
     def rejected(self) -> int:
-        return sum(self.n[k] for k in ("rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm"))
+        return sum(self.n[k] for k in ("rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_calib",
+                                       "rej_arm"))
 
 
 def all_tri(n: int) -> Iterator[tuple[int, ...]]:

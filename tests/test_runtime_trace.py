@@ -37,8 +37,8 @@ class Runner:
     @staticmethod
     def start(c: Controller, exe: Path, *, timeout_ms: int = 0, p_min: float = 0.975) -> "Runner":
         timeouts = {a: (timeout_ms or PAPER_TIMEOUTS.get(a, 5000)) for a in c.actions if a != "noop"}
-        ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min)
         chk = Check(exe)
+        ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min, calib=int(chk.ask("H")[7], 16))
         assert chk.ask(f"I {T0} 0 {STALE_MS} {SKEW_MS} {timeout_ms} {p_min!r} 0") == ["i", "0"]
         return Runner(c, chk, ref)
 
@@ -49,7 +49,8 @@ class Runner:
         vals = (p.values + [0] * 32)[:n]
         scores = (p.scores + [0.5] * 32)[:n]
         line = (f"P {real} {mono} {p.seq} {p.utime} {schema:#x} {nprops} " + " ".join(map(str, vals)) + " "
-                + " ".join("nan" if math.isnan(s) else repr(s) for s in scores))
+                + " ".join("nan" if math.isnan(s) else repr(s) for s in scores)
+                + ("" if p.calib is None else f" {p.calib:#x}"))
         got = self.chk.ask(line)
         rc, res = self.ref.on_props(p, real, mono)
         ids = self.ref.action_ids
@@ -91,7 +92,7 @@ class Runner:
         assert got[1:17] == want, f"counters: C {got[1:17]}, Python {want}"
         assert float(got[17]) == pytest.approx(self.ref.bound, rel=1e-12, abs=0)
         assert got[18:20] == [str(self.ref.state), str(self.ref.mode)]
-        assert got[20:] == [str(self.ref.n["restarts"])]
+        assert got[20:] == [str(self.ref.n["restarts"]), str(self.ref.n["rej_calib"])]
         return got
 
 
@@ -124,7 +125,7 @@ def random_trace(r: Runner, seed: int, steps: int = 400) -> None:
                 elif fate < 0.96:
                     pending.append((mono + 200_000, cseq, 3))
         elif kind < 0.80:  # malformed props of every kind
-            bad = rng.randrange(7)
+            bad = rng.randrange(8)
             vals = [rng.choice([0, 1, 2]) for _ in range(np_)]
             scores = [0.5] * np_
             if bad == 0:
@@ -142,6 +143,8 @@ def random_trace(r: Runner, seed: int, steps: int = 400) -> None:
             elif bad == 5:
                 p = Props(real + 5_000_000, seq + 1, vals, scores)  # from the future
                 seq += 1
+            elif bad == 6:
+                p = Props(real, seq + 1, vals, scores, calib=r.ref.calib ^ 0x100)  # another calibration
             else:
                 r.decode_error(2)
                 continue

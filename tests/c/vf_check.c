@@ -4,14 +4,15 @@
 //
 //   S q v0..vn-1                         -> s to edge action_id kind
 //   I real mono stale_ms skew_ms timeout_ms p_min allow_unverified -> i rc
-//   P real mono seq utime schema nprops v0..v31 s0..s31 (nprops of each)
+//   P real mono seq utime schema nprops v0..v31 s0..s31 (nprops of each) [calib_digest: the table's]
 //                                        -> p rc decided from to edge action_id kind dec_seq stale
 //                                             command cmd_seq cmd_action cmd_timeout mode
 //   E reason                             -> e mode   (props that did not decode)
 //   A real mono err seq utime state error -> a rc mode
 //   T real mono                          -> t mode fault
-//   C                                    -> c <counters> bound state mode
-//   H                                    -> h nprops nstates initial schema verified p_min
+//   C                                    -> c <counters> bound state mode restarts rej_calib
+//   H                                    -> h nprops nstates initial schema verified p_min calib_digest
+//   D t f sha256|-                       -> d vf_calibDigest(t, f, sha256 or "")
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -91,6 +92,8 @@ int main(void) {
                 c.action_timeout_ms = (int32_t)num(&p);
                 c.p_min = real(&p);
                 c.allow_unverified = (int)num(&p);
+                c.calib_override = 0;
+                c.calib_digest = 0;
                 int rc = vfe_init(&E, &vf_table, &c, t, err, sizeof err);
                 printf("i %d%s%s\n", rc, rc ? " " : "", rc ? err : "");
                 break;
@@ -106,6 +109,8 @@ int main(void) {
                 int n = m.nprops < 0 ? 0 : (m.nprops > VF_MAX_PROPS ? VF_MAX_PROPS : m.nprops);
                 for (int i = 0; i < n; i++) m.value[i] = (int8_t)num(&p);  // bound: VF_MAX_PROPS
                 for (int i = 0; i < n; i++) m.score[i] = (float)real(&p);  // bound: VF_MAX_PROPS
+                while (*p == ' ' || *p == '\t') p++;
+                m.calib = *p && *p != '\n' ? (int64_t)strtoull(p, &p, 0) : (int64_t)vf_table.calib_digest;
                 int rc = vfe_onProps(&E, &m, t, &o);
                 printf("p %d %d %d %d %d %d %d %lld %d %d %lld %d %d %d\n", rc, o.decided, (int)o.decision.state_from,
                        (int)o.decision.state_to, (int)o.decision.edge, o.decided ? wire(o.decision.action) : 0,
@@ -138,20 +143,28 @@ int main(void) {
             }
             case 'C': {
                 const vfeCounters* c = &E.n;
-                printf("c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld\n",
+                printf("c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld %lld\n",
                        (long long)c->received, (long long)c->rej_schema, (long long)c->rej_decode,
                        (long long)c->rej_value, (long long)c->rej_seq, (long long)c->rej_old, (long long)c->rej_arm,
                        (long long)c->arm_received, (long long)c->ignored, (long long)c->decisions,
                        (long long)c->unc_steps, (long long)c->blocked, (long long)c->stale, (long long)c->actions,
                        (long long)c->n_certain, (long long)vfe_rejected(&E), E.bound, (int)E.state, (int)E.mode,
-                       (long long)c->restarts);
+                       (long long)c->restarts, (long long)c->rej_calib);
                 break;
             }
             case 'H':
-                printf("h %d %d %d 0x%016llx %d %.17g\n", (int)vf_table.nprops, (int)vf_table.nstates,
+                printf("h %d %d %d 0x%016llx %d %.17g 0x%016llx\n", (int)vf_table.nprops, (int)vf_table.nstates,
                        (int)vf_table.initial, (unsigned long long)vf_table.schema, (int)vf_table.verified,
-                       vf_table.has_calibration ? fmin(vf_table.p_t, vf_table.p_f) : 0.0);
+                       vf_table.has_calibration ? fmin(vf_table.p_t, vf_table.p_f) : 0.0,
+                       (unsigned long long)vf_table.calib_digest);
                 break;
+            case 'D': {
+                double t = real(&p), f = real(&p);
+                char sha[80] = "";
+                if (sscanf(p, " %79s", sha) != 1 || !strcmp(sha, "-")) sha[0] = 0;
+                printf("d 0x%016llx\n", (unsigned long long)vf_calibDigest(t, f, sha));
+                break;
+            }
             case '\n':
             case '#':
                 break;

@@ -1,7 +1,8 @@
 // vf_lat.c: LCM round-trip latency, C to C (bench/bench_runtime.py, inside a network namespace).
 //   vf_lat echo URL                    answer every BENCH_PING with a BENCH_PONG (the raw baseline peer)
-//   vf_lat ping URL N                  N round trips PING (196 B) -> PONG (45 B, the sizes of props_t/action_t)
-//   vf_lat props URL N SCHEMA NPROPS   N round trips props_t on VF_PROPS -> action_t on VF_ACTION (vf-exec)
+//   vf_lat ping URL N                  N round trips PING (204 B) -> PONG (45 B, the sizes of props_t/action_t)
+//   vf_lat props URL N SCHEMA NPROPS CALIB  N round trips props_t on VF_PROPS -> action_t on VF_ACTION
+//                                      (vf-exec; CALIB: the table's calibration digest)
 // Prints "p50_us p99_us mean_us n" over the N measured round trips (after 100 warm-up ones).
 #define _POSIX_C_SOURCE 200809L
 #include <poll.h>
@@ -96,8 +97,9 @@ int main(int argc, char** argv) {
     vf_props_t m;
     memset(&m, 0, sizeof m);
     if (props) {
-        if (argc < 6 || !lcm_subscribe(lc, "VF_ACTION", on_action, NULL)) return 2;
+        if (argc < 7 || !lcm_subscribe(lc, "VF_ACTION", on_action, NULL)) return 2;
         m.schema = (int64_t)strtoull(argv[4], NULL, 0);
+        m.calib_digest = (int64_t)strtoull(argv[6], NULL, 0);
         m.nprops = (int32_t)strtol(argv[5], NULL, 10);
         for (int i = 0; i < 32; i++) m.score[i] = 0.1f;  // all F (value 0)
     } else if (!lcm_subscribe(lc, "BENCH_PONG", on_pong, NULL)) {
@@ -108,7 +110,7 @@ int main(int argc, char** argv) {
     for (long i = 0; i < n + WARMUP; i++) {  // bound: n + WARMUP
         int64_t seq = i + 1;
         double t0 = now_us();
-        int len = 196;
+        int len = 204;
         if (props) {
             m.seq = seq;
             m.utime = wall_us();

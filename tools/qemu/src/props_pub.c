@@ -1,9 +1,9 @@
 // props_pub: a stand-in for perception in the CAN guest tests. Publishes props_t on VF_PROPS.
 //
-//   props_pub --lcm-url URL --props a,b,c,d --file PATH [--period-ms 100] [--duration-s S]
+//   props_pub --lcm-url URL --calib-digest HEX --props a,b,c,d --file PATH [--period-ms 100] [--duration-s S]
 //     every PERIOD ms, captured "now", with the values read from a small file each period, so a
 //     test script steers the executor by rewriting that file (echo TFFF > /tmp/props);
-//   props_pub --lcm-url URL --from-truth [--duration-s S]
+//   props_pub --lcm-url URL --calib-digest HEX --from-truth [--duration-s S]
 //     perfect perception: each VF_SIM_TRUTH from vf-sim becomes a props_t with the true values
 //     (certain, score 1), captured "now" (the sim's utime runs ahead of the wall clock when it
 //     runs faster than real time); prints "TRUTH ..." when the sim's event changes and
@@ -11,6 +11,8 @@
 //
 // The file holds one letter per prop, in --props order: T, F or U (anything else: U). Scores are
 // 1 for T/F and 0.5 for U. The schema is FNV-1a 64 over the names joined by '\n' (DESIGN.md 8).
+// --calib-digest: the executor's calibration digest (vf-exec --version), carried in every props_t
+// (the executor refuses props of another calibration: docs/runtime.md).
 // Exit status: 0 after --duration-s, SIGTERM/SIGINT or (--from-truth) the task's end; 1 on an LCM
 // failure or (--from-truth) no end within --duration-s; 2 on bad usage.
 #define _DEFAULT_SOURCE
@@ -31,6 +33,7 @@
 #define FILE_MAX    64   // bytes read from the values file
 
 static volatile sig_atomic_t running = 1;
+static int64_t calib_digest;  // --calib-digest
 static void on_signal(int sig) { (void)sig; running = 0; }
 
 static int64_t now_us(clockid_t id) {
@@ -58,6 +61,7 @@ static void on_truth(const lcm_recv_buf_t *rb, const char *ch, const vf_sim_trut
   m.utime = now_us(CLOCK_REALTIME);
   m.seq = ++x->seq;
   m.schema = t->schema;
+  m.calib_digest = calib_digest;
   m.nprops = t->nprops;
   for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= PROPS_MAX
     m.value[i] = t->value[i] ? 1 : 0;
@@ -112,7 +116,7 @@ int main(int argc, char **argv) {
   const char *url = NULL, *names = NULL, *path = NULL;
   long period_ms = 100;
   double duration_s = 0;
-  int truth = 0;
+  int truth = 0, have_calib = 0;
   for (int i = 1; i < argc; i++) {  // bound: argc
     const char *k = argv[i];
     if (!strcmp(k, "--from-truth")) { truth = 1; continue; }
@@ -123,6 +127,7 @@ int main(int argc, char **argv) {
     else if (!strcmp(k, "--file")) path = v;
     else if (!strcmp(k, "--period-ms")) period_ms = strtol(v, NULL, 10);
     else if (!strcmp(k, "--duration-s")) duration_s = strtod(v, NULL);
+    else if (!strcmp(k, "--calib-digest")) { calib_digest = (int64_t)strtoull(v, NULL, 16); have_calib = 1; }
     else { fprintf(stderr, "props_pub: unknown option %s\n", k); return 2; }
   }
   struct sigaction sa;
@@ -132,9 +137,13 @@ int main(int argc, char **argv) {
     perror("props_pub: sigaction");
     return 1;
   }
+  if (!have_calib) {
+    fprintf(stderr, "props_pub: --calib-digest HEX is required (vf-exec --version prints it)\n");
+    return 2;
+  }
   if (truth && url) return from_truth(url, duration_s);
   if (!url || !names || !path || period_ms < 1 || period_ms > 10000 || strlen(names) >= NAMES_MAX) {
-    fprintf(stderr, "usage: props_pub --lcm-url URL (--props a,b,... --file PATH [--period-ms MS] | --from-truth) [--duration-s S]\n");
+    fprintf(stderr, "usage: props_pub --lcm-url URL --calib-digest HEX (--props a,b,... --file PATH [--period-ms MS] | --from-truth) [--duration-s S]\n");
     return 2;
   }
   char joined[NAMES_MAX];
@@ -163,6 +172,7 @@ int main(int argc, char **argv) {
     m.utime = now_us(CLOCK_REALTIME);
     m.seq = ++seq;
     m.schema = schema;
+    m.calib_digest = calib_digest;
     m.nprops = nprops;
     for (int i = 0; i < nprops; i++) {  // bound: nprops <= PROPS_MAX
       char v = buf[i];

@@ -14,7 +14,7 @@ run_episode() {  # run_episode lcm|can
     vf-sim $SIM_ARGS --lcm-url "$URL" $extra > "$OUT/sim_$mode.out" 2> "$OUT/sim_$mode.err" & SIM=$!
     sleep 1
     vf-exec-count --lcm-url "$URL" $extra -v > "$OUT/exec_$mode.log" 2>&1 & EXEC=$!
-    props_pub --lcm-url "$URL" --from-truth --duration-s 75 > "$OUT/truth_$mode.log"
+    props_pub --lcm-url "$URL" --calib-digest "$(calib_digest)" --from-truth --duration-s 75 > "$OUT/truth_$mode.log"
     rc=$?
     sleep 0.3
     kill "$EXEC"; wait "$EXEC"

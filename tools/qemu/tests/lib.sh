@@ -22,3 +22,6 @@ candump_stop() {
     kill "$CANDUMP_PID" 2>/dev/null
     wait "$CANDUMP_PID" 2>/dev/null
 }
+
+# calib_digest: the calibration digest of the executor's table (props_pub must carry it).
+calib_digest() { vf-exec-count --version | sed -n 's/^calibration digest 0x\([0-9a-f]*\);.*/\1/p'; }

@@ -33,7 +33,7 @@ count() { grep -c "$1" "$2" 2>/dev/null || true; }
 echo FFFF > "$PROPS"
 candump_start "$CAP"
 cangen vcan0 -I 711 -L 2 -D i -g 100 & HB_PID=$!
-props_pub --lcm-url "$URL" --props block_on_table,block_targeted,block_red,block_yellow --file "$PROPS" & PUB_PID=$!
+props_pub --lcm-url "$URL" --calib-digest "$(calib_digest)" --props block_on_table,block_targeted,block_red,block_yellow --file "$PROPS" & PUB_PID=$!
 vf-exec-count --can vcan0 --lcm-url "$URL" --allow-unverified -v > "$LOG" 2>&1 & EXEC_PID=$!
 
 # 1
