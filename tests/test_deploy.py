@@ -152,3 +152,17 @@ def test_make_run_refuses_a_calibration_changed_after_gen(executor: None, tmp_pa
     assert r.returncode == 2, r.stdout + r.stderr
     assert f"{cal} changed after make gen" in r.stderr and "make gen TASK=" in r.stderr, r.stderr
     assert not logs.exists()  # nothing started, nothing written
+
+
+def test_a_recalibration_remakes_the_table_before_the_executor(executor: None) -> None:
+    """make's table and executor rules depend on the task's calibration.json and task.yaml: after
+    a recalibration `make run` (which builds build/<task>/vf-exec) regenerates the table first.
+    `make -n -W FILE` asks what would run were FILE new, without touching anything."""
+    for changed in ("tasks/red_blocks/calibration.json", "tasks/red_blocks/task.yaml"):
+        r = subprocess.run(["make", "-n", "-W", changed, "build/red_blocks/vf-exec"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        lines = r.stdout.splitlines()
+        gen = [i for i, ln in enumerate(lines) if "verifsa gen tasks/red_blocks" in ln]
+        cc = [i for i, ln in enumerate(lines) if "-o build/red_blocks/vf-exec" in ln]
+        assert gen and cc and gen[0] < cc[0], (changed, r.stdout[-2000:])
