@@ -50,7 +50,7 @@ class Decision:
     state_to: int
     action: int
     kind: int
-    utime: int = field(default=0, compare=False)  # when it was decided (the replay's clock = log time)
+    utime: int = field(default=0, compare=False)  # when it was decided (replay: log time - CLOCK_LAG_US)
 
     @staticmethod
     def of(a: Any) -> "Decision":
@@ -146,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
         # compare what the controller did, the TAKE decisions, and count the halts
         def takes(ds: list[Decision]) -> list[Decision]:
             return [Decision(0, d.state_from, d.state_to, d.action, d.kind) for d in ds if d.kind == 0]
-        same, report = compare(c, takes(recorded), takes([d for d in got if d.utime <= last_exec]))
+        # got's utime is the replayed executor's clock, CLOCK_LAG_US behind the log's
+        live = [d for d in got if d.utime + CLOCK_LAG_US <= last_exec]
+        same, report = compare(c, takes(recorded), takes(live))
         unc = (sum(d.kind == 1 for d in recorded), sum(d.kind == 1 for d in got))
         report += f"\nreplay: uncertain halts recorded {unc[0]}, with fresh perception {unc[1]}"
     else:
