@@ -40,6 +40,7 @@ from .procs import Part, Supervisor
 from .summary import read_log
 
 KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
+CLOCK_LAG_US = 250_000  # more than lcm-logplayer takes to start; well within --max-skew-ms
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class Decision:
     state_to: int
     action: int
     kind: int
-    utime: int = field(default=0, compare=False)  # when it was decided (the replay's clock = log time)
+    utime: int = field(default=0, compare=False)  # when it was decided (replay: log time - CLOCK_LAG_US)
 
     @staticmethod
     def of(a: Any) -> "Decision":
@@ -118,9 +119,14 @@ def run(args: argparse.Namespace) -> int:
                 sup.start(Part("perception", pcmd))
             offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
                           "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
-            # the executor's clock: the log's time, so recorded capture times are as old as they were
+            if args.perception and (args.t is not None or args.f is not None):
+                offset_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
+            # the executor's clock: the log's time, so recorded capture times are as old as they were,
+            # held CLOCK_LAG_US behind it: the player starts a little after `start`, and a clock
+            # ahead of the recording would see a DONE stamped just after its command was sent as
+            # stamped before the replayed command, and reject it (docs/runtime.md, arm reports)
             start = time.time() + 1.0
-            offset = first_event - int(start * 1e6)
+            offset = first_event - int(start * 1e6) - CLOCK_LAG_US
             sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
             time.sleep(max(0.0, start - time.time()))
             player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, *play]))
@@ -140,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
         # compare what the controller did, the TAKE decisions, and count the halts
         def takes(ds: list[Decision]) -> list[Decision]:
             return [Decision(0, d.state_from, d.state_to, d.action, d.kind) for d in ds if d.kind == 0]
-        same, report = compare(c, takes(recorded), takes([d for d in got if d.utime <= last_exec]))
+        # got's utime is the replayed executor's clock, CLOCK_LAG_US behind the log's
+        live = [d for d in got if d.utime + CLOCK_LAG_US <= last_exec]
+        same, report = compare(c, takes(recorded), takes(live))
         unc = (sum(d.kind == 1 for d in recorded), sum(d.kind == 1 for d in got))
         report += f"\nreplay: uncertain halts recorded {unc[0]}, with fresh perception {unc[1]}"
     else:
@@ -148,6 +156,17 @@ def run(args: argparse.Namespace) -> int:
     print(report)
     (out_dir / "compare.txt").write_text(report + "\n")
     return 0 if same else 1
+
+
+def _what_if_digest(task: Any, t: float | None, f: float | None) -> int:
+    """The calibration digest of a perception run with other thresholds (perception/task_io.py),
+    for the replayed executor to accept: the what-if of --t/--f (unsigned)."""
+    from perception import task_io
+    try:
+        th = task_io.overridden(task_io.thresholds(task, task.perception.backend), t, f)
+    except ValueError as e:
+        raise VerifsaError(f"replay: {e}") from None
+    return th.digest & 0xFFFFFFFFFFFFFFFF
 
 
 def _log_span(log: Path) -> tuple[int, int]:

@@ -26,6 +26,12 @@
 #define VFE_RVALUE    3     // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
 #define VFE_RSEQ      4     // seq not newer than the last accepted one     (rej_seq)
 #define VFE_ROLD      5     // captured before the last action's DONE       (rej_old)
+#define VFE_RCALIB    6     // calibration digest not the expected one       (rej_calib)
+
+// Rejection reasons of vfe_onArmStatus (negated; all counted in rej_arm).
+#define VFE_ABAD      1     // malformed, state not IDLE..FAILED, or seq of no command sent
+#define VFE_ANOSEQ    2     // DONE or FAILED with seq 0 (a report on no command)
+#define VFE_ATIME     3     // utime <= 0, before its command was sent, or beyond max_skew ahead
 
 #define VFE_FAULT_MAX 64    // bytes of the fault reason (= exec_status_t.fault)
 
@@ -38,10 +44,12 @@ typedef struct vfeTime_ {
 // Start-up configuration.
 typedef struct vfeConfig_ {
     int64_t stale_us;              // props older than this count as U (> 0)
-    int64_t max_skew_us;           // props captured further than this in the future: rejected; 0 off
+    int64_t max_skew_us;           // props / arm reports stamped further than this in the future: rejected; 0 off
     int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
     double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
     int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
+    int     calib_override;        // 1: expect calib_digest instead of the table's (what-if replays)
+    uint64_t calib_digest;         // with calib_override: the props' calibration digest to accept
 } vfeConfig;
 
 // A decoded proposition message (props_t without the transport).
@@ -49,6 +57,7 @@ typedef struct vfeProps_ {
     int64_t utime;                 // capture time [us, UNIX epoch]
     int64_t seq;                   // publisher sequence number, from 1
     int64_t schema;                // schema hash as the int64 on the wire
+    int64_t calib;                 // calibration digest as the int64 on the wire
     int32_t nprops;                // valid entries (= table nprops)
     int8_t  value[VF_MAX_PROPS];   // VF_F, VF_T, VF_U
     float   score[VF_MAX_PROPS];   // confidence in [0, 1]
@@ -58,7 +67,8 @@ typedef struct vfeProps_ {
 typedef struct vfeCounters_ {
     int64_t received;              // props messages arrived (valid or not)
     int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
-    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq)
+    int64_t rej_calib;             // props dropped: calibration digest not the expected one
+    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
     int64_t arm_received;          // arm status reports arrived (valid or not)
     int64_t ignored;               // valid props not acted on (action running, FAULT)
     int64_t decisions;             // steps taken (one action_t each)
@@ -87,17 +97,19 @@ typedef struct vfeOut_ {
 typedef struct vfeExec_ {
     const vfTable* table;          // the checked table
     vfeConfig cfg;                 // configuration (p_min resolved)
+    uint64_t  calib;               // calibration digest props must carry (the table's, or the override)
     int32_t   state;               // current controller state
     int8_t    mode;                // VFE_* mode
     int       have_seq;            // 1 once a props seq was accepted
     int64_t   last_seq;            // last accepted props seq
     int64_t   last_utime;          // capture time of the last accepted props (0: none)
     int64_t   start_mono_us;       // start time (STALE until the first fresh props)
-    int64_t   done_utime;          // props must be captured after this (last DONE)
+    int64_t   done_utime;          // props must be captured after this: max(DONE utime, its command's send time)
     int64_t   dec_seq;             // decisions so far
     int64_t   cmd_seq;             // last command seq (0: none)
     int32_t   cmd_action;          // action index of the running command
-    int64_t   cmd_utime;           // wall time the running command was sent
+    int64_t   cmd_utime;           // wall time the last command was sent
+    int8_t    cmd_rejected;        // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
     int64_t   deadline_mono_us;    // FAULT if no DONE by then
     int8_t    last_kind;           // kind of the last decision (-1: none)
     double    bound;               // p_min^N
@@ -119,7 +131,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out);
 void vfe_onPropsError(vfeExec* e, int reason);
 
 // An arm status report arrived (st NULL and err < 0 when malformed). Returns 1 when it
-// finished the running command (DONE), 0 when accepted otherwise, -1 when rejected (counted).
+// finished the running command (DONE), 0 when accepted otherwise, or a negated VFE_A* reason
+// when rejected (counted in rej_arm, never acted on): malformed or seq of no command sent; DONE
+// or FAILED with seq 0; utime <= 0, before the send time of the command it reports on, or more
+// than max_skew_us ahead of now.real_us (when max_skew_us > 0).
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out);
 
 // FAULT now, for a reason found outside the core (e.g. the transport could not send the command).
@@ -135,5 +150,6 @@ int64_t vfe_rejected(const vfeExec* e);
 const char* vfe_modeName(int mode);
 const char* vfe_kindName(int kind);
 const char* vfe_reasonName(int reason);
+const char* vfe_armReasonName(int reason);
 
 #endif  // VF_EXEC_H
