@@ -5,20 +5,33 @@
 #   make build/<task>/vf-exec-count       + the allocation counter (tests: no allocation after start-up)
 #   make build/<task>/vf-check            table + core + executor driven over stdin, ASan/UBSan (tests)
 #   make runtime-flags                    the compiler and linker flags below, for the tests
+#   make TARGET=aarch64 exec              the same rules cross-built into build/aarch64/<task>/
+#                                         (runtime/target/aarch64.mk: compiler, liblcm, glib, qemu)
 #
 # The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}).
 
+# TARGET empty: this machine, into build/<task>/; else runtime/target/$(TARGET).mk sets VF_CC,
+# VF_LCM_INC, VF_LCM_LIB, VF_GLIB, VF_RUN (how to run a binary here) and VF_DEPS, into build/$(TARGET)/.
+TARGET     ?=
+VF_OUT     := build$(if $(TARGET),/$(TARGET))
+ifneq ($(TARGET),)
+include runtime/target/$(TARGET).mk
+endif
 VF_CC      ?= gcc
-VF_PYSITE  := $(VENV)/lib/python3.11/site-packages
-VF_LCM_INC := $(VF_PYSITE)/include
-VF_LCM_LIB := $(VF_PYSITE)/lib/liblcm.a
-VF_GLIB    := $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0)
+# liblcm and its headers come with the lcm wheel in the .venv: Python says where, asked once and
+# only when needed (on a fresh machine the bootstrap makes the .venv first).
+VF_PYSITE   = $(or $(VF_PYSITE_),$(eval VF_PYSITE_ := $(shell $(PY) -c 'import sysconfig; print(sysconfig.get_path("platlib"))'))$(VF_PYSITE_))
+VF_LCM_INC ?= $(VF_PYSITE)/include
+VF_LCM_LIB ?= $(VF_PYSITE)/lib/liblcm.a
+VF_GLIB    ?= $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0)
+VF_RUN     ?=
+VF_DEPS    ?=
 VF_WARN    := -Wall -Wextra -Werror -Wshadow -Wconversion
 # LCM's headers and lcm-gen's are third-party code: -isystem keeps -Wconversion on ours only
-VF_CFLAGS  := -std=c11 $(VF_WARN) -O2 -g -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
+VF_CFLAGS   = -std=c11 $(VF_WARN) -O2 -g -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
 # lcm-gen's C is not -Wconversion clean; it gets the same standard and -Werror without it
-VF_GEN_CFLAGS := -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c -I$(VF_LCM_INC)
-VF_LDLIBS  := $(VF_LCM_LIB) $(VF_GLIB) -lpthread -lm
+VF_GEN_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c -I$(VF_LCM_INC)
+VF_LDLIBS   = $(VF_LCM_LIB) $(VF_GLIB) -lpthread -lm
 VF_SAN     := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
 VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
@@ -32,25 +45,26 @@ VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c 
 
 .PHONY: exec runtime-flags
 
-exec: build/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec)
+exec: $(VF_OUT)/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec)
 
 gen/%/vf_table.c gen/%/vf_table.h:
 	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
 
-build/%/msgs.a: $(LCMSTAMP) runtime/rules.mk
+$(VF_OUT)/%/msgs.a: $(LCMSTAMP) runtime/rules.mk | $(VF_DEPS)
 	@mkdir -p $(@D)/msgs
-	cd $(@D)/msgs && rm -f *.o && $(VF_CC) $(patsubst -I%,-I$(CURDIR)/%,$(VF_GEN_CFLAGS)) -c $(addprefix $(CURDIR)/,$(VF_MSG_SRC))
+	cd $(@D)/msgs && rm -f *.o && $(VF_CC) $(foreach f,$(VF_GEN_CFLAGS),$(if $(filter -I%,$(f)),-I$(abspath $(f:-I%=%)),$(f))) -c $(addprefix $(CURDIR)/,$(VF_MSG_SRC))
 	ar rcs $@ $(@D)/msgs/*.o
 
-build/%/vf-exec: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) build/%/msgs.a runtime/rules.mk
-	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
+$(VF_OUT)/%/vf-exec: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) $(VF_OUT)/%/msgs.a runtime/rules.mk
+	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) gen/$*/vf_table.c $(VF_OUT)/$*/msgs.a $(VF_LDLIBS) -o $@
 
-build/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) runtime/vf_alloc.c build/%/msgs.a runtime/rules.mk
-	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) runtime/vf_alloc.c gen/$*/vf_table.c build/$*/msgs.a $(VF_LDLIBS) -o $@
+$(VF_OUT)/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_HDRS) $(VF_CAN_SRC) runtime/vf_alloc.c $(VF_OUT)/%/msgs.a runtime/rules.mk
+	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) runtime/vf_alloc.c gen/$*/vf_table.c $(VF_OUT)/$*/msgs.a $(VF_LDLIBS) -o $@
 
-build/%/vf-check: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_HDRS) tests/c/vf_check.c runtime/rules.mk
+$(VF_OUT)/%/vf-check: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_HDRS) tests/c/vf_check.c runtime/rules.mk | $(VF_DEPS)
 	$(VF_CC) $(VF_CFLAGS) $(VF_SAN) -Igen/$* $(VF_CORE_SRC) tests/c/vf_check.c gen/$*/vf_table.c -lm -o $@
 
+runtime-flags: | $(VF_DEPS)
 runtime-flags: ## print the executor's compiler and linker flags (used by the tests)
 	@echo 'CC=$(VF_CC)'
 	@echo 'CFLAGS=$(VF_CFLAGS)'
@@ -61,3 +75,5 @@ runtime-flags: ## print the executor's compiler and linker flags (used by the te
 	@echo 'LCM_SRC=$(VF_LCM_SRC)'
 	@echo 'MSG_SRC=$(VF_MSG_SRC)'
 	@echo 'CAN_SRC=$(VF_CAN_SRC)'
+	@echo 'OUT=$(VF_OUT)'
+	@echo 'RUN=$(VF_RUN)'

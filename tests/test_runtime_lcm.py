@@ -26,7 +26,7 @@ import pytest
 from netns import URL, Netns, require_root
 from synth.codegen import Calibration
 from synth.schema import schema_hash_signed
-from test_runtime_support import build_exec, task_case, write
+from test_runtime_support import build_exec, run_cmd, task_case, write
 
 lcm = pytest.importorskip("lcm")
 vf = pytest.importorskip("vf")
@@ -130,7 +130,7 @@ def executor(exe: Path, *args: str, answer: Callable[[Any], list[int]] | None = 
         with ns.entered():
             peer = Peer(lcm.LCM(URL), answer=answer)
             peer.start()
-        cmd = [str(exe), "--lcm-url", URL, *(["--stale-ms", stale_ms] if stale_ms else []), *args]
+        cmd = run_cmd(exe, "--lcm-url", URL, *(["--stale-ms", stale_ms] if stale_ms else []), *args)
         p = ns.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         run = ExecRun(peer)
         try:
@@ -309,9 +309,9 @@ def test_bad_arguments_are_quoted(red_exe: Path) -> None:
     for args, quoted in ((["--stale-ms", "-5"], '"-5"'), (["--p-min", "nan"], '"nan"'), (["--frobnicate"], '"--frobnicate"'),
                          (["--props-channel", "VF.*"], '"VF.*"'), (["--transport", "carrier-pigeon"], '"carrier-pigeon"'),
                          (["--status-ms", "500"], '"500"'), (["--stale-ms"], "needs a value")):
-        r = subprocess.run([str(red_exe), *args], capture_output=True, text=True, timeout=10)
+        r = subprocess.run(run_cmd(red_exe, *args), capture_output=True, text=True, timeout=10)
         assert r.returncode == 2 and quoted in r.stderr, (args, r.stderr)
-    h = subprocess.run([str(red_exe), "--help"], capture_output=True, text=True, timeout=10)
+    h = subprocess.run(run_cmd(red_exe, "--help"), capture_output=True, text=True, timeout=10)
     assert h.returncode == 0
     for opt in ("--lcm-url", "--props-channel", "--action-channel", "--status-channel", "--arm-cmd-channel",
                 "--arm-status-channel", "--stale-ms", "--action-timeout-ms", "--max-skew-ms", "--status-ms", "--p-min",

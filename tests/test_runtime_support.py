@@ -114,10 +114,16 @@ def timeouts_of(task: Task) -> dict[str, int]:
 
 # --- building -----------------------------------------------------------------------------
 
+def target() -> list[str]:
+    """`TARGET=<t>` when the tests run for another target (VF_TARGET=aarch64: make target-test)."""
+    t = os.environ.get("VF_TARGET", "")
+    return [f"TARGET={t}"] if t else []
+
+
 @functools.lru_cache(maxsize=None)
 def flags() -> dict[str, list[str]]:
     """runtime/rules.mk's variables (make runtime-flags), split into argument lists."""
-    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags"], cwd=ROOT, check=True,
+    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags", *target()], cwd=ROOT, check=True,
                          capture_output=True, text=True).stdout
     d: dict[str, list[str]] = {}
     for line in out.splitlines():
@@ -129,9 +135,15 @@ def flags() -> dict[str, list[str]]:
 @functools.lru_cache(maxsize=None)
 def msgs_lib() -> Path:
     """The lcm-gen C message code as a static library (make build/_test/msgs.a)."""
-    subprocess.run(["make", "-s", "--no-print-directory", "build/_test/msgs.a"], cwd=ROOT, check=True,
+    lib = f"{flags()['OUT'][0]}/_test/msgs.a"
+    subprocess.run(["make", "-s", "--no-print-directory", lib, *target()], cwd=ROOT, check=True,
                    capture_output=True, text=True)
-    return ROOT / "build" / "_test" / "msgs.a"
+    return ROOT / lib
+
+
+def run_cmd(exe: Path, *args: str) -> list[str]:
+    """The command line that runs a built binary here (under qemu for another target)."""
+    return [*flags()["RUN"], str(exe), *args]
 
 
 def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
@@ -196,7 +208,7 @@ class Check:
     """A running vf-check: send lines, read answers."""
 
     def __init__(self, exe: Path) -> None:
-        self.p = subprocess.Popen([str(exe)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        self.p = subprocess.Popen(run_cmd(exe), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   text=True, bufsize=1)
 
     def ask(self, line: str) -> list[str]:

@@ -37,10 +37,11 @@ $(CAN_BUILD)/can_selftest: runtime/can_selftest.c $(CAN_PROTO) $(CAN_SOCK) deplo
 	$(CAN_CC) $(CAN_CFLAGS) runtime/can_selftest.c runtime/can_sock.c runtime/can_proto.c -o $@
 
 # Guest tools that speak LCM too (props_pub: perception's stand-in; rtt: the benchmark).
-CAN_PYSITE  := $(VENV)/lib/python3.11/site-packages
-CAN_LCM_CFLAGS := -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c \
+# liblcm of the .venv's lcm wheel, where Python says it is (runtime/rules.mk asks; any Python >= 3.11)
+CAN_PYSITE   = $(VF_PYSITE)
+CAN_LCM_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c \
                   -isystem $(CAN_PYSITE)/include
-CAN_LCM_LIBS := $(CAN_PYSITE)/lib/liblcm.a $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0) -lpthread -lm
+CAN_LCM_LIBS = $(CAN_PYSITE)/lib/liblcm.a $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0) -lpthread -lm
 $(CAN_BUILD)/props_pub: tools/qemu/src/props_pub.c $(LCMSTAMP) deploy/can/rules.mk
 	@mkdir -p $(@D)
 	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/props_pub.c gen/lcmtypes/c/vf_props_t.c gen/lcmtypes/c/vf_sim_truth_t.c \
