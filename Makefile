@@ -37,7 +37,7 @@ $(LCMSTAMP): $(LCMTYPES) $(STAMP)
 # Each room adds its own rules in its rules.mk, and its prerequisites of test and bench.
 TEST_DEPS  :=
 BENCH_DEPS :=
-include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk)
+include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk runtime/target/rules.mk)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
 	$(VENV)/bin/verifsa gen $(TASK)

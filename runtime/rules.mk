@@ -11,7 +11,8 @@
 # The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}).
 
 # TARGET empty: this machine, into build/<task>/; else runtime/target/$(TARGET).mk sets VF_CC,
-# VF_LCM_INC, VF_LCM_LIB, VF_GLIB, VF_RUN (how to run a binary here) and VF_DEPS, into build/$(TARGET)/.
+# VF_ARCH, VF_LCM_INC, VF_LCM_LIB, VF_GLIB, VF_SAN, VF_RUN (how to run a binary here) and VF_DEPS,
+# into build/$(TARGET)/.
 TARGET     ?=
 VF_OUT     := build$(if $(TARGET),/$(TARGET))
 ifneq ($(TARGET),)
@@ -26,13 +27,14 @@ VF_LCM_LIB ?= $(VF_PYSITE)/lib/liblcm.a
 VF_GLIB    ?= $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0)
 VF_RUN     ?=
 VF_DEPS    ?=
+VF_ARCH    ?=
 VF_WARN    := -Wall -Wextra -Werror -Wshadow -Wconversion
 # LCM's headers and lcm-gen's are third-party code: -isystem keeps -Wconversion on ours only
-VF_CFLAGS   = -std=c11 $(VF_WARN) -O2 -g -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
+VF_CFLAGS   = -std=c11 $(VF_WARN) -O2 -g $(VF_ARCH) -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
 # lcm-gen's C is not -Wconversion clean; it gets the same standard and -Werror without it
 VF_GEN_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c -I$(VF_LCM_INC)
 VF_LDLIBS   = $(VF_LCM_LIB) $(VF_GLIB) -lpthread -lm
-VF_SAN     := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+VF_SAN     ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
 VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
 VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c
@@ -45,7 +47,7 @@ VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c 
 
 .PHONY: exec runtime-flags
 
-exec: $(VF_OUT)/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec)
+exec: $(VF_OUT)/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec; TARGET=aarch64: build/aarch64/<task>/)
 
 gen/%/vf_table.c gen/%/vf_table.h:
 	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
@@ -62,6 +64,7 @@ $(VF_OUT)/%/vf-exec-count: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF
 	$(VF_CC) $(VF_CFLAGS) -Igen/$* $(VF_CORE_SRC) $(VF_LCM_SRC) $(VF_CAN_SRC) runtime/vf_alloc.c gen/$*/vf_table.c $(VF_OUT)/$*/msgs.a $(VF_LDLIBS) -o $@
 
 $(VF_OUT)/%/vf-check: gen/%/vf_table.c gen/%/vf_table.h $(VF_CORE_SRC) $(VF_HDRS) tests/c/vf_check.c runtime/rules.mk | $(VF_DEPS)
+	@mkdir -p $(@D)
 	$(VF_CC) $(VF_CFLAGS) $(VF_SAN) -Igen/$* $(VF_CORE_SRC) tests/c/vf_check.c gen/$*/vf_table.c -lm -o $@
 
 runtime-flags: | $(VF_DEPS)

@@ -114,17 +114,17 @@ def timeouts_of(task: Task) -> dict[str, int]:
 
 # --- building -----------------------------------------------------------------------------
 
-def target() -> list[str]:
-    """`TARGET=<t>` when the tests run for another target (VF_TARGET=aarch64: make target-test)."""
-    t = os.environ.get("VF_TARGET", "")
+def target(name: str | None = None) -> list[str]:
+    """`TARGET=<t>` for another target: name, else $VF_TARGET (make target-test); [] for this machine."""
+    t = os.environ.get("VF_TARGET", "") if name is None else name
     return [f"TARGET={t}"] if t else []
 
 
 @functools.lru_cache(maxsize=None)
-def flags() -> dict[str, list[str]]:
-    """runtime/rules.mk's variables (make runtime-flags), split into argument lists."""
-    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags", *target()], cwd=ROOT, check=True,
-                         capture_output=True, text=True).stdout
+def flags(name: str | None = None) -> dict[str, list[str]]:
+    """runtime/rules.mk's variables (make runtime-flags) for target name, split into argument lists."""
+    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags", *target(name)], cwd=ROOT,
+                         check=True, capture_output=True, text=True).stdout
     d: dict[str, list[str]] = {}
     for line in out.splitlines():
         k, _, v = line.partition("=")
@@ -141,9 +141,9 @@ def msgs_lib() -> Path:
     return ROOT / lib
 
 
-def run_cmd(exe: Path, *args: str) -> list[str]:
-    """The command line that runs a built binary here (under qemu for another target)."""
-    return [*flags()["RUN"], str(exe), *args]
+def run_cmd(exe: Path, *args: str, name: str | None = None) -> list[str]:
+    """The command line that runs a binary built for target name here (under qemu for another target)."""
+    return [*flags(name)["RUN"], str(exe), *args]
 
 
 def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
@@ -187,9 +187,9 @@ def _cc(args: Sequence[str], out: Path) -> Path:
     return out
 
 
-def build_check(table_dir: Path, out: Path | None = None) -> Path:
-    """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan."""
-    f = flags()
+def build_check(table_dir: Path, out: Path | None = None, name: str | None = None) -> Path:
+    """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan, for target name."""
+    f = flags(name)
     out = out or table_dir / "vf-check"
     return _cc([*f["CC"], *f["CFLAGS"], *f["SAN"], f"-I{table_dir}", *f["CORE_SRC"], "tests/c/vf_check.c",
                 str(table_dir / "vf_table.c"), "-lm"], out)
@@ -207,8 +207,8 @@ def build_exec(table_dir: Path, *, count: bool = False, san: bool = False, out: 
 class Check:
     """A running vf-check: send lines, read answers."""
 
-    def __init__(self, exe: Path) -> None:
-        self.p = subprocess.Popen(run_cmd(exe), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    def __init__(self, exe: Path, name: str | None = None) -> None:
+        self.p = subprocess.Popen(run_cmd(exe, name=name), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   text=True, bufsize=1)
 
     def ask(self, line: str) -> list[str]:
