@@ -94,6 +94,11 @@ def cmd_gen(args: argparse.Namespace) -> int:
     if v.ok:
         files = write_table(task, syn.controller, out, verified=True)
         _say(f"{task.name}: every spec holds; wrote {', '.join(str(f) for f in files)}")
+        from .verify import framac  # the core with this table free of runtime errors (issue 16)
+        eva = framac.record(out)
+        if eva is not None and not eva.ok:
+            _say(f"{task.name}: Frama-C EVA: {eva.verdict}: see {out / 'report.md'}")
+            return 1
         _say(f"{task.name}: report in {out / 'report.md'}, diagram in {out / 'controller.svg'}")
         return 0
     if args.allow_unverified:

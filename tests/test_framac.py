@@ -1,0 +1,46 @@
+"""Frama-C EVA on the executor core with the paper's two tables (issue 16, synth/verify/framac.py):
+vf_checkTable + vf_step + vfe_onProps with every input unconstrained raise no alarm. And the
+analysis is not vacuous: a table check that lets an out-of-range cube index through, with a table
+that has one, is caught (an alarm in vf_step).
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from synth.verify import framac
+from test_runtime_support import ROOT, task_case, write
+
+
+@pytest.fixture(scope="module", autouse=True)
+def installed() -> None:
+    if not framac.available():
+        subprocess.run([str(ROOT / "tools" / "target" / "install-deps"), "framac"], check=True)
+
+
+@pytest.mark.parametrize("name", ["red_blocks", "cross_road"])
+def test_paper_tables_have_no_runtime_error(tmp_path: Path, name: str) -> None:
+    task, c = task_case(name)
+    res = framac.run_eva(write(c, tmp_path, task=task))
+    assert res.verdict == "no alarm", (res.alarms, res.error)
+
+
+def test_an_unchecked_bad_index_raises_an_alarm(tmp_path: Path) -> None:
+    task, c = task_case("cross_road")
+    d = write(c, tmp_path / "t", task=task)
+    table = (d / "vf_table.c").read_text()
+    first = '    {1, 1, 0, 1, "!at_pedestrian_crossing", "VP"},'
+    assert first in table
+    (d / "vf_table.c").write_text(table.replace(first, '    {1, 1, 9, 1, "!at_pedestrian_crossing", "VP"},'))
+    core = (ROOT / "runtime" / "vf_core.c").read_text()
+    check = "e->cube0 < 0 || e->cube0 + e->ncubes > t->ncubes"
+    assert check in core
+    weak = tmp_path / "vf_core.c"
+    weak.write_text(core.replace(check, "e->cube0 < 0"))
+    res = framac.run_eva(d, core=[weak, ROOT / "runtime" / "vf_exec.c", ROOT / "runtime" / "transport.c"])
+    assert res.verdict == "alarms" and any("vf_core.c" in a and "valid_read" in a for a in res.alarms), res
+    # the real check refuses that table: the driver stops at vf_checkTable, nothing to alarm on
+    assert framac.run_eva(d).verdict == "no alarm"
