@@ -18,7 +18,7 @@ export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 
 help: ## list the targets
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-25s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
-	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)"
+	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)  TARGET=aarch64|cortex-m3|cortex-m4 (make exec, runtime rules)"
 
 bootstrap: $(STAMP) ## install missing Debian packages and the pinned .venv (idempotent)
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import random
 import re
 import subprocess
 from pathlib import Path
@@ -172,4 +171,3 @@ def test_all_tri_cases_cover_every_valuation() -> None:
     got = {(q, tuple(v[c.props.index(p)] for p in c.relevant(c.states[q].id))) for q, v in cases(c)}
     want = {(s.id, combo) for s in c.states for combo in itertools.product((0, 1, 2), repeat=len(c.relevant(s.id)))}
     assert got == want
-    random.Random(0)
