@@ -44,3 +44,17 @@ def test_an_unchecked_bad_index_raises_an_alarm(tmp_path: Path) -> None:
     assert res.verdict == "alarms" and any("vf_core.c" in a and "valid_read" in a for a in res.alarms), res
     # the real check refuses that table: the driver stops at vf_checkTable, nothing to alarm on
     assert framac.run_eva(d).verdict == "no alarm"
+
+
+def test_gen_records_the_verdict(tmp_path: Path) -> None:
+    """`verifsa gen` (make gen) runs EVA after writing the table and records it."""
+    import json
+    import sys
+    out = tmp_path / "cross_road"
+    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(ROOT / "tasks" / "cross_road"), "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((out / "verification.json").read_text())["runtime_errors"]
+    assert rec["verdict"] == "no alarm" and rec["alarms"] == [] and rec["functions"] == list(framac.FUNCTIONS)
+    assert "## Runtime errors (Frama-C EVA)" in (out / "report.md").read_text()
+    assert "Frama-C EVA on vf_checkTable, vf_step, vfe_onProps: no alarm" in r.stderr

@@ -37,6 +37,7 @@ int main(void) {
             &d);
 
     vfeConfig cfg;
+    Frama_C_make_unknown((char*)&cfg, sizeof cfg);  // any value in a field not constrained below
     cfg.stale_us = Frama_C_long_long_interval(1, 600000) * 1000;          // --stale-ms 1..600000
     cfg.max_skew_us = Frama_C_long_long_interval(0, 600000) * 1000;       // --max-skew-ms 0..600000
     cfg.action_timeout_ms = Frama_C_int_interval(0, 3600000);             // --action-timeout-ms
