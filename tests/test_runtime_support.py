@@ -160,11 +160,18 @@ def write(controller: Controller, outdir: Path, *, verified: bool = True, timeou
 
 
 def _cc(args: Sequence[str], out: Path) -> Path:
-    """Compile args into out, through a cache under build/_test/cache keyed by the command and
-    the bytes of every file it names (and the runtime headers), so reruns do not recompile."""
+    """Compile args into out, through a cache under build/_test/cache keyed by the command (with
+    the folders of tables outside the checkout, e.g. pytest's tmp_path, left out) and the bytes of
+    every file it names (and the runtime headers), so the same table is compiled once."""
     import hashlib
     import shutil
-    h = hashlib.sha256("\0".join(args).encode())
+    def key(a: str) -> str:  # a table in a test's tmp dir: its name (its bytes are hashed below)
+        flag, path = ("-I", a[2:]) if a.startswith("-I") else ("", a)
+        q = Path(path)
+        if not q.is_absolute() or q.is_relative_to(ROOT):
+            return a
+        return "-I<tmp>" if flag else f"<tmp>/{q.name}"
+    h = hashlib.sha256("\0".join(map(key, args)).encode())
     for a in args:
         p = Path(a) if Path(a).is_absolute() else ROOT / a
         if p.is_file():
