@@ -13,6 +13,7 @@ docs/verification.md (runtime errors) has the options, the assumptions and the r
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -107,7 +108,7 @@ def record(out: Path) -> EvaResult | None:
         print("verifsa: frama-c not installed: no runtime-error analysis (make target-deps installs it)",
               file=sys.stderr)
         return None
-    res = run_eva(out)
+    res, cached = _cached_eva(out)
     vj = out / "verification.json"
     data = json.loads(vj.read_text(encoding="utf-8"))
     data["runtime_errors"] = res.to_json()
@@ -120,5 +121,31 @@ def record(out: Path) -> EvaResult | None:
     tmp.replace(rep)
     print(f"verifsa: {out.name}: Frama-C EVA on {', '.join(FUNCTIONS)}: {res.verdict}"
           + (f" ({len(res.alarms)}: {'; '.join(res.alarms)[:200]})" if res.alarms else "")
-          + (f" ({res.error})" if res.error else "") + f" [{res.seconds:.1f} s]", file=sys.stderr)
+          + (f" ({res.error})" if res.error else "") + (" [same sources as before: cached]" if cached
+                                                        else f" [{res.seconds:.1f} s]"), file=sys.stderr)
     return res
+
+
+CACHE = ROOT / "build" / "framac"
+
+
+def _cached_eva(out: Path) -> tuple[EvaResult, bool]:
+    """run_eva(out), or its verdict from build/framac/ when the analysed bytes are the same (the
+    core, its headers, the driver, the table, the options, the Frama-C version): EVA is
+    deterministic, and the tests run gen on the same tables several times."""
+    import hashlib
+    h = hashlib.sha256("\0".join([*OPTIONS, _version()]).encode())
+    for f in [*(ROOT / c for c in CORE), ROOT / DRIVER, *sorted((ROOT / "runtime").glob("*.h")),
+              out / "vf_table.c", out / "vf_table.h"]:
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    path = CACHE / f"{h.hexdigest()[:32]}.json"
+    if path.is_file():
+        d = json.loads(path.read_text(encoding="utf-8"))
+        return EvaResult(d["verdict"], d["alarms"], d.get("error", ""), d["version"]), True
+    res = run_eva(out)
+    if res.verdict != "error":  # an error (a timeout on a busy machine) is tried again next time
+        CACHE.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(res.to_json()) + "\n", encoding="utf-8")
+        tmp.replace(path)
+    return res, False
