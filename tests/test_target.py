@@ -8,7 +8,8 @@
 - The core's step path (vf_step, vfe_onProps) calls nothing a bare-metal build lacks: no
   allocation, no stdio (checked on the Cortex-M0 objects' relocations).
 - aarch64: the binaries the runtime tests run under VF_TARGET=aarch64 (make target-test) are ARM.
-- liblcm is found where the .venv's Python says (no hard-coded python3.11 path).
+- liblcm is found where the .venv's Python says (no hard-coded python3.11 path); the aarch64 lcm
+  wheel is unpacked only with its pinned sha256.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import itertools
 import os
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -171,3 +173,16 @@ def test_all_tri_cases_cover_every_valuation() -> None:
     got = {(q, tuple(v[c.props.index(p)] for p in c.relevant(c.states[q].id))) for q, v in cases(c)}
     want = {(s.id, combo) for s in c.states for combo in itertools.product((0, 1, 2), repeat=len(c.relevant(s.id)))}
     assert got == want
+
+
+def test_an_aarch64_wheel_with_another_hash_is_refused(tmp_path: Path) -> None:
+    """tools/target/fetch_lcm_wheel.py unpacks only the pinned wheel; nothing else lands in --out."""
+    import zipfile
+    fake = tmp_path / "lcm-1.5.3-cp311-cp311-manylinux_2_28_aarch64.whl"
+    with zipfile.ZipFile(fake, "w") as z:
+        z.writestr("lib/liblcm.a", b"!<arch>\n")
+        z.writestr("include/lcm/lcm.h", b"/* not lcm */\n")
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "target" / "fetch_lcm_wheel.py"), "--out",
+                        str(tmp_path / "lcm")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "sha256" in r.stderr and "refusing" in r.stderr, r.stderr
+    assert not (tmp_path / "lcm").exists()
