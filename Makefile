@@ -19,6 +19,7 @@ export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 help: ## list the targets
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-25s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
 	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)  FUZZ_S=<s> (make fuzz)"
+	@echo "  TARGET=aarch64|cortex-m3|cortex-m4 (make exec, runtime rules)"
 	@echo "  make run VIEW=1: also the browser view; verifsa view LOG, verifsa export LOG --mcap OUT.mcap"
 
 bootstrap: $(STAMP) ## install missing Debian packages and the pinned .venv (idempotent)
@@ -38,7 +39,7 @@ $(LCMSTAMP): $(LCMTYPES) $(STAMP)
 # Each room adds its own rules in its rules.mk, and its prerequisites of test and bench.
 TEST_DEPS  :=
 BENCH_DEPS :=
-include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk)
+include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk runtime/target/rules.mk)
 include $(wildcard tests/fuzz/rules.mk)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)

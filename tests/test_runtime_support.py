@@ -114,11 +114,17 @@ def timeouts_of(task: Task) -> dict[str, int]:
 
 # --- building -----------------------------------------------------------------------------
 
+def target(name: str | None = None) -> list[str]:
+    """`TARGET=<t>` for another target: name, else $VF_TARGET (make target-test); [] for this machine."""
+    t = os.environ.get("VF_TARGET", "") if name is None else name
+    return [f"TARGET={t}"] if t else []
+
+
 @functools.lru_cache(maxsize=None)
-def flags() -> dict[str, list[str]]:
-    """runtime/rules.mk's variables (make runtime-flags), split into argument lists."""
-    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags"], cwd=ROOT, check=True,
-                         capture_output=True, text=True).stdout
+def flags(name: str | None = None) -> dict[str, list[str]]:
+    """runtime/rules.mk's variables (make runtime-flags) for target name, split into argument lists."""
+    out = subprocess.run(["make", "-s", "--no-print-directory", "runtime-flags", *target(name)], cwd=ROOT,
+                         check=True, capture_output=True, text=True).stdout
     d: dict[str, list[str]] = {}
     for line in out.splitlines():
         k, _, v = line.partition("=")
@@ -129,9 +135,15 @@ def flags() -> dict[str, list[str]]:
 @functools.lru_cache(maxsize=None)
 def msgs_lib() -> Path:
     """The lcm-gen C message code as a static library (make build/_test/msgs.a)."""
-    subprocess.run(["make", "-s", "--no-print-directory", "build/_test/msgs.a"], cwd=ROOT, check=True,
+    lib = f"{flags()['OUT'][0]}/_test/msgs.a"
+    subprocess.run(["make", "-s", "--no-print-directory", lib, *target()], cwd=ROOT, check=True,
                    capture_output=True, text=True)
-    return ROOT / "build" / "_test" / "msgs.a"
+    return ROOT / lib
+
+
+def run_cmd(exe: Path, *args: str, name: str | None = None) -> list[str]:
+    """The command line that runs a binary built for target name here (under qemu for another target)."""
+    return [*flags(name)["RUN"], str(exe), *args]
 
 
 def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
@@ -148,11 +160,18 @@ def write(controller: Controller, outdir: Path, *, verified: bool = True, timeou
 
 
 def _cc(args: Sequence[str], out: Path) -> Path:
-    """Compile args into out, through a cache under build/_test/cache keyed by the command and
-    the bytes of every file it names (and the runtime headers), so reruns do not recompile."""
+    """Compile args into out, through a cache under build/_test/cache keyed by the command (with
+    the folders of tables outside the checkout, e.g. pytest's tmp_path, left out) and the bytes of
+    every file it names (and the runtime headers), so the same table is compiled once."""
     import hashlib
     import shutil
-    h = hashlib.sha256("\0".join(args).encode())
+    def key(a: str) -> str:  # a table in a test's tmp dir: its name (its bytes are hashed below)
+        flag, path = ("-I", a[2:]) if a.startswith("-I") else ("", a)
+        q = Path(path)
+        if not q.is_absolute() or q.is_relative_to(ROOT):
+            return a
+        return "-I<tmp>" if flag else f"<tmp>/{q.name}"
+    h = hashlib.sha256("\0".join(map(key, args)).encode())
     for a in args:
         p = Path(a) if Path(a).is_absolute() else ROOT / a
         if p.is_file():
@@ -183,9 +202,9 @@ def table_calib_digest(table_dir: Path) -> int:
     return int(m.group(1), 16)
 
 
-def build_check(table_dir: Path, out: Path | None = None) -> Path:
-    """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan."""
-    f = flags()
+def build_check(table_dir: Path, out: Path | None = None, name: str | None = None) -> Path:
+    """vf-check (tests/c/vf_check.c + core + executor + the table) with ASan and UBSan, for target name."""
+    f = flags(name)
     out = out or table_dir / "vf-check"
     return _cc([*f["CC"], *f["CFLAGS"], *f["SAN"], f"-I{table_dir}", *f["CORE_SRC"], "tests/c/vf_check.c",
                 str(table_dir / "vf_table.c"), "-lm"], out)
@@ -203,8 +222,8 @@ def build_exec(table_dir: Path, *, count: bool = False, san: bool = False, out: 
 class Check:
     """A running vf-check: send lines, read answers."""
 
-    def __init__(self, exe: Path) -> None:
-        self.p = subprocess.Popen([str(exe)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    def __init__(self, exe: Path, name: str | None = None) -> None:
+        self.p = subprocess.Popen(run_cmd(exe, name=name), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   text=True, bufsize=1)
 
     def ask(self, line: str) -> list[str]:
