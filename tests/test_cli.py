@@ -74,3 +74,38 @@ def test_bad_task_yaml_quotes_the_line(tmp_path: Path) -> None:
     r = verifsa("controller", str(pkg), "--out", str(tmp_path / "o"))
     assert r.returncode == 2
     assert "task.yaml:" in r.stderr and "'two'" in r.stderr and "| id: two" in r.stderr.replace("    id", "id")
+
+
+MUTATION = "  - {from: s110, to: s111, on: cross_road}\n"
+
+
+def test_gen_fails_when_the_model_makes_crossing_impossible(tmp_path: Path) -> None:
+    """issue 11 item 4: without the model's only `cross_road` edge into the other side, the
+    pedestrian can never cross; the runs that try end at a dead end. The kerb liveness spec
+    must fail with the path to that dead end, and no C table may be written."""
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    model = (pkg / "model.yaml").read_text()
+    assert model.count(MUTATION) == 1
+    (pkg / "model.yaml").write_text(model.replace(MUTATION, ""))
+    out = tmp_path / "out"
+    r = verifsa("gen", str(pkg), "--out", str(out))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert not (out / "vf_table.c").exists() and not (out / "vf_table.h").exists()
+    assert "FAIL reach_other_side_from_the_kerb" in r.stdout
+    v = json.loads((out / "verification.json").read_text())
+    assert v["ok"] is False
+    live = next(s for s in v["specs"] if s["name"] == "reach_other_side_from_the_kerb")
+    assert live["holds"] is False
+    cex = live["under_a1"]["counterexample"]
+    assert cex["dead_end"] is True and cex["lasso"] is False
+    last = cex["steps"][-1]
+    assert (last["model_state"], last["action"]) == ("s110", "cross_road")
+    assert "no transition for cross_road in s110" in last["note"]
+    assert not any(st["label"]["at_other_side"] for st in cex["steps"])
+    assert cex["steps"][0]["model_state"] in ("s000", "s010")          # from the kerb
+    # the usual step table, on the terminal and in report.md
+    assert "counterexample for reach_other_side_from_the_kerb under A1:" in r.stdout
+    assert "the model has no transition for cross_road in s110" in r.stdout
+    assert "(a run that halts at one breaks reach_other_side_from_the_kerb)" in r.stdout
+    assert "### Counterexample: reach_other_side_from_the_kerb under A1" in (out / "report.md").read_text()

@@ -169,3 +169,31 @@ def test_a_bad_spec_names_the_task_file_and_spec() -> None:
     with pytest.raises(FormulaError) as e:
         verify_task(bad, red_blocks(), calibration=None)
     assert "task.yaml: spec 'oops'" in str(e.value) and "unknown name 'blue'" in str(e.value)
+
+
+def test_a_dead_end_before_the_goal_fails_liveness_in_both_checkers(tmp_path: Path) -> None:
+    """issue 11 item 4: with crossing impossible (no s110 -cross_road-> s111), every fair
+    infinite run of F at_other_side holds vacuously (the runs that cross end at a dead end),
+    but the runs that halt there never reach the other side: the spec fails, with the path to
+    the dead end, and the explicit checker agrees. The dead end in s111 after the pedestrian
+    has crossed (the shipped model's) affects neither spec: it comes after the goal."""
+    from synth.verify.check import check_spec
+    from synth.verify.model import load_model
+    task = load_task(ROOT / "tasks/cross_road")
+    text = (ROOT / "tasks/cross_road/model.yaml").read_text()
+    kerb = "\ninitial: [s000, s010, s001, s011, s101, s111]\n"
+    c = cross_road()
+    shipped = tmp_path / "shipped.yaml"
+    shipped.write_text(text.replace("\ninitial: all\n", kerb))
+    m = load_model(shipped, task.prop_names, list(c.actions))
+    ok = check_spec(m, c, "live", "F at_other_side", True, list(task.assumptions)).under_a1
+    assert ok.holds and "explicit checker agrees" not in ok.note    # no halt failure to report
+    mutated = tmp_path / "model.yaml"
+    mutated.write_text(text.replace("\ninitial: all\n", kerb).replace("  - {from: s110, to: s111, on: cross_road}\n", ""))
+    m = load_model(mutated, task.prop_names, list(c.actions))
+    r = check_spec(m, c, "live", "F at_other_side", True, list(task.assumptions)).under_a1
+    assert not r.holds and "halts at a dead end" in r.method and "explicit checker agrees" in r.note
+    cex = r.counterexample
+    assert cex is not None and cex.dead_end and not cex.lasso
+    assert (cex.steps[-1].model_state, cex.steps[-1].action) == ("s110", "cross_road")
+    assert not any(st.label["at_other_side"] for st in cex.steps)

@@ -9,13 +9,15 @@ observation):
   checker agrees or the run fails with CheckerError).
 - any other Φ: (assumptions ∧ fairness) → Φ over the infinite runs (Spin `ltl`, pan -a), where
   fairness is "perception is certain infinitely often": G F certain, and for every assumption
-  G F ψ also G F (ψ ∧ certain) (a step is certain when it is not UNC).
+  G F ψ also G F (ψ ∧ certain) (a step is certain when it is not UNC); and Φ over the finite
+  runs that stop at a dead end, each held for ever in its last model state with no action, with
+  no antecedent (Spin `halt` run; for F ψ and G F ψ cross-checked by the explicit checker).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CheckerError, FormulaError
@@ -85,17 +87,62 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
             checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
                                        ltl.to_str(full).replace(CERTAIN, "certain"),
                                        "ltl (acceptance cycles, nested DFS)", r.counterexample, note)
+            if r.holds:
+                halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check)
+                if halt is not None:
+                    checks[mode] = dataclasses.replace(halt, seconds=r.seconds + halt.seconds)
     return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
+
+
+def check_halted(system: System, controller: Controller, mode: Mode, f: ltl.Ltl, name: str, *,
+                 max_depth: int = spin.DEFAULT_DEPTH, cross_check: bool = True) -> CheckResult | None:
+    """The failing result when some run stops at a dead end and, halted for ever (the dead
+    end's model state, no action), breaks the liveness spec f; None when no run does. The
+    fairness antecedent does not excuse such a run (docs/verification.md, "Dead ends")."""
+    p = make_product(system, controller, mode, ltl.atoms(f))
+    r = spin.check(p, "halt", formula=f, max_depth=max_depth)
+    shape = _goal(f)
+    note = ""
+    if cross_check and shape is not None:
+        try:
+            e = explicit.halted(p, shape[0], recurrent=shape[1], max_states=EXPLICIT_CAP)
+        except CheckerError:
+            note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+        else:
+            if e.holds != r.holds:
+                raise CheckerError(f"spec {name!r} ({mode}): Spin says the halted runs hold={r.holds}, the "
+                                   f"explicit checker holds={e.holds}; the result is not trusted")
+            note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+    if r.holds:
+        return None
+    cex = r.counterexample
+    assert cex is not None and cex.dead_end
+    last = cex.steps[-1]
+    why = f"{last.note}: the run stops here, and the stopped run breaks the spec"
+    cex = Counterexample(cex.steps[:-1] + [dataclasses.replace(last, note=why)], dead_end=True)
+    return CheckResult(mode, False, "spin", spin.version(), r.states, r.seconds,
+                       f"(F halted) -> ({ltl.to_str(f)})", "a run that halts at a dead end (acceptance cycles, nested DFS)",
+                       cex, note)
+
+
+def _goal(f: ltl.Ltl) -> tuple[ltl.Ltl, bool] | None:
+    """(ψ, recurrent) when f is F ψ (False) or G F ψ (True) with ψ propositional, else None."""
+    body = ltl.gf_body(f)
+    if body is not None:
+        return body, True
+    if isinstance(f, ltl.Un) and f.op == "F" and ltl.is_propositional(f.arg):
+        return f.arg, False
+    return None
 
 
 def _cross_check_liveness(p: Product, f: ltl.Ltl, assume: list[ltl.Ltl], holds: bool, name: str) -> str:
     """The explicit checker's verdict on F ψ / G F ψ under G F assumptions; CheckerError when it
     disagrees with Spin; "" for other shapes."""
-    recurrent = ltl.gf_body(f) is not None
-    goal = ltl.gf_body(f) if recurrent else (f.arg if isinstance(f, ltl.Un) and f.op == "F" else None)
+    shape = _goal(f)
     bodies = [ltl.gf_body(a) for a in assume]
-    if goal is None or not ltl.is_propositional(goal) or any(b is None for b in bodies):
+    if shape is None or any(b is None for b in bodies):
         return ""
+    goal, recurrent = shape
     cert = ltl.Atom(CERTAIN)
     conds: list[ltl.Ltl] = [ltl.Bin("&", b, cert) for b in bodies if b is not None] or [cert]
     try:

@@ -1,5 +1,7 @@
 """The independent second checker: explicit-state breadth-first reachability over M ⊗ C̄, in
-plain Python, for safety specs `G ψ` (ψ a condition on one letter) and for dead ends.
+plain Python, for safety specs `G ψ` (ψ a condition on one letter), for dead ends, for the
+runs that halt at a dead end against `F ψ` / `G F ψ` (`halted`), and, by strongly connected
+components, for `F ψ` / `G F ψ` on the fair infinite runs (`liveness`).
 
 It reads the same `System` and `Controller` as the Promela generator but shares no code with it
 or with Spin: the differential test (tests/test_verify_differential.py) compares the two on
@@ -9,6 +11,7 @@ one, as Spin's -DBFS does.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from collections import deque
@@ -17,6 +20,7 @@ from typing import Callable, Iterator
 
 from .. import logic
 from ..errors import CheckerError
+from ..task import NOOP
 from . import ltl
 from .product import OBS, Counterexample, Product, Step
 
@@ -87,6 +91,32 @@ def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False,
            max_states: int = 5_000_000) -> Outcome:
     """Breadth-first search for a step whose letter breaks `invariant` (ψ of G ψ), or with
     dead_ends for a step whose action M cannot take. Holds when none is reachable."""
+    bad = None if invariant is None else (lambda letter: not ltl.holds(invariant, letter))
+    return _bfs(p, bad_step=bad, stop=None, bad_end=(lambda letter: True) if dead_ends else None,
+                max_states=max_states)
+
+
+def halted(p: Product, goal: ltl.Ltl, *, recurrent: bool, max_states: int = 200_000) -> Outcome:
+    """Breadth-first search for a run that stops at a dead end and, halted for ever, breaks
+    F goal (recurrent=False: no step before the halt satisfies goal, nor the halted letter) or
+    G F goal (recurrent=True: the halted letter does not satisfy goal). The halted letter is
+    the dead end's model state and free picks with no action (noop), and not certain
+    (docs/verification.md, "Dead ends"). Holds when no such run exists; the counterexample is
+    a shortest path to the dead end."""
+    def at_goal(letter: Callable[[str], bool]) -> bool:
+        return ltl.holds(goal, lambda n: False if n == "__certain" else letter(n))
+    return _bfs(p, bad_step=None, stop=None if recurrent else at_goal,
+                bad_end=lambda letter: not at_goal(letter), halted_letter=True, max_states=max_states)
+
+
+def _bfs(p: Product, *, bad_step: Callable[[Callable[[str], bool]], bool] | None,
+         stop: Callable[[Callable[[str], bool]], bool] | None,
+         bad_end: Callable[[Callable[[str], bool]], bool] | None, halted_letter: bool = False,
+         max_states: int) -> Outcome:
+    """The breadth-first search behind search and halted, over the steps from the initial
+    states: a step whose letter is `bad_step` is a violation; a step whose letter is `stop` is
+    not followed further; a step whose action M cannot take is a violation when `bad_end`
+    holds of its letter (with halted_letter: of the halted letter after it)."""
     t0 = time.perf_counter()
     c = p.controller
     parent: dict[Node, tuple[Node, _Move] | None] = {}
@@ -100,11 +130,15 @@ def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False,
         node = queue.popleft()
         s, q = node
         for m in _moves(p, s, q):
-            if invariant is not None and not ltl.holds(invariant, _letter(p, s, m)):
+            letter = _letter(p, s, m)
+            if bad_step is not None and bad_step(letter):
                 return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, False))
+            if stop is not None and stop(letter):
+                continue
             succ = p.system.successors(s, m.action)
             if not succ:
-                if dead_ends:
+                end = _letter(p, s, dataclasses.replace(m, action=NOOP)) if halted_letter else letter
+                if bad_end is not None and bad_end(end):
                     return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, True))
                 continue
             for s2 in succ:
@@ -149,8 +183,8 @@ def liveness(p: Product, goal: ltl.Ltl, fair: list[ltl.Ltl], *, recurrent: bool,
     """Whether every fair infinite run satisfies F goal (recurrent=False) or G F goal
     (recurrent=True); goal and each fairness condition are conditions on one step's letter, and
     a run is fair when every condition holds infinitely often. The atom `__certain` means the
-    step was not UNC. Runs that reach a dead end are finite and do not count (as in Spin's ltl
-    runs). A violation is a reachable strongly connected set of non-goal steps that contains a
+    step was not UNC. Runs that reach a dead end are finite and do not count here (as in
+    Spin's ltl runs); `halted` judges them. A violation is a reachable strongly connected set of non-goal steps that contains a
     step satisfying each fairness condition (for F goal, reached through non-goal steps only)."""
     t0 = time.perf_counter()
     c = p.controller

@@ -22,6 +22,10 @@ before the first step, a letter of no step, and this skips it. At a dead end (M 
 runs the process terminates normally (a valid end state, so pan does not report a bogus
 "invalid end state"); in ltl runs Spin extends the ended run by stuttering its last state, where `dead` and `unc`
 are 1, so the fairness "perception is certain infinitely often" excludes it (docs/verification.md).
+"halt" is the ltl run for exactly those finite runs: at a dead end it also sets `halt` and the
+action to noop, so the stuttered state is the *halted* letter (the dead end's model state, no
+action), and its block is `(!started U (started && (<> HALTED -> formula)))`: a run that halts
+at a dead end and, halted for ever, breaks the formula, is a counterexample.
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ from . import ltl
 from .model import Cube, Dnf
 from .product import Product
 
-Kind = Literal["safety", "dead", "ltl"]
+Kind = Literal["safety", "dead", "ltl", "halt"]
+HALTED = "__halted"      # the LTL atom of a halt run: the run has stopped at a dead end
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,7 @@ def atom_names(p: Product) -> dict[str, str]:
     out = {x: f"L_{i}" for i, x in enumerate(p.controller.props)}
     out.update({a: f"A_{j}" for j, a in enumerate(p.controller.actions)})
     out["__certain"] = "CERTAIN"      # the step was not UNC and the path has not ended
+    out[HALTED] = "HALTED"            # (halt runs) the run has stopped at a dead end
     return out
 
 
@@ -125,6 +131,8 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     w("bit unc;   /* the step was UNC */")
     w("bit started;  /* the first step has been taken */")
     w("bit dead;  /* the path has ended (dead end) */")
+    if kind == "halt":
+        w("bit halt;  /* the run has stopped at a dead end (not a pruned initial state) */")
     for x in c.props:
         if x in sysm.props:
             w(f"#define L_{pidx[x]} {_dnf(sysm.label_dnf(x))}   /* {x} */")
@@ -133,6 +141,8 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     for j, a in enumerate(c.actions):
         w(f"#define A_{j} (a == {j})   /* {a} */")
     w("#define CERTAIN ((!unc) && (!dead))")
+    if kind == "halt":
+        w("#define HALTED (halt == 1)")
 
     # init: one choice per variable, then the initial condition and the invariant
     w("inline init_state() {")
@@ -229,16 +239,19 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     if kind == "dead":
         w("  assert(0);")
     # the process ends; in ltl runs Spin extends the finite run by stuttering its last state,
-    # in which dead and unc are 1, so the fairness antecedent excludes it
-    w("  atomic { dead = 1; unc = 1 };")
+    # in which dead and unc are 1, so the fairness antecedent excludes it; a halt run makes
+    # that state the halted letter: the same model state, no action
+    w("  atomic { dead = 1; unc = 1; a = 0; halt = 1 };" if kind == "halt" else "  atomic { dead = 1; unc = 1 };")
     w("  goto done;")
     w("pruned:")
     w("  atomic { dead = 1; unc = 1 };")
     w("done:")
     w("  skip")
     w("}")
-    if kind == "ltl":
+    if kind in ("ltl", "halt"):
         assert formula is not None
+        if kind == "halt":
+            formula = ltl.Bin("->", ltl.Un("F", ltl.Atom(HALTED)), formula)
         # The never claim also reads the global state before the first step (every variable
         # 0, a letter of no step). `started` is 0 exactly there, so (!started U (started && φ))
         # says φ from position 1, the first step's letter (this Spin has no X operator).

@@ -93,6 +93,12 @@ class Verification:
                 "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()},
                 "guarantee": None if self.guarantee is None else self.guarantee.to_json()}
 
+    def _halted(self) -> list[str]:
+        """The liveness specs that fail because a run halts at a dead end (their counterexample
+        ends at one; a safety counterexample ends at the step that breaks ψ)."""
+        return [s.name for s in self.specs
+                if any(r.counterexample is not None and r.counterexample.dead_end for r in (s.under_a1, s.without_a1))]
+
     def _findings(self) -> list[tuple[str, Counterexample]]:
         out = []
         for s in self.specs:
@@ -120,9 +126,12 @@ class Verification:
                      f"| {second} |")
         L.append("")
         de = self.dead_ends
+        hit = self._halted()
         L.append(f"Dead ends (an action the model has no transition for; the path ends, see docs/verification.md): "
                  f"under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
-                 f"{'none' if de['noA1'].holds else 'reachable'}. They are findings, not failures.")
+                 f"{'none' if de['noA1'].holds else 'reachable'}. "
+                 + (f"A run that halts at one breaks the liveness of {', '.join(hit)}; otherwise they are findings."
+                    if hit else "They are findings, not failures."))
         for title, cex in self._findings():
             kind = "lasso (infinite run)" if cex.lasso else f"{len(cex.steps)} steps"
             L += ["", f"### Counterexample: {title} ({kind})", "", tables.markdown(cex)]
@@ -139,8 +148,10 @@ class Verification:
             L.append(f"  {mark} {s.name}: {s.formula}   under A1: {_yn(s.under_a1.holds)}, without A1: "
                      f"{_yn(s.without_a1.holds)}   ({s.under_a1.states} states, {s.under_a1.seconds:.2f} s, {s.under_a1.checker})")
         de = self.dead_ends
+        hit = self._halted()
         L.append(f"  dead ends: under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
-                 f"{'none' if de['noA1'].holds else 'reachable'} (findings, not failures)")
+                 f"{'none' if de['noA1'].holds else 'reachable'} "
+                 + (f"(a run that halts at one breaks {', '.join(hit)})" if hit else "(findings, not failures)"))
         for s in self.specs:
             if not s.holds and s.deciding.counterexample is not None:
                 L.append(f"  counterexample for {s.name} {MODE_TEXT[s.deciding.mode]}:")

@@ -17,6 +17,7 @@ spec verdict.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -79,6 +80,11 @@ def check(p: Product, kind: promela.Kind, *, invariant: ltl.Ltl | None = None,
                               timeout=timeout, keep=keep)
     errors, states, depth = parse_pan(out)
     cex = parse_trail(replay, layout, p) if replay is not None else None
+    if cex is not None and kind == "halt":
+        # the violation is a finite run: the stutter after its dead end is the only cycle
+        if not cex.dead_end:
+            raise CheckerError(f"Spin result not trusted: a halt run's counterexample does not end at a dead end:\n{out[-2000:]}")
+        cex = Counterexample([dataclasses.replace(s, loop_start=False) for s in cex.steps], dead_end=True)
     return SpinResult(errors == 0, states, depth, time.perf_counter() - t0, cex, out)
 
 
@@ -97,7 +103,7 @@ def run_promela(text: str, kind: promela.Kind, *, max_depth: int = DEFAULT_DEPTH
         flags = ["-O2" if optimize else "-O0", f"-DMEMLIM={MEMLIM_MB}", "-DNOREDUCE", "-w"]
         flags += ["-DSAFETY", "-DBFS"] if kind in ("safety", "dead") else []
         _run(["gcc", *flags, "-o", "pan", "pan.c"], d, "gcc (pan)", timeout)
-        args = ["./pan", f"-m{max_depth}", f"-w{hash_bits}"] + (["-a"] if kind == "ltl" else [])
+        args = ["./pan", f"-m{max_depth}", f"-w{hash_bits}"] + (["-a"] if kind in ("ltl", "halt") else [])
         out = _run(args, d, "pan", timeout)
         errors, _, _ = parse_pan(out)
         if not errors:
