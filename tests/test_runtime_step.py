@@ -54,10 +54,7 @@ def compare(c: Controller, exe: Path, limit: int | None = None) -> int:
 
 @pytest.mark.parametrize("name", [d.name for d in task_dirs()])
 def test_task_package_step_equals_reference(tmp_path: Path, name: str) -> None:
-    try:
-        task, c = task_case(name)
-    except Exception as exc:
-        pytest.skip(f"tasks/{name} does not synthesize yet: {exc}")
+    task, c = task_case(name)   # every task package synthesizes: a failure here is a regression
     d = write(c, tmp_path, task=task)
     n = compare(c, build_check(d))
     assert n == sum(3 ** len(c.relevant(s.id)) for s in c.states)

@@ -97,7 +97,10 @@ SYNTH_TIMEOUTS = {f"a{i}": 5000 for i in range(1, 9)}
 
 
 def task_dirs() -> list[Path]:
-    return sorted(p.parent for p in (ROOT / "tasks").glob("*/task.yaml"))
+    """Every task package: each must synthesize (a test that cannot must fail, never skip)."""
+    dirs = sorted(p.parent for p in (ROOT / "tasks").glob("*/task.yaml"))
+    assert dirs, f"no task packages in {ROOT / 'tasks'}"
+    return dirs
 
 
 @functools.lru_cache(maxsize=None)

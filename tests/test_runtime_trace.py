@@ -170,10 +170,7 @@ def test_random_traces_agree(tmp_path: Path, name: str, seed: int) -> None:
 
 @pytest.mark.parametrize("name", [d.name for d in task_dirs()])
 def test_task_package_traces_agree(tmp_path: Path, name: str) -> None:
-    try:
-        task, c = task_case(name)
-    except Exception as exc:
-        pytest.skip(f"tasks/{name} does not synthesize yet: {exc}")
+    task, c = task_case(name)   # every task package synthesizes: a failure here is a regression
     exe = build_check(write(c, tmp_path, task=task))
     timeouts = {a.name: a.timeout_ms for a in task.actions}
     r = Runner.start(c, exe, timeout_ms=0)
