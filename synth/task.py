@@ -1,8 +1,8 @@
 """Task packages: `<dir>/task.yaml` and the files it names (DESIGN.md section 3).
 
 A Task validates itself when loaded: names are identifiers, unique, at most 32 props, action
-ids unique and positive (0 is the reserved `noop`), every named file exists. Errors name the
-file and line and quote it.
+ids unique and positive (0 is the reserved `noop`), every named file exists, and every key at
+every level is one synth/keys.py allows. Errors name the file and line and quote it.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from typing import Any, Literal
 
 from .errors import TaskError
 from .logic import NAME_RE
-from .yamlio import LineDict, LineList, SourceFile, line_of
+from . import keys
+from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 
 NOOP = "noop"
 MAX_PROPS = 32
@@ -150,6 +151,7 @@ def load_task(path: str | Path) -> Task:
     d = src.data
     if not isinstance(d, LineDict):
         raise src.fail(1, "task.yaml must be a mapping")
+    check_keys(src, d, keys.TASK)
 
     name = _name(src, d, "name", "task") if "name" in d else root.resolve().name
     description = _str(src, d, "description")
@@ -235,8 +237,8 @@ def load_task(path: str | Path) -> Task:
     if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
         raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
 
-    known = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
-             "assumptions", "perception", "n_max"}
-    extra = {k: v for k, v in d.items() if k not in known}
+    read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
+            "assumptions", "perception", "n_max"}
+    extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
                 tuple(specs), assumptions, perception, n_max, extra)

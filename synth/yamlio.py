@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from .errors import VerifsaError
+from .keys import ANY, Schema
 
 
 class LineDict(dict[str, Any]):
@@ -89,3 +91,26 @@ def line_of(container: Any, key: Any) -> int | None:
     if isinstance(container, LineList) and isinstance(key, int) and 0 <= key < len(container.lines):
         return container.lines[key]
     return getattr(container, "line", None)
+
+
+def check_keys(src: SourceFile, data: Any, schema: Schema, where: str = "") -> None:
+    """Every key of every mapping in data is one the schema (synth/keys.py) allows; an unknown
+    key is an error with its file:line and the closest known key. Values of the wrong shape
+    are left to their readers, which say what they expected."""
+    if isinstance(schema, list):
+        items = data if isinstance(data, list) else [data]
+        for i, item in enumerate(items):
+            check_keys(src, item, schema[0], f"{where}[{i + 1}]" if isinstance(data, list) else where)
+        return
+    if schema is None or not isinstance(data, LineDict):
+        return
+    known = sorted(k for k in schema if k != ANY)
+    for key, value in data.items():
+        if ANY in schema:
+            check_keys(src, value, schema[ANY], f"{where}.{key}" if where else str(key))
+            continue
+        if key not in schema:
+            close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else f" (known: {', '.join(known)})"
+            raise src.fail(data.lines.get(key, data.line), f"unknown key {key!r}{' in ' + where if where else ' at the top level'}{hint}")
+        check_keys(src, value, schema[key], f"{where}.{key}" if where else str(key))

@@ -127,5 +127,6 @@ def test_the_robot_side_imports_only_synths_shared_modules() -> None:
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     allowed = {"synth", "synth.errors", "synth.guarantee", "synth.jsonl", "synth.logic", "synth.schema",
-               "synth.stats", "synth.task", "synth.yamlio"}
+               "synth.stats", "synth.task", "synth.yamlio",
+               "synth.keys"}
     assert set(r.stdout.split()) <= allowed, set(r.stdout.split()) - allowed

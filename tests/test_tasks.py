@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -38,3 +42,76 @@ def test_yaml_keys_true_false_on_are_kept_as_words(tmp_path: Path) -> None:
     assert d["thresholds"] == {"true": 0.8, "false": 0.4}
     assert d["t"][0]["on"] == "noop"
     assert d["flag"] is True  # values keep YAML's meaning
+
+
+TYPOS = [  # (task.yaml text, replaced by, the error names)
+    ("  thresholds: {true: 0.71", "  threshold: {true: 0.71",
+     ":42: unknown key 'threshold' in perception; did you mean 'thresholds'?"),
+    ("    phrases: [cross the road]", "    phrase: [cross the road]",
+     ":24: unknown key 'phrase' in actions[2]; did you mean 'phrases'?"),
+    ("    timeout_ms: 30000\n", "    timeout_ms: 30000\n    speed: 3\n",
+     ":26: unknown key 'speed' in actions[2] (known: id, name, phrases, timeout_ms)"),
+    ("n_max: 20\n", "n_max: 20\nfrobnicate: 1\n", ":45: unknown key 'frobnicate' at the top level (known: actions,"),
+    ("  thresholds: {true: 0.71", "  thresholds: {ture: 0.71",
+     ":42: unknown key 'ture' in perception.thresholds; did you mean 'true'?"),
+    ("  scene: cross_road", "  scnee: cross_road", ":46: unknown key 'scnee' in sim; did you mean 'scene'?"),
+]
+
+
+@pytest.mark.parametrize("old, new, error", TYPOS)
+def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: Path, old: str, new: str,
+                                                                      error: str) -> None:
+    """issue 11 item 5: a typo of a key is never ignored (`threshold:` used to run the task with
+    the default thresholds, exit 0)."""
+    from synth.errors import TaskError
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    text = (pkg / "task.yaml").read_text()
+    assert text.count(old) == 1
+    (pkg / "task.yaml").write_text(text.replace(old, new))
+    with pytest.raises(TaskError) as e:
+        load_task(pkg)
+    assert f"{pkg / 'task.yaml'}{error}" in str(e.value)
+    line = int(error.split(":")[1])
+    assert str(e.value).splitlines()[1].strip() == f"{line} | {(pkg / 'task.yaml').read_text().splitlines()[line - 1].strip()}"
+    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(tmp_path / "out")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.startswith("verifsa: error: ") and error in r.stderr, r.stderr
+    assert not (tmp_path / "out" / "vf_table.c").exists()
+
+
+MODEL_TYPOS = [  # (package, model.yaml text, replaced by, the error names)
+    ("cross_road", "kind: explicit", "knd: explicit", "unknown key 'knd' at the top level; did you mean 'kind'?"),
+    ("cross_road", "  - {from: s000, to: s000, on: noop}", "  - {from: s000, to: s000, onn: noop}",
+     "unknown key 'onn' in transitions[1]; did you mean 'on'?"),
+    ("parcel_sort", "initial:", "initally:", "unknown key 'initally' at the top level; did you mean 'initial'?"),
+    ("parcel_sort", "vars:", "vars:", ""),        # the file as shipped loads
+]
+
+
+@pytest.mark.parametrize("pkg, old, new, error", MODEL_TYPOS)
+def test_an_unknown_model_key_is_an_error(tmp_path: Path, pkg: str, old: str, new: str, error: str) -> None:
+    from synth.errors import ModelError
+    from synth.verify.model import load_model
+    task = load_task(ROOT / "tasks" / pkg)
+    text = task.model.read_text()
+    assert text.count(old) == 1
+    p = tmp_path / "model.yaml"
+    p.write_text(text.replace(old, new))
+    if not error:
+        load_model(p, task.prop_names, task.action_names)
+        return
+    with pytest.raises(ModelError, match=re.escape(error)):
+        load_model(p, task.prop_names, task.action_names)
+
+
+def test_the_factored_effects_keys_are_checked(tmp_path: Path) -> None:
+    from synth.errors import ModelError
+    from synth.verify.model import load_model
+    task = load_task(ROOT / "tasks/parcel_sort")
+    text = task.model.read_text()
+    assert "set: [" in text
+    p = tmp_path / "model.yaml"
+    p.write_text(text.replace("set: [", "sett: [", 1))
+    with pytest.raises(ModelError, match=r"unknown key 'sett' in actions\.\w+(\[\d\])?; did you mean 'set'\?"):
+        load_model(p, task.prop_names, task.action_names)

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from .. import logic
+from .. import keys, logic
 from ..errors import FormulaError, ModelError
 from ..task import NOOP
-from ..yamlio import LineDict, SourceFile, line_of
+from ..yamlio import LineDict, SourceFile, check_keys, line_of
 
 FORMAT = "verifsa.model/1"
 
@@ -132,9 +132,12 @@ def load_model(path: str | Path, task_props: Sequence[str], actions: Sequence[st
     d = src.data
     if not isinstance(d, LineDict):
         raise src.fail(1, "a model file must be a mapping")
+    kind = d.get("kind")
+    # the keys of its kind, or of any kind while the kind itself is wrong (a typo of `kind:`)
+    check_keys(src, d, keys.MODEL[kind] if isinstance(kind, str) and kind in keys.MODEL else
+               {k: v for schema in keys.MODEL.values() for k, v in schema.items()})
     if d.get("format") != FORMAT:
         raise src.fail(line_of(d, "format"), f"format must be {FORMAT!r}, got {d.get('format')!r}")
-    kind = d.get("kind")
     if kind == "explicit":
         return _explicit(src, d, list(task_props), list(actions))
     if kind == "factored":
