@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, Literal, Sequence
 
 from . import logic
-from .errors import ControllerError
+from .errors import ControllerError, read_text
 
 FORMAT = "verifsa.fsa/1"
 Rule = Literal["VP", "if", "wait", "after", "until", "goto", "end"]
@@ -146,7 +146,7 @@ class Controller:
     def load(path: str | Path) -> "Controller":
         p = Path(path)
         try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
+            data = json.loads(read_text(p, ControllerError))
+        except json.JSONDecodeError as exc:
             raise ControllerError(f"{p}: cannot read controller: {exc}") from None
         return Controller.from_json(data, str(p))

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import VerifsaError
+from .errors import VerifsaError, clip, read_text
 from .stats import Counts, clopper_pearson_lower
 
 __all__ = ["clopper_pearson_lower", "theorem1", "theorem2", "load_calibration", "compute", "CalibrationError"]
@@ -78,7 +78,7 @@ _INTS = ("n_pred_true", "n_correct_true", "n_pred_false", "n_correct_false", "n_
 def _fail(path: Path, text: str, key: str, why: str) -> CalibrationError:
     for i, line in enumerate(text.splitlines(), 1):
         if f'"{key}"' in line:
-            return CalibrationError(f"{path}:{i}: {why}\n    {i} | {line.strip()}")
+            return CalibrationError(f"{path}:{i}: {why}\n    {i} | {clip(line.strip())}")
     return CalibrationError(f"{path}: {why}")
 
 
@@ -105,11 +105,9 @@ def _counts(path: Path, text: str, d: Any, where: str) -> Counts:
 
 
 def load_calibration(path: Path) -> Calibration:
+    text = read_text(path, CalibrationError)
     try:
-        text = path.read_text(encoding="utf-8")
         d = json.loads(text)
-    except OSError as e:
-        raise CalibrationError(f"cannot read {path}: {e.strerror}") from None
     except json.JSONDecodeError as e:
         raise CalibrationError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:

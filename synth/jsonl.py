@@ -8,18 +8,13 @@ import json
 from pathlib import Path
 from typing import Any, Iterator
 
-from .errors import VerifsaError
+from .errors import VerifsaError, read_text
 
 
 def read_objects(path: Path, error: type[VerifsaError], hint: str = "") -> Iterator[tuple[int, dict[str, Any]]]:
     """(line number, object) for each non-blank line of path; `error` is raised, quoting the
     line, for a line that is not a JSON object, and for an unreadable file (with `hint`)."""
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as e:
-        raise error(f"cannot read {path}: {e.strerror}{f' ({hint})' if hint else ''}") from None
-    except UnicodeDecodeError as e:
-        raise error(f"{path}: not UTF-8 text (byte {e.start})") from None
+    lines = read_text(path, error, hint).splitlines()
     for n, line in enumerate(lines, 1):
         if not line.strip():
             continue

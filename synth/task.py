@@ -42,6 +42,7 @@ class Spec:
     ltl: str
     assume_a1: bool = True       # False: the spec is meant to hold even without Assumption 1
     note: str = ""
+    line: int | None = None      # the line of its `ltl:` in task.yaml, for errors
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,7 @@ class Task:
     perception: PerceptionConfig
     n_max: int
     extra: dict[str, Any] = field(default_factory=dict)  # sections other parts own (sim, run)
+    assumption_lines: tuple[int | None, ...] = ()        # the line of each assumption, for errors
 
     @property
     def prop_names(self) -> list[str]:
@@ -217,9 +219,11 @@ def load_task(path: str | Path) -> Task:
         a1 = item.get("assume_a1", True)
         if not isinstance(a1, bool):
             raise src.fail(line_of(item, "assume_a1"), f"assume_a1 must be true or false, got {a1!r}")
-        specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False)))
+        specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False),
+                          line_of(item, "ltl")))
 
-    assumptions = tuple(str(a) for a in _list(src, d, "assumptions", required=False))
+    alist = _list(src, d, "assumptions", required=False)
+    assumptions = tuple(str(a) for a in alist)
 
     pc = d.get("perception", {})
     if not isinstance(pc, dict):
@@ -241,4 +245,5 @@ def load_task(path: str | Path) -> Task:
             "assumptions", "perception", "n_max"}
     extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
-                tuple(specs), assumptions, perception, n_max, extra)
+                tuple(specs), assumptions, perception, n_max, extra,
+                tuple(line_of(alist, i) for i in range(len(alist))))

@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from .errors import VerifsaError
+from .errors import VerifsaError, clip, read_text
 from .keys import ANY, Schema
 
 
@@ -65,10 +65,7 @@ class SourceFile:
     def __init__(self, path: Path, error: type[VerifsaError]) -> None:
         self.path = path
         self.error = error
-        try:
-            self.text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            raise error(f"cannot read {path}: {e.strerror}") from None
+        self.text = read_text(path, error)
         try:
             self.data: Any = yaml.load(self.text, Loader=_Loader)  # noqa: S506 (safe loader)
         except yaml.YAMLError as e:
@@ -80,7 +77,7 @@ class SourceFile:
         if line is None:
             return self.error(f"{self.path}: {why}")
         lines = self.text.splitlines()
-        quoted = lines[line - 1].strip() if 0 < line <= len(lines) else ""
+        quoted = clip(lines[line - 1].strip()) if 0 < line <= len(lines) else ""
         return self.error(f"{self.path}:{line}: {why}\n    {line} | {quoted}")
 
 

@@ -109,3 +109,47 @@ def test_gen_fails_when_the_model_makes_crossing_impossible(tmp_path: Path) -> N
     assert "the model has no transition for cross_road in s110" in r.stdout
     assert "(a run that halts at one breaks reach_other_side_from_the_kerb)" in r.stdout
     assert "### Counterexample: reach_other_side_from_the_kerb under A1" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("name", ["task.yaml", "model.yaml", "transcript.jsonl", "calibration.json"])
+def test_a_binary_file_is_a_one_line_error_not_a_traceback(tmp_path: Path, name: str) -> None:
+    """issue 11 item 6: a non-UTF-8 file the loader reads is the usual error, exit 2."""
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    (pkg / name).write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe binary")
+    r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2, r.stderr
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("verifsa: error:")]
+    assert len(errors) == 1 and f"{pkg / name}: not UTF-8 text (byte 0x89 at offset 0)" in errors[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out" / "vf_table.c").exists()
+
+
+def test_an_error_quotes_at_most_about_200_characters_of_the_input(tmp_path: Path) -> None:
+    """issue 11 item 6: a 50 MB answer used to give a 52 MB error message."""
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    lines = (pkg / "transcript.jsonl").read_text().splitlines()
+    recs = [json.loads(ln) for ln in lines if ln.strip()]
+    steps = next(r for r in recs if r["prompt"].startswith("Steps for"))
+    steps["completion"] = "no numbers here " * (50_000_000 // 16)
+    (pkg / "transcript.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "verifsa: error: no numbered steps in the model's answer: 'no numbers here" in r.stderr
+    assert len(r.stderr) < 1000 and "characters left out]" in r.stderr, len(r.stderr)
+
+
+def test_an_ltl_error_names_the_line_of_its_spec(tmp_path: Path) -> None:
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    text = (pkg / "task.yaml").read_text()
+    old = '"(!at_pedestrian_crossing & !at_other_side) -> F at_other_side"'
+    assert text.count(old) == 1
+    (pkg / "task.yaml").write_text(text.replace(old, '"(!at_pedestrian_crossing & !at_other_side) -> F at_other_sied"'))
+    r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    assert f"{pkg / 'task.yaml'}:32: spec 'reach_other_side_from_the_kerb': unknown name 'at_other_sied'" in r.stderr
+    (pkg / "task.yaml").write_text(text.replace('  - "G F traffic_light_is_green"', '  - "G X traffic_light_is_green"'))
+    r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
+    assert r.returncode == 2
+    assert f"{pkg / 'task.yaml'}:38: assumption: 'G X traffic_light_is_green': the next operator X" in r.stderr, r.stderr

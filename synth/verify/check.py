@@ -31,6 +31,8 @@ from .result import CheckResult, SpecResult, Verification
 MODES: tuple[Mode, ...] = ("A1", "noA1")
 CERTAIN = "__certain"
 EXPLICIT_CAP = 200_000          # cross-check safety with the explicit checker below this many states
+_NO_NEXT = ("{f!r}: the next operator X is not supported (Debian's Spin {spin!r} is built without it, "
+            "and X is not stutter-invariant)")
 
 
 def fairness(assumptions: list[ltl.Ltl]) -> ltl.Ltl:
@@ -57,8 +59,7 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
     assume = [ltl.parse(a, names) for a in assumptions]
     for g in [f] + assume:
         if ltl.uses_next(g):
-            raise FormulaError(f"{ltl.to_str(g)!r}: the next operator X is not supported (Debian's Spin "
-                               f"{spin.version()!r} is built without it, and X is not stutter-invariant)")
+            raise FormulaError(_NO_NEXT.format(f=ltl.to_str(g), spin=spin.version()))
     checks: dict[str, CheckResult] = {}
     for mode in MODES:
         if psi is not None:
@@ -171,12 +172,16 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None)
         raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
     system = load_model(task.model, task.prop_names, list(controller.actions))
     names = list(controller.props) + list(controller.actions)
-    for s in task.specs:
-        for what, text in [(f"spec {s.name!r}", s.ltl)] + [("assumption", a) for a in task.assumptions]:
-            try:
-                ltl.parse(text, names)
-            except FormulaError as e:
-                raise FormulaError(f"{task.root / 'task.yaml'}: {what}: {e}") from None
+    lines = list(task.assumption_lines) + [None] * (len(task.assumptions) - len(task.assumption_lines))
+    for what, text, line in ([(f"spec {s.name!r}", s.ltl, s.line) for s in task.specs]
+                             + [("assumption", a, n) for a, n in zip(task.assumptions, lines)]):
+        where = f"{task.root / 'task.yaml'}{'' if line is None else f':{line}'}: {what}"
+        try:
+            f = ltl.parse(text, names)
+        except FormulaError as e:
+            raise FormulaError(f"{where}: {e}") from None
+        if ltl.uses_next(f):
+            raise FormulaError(f"{where}: {_NO_NEXT.format(f=ltl.to_str(f), spin=spin.version())}")
     specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions)) for s in task.specs]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
     guarantee = None
