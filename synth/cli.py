@@ -10,6 +10,7 @@ import argparse
 import json
 import shutil
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -33,11 +34,26 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", type=Path, help="write every exchange to this transcript (openai backend)")
 
 
-def _synth(args: argparse.Namespace, task: Task) -> Any:
-    from .pipeline import make_backend, synthesize_full
+@dataclass
+class _Progress:
+    """How far `verifsa gen` got, for the report.md a failure leaves behind."""
+
+    out: Path | None = None          # gen/<task>/, once cleared
+    task: str = ""
+    stage: str = "loading the task package"
+    syn: Any = None                  # the Synthesis so far
+    verifying: bool = False          # verification started and has no verdict yet
+    verdict: str = ""                # its section of report.md, once it has one
+
+
+def _synth(args: argparse.Namespace, task: Task, progress: _Progress | None = None) -> Any:
+    from .pipeline import Synthesis, make_backend, synthesize_full
     be = make_backend(task, args.backend, base_url=args.base_url, model=args.model, record=args.record)
     _say(f"{task.name}: asking the language model ({be.name}) for steps and PDDL")
-    syn = synthesize_full(task, be)
+    syn = Synthesis(task, be.name)
+    if progress is not None:
+        progress.stage, progress.syn = "synthesis (language model, grammar, PDDL, phrase matching)", syn
+    synthesize_full(task, be, into=syn)
     assert syn.controller is not None
     c = syn.controller
     _say(f"{task.name}: {len(syn.step_texts)} steps -> {len(c.states)} states, {len(c.edges)} edges")
@@ -72,23 +88,76 @@ def _out_dir(args: argparse.Namespace, task: Task) -> Path:
     return Path(args.out) if args.out else Path("gen") / task.root.resolve().name
 
 
+def _task_yaml(args: argparse.Namespace) -> Path:
+    p = Path(args.task)
+    return p if p.name == "task.yaml" else p / "task.yaml"
+
+
+def _write_failure(p: _Progress, e: VerifsaError) -> None:
+    """report.md (and verification.json when verification ran) saying what failed; the C
+    table is never written on a failure."""
+    from .render import failure_markdown, synthesis_markdown
+    assert p.out is not None
+    md = failure_markdown(p.task, p.stage, f"{type(e).__name__}: {e}")
+    if p.syn is not None:
+        md += synthesis_markdown(p.syn)
+    (p.out / "report.md").write_text(md + (("\n" + p.verdict) if p.verdict else ""), encoding="utf-8")
+    for table in p.out.glob("vf_table.*"):       # a table half written when the failure came
+        table.unlink()
+    if p.verifying:
+        from .verify.result import FORMAT
+        (p.out / "verification.json").write_text(json.dumps(
+            {"format": FORMAT, "task": p.task, "ok": False, "error": f"{type(e).__name__}: {e}", "specs": []},
+            indent=2) + "\n", encoding="utf-8")
+    _say(f"{p.task}: failed in {p.stage}; see {p.out / 'report.md'} (no C table written)")
+
+
 def _calibration(task: Task) -> Path | None:
     p = task.perception.calibration
     return p if p is not None and p.is_file() else None
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
+    """gen with a report of any failure: gen/<task>/ is cleared before the task is loaded, so no
+    older table outlives a failed run, and on a failure it holds report.md saying why."""
+    progress = _Progress(task=Path(args.task).name)
+    if _task_yaml(args).is_file():
+        out = Path(args.out) if args.out else Path("gen") / _task_yaml(args).parent.resolve().name
+        progress.task = _task_yaml(args).parent.resolve().name
+        _prepare_out(out)
+        progress.out = out
+    try:
+        return _gen(args, progress)
+    except VerifsaError as e:
+        if progress.out is not None:
+            _write_failure(progress, e)
+        raise
+
+
+def _gen(args: argparse.Namespace, progress: _Progress) -> int:
     task = load_task(args.task)
+    progress.task = task.name
     out = _out_dir(args, task)
-    _prepare_out(out)
-    syn = _synth(args, task)
+    if progress.out != out:
+        _prepare_out(out)
+        progress.out = out
+    syn = _synth(args, task, progress)
+    progress.stage = "writing the controller and its diagram"
     md = _write_controller(syn, out)
     from .verify import verify_task
     cal_path = _calibration(task)
     _say(f"{task.name}: verifying {len(task.specs)} specs with Spin (under A1 and without)")
+    progress.stage, progress.verifying = "verification (model.yaml, LTL specs, Spin, the guarantee)", True
     v = verify_task(task, syn.controller, calibration=cal_path)
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
-    (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
+    failed = [f"spec {s.name!r} does not hold {'under A1' if s.assume_a1 else 'without A1'}"
+              for s in v.specs if not s.holds]
+    from .render import failure_markdown
+    head = "" if v.ok else failure_markdown(task.name, "verification: " + "; ".join(failed),
+                                            "see the verdicts and the counterexample of each failed spec below",
+                                            unverified=args.allow_unverified)
+    (out / "report.md").write_text(head + md + "\n" + v.markdown(), encoding="utf-8")
+    progress.stage, progress.verifying, progress.verdict = "writing the C table", False, v.markdown()
     print(v.text())
     from .codegen import write_table
     if v.ok:

@@ -72,9 +72,10 @@ def _verb_phrases(steps: list[list[g.Sentence]]) -> list[tuple[g.VP, bool]]:
     return out
 
 
-def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
+def synthesize_full(task: Task, backend: Backend | None = None, into: Synthesis | None = None) -> Synthesis:
+    """into: the Synthesis to fill, so that a caller keeps what was done when a stage fails."""
     be = backend if backend is not None else make_backend(task)
-    syn = Synthesis(task, be.name)
+    syn = into if into is not None else Synthesis(task, be.name)
 
     ex = be.complete(steps_prompt(task))
     syn.exchanges.append(ex)

@@ -69,7 +69,6 @@ def synthesis_markdown(syn: Synthesis) -> str:
     """Prompts, answers, parse and controller: the provenance part of report.md."""
     t = syn.task
     c = syn.controller
-    assert c is not None
     out = [f"# {t.name}: controller report", "",
            f"Task: {t.description}", "",
            f"Language model: backend `{syn.backend}`"
@@ -98,11 +97,26 @@ def synthesis_markdown(syn: Synthesis) -> str:
             if (m.phrase, m.name) not in seen:
                 seen.add((m.phrase, m.name))
                 out.append(f"| {m.phrase} | {m.name} | {m.how} |")
-    out += ["", "## Controller", "",
-            "Every state also has the UNC self-loop: when a proposition its guards read is uncertain, "
-            "it stays and does nothing (DESIGN.md section 5).", "",
-            controller_table(c), "", "![controller](controller.svg)", ""]
+    if c is not None:
+        out += ["", "## Controller", "",
+                "Every state also has the UNC self-loop: when a proposition its guards read is uncertain, "
+                "it stays and does nothing (DESIGN.md section 5).", "",
+                controller_table(c), "", "![controller](controller.svg)", ""]
+    else:
+        out += ["", "## Controller", "", "Not built: synthesis stopped at the error above.", ""]
     if syn.warnings:
         out += ["## Warnings", ""] + [f"- {w}" for w in syn.warnings] + [""]
-    out += [f"Steps prompt: `{steps_prompt(t).splitlines()[-1]}`; IR hash `{c.digest()}`.", ""]
+    out += [f"Steps prompt: `{steps_prompt(t).splitlines()[-1]}`"
+            + (f"; IR hash `{c.digest()}`." if c is not None else "."), ""]
     return "\n".join(out)
+
+
+def failure_markdown(task: str, stage: str, error: str, unverified: bool = False) -> str:
+    """The head of report.md when `verifsa gen` fails: what failed, and that no table exists
+    (or, with --allow-unverified, that the one written is UNVERIFIED)."""
+    table = ("An UNVERIFIED C table was written, as --allow-unverified asked; the executor refuses it "
+             "unless started with --allow-unverified." if unverified else
+             "No C table was written: this folder holds this report and what the stages before "
+             "the failure produced (docs/verification.md, \"When make gen fails\").")
+    return "\n".join([f"# {task}: generation FAILED", "", f"**What failed:** {stage}.", "",
+                      "```text", error, "```", "", table, "", ""])

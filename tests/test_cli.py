@@ -153,3 +153,86 @@ def test_an_ltl_error_names_the_line_of_its_spec(tmp_path: Path) -> None:
     r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
     assert r.returncode == 2
     assert f"{pkg / 'task.yaml'}:38: assumption: 'G X traffic_light_is_green': the next operator X" in r.stderr, r.stderr
+
+
+def _copy(tmp_path: Path, name: str = "cross_road") -> Path:
+    pkg = tmp_path / name
+    shutil.copytree(ROOT / "tasks" / name, pkg)
+    return pkg
+
+
+def _edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert text.count(old) == 1, old
+    path.write_text(text.replace(old, new))
+
+
+def test_a_failed_gen_leaves_a_report_saying_why_and_no_table(tmp_path: Path) -> None:
+    """issue 11 item 9: a failure (here task.yaml's parse error) used to leave gen/<task>/ with
+    only its marker file, or, when task.yaml did not load, the older run's C table."""
+    pkg = _copy(tmp_path)
+    out = tmp_path / "out"
+    assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 0
+    assert (out / "vf_table.c").exists()
+    _edit(pkg / "task.yaml", "id: 2", "id: two")
+    r = verifsa("gen", str(pkg), "--out", str(out))
+    assert r.returncode == 2 and "verifsa: error:" in r.stderr
+    assert sorted(p.name for p in out.iterdir()) == [".verifsa-gen", "report.md"]
+    report = (out / "report.md").read_text()
+    assert report.startswith("# cross_road: generation FAILED")
+    assert "**What failed:** loading the task package." in report
+    assert "TaskError:" in report and "action id must be an integer 1..255 (0 is noop), got 'two'" in report
+    assert "No C table was written" in report
+
+
+def test_an_unmatched_phrase_is_reported_with_the_answers_so_far(tmp_path: Path) -> None:
+    pkg = _copy(tmp_path)
+    lines = (pkg / "transcript.jsonl").read_text().splitlines()
+    recs = [json.loads(ln) for ln in lines if ln.strip()]
+    cross = next(r for r in recs if r["prompt"] == 'Define an action "cross the road" in PDDL')
+    cross["completion"] = "Action: cross\nPrecondition: (traffic_light_is_blue)"
+    (pkg / "transcript.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    out = tmp_path / "out"
+    r = verifsa("gen", str(pkg), "--out", str(out))
+    assert r.returncode == 2
+    assert sorted(p.name for p in out.iterdir()) == [".verifsa-gen", "report.md"]
+    report = (out / "report.md").read_text()
+    assert "**What failed:** synthesis (language model, grammar, PDDL, phrase matching)." in report
+    assert "MatchError:" in report and "traffic_light_is_blue" in report
+    assert 'Steps for "cross the road at a traffic light"' in report          # the answers so far
+    assert "Precondition: (traffic_light_is_blue)" in report
+    assert "Not built: synthesis stopped at the error above." in report
+
+
+def test_a_failed_spec_heads_the_report_with_what_failed(tmp_path: Path) -> None:
+    pkg = _copy(tmp_path)
+    _edit(pkg / "model.yaml", MUTATION, "")
+    out = tmp_path / "out"
+    assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 1
+    assert not list(out.glob("vf_table.*")) and (out / "verification.json").exists()
+    report = (out / "report.md").read_text()
+    assert report.startswith("# cross_road: generation FAILED")
+    assert "**What failed:** verification: spec 'reach_other_side_from_the_kerb' does not hold under A1." in report
+    assert "### Counterexample: reach_other_side_from_the_kerb under A1" in report
+
+
+def test_a_checker_error_is_reported_with_verification_json(tmp_path: Path) -> None:
+    """Spin missing from PATH (a checker error): report.md and verification.json say so."""
+    pkg = _copy(tmp_path)
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    for tool in ("dot", "gcc", "cc"):
+        found = shutil.which(tool)
+        if found:
+            (bin_dir / tool).symlink_to(found)
+    out = tmp_path / "out"
+    env = {"PATH": str(bin_dir), "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "spin is not installed" in r.stderr, r.stderr
+    assert not list(out.glob("vf_table.*"))
+    v = json.loads((out / "verification.json").read_text())
+    assert v["ok"] is False and v["error"].startswith("CheckerError: spin is not installed")
+    report = (out / "report.md").read_text()
+    assert "**What failed:** verification (model.yaml, LTL specs, Spin, the guarantee)." in report
+    assert "| q3 |" in report                            # the controller that was to be checked
