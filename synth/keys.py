@@ -3,8 +3,8 @@
 
 How a schema reads: a dict maps each allowed key to the schema of its value; `None` is a value
 whose reader checks it (a string, a number, a list of strings, ...); a one-element list `[s]`
-is a list of mappings (or one mapping) each following s; the key `ANY` stands for keys the user
-names (model states, factored actions). Adding a key is one line in the dict it belongs to,
+is a list of mappings each following s, and a one-element tuple `(s,)` one such mapping or a
+list of them; the key `ANY` stands for keys the user names (model states, factored actions). Adding a key is one line in the dict it belongs to,
 e.g. `"repair": None,` in TASK["glm"]; the reader of its value is separate (synth/task.py,
 synth/verify/model.py, or the part that owns the section, e.g. deploy/ for `sim` and `run`).
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Union
 
-Schema = Union[None, dict[str, "Schema"], list["Schema"]]
+Schema = Union[None, dict[str, "Schema"], list["Schema"], tuple["Schema"]]
 ANY = "*"      # any key (a name the user chooses); its value follows the schema given for it
 
 TASK: dict[str, Schema] = {
@@ -86,12 +86,12 @@ MODEL: dict[str, dict[str, Schema]] = {   # by `kind`
         "initial": None,
         "free": None,
         "invariants": None,
-        "actions": {ANY: [{
+        "actions": {ANY: ({
             "pre": None,
             "set": None,
             "clear": None,
             "free": None,
             "post": None,
-        }]},
+        },)},
     },
 }

@@ -94,10 +94,12 @@ def check_keys(src: SourceFile, data: Any, schema: Schema, where: str = "") -> N
     """Every key of every mapping in data is one the schema (synth/keys.py) allows; an unknown
     key is an error with its file:line and the closest known key. Values of the wrong shape
     are left to their readers, which say what they expected."""
-    if isinstance(schema, list):
-        items = data if isinstance(data, list) else [data]
-        for i, item in enumerate(items):
-            check_keys(src, item, schema[0], f"{where}[{i + 1}]" if isinstance(data, list) else where)
+    if isinstance(schema, (list, tuple)):
+        if isinstance(data, list):
+            for i, item in enumerate(data):
+                check_keys(src, item, schema[0], f"{where}[{i + 1}]")
+        elif isinstance(schema, tuple):
+            check_keys(src, data, schema[0], where)
         return
     if schema is None or not isinstance(data, LineDict):
         return

@@ -76,7 +76,8 @@ def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: 
     assert str(e.value).splitlines()[1].strip() == f"{line} | {(pkg / 'task.yaml').read_text().splitlines()[line - 1].strip()}"
     r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(tmp_path / "out")],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and r.stderr.startswith("verifsa: error: ") and error in r.stderr, r.stderr
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("verifsa: error: ")]
+    assert r.returncode == 2 and len(errors) == 1 and error in errors[0], r.stderr
     assert not (tmp_path / "out" / "vf_table.c").exists()
 
 
