@@ -10,6 +10,7 @@ import argparse
 import json
 import shutil
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -35,6 +36,18 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
                         "<name>.partial.jsonl beside it and moved into place only when the command succeeds")
 
 
+@dataclass
+class _Progress:
+    """How far `verifsa gen` got, for the report.md a failure leaves behind."""
+
+    out: Path | None = None          # gen/<task>/, once cleared
+    task: str = ""
+    stage: str = "loading the task package"
+    syn: Any = None                  # the Synthesis so far
+    verifying: bool = False          # verification started and has no verdict yet
+    verdict: str = ""                # its section of report.md, once it has one
+
+
 def _backend(args: argparse.Namespace, task: Task) -> Any:
     from .pipeline import make_backend
     return make_backend(task, args.backend, base_url=args.base_url, model=args.model,
@@ -48,11 +61,14 @@ def _announce(task: Task, syn: Any) -> None:
         _say(f"warning: {w}")
 
 
-def _synth(args: argparse.Namespace, task: Task, be: Any = None) -> Any:
-    from .pipeline import synthesize_full
+def _synth(args: argparse.Namespace, task: Task, be: Any = None, progress: _Progress | None = None) -> Any:
+    from .pipeline import Synthesis, synthesize_full
     be = be if be is not None else _backend(args, task)
     _say(f"{task.name}: asking the language model ({be.name}) for steps and PDDL")
-    syn = synthesize_full(task, be)
+    syn = Synthesis(task, be.name)
+    if progress is not None:
+        progress.stage, progress.syn = "synthesis (language model, grammar, PDDL, phrase matching)", syn
+    synthesize_full(task, be, into=syn)
     assert syn.controller is not None
     _announce(task, syn)
     return syn
@@ -84,6 +100,30 @@ def _out_dir(args: argparse.Namespace, task: Task) -> Path:
     return Path(args.out) if args.out else Path("gen") / task.root.resolve().name
 
 
+def _task_yaml(args: argparse.Namespace) -> Path:
+    p = Path(args.task)
+    return p if p.name == "task.yaml" else p / "task.yaml"
+
+
+def _write_failure(p: _Progress, e: VerifsaError) -> None:
+    """report.md (and verification.json when verification ran) saying what failed; the C
+    table is never written on a failure."""
+    from .render import failure_markdown, synthesis_markdown
+    assert p.out is not None
+    md = failure_markdown(p.task, p.stage, f"{type(e).__name__}: {e}")
+    if p.syn is not None:
+        md += synthesis_markdown(p.syn)
+    (p.out / "report.md").write_text(md + (("\n" + p.verdict) if p.verdict else ""), encoding="utf-8")
+    for table in p.out.glob("vf_table.*"):       # a table half written when the failure came
+        table.unlink()
+    if p.verifying:
+        from .verify.result import FORMAT
+        (p.out / "verification.json").write_text(json.dumps(
+            {"format": FORMAT, "task": p.task, "ok": False, "error": f"{type(e).__name__}: {e}", "specs": []},
+            indent=2) + "\n", encoding="utf-8")
+    _say(f"{p.task}: failed in {p.stage}; see {p.out / 'report.md'} (no C table written)")
+
+
 def _calibration(task: Task) -> Path | None:
     p = task.perception.calibration
     return p if p is not None and p.is_file() else None
@@ -98,11 +138,32 @@ def _repair_rounds(args: argparse.Namespace, task: Task, be: Any) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
+    """gen with a report of any failure: gen/<task>/ is cleared before the task is loaded, so no
+    older table outlives a failed run, and on a failure it holds report.md saying why."""
+    progress = _Progress(task=Path(args.task).name)
+    if _task_yaml(args).is_file():
+        out = Path(args.out) if args.out else Path("gen") / _task_yaml(args).parent.resolve().name
+        progress.task = _task_yaml(args).parent.resolve().name
+        _prepare_out(out)
+        progress.out = out
+    try:
+        return _gen(args, progress)
+    except VerifsaError as e:
+        if progress.out is not None:
+            _write_failure(progress, e)
+        raise
+
+
+def _gen(args: argparse.Namespace, progress: _Progress) -> int:
     task = load_task(args.task)
+    progress.task = task.name
     out = _out_dir(args, task)
-    _prepare_out(out)
+    if progress.out != out:
+        _prepare_out(out)
+        progress.out = out
     be = _backend(args, task)
-    syn = _synth(args, task, be)
+    syn = _synth(args, task, be, progress)
+    progress.stage = "writing the controller and its diagram"
     md = _write_controller(syn, out)
     from .verify import Verification, verify_task
     from .verify.implicit import precondition_specs
@@ -112,10 +173,12 @@ def cmd_gen(args: argparse.Namespace) -> int:
         pres = precondition_specs(task, s.infos)
         _say(f"{task.name}: verifying {len(task.specs)} specs and {len([p for p in pres if not p.skipped])} "
              "pre:<action> specs with Spin (under A1 and without)")
+        progress.stage, progress.verifying = "verification (model.yaml, LTL specs, Spin, the guarantee)", True
         return verify_task(task, s.controller, calibration=cal_path, preconditions=pres)
 
     def revised(s: Any) -> None:
         _announce(task, s)
+        progress.syn, progress.stage = s, "writing the controller and its diagram"
         _write_controller(s, out)
 
     v = verify(syn)
@@ -123,11 +186,19 @@ def cmd_gen(args: argparse.Namespace) -> int:
     if not v.ok and k > 0:
         from . import repair
         from .render import synthesis_markdown
+        progress.stage = "counterexample-guided repair"
         rounds = repair.run(syn, v, be, k, verify, _say, on_synthesis=revised)
         syn, v = rounds[-1].syn, rounds[-1].verification
         md = synthesis_markdown(syn) + "\n" + repair.markdown(rounds, k)
     (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
-    (out / "report.md").write_text(md + "\n" + v.markdown(), encoding="utf-8")
+    failed = [f"spec {s.name!r} does not hold {'under A1' if s.assume_a1 else 'without A1'}"
+              for s in v.counted if not s.holds]
+    from .render import failure_markdown
+    head = "" if v.ok else failure_markdown(task.name, "verification: " + "; ".join(failed),
+                                            "see the verdicts and the counterexample of each failed spec below",
+                                            unverified=args.allow_unverified)
+    (out / "report.md").write_text(head + md + "\n" + v.markdown(), encoding="utf-8")
+    progress.stage, progress.verifying, progress.verdict = "writing the C table", False, v.markdown()
     print(v.text())
     if v.findings:
         _say(f"{task.name}: warning: {', '.join(s.name for s in v.findings)} fail under A1: the controller may act "

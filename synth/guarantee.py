@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import VerifsaError
+from .errors import VerifsaError, clip, read_file
 from .stats import Counts, clopper_pearson_lower
 
 __all__ = ["clopper_pearson_lower", "theorem1", "theorem2", "load_calibration", "compute", "CalibrationError"]
@@ -80,7 +80,7 @@ _INTS = ("n_pred_true", "n_correct_true", "n_pred_false", "n_correct_false", "n_
 def _fail(path: Path, text: str, key: str, why: str) -> CalibrationError:
     for i, line in enumerate(text.splitlines(), 1):
         if f'"{key}"' in line:
-            return CalibrationError(f"{path}:{i}: {why}\n    {i} | {line.strip()}")
+            return CalibrationError(f"{path}:{i}: {why}\n    {i} | {clip(line.strip())}")
     return CalibrationError(f"{path}: {why}")
 
 
@@ -107,14 +107,9 @@ def _counts(path: Path, text: str, d: Any, where: str) -> Counts:
 
 
 def load_calibration(path: Path) -> Calibration:
+    raw, text = read_file(path, CalibrationError)
     try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
         d = json.loads(text)
-    except OSError as e:
-        raise CalibrationError(f"cannot read {path}: {e.strerror}") from None
-    except UnicodeDecodeError as e:
-        raise CalibrationError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except json.JSONDecodeError as e:
         raise CalibrationError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:

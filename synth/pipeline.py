@@ -181,9 +181,10 @@ def _construct(syn: Synthesis) -> None:
             syn.warnings.append(f"action {a.name!r} of the task is used by no edge of the controller")
 
 
-def synthesize_full(task: Task, backend: Backend | None = None) -> Synthesis:
+def synthesize_full(task: Task, backend: Backend | None = None, into: Synthesis | None = None) -> Synthesis:
+    """into: the Synthesis to fill, so that a caller keeps what was done when a stage fails."""
     be = backend if backend is not None else make_backend(task)
-    syn = Synthesis(task, be.name)
+    syn = into if into is not None else Synthesis(task, be.name)
     _ask_steps(syn, be, steps_prompt(task), Tag("steps"))
     _define_phrases(syn, be, Tag("pddl"))
     _construct(syn)

@@ -1,8 +1,8 @@
 """Task packages: `<dir>/task.yaml` and the files it names (DESIGN.md section 3).
 
 A Task validates itself when loaded: names are identifiers, unique, at most 32 props, action
-ids unique and positive (0 is the reserved `noop`), every named file exists. Errors name the
-file and line and quote it.
+ids unique and positive (0 is the reserved `noop`), every named file exists, and every key at
+every level is one synth/keys.py allows. Errors name the file and line and quote it.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from typing import Any, Literal
 
 from .errors import TaskError
 from .logic import NAME_RE
-from .yamlio import LineDict, LineList, SourceFile, line_of
+from . import keys
+from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 
 NOOP = "noop"
 MAX_PROPS = 32
@@ -43,6 +44,7 @@ class Spec:
     ltl: str
     assume_a1: bool = True       # False: the spec is meant to hold even without Assumption 1
     note: str = ""
+    line: int | None = None      # the line of its `ltl:` in task.yaml, for errors
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,7 @@ class Task:
     extra: dict[str, Any] = field(default_factory=dict)  # sections other parts own (sim, run)
     grammar: GrammarConfig = GrammarConfig()
     preconditions: Preconditions = "report"   # enforce: a failing pre:<action> spec fails gen
+    assumption_lines: tuple[int | None, ...] = ()        # the line of each assumption, for errors
 
     @property
     def prop_names(self) -> list[str]:
@@ -173,6 +176,7 @@ def load_task(path: str | Path) -> Task:
     d = src.data
     if not isinstance(d, LineDict):
         raise src.fail(1, "task.yaml must be a mapping")
+    check_keys(src, d, keys.TASK)
 
     name = _name(src, d, "name", "task") if "name" in d else root.resolve().name
     description = _str(src, d, "description")
@@ -241,9 +245,11 @@ def load_task(path: str | Path) -> Task:
         a1 = item.get("assume_a1", True)
         if not isinstance(a1, bool):
             raise src.fail(line_of(item, "assume_a1"), f"assume_a1 must be true or false, got {a1!r}")
-        specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False)))
+        specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False),
+                          line_of(item, "ltl")))
 
-    assumptions = tuple(str(a) for a in _list(src, d, "assumptions", required=False))
+    alist = _list(src, d, "assumptions", required=False)
+    assumptions = tuple(str(a) for a in alist)
 
     pc = d.get("perception", {})
     if not isinstance(pc, dict):
@@ -263,11 +269,12 @@ def load_task(path: str | Path) -> Task:
 
     grammar, preconditions = _grammar(src, d)
 
-    known = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
-             "assumptions", "perception", "n_max", "grammar", "preconditions"}
-    extra = {k: v for k, v in d.items() if k not in known}
+    read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
+            "assumptions", "perception", "n_max", "grammar", "preconditions"}
+    extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
-                tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions)
+                tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions,
+                tuple(line_of(alist, i) for i in range(len(alist))))
 
 
 def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions]:
@@ -275,9 +282,6 @@ def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions
     gr = d.get("grammar", {})
     if gr is None or not isinstance(gr, dict):
         raise src.fail(line_of(d, "grammar"), f"'grammar' must be a mapping, got {gr!r}")
-    unknown = sorted(str(k) for k in gr if k != "guard_preconditions")
-    if unknown:
-        raise src.fail(line_of(gr, unknown[0]), f"unknown key {unknown[0]!r} in 'grammar' (known: guard_preconditions)")
     guard = gr.get("guard_preconditions", True)
     if not isinstance(guard, bool):
         raise src.fail(line_of(gr, "guard_preconditions"), f"guard_preconditions must be true or false, got {guard!r}")

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from .errors import VerifsaError
+from .errors import VerifsaError, clip, read_text
+from .keys import ANY, Schema
 
 
 class LineDict(dict[str, Any]):
@@ -75,12 +77,7 @@ class SourceFile:
     def __init__(self, path: Path, error: type[VerifsaError]) -> None:
         self.path = path
         self.error = error
-        try:
-            self.text = path.read_text(encoding="utf-8")
-        except OSError as e:
-            raise error(f"cannot read {path}: {e.strerror}") from None
-        except UnicodeDecodeError as e:
-            raise error(f"{path}: not UTF-8 text (byte {e.start})") from None
+        self.text = read_text(path, error)
         try:
             self.data: Any = yaml.load(self.text, Loader=_Loader)  # noqa: S506 (safe loader)
         except yaml.YAMLError as e:
@@ -94,7 +91,7 @@ class SourceFile:
         if line is None:
             return self.error(f"{self.path}: {why}")
         lines = self.text.splitlines()
-        quoted = lines[line - 1].strip() if 0 < line <= len(lines) else ""
+        quoted = clip(lines[line - 1].strip()) if 0 < line <= len(lines) else ""
         return self.error(f"{self.path}:{line}: {why}\n    {line} | {quoted}")
 
 
@@ -105,3 +102,28 @@ def line_of(container: Any, key: Any) -> int | None:
     if isinstance(container, LineList) and isinstance(key, int) and 0 <= key < len(container.lines):
         return container.lines[key]
     return getattr(container, "line", None)
+
+
+def check_keys(src: SourceFile, data: Any, schema: Schema, where: str = "") -> None:
+    """Every key of every mapping in data is one the schema (synth/keys.py) allows; an unknown
+    key is an error with its file:line and the closest known key. Values of the wrong shape
+    are left to their readers, which say what they expected."""
+    if isinstance(schema, (list, tuple)):
+        if isinstance(data, list):
+            for i, item in enumerate(data):
+                check_keys(src, item, schema[0], f"{where}[{i + 1}]")
+        elif isinstance(schema, tuple):
+            check_keys(src, data, schema[0], where)
+        return
+    if schema is None or not isinstance(data, LineDict):
+        return
+    known = sorted(k for k in schema if k != ANY)
+    for key, value in data.items():
+        if ANY in schema:
+            check_keys(src, value, schema[ANY], f"{where}.{key}" if where else str(key))
+            continue
+        if key not in schema:
+            close = difflib.get_close_matches(str(key), known, n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else f" (known: {', '.join(known)})"
+            raise src.fail(data.lines.get(key, data.line), f"unknown key {key!r}{' in ' + where if where else ' at the top level'}{hint}")
+        check_keys(src, value, schema[key], f"{where}.{key}" if where else str(key))

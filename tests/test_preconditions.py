@@ -112,7 +112,7 @@ def test_report_mode_prints_the_finding_and_keeps_the_exit_status(tmp_path: Path
 
 @pytest.mark.parametrize("extra, why", [
     ("grammar: {guard_preconditions: maybe}\n", "guard_preconditions must be true or false, got 'maybe'"),
-    ("grammar: {guard_preconditons: false}\n", "unknown key 'guard_preconditons' in 'grammar'"),
+    ("grammar: {guard_preconditons: false}\n", "unknown key 'guard_preconditons' in grammar; did you mean 'guard_preconditions'?"),
     ("grammar: [false]\n", "'grammar' must be a mapping"),
     ("preconditions: strict\n", "preconditions must be report or enforce, got 'strict'"),
 ])
