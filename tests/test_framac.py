@@ -36,7 +36,7 @@ def test_an_unchecked_bad_index_raises_an_alarm(tmp_path: Path) -> None:
     assert first in table
     (d / "vf_table.c").write_text(table.replace(first, '    {1, 1, 9, 1, "!at_pedestrian_crossing", "VP"},'))
     core = (ROOT / "runtime" / "vf_core.c").read_text()
-    check = "e->cube0 < 0 || e->cube0 + e->ncubes > t->ncubes"
+    check = "e->cube0 < 0 || e->cube0 > t->ncubes - e->ncubes"
     assert check in core
     weak = tmp_path / "vf_core.c"
     weak.write_text(core.replace(check, "e->cube0 < 0"))
