@@ -42,9 +42,11 @@ def _setns(fd: int) -> None:
 
 
 class Netns:
-    def __init__(self, tag: str = "run") -> None:
+    def __init__(self, tag: str = "run", loopback_route: bool = True) -> None:
+        """loopback_route=False: no multicast route on lo (deploy/netnet.py routes it on a veth)."""
         self.name = f"vf-{tag}-{os.getpid()}-{next(_counter)}"
         self.procs: list[subprocess.Popen[Any]] = []
+        self.loopback_route = loopback_route
 
     def __enter__(self) -> "Netns":
         if os.geteuid() != 0:
@@ -52,7 +54,8 @@ class Netns:
         _ip("netns", "add", self.name)
         try:
             _ip("-n", self.name, "link", "set", "lo", "up")
-            _ip("-n", self.name, "route", "add", "224.0.0.0/4", "dev", "lo")
+            if self.loopback_route:
+                _ip("-n", self.name, "route", "add", "224.0.0.0/4", "dev", "lo")
         except Exception:
             _ip("netns", "delete", self.name)
             raise

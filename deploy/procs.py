@@ -24,6 +24,7 @@ class Part:
     name: str
     cmd: list[str]
     env: dict[str, str] = field(default_factory=dict)
+    ns: Netns | None = None          # run in this namespace instead of the Supervisor's (make hil-net)
     proc: subprocess.Popen[Any] | None = None
     log: Path | None = None
     _fh: IO[bytes] | None = None
@@ -47,8 +48,9 @@ class Supervisor:
         part._fh = part.log.open("wb")
         env = {**os.environ, **part.env}
         cmd: Sequence[str] = part.cmd
-        if self.ns is not None:
-            cmd = ["ip", "netns", "exec", self.ns.name, *cmd]  # ip execs cmd: the PID is cmd's
+        ns = part.ns if part.ns is not None else self.ns
+        if ns is not None:
+            cmd = ["ip", "netns", "exec", ns.name, *cmd]  # ip execs cmd: the PID is cmd's
         part.proc = subprocess.Popen(cmd, stdout=part._fh, stderr=subprocess.STDOUT, env=env,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
         self.parts.append(part)
