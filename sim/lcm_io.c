@@ -22,7 +22,12 @@ struct vfLcm_ {
   int64_t                  published;  // messages published
   int64_t                  errors;     // publish failures
   int64_t                  status_seq; // (unused by arm_status_t; kept for logs)
+  vfFwCmd                  last_cmd;   // the last command handed to the firmware
+  int                      have_cmd;   // last_cmd is valid
+  int64_t                  repeats;    // copies of last_cmd answered without running them
 };
+
+static void onStatus(const vfFwStatus* st, void* arg);
 
 // VF_ARM_CMD handler: decode into the transport-neutral command.
 static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_cmd_t* msg,
@@ -36,6 +41,21 @@ static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_
   cmd.action = msg->action;
   snprintf(cmd.name, sizeof(cmd.name), "%s", msg->name ? msg->name : "");
   cmd.timeout_ms = msg->timeout_ms;
+  // A copy of the last command (the network duplicated the datagram, or a sender repeated it):
+  // answered with the latest status for its seq, never run twice and never refused (a refusal
+  // under that seq would read as the command itself failing). As the CAN endpoint does.
+  if (l->have_cmd && cmd.seq == l->last_cmd.seq && cmd.action == l->last_cmd.action &&
+      cmd.timeout_ms == l->last_cmd.timeout_ms && !strcmp(cmd.name, l->last_cmd.name)) {
+    l->repeats++;
+    fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd.seq,
+            (long long)l->repeats);
+    if (l->fw->last.seq == cmd.seq) {
+      onStatus(&l->fw->last, l);
+    }
+    return;
+  }
+  l->last_cmd = cmd;
+  l->have_cmd = 1;
   vf_fwCommand(l->fw, &cmd);
 }
 

@@ -183,3 +183,29 @@ def test_cross_road_over_lcm_and_duration(sim: Path) -> None:
         assert any(x.value[0] == 1 for x in bus.truth)
         greens = {x.value[1] for x in bus.truth}
         assert greens == {0, 1}
+
+
+def test_a_copy_of_a_command_is_answered_never_refused_nor_run_twice(sim: Path) -> None:
+    # A network may deliver a datagram twice (make hil-net, duplicate): the copy used to be
+    # refused as FAILED E_BAD_SEQ *under the running command's seq*, which the executor must
+    # read as that command failing (FAULT). A copy is answered with the latest status instead.
+    S = arm_status_t
+    with Netns("simd") as ns:
+        bus = Bus(ns)
+        bus.log = []
+        proc = ns.popen([str(sim), "--scene", "cross_road", "--seed", "1", "--realtime", "4", "--fps", "5",
+                         "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_ready(bus)
+        s1 = bus.send("approach_pedestrian_crossing", 1)
+        assert bus.wait_status(s1, {S.BUSY, S.FAILED}).state == S.BUSY
+        bus.send("approach_pedestrian_crossing", 1, seq=s1)            # a copy while it runs
+        assert bus.wait_status(s1, {S.DONE, S.FAILED}, timeout=30).state == S.DONE
+        bus.send("approach_pedestrian_crossing", 1, seq=s1)            # a late copy
+        assert bus.wait_status(s1, {S.DONE, S.FAILED}).state == S.DONE  # told again: DONE
+        assert not [s for s in bus.log if s.seq == s1 and s.state == S.FAILED]
+        assert bus.wait_status(bus.send("cross_road", 2, seq=s1), {S.FAILED}).error == S.E_BAD_SEQ  # not a copy
+        assert ns.stop(proc) == 0
+        out, err = proc.communicate()
+        summary = json.loads(out.strip().splitlines()[-1])
+        assert summary["accepted"] == 1 and summary["refused"] == 1 and summary["done"] == 1, summary
+        assert "repeated" in err
