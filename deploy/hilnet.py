@@ -62,6 +62,13 @@ def oldest_acted_on_ms(rec: Recording) -> float:
     return worst
 
 
+class EpisodeLive(Live):
+    """Live that also ends the episode when the executor is in FAULT (it acts no more)."""
+
+    def ended(self, clauses: list[Any]) -> bool:
+        return super().ended(clauses) or (self.status is not None and self.status.mode == 4)
+
+
 class PartitionWatch(threading.Thread):
     """After the first action (or --partition-at s), pull the faulted hosts' cables for
     f.partition_s; watch the executor's status meanwhile (modes seen, stale counter)."""
@@ -119,7 +126,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
         for p in parts:
             p.ns = net.hosts[PLACE[p.name]]
         sup = Supervisor(run_dir, None)
-        live = Live(c)
+        live = EpisodeLive(c)
         with net.hosts["exec"].entered():   # the launcher listens where the logger records
             lc = lcm.LCM(URL)
             subs = launch.subscribe(lc, live, quiet=True)
@@ -147,13 +154,16 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
     rec = read_log(run_dir / "run.lcmlog", frames=False)
     o = outcome(task, c, rec, res.reason, elapsed)
     st = rec.status[-1] if rec.status else None
+    faulted = st is not None and st.mode == 4
+    stopped = "executor FAULT" if res.ok and faulted else res.reason.splitlines()[0]
     row: dict[str, Any] = {
-        "fault": f.name, "netem": f.netem, "stopped": res.reason.splitlines()[0], "finished": res.ok,
+        "fault": f.name, "netem": f.netem, "stopped": stopped, "finished": res.ok and not faulted,
         "elapsed_s": round(elapsed, 1), "decisions": o["decisions"], "uncertain_halts": o["uncertain_halts"],
         "stale_entries": o.get("stale_events"), "rejected": o.get("rejected"),
-        "rej_seq": st.rej_seq if st is not None else None, "actions": sum(o["actions"].values()),
+        "rej_seq": st.rej_seq if st is not None else None, "rej_old": st.rej_old if st is not None else None,
+        "actions": sum(o["actions"].values()),
         "unsafe_events": o.get("unsafe_events"), "oldest_acted_on_ms": round(oldest_acted_on_ms(rec), 1),
-        "fault_mode": st.fault.decode("utf-8", "replace").rstrip("\0") if st is not None and st.mode == 4 else "",
+        "fault_reason": bytes(st.fault).decode("utf-8", "replace").rstrip("\0") if st is not None and faulted else "",
         "network": net_counts, "namespaces": names}
     if watch is not None:
         row["partition"] = {"cut": watch.cut_at is not None, "completed": watch.done.is_set(),
@@ -187,7 +197,7 @@ def evidence(f: Fault, row: dict[str, Any]) -> tuple[str, bool]:
 
 
 COLS = [("fault", "fault"), ("netem", "netem"), ("decisions", "decisions"), ("uncertain_halts", "UNC halts"),
-        ("stale_entries", "stale"), ("rejected", "rejected"), ("rej_seq", "of them seq"),
+        ("stale_entries", "stale"), ("rejected", "rejected"), ("rej_seq", "of them seq"), ("rej_old", "of them old"),
         ("oldest_acted_on_ms", "oldest acted on [ms]"), ("unsafe_events", "unsafe"), ("finished", "finished"),
         ("evidence", "fault seen")]
 
@@ -247,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"episode {name} ({FAULTS[name].netem}) on perc and exec ...")
         r = episode(task, c, FAULTS[name], args, out)
         _say(f"  {r['stopped']} after {r['elapsed_s']} s: {r['decisions']} decisions, unsafe {r['unsafe_events']}, "
-             f"{r['evidence']}")
+             f"{r['evidence']}" + (f"; FAULT: {r['fault_reason']}" if r["fault_reason"] else ""))
         rows.append(r)
     print(table(rows))
     (out / "hilnet.json").write_text(json.dumps(rows, indent=2, default=str) + "\n")

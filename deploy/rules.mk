@@ -9,3 +9,9 @@ run: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## run TASK in the s
 replay: $(LCMSTAMP) build/$(TASKNAME)/vf-exec ## replay LOG=logs/<run>/run.lcmlog into a fresh executor, compare decisions
 	@test -n "$(LOG)" || { echo "make replay needs LOG=logs/<run>/run.lcmlog" >&2; exit 2; }
 	$(PY) -m deploy.replay $(LOG) --task $(TASK)
+
+FAULTS   ?=
+
+hil-net: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## TASK on three hosts (network namespaces on a bridge), one episode per fault: loss, delay, duplicate, reorder, partition (FAULTS=a,b DURATION=s)
+	$(PY) -m deploy.hilnet --task $(TASK) $(if $(FAULTS),--faults $(FAULTS)) $(if $(DURATION),--duration $(DURATION))
+.PHONY: hil-net
