@@ -39,7 +39,9 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     sim_cfg = task.extra.get("sim", {}) or {}
     scene = str(sim_cfg.get("scene", task.name))
     py = str(ROOT / ".venv" / "bin" / "python")
-    env = {"PYTHONPATH": str(ROOT)}  # the vf messages come from .venv's verifsa-lcmtypes.pth
+    # this checkout's messages, first: the shared .venv's verifsa-lcmtypes.pth may point to another
+    # checkout (git worktrees), whose props_t the executor built here would reject as undecodable
+    env = {"PYTHONPATH": f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}"}
     logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
     sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]

@@ -19,10 +19,28 @@ import pytest
 from netns import require_root
 
 ROOT = Path(__file__).resolve().parents[1]
-pytestmark = pytest.mark.slow
 STALE_MS = 1000   # vf-exec's default --stale-ms
 
 
+def test_perception_uses_this_checkouts_messages(tmp_path: Path) -> None:
+    # the .venv is shared between checkouts: its verifsa-lcmtypes.pth may name another one's
+    # gen/lcmtypes, whose props_t (a changed lcmtypes/) this checkout's executor rejects, all of it
+    import argparse
+    import os
+
+    from deploy import stack
+    from synth.task import load_task
+
+    task = load_task(ROOT / "tasks/cross_road")
+    args = argparse.Namespace(seed=1, red=None, yellow=None, add_rate=None, variation="on", realtime=1.0, backend="")
+    part = next(p for p in stack.parts(task, ROOT / "gen/cross_road", tmp_path, "udpm://", args) if p.name == "perception")
+    r = subprocess.run([part.cmd[0], "-c", "import vf; print(vf.__file__)"],
+                       env={**os.environ, **part.env}, capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert Path(r.stdout.strip()).resolve().is_relative_to(ROOT / "gen" / "lcmtypes" / "python"), r.stdout
+
+
+@pytest.mark.slow
 def test_faults_on_the_network_never_make_the_run_unsafe(tmp_path: Path) -> None:
     require_root()
     r = subprocess.run(["make", "-s", "gen", "TASK=tasks/cross_road", "build/cross_road/vf-exec", "build/sim/vf-sim"],
