@@ -16,8 +16,8 @@ fault may stop the task from finishing, never make it unsafe.
 from __future__ import annotations
 
 import argparse
-import bisect
 import json
+import os
 import signal
 import sys
 import threading
@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--faults", default=",".join(FAULTS), help=f"comma-separated, from: {', '.join(FAULTS)}")
     p.add_argument("--duration", type=float, default=120.0, help="most seconds per episode")
     p.add_argument("--end", default="", help="end condition instead of task.yaml's run.end")
-    p.add_argument("--seed", type=int, default=1, help="simulator scene seed (also the faults' random draws)")
+    p.add_argument("--seed", type=int, default=1, help="simulator scene seed; also the delayer's draws (iptables statistic cannot be seeded)")
     p.add_argument("--red", type=int, help="red blocks at the start (default: task.yaml)")
     p.add_argument("--yellow", type=int, help="yellow blocks at the start (default: task.yaml)")
     p.add_argument("--add-rate", type=float, default=0.0, help="blocks added per minute (default 0)")
@@ -240,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hil-net: error: unknown fault {','.join(bad)[:200]!r} (known: {', '.join(FAULTS)})", file=sys.stderr)
         return 2
     args.variation, args.backend = "on", ""
+    if os.geteuid() != 0:
+        print("hil-net: error: needs root (ip netns add, iptables in the switch namespace)", file=sys.stderr)
+        return 2
     try:
         task = load_task(args.task)
         c = Controller.load(ROOT / "gen" / task.root.resolve().name / "controller.json")
