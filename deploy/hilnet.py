@@ -186,7 +186,7 @@ def evidence(f: Fault, row: dict[str, Any]) -> tuple[str, bool]:
         return f"{n['duplicated']} packets copied", n["duplicated"] > 0
     if f.kind == "delay":
         return (f"{n['queued']} delayed (max {n.get('max_delay_ms', 0)} ms), {n.get('overtaken', 0)} overtaken",
-                n["queued"] > 0 and (f.delay is None or f.delay.hold_share == 0 or n.get("overtaken", 0) > 0))
+                n["queued"] > 0 and not n.get("delayer_errors") and (f.delay is None or f.delay.hold_share == 0 or n.get("overtaken", 0) > 0))
     p = row.get("partition", {})
     lost = sum(n["tx_dropped"].values())
     seen = bool(p.get("completed")) and 3 in p.get("modes_seen", []) and \

@@ -139,6 +139,12 @@ class Delayer:
         return ids
 
     def _loop(self) -> None:
+        try:
+            self._serve()
+        except OSError as e:  # recorded: the runner reports it; the kernel drops what was held
+            self.errors.append(f"nfqueue {self.queue}: {e}"[:200])
+
+    def _serve(self) -> None:
         assert self._sock is not None
         due: list[tuple[float, int]] = []
         while not self._stop.is_set():
