@@ -47,8 +47,10 @@ static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_
   if (l->have_cmd && cmd.seq == l->last_cmd.seq && cmd.action == l->last_cmd.action &&
       cmd.timeout_ms == l->last_cmd.timeout_ms && !strcmp(cmd.name, l->last_cmd.name)) {
     l->repeats++;
-    fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd.seq,
-            (long long)l->repeats);
+    if (l->repeats <= 10 || l->repeats % 1000 == 0) {  // a flood of copies does not flood the log
+      fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd.seq,
+              (long long)l->repeats);
+    }
     if (l->fw->last.seq == cmd.seq) {
       onStatus(&l->fw->last, l);
     }
