@@ -210,10 +210,12 @@ int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOu
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
     clear_out(e, out);
     if (running(e) && now.mono_us > e->deadline_mono_us) {
-        char why[256];  // truncated to VFE_FAULT_MAX by fault()
-        snprintf(why, sizeof why, "%s (cmd %lld) not DONE within its timeout%s",
-                 e->table->actions[e->cmd_action].name, (long long)e->cmd_seq,
-                 e->cmd_rejected ? " (its report had a bad time)" : "");
+        // truncated to VFE_FAULT_MAX by fault(): the cause first, the action's name (up to 31
+        // bytes) last, so that a long name cannot cut off why
+        char why[256];
+        snprintf(why, sizeof why, "not DONE %s: cmd %lld %s",
+                 e->cmd_rejected ? "in time, its report had a bad time" : "within its timeout",
+                 (long long)e->cmd_seq, e->table->actions[e->cmd_action].name);
         fault(e, now, out, why);
         return;
     }

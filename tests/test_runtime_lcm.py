@@ -338,6 +338,25 @@ def test_done_with_a_bad_time_or_no_seq_is_rejected_and_a_later_valid_done_works
     assert "allocations after start-up: 0 (main thread 0)" in err, err
 
 
+def test_timeout_after_a_rejected_done_says_so_in_the_status(red_exe: Path) -> None:
+    """A DONE stamped before its command leaves it running; the timeout's FAULT reason in
+    exec_status_t (63 bytes) says the report had a bad time, whatever the action's name (the
+    fuzzer found it cut off after "target_one_block (cmd 1) not DONE within its timeout")."""
+    require_root()
+    _, c = task_case("red_blocks")
+    with executor(red_exe, "--action-timeout-ms", "300", answer=lambda cmd: [(arm_status_t.DONE, 1, None)]) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        cmd = take(peer.cmds)
+        st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+        fault = bytes(st.fault).split(b"\0")[0]
+        assert st.rej_arm == 1 and b"not DONE" in fault and b"its report had a bad time" in fault, fault
+        assert f"cmd {cmd.seq} ".encode() in fault, fault
+    rc, err = run.rc, run.err
+    assert rc == 0, err
+
+
 def test_props_of_another_calibration_are_refused(tmp_path: Path) -> None:
     """Issue 11 item 3: the table (written from tasks/red_blocks/calibration.json) expects its
     calibration digest; props evaluated with other thresholds or another calibration file carry
