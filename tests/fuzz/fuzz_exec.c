@@ -10,10 +10,17 @@
 //   - no decision and no command while an action runs or in FAULT; FAULT is never left;
 //   - nothing is acted on from a rejected message: no decision, no command, state, decision and
 //     command counters unchanged, exactly one rejection counted; a decided message has valid
-//     values and scores, the table's schema and nprops, a newer seq (or a counted restart) and a
-//     capture time after the last DONE;
-//   - a non-noop TAKE commands exactly that action (id, timeout, next seq); a tick past the
-//     deadline FAULTs; DONE only finishes the running command;
+//     values and scores, the table's schema and nprops, the calibration digest expected (the
+//     table's, or --calib-digest's), a newer seq (or a counted restart) and a capture time after
+//     max(last DONE's utime, its command's send time);
+//   - props of the right schema but another calibration digest are rejected as rej_calib, and
+//     change nothing else (not even the seq or the mode);
+//   - an arm report is rejected (rej_arm, nothing else changes) exactly when the rules say, for
+//     their reason: malformed or seq of no command sent; DONE/FAILED with seq 0; utime <= 0, more
+//     than max_skew ahead, or before the send time of the last command it reports on;
+//   - a non-noop TAKE commands exactly that action (id, timeout, next seq, sent now); a tick past
+//     the deadline FAULTs, its reason saying "bad time" iff a DONE/FAILED of that command was
+//     rejected; DONE only finishes the running command;
 //   - the state index is always in range, the mode one of the five.
 //
 // Input: one config byte, then events until the input ends (tests/fuzz/README.md has the format;
@@ -38,13 +45,17 @@
 
 // ===== The executor API, in one place: adapt this section when vf_exec.h changes =============
 
-static const vfeConfig CONFIGS[4] = {
-    // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified
-    {500000, 0, 0, -1.0, 0},            // vf-exec's defaults: 500 ms stale, no skew check
-    {100000, 200000, 0, -1.0, 0},       // short stale, 200 ms skew limit
-    {1000000, 0, 50, 0.5, 0},           // 50 ms action timeout override
-    {2000000, 1000, 0, -1.0, 0},        // long stale, 1 ms skew limit
+#define OTHER_CALIB 0x0123456789abcdefULL  // --calib-digest of the what-if configuration
+
+static const vfeConfig CONFIGS[5] = {
+    // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified, calib_override, calib_digest
+    {500000, 0, 0, -1.0, 0, 0, 0},                // vf-exec's defaults: 500 ms stale, no skew check
+    {100000, 200000, 0, -1.0, 0, 0, 0},           // short stale, 200 ms skew limit
+    {1000000, 0, 50, 0.5, 0, 0, 0},               // 50 ms action timeout override
+    {2000000, 1000, 0, -1.0, 0, 0, 0},            // long stale, 1 ms skew limit
+    {500000, 1000000, 0, -1.0, 0, 1, OTHER_CALIB},  // --calib-digest: another calibration's props
 };
+#define NCONFIGS ((int)(sizeof CONFIGS / sizeof CONFIGS[0]))
 
 static vfeExec E;                       // the executor under test
 static vfeTime NOW;                     // the clock of the current event
@@ -54,6 +65,17 @@ static void ex_init(int config) {
     int rc = vfe_init(&E, &vf_table, &CONFIGS[config], NOW, err, sizeof err);
     if (rc != 0) fprintf(stderr, "fuzz_exec: vfe_init: %s\n", err);
     FZ_CHECK(rc == 0);
+    // p_min: --p-min, else the table's calibration, but 0 for props of another calibration
+    const vfeConfig* c = &CONFIGS[config];
+    int other = c->calib_override && c->calib_digest != vf_table.calib_digest;
+    double want = c->p_min >= 0.0 ? c->p_min
+                  : vf_table.has_calibration && !other ? fmin(vf_table.p_t, vf_table.p_f) : 0.0;
+    FZ_CHECK(E.cfg.p_min == want);
+}
+
+// The calibration digest props must carry: --calib-digest's, else the table's.
+static uint64_t ex_calib(int config) {
+    return CONFIGS[config].calib_override ? CONFIGS[config].calib_digest : vf_table.calib_digest;
 }
 
 static int ex_props(const vfeProps* p, vfeOut* out) { return vfe_onProps(&E, p, NOW, out); }
@@ -67,7 +89,10 @@ typedef struct exView_ {
     int32_t state;
     int8_t mode;
     int faulted;                        // a fault reason is set
-    int64_t received, rejected, ignored, decisions, actions, restarts, arm_received, rej_arm;
+    const char* fault;                  // the reason (exec_status_t.fault)
+    uint64_t calib;                     // the calibration digest expected (exec_status_t.calib_digest)
+    int64_t received, rejected, ignored, decisions, actions, restarts, arm_received, rej_arm, rej_calib;
+    int64_t cmd_seq;
 } exView;
 
 static exView ex_view(void) {
@@ -75,6 +100,7 @@ static exView ex_view(void) {
     v.state = E.state;
     v.mode = E.mode;
     v.faulted = E.fault[0] != 0;
+    v.fault = E.fault;
     v.received = E.n.received;
     v.rejected = vfe_rejected(&E) - E.n.rej_arm;  // props rejected, whatever the reason
     v.ignored = E.n.ignored;
@@ -83,15 +109,19 @@ static exView ex_view(void) {
     v.restarts = E.n.restarts;
     v.arm_received = E.n.arm_received;
     v.rej_arm = E.n.rej_arm;
+    v.rej_calib = E.n.rej_calib;
+    v.calib = E.calib;
+    v.cmd_seq = E.cmd_seq;
     return v;
 }
 
 // The content rules a props message must meet before anything is decided on it (vf_exec.h):
-// the table's schema and nprops, values F/T/U, scores in [0, 1], seq and utime positive, not
-// captured further in the future than max_skew_us.
-static int ex_propsValid(const vfeProps* p) {
+// the table's schema and nprops, the calibration digest expected, values F/T/U, scores in
+// [0, 1], seq and utime positive, not captured further in the future than max_skew_us.
+static int ex_propsValid(const vfeProps* p, uint64_t calib) {
     const vfTable* t = &vf_table;
     if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return 0;
+    if ((uint64_t)p->calib != calib) return 0;
     for (int i = 0; i < t->nprops; i++) {
         if (p->value[i] < VF_F || p->value[i] > VF_U) return 0;
         if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return 0;
@@ -105,21 +135,45 @@ static int ex_propsValid(const vfeProps* p) {
 // messages must be newer than it (vf_exec.c checks the capture time after the seq).
 static int ex_takesSeq(int rc) { return rc == -VFE_ROLD; }
 
-// The props of a DONE must be captured after it: the bound a DONE report sets (its utime).
-static int64_t ex_doneBound(const vftStatus* st) { return st->utime; }
+// A props message of the table's schema and nprops but another calibration digest is refused
+// as that (VFE_RCALIB, rej_calib), before its content is looked at.
+static int ex_calibRejects(const vfeProps* p, uint64_t calib) {
+    return (uint64_t)p->schema == vf_table.schema && p->nprops == vf_table.nprops && (uint64_t)p->calib != calib;
+}
+
+// The verdict on an arm report (vf_exec.h), in the executor's order: 0 to
+// accept, else the VFE_A* reason. cmd_seq, cmd_utime: the last command sent and its send time.
+static int ex_armVerdict(const vftStatus* st, int err, int64_t cmd_seq, int64_t cmd_utime) {
+    if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > cmd_seq)
+        return VFE_ABAD;
+    if ((st->state == VFT_DONE || st->state == VFT_FAILED) && st->seq == 0) return VFE_ANOSEQ;
+    if (st->utime <= 0) return VFE_ATIME;
+    if (E.cfg.max_skew_us > 0 && st->utime > NOW.real_us + E.cfg.max_skew_us) return VFE_ATIME;
+    if (st->seq > 0 && st->seq == cmd_seq && st->utime < cmd_utime) return VFE_ATIME;
+    return 0;
+}
+
+// The props after a DONE must be captured after the action: after the DONE's utime and after the
+// command's send time.
+static int64_t ex_doneBound(const vftStatus* st, int64_t cmd_utime) {
+    return st->utime > cmd_utime ? st->utime : cmd_utime;
+}
 
 // ===== The harness's own record of what the executor was told ================================
 
 static struct {
     int running;                        // a command was sent and no DONE for it yet
+    int config;                         // CONFIGS index of this input
     int64_t cmd_seq;                    // the last command's seq (0: none)
+    int64_t cmd_utime;                  // its send time (the executor's wall clock)
+    int rejected_done;                  // a DONE/FAILED of the running command was rejected
     int32_t cmd_action;                 // its action index
     int64_t deadline_mono;              // FAULT after this without DONE
     int faulted;                        // FAULT seen (never left)
     int have_seq;
     int64_t last_seq;                   // seq of the last props accepted (decided or ignored)
     int64_t max_utime;                  // newest capture time accepted
-    int64_t done_bound;                 // props must be captured after this (last DONE)
+    int64_t done_bound;                 // props must be captured after this: max(DONE utime, send time)
     int64_t pub_seq;                    // the fuzzed publisher's seq counter
     int delivered;                      // callbacks since the last publish
 } S;
@@ -153,19 +207,24 @@ static void on_props(void* user, const vfeProps* p, int err) {
     if (err < 0) {  // undecodable: counted, nothing else
         ex_propsError(-err);
         exView a = ex_view();
-        FZ_CHECK(a.received == b.received + 1 && a.rejected == b.rejected + 1);
+        FZ_CHECK(a.received == b.received + 1 && a.rejected == b.rejected + 1 && a.rej_calib == b.rej_calib);
         FZ_CHECK(a.state == b.state && a.decisions == b.decisions && a.actions == b.actions && a.mode == b.mode);
         return;
     }
     vfeOut out;
     int rc = ex_props(p, &out);
     exView a = ex_view();
-    FZ_CHECK(a.received == b.received + 1);
+    FZ_CHECK(a.received == b.received + 1 && a.calib == b.calib);
     int seq_taken = rc >= 0 || ex_takesSeq(rc);
+    // another calibration's props: refused as that, and nothing changes but rej_calib
+    int calib_bad = ex_calibRejects(p, ex_calib(S.config));
+    FZ_CHECK((rc == -VFE_RCALIB) == calib_bad);
+    FZ_CHECK(a.rej_calib == b.rej_calib + calib_bad);
+    if (calib_bad) FZ_CHECK(a.mode == b.mode && !seq_taken);
     if (rc < 0) {  // rejected: nothing acted on
         FZ_CHECK(!out.decided && !out.command);
         FZ_CHECK(a.rejected == b.rejected + 1 && a.ignored == b.ignored && a.decisions == b.decisions);
-        FZ_CHECK(a.state == b.state && a.actions == b.actions);
+        FZ_CHECK(a.state == b.state && a.actions == b.actions && a.cmd_seq == b.cmd_seq);
         if (!seq_taken) {
             FZ_CHECK(a.restarts == b.restarts);
             check_always();
@@ -174,7 +233,7 @@ static void on_props(void* user, const vfeProps* p, int err) {
     }
     // accepted, or rejected after its seq was taken: its content was valid, its seq newer or a
     // counted restart
-    FZ_CHECK(ex_propsValid(p));
+    FZ_CHECK(ex_propsValid(p, ex_calib(S.config)));
     if (S.have_seq && p->seq <= S.last_seq) {
         FZ_CHECK(a.restarts == b.restarts + 1 && p->utime > S.max_utime);
     } else {
@@ -197,7 +256,7 @@ static void on_props(void* user, const vfeProps* p, int err) {
     }
     FZ_CHECK(rc == VFE_DECIDED && out.decided);
     FZ_CHECK(!S.running && !S.faulted);  // no decision while an action runs or in FAULT
-    FZ_CHECK(p->utime > S.done_bound);   // captured after the last DONE
+    FZ_CHECK(p->utime > S.done_bound);   // captured after the last DONE and after its command was sent
     FZ_CHECK(a.decisions == b.decisions + 1 && out.props_seq == p->seq && out.dec_seq == a.decisions);
     // the decision is the reference step from the state the executor was in
     int all_u = NOW.real_us - p->utime > E.cfg.stale_us;
@@ -219,7 +278,10 @@ static void on_props(void* user, const vfeProps* p, int err) {
     if (acts) {
         check_command(&out);
         S.running = 1;
+        FZ_CHECK(out.cmd.utime == NOW.real_us);
         S.cmd_seq = out.cmd.seq;
+        S.cmd_utime = out.cmd.utime;
+        S.rejected_done = 0;
         S.cmd_action = out.decision.action;
         S.deadline_mono = NOW.mono_us + (int64_t)out.cmd.timeout_ms * 1000;
     }
@@ -231,26 +293,31 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
     S.delivered++;
     exView b = ex_view();
     vfeOut out;
-    int rc = ex_arm(err < 0 ? NULL : st, err, &out);
+    const vftStatus* r = err < 0 ? NULL : st;
+    int want = ex_armVerdict(r, err, S.cmd_seq, S.cmd_utime);
+    int rc = ex_arm(r, err, &out);
     exView a = ex_view();
     FZ_CHECK(a.arm_received == b.arm_received + 1);
     FZ_CHECK(!out.decided && !out.command);
-    FZ_CHECK(a.state == b.state && a.decisions == b.decisions && a.actions == b.actions);
-    if (rc < 0) {  // rejected: nothing changed but its counter
-        FZ_CHECK(rc == -1 && a.rej_arm == b.rej_arm + 1 && a.mode == b.mode);
+    FZ_CHECK(a.state == b.state && a.decisions == b.decisions && a.actions == b.actions && a.cmd_seq == b.cmd_seq);
+    FZ_CHECK(a.rejected == b.rejected && a.received == b.received && a.ignored == b.ignored);
+    if (want) {  // rejected, for the reason the rules give: nothing changed but its counter
+        FZ_CHECK(rc == -want && a.rej_arm == b.rej_arm + 1 && a.mode == b.mode);
+        if (S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
+            S.rejected_done = 1;
         check_always();
         return;
     }
-    FZ_CHECK(err == 0 && st && a.rej_arm == b.rej_arm);
-    FZ_CHECK(st->seq >= 0 && st->seq <= S.cmd_seq);  // never a report on a command not sent
+    FZ_CHECK(rc >= 0 && err == 0 && st && a.rej_arm == b.rej_arm);
     int for_running = S.running && st->seq == S.cmd_seq;
     if (rc == 1) {  // DONE: only of the running command
         FZ_CHECK(for_running && st->state == VFT_DONE && a.mode != VFE_WAIT_ACTION);
         S.running = 0;
-        S.done_bound = ex_doneBound(st);
+        S.done_bound = ex_doneBound(st, S.cmd_utime);
     } else {
-        FZ_CHECK(rc == 0);
+        FZ_CHECK(rc == 0 && !(for_running && st->state == VFT_DONE));
         if (for_running && st->state == VFT_FAILED) FZ_CHECK(a.mode == VFE_FAULT);
+        if (!(for_running && st->state == VFT_FAILED)) FZ_CHECK(a.mode == b.mode);
     }
     check_always();
 }
@@ -294,6 +361,8 @@ static void ev_props(fzIn* in) {
     S.pub_seq += (int8_t)fz_u8(in);                    // +1 normally; repeats, gaps, restarts
     m.seq = S.pub_seq;
     m.schema = f & 0x02 ? (int64_t)fz_u64(in) : (int64_t)t->schema;
+    m.calib_digest = (int64_t)ex_calib(S.config);      // the calibration the executor runs with
+    if (f & 0x80) m.calib_digest ^= (int64_t)(fz_u64(in) | 1);  // or another one
     m.nprops = f & 0x04 ? (int32_t)(fz_u8(in) % 40) - 4 : t->nprops;
     for (int i = 0; i < VF_MAX_PROPS; i += 4) {
         uint8_t v = i < t->nprops ? fz_u8(in) : 0;
@@ -323,6 +392,7 @@ static void ev_arm(fzIn* in) {
     m.seq = S.cmd_seq + (int)(fz_u8(in) % 5) - 2;     // around the last command
     m.state = (int8_t)(f & 0x04 ? (int8_t)fz_u8(in) : (f & 3));
     m.utime = NOW.real_us + (int64_t)(int16_t)fz_u16(in) * 100;
+    if (f & 0x80) m.utime = (int64_t)fz_u64(in);      // any stamp: <= 0, far ahead, before the command
     m.error = f & 0x08 ? (int32_t)fz_u32(in) : m.state == VFT_FAILED ? 5 : 0;
     if (f & 0x10) fz_bytes(in, m.reason, sizeof m.reason);
     else memcpy(m.reason, "E_MOTION", 8);
@@ -352,7 +422,10 @@ static void ev_tick(fzIn* in, int64_t scale) {
     ex_tick(&out);
     exView a = ex_view();
     FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.decisions == b.decisions);
-    if (late) FZ_CHECK(a.mode == VFE_FAULT);  // no DONE by the deadline: FAULT
+    if (late) {  // no DONE by the deadline: FAULT, saying so when its DONE/FAILED had a bad time
+        FZ_CHECK(a.mode == VFE_FAULT);
+        if (!b.faulted) FZ_CHECK((strstr(a.fault, "bad time") != NULL) == S.rejected_done);
+    }
     check_always();
 }
 
@@ -369,7 +442,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     memset(&S, 0, sizeof S);
     NOW.real_us = T0_REAL_US;
     NOW.mono_us = T0_MONO_US;
-    ex_init(fz_u8(&in) % 4);
+    S.config = fz_u8(&in) % NCONFIGS;
+    ex_init(S.config);
     check_always();
     for (int k = 0; fz_left(&in) && k < 4096; k++) {  // bound: 4096 events per input
         switch (fz_u8(&in) % 8) {

@@ -4,10 +4,14 @@
 // exactly the lengths its counts claim (so AddressSanitizer sees any read beyond them), mutates
 // fields, counts (the arrays follow), names, schema, calibration, and checks:
 //   - vf_checkTable never crashes and accepts the table iff it is well formed by the rules of
-//     vf_core.h, written out independently below (well_formed); a rejection has a message;
+//     vf_core.h, written out independently below (well_formed, calib_ok: a calibration digest
+//     that is not the one of t, f and the sha256, or a sha256 not of 64 lowercase hex
+//     characters, is refused, as VF_ECALIB); a rejection has a message;
 //   - on an accepted table, vf_step from every state on fuzzed valuations equals the reference
 //     step (fuzz_ref.h) and stays in range: state, edge, action, kind.
 // Input: table choice, then mutations until the input ends, then valuations (README.md).
+#define _POSIX_C_SOURCE 200809L  // strnlen
+#include <ctype.h>
 #include <math.h>
 
 #include "fuzz_input.h"
@@ -44,7 +48,32 @@ static uint64_t fnv_names(const char* const* names, int n) {  // FNV-1a 64 over 
     return h;
 }
 
-// The rules of vf_core.h, one by one.
+// The calibration digest (vf_core.h): FNV-1a 64 over t and f, each as the 8 bytes of its
+// IEEE-754 binary64 most significant first, then the sha256 hex characters (at most 64).
+static uint64_t calib_digest(double t, double f, const char* sha) {
+    uint64_t h = 14695981039346656037ULL;
+    const double th[2] = {t, f};
+    for (int k = 0; k < 2; k++) {
+        uint8_t b[8];
+        memcpy(b, &th[k], 8);
+        for (int i = 0; i < 8; i++) h = (h ^ b[7 - i]) * 1099511628211ULL;  // little-endian host (x86-64)
+    }
+    for (int i = 0; sha && i < 64 && sha[i]; i++) h = (h ^ (unsigned char)sha[i]) * 1099511628211ULL;
+    return h;
+}
+
+// The calibration rules: a file name, a sha256 of 64 lowercase hex characters or none, and the
+// digest of t, f and that sha256.
+static int calib_ok(const vfTable* t) {
+    if (!t->calib_file || !t->calib_sha256) return 0;
+    size_t n = strnlen(t->calib_sha256, 65);
+    if (n != 0 && n != 64) return 0;
+    for (size_t i = 0; i < n; i++)
+        if (!strchr("0123456789abcdef", t->calib_sha256[i])) return 0;
+    return calib_digest(t->t, t->f, t->calib_sha256) == t->calib_digest;
+}
+
+// The rules of vf_core.h, one by one, but for the calibration (calib_ok).
 static int well_formed(const vfTable* t) {
     if (t->format != VF_TABLE_FORMAT) return 0;
     if (t->nprops < 1 || t->nprops > VF_MAX_PROPS || t->nstates < 1 || t->nstates > VF_MAX_STATES) return 0;
@@ -81,6 +110,17 @@ static int well_formed(const vfTable* t) {
     if (sum != t->nedges) return 0;
     if (t->has_calibration && !(t->p_t >= 0 && t->p_t <= 1 && t->p_f >= 0 && t->p_f <= 1)) return 0;
     return 1;
+}
+
+static char* SHA;  // a mutated calibration sha256, on the heap at exactly its length (+ NUL)
+
+static void set_sha(const char* s, size_t n) {
+    free(SHA);
+    SHA = malloc(n + 1);
+    FZ_CHECK(SHA != NULL);
+    memcpy(SHA, s, n);
+    SHA[n] = 0;
+    T.calib_sha256 = SHA;
 }
 
 // Resize one array from *len to n elements, keeping the first ones; new ones copy the last kept.
@@ -141,7 +181,7 @@ static void copy_base(const vfTable* b) {
     LEN_PR = b->nprops;
 }
 
-static void mutate(fzIn* in, int* fix_schema) {
+static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
     uint8_t op = fz_u8(in), how = fz_u8(in);
     uint16_t at = fz_u16(in);
     switch (op % 12) {
@@ -211,11 +251,39 @@ static void mutate(fzIn* in, int* fix_schema) {
                 default: *fix_schema = !*fix_schema; break;
             }
             break;
-        default: {  // calibration
+        default: {  // calibration: accuracies, thresholds, digest, file and its sha256
             static const double odd[8] = {0.0, 1.0, 0.5, -0.0, 1.0000001, -1e-300, NAN, INFINITY};
-            T.has_calibration = how & 1;
-            if (how & 2) T.p_t = odd[fz_u8(in) % 8];
-            if (how & 4) T.p_f = odd[fz_u8(in) % 8];
+            switch ((how >> 3) & 7) {
+                case 3: T.t = how & 0x80 ? odd[fz_u8(in) % 8] : T.t + 1e-9 * (1 + fz_u8(in)); break;
+                case 4: T.f = how & 0x80 ? odd[fz_u8(in) % 8] : T.f - 1e-9 * (1 + fz_u8(in)); break;
+                case 5:  // another digest: refused (unless a later mutation makes it anew)
+                    T.calib_digest ^= how & 0x80 ? fz_u64(in) | 1 : 1ULL << (fz_u8(in) % 64);
+                    *fix_calib = 0;
+                    break;
+                case 6: {  // the sha256: one character, its length, none, NULL
+                    char buf[80];
+                    size_t n = T.calib_sha256 ? strnlen(T.calib_sha256, 64) : 0;
+                    memcpy(buf, T.calib_sha256 ? T.calib_sha256 : "", n);
+                    uint8_t k = fz_u8(in);
+                    switch (how & 3) {
+                        case 0: if (n) buf[k % n] = (char)fz_u8(in); break;          // any byte (NUL: shorter)
+                        case 1: if (n) buf[k % n] = (char)toupper((unsigned char)buf[k % n]); break;
+                        case 2: n = k % 66; memset(buf + 0, 'a', n); break;           // 0..65 hex digits
+                        default: if (how & 0x80) { T.calib_sha256 = NULL; return; } n = 0; break;
+                    }
+                    set_sha(buf, n);
+                    break;
+                }
+                case 7:
+                    if (how & 0x80) T.calib_file = how & 0x40 ? NULL : "";
+                    else *fix_calib = !*fix_calib;
+                    break;
+                default:
+                    T.has_calibration = how & 1;
+                    if (how & 2) T.p_t = odd[fz_u8(in) % 8];
+                    if (how & 4) T.p_f = odd[fz_u8(in) % 8];
+                    break;
+            }
             break;
         }
     }
@@ -228,8 +296,9 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     const vfTable* base = BASES[fz_u8(&in) % NBASES];
     copy_base(base);
     int fix_schema = 1;  // recompute the schema from the (mutated) names, so that the rest is reached
+    int fix_calib = 1;   // and the calibration digest from the (mutated) thresholds and sha256
     int nmut = fz_u8(&in) % 16;
-    for (int k = 0; k < nmut; k++) mutate(&in, &fix_schema);
+    for (int k = 0; k < nmut; k++) mutate(&in, &fix_schema, &fix_calib);
     T.states = ST;
     T.edges = ED;
     T.cubes = CU;
@@ -238,14 +307,17 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     int names_ok = T.nprops >= 1 && T.nprops <= VF_MAX_PROPS;
     for (int i = 0; names_ok && i < T.nprops; i++) names_ok = PR[i] != NULL;
     if (fix_schema && names_ok) T.schema = fnv_names(T.props, T.nprops);
+    if (fix_calib) T.calib_digest = calib_digest(T.t, T.f, T.calib_sha256);
     char err[256];
     memset(err, 0x55, sizeof err);
     int rc = vf_checkTable(&T, err, sizeof err);
-    FZ_CHECK(rc <= 0 && rc >= -VF_EMASK && memchr(err, 0, sizeof err) != NULL);
-    int wf = well_formed(&T);
+    FZ_CHECK(rc <= 0 && rc >= -VF_ECALIB && memchr(err, 0, sizeof err) != NULL);
+    int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
+    if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
     if (wf != (rc == 0)) fprintf(stderr, "fuzz_table: checker says %d (%s), rules say %s\n", rc, err, wf ? "well formed" : "malformed");
     FZ_CHECK(wf == (rc == 0));
     if (rc < 0) FZ_CHECK(err[0] != 0);  // a rejection says why
+    if (getenv("FUZZ_TRACE")) fprintf(stderr, "fuzz_table: %s: rc %d %s\n", base->task, rc, rc ? err : "accepted");
     if (rc == 0) {  // an accepted table never makes vf_step misbehave
         for (int32_t q = 0; q < T.nstates; q++) {
             for (int v = 0; v < 4; v++) {
@@ -273,5 +345,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     free(CU);
     free(AC);
     free(PR);
+    free(SHA);
+    SHA = NULL;
     return 0;
 }

@@ -25,14 +25,21 @@ CORPUS = ROOT / "tests" / "fuzz" / "corpus"
 T0_REAL_US = 1700000000000000  # = fuzz_exec.c's clock at the start of each input
 
 
-def table_info(task: str) -> tuple[int, int]:
-    """(nprops, schema) of gen/<task>/vf_table.h."""
+def table_info(task: str) -> tuple[int, int, int]:
+    """(nprops, schema, calibration digest) of gen/<task>/vf_table.h."""
     h = (ROOT / "gen" / task / "vf_table.h").read_text()
     n = re.search(r"#define VF_TABLE_NPROPS (\d+)", h)
     s = re.search(r"#define VF_TABLE_SCHEMA (0x[0-9a-f]+)ULL", h)
-    if not n or not s:
-        raise SystemExit(f"make_corpus: gen/{task}/vf_table.h has no NPROPS/SCHEMA: run make gen TASK=tasks/{task}")
-    return int(n.group(1)), int(s.group(1), 16)
+    c = re.search(r"#define VF_TABLE_CALIB_DIGEST (0x[0-9a-f]+)ULL", h)
+    if not n or not s or not c:
+        raise SystemExit(f"make_corpus: gen/{task}/vf_table.h has no NPROPS/SCHEMA/CALIB_DIGEST: "
+                         f"run make gen TASK=tasks/{task}")
+    return int(n.group(1)), int(s.group(1), 16), int(c.group(1), 16)
+
+
+def i64(u: int) -> int:
+    """A uint64 as the int64 on the wire."""
+    return u - (1 << 64) if u >= 1 << 63 else u
 
 
 # --- fuzz_exec events --------------------------------------------------------------------------
@@ -48,9 +55,11 @@ def ev_props(values: list[int], age_100us: int = 0, seq_delta: int = 1) -> bytes
     return bytes([0, 0]) + struct.pack("<Hb", age_100us, seq_delta) + bytes(packed)
 
 
-def ev_arm(state: int, seq_from_last: int = 0, dt_100us: int = 0) -> bytes:
-    """A structured arm status event about the last command (seq_from_last in -2..2)."""
-    return bytes([2, state & 3, seq_from_last + 2]) + struct.pack("<h", dt_100us)
+def ev_arm(state: int, seq_from_last: int = 0, dt_100us: int = 0, utime: int | None = None) -> bytes:
+    """A structured arm status event about the last command (seq_from_last in -2..2), stamped
+    dt_100us from the harness's clock, or at utime (flag 0x80)."""
+    ev = bytes([2, (state & 3) | (0x80 if utime is not None else 0), seq_from_last + 2]) + struct.pack("<h", dt_100us)
+    return ev + (struct.pack("<q", utime) if utime is not None else b"")
 
 
 def ev_raw(op: int, msg: bytes) -> bytes:
@@ -61,10 +70,10 @@ def ev_tick(dt_100us: int, large: bool = False) -> bytes:
     return bytes([6 if large else 5]) + struct.pack("<H", dt_100us) + b"\x00"
 
 
-def props_msg(nprops: int, schema: int, seq: int, utime: int, values: list[int]) -> bytes:
+def props_msg(nprops: int, schema: int, calib: int, seq: int, utime: int, values: list[int]) -> bytes:
     m = props_t()
     m.utime, m.seq, m.nprops = utime, seq, nprops
-    m.schema = schema - (1 << 64) if schema >= 1 << 63 else schema
+    m.schema, m.calib_digest = i64(schema), i64(calib)
     m.value = values + [0] * (32 - len(values))
     m.score = [0.5 if v == 2 else 0.95 for v in m.value]
     return bytes(m.encode())
@@ -78,7 +87,7 @@ def status_msg(seq: int, state: int, utime: int, error: int = 0, reason: bytes =
 
 
 def exec_seeds(task: str) -> dict[str, bytes]:
-    nprops, schema = table_info(task)
+    nprops, schema, calib = table_info(task)
     rng = random.Random(15)
     seeds: dict[str, bytes] = {}
     # an episode: props, then DONE of whatever was commanded, 10 ms later the next props
@@ -96,7 +105,7 @@ def exec_seeds(task: str) -> dict[str, bytes]:
     raw = bytearray([0])
     t = T0_REAL_US
     for seq in range(1, 6):
-        raw += ev_raw(3, props_msg(nprops, schema, seq, t, [1] * nprops))
+        raw += ev_raw(3, props_msg(nprops, schema, calib, seq, t, [1] * nprops))
         raw += ev_raw(4, status_msg(seq, 2, t + 1000))
         raw += ev_tick(100)
         t += 10000
@@ -109,12 +118,33 @@ def exec_seeds(task: str) -> dict[str, bytes]:
     bad += bytes([0, 0x10]) + struct.pack("<Hb", 0, 1) + bytes([0x55] * ((nprops + 3) // 4)) + bytes([0])  # NaN score
     bad += bytes([0, 0x02]) + struct.pack("<Hb", 0, 1) + struct.pack("<Q", schema ^ 1) + bytes((nprops + 3) // 4)
     bad += bytes([0, 0x20]) + struct.pack("<Hb", 0, 1) + bytes((nprops + 3) // 4) + bytes([3])  # truncated by 3
-    bad += ev_raw(3, props_msg(nprops, schema, 99, T0_REAL_US, [1] * nprops)[:-1])
+    bad += ev_raw(3, props_msg(nprops, schema, calib, 99, T0_REAL_US, [1] * nprops)[:-1])
     bad += ev_props([1] * nprops) + ev_tick(65535, large=True)        # an action left running: timeout
     bad += ev_props([0] * nprops)                                     # in FAULT: ignored
     seeds["seed-rejected"] = bytes(bad)
     failed = bytearray([2]) + ev_props([1] * nprops) + ev_arm(1) + ev_arm(3) + ev_props([1] * nprops)
     seeds["seed-failed"] = bytes(failed) + bytes([7, 0xFA])
+    # another calibration: a wrong digest (flag 0x80, built and raw) between accepted props
+    packed = bytes((nprops + 3) // 4)
+    other = bytearray([0]) + ev_props([1] * nprops)
+    other += bytes([0, 0x80]) + struct.pack("<Hb", 0, 1) + struct.pack("<Q", 0x5EED) + packed
+    other += ev_raw(3, props_msg(nprops, schema, calib ^ 1, 50, T0_REAL_US, [1] * nprops))
+    other += ev_arm(2) + ev_tick(100) + ev_props([0] * nprops)
+    seeds["seed-other-calib"] = bytes(other)
+    # --calib-digest (config 4): props carry its digest, the table's is then the wrong one
+    whatif = bytearray([4]) + ev_props([1] * nprops) + ev_arm(2) + ev_tick(100)
+    whatif += ev_raw(3, props_msg(nprops, schema, calib, 7, T0_REAL_US + 10000, [1] * nprops))
+    whatif += ev_props([0] * nprops, seq_delta=8) + ev_arm(2) + ev_tick(100) + ev_props([1] * nprops)
+    seeds["seed-whatif-calib"] = bytes(whatif)
+    # arm reports with bad times (rejected, the command stays running): stamped before the command,
+    # 0, an hour ahead (config 1: 200 ms skew), DONE of seq 0; then a good DONE, and a timeout
+    # after a rejected one
+    times = bytearray([1]) + ev_props([1] * nprops) + ev_tick(10)
+    times += ev_arm(2, dt_100us=-100) + ev_arm(2, utime=0) + ev_arm(2, utime=-5)
+    times += ev_arm(2, dt_100us=30000) + ev_arm(2, utime=T0_REAL_US + 3600 * 10**6) + ev_arm(2, seq_from_last=-1)
+    times += ev_arm(1, utime=0) + ev_arm(2) + ev_props([1] * nprops, seq_delta=1) + ev_tick(10)
+    times += ev_props([0] * nprops) + ev_arm(2, dt_100us=-1) + ev_tick(65535, large=True)
+    seeds["seed-arm-times"] = bytes(times)
     return seeds
 
 
@@ -155,6 +185,15 @@ def can_exec_seeds() -> dict[str, bytes]:
 
 def table_seeds(ntables: int) -> dict[str, bytes]:
     seeds = {f"seed-table-{k}": bytes([k, 0]) for k in range(ntables)}
+    # calibration (op 11): digest flipped (refused), threshold t changed with the digest made anew
+    # (accepted), one sha256 character of red_blocks upper case (refused), a sha256 of 64 'a' for
+    # parcel_sort (which has no calibration file) with the digest made anew (accepted)
+    seeds["seed-calib-digest"] = bytes([0, 1, 11, 5 << 3, 0, 0, 1])
+    seeds["seed-calib-t"] = bytes([1, 1, 11, 3 << 3, 0, 0, 2])
+    sha = re.search(r'#define VF_TABLE_CALIB_SHA256 "([0-9a-f]*)"', (ROOT / "gen" / "red_blocks" / "vf_table.h").read_text())
+    letter = next((i for i, ch in enumerate(sha.group(1) if sha else "") if ch in "abcdef"), 0)
+    seeds["seed-calib-sha"] = bytes([0, 1, 11, 6 << 3 | 1, 0, 0, letter])
+    seeds["seed-calib-sha-new"] = bytes([2, 1, 11, 6 << 3 | 2, 0, 0, 64])
     seeds["seed-edge-target"] = bytes([0, 1, 1, 0, 0, 0, 1])          # one edge's dst moved by -1
     seeds["seed-grow-props"] = bytes([1, 1, 9, 0, 0, 0, 2])            # two more props
     return seeds
