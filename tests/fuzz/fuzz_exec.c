@@ -303,7 +303,7 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
     FZ_CHECK(a.rejected == b.rejected && a.received == b.received && a.ignored == b.ignored);
     if (want) {  // rejected, for the reason the rules give: nothing changed but its counter
         FZ_CHECK(rc == -want && a.rej_arm == b.rej_arm + 1 && a.mode == b.mode);
-        if (S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
+        if (r && S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
             S.rejected_done = 1;
         check_always();
         return;
