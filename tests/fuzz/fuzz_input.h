@@ -24,11 +24,22 @@ static inline uint8_t fz_u8(fzIn* in) {
     return *in->p++;
 }
 
-static inline uint16_t fz_u16(fzIn* in) { return (uint16_t)(fz_u8(in) | (unsigned)fz_u8(in) << 8); }
+// Little-endian, low part first: each part read in its own statement (the operands of | are
+// evaluated in no fixed order, and the seeds of make_corpus.py are written low byte first).
+static inline uint16_t fz_u16(fzIn* in) {
+    unsigned lo = fz_u8(in);
+    return (uint16_t)(lo | (unsigned)fz_u8(in) << 8);
+}
 
-static inline uint32_t fz_u32(fzIn* in) { return (uint32_t)fz_u16(in) | (uint32_t)fz_u16(in) << 16; }
+static inline uint32_t fz_u32(fzIn* in) {
+    uint32_t lo = fz_u16(in);
+    return lo | (uint32_t)fz_u16(in) << 16;
+}
 
-static inline uint64_t fz_u64(fzIn* in) { return (uint64_t)fz_u32(in) | (uint64_t)fz_u32(in) << 32; }
+static inline uint64_t fz_u64(fzIn* in) {
+    uint64_t lo = fz_u32(in);
+    return lo | (uint64_t)fz_u32(in) << 32;
+}
 
 // Up to max bytes into dst (fewer at the end of the input); returns how many.
 static inline size_t fz_bytes(fzIn* in, uint8_t* dst, size_t max) {
