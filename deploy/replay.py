@@ -19,6 +19,12 @@ grounds them: the comparison of the controller's moves (TAKE decisions) then sho
 decisions would change. This is open loop: the recorded world does not react to a different
 decision (the recorded arm reports answer whatever command has their seq), so read the
 comparison up to the first difference.
+
+The log is checked whole first (deploy/lcmlog.py: every event parses, header by header, to
+the end of the file): a log cut mid-event or with a corrupt header is refused with the byte
+offset where it breaks (exit 2), and a file that is not an LCM log says so. With
+--allow-truncated only the intact part before the break is played and compared, and replay
+says how many events and bytes it dropped.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import load_task
 
-from . import stack
+from . import lcmlog, stack
 from .netns import URL, Netns
 from .procs import Part, Supervisor
 from .summary import read_log
@@ -87,20 +93,33 @@ def run(args: argparse.Namespace) -> int:
     log = Path(args.log)
     if not log.is_file():
         raise VerifsaError(f"no log file {str(log)!r} (make run writes logs/<run>/run.lcmlog)")
+    try:
+        checked = lcmlog.verified(log, args.allow_truncated)
+    except lcmlog.LogError as e:
+        raise lcmlog.LogError(f"{e}; --allow-truncated plays them" if e.truncatable else str(e), e.check) from None
+    dropped = "" if checked.whole else (
+        f"replay: --allow-truncated: {checked.message()}; playing the intact part, {checked.events} events "
+        f"({checked.intact} bytes); {checked.dropped()}")
+    if dropped:
+        print(dropped, flush=True)
     gen = Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
     c = Controller.load(gen / "controller.json")
-    recording = read_log(log, frames=False)
+    recording = read_log(checked, frames=False)
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
-        raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
+        raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with"
+                           + (f" before byte {checked.intact}" if dropped else ""))
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
     if args.perception:  # the frames, as logged (no copy: they are most of the log)
-        first_event, last_exec = _log_span(log)
-        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(log)]
+        first_event, last_exec = _log_span(checked)
+        # liblcm (lcm-logplayer) would play a broken log's first part, minus the event before
+        # a corrupt header: a truncated log is played from a copy of its intact part
+        played = log if checked.whole else lcmlog.write_intact(checked, out_dir / "intact.lcmlog")
+        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(played)]
     else:
         inputs = out_dir / "inputs.lcmlog"
-        first_event, last_exec = _write_inputs(log, inputs, recorded[0].props_seq)
+        first_event, last_exec = _write_inputs(checked, inputs, recorded[0].props_seq)
         play = [str(inputs)]
     got: list[Decision] = []
 
@@ -146,30 +165,23 @@ def run(args: argparse.Namespace) -> int:
     else:
         same, report = compare(c, recorded, got)
     print(report)
-    (out_dir / "compare.txt").write_text(report + "\n")
+    (out_dir / "compare.txt").write_text((f"{dropped}\n" if dropped else "") + report + "\n")
     return 0 if same else 1
 
 
-def _log_span(log: Path) -> tuple[int, int]:
+def _log_span(log: "Path | lcmlog.Check") -> tuple[int, int]:
     """(the log's first timestamp, the time of the recorded executor's last message)."""
-    import lcm
-
-    first: int | None = None
+    checked = lcmlog.verified(log)
+    first = next(lcmlog.events(checked), None)  # a checked log has at least one event
     last_exec = 0
-    src = lcm.EventLog(str(log), "r")
-    try:
-        for ev in src:
-            first = int(ev.timestamp) if first is None else first
-            if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
-                last_exec = int(ev.timestamp)
-    finally:
-        src.close()
+    for ev in lcmlog.events(checked, lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS")):
+        last_exec = ev.timestamp
     if first is None:
         raise VerifsaError(f"{log} is empty")
-    return first, last_exec
+    return first.timestamp, last_exec
 
 
-def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
+def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tuple[int, int]:
     """Copy into dest what the recorded executor received: VF_ARM_STATUS, and VF_PROPS from seq
     first_seq (its first decision's) up to its last message. One pass over the log (the inputs
     are small; the frames are not kept). Returns (the copy's first timestamp, the time of the
@@ -179,23 +191,20 @@ def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
 
     last_exec = 0
     inputs: list[tuple[int, str, bytes, bool]] = []  # (time, channel, data, is a props message)
-    src = lcm.EventLog(str(log), "r")
-    try:
-        for ev in src:
-            ch, t = ev.channel, int(ev.timestamp)
-            if ch in ("VF_ACTION", "VF_EXEC_STATUS"):
-                last_exec = t
-            elif ch == "VF_ARM_STATUS":
-                inputs.append((t, ch, ev.data, False))
-            elif ch == "VF_PROPS":
-                try:
-                    seq = props_t.decode(ev.data).seq
-                except ValueError:
-                    seq = first_seq  # undecodable: played, for the executor to reject as it did live
-                if first_seq <= seq:
-                    inputs.append((t, ch, ev.data, True))
-    finally:
-        src.close()
+    for ev in lcmlog.events(lcmlog.verified(log), lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS",
+                                                                    "VF_ARM_STATUS", "VF_PROPS")):
+        ch, t = ev.channel, ev.timestamp
+        if ch in ("VF_ACTION", "VF_EXEC_STATUS"):
+            last_exec = t
+        elif ch == "VF_ARM_STATUS":
+            inputs.append((t, ch, ev.data, False))
+        elif ch == "VF_PROPS":
+            try:
+                seq = props_t.decode(ev.data).seq
+            except ValueError:
+                seq = first_seq  # undecodable: played, for the executor to reject as it did live
+            if first_seq <= seq:
+                inputs.append((t, ch, ev.data, True))
     kept = [(t, ch, data) for t, ch, data, is_props in inputs if not is_props or t <= last_exec]
     if not kept:
         raise VerifsaError(f"{log} holds none of the executor's inputs to play")
@@ -216,6 +225,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--perception", action="store_true", help="re-run perception on the recorded frames")
     p.add_argument("--t", type=float, help="with --perception: another true threshold")
     p.add_argument("--f", type=float, help="with --perception: another false threshold")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="play and compare only the intact part of a log cut mid-event or with a corrupt header, "
+                        "saying how many events and bytes are dropped (default: refuse such a log, naming the "
+                        "byte offset where it breaks)")
     args = p.parse_args(argv)
     try:
         return run(args)

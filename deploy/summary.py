@@ -1,7 +1,10 @@
 """After a run: read its LCM log and write summary.json, timeline.png and camera.mp4.
 
 Everything comes from the log (lcm-logger recorded every channel), so a summary can be made
-again from any log: `python -m deploy.summary logs/<run>/run.lcmlog`.
+again from any log: `python -m deploy.summary logs/<run>/`. The log is read through
+deploy/lcmlog.py: a broken one (cut mid-event, a corrupt header) is refused with the byte
+offset where it breaks, unless --allow-truncated, which summarizes its intact part and says in
+summary.json ("log") what was dropped.
 
 A1 violations: each certain proposition value (T or F) that perception published is compared
 with the simulator's truth at the frame's capture time (the latest VF_SIM_TRUTH with
@@ -18,8 +21,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import Task, load_task
+
+from . import lcmlog
 
 LOG_NAME = "run.lcmlog"
 
@@ -32,17 +38,19 @@ class Recording:
     status: list[Any] = field(default_factory=list)
     frames: dict[str, list[Any]] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    log: lcmlog.Check | None = None
 
 
-def read_log(path: Path, frames: bool = True) -> Recording:
-    import lcm
+def read_log(path: "Path | lcmlog.Check", frames: bool = True, allow_truncated: bool = False) -> Recording:
+    """The decoded messages of a whole log (lcmlog.verified: a broken one is refused unless
+    allow_truncated; then its intact part)."""
     from vf import action_t, exec_status_t, image_t, props_t, sim_truth_t
 
-    rec = Recording()
+    log = lcmlog.verified(path, allow_truncated)
+    rec = Recording(log=log)
     decoders = {"VF_PROPS": (props_t, rec.props), "VF_SIM_TRUTH": (sim_truth_t, rec.truth),
                 "VF_ACTION": (action_t, rec.actions), "VF_EXEC_STATUS": (exec_status_t, rec.status)}
-    log = lcm.EventLog(str(path), "r")
-    for ev in log:
+    for ev in lcmlog.events(log):
         rec.counts[ev.channel] = rec.counts.get(ev.channel, 0) + 1
         try:
             if ev.channel in decoders:
@@ -52,7 +60,6 @@ def read_log(path: Path, frames: bool = True) -> Recording:
                 rec.frames.setdefault(ev.channel[len("VF_CAM_"):].lower(), []).append(image_t.decode(ev.data))
         except ValueError:
             rec.counts["undecodable"] = rec.counts.get("undecodable", 0) + 1
-    log.close()
     return rec
 
 
@@ -238,11 +245,30 @@ def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float
     return n
 
 
+def log_integrity(log: lcmlog.Check) -> dict[str, Any]:
+    """summary.json's "log": whether the log was whole, and what a truncated read left out."""
+    out: dict[str, Any] = {"bytes": log.size, "events": log.events, "whole": log.whole}
+    if not log.whole:
+        out.update({"problem": log.message(), "intact_bytes": log.intact,
+                    "dropped_events": log.dropped_events, "dropped_bytes": log.size - log.intact})
+    return out
+
+
 def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed: float,
-                  video: bool = True) -> dict[str, Any]:
-    rec = read_log(run_dir / LOG_NAME, frames=video)
+                  video: bool = True, allow_truncated: bool = False) -> dict[str, Any]:
+    try:
+        rec = read_log(run_dir / LOG_NAME, frames=video, allow_truncated=allow_truncated)
+    except lcmlog.LogError as e:
+        if not e.truncatable:
+            raise
+        raise lcmlog.LogError(f"{e}; `python -m deploy.summary --allow-truncated {run_dir}` "
+                              f"summarizes its intact part", e.check) from None
+    assert rec.log is not None
+    if not rec.log.whole:
+        print(f"summary: {rec.log.message()}; summarizing the intact part, {rec.log.events} events; "
+              f"{rec.log.dropped()}", file=sys.stderr)
     summary: dict[str, Any] = {"format": "verifsa.run/1", "outcome": outcome(task, c, rec, reason, elapsed),
-               "messages": rec.counts, "stop_reason": reason}
+               "messages": rec.counts, "stop_reason": reason, "log": log_integrity(rec.log)}
     timeline_png(c, rec, run_dir / "timeline.png")
     if video:
         summary["video_frames"] = camera_mp4(task, c, rec, run_dir / "camera.mp4")
@@ -255,10 +281,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("run_dir", type=Path, help="logs/<run>/ holding run.lcmlog")
     p.add_argument("--task", default="tasks/red_blocks", help="the run's task package")
     p.add_argument("--no-video", action="store_true")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="summarize the intact part of a log that is cut or corrupt (default: refuse it, "
+                        "naming the byte offset where it breaks)")
     a = p.parse_args(argv)
-    task = load_task(a.task)
-    c = Controller.load(Path("gen") / task.root.resolve().name / "controller.json")
-    s = write_outputs(task, c, a.run_dir, "summary rewritten", 0.0, video=not a.no_video)
+    try:
+        task = load_task(a.task)
+        c = Controller.load(Path("gen") / task.root.resolve().name / "controller.json")
+        s = write_outputs(task, c, a.run_dir, "summary rewritten", 0.0, video=not a.no_video,
+                          allow_truncated=a.allow_truncated)
+    except VerifsaError as e:
+        print(f"summary: error: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(s["outcome"], indent=2))
     return 0
 
