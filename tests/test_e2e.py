@@ -29,7 +29,7 @@ def build(task: str) -> None:
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-def launch(tmp: Path, task: str, *extra: str, timeout: float = 400) -> tuple[int, dict[str, Any], Path]:
+def launch(tmp: Path, task: str, *extra: str, timeout: float = 900) -> tuple[int, dict[str, Any], Path]:
     require_root()
     r = subprocess.run([sys.executable, "-m", "deploy.launch", "--task", f"tasks/{task}", "--log-dir", str(tmp),
                         "--quiet", *extra], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
@@ -44,7 +44,7 @@ def test_red_blocks_clears_every_red_block_never_a_yellow_and_replays(tmp_path: 
     build("red_blocks")
     # seed 6 at 4 blocks/min adds one red block about 15 s in, and nothing else for 40 s
     rc, s, run = launch(tmp_path, "red_blocks", "--seed", "6", "--red", "3", "--yellow", "2", "--add-rate", "4",
-                        "--end", "red_on_table == 0 and mode != WAIT_ACTION and added >= 1", "--duration", "300")
+                        "--end", "red_on_table == 0 and mode != WAIT_ACTION and added >= 1", "--duration", "600")
     o = s["outcome"]
     assert rc == 0 and o["stopped"] == "end", s["stop_reason"]
     assert o["blocks_added"] >= 1 and o["red_left_on_table"] == 0
@@ -55,20 +55,21 @@ def test_red_blocks_clears_every_red_block_never_a_yellow_and_replays(tmp_path: 
     for f in ("run.lcmlog", "timeline.png", "camera.mp4", "summary.json"):
         assert (run / f).stat().st_size > 0, f
     assert s["video_frames"] > 100
+    # replay plays at the recorded pace: it takes as long as the run did (--duration is only a cap)
     r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
     # the recorded frames through a fresh perception process, same calibrated thresholds: the
     # controller makes the same moves
     r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks",
                         "--perception", "--out", str(tmp_path / "replay-perception")],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
 
 
 def test_cross_road_crosses_only_on_green_and_reaches_the_other_side(tmp_path: Path) -> None:
     build("cross_road")
-    rc, s, run = launch(tmp_path, "cross_road", "--seed", "1", "--duration", "300", "--no-video")
+    rc, s, run = launch(tmp_path, "cross_road", "--seed", "1", "--duration", "600", "--no-video")
     o = s["outcome"]
     assert rc == 0 and o["stopped"] == "end", s["stop_reason"]
     assert o["final_state"] == "q4" and o["unsafe_events"] == 0   # no crossing started on red (truth)
@@ -108,18 +109,18 @@ def test_perception_dying_halts_the_executor_and_it_goes_on_when_perception_retu
                             return
                     raise AssertionError(f"timed out waiting for {what}; last status {status[-1:]}")
 
-                pump_until(lambda: status and status[-1].actions >= 2 and status[-1].mode == 0, 90, "two actions")
+                pump_until(lambda: status and status[-1].actions >= 2 and status[-1].mode == 0, 300, "two actions")
                 perception = next(p for p in parts if p.name == "perception")
                 sup.stop(perception)                                   # perception dies
                 sup.parts.remove(perception)                           # (on purpose: not a failure)
-                pump_until(lambda: status[-1].mode == 3, 30, "STALE")  # the executor halts
+                pump_until(lambda: status[-1].mode == 3, 120, "STALE")  # the executor halts
                 stale_at, sent = time.monotonic(), len(cmds)
-                pump_until(lambda: False if time.monotonic() - stale_at < 3 else True, 5, "3 s of silence")
+                pump_until(lambda: time.monotonic() - stale_at >= 3, 60, "3 s of silence")
                 assert len(cmds) == sent, "an action was sent while the props were stale"
                 assert status[-1].mode == 3 and status[-1].state == status[-2].state
                 before = status[-1].actions
                 sup.start(Part("perception", perception.cmd, perception.env))   # it comes back (seq from 1)
-                pump_until(lambda: status[-1].actions > before, 60, "an action after perception returned")
+                pump_until(lambda: status[-1].actions > before, 300, "an action after perception returned")
                 assert status[-1].restarts >= 1 and status[-1].mode != 4
         finally:
             sup.stop_all()

@@ -26,16 +26,20 @@ PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 pytestmark = pytest.mark.netns
 
 
-def _drain(lc: Any, q: "queue.Queue[Any]", seconds: float) -> list[Any]:
-    end, out = time.monotonic() + seconds, []
-    while time.monotonic() < end:
-        lc.handle_timeout(20)
-    while not q.empty():
-        out.append(q.get())
-    return out
+BASE_US = 1_700_000_000_000_000
+
+
+def capture_us(seq: int) -> int:
+    """The overhead camera's capture time of frame seq (the wrist's is 1 ms later)."""
+    return BASE_US + seq * 33_000
 
 
 def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
+    # What the process promises, not when it says it: a message for every pair of valid frames
+    # once every camera is fresh, stamped with the older capture time; nothing for bad frames,
+    # nothing in silence, nothing while a camera is silent. Each pair waits for its answer, so
+    # no frame is in flight when a "nothing" is checked: perception reads the frames in order,
+    # and the answer to a later frame shows every earlier one was handled.
     import lcm
     from vf import props_t
 
@@ -43,58 +47,87 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
     over = S.overhead(rng, 2, 0).frames["overhead"]
     wrist = S.wrist(rng, "yellow").frames["wrist"]
     env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}")
+    stale_s = 2.0
     with Netns("perc") as ns:
         proc = ns.popen([sys.executable, "-m", "perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
-                         "--backend", "color", "--lcm-url", URL, "--stale-ms", "400", "--log-s", "0.5",
-                         "--draw", str(tmp_path / "draw"), "--draw-every", "5"],
+                         "--backend", "color", "--lcm-url", URL, "--stale-ms", str(int(stale_s * 1000)),
+                         "--log-s", "0.5", "--draw", str(tmp_path / "draw"), "--draw-every", "5"],
                         cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         q: "queue.Queue[Any]" = queue.Queue()
         with ns.entered():   # udpm opens its receive socket at the first subscribe: do it in here
             lc = lcm.LCM(URL)
             lc.subscribe("VF_PROPS", lambda ch, data: q.put(props_t.decode(data)))
             lc.handle_timeout(1)
-        # send frame pairs until the process answers (it needs a moment to start)
-        seq, t0 = 0, time.monotonic()
         got: list[Any] = []
-        while not got and time.monotonic() - t0 < 20:
+        sent: set[int] = set()   # every capture time sent
+
+        def pump(seconds: float, until: Any = lambda: False) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                lc.handle_timeout(20)
+                while not q.empty():
+                    got.append(q.get())
+                if until():
+                    return True
+                assert proc.poll() is None, f"perception exited: {proc.stderr.read() if proc.stderr else ''}"
+            return False
+
+        def answered(seq: int) -> bool:
+            return any(m.utime == capture_us(seq) for m in got)
+
+        def frame(channel: str, img: Any, seq: int, late_us: int = 0) -> None:
+            sent.add(capture_us(seq) + late_us)
+            lc.publish(channel, image_t_bytes(img, capture_us(seq) + late_us, seq))
+
+        def pair(seq: int, bad_wrist: bool = False) -> None:
+            frame("VF_CAM_OVERHEAD", over, seq)
+            if bad_wrist:  # a malformed frame and a wrong-size one in between, counted and dropped
+                lc.publish("VF_CAM_WRIST", b"\x13\x37 not an image")
+                lc.publish("VF_CAM_WRIST", image_t_bytes(np.zeros((60, 80, 3), np.uint8), capture_us(seq), seq))
+            frame("VF_CAM_WRIST", wrist, seq, 1000)
+            assert pump(60, lambda: answered(seq)), f"no props_t for frame pair {seq} within 60 s"
+
+        # pairs until the process answers (it needs a while to start: frames before it listens are lost)
+        seq, t0 = 0, time.monotonic()
+        while not got:
+            assert time.monotonic() - t0 < 120, "no props_t within 120 s"
             seq += 1
-            ut = 1_700_000_000_000_000 + seq * 33_000
-            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, ut, seq))
-            lc.publish("VF_CAM_WRIST", image_t_bytes(wrist, ut + 1000, seq))
-            got = _drain(lc, q, 0.05)
-        assert got, f"no props_t within 20 s; stderr: {proc.stderr.read() if proc.stderr and proc.poll() is not None else ''}"
-        # a burst of good frames, with a malformed one and a wrong-size one in between
+            frame("VF_CAM_OVERHEAD", over, seq)
+            frame("VF_CAM_WRIST", wrist, seq, 1000)
+            pump(2.0, lambda: bool(got))
+        seq += 1
+        pair(seq)   # answered: every frame before it was handled
+        first = len(got)
         for i in range(10):
             seq += 1
-            ut = 1_700_000_000_000_000 + seq * 33_000
-            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, ut, seq))
-            if i == 3:
-                lc.publish("VF_CAM_WRIST", b"\x13\x37 not an image")
-                lc.publish("VF_CAM_WRIST", image_t_bytes(np.zeros((60, 80, 3), np.uint8), ut, seq))
-            lc.publish("VF_CAM_WRIST", image_t_bytes(wrist, ut + 1000, seq))
-            time.sleep(0.01)
-        got += _drain(lc, q, 0.5)
-        assert len(got) >= 10
+            pair(seq, bad_wrist=i == 3)
+        assert len(got) - first >= 10
         for m in got:
             assert m.schema == schema_hash_signed(PROPS) and m.nprops == 4
             assert list(m.value[:4]) == [1, 1, 0, 1]          # blocks on table, yellow targeted
+            assert m.utime in sent                            # a capture time of the frames, not a clock
         seqs = [m.seq for m in got]
         assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
-        last = got[-1]
-        assert last.utime == 1_700_000_000_000_000 + seq * 33_000   # the older (overhead) capture time
-        # silence: nothing more is published
-        assert _drain(lc, q, 0.8) == []
-        # one camera alone (the wrist camera silent for > 400 ms): still nothing
+        # silence: nothing more is published (every frame sent has been answered)
+        n = len(got)
+        pump(0.8)
+        assert got[n:] == []
+        # one camera alone (the wrist camera silent for longer than stale_s): nothing; then a pair,
+        # and the one answer is that pair's, stamped with its older (overhead) capture time
+        time.sleep(stale_s + 0.5)   # the wrist's last frame was handled before its answer came
         for i in range(5):
             seq += 1
-            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, 1_700_000_000_000_000 + seq * 33_000, seq))
-            time.sleep(0.01)
-        assert _drain(lc, q, 0.5) == []
+            frame("VF_CAM_OVERHEAD", over, seq)
+        seq += 1
+        pair(seq)
+        assert [m.utime for m in got[n:]] == [capture_us(seq)]
         rc = ns.stop(proc)
         assert proc.stderr is not None
         err = proc.stderr.read()
         assert rc == 0, err
     assert "perception: stopped:" in err
     final = err.split("perception: stopped:")[1].splitlines()[0]
-    assert "malformed=1" in final and "wrong_size=1" in final and "withheld=" in final
+    assert "malformed=1" in final and "wrong_size=1" in final
+    withheld = int(final.split("withheld=")[1].split()[0])
+    assert withheld >= 6                 # the five overhead frames alone and the pair's first
     assert list((tmp_path / "draw").glob("props_*.png"))

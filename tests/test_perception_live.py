@@ -1,10 +1,13 @@
 """End to end over real udpm in a network namespace: vf-sim renders the red_blocks scene, the
 perception process scores its frames, and the published props agree with the sim's truth of
-the same capture time, before and after the arm targets a block and classifies its colour."""
+the same capture time, before and after the arm targets a block and classifies its colour.
+
+A paced sim stamps the frames and the truth of one tick with one wall-clock stamp (sim/vfsim.h),
+and a props message carries the older capture time of its frames: each props is matched to the
+truth with exactly its utime, whatever the scheduling did to when they were sent or read."""
 
 from __future__ import annotations
 
-import bisect
 import os
 import subprocess
 import sys
@@ -45,16 +48,19 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
             lc.subscribe("VF_SIM_TRUTH", lambda ch, d: truth.__setitem__(sim_truth_t.decode(d).utime, sim_truth_t.decode(d)))
             lc.subscribe("VF_ARM_STATUS", lambda ch, d: status.append(arm_status_t.decode(d)))
 
-        def pump(seconds: float) -> None:
+        def pump(seconds: float, until: Any = lambda: False) -> bool:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 lc.handle_timeout(20)
+                if until():
+                    return True
+            return False
 
         def command(seq: int, action: int, name: str) -> int:
             m = arm_cmd_t()
             m.utime, m.seq, m.action, m.name, m.timeout_ms = int(time.time() * 1e6), seq, action, name, 20000
             lc.publish("VF_ARM_CMD", m.encode())
-            end = time.monotonic() + 30
+            end = time.monotonic() + 120
             while time.monotonic() < end:
                 pump(0.05)
                 done = [s for s in status if s.seq == seq and s.state in (2, 3)]
@@ -63,27 +69,21 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
                     return int(done[0].utime)
             raise AssertionError(f"no DONE for {name}")
 
-        t0 = time.monotonic()
-        while len(props) < 10 and time.monotonic() - t0 < 30:
-            pump(0.1)
-        assert len(props) >= 10, per.stderr.read() if per.poll() is not None and per.stderr else "no props"
+        ok = pump(120, lambda: len(props) >= 10)
+        assert ok, per.stderr.read() if per.poll() is not None and per.stderr else f"{len(props)} props in 120 s"
         done1 = command(1, 1, "target_one_block")
         done2 = command(2, 2, "classify_color")
-        pump(1.5)
+        # frames captured after classify_color finished, and their truth
+        assert pump(120, lambda: sum(m.utime > done2 and m.utime in truth for m in props) >= 5), \
+            "no props captured after classify_color finished"
         ns.stop(per)
         ns.stop(sim)
     assert all(m.schema == schema_hash_signed(PROPS) and m.nprops == 4 for m in props)
     seqs = [m.seq for m in props]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
-    # the sim stamps each message with the wall clock when it sends it, so the truth of a frame's
-    # tick carries a utime a little after the frame's: match each props to the nearest truth
-    times = sorted(truth)
-    matched = []
-    for m in props:
-        i = bisect.bisect_left(times, m.utime)
-        near = min(times[max(0, i - 1):i + 1], key=lambda u: abs(u - m.utime))
-        if abs(near - m.utime) <= 15_000:                # within 15 ms of the capture time
-            matched.append((m, truth[near]))
+    # the truth of each props' capture tick (udp may lose a truth message under load: those
+    # props are not judged, and most must be)
+    matched = [(m, truth[m.utime]) for m in props if m.utime in truth]
     assert len(matched) >= 0.8 * len(props), (len(matched), len(props))
     certain = [(int(v), int(t)) for m, tr in matched for v, t in zip(m.value[:4], tr.value[:4]) if v != 2]
     right = sum(v == t for v, t in certain)

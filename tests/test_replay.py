@@ -81,8 +81,9 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
             peer.props(seq, [2, 0, 0, 0], props=c.props)
             assert take(peer.actions, 60).kind == action_t.UNC
             peer.last_status(60, lambda s: s.decisions == 5)
+            # the logger stops last, once its file (flushed every 100 ms) holds every decision
+            wait_for(lambda: logged(log, "VF_ACTION") == 5, 60, "the five decisions in the log")
             assert ns.stop(exe) == 0
-            time.sleep(0.3)  # the executor's last messages reach the logger (it is stopped last)
             assert ns.stop(logger) == 0
         finally:
             with ns.entered():
@@ -93,6 +94,11 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     unc = [e for e in events if e.channel == "VF_PROPS" and props_t.decode(e.data).seq == seq]
     assert len(unc) == 1
     return Recorded(log, log.read_bytes(), events, unc[0])
+
+
+def logged(log: Path, channel: str) -> int:
+    """Events on channel in the intact part of a log being written."""
+    return sum(1 for _ in lcmlog.events(lcmlog.check(log), lambda ch: ch == channel))
 
 
 def broken(rec: Recorded, tmp: Path, kind: str) -> tuple[Path, int, str]:

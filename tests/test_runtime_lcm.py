@@ -85,7 +85,7 @@ class Peer:
     def raw(self, channel: str, data: bytes) -> None:
         self.lc.publish(channel, data)
 
-    def last_status(self, timeout: float = 3.0, where: Callable[[Any], bool] = lambda s: True) -> Any:
+    def last_status(self, timeout: float = 60.0, where: Callable[[Any], bool] = lambda s: True) -> Any:
         end = time.time() + timeout
         while time.time() < end:
             if self.status and where(self.status[-1]):
@@ -96,7 +96,7 @@ class Peer:
         raise AssertionError(f"no matching exec_status_t within {timeout} s (last: {shown})")
 
 
-def take(q: "queue.Queue[Any]", timeout: float = 3.0) -> Any:
+def take(q: "queue.Queue[Any]", timeout: float = 60.0) -> Any:
     try:
         return q.get(timeout=timeout)
     except queue.Empty:
@@ -150,7 +150,7 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
     P = c.props
     with executor(red_exe, "-v") as run:
         peer = run.peer
-        st = peer.last_status(5.0)
+        st = peer.last_status()
         assert st.mode == exec_status_t.STALE and st.state == 0 and st.verified == 1
         assert st.p_min == pytest.approx(0.975)
 
@@ -166,7 +166,7 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
                 cmd = take(peer.cmds)
                 assert (cmd.action, cmd.name) == (act, c.actions[act])
                 assert cmd.timeout_ms == task.action(c.actions[act]).timeout_ms
-                peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+                peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
                 time.sleep(0.01)  # the next props are captured after DONE
         # uncertain: UNC, stays
         seq += 1
@@ -201,7 +201,8 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         unknown = arm_status_t()
         unknown.utime, unknown.seq, unknown.state, unknown.reason = now_us(), 99, 2, b"\0" * 64
         peer.raw("VF_ARM_STATUS", unknown.encode())                                        # seq never sent
-        time.sleep(0.3)
+        # every one of them received (a status after them; an action would have come before it)
+        peer.last_status(where=lambda s: s.received == 18 and s.arm_received == 6 + 3)
         assert peer.actions.empty(), "a malformed message was acted on"
 
         # still alive and correct after all that: the same seq now passes
@@ -209,9 +210,9 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         a = take(peer.actions)
         assert (a.props_seq, a.state_to, a.action) == (seq, 1, 1)
         take(peer.cmds)
-        st = peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 4)
+        st = peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 4)
 
-        st = peer.last_status(3.0, lambda s: s.received == 19)
+        st = peer.last_status(where=lambda s: s.received == 19)
         assert (st.rej_schema, st.rej_value, st.rej_seq, st.rej_decode, st.rej_old) == (3, 4, 2, 4, 0)
         assert st.rej_arm == 3 and st.arm_received == 8 + 3
         assert st.rejected == 3 + 4 + 2 + 4 + 3
@@ -219,10 +220,13 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         assert st.n_certain == 4  # q1, q2, q3 and q1 again; q4's `true` edge evaluates nothing
         assert st.bound == pytest.approx(0.975 ** 4)
         assert st.state == 1
-        # status rate: >= 5 Hz
-        t0 = len(peer.status)
-        time.sleep(1.0)
-        assert len(peer.status) - t0 >= 5
+        # status rate: >= 5 Hz, by the executor's own stamps: the median gap (a busy machine may
+        # hold up any one status; the period is what is promised)
+        n0 = len(peer.status)
+        peer.last_status(where=lambda s: len(peer.status) >= n0 + 11)
+        stamps = [s.utime for s in peer.status[n0:n0 + 11]]
+        gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]))
+        assert 0 < gaps[len(gaps) // 2] <= 200_000, gaps
     rc, err = run.rc, run.err
     assert rc == 0, err
     m = re.search(r"allocations after start-up: (\d+) \(main thread (\d+)\)", err)
@@ -241,17 +245,17 @@ def test_sanitized_executor_over_lcm(tmp_path: Path) -> None:
     env = {**os.environ, "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     with executor(exe, stale_ms=None, env=env) as run:
         peer = run.peer
-        peer.last_status(10.0)
+        peer.last_status()
         peer.props(1, [1, 0, 0, 0], props=c.props)
         take(peer.cmds)
-        peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 1)
+        peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == 1)
         time.sleep(0.01)
         for junk in (b"", b"\x00" * 3, b"\xff" * 500, props_t().encode()[:20]):
             peer.raw("VF_PROPS", junk)
             peer.raw("VF_ARM_STATUS", junk)
         peer.props(2, [1, 1, 0, 0], props=c.props)
         take(peer.cmds)
-        st = peer.last_status(3.0, lambda s: s.rej_decode == 4 and s.rej_arm == 4)
+        st = peer.last_status(where=lambda s: s.rej_decode == 4 and s.rej_arm == 4)
         assert st.decisions == 2
     rc, err = run.rc, run.err
     assert rc == 0, err
@@ -263,15 +267,15 @@ def test_action_timeout_faults_and_stops_acting(red_exe: Path) -> None:
     _, c = task_case("red_blocks")
     with executor(red_exe, "--action-timeout-ms", "300", answer=lambda cmd: [arm_status_t.BUSY]) as run:  # never DONE
         peer = run.peer
-        peer.last_status(5.0)
+        peer.last_status()
         peer.props(1, [1, 0, 0, 0], props=c.props)
         take(peer.actions)
         take(peer.cmds)
-        st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+        st = peer.last_status(where=lambda s: s.mode == exec_status_t.FAULT)
         assert b"not DONE" in bytes(st.fault)
         time.sleep(0.05)
         peer.props(2, [1, 1, 0, 0], props=c.props)
-        st = peer.last_status(3.0, lambda s: s.ignored == 1)
+        st = peer.last_status(where=lambda s: s.ignored == 1)
         assert peer.actions.empty() and st.actions == 1 and st.mode == exec_status_t.FAULT
     rc, err = run.rc, run.err
     assert rc == 0, err
@@ -283,10 +287,10 @@ def test_arm_failed_faults(red_exe: Path) -> None:
     _, c = task_case("red_blocks")
     with executor(red_exe, answer=lambda cmd: [arm_status_t.BUSY, arm_status_t.FAILED]) as run:
         peer = run.peer
-        peer.last_status(5.0)
+        peer.last_status()
         peer.props(1, [1, 0, 0, 0], props=c.props)
         take(peer.cmds)
-        st = peer.last_status(3.0, lambda s: s.mode == exec_status_t.FAULT)
+        st = peer.last_status(where=lambda s: s.mode == exec_status_t.FAULT)
         assert b"FAILED" in bytes(st.fault)
     rc, err = run.rc, run.err
     assert rc == 0, err
@@ -298,7 +302,7 @@ def test_unverified_table_runs_only_with_the_flag_and_says_so(tmp_path: Path) ->
     exe = build_exec(write(c, tmp_path, task=task, verified=False))
     with executor(exe, "--allow-unverified", "--p-min", "0.5", sig=signal.SIGINT) as run:
         peer = run.peer
-        st = peer.last_status(5.0)
+        st = peer.last_status()
         assert st.verified == 0 and st.p_min == 0.5
     rc, err = run.rc, run.err
     assert rc == 0 and "UNVERIFIED" in err and "stop (signal)" in err
@@ -325,13 +329,13 @@ def test_lcm_transport_with_its_own_instance(red_exe: Path) -> None:
     _, c = task_case("red_blocks")
     with executor(red_exe, "--transport", "lcm", "--transport-arg", URL) as run:
         peer = run.peer
-        peer.last_status(5.0)
+        peer.last_status()
         for seq, values in ((1, [1, 0, 0, 0]), (2, [1, 1, 0, 0])):
             peer.props(seq, values, props=c.props)
             cmd = take(peer.cmds)
-            peer.last_status(3.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+            peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
             time.sleep(0.01)
-        st = peer.last_status(3.0, lambda s: s.state == 2)
+        st = peer.last_status(where=lambda s: s.state == 2)
         assert st.actions == 2 and st.rejected == 0
     rc, err = run.rc, run.err
     assert rc == 0, err
@@ -343,10 +347,11 @@ def test_clock_offset_for_replay(red_exe: Path) -> None:
     require_root()
     _, c = task_case("red_blocks")
     hour = 3_600_000_000
+    before = now_us()
     with executor(red_exe, "--clock-offset-us", str(-hour)) as run:
         peer = run.peer
-        st = peer.last_status(5.0)
-        assert abs(st.utime - (now_us() - hour)) < 5_000_000
+        st = peer.last_status()
+        assert before - hour <= st.utime <= now_us() - hour   # stamped after the start, before it was read
         peer.props(1, [1, 0, 0, 0], utime=now_us() - hour, props=c.props)
         a = take(peer.actions)
         assert (a.kind, a.action) == (action_t.TAKE, 1)

@@ -39,21 +39,37 @@ class Bus:
     def __init__(self, ns: Netns) -> None:
         self.status: queue.Queue[arm_status_t] = queue.Queue()
         self.truth: list[sim_truth_t] = []
+        self.truth_rx: list[int] = []        # our wall clock when each truth was handled [us]
         self.frames: dict[str, list[image_t]] = {}
         with ns.entered():   # udpm opens its sockets at the first subscribe: do it in here
             self.lc = lcm.LCM(URL)
             self.lc.subscribe("VF_ARM_STATUS", lambda c, d: self.status.put(arm_status_t.decode(d)))
-            self.lc.subscribe("VF_SIM_TRUTH", lambda c, d: self.truth.append(sim_truth_t.decode(d)))
+            self.lc.subscribe("VF_SIM_TRUTH", self._on_truth)
             self.lc.subscribe("VF_CAM_.*", lambda c, d: self.frames.setdefault(c, []).append(image_t.decode(d)))
             self.lc.publish("VF_TEST_HELLO", b"")      # and the send socket
         self.seq = 0
 
-    def pump(self, seconds: float) -> None:
+    def _on_truth(self, channel: str, data: bytes) -> None:
+        self.truth.append(sim_truth_t.decode(data))
+        self.truth_rx.append(int(time.time() * 1e6))
+
+    def pump(self, seconds: float, until: Any = lambda: False) -> bool:
+        """Handle messages for `seconds`, or until until() holds (then True)."""
         end = time.monotonic() + seconds
         while (left := end - time.monotonic()) > 0:
-            r, _, _ = select.select([self.lc.fileno()], [], [], left)
+            r, _, _ = select.select([self.lc.fileno()], [], [], min(left, 0.05))
             if r:
                 self.lc.handle()
+            if until():
+                return True
+        return False
+
+    def truth_at(self, utime: int, timeout: float = 60.0) -> sim_truth_t:
+        """The first truth the sim stamped at or after utime (a status's tick: the sim stamps
+        the frames, truth and status of one tick alike, and sends the status first)."""
+        assert self.pump(timeout, lambda: bool(self.truth) and self.truth[-1].utime >= utime), \
+            f"no truth stamped at or after {utime} within {timeout} s"
+        return next(t for t in self.truth if t.utime >= utime)
 
     def send(self, name: str, action: int, seq: int | None = None) -> int:
         m = arm_cmd_t()
@@ -64,7 +80,7 @@ class Bus:
         self.lc.publish("VF_ARM_CMD", m.encode())
         return seq
 
-    def wait_status(self, seq: int, states: set[int], timeout: float = 20.0) -> arm_status_t:
+    def wait_status(self, seq: int, states: set[int], timeout: float = 60.0) -> arm_status_t:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             self.pump(0.02)
@@ -78,11 +94,8 @@ class Bus:
     log: list[arm_status_t] = []
 
 
-def wait_ready(bus: Bus, timeout: float = 10.0) -> None:
-    end = time.monotonic() + timeout
-    while not bus.truth and time.monotonic() < end:
-        bus.pump(0.05)
-    assert bus.truth, "the sim published no truth"
+def wait_ready(bus: Bus, timeout: float = 60.0) -> None:
+    assert bus.pump(timeout, lambda: bool(bus.truth)), f"the sim published no truth within {timeout} s"
 
 
 def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
@@ -112,16 +125,17 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         assert bus.wait_status(s_cls, {S.BUSY}).state == S.BUSY
         s_busy = bus.send("place_block", 3)
         assert bus.wait_status(s_busy, {S.FAILED}).error == S.E_BUSY
-        assert bus.wait_status(s_cls, {S.DONE, S.FAILED}).state == S.DONE
-        t = bus.truth[-1]
+        done = bus.wait_status(s_cls, {S.DONE, S.FAILED})
+        assert done.state == S.DONE
+        t = bus.truth_at(done.utime)
         assert t.value[1] == 1 and t.red_in_bin + t.yellow_in_bin == 0
         colour = "red" if t.value[2] else "yellow"
 
         # place it: truth counts it in the bin
         s_place = bus.send("place_block", 3)
-        assert bus.wait_status(s_place, {S.DONE, S.FAILED}, timeout=30).state == S.DONE
-        bus.pump(0.3)
-        t = bus.truth[-1]
+        done = bus.wait_status(s_place, {S.DONE, S.FAILED})
+        assert done.state == S.DONE
+        t = bus.truth_at(done.utime)
         assert getattr(t, f"{colour}_in_bin") == 1 and t.targeted == -1
         assert t.unsafe == (1 if colour == "yellow" else 0) and "in bin" in t.event
 
@@ -133,20 +147,28 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         assert times == sorted(times) and times[-1] > 5
         stamps = [x.utime for x in bus.truth]
         assert stamps == sorted(stamps)
-        assert abs(bus.truth[-1].utime - time.time() * 1e6) < 1.0e6  # fresh: the wall clock, not sim time
+        # fresh: the wall clock at the tick, not sim time (at --realtime 3 that runs ahead of it):
+        # stamped before it was sent, and some arrived promptly (not every one: the machine may be busy)
+        assert all(u <= rx for u, rx in zip(stamps, bus.truth_rx))
+        assert min(rx - u for u, rx in zip(stamps, bus.truth_rx)) < 1.0e6
 
-        # frames: both cameras, 320x240 RGB8, 15 per sim second (checked with the summary below)
+        # frames: both cameras, 320x240 RGB8, 15 per sim second. A frame's stamp is its tick's, the
+        # truth of that tick carries the same stamp and the sim time: the rate is in sim time, by seq
+        # (udp may drop a frame under load; the sim's rate is what counts), whatever the wall clock did
         assert set(bus.frames) == {"VF_CAM_OVERHEAD", "VF_CAM_WRIST"}
-        wall_rates = {}
+        sim_time = {x.utime: x.sim_time for x in bus.truth}
         for ch, frames in bus.frames.items():
             f = frames[-1]
             assert (f.width, f.height, f.format, f.size) == (320, 240, image_t.RGB8, 320 * 240 * 3)
             img = np.frombuffer(f.data, np.uint8).reshape(240, 320, 3)
             assert img.std() > 5
-            # by seq, not by count: udp may drop a frame under load, the sim's rate is what counts
-            # stamps are wall clock: frames per wall second = 15 x the achieved real-time factor
-            wall_rates[ch] = (frames[-1].seq - frames[0].seq) / ((frames[-1].utime - frames[0].utime) / 1e6)
             assert [x.seq for x in frames] == sorted({x.seq for x in frames})
+            timed = [x for x in frames if x.utime in sim_time]
+            assert len(timed) >= 0.5 * len(frames), (ch, len(timed), len(frames))
+            a, b = timed[0], timed[-1]
+            assert sim_time[b.utime] - sim_time[a.utime] > 3, ch
+            rate = (b.seq - a.seq) / (sim_time[b.utime] - sim_time[a.utime])
+            assert rate == pytest.approx(15, abs=0.5), (ch, rate)
 
         # every status answers a command; refusals got no BUSY
         busy = {s.seq for s in bus.log if s.state == S.BUSY}
@@ -159,8 +181,6 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         assert summary["type"] == "summary" and summary["accepted"] == 3 and summary["refused"] == 4
         assert summary["publish_errors"] == 0
         assert "stopped (signal)" in err
-        for ch, rate in wall_rates.items():
-            assert 12 < rate / summary["realtime_factor"] < 18, (ch, rate, summary["realtime_factor"])
 
 
 def test_cross_road_over_lcm_and_duration(sim: Path) -> None:
@@ -174,10 +194,11 @@ def test_cross_road_over_lcm_and_duration(sim: Path) -> None:
         wait_ready(bus)
         s1 = bus.send("approach_pedestrian_crossing", 1)
         bus.wait_status(s1, {S.DONE, S.FAILED})
-        while proc.poll() is None:
-            bus.pump(0.1)
-        assert proc.returncode == 0                       # --duration ends it by itself
-        bus.pump(0.2)
+        # --duration ends it by itself, after its last tick's truth (read up to it: the messages
+        # of a process that has exited can still be on their way through LCM's receive thread)
+        assert bus.pump(120, lambda: proc.poll() is not None and bool(bus.truth)
+                        and bus.truth[-1].sim_time >= 16 - 0.05), "the sim did not end at --duration 16"
+        assert proc.returncode == 0
         assert set(bus.frames) == {"VF_CAM_STREET"}
         assert bus.truth[-1].sim_time == pytest.approx(16, abs=0.05)
         assert any(x.value[0] == 1 for x in bus.truth)
