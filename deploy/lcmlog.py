@@ -101,10 +101,11 @@ def _header(buf: "mmap.mmap | bytes", off: int, n: int) -> tuple[tuple[int, int,
                               f"the file ends {size - off} bytes after its start")
     raw = bytes(buf[off + HEADER.size: off + HEADER.size + clen])
     try:
-        if "\0" in raw.decode("utf-8"):
-            raise UnicodeDecodeError("utf-8", raw, 0, clen, "NUL")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        return (0, 0, 0, 0), f"corrupt event {n}: its channel {raw[:60]!r} is not UTF-8 text"
+        text = "\0"
+    if "\0" in text:  # liblcm hands the channel on as a C string: a NUL would cut it
+        return (0, 0, 0, 0), f"corrupt event {n}: its channel {raw[:60]!r} is not UTF-8 text without NUL"
     return (number, ts, clen, dlen), ""
 
 

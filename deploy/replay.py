@@ -87,7 +87,7 @@ def compare(c: Controller, rec: list[Decision], got: list[Decision], context: in
 
 def run(args: argparse.Namespace) -> int:
     import lcm
-    from vf import action_t
+    from vf import action_t, exec_status_t
 
     task = load_task(args.task)
     log = Path(args.log)
@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
                            + (f" before byte {checked.intact}" if dropped else ""))
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
+    n_inputs = (0, 0)  # (VF_PROPS, VF_ARM_STATUS) played, without --perception
     if args.perception:  # the frames, as logged (no copy: they are most of the log)
         first_event, last_exec = _log_span(checked)
         # liblcm (lcm-logplayer) would play a broken log's first part, minus the event before
@@ -120,8 +121,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         inputs = out_dir / "inputs.lcmlog"
         first_event, last_exec = _write_inputs(checked, inputs, recorded[0].props_seq)
+        n_inputs = _count_inputs(inputs)
         play = [str(inputs)]
     got: list[Decision] = []
+    status: list[Any] = []       # the replayed executor's VF_EXEC_STATUS_REPLAY
+    props_seen: list[int] = []   # with --perception: fresh perception's VF_PROPS
 
     with Netns("replay") as ns:
         sup = Supervisor(out_dir, ns)
@@ -129,29 +133,69 @@ def run(args: argparse.Namespace) -> int:
             with ns.entered():
                 lc = lcm.LCM(URL)
                 lc.subscribe("VF_ACTION_REPLAY", lambda ch, data: got.append(Decision.of(action_t.decode(data))))
+                lc.subscribe("VF_EXEC_STATUS_REPLAY", lambda ch, data: status.append(exec_status_t.decode(data)))
+                if args.perception:
+                    lc.subscribe("VF_PROPS", lambda ch, data: props_seen.append(len(data)))
             if args.perception:
                 pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL]
                 for opt in ("t", "f"):
                     if getattr(args, opt) is not None:
                         pcmd += [f"--{opt}", str(getattr(args, opt))]
-                sup.start(Part("perception", pcmd))
-            offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
-                          "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
-            # the executor's clock: the log's time, so recorded capture times are as old as they were
-            start = time.time() + 1.0
-            offset = first_event - int(start * 1e6)
-            sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
+                perception = sup.start(Part("perception", pcmd))
+                # listening once it says which backend it runs (printed after it subscribed)
+                end = time.monotonic() + 120
+                with ns.entered():
+                    while "perception: backend=" not in perception.tail(50):
+                        if time.monotonic() > end:
+                            raise VerifsaError("replay: perception did not start within 120 s")
+                        _pump(lc, sup)
+            exec_cmd = [str(stack.exec_binary(task)), "--action-channel", "VF_ACTION_REPLAY", "--status-channel",
+                        "VF_EXEC_STATUS_REPLAY", "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
+            lead = 1.0
+            while True:
+                # the executor's clock: the log's time from the moment the player starts, so recorded
+                # capture times are as old to it as they were live; it must be listening by then (its
+                # first status says so): on a busy machine, start it again with a longer lead
+                start = time.time() + lead
+                executor = sup.start(Part("executor", [*exec_cmd, "--clock-offset-us",
+                                                       str(first_event - int(start * 1e6))]))
+                with ns.entered():
+                    while not status and time.time() < start:
+                        _pump(lc, sup)
+                if status:
+                    break
+                if lead >= 16:
+                    raise VerifsaError(f"replay: the executor said nothing within {lead:.0f} s of its start")
+                sup.stop(executor)
+                sup.parts.remove(executor)
+                lead *= 2
             time.sleep(max(0.0, start - time.time()))
             player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, *play]))
             with ns.entered():
                 while player.proc is not None and player.proc.poll() is None:
-                    lc.handle_timeout(50)
-                    dead = [p for p in sup.dead() if p is not player]
-                    if dead:
-                        raise VerifsaError(f"replay: {dead[0].name} died:\n{dead[0].tail()}")
-                end = time.monotonic() + 1.5  # decisions still in flight
+                    _pump(lc, sup, player)
+                # the decisions still in flight: the executor publishes each before its next status,
+                # so a status that counts every input played (with --perception: every props message
+                # fresh perception published, none for 1.5 s) comes after the last decision
+                def settled(quiet_until: float) -> bool:
+                    if not status:
+                        return False
+                    if args.perception:
+                        return status[-1].received >= len(props_seen) and time.monotonic() >= quiet_until
+                    return bool(status[-1].received >= n_inputs[0] and status[-1].arm_received >= n_inputs[1])
+
+                end = time.monotonic() + 60
+                quiet = time.monotonic() + 1.5
                 while time.monotonic() < end:
-                    lc.handle_timeout(50)
+                    n = len(props_seen)
+                    _pump(lc, sup, player)
+                    if len(props_seen) != n:
+                        quiet = time.monotonic() + 1.5
+                    if settled(quiet):
+                        break
+                else:
+                    print("replay: warning: the executor had not received every input played 60 s after "
+                          "the player ended", file=sys.stderr)
         finally:
             sup.stop_all()
     if args.perception:
@@ -167,6 +211,20 @@ def run(args: argparse.Namespace) -> int:
     print(report)
     (out_dir / "compare.txt").write_text((f"{dropped}\n" if dropped else "") + report + "\n")
     return 0 if same else 1
+
+
+def _pump(lc: Any, sup: Supervisor, player: Part | None = None) -> None:
+    """Handle LCM for up to 50 ms; a part other than the player that has died ends the replay."""
+    lc.handle_timeout(50)
+    dead = [p for p in sup.dead() if p is not player]
+    if dead:
+        raise VerifsaError(f"replay: {dead[0].name} died:\n{dead[0].tail()}")
+
+
+def _count_inputs(inputs: Path) -> tuple[int, int]:
+    """(VF_PROPS, VF_ARM_STATUS) messages in the inputs copy: what the executor is to receive."""
+    chans = [ev.channel for ev in lcmlog.events(lcmlog.verified(inputs))]
+    return chans.count("VF_PROPS"), chans.count("VF_ARM_STATUS")
 
 
 def _log_span(log: "Path | lcmlog.Check") -> tuple[int, int]:

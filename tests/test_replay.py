@@ -105,6 +105,7 @@ def broken(rec: Recorded, tmp: Path, kind: str) -> tuple[Path, int, str]:
     """A copy of the recorded log broken in one way: (file, the byte where it breaks, the words
     that say how)."""
     d, o = rec.data, rec.unc_props.offset
+    clen = len(rec.unc_props.channel)
     cases = {
         "cut in the data": (d[: o + 40], o, "truncated"),
         "cut in the header": (d[: o + 10], o, "truncated"),
@@ -112,6 +113,7 @@ def broken(rec: Recorded, tmp: Path, kind: str) -> tuple[Path, int, str]:
         "flipped sync word": (d[:o] + bytes([d[o] ^ 0x80]) + d[o + 1:], o, "corrupt header"),
         "bad channel length": (d[: o + 20] + (5000).to_bytes(4, "big") + d[o + 24:], o, "channel length 5000"),
         "negative data length": (d[: o + 24] + (-3).to_bytes(4, "big", signed=True) + d[o + 28:], o, "data length -3"),
+        "channel not UTF-8": (d[: o + 28] + b"\xff" * clen + d[o + 28 + clen:], o, "not UTF-8"),
         "garbage after the end": (d + b"\0\0\0\0\0", len(d), "corrupt header"),
         "empty": (b"", 0, "empty file"),
         "not an LCM log": (b"run started 02:13\n" * 20, 0, "not an LCM log"),
@@ -130,7 +132,7 @@ def whole_after(rec: Recorded, path: Path, at: int) -> int:
 
 
 KINDS = ["cut in the data", "cut in the header", "cut in the sync word", "flipped sync word", "bad channel length",
-         "negative data length", "garbage after the end", "empty", "not an LCM log"]
+         "negative data length", "channel not UTF-8", "garbage after the end", "empty", "not an LCM log"]
 
 
 def test_the_reader_reads_what_liblcm_reads_from_a_whole_log(recorded: Recorded) -> None:
