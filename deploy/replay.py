@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
                 for opt in ("t", "f"):
                     if getattr(args, opt) is not None:
                         pcmd += [f"--{opt}", str(getattr(args, opt))]
-                perception = sup.start(Part("perception", pcmd))
+                perception = sup.start(Part("perception", pcmd, stack.python_env()))
                 # listening once it says which backend it runs (printed after it subscribed)
                 end = time.monotonic() + 120
                 with ns.entered():

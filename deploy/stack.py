@@ -27,6 +27,14 @@ def lcm_tool(name: str) -> Path:
     return p
 
 
+def python_env() -> dict[str, str]:
+    """PYTHONPATH for a Python part: this checkout and its own generated messages first. The
+    .venv's verifsa-lcmtypes.pth may point at another checkout (worktrees share one .venv),
+    whose vf messages need not be the ones the executor was built with: every props message
+    would then be undecodable to it, and it would never act."""
+    return {"PYTHONPATH": f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}"}
+
+
 def exec_binary(task: Task) -> Path:
     return ROOT / "build" / task.root.resolve().name / "vf-exec"
 
@@ -39,7 +47,7 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     sim_cfg = task.extra.get("sim", {}) or {}
     scene = str(sim_cfg.get("scene", task.name))
     py = str(ROOT / ".venv" / "bin" / "python")
-    env = {"PYTHONPATH": str(ROOT)}  # the vf messages come from .venv's verifsa-lcmtypes.pth
+    env = python_env()
     logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
     sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]

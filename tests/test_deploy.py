@@ -129,3 +129,25 @@ def test_the_robot_side_imports_only_synths_shared_modules() -> None:
     allowed = {"synth", "synth.errors", "synth.guarantee", "synth.jsonl", "synth.logic", "synth.schema",
                "synth.stats", "synth.task", "synth.yamlio"}
     assert set(r.stdout.split()) <= allowed, set(r.stdout.split()) - allowed
+
+
+def test_python_parts_decode_with_this_checkouts_messages(tmp_path: Path) -> None:
+    # Worktrees share one .venv, whose verifsa-lcmtypes.pth names one checkout's generated
+    # messages. Perception started by `make run` must import this checkout's: with another
+    # checkout's props_t (a field added there) the executor built here rejects every message as
+    # undecodable and never acts (seen: a cross_road run that made no decision in 8 minutes).
+    import argparse
+    import os
+
+    from deploy import stack
+    from synth.task import load_task
+
+    args = argparse.Namespace(seed=1, red=None, yellow=None, add_rate=None, variation="on", realtime=1.0, backend="")
+    parts = stack.parts(load_task(ROOT / "tasks/red_blocks"), ROOT / "gen/red_blocks", tmp_path, "udpm://", args)
+    perception = next(p for p in parts if p.name == "perception")
+    env = {**os.environ, **perception.env}
+    code = "import sys, vf.props_t; print(sys.modules['vf.props_t'].__file__)"
+    r = subprocess.run([perception.cmd[0], "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert Path(r.stdout.strip()).resolve() == (ROOT / "gen/lcmtypes/python/vf/props_t.py").resolve(), r.stdout
