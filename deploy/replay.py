@@ -19,6 +19,12 @@ grounds them: the comparison of the controller's moves (TAKE decisions) then sho
 decisions would change. This is open loop: the recorded world does not react to a different
 decision (the recorded arm reports answer whatever command has their seq), so read the
 comparison up to the first difference.
+
+The log is checked whole first (deploy/lcmlog.py: every event parses, header by header, to
+the end of the file): a log cut mid-event or with a corrupt header is refused with the byte
+offset where it breaks (exit 2), and a file that is not an LCM log says so. With
+--allow-truncated only the intact part before the break is played and compared, and replay
+says how many events and bytes it dropped.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import load_task
 
-from . import stack
+from . import lcmlog, stack
 from .netns import URL, Netns
 from .procs import Part, Supervisor
 from .summary import read_log
@@ -82,28 +88,45 @@ def compare(c: Controller, rec: list[Decision], got: list[Decision], context: in
 
 def run(args: argparse.Namespace) -> int:
     import lcm
-    from vf import action_t
+    from vf import action_t, exec_status_t
 
     task = load_task(args.task)
     log = Path(args.log)
     if not log.is_file():
         raise VerifsaError(f"no log file {str(log)!r} (make run writes logs/<run>/run.lcmlog)")
+    try:
+        checked = lcmlog.verified(log, args.allow_truncated)
+    except lcmlog.LogError as e:
+        raise lcmlog.LogError(f"{e}; --allow-truncated plays them" if e.truncatable else str(e), e.check) from None
+    dropped = "" if checked.whole else (
+        f"replay: --allow-truncated: {checked.message()}; playing the intact part, {checked.events} events "
+        f"({checked.intact} bytes); {checked.dropped()}")
+    if dropped:
+        print(dropped, flush=True)
     gen = Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
     c = Controller.load(gen / "controller.json")
-    recording = read_log(log, frames=False)
+    recording = read_log(checked, frames=False)
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
-        raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with")
+        raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with"
+                           + (f" before byte {checked.intact}" if dropped else ""))
     out_dir = Path(args.out) if args.out else log.parent / "replay"
     out_dir.mkdir(parents=True, exist_ok=True)
+    n_inputs = (0, 0)  # (VF_PROPS, VF_ARM_STATUS) played, without --perception
     if args.perception:  # the frames, as logged (no copy: they are most of the log)
-        first_event, last_exec = _log_span(log)
-        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(log)]
+        first_event, last_exec = _log_span(checked)
+        # liblcm (lcm-logplayer) would play a broken log's first part, minus the event before
+        # a corrupt header: a truncated log is played from a copy of its intact part
+        played = log if checked.whole else lcmlog.write_intact(checked, out_dir / "intact.lcmlog")
+        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(played)]
     else:
         inputs = out_dir / "inputs.lcmlog"
-        first_event, last_exec = _write_inputs(log, inputs, recorded[0].props_seq)
+        first_event, last_exec = _write_inputs(checked, inputs, recorded[0].props_seq)
+        n_inputs = _count_inputs(inputs)
         play = [str(inputs)]
     got: list[Decision] = []
+    status: list[Any] = []       # the replayed executor's VF_EXEC_STATUS_REPLAY
+    props_seen: list[int] = []   # with --perception: fresh perception's VF_PROPS
 
     with Netns("replay") as ns:
         sup = Supervisor(out_dir, ns)
@@ -111,34 +134,74 @@ def run(args: argparse.Namespace) -> int:
             with ns.entered():
                 lc = lcm.LCM(URL)
                 lc.subscribe("VF_ACTION_REPLAY", lambda ch, data: got.append(Decision.of(action_t.decode(data))))
+                lc.subscribe("VF_EXEC_STATUS_REPLAY", lambda ch, data: status.append(exec_status_t.decode(data)))
+                if args.perception:
+                    lc.subscribe("VF_PROPS", lambda ch, data: props_seen.append(len(data)))
             if args.perception:
                 pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL]
                 for opt in ("t", "f"):
                     if getattr(args, opt) is not None:
                         pcmd += [f"--{opt}", str(getattr(args, opt))]
-                sup.start(Part("perception", pcmd))
-            offset_cmd = ["--action-channel", "VF_ACTION_REPLAY", "--status-channel", "VF_EXEC_STATUS_REPLAY",
-                          "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
+                perception = sup.start(Part("perception", pcmd, stack.python_env()))
+                # listening once it says which backend it runs (printed after it subscribed)
+                end = time.monotonic() + 120
+                with ns.entered():
+                    while "perception: backend=" not in perception.tail(50):
+                        if time.monotonic() > end:
+                            raise VerifsaError("replay: perception did not start within 120 s")
+                        _pump(lc, sup)
+            exec_cmd = [str(stack.exec_binary(task)), "--action-channel", "VF_ACTION_REPLAY", "--status-channel",
+                        "VF_EXEC_STATUS_REPLAY", "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
             if args.perception and (args.t is not None or args.f is not None):
-                offset_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
-            # the executor's clock: the log's time, so recorded capture times are as old as they were,
-            # held CLOCK_LAG_US behind it: the player starts a little after `start`, and a clock
-            # ahead of the recording would see a DONE stamped just after its command was sent as
-            # stamped before the replayed command, and reject it (docs/runtime.md, arm reports)
-            start = time.time() + 1.0
-            offset = first_event - int(start * 1e6) - CLOCK_LAG_US
-            sup.start(Part("executor", [str(stack.exec_binary(task)), *offset_cmd, "--clock-offset-us", str(offset)]))
+                exec_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
+            lead = 1.0
+            while True:
+                # the executor's clock: the log's time from the moment the player starts, so recorded
+                # capture times are as old to it as they were live, held CLOCK_LAG_US behind it: a
+                # clock ahead of the recording would see a DONE stamped just after its command was
+                # sent as stamped before the replayed command, and reject it (docs/runtime.md, arm
+                # reports); it must be listening by then (its first status says so): on a busy
+                # machine, start it again with a longer lead
+                start = time.time() + lead
+                executor = sup.start(Part("executor", [*exec_cmd, "--clock-offset-us",
+                                                       str(first_event - int(start * 1e6) - CLOCK_LAG_US)]))
+                with ns.entered():
+                    while not status and time.time() < start:
+                        _pump(lc, sup)
+                if status:
+                    break
+                if lead >= 16:
+                    raise VerifsaError(f"replay: the executor said nothing within {lead:.0f} s of its start")
+                sup.stop(executor)
+                sup.parts.remove(executor)
+                lead *= 2
             time.sleep(max(0.0, start - time.time()))
             player = sup.start(Part("logplayer", [str(stack.lcm_tool("lcm-logplayer")), "-l", URL, *play]))
             with ns.entered():
                 while player.proc is not None and player.proc.poll() is None:
-                    lc.handle_timeout(50)
-                    dead = [p for p in sup.dead() if p is not player]
-                    if dead:
-                        raise VerifsaError(f"replay: {dead[0].name} died:\n{dead[0].tail()}")
-                end = time.monotonic() + 1.5  # decisions still in flight
+                    _pump(lc, sup, player)
+                # the decisions still in flight: the executor publishes each before its next status,
+                # so a status that counts every input played (with --perception: every props message
+                # fresh perception published, none for 1.5 s) comes after the last decision
+                def settled(quiet_until: float) -> bool:
+                    if not status:
+                        return False
+                    if args.perception:
+                        return status[-1].received >= len(props_seen) and time.monotonic() >= quiet_until
+                    return bool(status[-1].received >= n_inputs[0] and status[-1].arm_received >= n_inputs[1])
+
+                end = time.monotonic() + 60
+                quiet = time.monotonic() + 1.5
                 while time.monotonic() < end:
-                    lc.handle_timeout(50)
+                    n = len(props_seen)
+                    _pump(lc, sup, player)
+                    if len(props_seen) != n:
+                        quiet = time.monotonic() + 1.5
+                    if settled(quiet):
+                        break
+                else:
+                    print("replay: warning: the executor had not received every input played 60 s after "
+                          "the player ended", file=sys.stderr)
         finally:
             sup.stop_all()
     if args.perception:
@@ -154,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         same, report = compare(c, recorded, got)
     print(report)
-    (out_dir / "compare.txt").write_text(report + "\n")
+    (out_dir / "compare.txt").write_text((f"{dropped}\n" if dropped else "") + report + "\n")
     return 0 if same else 1
 
 
@@ -169,26 +232,33 @@ def _what_if_digest(task: Any, t: float | None, f: float | None) -> int:
     return th.digest & 0xFFFFFFFFFFFFFFFF
 
 
-def _log_span(log: Path) -> tuple[int, int]:
-    """(the log's first timestamp, the time of the recorded executor's last message)."""
-    import lcm
+def _pump(lc: Any, sup: Supervisor, player: Part | None = None) -> None:
+    """Handle LCM for up to 50 ms; a part other than the player that has died ends the replay."""
+    lc.handle_timeout(50)
+    dead = [p for p in sup.dead() if p is not player]
+    if dead:
+        raise VerifsaError(f"replay: {dead[0].name} died:\n{dead[0].tail()}")
 
-    first: int | None = None
+
+def _count_inputs(inputs: Path) -> tuple[int, int]:
+    """(VF_PROPS, VF_ARM_STATUS) messages in the inputs copy: what the executor is to receive."""
+    chans = [ev.channel for ev in lcmlog.events(lcmlog.verified(inputs))]
+    return chans.count("VF_PROPS"), chans.count("VF_ARM_STATUS")
+
+
+def _log_span(log: "Path | lcmlog.Check") -> tuple[int, int]:
+    """(the log's first timestamp, the time of the recorded executor's last message)."""
+    checked = lcmlog.verified(log)
+    first = next(lcmlog.events(checked), None)  # a checked log has at least one event
     last_exec = 0
-    src = lcm.EventLog(str(log), "r")
-    try:
-        for ev in src:
-            first = int(ev.timestamp) if first is None else first
-            if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
-                last_exec = int(ev.timestamp)
-    finally:
-        src.close()
+    for ev in lcmlog.events(checked, lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS")):
+        last_exec = ev.timestamp
     if first is None:
         raise VerifsaError(f"{log} is empty")
-    return first, last_exec
+    return first.timestamp, last_exec
 
 
-def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
+def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tuple[int, int]:
     """Copy into dest what the recorded executor received: VF_ARM_STATUS, and VF_PROPS from seq
     first_seq (its first decision's) up to its last message. One pass over the log (the inputs
     are small; the frames are not kept). Returns (the copy's first timestamp, the time of the
@@ -198,23 +268,20 @@ def _write_inputs(log: Path, dest: Path, first_seq: int) -> tuple[int, int]:
 
     last_exec = 0
     inputs: list[tuple[int, str, bytes, bool]] = []  # (time, channel, data, is a props message)
-    src = lcm.EventLog(str(log), "r")
-    try:
-        for ev in src:
-            ch, t = ev.channel, int(ev.timestamp)
-            if ch in ("VF_ACTION", "VF_EXEC_STATUS"):
-                last_exec = t
-            elif ch == "VF_ARM_STATUS":
-                inputs.append((t, ch, ev.data, False))
-            elif ch == "VF_PROPS":
-                try:
-                    seq = props_t.decode(ev.data).seq
-                except ValueError:
-                    seq = first_seq  # undecodable: played, for the executor to reject as it did live
-                if first_seq <= seq:
-                    inputs.append((t, ch, ev.data, True))
-    finally:
-        src.close()
+    for ev in lcmlog.events(lcmlog.verified(log), lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS",
+                                                                    "VF_ARM_STATUS", "VF_PROPS")):
+        ch, t = ev.channel, ev.timestamp
+        if ch in ("VF_ACTION", "VF_EXEC_STATUS"):
+            last_exec = t
+        elif ch == "VF_ARM_STATUS":
+            inputs.append((t, ch, ev.data, False))
+        elif ch == "VF_PROPS":
+            try:
+                seq = props_t.decode(ev.data).seq
+            except ValueError:
+                seq = first_seq  # undecodable: played, for the executor to reject as it did live
+            if first_seq <= seq:
+                inputs.append((t, ch, ev.data, True))
     kept = [(t, ch, data) for t, ch, data, is_props in inputs if not is_props or t <= last_exec]
     if not kept:
         raise VerifsaError(f"{log} holds none of the executor's inputs to play")
@@ -235,6 +302,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--perception", action="store_true", help="re-run perception on the recorded frames")
     p.add_argument("--t", type=float, help="with --perception: another true threshold")
     p.add_argument("--f", type=float, help="with --perception: another false threshold")
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="play and compare only the intact part of a log cut mid-event or with a corrupt header, "
+                        "saying how many events and bytes are dropped (default: refuse such a log, naming the "
+                        "byte offset where it breaks)")
     args = p.parse_args(argv)
     try:
         return run(args)
