@@ -42,6 +42,9 @@ static const char usage[] =
   "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
   "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
   "  --variation on|off    visual variation: lights, colours, noise, blur, glare, occluders (off)\n"
+  "  --level K             difficulty 0..3 on top of the variation (default 0 = none; K >= 1\n"
+  "                        turns the variation on): white balance, glare, blur, noise, camera\n"
+  "                        jitter, distractor blocks (red_blocks), low sun and rain (cross_road)\n"
   "  --cameras LIST        comma-separated: overhead,wrist (red_blocks), street (cross_road);\n"
   "                        'none' for no frames (default: all of the scene's cameras)\n"
   "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
@@ -64,7 +67,9 @@ static const char usage[] =
   "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
   "                        'frame' JSON line with the camera pose and projected objects\n"
   "dataset mode:\n"
-  "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n";
+  "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n"
+  "  --poses random|rest   random: states anywhere (default); rest: as an action leaves them\n"
+  "                        at its DONE, every camera of a state in turn (calibration)\n";
 
 typedef struct {
   vfOptions opt;                 // common options
@@ -75,6 +80,8 @@ typedef struct {
   int       n;                   // dataset: frames
   char      out[VF_PATHLEN];     // dataset: folder
   char      can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
+  int       rest;                // dataset: 1 = states at rest after an action (--poses rest)
+  int       variation_given;     // --variation was on the command line
 } vfArgs;
 
 //---------------------------------- arguments -----------------------------------------------------
@@ -152,6 +159,13 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
       bad = parseNum(v, 0, 600, &o->add_rate);
     } else if (!strcmp(k, "--variation")) {
       bad = parseOnOff(v, &o->variation);
+      a->variation_given = 1;
+    } else if (!strcmp(k, "--level")) {
+      bad = parseNum(v, 0, VF_MAXLEVEL, &x) || x != (int)x;
+      o->level = (int)x;
+    } else if (!strcmp(k, "--poses")) {
+      bad = strcmp(v, "random") && strcmp(v, "rest");
+      a->rest = !strcmp(v, "rest");
     } else if (!strcmp(k, "--shadows")) {
       bad = parseOnOff(v, &o->shadows);
     } else if (!strcmp(k, "--cameras")) {
@@ -193,9 +207,18 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
       return -1;
     }
     if (bad) {
-      fprintf(stderr, "vf-sim: bad value for %s: '%s'\n", k, v);
+      fprintf(stderr, "vf-sim: bad value for %s: '%.200s'\n", k, v);
       return -1;
     }
+  }
+  // the levels build on the variation: --level K >= 1 turns it on; with it off explicitly, refuse
+  if (a->opt.level > 0) {
+    if (a->variation_given && !a->opt.variation) {
+      fprintf(stderr, "vf-sim: --level %d adds to the visual variation; drop --variation off\n",
+              a->opt.level);
+      return -1;
+    }
+    a->opt.variation = 1;
   }
   return 0;
 }
@@ -298,9 +321,9 @@ static void jsonObjects(FILE* f, const vfObject* obj, int n, int boxes) {
   fprintf(f, "]");
 }
 
-static void jsonCamera(FILE* f, const vfSim* s, int cam, int w, int h) {
-  const mjtNum* p = s->d->cam_xpos + 3*cam;
-  const mjtNum* R = s->d->cam_xmat + 9*cam;
+// The pose of the camera a frame was shot with (pos, R: with --level, its jittered pose).
+static void jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const double* R,
+                       int w, int h) {
   fprintf(f, "\"cam\": {\"pos\": [%.6f, %.6f, %.6f], \"mat\": [", p[0], p[1], p[2]);
   for (int i = 0; i < 9; i++) {
     fprintf(f, "%s%.6f", i ? ", " : "", R[i]);
@@ -337,6 +360,9 @@ typedef struct {
   unsigned char* rgb;            // frame buffer (VF_MAXW x VF_MAXH x 3)
   int*      seg;                 // segmentation buffer (VF_MAXW x VF_MAXH)
   vfRng     vrng;                // variation stream
+  vfRng     lrng;                // difficulty level stream (jitter, image effects)
+  double    shot_pos[VF_MAXCAM][3];  // camera pose of each camera's last frame (jitter included)
+  double    shot_mat[VF_MAXCAM][9];
 } vfFrames;
 
 static int framesMake(vfFrames* fr, vfSim* s, int need_seg) {
@@ -346,6 +372,7 @@ static int framesMake(vfFrames* fr, vfSim* s, int need_seg) {
     return VF_EARG;
   }
   vf_rngSeed(&fr->vrng, s->opt.seed, 2);
+  vf_rngSeed(&fr->lrng, s->opt.seed, 4);
   if (fr->ncam == 0) {
     return VF_OK;
   }
@@ -376,17 +403,45 @@ static void framesFree(vfFrames* fr) {
 
 // Render camera k with labels into fr->rgb and obj; the number of objects, or VF_EGL.
 static int framesShoot(vfFrames* fr, vfSim* s, int k, vfObject* obj) {
-  int w = s->opt.width, h = s->opt.height;
-  if (vf_renderCamera(fr->render, s->m, s->d, fr->cam[k], w, h, fr->rgb, fr->seg) < 0) {
+  int w = s->opt.width, h = s->opt.height, c = fr->cam[k];
+  mjtNum* pos = s->d->cam_xpos + 3*c;
+  mjtNum* mat = s->d->cam_xmat + 9*c;
+  // camera jitter (levels): the frame and its labels see the jittered pose, the truth never
+  double keep_pos[3], keep_mat[9];
+  mju_copy(keep_pos, pos, 3);
+  mju_copy(keep_mat, mat, 9);
+  if (s->opt.level > 0) {
+    vf_renderJitter(pos, mat, s->opt.level, &fr->lrng);
+  }
+  mju_copy(fr->shot_pos[k], pos, 3);
+  mju_copy(fr->shot_mat[k], mat, 9);
+  int rc = vf_renderCamera(fr->render, s->m, s->d, c, w, h, fr->rgb, fr->seg);
+  int n = rc < 0 ? 0 : s->scene->objects(s, obj, VF_MAXOBJ);
+  if (rc >= 0) {
+    vf_labelObjects(s, c, w, h, fr->seg, obj, n);
+  }
+  mju_copy(pos, keep_pos, 3);
+  mju_copy(mat, keep_mat, 9);
+  if (rc < 0) {
     fprintf(stderr, "vf-sim: rendering camera %s failed\n", fr->name[k]);
     return VF_EGL;
   }
-  int n = s->scene->objects(s, obj, VF_MAXOBJ);
-  vf_labelObjects(s, fr->cam[k], w, h, fr->seg, obj, n);
   if (s->opt.variation) {
     vf_renderVary(fr->rgb, w, h, &fr->vrng, obj, n);
   }
+  vf_renderLevel(fr->rgb, w, h, s->opt.level, s->scene->outdoor, &fr->lrng, obj, n);
   return n;
+}
+
+// The level's distractors (scene hook), from their own stream: (seed, 3) once per run, or
+// (seed, 0x300000000 + state) per dataset state; the set-up and disturbance streams never change.
+static void placeDistractors(vfSim* s, int64_t state) {
+  if (s->opt.level <= 0 || !s->scene->distract) {
+    return;
+  }
+  vfRng r;
+  vf_rngSeed(&r, s->opt.seed, state < 0 ? 3 : 0x300000000ULL + (uint64_t)state);
+  s->scene->distract(s, &r, s->opt.level);
 }
 
 //---------------------------------- run mode ------------------------------------------------------
@@ -418,6 +473,7 @@ static int runMode(vfSim* s, const char* can_iface) {
   if (s->opt.variation) {
     s->scene->vary(s, &fr.vrng);
   }
+  placeDistractors(s, -1);
   int rc = 0;
   int64_t frame_seq[VF_MAXCAM] = {0}, truth_seq = 0, nframes = 0;
   vfObject obj[VF_MAXOBJ];
@@ -533,7 +589,7 @@ static int dumpFrames(vfFrames* fr, vfSim* s, const char* dir, int step) {
            s->d->time, step, fr->name[k]);
     jsonStr(stdout, path);
     printf(", ");
-    jsonCamera(stdout, s, fr->cam[k], s->opt.width, s->opt.height);
+    jsonCamera(stdout, s, fr->cam[k], fr->shot_pos[k], fr->shot_mat[k], s->opt.width, s->opt.height);
     printf(", ");
     jsonObjects(stdout, obj, n, 1);
     printf("}\n");
@@ -625,6 +681,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
     if (s->opt.variation) {
       s->scene->vary(s, &fr.vrng);
     }
+    placeDistractors(s, -1);
   }
   s->epoch_us = 0;
   double next_truth = a->truth_every;
@@ -743,9 +800,11 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
     return 1;
   }
   fprintf(meta, "{\"format\": \"verifsa.simdata/1\", \"scene\": \"%s\", \"n\": %d, \"seed\": %llu, "
-          "\"variation\": %s, \"width\": %d, \"height\": %d, \"schema\": \"0x%016llx\", \"props\": [",
+          "\"variation\": %s, \"level\": %d, \"poses\": \"%s\", \"width\": %d, \"height\": %d, "
+          "\"schema\": \"0x%016llx\", \"props\": [",
           s->scene->name, a->n, (unsigned long long)s->opt.seed, s->opt.variation ? "true" : "false",
-          s->opt.width, s->opt.height, (unsigned long long)vf_schemaHash(s->scene));
+          s->opt.level, a->rest ? "rest" : "random", s->opt.width, s->opt.height,
+          (unsigned long long)vf_schemaHash(s->scene));
   for (int i = 0; i < s->scene->nprops; i++) {
     fprintf(meta, "%s\"%s\"", i ? ", " : "", s->scene->props[i]);
   }
@@ -770,16 +829,22 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
   double t0 = vf_monoS();
   vfObject obj[VF_MAXOBJ];
   for (int i = 0; i < a->n && !g_stop; i++) {
-    vfRng r;
-    vf_rngSeed(&r, s->opt.seed, 1000 + (uint64_t)i);   // frame i depends on (seed, i) only
+    // frame i depends on (seed, i) only; with --poses rest, the cameras see state i / ncam in turn
+    int state = a->rest ? i / fr.ncam : i;
     vf_rngSeed(&fr.vrng, s->opt.seed, 0x100000000ULL + (uint64_t)i);
-    if (s->opt.variation) {
-      s->scene->vary(s, &r);
-    }
-    if (s->scene->randomize(s, &r) < 0) {
-      fprintf(stderr, "vf-sim: scene state %d failed\n", i);
-      rc = 1;
-      break;
+    vf_rngSeed(&fr.lrng, s->opt.seed, 0x200000000ULL + (uint64_t)i);
+    if (!a->rest || i % fr.ncam == 0) {
+      vfRng r;
+      vf_rngSeed(&r, s->opt.seed, (a->rest ? 0x400000000ULL : 1000) + (uint64_t)state);
+      if (s->opt.variation) {
+        s->scene->vary(s, &r);
+      }
+      if ((a->rest ? s->scene->rest(s, &r) : s->scene->randomize(s, &r)) < 0) {
+        fprintf(stderr, "vf-sim: scene state %d failed\n", state);
+        rc = 1;
+        break;
+      }
+      placeDistractors(s, state);
     }
     int k = i % fr.ncam;
     int n = framesShoot(&fr, s, k, obj);
@@ -797,13 +862,14 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
     }
     vfTruth t;
     vf_simTruth(s, &t);
-    fprintf(lab, "{\"file\": \"%s\", \"frame\": %d, \"camera\": \"%s\", \"variation\": %s, ",
-            file, i, fr.name[k], s->opt.variation ? "true" : "false");
+    fprintf(lab, "{\"file\": \"%s\", \"frame\": %d, \"state\": %d, \"camera\": \"%s\", "
+            "\"variation\": %s, \"level\": %d, ", file, i, state, fr.name[k],
+            s->opt.variation ? "true" : "false", s->opt.level);
     jsonProps(lab, s->scene, &t);
     fprintf(lab, ", \"targeted\": %d, ", t.targeted);
     jsonObjects(lab, obj, n, 1);
     fprintf(lab, ", ");
-    jsonCamera(lab, s, fr.cam[k], s->opt.width, s->opt.height);
+    jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);
     fprintf(lab, "}\n");
   }
   if (fclose(lab) != 0) {

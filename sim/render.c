@@ -304,6 +304,96 @@ static int boxInView(const vfObject* o) {
   return o->box[2] > o->box[0] && o->box[3] > o->box[1];
 }
 
+// Box filter of (2r+1)^2 pixels, edges clamped, rounded; separable: row sums, then columns.
+static void boxBlur(unsigned char* rgb, int width, int height, int r) {
+  size_t n = (size_t)width*height*3;
+  uint16_t* rows = malloc(n * sizeof(uint16_t));
+  if (!rows) {
+    return;
+  }
+  int w3 = width*3, side = 2*r + 1, area = side*side;
+  for (int y = 0; y < height; y++) {
+    const unsigned char* src = rgb + (size_t)y*w3;
+    uint16_t* dst = rows + (size_t)y*w3;
+    for (int x = 0; x < width; x++) {
+      for (int c = 0; c < 3; c++) {
+        int sum = 0;
+        for (int k = -r; k <= r; k++) {
+          int xx = x + k < 0 ? 0 : x + k >= width ? width - 1 : x + k;
+          sum += src[3*xx + c];
+        }
+        dst[3*x + c] = (uint16_t)sum;
+      }
+    }
+  }
+  for (int y = 0; y < height; y++) {
+    unsigned char* dst = rgb + (size_t)y*w3;
+    for (int i = 0; i < w3; i++) {
+      int sum = 0;
+      for (int k = -r; k <= r; k++) {
+        int yy = y + k < 0 ? 0 : y + k >= height ? height - 1 : y + k;
+        sum += rows[(size_t)yy*w3 + i];
+      }
+      dst[i] = (unsigned char)((sum + area/2) / area);
+    }
+  }
+  free(rows);
+}
+
+// Gaussian sensor noise of sigma [grey levels] on n bytes: samples from a fixed table of N(0,1)
+// in 1/256 steps, indexed by a xorshift stream from seed (a normal per byte cost 20 ms a frame).
+static void addNoise(unsigned char* rgb, size_t n, double sigma, uint64_t seed) {
+  static int16_t table[VF_NOISE_N];
+  static int table_made = 0;
+  if (!table_made) {
+    vfRng tr;
+    vf_rngSeed(&tr, 0x6E6F697365ULL, 0);
+    for (int i = 0; i < VF_NOISE_N; i++) {
+      double g = vf_rngNormal(&tr);
+      g = g > 4 ? 4 : g < -4 ? -4 : g;
+      table[i] = (int16_t)lround(256 * g);
+    }
+    table_made = 1;
+  }
+  int sig = (int)lround(256 * sigma);                            // sigma in 1/256
+  uint64_t x = seed | 1;
+  for (size_t i = 0; i < n; i++) {
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+    int v = rgb[i] + ((table[x & (VF_NOISE_N - 1)] * sig) >> 16);
+    rgb[i] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
+  }
+}
+
+// A bright spot with a Gaussian fall-off at (cx, cy), radius rad [px], peak amp; tint scales
+// the added light per channel. Marks the objects whose box it reaches (within 1.5 rad).
+static void glareSpot(unsigned char* rgb, int width, int height, double cx, double cy, double rad,
+                      double amp, const double tint[3], vfObject* obj, int nobj) {
+  int x0 = (int)fmax(0, cx - 3*rad), x1 = (int)fmin(width, cx + 3*rad);
+  int y0 = (int)fmax(0, cy - 3*rad), y1 = (int)fmin(height, cy + 3*rad);
+  for (int y = y0; y < y1; y++) {
+    for (int x = x0; x < x1; x++) {
+      double r2 = ((x-cx)*(x-cx) + (y-cy)*(y-cy)) / (rad*rad);
+      double add = amp * exp(-0.5*r2);
+      unsigned char* p = rgb + 3*((size_t)y*width + x);
+      for (int k = 0; k < 3; k++) {
+        p[k] = clampByte(p[k] + add*tint[k]);
+      }
+    }
+  }
+  for (int i = 0; i < nobj; i++) {
+    vfObject* q = obj + i;
+    if (!boxInView(q)) {
+      continue;
+    }
+    double qx = fmin(fmax(cx, q->box[0]), q->box[2]), qy = fmin(fmax(cy, q->box[1]), q->box[3]);
+    if ((qx-cx)*(qx-cx) + (qy-cy)*(qy-cy) < 1.5*1.5*rad*rad) {
+      q->glare = 1;
+    }
+  }
+}
+
 void vf_renderVary(unsigned char* rgb, int width, int height, vfRng* vr,
                    vfObject* obj, int nobj) {
   // occluder: a flat rectangle (a hand, a tool) over part of one object, now and then
@@ -346,78 +436,160 @@ void vf_renderVary(unsigned char* rgb, int width, int height, vfRng* vr,
       }
     }
     double rad = vf_rngRange(vr, 0.05, 0.2) * height, amp = vf_rngRange(vr, 120, 230);
-    int x0 = (int)fmax(0, cx - 3*rad), x1 = (int)fmin(width, cx + 3*rad);
-    int y0 = (int)fmax(0, cy - 3*rad), y1 = (int)fmin(height, cy + 3*rad);
-    for (int y = y0; y < y1; y++) {
-      for (int x = x0; x < x1; x++) {
-        double r2 = ((x-cx)*(x-cx) + (y-cy)*(y-cy)) / (rad*rad);
-        double add = amp * exp(-0.5*r2);
-        unsigned char* p = rgb + 3*((size_t)y*width + x);
-        for (int k = 0; k < 3; k++) {
-          p[k] = clampByte(p[k] + add);
-        }
-      }
-    }
-    for (int i = 0; i < nobj; i++) {
-      vfObject* q = obj + i;
-      if (!boxInView(q)) {
-        continue;
-      }
-      double qx = fmin(fmax(cx, q->box[0]), q->box[2]), qy = fmin(fmax(cy, q->box[1]), q->box[3]);
-      if ((qx-cx)*(qx-cx) + (qy-cy)*(qy-cy) < 1.5*1.5*rad*rad) {
-        q->glare = 1;
-      }
-    }
+    static const double white[3] = {1, 1, 1};
+    glareSpot(rgb, width, height, cx, cy, rad, amp, white, obj, nobj);
   }
 
-  // blur: 3x3 box filter, now and then (motion, focus); separable: row sums, then columns
+  // blur: 3x3 box filter, now and then (motion, focus)
   if (vf_rngUniform(vr) < 0.3) {
-    size_t n = (size_t)width*height*3;
-    uint16_t* rows = malloc(n * sizeof(uint16_t));
-    if (rows) {
-      int w3 = width*3;
-      for (int y = 0; y < height; y++) {
-        const unsigned char* src = rgb + (size_t)y*w3;
-        uint16_t* dst = rows + (size_t)y*w3;
-        for (int i = 0; i < w3; i++) {
-          int l = i >= 3 ? i - 3 : i, r = i + 3 < w3 ? i + 3 : i;
-          dst[i] = (uint16_t)(src[l] + src[i] + src[r]);
-        }
-      }
-      for (int y = 0; y < height; y++) {
-        const uint16_t* up = rows + (size_t)(y > 0 ? y - 1 : y)*w3;
-        const uint16_t* mid = rows + (size_t)y*w3;
-        const uint16_t* dn = rows + (size_t)(y + 1 < height ? y + 1 : y)*w3;
-        unsigned char* dst = rgb + (size_t)y*w3;
-        for (int i = 0; i < w3; i++) {
-          dst[i] = (unsigned char)((up[i] + mid[i] + dn[i] + 4) / 9);
-        }
-      }
-      free(rows);
+    boxBlur(rgb, width, height, 1);
+  }
+
+  // sensor noise: Gaussian, sigma drawn per frame
+  double sigma = vf_rngRange(vr, 1.0, 6.0);
+  addNoise(rgb, (size_t)width*height*3, sigma, vf_rngNext(vr));
+}
+
+//---------------------------------- difficulty levels (image space) -------------------------------
+
+// What each level adds on top of the variation (docs/sim.md, "Difficulty levels").
+typedef struct {
+  double wb;                     // white balance: each channel's gain within 1 +- wb
+  double expo_lo, expo_hi;       // exposure: a gain on all channels
+  double glare_p;                // a specular glare spot (saturated core), mostly on an object
+  double blur_p;                 // a stronger box blur ...
+  int    blur_r;                 // ... of (2 blur_r + 1)^2 pixels
+  double noise_lo, noise_hi;     // extra sensor noise, sigma [grey levels]
+  double jitter_deg, jitter_m;   // camera jitter: rotation [deg] and shift [m] at most
+  double sun_p;                  // outdoors: a low sun in the frame (flare and haze) ...
+  double haze;                   // ... its haze blends up to this much of warm light in
+  double rain_p;                 // outdoors: rain streaks under an overcast sky
+  int    rain_n;                 // streaks at 320x240
+} vfLevel;
+
+static const vfLevel levels[VF_MAXLEVEL + 1] = {
+  {0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0},
+  {0.06, 0.85, 1.15, 0.12, 0.25, 1, 2, 5, 0.4, 0.003, 0.12, 0.40, 0.12, 120},
+  {0.12, 0.70, 1.30, 0.30, 0.45, 2, 4, 9, 1.2, 0.008, 0.30, 0.60, 0.30, 220},
+  {0.20, 0.55, 1.45, 0.50, 0.65, 3, 8, 16, 2.5, 0.015, 0.50, 0.75, 0.50, 350},
+};
+
+static const vfLevel* levelOf(int level) {
+  return &levels[level < 0 ? 0 : level > VF_MAXLEVEL ? VF_MAXLEVEL : level];
+}
+
+void vf_renderJitter(double pos[3], double mat[9], int level, vfRng* lr) {
+  const vfLevel* L = levelOf(level);
+  if (L->jitter_deg <= 0) {
+    return;
+  }
+  double axis[3] = {vf_rngNormal(lr), vf_rngNormal(lr), vf_rngNormal(lr)};
+  double ang = vf_rngRange(lr, -L->jitter_deg, L->jitter_deg) * M_PI / 180.0;
+  double quat[4], rot[9], out[9];
+  if (mju_normalize3(axis) < 1e-9) {
+    axis[2] = 1;
+  }
+  mju_axisAngle2Quat(quat, axis, ang);
+  mju_quat2Mat(rot, quat);
+  mju_mulMatMat(out, rot, mat, 3, 3, 3);          // rotate the camera axes in the world frame
+  mju_copy(mat, out, 9);
+  for (int k = 0; k < 3; k++) {
+    pos[k] += vf_rngRange(lr, -L->jitter_m, L->jitter_m);
+  }
+}
+
+// A short bright streak from (x, y) of length len [px] along (dx, dy) (unit), adding add.
+static void streak(unsigned char* rgb, int width, int height, double x, double y, double dx,
+                   double dy, double len, double add) {
+  for (int k = 0; k < (int)len; k++) {
+    int px = (int)lround(x + k*dx), py = (int)lround(y + k*dy);
+    if (px < 0 || py < 0 || px >= width || py >= height) {
+      continue;
+    }
+    unsigned char* p = rgb + 3*((size_t)py*width + px);
+    for (int c = 0; c < 3; c++) {
+      p[c] = clampByte(p[c] + add);
+    }
+  }
+}
+
+void vf_renderLevel(unsigned char* rgb, int width, int height, int level, int outdoor, vfRng* lr,
+                    vfObject* obj, int nobj) {
+  const vfLevel* L = levelOf(level);
+  if (level <= 0) {
+    return;
+  }
+  size_t npx = (size_t)width*height;
+
+  // white balance and exposure: one gain per channel
+  double expo = vf_rngRange(lr, L->expo_lo, L->expo_hi);
+  unsigned char lut[3][256];
+  for (int c = 0; c < 3; c++) {
+    double g = expo * (1 + vf_rngRange(lr, -L->wb, L->wb));
+    for (int v = 0; v < 256; v++) {
+      lut[c][v] = clampByte(v * g);
+    }
+  }
+  for (size_t i = 0; i < npx; i++) {
+    for (int c = 0; c < 3; c++) {
+      rgb[3*i + c] = lut[c][rgb[3*i + c]];
     }
   }
 
-  // sensor noise: Gaussian, sigma drawn per frame; samples from a fixed table of N(0,1) in
-  // 1/256 steps, indexed by a per-frame xorshift stream (a normal per byte cost 20 ms a frame)
-  static int16_t table[VF_NOISE_N];
-  static int table_made = 0;
-  if (!table_made) {
-    vfRng tr;
-    vf_rngSeed(&tr, 0x6E6F697365ULL, 0);
-    for (int i = 0; i < VF_NOISE_N; i++) {
-      double g = vf_rngNormal(&tr);
-      g = g > 4 ? 4 : g < -4 ? -4 : g;
-      table[i] = (int16_t)lround(256 * g);
+  // outdoors, a low sun in the frame: warm haze falling off from it, and its flare
+  if (outdoor && vf_rngUniform(lr) < L->sun_p) {
+    double cx = vf_rngRange(lr, 0, width), cy = vf_rngRange(lr, -0.2, 0.3) * height;
+    double a = vf_rngRange(lr, 0.4, 1.0) * L->haze, fall = vf_rngRange(lr, 0.4, 0.9) * height;
+    static const double warm[3] = {255, 205, 150};
+    for (int y = 0; y < height; y++) {
+      for (int x = 0; x < width; x++) {
+        double w = a * exp(-hypot(x - cx, y - cy) / fall);
+        unsigned char* p = rgb + 3*((size_t)y*width + x);
+        for (int c = 0; c < 3; c++) {
+          p[c] = clampByte(p[c] + w * (warm[c] - p[c]));
+        }
+      }
     }
-    table_made = 1;
+    static const double flare[3] = {1.0, 0.85, 0.6};
+    glareSpot(rgb, width, height, cx, cy, vf_rngRange(lr, 0.08, 0.2) * height,
+              vf_rngRange(lr, 200, 255), flare, obj, nobj);
   }
-  int sig = (int)lround(256 * vf_rngRange(vr, 1.0, 6.0));      // sigma in 1/256
-  uint64_t x = vf_rngNext(vr) | 1;
-  for (size_t i = 0; i < (size_t)width*height*3; i++) {
-    x ^= x << 13;
-    x ^= x >> 7;
-    x ^= x << 17;
-    int v = rgb[i] + ((table[x & (VF_NOISE_N - 1)] * sig) >> 16);
-    rgb[i] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
+
+  // specular glare: a small saturated spot, mostly on an object
+  if (vf_rngUniform(lr) < L->glare_p) {
+    double cx = vf_rngRange(lr, 0, width), cy = vf_rngRange(lr, 0, height);
+    if (nobj > 0 && vf_rngUniform(lr) < 0.7) {
+      vfObject* o = obj + vf_rngInt(lr, nobj);
+      if (boxInView(o)) {
+        cx = vf_rngRange(lr, o->box[0], o->box[2]);
+        cy = vf_rngRange(lr, o->box[1], o->box[3]);
+      }
+    }
+    static const double white[3] = {1, 1, 1};
+    glareSpot(rgb, width, height, cx, cy, vf_rngRange(lr, 0.03, 0.12) * height,
+              vf_rngRange(lr, 200, 255), white, obj, nobj);
   }
+
+  // outdoors, rain: an overcast (darker) frame and slanted bright streaks
+  if (outdoor && vf_rngUniform(lr) < L->rain_p) {
+    double dark = vf_rngRange(lr, 0.75, 0.95);
+    for (size_t i = 0; i < 3*npx; i++) {
+      rgb[i] = clampByte(rgb[i] * dark);
+    }
+    double slant = vf_rngRange(lr, -0.35, 0.35), norm = hypot(slant, 1);
+    int n = (int)(L->rain_n * vf_rngRange(lr, 0.5, 1.0) * (double)npx / (320.0*240.0));
+    for (int k = 0; k < n; k++) {
+      streak(rgb, width, height, vf_rngRange(lr, 0, width), vf_rngRange(lr, -20, height),
+             slant / norm, 1 / norm, vf_rngRange(lr, 6, 22) * height / 240.0,
+             vf_rngRange(lr, 35, 90));
+    }
+  }
+
+  // blur: a larger box filter (focus, motion)
+  if (vf_rngUniform(lr) < L->blur_p) {
+    boxBlur(rgb, width, height, 1 + vf_rngInt(lr, L->blur_r));
+  }
+
+  // extra sensor noise
+  addNoise(rgb, 3*npx, vf_rngRange(lr, L->noise_lo, L->noise_hi), vf_rngNext(lr));
 }

@@ -38,6 +38,7 @@
 #define CLOSE          0.07      // tool tip above the block centre when classifying [m]
 #define VF_OVER_TOL    0.02      // wrist camera over the block: horizontal distance [m]
 #define MAX_START      12        // blocks at the start (the rest of the pool is for additions)
+#define VF_NDISTRACT   3         // distractor blocks in the model (distract0..2)
 
 static const double home_tip[3] = {0.15, 0.25, 0.75};   // home: tool tip up and aside
 
@@ -72,6 +73,9 @@ typedef struct {
   float  table_rgba[4];                // table colour in the model
   float  light_diffuse[3];             // light in the model
   float  head_ambient[3], head_diffuse[3];
+  int    distract[VF_NDISTRACT];       // distractor geoms (difficulty levels): orange, amber blocks
+  int    distract_edge;                // and a red bin edge
+  double distract_park[VF_NDISTRACT + 1][3];  // where they wait (the model's positions)
 } vfBlocks;
 
 static const float red_rgba[4] = {0.85f, 0.10f, 0.10f, 1};
@@ -222,6 +226,24 @@ static int blocksInit(vfSim* s) {
   if (b->cam_wrist < 0 || b->cam_over < 0 || b->table_geom < 0 || b->light < 0 || base < 0) {
     snprintf(s->event, sizeof(s->event), "model lacks cameras wrist/overhead, table_top, sun or base");
     return VF_EMODEL;
+  }
+  int nodis = 0;
+  for (int i = 0; i < VF_NDISTRACT; i++) {
+    char name[32];
+    snprintf(name, sizeof(name), "distract%d", i);
+    b->distract[i] = mj_name2id(s->m, mjOBJ_GEOM, name);
+    nodis |= b->distract[i] < 0 || s->m->geom_contype[b->distract[i]] != 0 ||
+             s->m->geom_conaffinity[b->distract[i]] != 0;
+  }
+  b->distract_edge = mj_name2id(s->m, mjOBJ_GEOM, "distract_edge");
+  if (nodis || b->distract_edge < 0 || s->m->geom_contype[b->distract_edge] != 0 ||
+      s->m->geom_conaffinity[b->distract_edge] != 0) {
+    snprintf(s->event, sizeof(s->event), "model lacks distract0..%d and distract_edge without contacts",
+             VF_NDISTRACT - 1);
+    return VF_EMODEL;
+  }
+  for (int i = 0; i <= VF_NDISTRACT; i++) {
+    mju_copy3(b->distract_park[i], s->m->geom_pos + 3*(i < VF_NDISTRACT ? b->distract[i] : b->distract_edge));
   }
   s->occluder_root = base;
   s->narm = VF_ARM_NJ;
@@ -567,8 +589,8 @@ static int blocksStep(vfSim* s, char* reason, int reason_sz) {
 
 //---------------------------------- datasets and variation ----------------------------------------
 
-static int blocksRandomize(vfSim* s, vfRng* r) {
-  vfBlocks* b = s->sc;
+// Dataset states: 0-6 blocks on the table (none in 12 %), 0-2 in the bin, at rest, from r.
+static void randomBlocks(vfSim* s, vfBlocks* b, vfRng* r) {
   release(s, b);
   for (int i = 0; i < VF_MAXBLOCK; i++) {
     parkBlock(s, b, i);
@@ -593,6 +615,11 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
     }
   }
   mj_kinematics(s->m, s->d);
+}
+
+static int blocksRandomize(vfSim* s, vfRng* r) {
+  vfBlocks* b = s->sc;
+  randomBlocks(s, b, r);
 
   // the arm: over a block (as target_one_block / classify_color leave it, or a little off),
   // or anywhere above the table, or home
@@ -630,6 +657,125 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
     b->targeted = -1;                  // off the block: nothing is targeted
   }
   return VF_OK;
+}
+
+// A state as one firmware action leaves it at its DONE (where the executor decides next):
+// target_one_block (the wrist camera HOVER above a block), classify_color (CLOSE above it),
+// place_block (the arm above the bin, nothing targeted), leave_block or home (home), or the
+// start (home); blocks as in blocksRandomize. The arm settles within a few mm of its goal.
+static int blocksRest(vfSim* s, vfRng* r) {
+  vfBlocks* b = s->sc;
+  randomBlocks(s, b, r);
+  int on[VF_MAXBLOCK], non = 0;
+  for (int i = 0; i < VF_MAXBLOCK; i++) {
+    if (onTable(s, b, i)) {
+      on[non++] = i;
+    }
+  }
+  double tip[3], q[VF_ARM_NJ];
+  double u = vf_rngUniform(r);
+  b->targeted = -1;
+  if (non > 0 && u < 0.65) {                            // after target_one_block / classify_color
+    int i = on[vf_rngInt(r, non)];
+    const mjtNum* p = blockPos(s, b, i);
+    double ang = vf_rngRange(r, 0, 2*M_PI), off = vf_rngRange(r, 0, 0.003);
+    tip[0] = p[0] + off*cos(ang);
+    tip[1] = p[1] + off*sin(ang);
+    tip[2] = p[2] + (u < 0.35 ? HOVER : CLOSE) + vf_rngRange(r, -0.003, 0.003);
+    b->targeted = i;
+  } else if (u < 0.8) {                                 // after place_block: above a bin cell
+    int cell = vf_rngInt(r, 9);
+    tip[0] = BIN_X + 0.07*(cell % 3 - 1);
+    tip[1] = BIN_Y + 0.07*(cell / 3 - 1);
+    tip[2] = vf_rngRange(r, 0.56, 0.60);
+  } else {                                              // after leave_block, home, or the start
+    memcpy(tip, home_tip, sizeof(tip));
+  }
+  if (vf_armIK(tip, 0, q) != 0 && vf_armIK(home_tip, 0, q) != 0) {
+    return VF_ESCENE;
+  }
+  vf_armSet(&b->arm, s->m, s->d, q);
+  mj_forward(s->m, s->d);
+  if (b->targeted >= 0 && !cameraOver(s, b, b->targeted)) {
+    b->targeted = -1;
+  }
+  return VF_OK;
+}
+
+// Park the distractors out of every view, inside the parked blocks as in the model (far away,
+// they would grow the model's extent and with it the cameras' near clipping plane).
+static void parkDistractors(vfSim* s, vfBlocks* b) {
+  for (int i = 0; i <= VF_NDISTRACT; i++) {
+    int g = i < VF_NDISTRACT ? b->distract[i] : b->distract_edge;
+    mju_copy3(s->m->geom_pos + 3*g, b->distract_park[i]);
+  }
+}
+
+static void putDistractor(vfSim* s, int g, double x, double y, double z, double yaw) {
+  mjtNum* p = s->m->geom_pos + 3*g;
+  mjtNum* q = s->m->geom_quat + 4*g;
+  p[0] = x;
+  p[1] = y;
+  p[2] = z;
+  q[0] = cos(yaw/2);
+  q[1] = 0;
+  q[2] = 0;
+  q[3] = sin(yaw/2);
+}
+
+// Distractors of nearby hue for a level: orange and amber blocks (hue 17-24 and 33-40 degrees,
+// between red and yellow), often next to the targeted block, and a red bin edge along the table's
+// edge. Static geoms of the "distractors" body without contacts: the physics, the truth, the
+// firmware's choice of block and the seeded streams of the run do not see them.
+static void blocksDistract(vfSim* s, vfRng* r, int level) {
+  vfBlocks* b = s->sc;
+  parkDistractors(s, b);
+  if (level <= 0) {
+    mj_kinematics(s->m, s->d);
+    return;
+  }
+  static const int nmax[VF_MAXLEVEL + 1] = {0, 1, 2, 3};
+  static const double edge_p[VF_MAXLEVEL + 1] = {0, 0, 0.3, 0.6};
+  int lv = level > VF_MAXLEVEL ? VF_MAXLEVEL : level;
+  int n = level == 1 ? vf_rngInt(r, 2) : 1 + vf_rngInt(r, nmax[lv]);
+  for (int k = 0; k < n; k++) {
+    int g = b->distract[k];
+    double hue = vf_rngUniform(r) < 0.5 ? vf_rngRange(r, 17, 24) : vf_rngRange(r, 33, 40);
+    double v = vf_rngRange(r, 0.85, 1.0), sat = vf_rngRange(r, 0.85, 0.95);
+    float* c = s->m->geom_rgba + 4*g;              // HSV to RGB, hue in [0, 60): R max, B min
+    c[0] = (float)v;
+    c[2] = (float)(v * (1 - sat));
+    c[1] = (float)(c[2] + (c[0] - c[2]) * hue / 60.0);
+    double xy[2];
+    int tg = b->targeted;
+    int near = 0;
+    if (tg >= 0 && vf_rngUniform(r) < 0.5) {       // next to the targeted block, in the wrist's view
+      const mjtNum* p = blockPos(s, b, tg);
+      double ang = vf_rngRange(r, 0, 2*M_PI), d = vf_rngRange(r, 0.065, 0.10);
+      xy[0] = p[0] + d*cos(ang);
+      xy[1] = p[1] + d*sin(ang);
+      near = 1;
+      for (int i = 0; i < VF_MAXBLOCK && near; i++) {  // never on top of another block
+        const mjtNum* q = blockPos(s, b, i);
+        near = i == tg || b->state[i] != B_PLAY || hypot(q[0] - xy[0], q[1] - xy[1]) >= 0.06;
+      }
+    }
+    if (!near && freeSpot(s, b, r, NULL, xy) != 0) {
+      continue;
+    }
+    putDistractor(s, g, xy[0], xy[1], TABLE_Z + BLOCK_H + 0.0005, vf_rngRange(r, 0, M_PI));
+  }
+  if (vf_rngUniform(r) < edge_p[lv]) {             // a red bin edge along one edge of the table
+    int side = vf_rngInt(r, 3);
+    if (side == 0) {
+      putDistractor(s, b->distract_edge, vf_rngRange(r, 0.23, 0.29), vf_rngRange(r, -0.2, 0.2),
+                    TABLE_Z + 0.015, M_PI/2 + vf_rngRange(r, -0.1, 0.1));
+    } else {
+      putDistractor(s, b->distract_edge, vf_rngRange(r, 0.42, 0.70), (side == 1 ? 1 : -1) *
+                    vf_rngRange(r, 0.37, 0.42), TABLE_Z + 0.015, vf_rngRange(r, -0.1, 0.1));
+    }
+  }
+  mj_kinematics(s->m, s->d);
 }
 
 static int blocksObjects(vfSim* s, vfObject* obj, int maxobj) {
@@ -715,4 +861,7 @@ const vfScene vf_sceneBlocks = {
   .objects = blocksObjects,
   .vary = blocksVary,
   .abort = blocksAbort,
+  .rest = blocksRest,
+  .distract = blocksDistract,
+  .outdoor = 0,
 };

@@ -199,6 +199,21 @@ static int roadRandomize(vfSim* s, vfRng* g) {
   return VF_OK;
 }
 
+// A state as one firmware action leaves it at its DONE: approach_pedestrian_crossing (at the
+// near kerb), cross_road (at the far kerb), home or the start (the start); the light either way.
+static int roadRest(vfSim* s, vfRng* g) {
+  vfRoad* r = s->sc;
+  double* p = pedPos(s, r);
+  double u = vf_rngUniform(g);
+  const double* xy = u < 0.4 ? kerb_xy : u < 0.7 ? far_xy : start_xy;
+  p[0] = xy[0];
+  p[1] = xy[1];
+  p[2] = PED_Z;
+  showLight(s, r, vf_rngUniform(g) < 0.5);
+  mj_forward(s->m, s->d);
+  return VF_OK;
+}
+
 static int roadObjects(vfSim* s, vfObject* obj, int maxobj) {
   vfRoad* r = s->sc;
   if (maxobj < 2) {
@@ -266,4 +281,7 @@ const vfScene vf_sceneRoad = {
   .objects = roadObjects,
   .vary = roadVary,
   .abort = roadAbort,
+  .rest = roadRest,
+  .distract = NULL,
+  .outdoor = 1,
 };

@@ -27,6 +27,7 @@
 #define VF_PATHLEN     512       // file names
 #define VF_MAXW        1280      // offscreen buffer (<global offwidth> in the models)
 #define VF_MAXH        960
+#define VF_MAXLEVEL    3         // difficulty levels 0..3 (--level)
 
 //---------------------------------- error codes ---------------------------------------------------
 
@@ -90,6 +91,7 @@ typedef struct {
   int      yellow;               // yellow blocks at the start (-1: default)
   double   add_rate;             // disturbance: blocks added per minute of sim time (-1: default)
   int      variation;            // visual variation on (1) or off (0)
+  int      level;                // difficulty level 0..VF_MAXLEVEL on top of the variation (docs/sim.md)
   char     cameras[128];         // comma-separated camera names ("" = the scene's default)
   int      width, height;        // frame size [px]
   double   fps;                  // camera frame rate [Hz of sim time]
@@ -173,6 +175,13 @@ typedef struct {
   void (*vary)(vfSim* s, vfRng* r);
   // Stop the running action now (the firmware gave up on it: timeout); the arm holds still.
   void (*abort)(vfSim* s);
+  // Dataset mode with --poses rest: a random state as one firmware action leaves it at its DONE
+  // (the arm or pedestrian at rest where the executor next decides).
+  int  (*rest)(vfSim* s, vfRng* r);
+  // Difficulty level above 0: put the level's distractors (seen by cameras only: no contacts,
+  // not in the truth, not targetable) from r. Nullable: the scene has none.
+  void (*distract)(vfSim* s, vfRng* r, int level);
+  int         outdoor;                     // image-space level effects of the outdoors (low sun, rain)
 } vfScene;
 
 extern const vfScene vf_sceneBlocks;       // scene_blocks.c
@@ -275,6 +284,16 @@ int vf_renderCamera(vfRender* r, const mjModel* m, mjData* d, int cam, int width
 // Marks the objects that an occluder or glare covers. Nullable: obj (then nobj is 0).
 void vf_renderVary(unsigned char* rgb, int width, int height, vfRng* vr,
                    vfObject* obj, int nobj);
+
+// Post-process a frame with difficulty level (1..VF_MAXLEVEL) effects drawn from lr, after
+// vf_renderVary: white balance and exposure, specular glare, blur, extra sensor noise, and
+// outdoors a low sun and rain streaks. Marks the objects a glare spot covers. Level 0: nothing.
+void vf_renderLevel(unsigned char* rgb, int width, int height, int level, int outdoor, vfRng* lr,
+                    vfObject* obj, int nobj);
+
+// Camera jitter of a difficulty level: a small random rotation (about a random axis) and shift
+// of a camera pose (pos[3], mat[9] as mjData.cam_xpos/cam_xmat), in place. Level 0: nothing.
+void vf_renderJitter(double pos[3], double mat[9], int level, vfRng* lr);
 
 //---------------------------------- files ---------------------------------------------------------
 

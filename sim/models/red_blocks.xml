@@ -138,6 +138,15 @@
       <freejoint name="block15"/>
       <geom name="block15" class="block"/>
     </body>
+    <!-- difficulty-level distractors (--level, docs/sim.md): seen by the cameras only (no
+         contacts, not blocks of the pool, never in the truth); parked inside parked blocks until placed
+         (far away they would grow the model's extent, and with it the cameras' near plane) -->
+    <body name="distractors" pos="0 0 0">
+      <geom name="distract0" type="box" size="0.025 0.025 0.025" pos="-1.60 -0.60 0.02" contype="0" conaffinity="0" rgba="0.95 0.4 0.05 1"/>
+      <geom name="distract1" type="box" size="0.025 0.025 0.025" pos="-1.72 -0.60 0.02" contype="0" conaffinity="0" rgba="1 0.62 0.05 1"/>
+      <geom name="distract2" type="box" size="0.025 0.025 0.025" pos="-1.84 -0.60 0.02" contype="0" conaffinity="0" rgba="0.95 0.4 0.05 1"/>
+      <geom name="distract_edge" type="box" size="0.20 0.012 0.015" pos="-1.78 -0.48 0.02" contype="0" conaffinity="0" rgba="0.85 0.1 0.1 1"/>
+    </body>
   </worldbody>
   <equality>
     <weld name="grasp0" body1="hand" body2="block0" active="false" solref="0.01 1"/>
