@@ -188,7 +188,10 @@ def calibrate(table: ScoreTable, backend: str, t: float | None = None, f: float 
 
 
 def write_calibration(doc: dict[str, Any], path: Path) -> None:
-    path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    """Write beside the old file, then move into place: a failed write leaves the old one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(path)
 
 
 def table_from_rows(props: Sequence[str], rows: Sequence[tuple[Sequence[float], Sequence[int]]]) -> ScoreTable:

@@ -14,6 +14,7 @@ from typing import Sequence
 from synth.errors import VerifsaError
 
 from .backend import BACKENDS
+from .errors import CalibrationError
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 
@@ -57,7 +58,12 @@ def _parser() -> argparse.ArgumentParser:
     g = c.add_mutually_exclusive_group()
     g.add_argument("--target-accuracy", type=float, default=None, help="choose t, f so that p_t, p_f >= this")
     g.add_argument("--t", type=float, default=None, help="true threshold (with --f)")
+    g.add_argument("--thresholds-from", type=Path, default=None, metavar="FILE",
+                   help="the t and f of this calibration file (default with --level: the task's for the backend)")
     c.add_argument("--f", type=float, default=None, help="false threshold (with --t)")
+    c.add_argument("--level", type=int, default=None, choices=range(4),
+                   help="difficulty level of --data (vf-sim --level, checked against its meta.json): writes "
+                        "calibration[.<backend>].L<k>.json beside the task's, at the task's thresholds by default")
     c.add_argument("--min-band", type=float, default=0.1, help="smallest t - f when choosing (default %(default)s)")
     c.add_argument("--on-lower", action="store_true", help="apply the target to the Clopper-Pearson lower bounds")
     c.add_argument("--out", type=Path, default=None, help="calibration file (default: the task's, for this backend)")
@@ -80,6 +86,15 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--task", required=True, type=Path, help="task package folder")
     e.add_argument("--data", required=True, type=Path, help="sim dataset folder")
     e.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder (default %(default)s)")
+
+    lv = sub.add_parser("levels", help="print the per-level calibrations (calibration.L<k>.json) as a table, draw their curves")
+    lv.add_argument("--task", required=True, type=Path, help="task package folder")
+    lv.add_argument("--backends", default="color,cnn", help="comma-separated (default %(default)s)")
+    lv.add_argument("--plot-dir", type=Path, default=None,
+                    help="write calibration_levels_<task>_<backend>.png there (accuracy vs threshold, one curve per level)")
+    lv.add_argument("--frames", type=Path, default=None, metavar="PNG",
+                    help="also render example frames: the same rest states (seed 42) at every level, one row each")
+    lv.add_argument("--sim", type=Path, default=Path("build/sim/vf-sim"), help="vf-sim for --frames (default %(default)s)")
 
     s = sub.add_parser("synth-data", help="write a synthetic labelled dataset (drawn frames, for tests and docs)")
     s.add_argument("--task", required=True, type=Path, help="task package folder")
@@ -122,6 +137,20 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
 
     task, scene = task_io.load(a.task)
     name = a.backend or task.perception.backend
+    sim_meta = dataset.meta(a.data)
+    if a.level is not None:
+        from .levels import level_path
+        if sim_meta.get("level", 0) != a.level:
+            raise CalibrationError(f"--level {a.level}, but {a.data}/meta.json says level "
+                                   f"{str(sim_meta.get('level', 'none (0)'))[:40]}")
+        if a.target_accuracy is None and a.t is None and a.thresholds_from is None:
+            a.thresholds_from = task_io.calibration_path(task, name)
+    if a.thresholds_from is not None:
+        from synth.guarantee import load_calibration
+        cal = load_calibration(a.thresholds_from)
+        if cal.backend != name:
+            raise CalibrationError(f"{a.thresholds_from}: thresholds of backend {cal.backend!r}, not {name!r}")
+        a.t, a.f = cal.t, cal.f
     backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     t0 = time.perf_counter()
     samples = dataset.load(a.data, backend.cameras)
@@ -129,16 +158,43 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
     if a.target_accuracy is None and a.t is None and a.f is None:
         a.t, a.f = task.perception.t, task.perception.f
     doc = calibrate(table, name, a.t, a.f, a.target_accuracy, a.min_band, a.on_lower)
-    out = a.out or task_io.calibration_path(task, name)
+    if a.thresholds_from is not None:
+        doc["thresholds_file"] = str(a.thresholds_from)
+    out = a.out or (level_path(task, name, a.level) if a.level is not None else task_io.calibration_path(task, name))
     png = a.plot or out.with_suffix(".png")
     doc["plot"] = png.name if png.parent == out.parent else str(png)
     doc["dataset"] = {"path": str(a.data), "n_frames": len(samples), "scene": scene.name,
                       "props": list(task.prop_names)}
-    plot_calibration(doc, png, f"{task.name}: {name} backend, {len(samples)} frames")
+    if sim_meta:
+        doc["dataset"]["sim"] = {k: sim_meta[k] for k in ("seed", "n", "variation", "level", "poses", "cameras")
+                                 if k in sim_meta}
+    if a.level is not None:
+        doc["level"] = a.level
+    lvl = f", level {a.level}" if a.level is not None else ""
+    plot_calibration(doc, png, f"{task.name}: {name} backend{lvl}, {len(samples)} frames")
     write_calibration(doc, out)
     print(f"perception: {out}: t={doc['t']} f={doc['f']} p_t={doc['p_t']:.4f} (lower {doc['p_t_lower']:.4f}) "
           f"p_f={doc['p_f']:.4f} (lower {doc['p_f_lower']:.4f}) uncertain={doc['n_uncertain']}/{doc['n_samples']} "
           f"in {time.perf_counter() - t0:.1f} s; plot {png}")
+    return 0
+
+
+def _cmd_levels(a: argparse.Namespace) -> int:
+    from . import task_io
+    from .levels import LEVELS, level_path, markdown, plot_levels, read, table
+
+    task, scene = task_io.load(a.task)
+    backends = [b for b in a.backends.split(",") if b]
+    if a.frames:
+        from .levels import example_frames
+        print(f"perception: wrote {example_frames(a.sim, scene.name, a.frames)}")
+    print(markdown(table(task, backends)))
+    for b in backends if a.plot_dir else []:
+        docs = {k: read(level_path(task, b, k)) for k in LEVELS if level_path(task, b, k).is_file()}
+        if docs:
+            png = plot_levels(docs, a.plot_dir / f"calibration_levels_{task.name}_{b}.png",
+                              f"{task.name}: {b} backend, rest poses, per level")
+            print(f"perception: wrote {png}")
     return 0
 
 
@@ -203,7 +259,7 @@ def _cmd_synth(a: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     a = _parser().parse_args(argv)
     cmds = {"run": _cmd_run, "calibrate": _cmd_calibrate, "train-cnn": _cmd_train, "draw": _cmd_draw,
-            "synth-data": _cmd_synth, "examples": _cmd_examples}
+            "synth-data": _cmd_synth, "examples": _cmd_examples, "levels": _cmd_levels}
     try:
         return cmds[a.cmd](a)
     except VerifsaError as e:

@@ -65,6 +65,20 @@ def line_of(rec: dict[str, Any]) -> str:
     return json.dumps(rec)[:160]
 
 
+def meta(folder: str | Path) -> dict[str, Any]:
+    """The sim's meta.json of a dataset folder (seed, level, poses, ...); {} when there is none."""
+    path = Path(folder) / "meta.json"
+    if not path.is_file():
+        return {}
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise DatasetError(f"{path}: {str(e)[:200]}") from None
+    if not isinstance(doc, dict):
+        raise DatasetError(f"{path}: not a JSON object: {str(doc)[:200]}")
+    return doc
+
+
 def records(folder: Path) -> Iterator[tuple[int, dict[str, Any]]]:
     return read_objects(folder / LABELS, DatasetError, "make one with the sim's dataset mode")
 

@@ -3,6 +3,7 @@
 #   make perception-calibrate   calibrate the color backend: tasks/<t>/calibration.json + .png
 #   make perception-train       train the cnn backend: perception/weights/<scene>_<camera>.onnx
 #   make perception-calibrate-cnn   calibrate the cnn backend: tasks/<t>/calibration.cnn.json
+#   make calibrate-levels TASK=..   per difficulty level: tasks/<t>/calibration[.cnn].L<k>.json
 # Seeds: cal (calibration) 21, train 11, val (bench) 2; the color rules were fitted on seeds 1
 # and 5, so the calibration set is frames the rules have never seen.
 
@@ -47,3 +48,27 @@ perception-calibrate-cnn: $(LCMSTAMP) $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(
 
 # The benchmarks compare the backends on the validation sets.
 BENCH_DEPS += $(foreach s,$(PERC_SCENES),$(PERC_DATA)/$(s)_val/labels.jsonl)
+
+# Difficulty levels (vf-sim --level, docs/sim.md; docs/perception.md "Calibration per level"):
+# per level K, LEVEL_FRAMES rest-pose frames (vf-sim dataset --poses rest: the arm at rest after
+# an action's DONE, both cameras in turn) from seed 10000 + K (campaign seeds stay below 10000),
+# scored at the thresholds of the task's calibration of each backend:
+# tasks/<t>/calibration.L<K>.json (+ .png) for the task's backend, calibration.<b>.L<K>.json for
+# another; then the table and one accuracy-vs-threshold figure per backend in docs/img/.
+LEVELS          ?= 0 1 2 3
+LEVEL_FRAMES    ?= 600
+LEVEL_BACKENDS  ?= color cnn
+LEVEL_SCENE     ?= $(TASKNAME)
+LEVEL_DATA      := build/perception/levels
+LEVEL_SEED_BASE := 10000
+
+.PHONY: calibrate-levels
+calibrate-levels: $(LCMSTAMP) $(SIM_BIN) ## per-level calibrations of TASK (rest poses, seeds 10000+K): tasks/<t>/calibration[.cnn].L<K>.json
+	set -e; for k in $(LEVELS); do \
+	  d=$(LEVEL_DATA)/$(TASKNAME)_L$$k; rm -rf $$d.tmp; \
+	  $(SIM_BIN) dataset --scene $(LEVEL_SCENE) --n $(LEVEL_FRAMES) --seed $$(($(LEVEL_SEED_BASE) + k)) \
+	    --level $$k --variation on --poses rest --out $$d.tmp; \
+	  rm -rf $$d; mv $$d.tmp $$d; \
+	  for b in $(LEVEL_BACKENDS); do $(PY) -m perception calibrate --task $(TASK) --backend $$b --data $$d --level $$k; done; \
+	done
+	$(PY) -m perception levels --task $(TASK) --backends "$$(echo $(LEVEL_BACKENDS) | tr ' ' ,)" --plot-dir docs/img
