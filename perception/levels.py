@@ -86,7 +86,7 @@ def plot_levels(docs: dict[int, dict[str, Any]], out: Path, title: str = "") -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .plot import _series
+    from .plot import _series, frame_axes
 
     colors = ["#1b9e77", "#7570b3", "#d95f02", "#e7298a"]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4), dpi=100)
@@ -99,12 +99,7 @@ def plot_levels(docs: dict[int, dict[str, Any]], out: Path, title: str = "") -> 
     for ax, side, thr in ((axes[0], "false", any_doc["f"]), (axes[1], "true", any_doc["t"])):
         ax.axvline(thr, color="k", linestyle="--", linewidth=0.8)
         ax.set_title(f"Accuracy vs. {side.capitalize()} Threshold ({side[0]} = {thr:.2f})", fontsize=9)
-        ax.set_xlabel(f"{side} threshold")
-        ax.set_ylabel(f"correct / predicted {side}")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.grid(color="#b0b0b0", linewidth=0.4)
-        ax.legend(fontsize=7, loc="lower left" if side == "true" else "lower right")
+        frame_axes(ax, side)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

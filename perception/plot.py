@@ -22,6 +22,16 @@ def _series(vals: list[Any]) -> list[float]:
     return [float("nan") if v is None else float(v) for v in vals]
 
 
+def frame_axes(ax: Any, side: str) -> None:
+    """Labels, limits, grid and legend of one side's panel ("false" or "true")."""
+    ax.set_xlabel(f"{side} threshold")
+    ax.set_ylabel(f"correct / predicted {side}")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.grid(color="#b0b0b0", linewidth=0.4)
+    ax.legend(fontsize=7, loc="lower left" if side == "true" else "lower right")
+
+
 def plot_calibration(doc: dict[str, Any], out: Path, title: str = "") -> Path:
     """Draw the two accuracy curves of a calibration document into out (PNG)."""
     c = doc["curves"]
@@ -40,12 +50,7 @@ def plot_calibration(doc: dict[str, Any], out: Path, title: str = "") -> Path:
         short = side[0]
         ax.set_title(f"Accuracy vs. {side.capitalize()} Threshold\n{short} = {thr:.2f}: "
                      f"p_{short} = {p:.4f} (lower {pl:.4f})", fontsize=9)
-        ax.set_xlabel(f"{side} threshold")
-        ax.set_ylabel(f"correct / predicted {side}")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.grid(color="#b0b0b0", linewidth=0.4)
-        ax.legend(fontsize=7, loc="lower left" if side == "true" else "lower right")
+        frame_axes(ax, side)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

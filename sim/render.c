@@ -86,6 +86,7 @@ static GLenum glError(void) {
 #define VF_OSMESA_W 64           // OSMesa's own buffer; MuJoCo renders into its offscreen FBO
 #define VF_OSMESA_H 64
 #define VF_NOISE_N  65536        // noise table size (a power of 2)
+#define VF_HAZE_N   2048         // low-sun haze: distances tabulated [px] (> the frame diagonal)
 
 struct vfRender_ {
   vfGL           gl;             // backend
@@ -541,9 +542,15 @@ void vf_renderLevel(unsigned char* rgb, int width, int height, int level, int ou
     double cx = vf_rngRange(lr, 0, width), cy = vf_rngRange(lr, -0.2, 0.3) * height;
     double a = vf_rngRange(lr, 0.4, 1.0) * L->haze, fall = vf_rngRange(lr, 0.4, 0.9) * height;
     static const double warm[3] = {255, 205, 150};
+    static double fade[VF_HAZE_N];                // a exp(-d / fall) by whole pixels of distance d
+    for (int d = 0; d < VF_HAZE_N; d++) {
+      fade[d] = a * exp(-d / fall);
+    }
     for (int y = 0; y < height; y++) {
+      double dy2 = (y - cy)*(y - cy);
       for (int x = 0; x < width; x++) {
-        double w = a * exp(-hypot(x - cx, y - cy) / fall);
+        int d = (int)sqrt((x - cx)*(x - cx) + dy2);
+        double w = fade[d < VF_HAZE_N ? d : VF_HAZE_N - 1];
         unsigned char* p = rgb + 3*((size_t)y*width + x);
         for (int c = 0; c < 3; c++) {
           p[c] = clampByte(p[c] + w * (warm[c] - p[c]));

@@ -617,19 +617,40 @@ static void randomBlocks(vfSim* s, vfBlocks* b, vfRng* r) {
   mj_kinematics(s->m, s->d);
 }
 
+// The blocks resting on the table, into on[]; their number.
+static int blocksOnTable(const vfSim* s, const vfBlocks* b, int on[VF_MAXBLOCK]) {
+  int n = 0;
+  for (int i = 0; i < VF_MAXBLOCK; i++) {
+    if (onTable(s, b, i)) {
+      on[n++] = i;
+    }
+  }
+  return n;
+}
+
+// Put the arm with its tool tip at tip (home if out of reach), kinematically; nothing stays
+// targeted unless the wrist camera is over the targeted block there.
+static int armAt(vfSim* s, vfBlocks* b, const double tip[3]) {
+  double q[VF_ARM_NJ];
+  if (vf_armIK(tip, 0, q) != 0 && vf_armIK(home_tip, 0, q) != 0) {
+    return VF_ESCENE;
+  }
+  vf_armSet(&b->arm, s->m, s->d, q);
+  mj_forward(s->m, s->d);
+  if (b->targeted >= 0 && !cameraOver(s, b, b->targeted)) {
+    b->targeted = -1;                  // off the block: nothing is targeted
+  }
+  return VF_OK;
+}
+
 static int blocksRandomize(vfSim* s, vfRng* r) {
   vfBlocks* b = s->sc;
   randomBlocks(s, b, r);
 
   // the arm: over a block (as target_one_block / classify_color leave it, or a little off),
   // or anywhere above the table, or home
-  int on[VF_MAXBLOCK], non = 0;
-  for (int i = 0; i < VF_MAXBLOCK; i++) {
-    if (onTable(s, b, i)) {
-      on[non++] = i;
-    }
-  }
-  double tip[3], q[VF_ARM_NJ];
+  int on[VF_MAXBLOCK], non = blocksOnTable(s, b, on);
+  double tip[3];
   double u = vf_rngUniform(r);
   b->targeted = -1;
   if (non > 0 && u < 0.65) {
@@ -648,15 +669,7 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
   } else {
     memcpy(tip, home_tip, sizeof(tip));
   }
-  if (vf_armIK(tip, 0, q) != 0 && vf_armIK(home_tip, 0, q) != 0) {
-    return VF_ESCENE;
-  }
-  vf_armSet(&b->arm, s->m, s->d, q);
-  mj_forward(s->m, s->d);
-  if (b->targeted >= 0 && !cameraOver(s, b, b->targeted)) {
-    b->targeted = -1;                  // off the block: nothing is targeted
-  }
-  return VF_OK;
+  return armAt(s, b, tip);
 }
 
 // A state as one firmware action leaves it at its DONE (where the executor decides next):
@@ -666,13 +679,8 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
 static int blocksRest(vfSim* s, vfRng* r) {
   vfBlocks* b = s->sc;
   randomBlocks(s, b, r);
-  int on[VF_MAXBLOCK], non = 0;
-  for (int i = 0; i < VF_MAXBLOCK; i++) {
-    if (onTable(s, b, i)) {
-      on[non++] = i;
-    }
-  }
-  double tip[3], q[VF_ARM_NJ];
+  int on[VF_MAXBLOCK], non = blocksOnTable(s, b, on);
+  double tip[3];
   double u = vf_rngUniform(r);
   b->targeted = -1;
   if (non > 0 && u < 0.65) {                            // after target_one_block / classify_color
@@ -691,15 +699,7 @@ static int blocksRest(vfSim* s, vfRng* r) {
   } else {                                              // after leave_block, home, or the start
     memcpy(tip, home_tip, sizeof(tip));
   }
-  if (vf_armIK(tip, 0, q) != 0 && vf_armIK(home_tip, 0, q) != 0) {
-    return VF_ESCENE;
-  }
-  vf_armSet(&b->arm, s->m, s->d, q);
-  mj_forward(s->m, s->d);
-  if (b->targeted >= 0 && !cameraOver(s, b, b->targeted)) {
-    b->targeted = -1;
-  }
-  return VF_OK;
+  return armAt(s, b, tip);
 }
 
 // Park the distractors out of every view, inside the parked blocks as in the model (far away,
