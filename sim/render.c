@@ -305,40 +305,60 @@ static int boxInView(const vfObject* o) {
   return o->box[2] > o->box[0] && o->box[3] > o->box[1];
 }
 
-// Box filter of (2r+1)^2 pixels, edges clamped, rounded; separable: row sums, then columns.
+// Box filter of (2r+1)^2 pixels, edges clamped, rounded; separable, with running sums: row
+// sums, then column sums of those (integer, so any order of the additions gives the same bytes).
 static void boxBlur(unsigned char* rgb, int width, int height, int r) {
   size_t n = (size_t)width*height*3;
+  int w3 = width*3, area = (2*r + 1)*(2*r + 1);
   uint16_t* rows = malloc(n * sizeof(uint16_t));
-  if (!rows) {
+  int* col = malloc((size_t)w3 * sizeof(int));
+  unsigned char* mean = malloc((size_t)area*255 + 1);  // rounded sum / area (a division per byte
+  if (!rows || !col || !mean) {                        // cost more than the whole filter)
+    free(rows);
+    free(col);
+    free(mean);
     return;
   }
-  int w3 = width*3, side = 2*r + 1, area = side*side;
+  for (int v = 0; v <= area*255; v++) {
+    mean[v] = (unsigned char)((v + area/2) / area);
+  }
   for (int y = 0; y < height; y++) {
     const unsigned char* src = rgb + (size_t)y*w3;
     uint16_t* dst = rows + (size_t)y*w3;
-    for (int x = 0; x < width; x++) {
-      for (int c = 0; c < 3; c++) {
-        int sum = 0;
-        for (int k = -r; k <= r; k++) {
-          int xx = x + k < 0 ? 0 : x + k >= width ? width - 1 : x + k;
-          sum += src[3*xx + c];
-        }
-        dst[3*x + c] = (uint16_t)sum;
+    for (int c = 0; c < 3; c++) {
+      int sum = 0;
+      for (int k = -r; k <= r; k++) {
+        sum += src[3*(k < 0 ? 0 : k >= width ? width - 1 : k) + c];
       }
+      for (int x = 0; x < width; x++) {
+        dst[3*x + c] = (uint16_t)sum;
+        int in = x + r + 1, out = x - r;
+        sum += src[3*(in >= width ? width - 1 : in) + c] - src[3*(out < 0 ? 0 : out) + c];
+      }
+    }
+  }
+  for (int i = 0; i < w3; i++) {
+    col[i] = 0;
+  }
+  for (int k = -r; k <= r; k++) {
+    const uint16_t* row = rows + (size_t)(k < 0 ? 0 : k >= height ? height - 1 : k)*w3;
+    for (int i = 0; i < w3; i++) {
+      col[i] += row[i];
     }
   }
   for (int y = 0; y < height; y++) {
     unsigned char* dst = rgb + (size_t)y*w3;
+    int in = y + r + 1, out = y - r;
+    const uint16_t* rin = rows + (size_t)(in >= height ? height - 1 : in)*w3;
+    const uint16_t* rout = rows + (size_t)(out < 0 ? 0 : out)*w3;
     for (int i = 0; i < w3; i++) {
-      int sum = 0;
-      for (int k = -r; k <= r; k++) {
-        int yy = y + k < 0 ? 0 : y + k >= height ? height - 1 : y + k;
-        sum += rows[(size_t)yy*w3 + i];
-      }
-      dst[i] = (unsigned char)((sum + area/2) / area);
+      dst[i] = mean[col[i]];
+      col[i] += rin[i] - rout[i];
     }
   }
   free(rows);
+  free(col);
+  free(mean);
 }
 
 // Gaussian sensor noise of sigma [grey levels] on n bytes: samples from a fixed table of N(0,1)
