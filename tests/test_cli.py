@@ -147,13 +147,18 @@ def test_an_ltl_error_names_the_line_of_its_spec(tmp_path: Path) -> None:
     old = '"(!at_pedestrian_crossing & !at_other_side) -> F at_other_side"'
     assert text.count(old) == 1
     (pkg / "task.yaml").write_text(text.replace(old, '"(!at_pedestrian_crossing & !at_other_side) -> F at_other_sied"'))
+    spec_line = 1 + text.splitlines().index(next(ln for ln in text.splitlines() if old in ln))
     r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
     assert r.returncode == 2
-    assert f"{pkg / 'task.yaml'}:32: spec 'reach_other_side_from_the_kerb': unknown name 'at_other_sied'" in r.stderr
-    (pkg / "task.yaml").write_text(text.replace('  - "G F traffic_light_is_green"', '  - "G X traffic_light_is_green"'))
+    assert (f"{pkg / 'task.yaml'}:{spec_line}: spec 'reach_other_side_from_the_kerb': unknown name 'at_other_sied'"
+            in r.stderr), r.stderr
+    assumption = '  - "G F traffic_light_is_green"'
+    assumption_line = 1 + text.splitlines().index(assumption)
+    (pkg / "task.yaml").write_text(text.replace(assumption, '  - "G X traffic_light_is_green"'))
     r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"))
     assert r.returncode == 2
-    assert f"{pkg / 'task.yaml'}:38: assumption: 'G X traffic_light_is_green': the next operator X" in r.stderr, r.stderr
+    assert (f"{pkg / 'task.yaml'}:{assumption_line}: assumption: 'G X traffic_light_is_green': the next operator X"
+            in r.stderr), r.stderr
 
 
 def _copy(tmp_path: Path, name: str = "cross_road") -> Path:

@@ -44,36 +44,38 @@ def test_yaml_keys_true_false_on_are_kept_as_words(tmp_path: Path) -> None:
     assert d["flag"] is True  # values keep YAML's meaning
 
 
-TYPOS = [  # (task.yaml text, replaced by, the error names)
-    ("  thresholds: {true: 0.71", "  threshold: {true: 0.71",
-     ":42: unknown key 'threshold' in perception; did you mean 'thresholds'?"),
-    ("    phrases: [cross the road]", "    phrase: [cross the road]",
-     ":24: unknown key 'phrase' in actions[2]; did you mean 'phrases'?"),
-    ("    timeout_ms: 30000\n", "    timeout_ms: 30000\n    speed: 3\n",
-     ":26: unknown key 'speed' in actions[2] (known: id, name, phrases, timeout_ms)"),
-    ("n_max: 20\n", "n_max: 20\nfrobnicate: 1\n", ":45: unknown key 'frobnicate' at the top level (known: actions,"),
-    ("  thresholds: {true: 0.71", "  thresholds: {ture: 0.71",
-     ":42: unknown key 'ture' in perception.thresholds; did you mean 'true'?"),
-    ("  scene: cross_road", "  scnee: cross_road", ":46: unknown key 'scnee' in sim; did you mean 'scene'?"),
+TYPOS = [  # (task.yaml text, replaced by, the line's mark, the error names after file:line)
+    ("  thresholds: {true: 0.71", "  threshold: {true: 0.71", "threshold:",
+     "unknown key 'threshold' in perception; did you mean 'thresholds'?"),
+    ("    phrases: [cross the road]", "    phrase: [cross the road]", "phrase:",
+     "unknown key 'phrase' in actions[2]; did you mean 'phrases'?"),
+    ("    timeout_ms: 30000\n", "    timeout_ms: 30000\n    speed: 3\n", "speed:",
+     "unknown key 'speed' in actions[2] (known: id, name, phrases, timeout_ms)"),
+    ("n_max: 20\n", "n_max: 20\nfrobnicate: 1\n", "frobnicate:", "unknown key 'frobnicate' at the top level (known: actions,"),
+    ("  thresholds: {true: 0.71", "  thresholds: {ture: 0.71", "ture:",
+     "unknown key 'ture' in perception.thresholds; did you mean 'true'?"),
+    ("  scene: cross_road", "  scnee: cross_road", "scnee:", "unknown key 'scnee' in sim; did you mean 'scene'?"),
 ]
 
 
-@pytest.mark.parametrize("old, new, error", TYPOS)
-def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: Path, old: str, new: str,
-                                                                      error: str) -> None:
+@pytest.mark.parametrize("old, new, mark, message", TYPOS)
+def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: Path, old: str, new: str, mark: str,
+                                                                      message: str) -> None:
     """issue 11 item 5: a typo of a key is never ignored (`threshold:` used to run the task with
-    the default thresholds, exit 0)."""
+    the default thresholds, exit 0). The error names the typo's line (found in the edited text)."""
     from synth.errors import TaskError
     pkg = tmp_path / "cross_road"
     shutil.copytree(ROOT / "tasks/cross_road", pkg)
     text = (pkg / "task.yaml").read_text()
     assert text.count(old) == 1
     (pkg / "task.yaml").write_text(text.replace(old, new))
+    lines = (pkg / "task.yaml").read_text().splitlines()
+    line = next(i for i, ln in enumerate(lines, 1) if mark in ln)
+    error = f":{line}: {message}"
     with pytest.raises(TaskError) as e:
         load_task(pkg)
     assert f"{pkg / 'task.yaml'}{error}" in str(e.value)
-    line = int(error.split(":")[1])
-    assert str(e.value).splitlines()[1].strip() == f"{line} | {(pkg / 'task.yaml').read_text().splitlines()[line - 1].strip()}"
+    assert str(e.value).splitlines()[1].strip() == f"{line} | {lines[line - 1].strip()}"
     r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(tmp_path / "out")],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("verifsa: error: ")]
