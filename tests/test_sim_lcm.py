@@ -72,12 +72,15 @@ class Bus:
             f"no truth stamped at or after {utime} within {timeout} s"
         return next(t for t in self.truth if t.utime >= utime)
 
-    def send(self, name: str, action: int, seq: int | None = None) -> int:
+    def send(self, name: str, action: int, seq: int | None = None, copy: bool = False) -> int:
+        """Send a command; copy: the very datagram sent last under seq again (as a network
+        duplicates it: the same bytes, its send time included)."""
         m = arm_cmd_t()
         if seq is None:
             self.seq += 1
             seq = self.seq
-        m.utime, m.seq, m.action, m.name, m.timeout_ms = int(time.time() * 1e6), seq, action, name, 20000
+        utime = self.sent[seq] if copy else int(time.time() * 1e6)
+        m.utime, m.seq, m.action, m.name, m.timeout_ms = utime, seq, action, name, 20000
         self.sent[seq] = m.utime
         self.lc.publish("VF_ARM_CMD", m.encode())
         return seq
@@ -224,9 +227,9 @@ def test_a_copy_of_a_command_is_answered_never_refused_nor_run_twice(sim: Path) 
         wait_ready(bus)
         s1 = bus.send("approach_pedestrian_crossing", 1)
         assert bus.wait_status(s1, {S.BUSY, S.FAILED}).state == S.BUSY
-        bus.send("approach_pedestrian_crossing", 1, seq=s1)            # a copy while it runs
+        bus.send("approach_pedestrian_crossing", 1, seq=s1, copy=True)  # a copy while it runs
         assert bus.wait_status(s1, {S.DONE, S.FAILED}, timeout=30).state == S.DONE
-        bus.send("approach_pedestrian_crossing", 1, seq=s1)            # a late copy
+        bus.send("approach_pedestrian_crossing", 1, seq=s1, copy=True)  # a late copy
         assert bus.wait_status(s1, {S.DONE, S.FAILED}).state == S.DONE  # told again: DONE
         assert not [s for s in bus.log if s.seq == s1 and s.state == S.FAILED]
         assert bus.wait_status(bus.send("cross_road", 2, seq=s1), {S.FAILED}).error == S.E_BAD_SEQ  # not a copy
