@@ -16,7 +16,7 @@ from typing import Any, Sequence
 
 from . import __version__
 from . import grammar as g
-from .errors import VerifsaError
+from .errors import VerifsaError, is_file
 from .fsa import Controller
 from .task import Task, load_task
 
@@ -126,7 +126,7 @@ def _write_failure(p: _Progress, e: VerifsaError) -> None:
 
 def _calibration(task: Task) -> Path | None:
     p = task.perception.calibration
-    return p if p is not None and p.is_file() else None
+    return p if p is not None and is_file(p) else None
 
 
 def _repair_rounds(args: argparse.Namespace, task: Task, be: Any) -> int:
@@ -141,7 +141,7 @@ def cmd_gen(args: argparse.Namespace) -> int:
     """gen with a report of any failure: gen/<task>/ is cleared before the task is loaded, so no
     older table outlives a failed run, and on a failure it holds report.md saying why."""
     progress = _Progress(task=Path(args.task).name)
-    if _task_yaml(args).is_file():
+    if is_file(_task_yaml(args)):
         out = Path(args.out) if args.out else Path("gen") / _task_yaml(args).parent.resolve().name
         progress.task = _task_yaml(args).parent.resolve().name
         _prepare_out(out)

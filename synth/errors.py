@@ -86,6 +86,14 @@ class CheckerError(VerifsaError):
     """The model checker failed to run, or its result could not be trusted."""
 
 
+def is_file(path: Path) -> bool:
+    """path names a regular file; a name the system cannot even look up (too long, say) names none."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def read_file(path: Path, error: type[VerifsaError], hint: str = "") -> tuple[bytes, str]:
     """The bytes of a UTF-8 file a loader reads and its text (newlines as `\\n`, as Python's text
     mode gives them), or `error` saying why it cannot be read: missing, unreadable, or not UTF-8

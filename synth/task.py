@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from .errors import TaskError
+from .errors import TaskError, is_file
 from .logic import NAME_RE
 from . import keys
 from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
@@ -170,7 +170,7 @@ def load_task(path: str | Path) -> Task:
     """Load and validate a task package directory (or its task.yaml)."""
     p = Path(path)
     root = p.parent if p.name == "task.yaml" else p
-    if not (root / "task.yaml").is_file():
+    if not is_file(root / "task.yaml"):
         raise TaskError(f"{root}: not a task package (no task.yaml in it)")
     src = SourceFile(root / "task.yaml", TaskError)
     d = src.data
@@ -231,7 +231,7 @@ def load_task(path: str | Path) -> Task:
         actions.append(Action(aname, aid, _phrases(src, item), timeout))
 
     model = root / _str(src, d, "model")
-    if not model.is_file():
+    if not is_file(model):
         raise src.fail(line_of(d, "model"), f"model file {model} does not exist")
 
     specs: list[Spec] = []

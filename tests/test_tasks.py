@@ -118,3 +118,16 @@ def test_the_factored_effects_keys_are_checked(tmp_path: Path) -> None:
     p.write_text(text.replace("set: [", "sett: [", 1))
     with pytest.raises(ModelError, match=r"unknown key 'sett' in actions\.\w+(\[\d\])?; did you mean 'set'\?"):
         load_model(p, task.prop_names, task.action_names)
+
+
+def test_a_model_path_too_long_to_look_up_is_the_loaders_error(tmp_path: Path) -> None:
+    """hypothesis found it: `model: [[[[...` (thousands of characters) made the existence check
+    raise OSError ENAMETOOLONG out of load_task; such a path names no file, and says so."""
+    from synth.errors import TaskError
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    text = (pkg / "task.yaml").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("model:"))
+    (pkg / "task.yaml").write_text(text.replace(line, "model: " + "x" * 5000))
+    with pytest.raises(TaskError, match="does not exist"):
+        load_task(pkg)
