@@ -46,6 +46,7 @@ def wait_for(cond: Any, timeout: float, what: str) -> None:
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     require_root()
     from test_runtime_lcm import Peer, take
+    from test_runtime_support import table_calib_digest
     from vf import action_t, exec_status_t, props_t
 
     from synth.task import load_task
@@ -61,7 +62,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
         exe = ns.popen([str(stack.exec_binary(task)), "--lcm-url", URL, "-q"])
         logger = ns.popen([str(stack.lcm_tool("lcm-logger")), "--lcm-url", URL, "--force", "-q", str(log)])
         with ns.entered():
-            peer = Peer(lcm.LCM(URL))
+            peer = Peer(lcm.LCM(URL), calib=table_calib_digest(ROOT / "gen/red_blocks"))  # props as perception sends them
             peer.start()
         try:
             # the logger is listening once it has written the executor's status (flushed every 100 ms)
