@@ -19,6 +19,8 @@ import pytest
 
 from netns import URL, Netns, require_root
 
+from synth.schema import calib_digest
+
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
 CHROMIUM, DRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
@@ -120,6 +122,16 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     with Netns("view") as ns:
         sup = Supervisor(run_dir, ns)
         parts = stack.parts(task, ROOT / "gen/red_blocks", run_dir, URL, args)
+        # A what-if run (docs/runtime.md, calibration digest): perception on thresholds of the
+        # command line, which the executor is told to accept. The color backend's scores are 0 or
+        # 1 and stay certain at them; the cnn backend's later are not, and perception with the same
+        # thresholds carries the same digest, so the executor acts on its props: uncertain ones.
+        whatif = ["--t", "0.9999", "--f", "0.0001"]
+        for p in parts:
+            if p.name == "perception":
+                p.cmd += whatif
+            elif p.name == "executor":
+                p.cmd += ["--calib-digest", f"{calib_digest(0.9999, 0.0001, ''):x}"]
         view = start_view(task, URL, ns.name, run_dir)       # as make run VIEW=1 does
         try:
             assert view.url.startswith("http://127.0.0.1:")
@@ -163,12 +175,12 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
             assert all(any(s == p for p in it) for s in seen), (seen, path)
             assert len(seen) >= 3, seen
 
-            # perception made uncertain: restarted with thresholds no score it gives is certain for
+            # perception made uncertain: restarted with a backend whose scores are not certain at
+            # these thresholds (the same thresholds: the same calibration digest)
             perception = next(p for p in parts if p.name == "perception")
             sup.stop(perception)
             sup.parts.remove(perception)
-            unsure = Part("perception", perception.cmd + ["--backend", "cnn", "--t", "0.9999", "--f", "0.0001"],
-                          perception.env)
+            unsure = Part("perception", perception.cmd + ["--backend", "cnn"], perception.env)
             sup.start(unsure)
             n0 = len(decisions)
             until(lambda: any(a.kind == 1 for a in decisions[n0:]), 90, "an uncertain halt", pump)
