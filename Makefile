@@ -46,7 +46,7 @@ gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only i
 	$(VENV)/bin/verifsa gen $(TASK)
 
 test: $(LCMSTAMP) $(TEST_DEPS) ## every test: Python, generated-code C tests, integration
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests
 
 bench: $(LCMSTAMP) $(BENCH_DEPS) ## benchmarks: prints a table, writes bench/results.json (not part of test)
 	$(PY) -m bench.run
