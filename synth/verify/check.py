@@ -19,9 +19,8 @@ way; they count for `ok` only with task.yaml `preconditions: enforce`.
 
 from __future__ import annotations
 
-import dataclasses
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
@@ -98,7 +97,7 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
             if r.holds:
                 halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check)
                 if halt is not None:
-                    checks[mode] = dataclasses.replace(halt, seconds=r.seconds + halt.seconds)
+                    checks[mode] = replace(halt, seconds=r.seconds + halt.seconds)
     return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
 
 
@@ -127,7 +126,7 @@ def check_halted(system: System, controller: Controller, mode: Mode, f: ltl.Ltl,
     assert cex is not None and cex.dead_end
     last = cex.steps[-1]
     why = f"{last.note}: the run stops here, and the stopped run breaks the spec"
-    cex = Counterexample(cex.steps[:-1] + [dataclasses.replace(last, note=why)], dead_end=True)
+    cex = Counterexample(cex.steps[:-1] + [replace(last, note=why)], dead_end=True)
     return CheckResult(mode, False, "spin", spin.version(), r.states, r.seconds,
                        f"(F halted) -> ({ltl.to_str(f)})", "a run that halts at a dead end (acceptance cycles, nested DFS)",
                        cex, note)
