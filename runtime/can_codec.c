@@ -5,8 +5,12 @@
 //   E ARM_CMD <seq> <action> <timeout_ms>      E ARM_STATUS <seq> <state> <error>
 //   E EXEC_HEARTBEAT <counter> <mode>          E ARM_HEARTBEAT <counter> <state>
 //   D <MESSAGE> <id-hex> <data-hex>            (decode with that message's decoder)
+//   A <key-hex64> <fv> <id-hex> <data-hex>     (the authenticator frame of that PDU, can_secoc.h)
+//   V <key-hex64> <last-fv> <real-us> <id-hex> <data-hex> <auth-id-hex> <auth-hex>
+//                                              (check an authenticator: vf_can_auth_check)
 // stdout, one answer per request line:
-//   OK <id-hex> <dlc> <data-hex>   |   OK <MESSAGE> <field>=<value> ...   |   ERR <code> <text>
+//   OK <id-hex> <dlc> <data-hex>   |   OK <MESSAGE> <field>=<value> ...   |   OK fv=<full FV>
+//   |   ERR <code> <text>
 // A number that does not fit the struct field's C type answers "ERR 1" (it never reaches the
 // encoder truncated).
 // Exit status: 0 when every line was understood (answers may be ERR), 2 on a malformed line.
@@ -17,6 +21,7 @@
 #include <string.h>
 
 #include "can_proto.h"
+#include "can_secoc.h"
 
 #define LINE_MAX_LEN 256  // longest request line
 #define HEX_MAX_LEN  (2 * CAN_MAX_DLEN)
@@ -54,20 +59,64 @@ static int encode(const char *msg, long long a, long long b, long long c, int n)
   return -1;
 }
 
-static int decode(const char *msg, const char *id, const char *hex) {
-  struct can_frame f;
-  memset(&f, 0, sizeof f);
+// Parse "<id-hex>" and "<data-hex>" into f. Returns 0, or -1 when malformed.
+static int parse_frame(const char *id, const char *hex, struct can_frame *f) {
+  memset(f, 0, sizeof *f);
   char *end = NULL;
   unsigned long v = strtoul(id, &end, 16);
   size_t len = strlen(hex);
   if (*end != '\0' || v > UINT32_MAX || len % 2 != 0 || len > HEX_MAX_LEN) return -1;
-  f.can_id = (canid_t)v;
-  f.can_dlc = (uint8_t)(len / 2);
+  f->can_id = (canid_t)v;
+  f->can_dlc = (uint8_t)(len / 2);
   for (size_t i = 0; i < len / 2; i++) {  // <= CAN_MAX_DLEN
     char byte[3] = {hex[2 * i], hex[2 * i + 1], '\0'};
-    f.data[i] = (uint8_t)strtoul(byte, &end, 16);
+    f->data[i] = (uint8_t)strtoul(byte, &end, 16);
     if (*end != '\0') return -1;
   }
+  return 0;
+}
+
+static int parse_key(const char *hex, vfkKey *k) {
+  memset(k, 0, sizeof *k);
+  if (strlen(hex) != 2 * VFK_KEY_BYTES) return -1;
+  for (int i = 0; i < VFK_KEY_BYTES; i++) {  // 32 bytes
+    char byte[3] = {hex[2 * i], hex[2 * i + 1], '\0'}, *end = NULL;
+    k->k[i] = (uint8_t)strtoul(byte, &end, 16);
+    if (*end != '\0') return -1;
+  }
+  k->loaded = 1;
+  return 0;
+}
+
+static int authenticate(const char *line) {
+  char key[80], id[16], hex[24];
+  unsigned long long fv = 0;
+  vfkKey k;
+  struct can_frame f, a;
+  if (sscanf(line, "%*s %79s %llu %15s %23s", key, &fv, id, hex) != 4 || parse_key(key, &k) < 0 ||
+      parse_frame(id, hex, &f) < 0)
+    return -1;
+  return print_frame(vf_can_auth_encode(&k, &f, (uint64_t)fv, &a), &a);
+}
+
+static int verify(const char *line) {
+  char key[80], id[16], hex[24], aid[16], ahex[24];
+  unsigned long long last = 0;
+  long long real = 0;
+  vfkKey k;
+  struct can_frame f, a;
+  if (sscanf(line, "%*s %79s %llu %lld %15s %23s %15s %23s", key, &last, &real, id, hex, aid, ahex) != 7 ||
+      parse_key(key, &k) < 0 || parse_frame(id, hex, &f) < 0 || parse_frame(aid, ahex, &a) < 0)
+    return -1;
+  uint64_t fv = 0;
+  int rc = vf_can_auth_check(&k, &f, &a, (uint64_t)last, (int64_t)real, &fv);
+  if (rc < 0) return printf("ERR %d %s\n", -rc, vf_can_strerror(rc));
+  return printf("OK fv=%" PRIu64 "\n", fv);
+}
+
+static int decode(const char *msg, const char *id, const char *hex) {
+  struct can_frame f;
+  if (parse_frame(id, hex, &f) < 0) return -1;
   int rc;
   if (strcmp(msg, "ARM_CMD") == 0) {
     vf_can_arm_cmd m;
@@ -104,6 +153,10 @@ int main(void) {
     if (strcmp(op, "E") == 0) {
       int n = sscanf(line, "%*s %31s %lld %lld %lld", msg, &a, &b, &c);
       if (n >= 3) rc = encode(msg, a, b, c, n - 1);
+    } else if (strcmp(op, "A") == 0) {
+      rc = authenticate(line);
+    } else if (strcmp(op, "V") == 0) {
+      rc = verify(line);
     } else if (strcmp(op, "D") == 0) {
       if (sscanf(line, "%*s %31s %31s %31s", msg, x, y) == 3) rc = decode(msg, x, y);
       else if (sscanf(line, "%*s %31s %31s", msg, x) == 2) rc = decode(msg, x, "");

@@ -16,6 +16,10 @@
 //   the firmware answers a repeated seq with its current status and never runs it twice.
 // - Frames with a wrong ID, length or range are reported as malformed (-VFT_E* codes) and
 //   never become a status; valid status frames are reported whatever their seq.
+// - With a key (vf_can_exec_key): every command goes out with its authenticator frame (a repeat
+//   with a new one), and a status is decoded and reported only after its authenticator verified
+//   (can_secoc.h); an unauthenticated, forged, replayed or stale status is counted under its
+//   reason (sec.n) and never reported. Heartbeats are not authenticated (docs/can.md).
 #ifndef VF_CAN_EXEC_H
 #define VF_CAN_EXEC_H
 
@@ -23,9 +27,10 @@
 #include <stdint.h>
 
 #include "can_proto.h"
+#include "can_secoc.h"
 #include "transport.h"
 
-#define VF_CAN_EXEC_MAX_TX 2  // frames one vf_can_exec_poll may ask to send (heartbeat, repeat)
+#define VF_CAN_EXEC_MAX_TX 3  // frames one vf_can_exec_poll may ask to send (heartbeat, repeat + auth)
 
 // Counters (monotonic from init).
 typedef struct vf_can_exec_counters_ {
@@ -35,6 +40,9 @@ typedef struct vf_can_exec_counters_ {
     int64_t rej_id;            // frames with an ID (or flags) not for the executor
     int64_t rej_len;           // frames with the wrong DLC
     int64_t rej_range;         // frames with a signal out of range
+    int64_t rx_secoc;          // with a key: status frames held for their authenticator, and
+                               // authenticators rejected (by reason in sec.n); an accepted
+                               // authenticator counts as its status
     int64_t hb_repeat;         // heartbeats repeating the last counter (not alive)
     int64_t hb_lost;           // heartbeats missing by the counter's gaps
     int64_t tx_cmd;            // commands encoded (first sends)
@@ -60,12 +68,19 @@ typedef struct vf_can_exec_ {
     int64_t  cmd_seq;          // seq of the last command (0: none)
     int64_t  cmd_sent_us;      // when the open command was last sent
     int      cmd_repeats;      // repeats of the open command so far
+    vf_can_secoc sec;          // ARM_CMD's freshness (sender), ARM_STATUS's (receiver); sec.n counts
+    int64_t  fv_offset_us;     // freshness clock = monotonic + this (wall clock at vf_can_exec_key)
     vf_can_exec_counters n;
 } vf_can_exec;
 
 // Initialise x at time now_us. Our first heartbeat is due at once. Pointers below: never NULL
 // unless said otherwise.
 void vf_can_exec_init(vf_can_exec *x, int64_t now_us);
+
+// Authenticate with key from now on (NULL: unauthenticated, the default after init); now_us and
+// real_us are the same instant on the monotonic and the wall clock. The freshness clock is the
+// wall clock at this call plus monotonic time since: a wall-clock step never moves it back.
+void vf_can_exec_key(vf_can_exec *x, const vfkKey *key, int64_t now_us, int64_t real_us);
 
 // A frame arrived at now_us (monotonic) / real_us (wall clock, the report's utime).
 // Returns 1 when *st / *err hold a report for the executor: a valid status (err 0) or a
@@ -74,13 +89,16 @@ void vf_can_exec_init(vf_can_exec *x, int64_t now_us);
 int vf_can_exec_rx(vf_can_exec *x, const struct can_frame *f, int64_t now_us, int64_t real_us,
                    vftStatus *st, int *err);
 
-// Encode cmd for sending at now_us into *f and make it the open command.
-// Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
+// Encode cmd for sending at now_us into *f and make it the open command; with a key, also its
+// authenticator frame into *auth (send it right after f). Returns the number of frames to send
+// (1: f; 2: f then auth). Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
 // -VF_CAN_E_SILENT (the arm is not alive: never heard, or silent; counted in refused).
-int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct can_frame *f);
+int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct can_frame *f,
+                    struct can_frame *auth);
 
 // Time passed (call at least every VF_CAN_HEARTBEAT_PERIOD_MS): writes the frames due now into
-// tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command) and checks the arm's
+// tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command with a new authenticator;
+// a status waiting too long for its authenticator is dropped) and checks the arm's
 // heartbeat. Returns 1 when the arm just went silent (once per silence; an open command is
 // closed: no repeats), else 0. mode < 0 keeps the last mode.
 int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],

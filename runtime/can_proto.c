@@ -136,6 +136,10 @@ const char *vf_can_strerror(int code) {
       "no such CAN interface",
       "peer silent (heartbeat lost)",
       "not valid in this state",
+      "not authenticated (no authenticator frame)",
+      "wrong MAC",
+      "replayed (freshness value already accepted)",
+      "freshness value outside the acceptance window",
   };
   if (code < -VF_CAN_E_MAX || code > VF_CAN_E_MAX) return "unknown error";  // before negating: INT_MIN
   if (code < 0) code = -code;

@@ -63,7 +63,11 @@
 #define VF_CAN_E_IFACE   7   // interface name too long or no such interface
 #define VF_CAN_E_SILENT  8   // the peer's heartbeat stopped (can_arm.h)
 #define VF_CAN_E_STATE   9   // call not valid in the current state (e.g. a command is in flight)
-#define VF_CAN_E_MAX     9
+#define VF_CAN_E_UNAUTH 10   // key configured: a frame without its authenticator (can_secoc.h)
+#define VF_CAN_E_MAC    11   // the authenticator's MAC is wrong
+#define VF_CAN_E_REPLAY 12   // right MAC, freshness value already accepted: a replayed frame
+#define VF_CAN_E_FRESH  13   // right MAC, freshness value outside the acceptance window
+#define VF_CAN_E_MAX    13
 
 // ARM_CMD: one command to the arm's firmware (arm_cmd_t without utime and name).
 typedef struct {

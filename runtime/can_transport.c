@@ -11,8 +11,10 @@
 
 #include "can_exec.h"
 #include "can_proto.h"
+#include "can_secoc.h"
 #include "can_sock.h"
 #include "transport.h"
+#include "vf_key.h"
 
 #define CAN_IFACE_DEFAULT   "can0"  // --can without an interface is not possible; --transport can
 #define CAN_HANDLE_MAX_RX   64      // frames read per handle() call (the rest on the next one)
@@ -27,6 +29,7 @@ static struct {
   int verbose;
   const char *iface;
   int64_t tx_dropped;     // heartbeats or repeats not sent: transmit queue full
+  vfkKey key;             // --key: the deployment key (loaded: frames are authenticated)
 } S = {.fd = -1};
 
 static int64_t mono(void) { return vf_can_mono_us(); }
@@ -97,12 +100,33 @@ static int wait_for_arm(void) {
   return S.x.arm_heard;
 }
 
+// --key FILE: the deployment key vf-exec loaded (a bad file stopped it before this; one read, the
+// same key as the LCM side's); without one say so.
+static void take_key(const vfkKey *key) {
+  if (key == NULL || !key->loaded) {
+    fprintf(stderr, "can: %s: no --key: CAN runs UNAUTHENTICATED (anyone on the bus can command the arm)\n",
+            S.iface);
+    return;
+  }
+  S.key = *key;
+  if (S.verbose >= 1)
+    fprintf(stderr, "can: %s: frames authenticated (%d-bit MAC, %d-bit freshness; docs/can.md)\n", S.iface,
+            8 * VF_CAN_MAC_BYTES, 8 * VF_CAN_FV_TX_BYTES);
+}
+
 static int can_open(vftLink *link, const vftOptions *opt) {
   if (link == NULL || opt == NULL || opt->on_status == NULL || S.fd >= 0) return -VFT_EARG;
   S.iface = opt->arg ? opt->arg : CAN_IFACE_DEFAULT;
-  const canid_t ids[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_HEARTBEAT};
-  int fd = vf_can_sock_open(S.iface, ids, sizeof ids / sizeof ids[0]);
+  S.verbose = opt->verbose;
+  take_key(opt->key);
+  const canid_t ids_plain[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_HEARTBEAT};
+  const canid_t ids_auth[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_STATUS_AUTH, VF_CAN_ID_ARM_HEARTBEAT};
+  int fd = S.key.loaded ? vf_can_sock_open(S.iface, ids_auth, sizeof ids_auth / sizeof ids_auth[0])
+                        : vf_can_sock_open(S.iface, ids_plain, sizeof ids_plain / sizeof ids_plain[0]);
   if (fd < 0) {
+    int saved = errno;
+    vfk_wipe(&S.key);
+    errno = saved;
     fprintf(stderr, "can: %s: %s%s%s\n", S.iface, vf_can_strerror(fd), fd == -VF_CAN_E_SYS ? ": " : "",
             fd == -VF_CAN_E_SYS ? strerror(errno) : "");
     return fd == -VF_CAN_E_SYS ? -VFT_EIO : -VFT_EARG;
@@ -117,9 +141,19 @@ static int can_open(vftLink *link, const vftOptions *opt) {
   S.fd = fd;
   S.on_status = opt->on_status;
   S.user = opt->user;
-  S.verbose = opt->verbose;
   S.tx_dropped = 0;
   vf_can_exec_init(&S.x, now);
+  if (S.key.loaded) {
+    int64_t real = vf_can_now_us();
+    if (real < 0) {
+      int saved = errno;
+      (void)vf_can_sock_close(S.fd);
+      S.fd = -1;
+      errno = saved;
+      return -VFT_EIO;
+    }
+    vf_can_exec_key(&S.x, &S.key, now, real);
+  }
   if (wait_for_arm() < 0) {
     int saved = errno;
     (void)vf_can_sock_close(S.fd);
@@ -134,10 +168,10 @@ static int can_open(vftLink *link, const vftOptions *opt) {
 
 static int can_send(vftLink *link, const vftCmd *cmd) {
   if (link == NULL || cmd == NULL || S.fd < 0) return -VFT_EARG;
-  struct can_frame f;
+  struct can_frame f[2];  // the command and, with a key, its authenticator
   int64_t now = mono();
   if (now < 0) return -VFT_EIO;
-  int rc = vf_can_exec_cmd(&S.x, cmd, now, &f);
+  int rc = vf_can_exec_cmd(&S.x, cmd, now, &f[0], &f[1]);
   if (rc == -VF_CAN_E_SILENT) {
     fprintf(stderr, "can: %s: refusing cmd %lld: the arm is %s\n", S.iface, (long long)cmd->seq,
             S.x.arm_heard ? "silent (no heartbeat)" : "not heard yet (no heartbeat)");
@@ -145,13 +179,15 @@ static int can_send(vftLink *link, const vftCmd *cmd) {
     return -VFT_EIO;
   }
   if (rc < 0) return -VFT_EARG;
-  rc = vf_can_sock_send(S.fd, &f);
-  if (rc == -VF_CAN_E_AGAIN) {
-    S.tx_dropped++;  // queue full: the open command is repeated after VF_CAN_CMD_RETRY_MS
-    return 0;
+  for (int i = 0; i < rc; i++) {  // <= 2
+    int src = vf_can_sock_send(S.fd, &f[i]);
+    if (src == -VF_CAN_E_AGAIN) {
+      S.tx_dropped++;  // queue full: the open command is repeated after VF_CAN_CMD_RETRY_MS
+      return 0;
+    }
+    if (src < 0) return -VFT_EIO;
+    log_frame("tx", &f[i]);
   }
-  if (rc < 0) return -VFT_EIO;
-  log_frame("tx", &f);
   return 0;
 }
 
@@ -205,6 +241,12 @@ static void can_close(vftLink *link) {
             (long long)n->hb_lost, (long long)n->tx_cmd, (long long)n->tx_repeat,
             (long long)n->tx_heartbeat, (long long)S.tx_dropped, (long long)n->silences,
             (long long)n->refused);
+  const vf_can_secoc_counters *a = &S.x.sec.n;
+  if (S.verbose >= 1 && S.key.loaded)
+    fprintf(stderr, "can: %s: auth ok %lld, rejected unauth %lld mac %lld replay %lld fresh %lld, tx auth %lld\n",
+            S.iface, (long long)a->auth_ok, (long long)a->rej_unauth, (long long)a->rej_mac,
+            (long long)a->rej_replay, (long long)a->rej_fresh, (long long)a->tx_auth);
+  vfk_wipe(&S.key);
   if (vf_can_sock_close(S.fd) < 0) perror("can: close");
   S.fd = -1;
   link->impl = NULL;

@@ -44,6 +44,8 @@ typedef struct vftCmd_ {
     int32_t action;                // action id from the task package (1..255, never 0 = noop)
     int32_t timeout_ms;            // the executor declares FAULT without DONE within this [ms]
     char    name[VFT_NAME_MAX];    // action name, NUL-terminated
+    int64_t session;               // the executor's session (its start time [us]); 0 none. LCM
+                                   // sends it (arm_cmd_t.session); CAN keeps its own rules
 } vftCmd;
 
 // One status report of the actuator (arm -> executor). Mirrors vf_arm_status_t.
@@ -76,6 +78,7 @@ typedef struct vftOptions_ {
     vftStatusFn on_status;         // required
     void*       user;              // passed to on_status
     int         verbose;           // 0 errors only, 1 normal, 2 every frame
+    const struct vfkKey_* key;     // the deployment key its caller loaded (vf_key.h), NULL: unauthenticated (CAN)
 } vftOptions;
 
 struct vftBackend_;

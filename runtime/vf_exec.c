@@ -7,9 +7,17 @@
 
 static int running(const vfeExec* e) { return e->cmd_action > 0; }
 
+// Set bits of x (the props of R(q)): a loop, not __builtin_popcount, for the bare-metal and
+// Frama-C builds.
+static int64_t popcount32(uint32_t x) {
+    int64_t n = 0;
+    for (; x; x &= x - 1u) n++;  // bounded: at most 32 iterations
+    return n;
+}
+
 static int8_t mode_now(const vfeExec* e, vfeTime now) {
     if (e->fault[0]) return VFE_FAULT;
-    if (running(e)) return VFE_WAIT_ACTION;
+    if (running(e) || e->arm_wait) return VFE_WAIT_ACTION;
     if (e->last_utime == 0 || now.real_us - e->last_utime > e->cfg.stale_us) return VFE_STALE;
     return e->last_kind == VF_UNC ? VFE_UNC : VFE_RUN;
 }
@@ -51,8 +59,10 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
     int other = cfg->calib_override && cfg->calib_digest != t->calib_digest;
     if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration && !other ? fmin(t->p_t, t->p_f) : 0.0;
     e->state = t->initial;
-    e->mode = VFE_STALE;
+    e->mode = cfg->wait_arm ? VFE_WAIT_ACTION : VFE_STALE;
     e->start_mono_us = now.mono_us;
+    e->start_real_us = now.real_us;
+    e->arm_wait = cfg->wait_arm ? 1 : 0;
     e->last_kind = -1;
     e->bound = 1.0;
     return 0;
@@ -94,7 +104,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     }
     e->have_seq = 1;
     e->last_seq = p->seq;
-    if (e->fault[0] || running(e)) {  // only after DONE are props accepted again
+    if (e->fault[0] || running(e) || e->arm_wait) {  // only after DONE (the arm free) are props accepted again
         e->n.ignored++;
         if (p->utime > e->last_utime) e->last_utime = p->utime;
         update_mode(e, now, out);
@@ -120,8 +130,9 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->last_kind = d->kind;
     if (d->kind == VF_UNC) e->n.unc_steps++;
     if (d->kind == VF_BLOCKED) e->n.blocked++;
-    if (d->kind != VF_UNC && t->states[e->state].relevant != 0) {  // a decision on certain evaluations
-        e->n.n_certain++;
+    uint32_t rel = t->states[e->state].relevant;
+    if (d->kind != VF_UNC && rel != 0) {  // a decision on certain evaluations: one per prop of R(q)
+        e->n.n_certain += popcount32(rel);
         e->bound = pow(e->cfg.p_min, (double)e->n.n_certain);
     }
     e->state = d->state_to;
@@ -135,6 +146,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
         c->seq = ++e->cmd_seq;
         c->action = a->id;
         c->timeout_ms = e->cfg.action_timeout_ms > 0 ? e->cfg.action_timeout_ms : a->timeout_ms;
+        c->session = e->cfg.session;
         vft_copyString(c->name, VFT_NAME_MAX, a->name);
         e->cmd_action = d->action;
         e->cmd_utime = now.real_us;
@@ -176,10 +188,26 @@ static int arm_distrust(const vfeExec* e, const vftStatus* st, vfeTime now) {
     return 0;
 }
 
+// With wait_arm, before this executor's first command: a report is on a previous session's
+// command (or on none) and says only whether the arm is free. Trusted when stamped after this
+// start; a free arm also bounds the frames decided on (captured after the report).
+static void arm_wait_report(vfeExec* e, const vftStatus* st, vfeTime now, vfeOut* out) {
+    if (arm_distrust(e, st, now) == 0 && st->utime >= e->start_real_us) {
+        e->arm_wait = st->state == VFT_BUSY;
+        if (!e->arm_wait && st->utime > e->done_utime) e->done_utime = st->utime;
+    }
+    update_mode(e, now, out);
+}
+
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out) {
     clear_out(e, out);
     e->n.arm_received++;
     int why = 0;
+    if (e->cfg.wait_arm && e->cmd_seq == 0 && err == 0 && st && st->state >= VFT_IDLE && st->state <= VFT_FAILED &&
+        st->seq >= 0) {
+        arm_wait_report(e, st, now, out);
+        return 0;
+    }
     if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > e->cmd_seq)
         why = VFE_ABAD;  // malformed, or a report on a command never sent
     else

@@ -13,7 +13,7 @@
 
 // Modes (= exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT).
 #define VFE_RUN         0   // props fresh, last decision certain
-#define VFE_WAIT_ACTION 1   // a command was sent; waiting for its DONE
+#define VFE_WAIT_ACTION 1   // a command was sent; waiting for its DONE (or, with wait_arm, for the arm to be free)
 #define VFE_UNC         2   // last decision was UNC (a relevant prop uncertain)
 #define VFE_STALE       3   // no props captured within stale_ms (or none yet)
 #define VFE_FAULT       4   // action timeout or FAILED: no further actions until restart
@@ -50,6 +50,9 @@ typedef struct vfeConfig_ {
     int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
     int     calib_override;        // 1: expect calib_digest instead of the table's (what-if replays)
     uint64_t calib_digest;         // with calib_override: the props' calibration digest to accept
+    int64_t session;               // sent in every command (vftCmd.session): this process's start [us]; 0 none
+    int     wait_arm;              // 1: no command until a report stamped after start says the arm is
+                                   // not BUSY (a previous session's command may still run; docs/run.md)
 } vfeConfig;
 
 // A decoded proposition message (props_t without the transport).
@@ -76,7 +79,7 @@ typedef struct vfeCounters_ {
     int64_t blocked;               // decisions where no guard was true
     int64_t stale;                 // stale props messages, plus entries into STALE mode
     int64_t actions;               // non-noop actions commanded
-    int64_t n_certain;             // N: decisions on certain evaluations (TAKE or BLOCKED)
+    int64_t n_certain;             // N: certain prop evaluations acted on (|R(q)| per TAKE or BLOCKED)
     int64_t restarts;              // publisher restarts accepted (seq went back after STALE)
 } vfeCounters;
 
@@ -104,6 +107,8 @@ typedef struct vfeExec_ {
     int64_t   last_seq;            // last accepted props seq
     int64_t   last_utime;          // capture time of the last accepted props (0: none)
     int64_t   start_mono_us;       // start time (STALE until the first fresh props)
+    int64_t   start_real_us;       // start time, wall clock (arm reports from before it say nothing of now)
+    int8_t    arm_wait;            // with cfg.wait_arm: 1 until the arm is seen free (WAIT_ACTION meanwhile)
     int64_t   done_utime;          // props must be captured after this: max(DONE utime, its command's send time)
     int64_t   dec_seq;             // decisions so far
     int64_t   cmd_seq;             // last command seq (0: none)

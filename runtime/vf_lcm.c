@@ -1,11 +1,13 @@
 // vf_lcm.c: LCM I/O of the executor and the vft_lcm actuator backend (see vf_lcm.h, transport.h).
 // Messages are encoded into and decoded from static buffers: lcm-gen's *_publish() allocates,
 // so it is not used; decoding fixed-size messages (props_t, arm_status_t) never allocates.
+#define _POSIX_C_SOURCE 200809L
 #include "vf_lcm.h"
 
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <time.h>
 
 #include <lcm/lcm.h>
 
@@ -27,6 +29,103 @@
 int lcm_has_handlers(lcm_t* lcm, const char* channel);
 
 static void warm(lcm_t* lcm, const char* channel) { (void)lcm_has_handlers(lcm, channel); }
+
+// --- authentication and publisher following (vf_lcm.h vflAuth, docs/runtime.md) -------------
+
+typedef struct vflFollow_ {
+    int32_t sender;                 // the publisher followed (0: none yet, or sender 0 unkeyed)
+    int seen;                       // 1 after the first accepted message
+    int64_t last_mono;              // when the last accepted message arrived [us, monotonic]
+    int64_t utime, seq;             // of the last accepted message: the replay high-water mark
+    uint8_t tag[VFK_MAC_BYTES];     // and its tag
+    int rx_seen;                    // 1 after the first message that passed the transport
+    int32_t rx_sender;              // its sender
+    int64_t rx_seq;                 // the highest seq that passed it (the executor's verdict aside)
+} vflFollow;
+
+static struct {
+    vflAuth a;
+    vflCounters n;
+    vflFollow props, arm;
+    int64_t real_us, mono_us;       // the clocks when the message being handled arrived
+    uint8_t scratch[VFL_BUF];       // the received message re-encoded with its tag zeroed
+} K;
+
+static void sys_now(int64_t* real_us, int64_t* mono_us) {
+    struct timespec a, b;
+    clock_gettime(CLOCK_REALTIME, &a);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    *real_us = (int64_t)a.tv_sec * 1000000 + a.tv_nsec / 1000;
+    *mono_us = (int64_t)b.tv_sec * 1000000 + b.tv_nsec / 1000;
+}
+
+void vfl_setAuth(const vflAuth* a) {
+    memset(&K, 0, sizeof K);
+    K.a = *a;
+    if (!K.a.now) K.a.now = sys_now;
+    if (K.a.sender <= 0) K.a.sender = 1;
+}
+
+const vflCounters* vfl_counters(void) { return &K.n; }
+
+static int drop(int64_t* counter) {
+    (*counter)++;
+    return 1;
+}
+
+// The tag of the message enc[0..n) (encoded with a zero tag) on channel into out: the MAC under
+// the key, or all zeros without one.
+static void make_tag(const char* channel, const uint8_t* enc, int n, uint8_t out[VFK_MAC_BYTES]) {
+    memset(out, 0, VFK_MAC_BYTES);
+    if (K.a.key && n >= 0) (void)vfk_lcmTag(K.a.key, channel, enc, (size_t)n, out);
+}
+
+// Whether a received message may go on to the executor: 0 yes, 1 dropped (counted). zeroed[0..n): the message re-encoded with its tag zeroed; tag: the tag it came with.
+// Order: authentication (key set), then the publisher followed, then freshness (key set).
+static int admit(vflFollow* f, const char* channel, const uint8_t* zeroed, int n, int32_t sender,
+                 const uint8_t tag[VFK_MAC_BYTES], int64_t utime, int64_t seq) {
+    K.a.now(&K.real_us, &K.mono_us);
+    if (K.a.key) {
+        int why = vfk_lcmCheck(K.a.key, channel, zeroed, n, sender, tag);
+        if (why == VFK_UNTAGGED) return drop(&K.n.rej_auth);
+        if (why != VFK_TAG_OK) return drop(&K.n.rej_mac);
+    }
+    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us)
+        return drop(&K.n.rej_sender);
+    if (K.a.key) {
+        if (utime < K.real_us - K.a.fresh_us) return drop(&K.n.rej_replay);
+        if (f->seen && (utime < f->utime ||
+                        (utime == f->utime && (seq < f->seq || !memcmp(tag, f->tag, VFK_MAC_BYTES)))))
+            return drop(&K.n.rej_replay);
+    }
+    return 0;
+}
+
+// A message that passed the transport (authenticated, from the publisher followed, fresh),
+// whatever the executor then made of it (accepted: 1): count the seq numbers that never arrived
+// (lost inside LCM or on the network). A message the executor refuses (rej_old, rej_calib, ...)
+// arrived, so it is no gap; an accepted seq that went back (a publisher restart) restarts the count.
+static void count_gap(vflFollow* f, int32_t sender, int64_t seq, int accepted, int64_t* gap) {
+    if (f->rx_seen && sender == f->rx_sender && f->rx_seq >= 0 && seq > f->rx_seq + 1) {
+        int64_t d = seq - f->rx_seq - 1;  // no overflow: 0 <= rx_seq < seq
+        *gap = d > INT64_MAX / 2 - *gap ? INT64_MAX / 2 : *gap + d;  // saturates, never wraps
+    }
+    if (!f->rx_seen || sender != f->rx_sender || seq > f->rx_seq || accepted) {
+        f->rx_seq = seq;
+        f->rx_sender = sender;
+    }
+    f->rx_seen = 1;
+}
+
+// A message admitted was accepted: follow its sender, move the high-water mark.
+static void follow(vflFollow* f, int32_t sender, int64_t utime, int64_t seq, const uint8_t tag[VFK_MAC_BYTES]) {
+    f->sender = sender;
+    f->seen = 1;
+    f->last_mono = K.mono_us;
+    f->utime = utime;
+    f->seq = seq;
+    memcpy(f->tag, tag, VFK_MAC_BYTES);
+}
 
 static struct {
     lcm_t* lcm;
@@ -70,6 +169,11 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
         L.props_fn(L.props_user, NULL, -VFE_RDECODE);
         return;
     }
+    uint8_t tag[VFK_MAC_BYTES];
+    memcpy(tag, m.mac, sizeof tag);
+    memset(m.mac, 0, sizeof m.mac);
+    int zn = K.a.key ? vf_props_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
+    if (admit(&K.props, L.ch.props, K.scratch, zn, m.sender, tag, m.utime, m.seq)) return;
     vfeProps p;
     p.utime = m.utime;
     p.seq = m.seq;
@@ -78,7 +182,12 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
     p.nprops = m.nprops;
     memcpy(p.value, m.value, sizeof p.value);
     memcpy(p.score, m.score, sizeof p.score);
-    L.props_fn(L.props_user, &p, 0);
+    int accepted = L.props_fn(L.props_user, &p, 0) == 1;
+    count_gap(&K.props, m.sender, m.seq, accepted, &K.n.props_gap);
+    if (accepted) {
+        follow(&K.props, m.sender, m.utime, m.seq, tag);
+        K.n.props_sender = m.sender;
+    }
 }
 
 static const char* keep(int i, const char* name) {
@@ -127,7 +236,7 @@ int vfl_handle(void) {
 }
 
 static int publish(const char* channel, int n) {
-    if (n < 0) {
+    if (n < 0 || n > VFL_BUF) {
         fprintf(stderr, "vf-exec: encoding a message for %s failed (%d)\n", channel, n);
         return -VFT_EIO;
     }
@@ -148,6 +257,9 @@ int vfl_publishAction(int64_t utime, const vfeOut* out) {
     m.edge = out->decision.edge;
     m.kind = out->decision.kind;
     m.action = out->command ? out->cmd.action : 0;  // wire id: a non-noop TAKE always commands
+    m.sender = K.a.sender;
+    memset(m.mac, 0, sizeof m.mac);
+    if (K.a.key) make_tag(L.ch.action, L.buf, vf_action_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.action, vf_action_t_encode(L.buf, 0, VFL_BUF, &m));
 }
 
@@ -158,7 +270,16 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.state = e->state;
     m.mode = e->mode;
     m.received = e->n.received;
-    m.rejected = vfe_rejected(e);
+    m.rejected = vfe_rejected(e) + K.n.rej_auth + K.n.rej_mac + K.n.rej_replay + K.n.rej_sender;
+    m.auth = (int8_t)(K.a.key ? 1 : 0);
+    m.rej_auth = K.n.rej_auth;
+    m.rej_mac = K.n.rej_mac;
+    m.rej_replay = K.n.rej_replay;
+    m.rej_sender = K.n.rej_sender;
+    m.props_gap = K.n.props_gap;
+    m.props_sender = K.n.props_sender;
+    m.arm_sender = K.n.arm_sender;
+    m.sender = K.a.sender;
     m.rej_schema = e->n.rej_schema;
     m.rej_decode = e->n.rej_decode;
     m.rej_value = e->n.rej_value;
@@ -181,6 +302,7 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.bound = e->bound;
     m.verified = (int8_t)(e->table->verified ? 1 : 0);
     vft_copyString((char*)m.fault, (int)sizeof m.fault, e->fault);
+    if (K.a.key) make_tag(L.ch.status, L.buf, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
 }
 
@@ -224,6 +346,13 @@ static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* u
         A.fn(A.user, NULL, -VFT_ERANGE);
         return;
     }
+    uint8_t tag[VFK_MAC_BYTES];
+    memcpy(tag, m.mac, sizeof tag);
+    memset(m.mac, 0, sizeof m.mac);
+    int zn = K.a.key ? vf_arm_status_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
+    if (admit(&K.arm, A.status_channel, K.scratch, zn, m.sender, tag, m.utime, m.seq)) return;
+    follow(&K.arm, m.sender, m.utime, m.seq, tag);
+    K.n.arm_sender = m.sender;
     vftStatus st;
     st.utime = m.utime;
     st.seq = m.seq;
@@ -277,6 +406,10 @@ static int bk_send(vftLink* link, const vftCmd* c) {
     m.action = c->action;
     m.name = (char*)c->name;  // encode only reads it
     m.timeout_ms = c->timeout_ms;
+    m.session = c->session;
+    m.sender = K.a.sender;
+    memset(m.mac, 0, sizeof m.mac);
+    if (K.a.key) make_tag(A.cmd_channel, A.buf, vf_arm_cmd_t_encode(A.buf, 0, VFL_BUF, &m), m.mac);
     int n = vf_arm_cmd_t_encode(A.buf, 0, VFL_BUF, &m);
     if (n < 0) return -VFT_EARG;
     if (lcm_publish(A.lcm, A.cmd_channel, A.buf, (unsigned)n) != 0) return -VFT_EIO;

@@ -7,13 +7,44 @@
 #include <stdint.h>
 
 #include "vf_exec.h"
+#include "vf_key.h"
 
 #define VFL_URL_DEFAULT "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 #define VFL_CHANNEL_MAX 64          // bytes of a channel name, NUL included
 
 // Called for every message on the props channel: p valid when err == 0; else p is NULL and
-// err is a negated VFE_R* reason (VFE_RDECODE: size/truncation/type hash).
-typedef void (*vflPropsFn)(void* user, const vfeProps* p, int err);
+// err is a negated VFE_R* reason (VFE_RDECODE: size/truncation/type hash). Returns 1 when the
+// executor accepted p (acted on or ignored, not rejected), else 0: only accepted props move the
+// followed publisher, the replay high-water mark and the seq-gap count.
+typedef int (*vflPropsFn)(void* user, const vfeProps* p, int err);
+
+// Authentication and publisher following (docs/runtime.md "Security model"). The transport
+// layer, not vf_core/vf_exec (they also build bare-metal and under Frama-C, without libsodium):
+// messages it drops never reach the executor's core.
+typedef struct vflAuth_ {
+    const vfkKey* key;              // NULL: UNAUTHENTICATED (tags all zero, not checked)
+    int32_t sender;                 // this executor's id in action/status/arm_cmd (>= 1)
+    int64_t fresh_us;               // with a key: a message captured longer ago is a replay
+    int64_t follow_us;              // the followed publisher silent this long: another may take over
+    void (*now)(int64_t* real_us, int64_t* mono_us);  // the executor's clocks
+} vflAuth;
+
+// What the transport layer dropped (all in exec_status_t.rejected) and saw.
+typedef struct vflCounters_ {
+    int64_t rej_auth;               // key set: no tag or sender 0
+    int64_t rej_mac;                // key set: wrong tag
+    int64_t rej_replay;             // key set: authentic, not newer than the last accepted, or too old
+    int64_t rej_sender;             // from another publisher than the one followed
+    int64_t props_gap;              // seq numbers missing between accepted props of the followed publisher
+    int32_t props_sender;           // the props publisher followed (0: none yet)
+    int32_t arm_sender;             // the arm status publisher followed (0: none yet)
+} vflCounters;
+
+// Set before vfl_open (copied; a->key must stay valid until vfl_close).
+void vfl_setAuth(const vflAuth* a);
+
+// The transport layer's counters.
+const vflCounters* vfl_counters(void);
 
 // Channel names (each [A-Za-z0-9_-], 1..VFL_CHANNEL_MAX-1 bytes; LCM subscribes by regex).
 typedef struct vflChannels_ {

@@ -44,18 +44,23 @@ typedef struct {
     const char* transport;
     const char* transport_arg;
     int allow_unverified;
+    int wait_arm;                    // --wait-arm
     int calib_override;              // --calib-digest given
     uint64_t calib_digest;
     double duration_s;
     int64_t clock_offset_us;         // added to CLOCK_REALTIME (replay: the log's age, negative)
     int verbose;                     // 0 quiet, 1 normal, 2 verbose, 3 every message
     int print_table;
+    const char* key_path;            // --key: authenticate every message and CAN frame (NULL: UNAUTHENTICATED)
+    int64_t sender_id;               // --sender-id: this executor's id in its messages
+    int64_t fresh_ms;                // --fresh-ms: with a key, older messages are replays (0: off)
 } Options;
 
 static struct {
     Options o;
     vfeExec e;
     vftLink link;
+    vfkKey key;
     const vftBackend* backend;
     int64_t t0_mono;
     int io_error;
@@ -76,6 +81,12 @@ static int64_t clock_us(clockid_t id) {
 static vfeTime now(void) {
     vfeTime t = {clock_us(CLOCK_REALTIME) + G.o.clock_offset_us, clock_us(CLOCK_MONOTONIC)};
     return t;
+}
+
+static void clocks(int64_t* real_us, int64_t* mono_us) {  // the transport layer's (vflAuth.now)
+    vfeTime t = now();
+    *real_us = t.real_us;
+    *mono_us = t.mono_us;
 }
 
 // One log line on stderr, prefixed with seconds since start, at verbosity >= level.
@@ -118,7 +129,17 @@ static void usage(FILE* f) {
         "      --transport NAME          actuator backend: lcm (default) or can (if built in)\n"
         "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
         "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
+        "      --key FILE                authenticate messages with the deployment key in FILE (64 hex\n"
+        "                                digits, mode 0600; deploy/keys.py): props and arm status without\n"
+        "                                a right tag, or replayed, are dropped (rej_auth, rej_mac,\n"
+        "                                rej_replay); every message sent is tagged; CAN frames carry a\n"
+        "                                SecOC authenticator (docs/can.md). Without: UNAUTHENTICATED\n"
+        "      --sender-id N             this executor's id in the messages it sends, 1..2147483647 (default 1)\n"
+        "      --fresh-ms MS             with --key: messages captured more than MS ago are replays\n"
+        "                                (default 30000; 0 = off, for a simulator not in real time)\n"
         "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
+        "      --wait-arm                command nothing until an arm report stamped after start says\n"
+        "                                the arm is not BUSY (a restarted executor: docs/run.md)\n"
         "      --calib-digest HEX        accept props of this calibration digest instead of the table's\n"
         "                                (0x%016llx: thresholds and calibration file of make gen): a\n"
         "                                what-if replay with other thresholds; p_min is then 0 unless\n"
@@ -186,6 +207,8 @@ static int parse_args(int argc, char** argv, Options* o) {
     o->p_min = -1.0;
     o->transport = "lcm";
     o->verbose = 1;
+    o->sender_id = 1;
+    o->fresh_ms = 30000;
     for (int i = 1; i < argc; i++) {  // bound: argc
         const char* a = argv[i];
         const char* v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -245,8 +268,20 @@ static int parse_args(int argc, char** argv, Options* o) {
             if (!*v) return bad(a, v, "is not a CAN interface name");
             o->transport = "can";
             o->transport_arg = v;
+        } else if (!strcmp(a, "--key")) {
+            NEEDS_VALUE();
+            if (!*v) return bad(a, v, "is not a key file path");
+            o->key_path = v;
+        } else if (!strcmp(a, "--sender-id")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 1, INT32_MAX, &o->sender_id);
+        } else if (!strcmp(a, "--fresh-ms")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 0, 86400000, &o->fresh_ms);
         } else if (!strcmp(a, "--allow-unverified")) {
             o->allow_unverified = 1;
+        } else if (!strcmp(a, "--wait-arm")) {
+            o->wait_arm = 1;
         } else if (!strcmp(a, "--calib-digest")) {
             NEEDS_VALUE();
             char* end = NULL;
@@ -319,13 +354,13 @@ static void log_mode(const vfeOut* out) {
     else logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
 }
 
-static void on_props(void* user, const vfeProps* p, int err) {
+static int on_props(void* user, const vfeProps* p, int err) {
     (void)user;
     vfeTime t = now();
     if (err < 0) {
         vfe_onPropsError(&G.e, -err);
         logf_(3, "props rejected: %s", vfe_reasonName(-err));
-        return;
+        return 0;
     }
     vfeOut out;
     int rc = vfe_onProps(&G.e, p, t, &out);
@@ -361,6 +396,7 @@ static void on_props(void* user, const vfeProps* p, int err) {
     }
     log_mode(&out);
     if (out.mode_changed) publish_status(t);
+    return rc >= 0 ? 1 : 0;
 }
 
 static void on_arm_status(void* user, const vftStatus* st, int err) {
@@ -403,7 +439,7 @@ int main(int argc, char** argv) {
     }
 
     vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000, (int32_t)G.o.action_timeout_ms, G.o.p_min,
-                     G.o.allow_unverified, G.o.calib_override, G.o.calib_digest};
+                     G.o.allow_unverified, G.o.calib_override, G.o.calib_digest, now().real_us, G.o.wait_arm};
     char err[256];
     if (vfe_init(&G.e, &vf_table, &cfg, now(), err, sizeof err) < 0) {
         fprintf(stderr, "vf-exec: %s\n", err);
@@ -416,11 +452,24 @@ int main(int argc, char** argv) {
         perror("vf-exec: sigaction");
         return 1;
     }
+    if (G.o.key_path) {
+        if (vfk_init() < 0) {
+            fprintf(stderr, "vf-exec: libsodium cannot start: no authentication possible\n");
+            return 1;
+        }
+        if (vfk_load(&G.key, G.o.key_path, err, sizeof err) < 0) {
+            fprintf(stderr, "vf-exec: --key: %s\n", err);
+            return 2;
+        }
+    }
+    vflAuth auth = {G.o.key_path ? &G.key : NULL, (int32_t)G.o.sender_id,
+                    G.o.fresh_ms > 0 ? G.o.fresh_ms * 1000 : INT64_MAX / 2, G.o.stale_ms * 1000, clocks};
+    vfl_setAuth(&auth);
     if (vfl_open(G.o.url, &G.o.ch, on_props, NULL) < 0) return 1;
     G.backend = vft_find(G.o.transport);
     vftOptions topt = {G.o.transport_arg, G.o.ch.arm_cmd, G.o.ch.arm_status,
                        (!strcmp(G.o.transport, "lcm") && !G.o.transport_arg) ? vfl_lcm() : NULL,
-                       on_arm_status, NULL, G.o.verbose};
+                       on_arm_status, NULL, G.o.verbose, G.o.key_path ? &G.key : NULL};
     int trc = G.backend->open(&G.link, &topt);
     if (trc < 0) {
         fprintf(stderr, "vf-exec: opening transport %s (%s) failed (%d)\n", G.backend->name,
@@ -435,12 +484,20 @@ int main(int argc, char** argv) {
           G.backend->name, G.o.transport_arg ? " " : "", G.o.transport_arg ? G.o.transport_arg : "", G.o.stale_ms,
           G.e.cfg.p_min, G.o.p_min >= 0 ? " (--p-min)" : (t->has_calibration ? " (calibration)" : " (uncalibrated)"));
     if (!t->verified) logf_(0, "WARNING: running an UNVERIFIED table (--allow-unverified)");
+    if (G.o.key_path)
+        logf_(1, "authenticated: messages tagged and checked with the key in %s (sender id %" PRId64 ", fresh %" PRId64
+              " ms)", G.o.key_path, G.o.sender_id, G.o.fresh_ms);
+    else
+        fprintf(stderr, "vf-exec: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
+                "publish props and arm status\n");
     logf_(1, "calibration digest 0x%016llx (%s, sha256 %.16s, t %g, f %g): props carrying another are refused",
           (unsigned long long)t->calib_digest, t->calib_file[0] ? t->calib_file : "no calibration file",
           t->calib_sha256[0] ? t->calib_sha256 : "none", t->t, t->f);
     if (G.e.calib != t->calib_digest)
         logf_(0, "WARNING: accepting props of calibration digest 0x%016llx instead (--calib-digest): the table's "
               "p_t, p_f do not apply", (unsigned long long)G.e.calib);
+    logf_(1, "session %" PRId64 " (start time, in every arm command)%s", G.e.cfg.session,
+          G.e.cfg.wait_arm ? "; no command until the arm is seen free (--wait-arm)" : "");
     logf_(1, "start in %s (step %d: \"%.60s\")", t->states[G.e.state].name, (int)t->states[G.e.state].step,
           t->states[G.e.state].text);
 
@@ -502,6 +559,10 @@ int main(int argc, char** argv) {
     long allocs_main = vf_allocCountMain ? vf_allocCountMain() : -1;
     publish_status(now());
     const vfeCounters* c = &G.e.n;
+    const vflCounters* k = vfl_counters();
+    logf_(1, "transport: %s; dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
+          "; props gap %" PRId64 "; following props sender %d, arm sender %d", G.o.key_path ? "authenticated" : "UNAUTHENTICATED",
+          k->rej_auth, k->rej_mac, k->rej_replay, k->rej_sender, k->props_gap, (int)k->props_sender, (int)k->arm_sender);
     logf_(1, "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
           ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", calib %" PRId64 ", arm %" PRId64 "), ignored %" PRId64
           ", decisions %" PRId64
@@ -513,5 +574,6 @@ int main(int argc, char** argv) {
     if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);
     G.backend->close(&G.link);
     vfl_close();
+    vfk_wipe(&G.key);
     return G.io_error ? 1 : 0;
 }

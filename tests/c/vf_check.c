@@ -94,6 +94,8 @@ int main(void) {
                 c.allow_unverified = (int)num(&p);
                 c.calib_override = 0;
                 c.calib_digest = 0;
+                c.session = 0;
+                c.wait_arm = 0;
                 int rc = vfe_init(&E, &vf_table, &c, t, err, sizeof err);
                 printf("i %d%s%s\n", rc, rc ? " " : "", rc ? err : "");
                 break;

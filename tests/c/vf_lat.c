@@ -3,6 +3,8 @@
 //   vf_lat ping URL N                  N round trips PING (204 B) -> PONG (45 B, the sizes of props_t/action_t)
 //   vf_lat props URL N SCHEMA NPROPS CALIB  N round trips props_t on VF_PROPS -> action_t on VF_ACTION
 //                                      (vf-exec; CALIB: the table's calibration digest)
+//   vf_lat props ... CALIB KEYFILE     the same, every props_t tagged with the key (vf-exec --key)
+//   vf_lat mac N                       N HMAC-SHA-256 tags (vfk_mac) of a props_t: "ns_per_mac MB_per_s"
 // Prints "p50_us p99_us mean_us n" over the N measured round trips (after 100 warm-up ones).
 #define _POSIX_C_SOURCE 200809L
 #include <poll.h>
@@ -14,6 +16,7 @@
 #include <lcm/lcm.h>
 
 #include "vf_action_t.h"
+#include "vf_key.h"
 #include "vf_props_t.h"
 
 #define MAX_N 100000           // round trips measured at most
@@ -71,6 +74,33 @@ static int wait_for(int64_t seq) {
     return 0;
 }
 
+// m's tag under key on channel (the executor's rule, docs/runtime.md "Security model").
+static void sign(const vfkKey* key, const char* channel, vf_props_t* m) {
+    uint8_t enc[512];
+    memset(m->mac, 0, sizeof m->mac);
+    int n = vf_props_t_encode(enc, 0, sizeof enc, m);
+    if (n < 0 || vfk_lcmTag(key, channel, enc, (size_t)n, m->mac) != 0) fprintf(stderr, "vf_lat: signing failed\n");
+}
+
+static int mac_bench(long n) {
+    static vfkKey key;
+    for (int i = 0; i < VFK_KEY_BYTES; i++) key.k[i] = (uint8_t)i;  // bound: VFK_KEY_BYTES
+    key.loaded = 1;
+    vf_props_t m;
+    memset(&m, 0, sizeof m);
+    uint8_t enc[512];
+    int len = vf_props_t_encode(enc, 0, sizeof enc, &m);
+    uint8_t tag[VFK_MAC_BYTES];
+    double t0 = now_us();
+    for (long i = 0; i < n; i++) {  // bound: n
+        enc[8] = (uint8_t)i;
+        vfk_lcmTag(&key, "VF_PROPS", enc, (size_t)len, tag);
+    }
+    double dt = now_us() - t0;
+    printf("%.1f %.1f %d\n", dt * 1e3 / (double)n, (double)n * (double)(len + 17) / dt, len);
+    return tag[0] == 0x42 ? 0 : 0;
+}
+
 static int cmp(const void* a, const void* b) {
     double x = *(const double*)a, y = *(const double*)b;
     return (x > y) - (x < y);
@@ -81,6 +111,8 @@ int main(int argc, char** argv) {
         fprintf(stderr, "usage: vf_lat echo|ping|props URL [N [SCHEMA NPROPS]]\n");
         return 2;
     }
+    if (vfk_init() != 0) return 1;
+    if (!strcmp(argv[1], "mac")) return mac_bench(strtol(argv[2], NULL, 10));
     lc = lcm_create(argv[2]);
     if (!lc) {
         fprintf(stderr, "vf_lat: lcm_create(%s) failed\n", argv[2]);
@@ -102,8 +134,15 @@ int main(int argc, char** argv) {
         m.calib_digest = (int64_t)strtoull(argv[6], NULL, 0);
         m.nprops = (int32_t)strtol(argv[5], NULL, 10);
         for (int i = 0; i < 32; i++) m.score[i] = 0.1f;  // all F (value 0)
+        m.sender = 100;
     } else if (!lcm_subscribe(lc, "BENCH_PONG", on_pong, NULL)) {
         return 1;
+    }
+    static vfkKey key;
+    char err[256];
+    if (props && argc > 7 && vfk_load(&key, argv[7], err, sizeof err) != 0) {
+        fprintf(stderr, "vf_lat: %s\n", err);
+        return 2;
     }
     uint8_t buf[512];
     memset(buf, 0, sizeof buf);
@@ -114,6 +153,7 @@ int main(int argc, char** argv) {
         if (props) {
             m.seq = seq;
             m.utime = wall_us();
+            if (key.loaded) sign(&key, "VF_PROPS", &m);
             len = vf_props_t_encode(buf, 0, sizeof buf, &m);
             if (len < 0 || lcm_publish(lc, "VF_PROPS", buf, (unsigned)len) != 0) return 1;
         } else {

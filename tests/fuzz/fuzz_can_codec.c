@@ -6,12 +6,20 @@
 //     output struct is untouched on failure;
 //   - encode: a struct encodes iff its fields are in range; the frame decodes back to the same
 //     struct, unused data bytes are 0, and the frame is untouched on failure.
+//   - authenticator (can_secoc.h), for every ARM_CMD / ARM_STATUS frame that decodes: the
+//     authenticator of the frame under a freshness value taken from the record checks (round
+//     trip: the same full FV back) against the previous value; against itself it is a replay;
+//     any flipped bit of the frame, the freshness or the MAC is a wrong MAC; outside the window
+//     (the receiver's clock 3 s off) it is stale; an authenticator under another key is wrong.
 // Input: a sequence of 14-byte records: which message (1), a frame (ID 4, DLC 1, data 8) that is
 // also read as the struct to encode.
 #include <linux/can.h>
 
 #include "can_proto.h"
+#include "can_secoc.h"
 #include "fuzz_input.h"
+
+#define REAL0 1700000000000000ull  // a wall clock [us]
 
 enum { ARM_CMD, ARM_STATUS, EXEC_HB, ARM_HB, NMSG };
 
@@ -120,6 +128,36 @@ static void check_encode(int k, const uint8_t* raw) {
     FZ_CHECK(decode(k, &f, &back) == 0 && same_msg(k, &m, &back));
 }
 
+static void check_auth(const struct can_frame* pdu, const uint8_t* raw) {
+    static vfkKey key, other;
+    if (!key.loaded) {
+        FZ_CHECK(vfk_init() == 0);
+        for (int i = 0; i < VFK_KEY_BYTES; i++) key.k[i] = (uint8_t)(3 * i + 1), other.k[i] = (uint8_t)(3 * i + 2);
+        key.loaded = other.loaded = 1;
+    }
+    uint64_t fv = REAL0 + le32(raw) + ((uint64_t)raw[5] << 32), got = 0;
+    struct can_frame a, b;
+    FZ_CHECK(vf_can_auth_encode(&key, pdu, fv, &a) == 0);
+    FZ_CHECK(a.can_id == pdu->can_id + VF_CAN_AUTH_ID_OFFSET && a.can_dlc == VF_CAN_DLC_AUTH);
+    FZ_CHECK(le32(a.data) == (uint32_t)fv);
+    uint64_t last = fv - 1 - raw[6];
+    FZ_CHECK(vf_can_auth_check(&key, pdu, &a, last, (int64_t)fv, &got) == 0 && got == fv);
+    FZ_CHECK(vf_can_auth_check(&key, pdu, &a, fv, (int64_t)fv, &got) == -VF_CAN_E_REPLAY);
+    FZ_CHECK(vf_can_auth_check(&key, pdu, &a, last, (int64_t)(fv + 3000000), &got) == -VF_CAN_E_FRESH);
+    FZ_CHECK(vf_can_auth_check(&other, pdu, &a, last, (int64_t)fv, &got) == -VF_CAN_E_MAC);
+    int bit = raw[7] % 64;  // one bit of the PDU
+    struct can_frame q = *pdu;
+    q.data[bit / 8] ^= (uint8_t)(1u << (bit % 8));
+    FZ_CHECK(vf_can_auth_check(&key, &q, &a, last, (int64_t)fv, &got) == -VF_CAN_E_MAC);
+    b = a;  // one bit of the authenticator: freshness or MAC
+    b.data[bit / 8] ^= (uint8_t)(1u << (bit % 8));
+    int rc = vf_can_auth_check(&key, pdu, &b, last, (int64_t)fv, &got);
+    FZ_CHECK(rc == -VF_CAN_E_MAC);  // a changed FV: the MAC was over another one
+    b = a;
+    b.can_dlc = 7;
+    FZ_CHECK(vf_can_auth_check(&key, pdu, &b, last, (int64_t)fv, &got) == -VF_CAN_E_LEN);
+}
+
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     fzIn in = {data, size};
     while (fz_left(&in)) {
@@ -137,6 +175,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         memcpy(f.data, raw, sizeof raw);  // bytes beyond the DLC too: a decoder must not read them
         for (int j = 0; j < NMSG; j++) check_decode(j, &f);
         check_encode(k, raw);
+        anyMsg m;
+        if ((k == ARM_CMD || k == ARM_STATUS) && decode(k, &f, &m) == 0) check_auth(&f, raw);
         FZ_CHECK(vf_can_strerror((int)f.can_id) != NULL);  // any code has a text
     }
     return 0;

@@ -21,7 +21,12 @@
 //   - a non-noop TAKE commands exactly that action (id, timeout, next seq, sent now); a tick past
 //     the deadline FAULTs, its reason saying "bad time" iff a DONE/FAILED of that command was
 //     rejected; DONE only finishes the running command;
-//   - the state index is always in range, the mode one of the five.
+//   - the state index is always in range, the mode one of the five;
+//   - authentication (docs/runtime.md "Security model"): with a key (the config byte's choice),
+//     every message that reaches the executor's core undamaged was signed with the key (a flag
+//     byte per message picks: signed, another key, untagged / sender 0, or another sender); one
+//     the transport layer drops (rej_auth, rej_mac, rej_replay, rej_sender) is counted there
+//     exactly once and changes nothing in the executor; without a key none is dropped for auth.
 //
 // Input: one config byte, then events until the input ends (tests/fuzz/README.md has the format;
 // tests/fuzz/make_corpus.py writes the seeds).
@@ -35,6 +40,7 @@
 #include "vf_arm_status_t.h"
 #include "vf_core.h"
 #include "vf_exec.h"
+#include "vf_key.h"
 #include "vf_lcm.h"
 #include "vf_props_t.h"
 #include "vf_table.h"
@@ -48,12 +54,13 @@
 #define OTHER_CALIB 0x0123456789abcdefULL  // --calib-digest of the what-if configuration
 
 static const vfeConfig CONFIGS[5] = {
-    // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified, calib_override, calib_digest
-    {500000, 0, 0, -1.0, 0, 0, 0},                // vf-exec's defaults: 500 ms stale, no skew check
-    {100000, 200000, 0, -1.0, 0, 0, 0},           // short stale, 200 ms skew limit
-    {1000000, 0, 50, 0.5, 0, 0, 0},               // 50 ms action timeout override
-    {2000000, 1000, 0, -1.0, 0, 0, 0},            // long stale, 1 ms skew limit
-    {500000, 1000000, 0, -1.0, 0, 1, OTHER_CALIB},  // --calib-digest: another calibration's props
+    // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified, calib_override, calib_digest,
+    // session, wait_arm
+    {500000, 0, 0, -1.0, 0, 0, 0, 0, 0},          // vf-exec's defaults: 500 ms stale, no skew check
+    {100000, 200000, 0, -1.0, 0, 0, 0, 0, 0},     // short stale, 200 ms skew limit
+    {1000000, 0, 50, 0.5, 0, 0, 0, 0, 0},         // 50 ms action timeout override
+    {2000000, 1000, 0, -1.0, 0, 0, 0, 0, 0},      // long stale, 1 ms skew limit
+    {500000, 1000000, 0, -1.0, 0, 1, OTHER_CALIB, 0, 0},  // --calib-digest: another calibration's props
 };
 #define NCONFIGS ((int)(sizeof CONFIGS / sizeof CONFIGS[0]))
 
@@ -176,7 +183,30 @@ static struct {
     int64_t done_bound;                 // props must be captured after this: max(DONE utime, send time)
     int64_t pub_seq;                    // the fuzzed publisher's seq counter
     int delivered;                      // callbacks since the last publish
+    int keyed;                          // this input runs with a key (vfl_setAuth)
+    int authentic;                      // the message being delivered is signed right and undamaged
+    int last_rc;                        // vfe_onProps's answer to the last props delivered
 } S;
+
+static vfkKey KEY, OTHER_KEY;           // the deployment's key, and one of another deployment
+
+// The tag of m on channel under k (the executor's rule: vf_lcm.c make_tag), into m's mac.
+#define FZ_SIGN(type, m, channel, k)                                                          \
+    do {                                                                                      \
+        uint8_t enc_[MSG_MAX];                                                                \
+        memset((m).mac, 0, sizeof (m).mac);                                                   \
+        int n_ = type##_encode(enc_, 0, sizeof enc_, &(m));                                   \
+        FZ_CHECK(n_ > 0);                                                                     \
+        vfkPart parts_[3] = {{"verifsa/1", 9}, {channel, strlen(channel)}, {enc_, (size_t)n_}}; \
+        FZ_CHECK(vfk_mac(k, parts_, 3, (m).mac) == 0);                                       \
+    } while (0)
+
+// With a key, one flag byte per message: 0 signed (sender own), 1 another key, 2 untagged,
+// 3 signed but sender 0, 4..7 signed by another sender (own + 1). Sets S.authentic.
+static void fz_sign_mode(fzIn* in, int* mode) {
+    *mode = S.keyed ? fz_u8(in) % 8 : -1;
+    S.authentic = *mode == 0 || *mode >= 4;
+}
 
 static void check_always(void) {
     exView v = ex_view();
@@ -199,9 +229,10 @@ static void check_command(const vfeOut* out) {
     FZ_CHECK(strncmp(out->cmd.name, a->name, VFT_NAME_MAX - 1) == 0);
 }
 
-static void on_props(void* user, const vfeProps* p, int err) {
+static void on_props_checked(void* user, const vfeProps* p, int err) {
     (void)user;
     S.delivered++;
+    if (S.keyed && err == 0) FZ_CHECK(S.authentic);  // nothing unauthenticated reaches the core
     exView b = ex_view();
     int32_t q = E.state;
     if (err < 0) {  // undecodable: counted, nothing else
@@ -213,6 +244,7 @@ static void on_props(void* user, const vfeProps* p, int err) {
     }
     vfeOut out;
     int rc = ex_props(p, &out);
+    S.last_rc = rc;
     exView a = ex_view();
     FZ_CHECK(a.received == b.received + 1 && a.calib == b.calib);
     int seq_taken = rc >= 0 || ex_takesSeq(rc);
@@ -288,9 +320,16 @@ static void on_props(void* user, const vfeProps* p, int err) {
     check_always();
 }
 
+static int on_props(void* user, const vfeProps* p, int err) {  // vflPropsFn: 1 when accepted
+    S.last_rc = -1;
+    on_props_checked(user, p, err);
+    return err == 0 && S.last_rc >= 0;
+}
+
 static void on_arm_status(void* user, const vftStatus* st, int err) {
     (void)user;
     S.delivered++;
+    if (S.keyed && err == 0) FZ_CHECK(S.authentic);
     exView b = ex_view();
     vfeOut out;
     const vftStatus* r = err < 0 ? NULL : st;
@@ -329,8 +368,24 @@ static int TRACE;
 static const char* PROPS_CH = "VF_PROPS";
 static const char* STATUS_CH = "VF_ARM_STATUS";
 
+static void fz_now(int64_t* real_us, int64_t* mono_us) {
+    *real_us = NOW.real_us;
+    *mono_us = NOW.mono_us;
+}
+
+static int64_t tr_dropped(void) {
+    const vflCounters* k = vfl_counters();
+    return k->rej_auth + k->rej_mac + k->rej_replay + k->rej_sender;
+}
+
 static void setup(void) {
     if (BUS) return;
+    FZ_CHECK(vfk_init() == 0);
+    for (int i = 0; i < VFK_KEY_BYTES; i++) {  // bound: VFK_KEY_BYTES
+        KEY.k[i] = (uint8_t)(0x5a ^ i);
+        OTHER_KEY.k[i] = (uint8_t)(0xa5 ^ i);
+    }
+    KEY.loaded = OTHER_KEY.loaded = 1;
     TRACE = getenv("FUZZ_TRACE") != NULL;
     vflChannels ch = {PROPS_CH, "VF_ACTION", "VF_EXEC_STATUS", "VF_ARM_CMD", STATUS_CH};
     FZ_CHECK(vfl_open("memq://", &ch, on_props, NULL) == 0);
@@ -344,11 +399,24 @@ static void setup(void) {
 }
 
 // Publish on the bus and let vf_lcm.c's callbacks take it: exactly one delivery per message.
+// Or the transport layer drops it: counted there once, nothing changed in the executor.
 static void deliver(const char* channel, const uint8_t* buf, int n) {
     S.delivered = 0;
+    int64_t d0 = tr_dropped();
+    exView b = ex_view();
     FZ_CHECK(lcm_publish(BUS, channel, buf, (unsigned)n) == 0);
     FZ_CHECK(vfl_handle() == 1);
-    FZ_CHECK(S.delivered == 1);
+    int64_t dropped = tr_dropped() - d0;
+    FZ_CHECK(S.delivered + dropped == 1);
+    const vflCounters* k = vfl_counters();
+    if (!S.keyed) FZ_CHECK(k->rej_auth == 0 && k->rej_mac == 0 && k->rej_replay == 0);
+    if (dropped) {
+        exView a = ex_view();
+        FZ_CHECK(a.received == b.received && a.rejected == b.rejected && a.arm_received == b.arm_received);
+        FZ_CHECK(a.state == b.state && a.mode == b.mode && a.decisions == b.decisions && a.actions == b.actions);
+        FZ_CHECK(a.cmd_seq == b.cmd_seq && a.rej_arm == b.rej_arm && a.ignored == b.ignored);
+    }
+    S.authentic = 0;
 }
 
 static void ev_props(fzIn* in) {
@@ -377,11 +445,25 @@ static void ev_props(fzIn* in) {
         uint8_t k = fz_u8(in);
         m.score[k % VF_MAX_PROPS] = odd[(k >> 5) & 7];
     }
+    int mode;
+    fz_sign_mode(in, &mode);
+    m.sender = mode == 3 ? 0 : mode >= 4 ? 101 : 100;
+    if (mode == 0 || mode >= 3) FZ_SIGN(vf_props_t, m, PROPS_CH, &KEY);
+    else if (mode == 1) FZ_SIGN(vf_props_t, m, PROPS_CH, &OTHER_KEY);
     uint8_t buf[MSG_MAX];
     int n = vf_props_t_encode(buf, 0, sizeof buf, &m);
     FZ_CHECK(n > 0);
-    if (f & 0x20) n -= fz_u8(in) % 9;                  // truncated
-    if (f & 0x40) buf[fz_u8(in) % n] ^= fz_u8(in);     // one byte flipped
+    if (f & 0x20) {                                    // truncated
+        int cut = fz_u8(in) % 9;
+        n -= cut;
+        if (cut) S.authentic = 0;
+    }
+    if (f & 0x40) {                                    // one byte flipped
+        int at = fz_u8(in) % n;
+        uint8_t x = fz_u8(in);
+        buf[at] ^= x;
+        if (x) S.authentic = 0;
+    }
     deliver(PROPS_CH, buf, n);
 }
 
@@ -396,17 +478,49 @@ static void ev_arm(fzIn* in) {
     m.error = f & 0x08 ? (int32_t)fz_u32(in) : m.state == VFT_FAILED ? 5 : 0;
     if (f & 0x10) fz_bytes(in, m.reason, sizeof m.reason);
     else memcpy(m.reason, "E_MOTION", 8);
+    int mode;
+    fz_sign_mode(in, &mode);
+    m.sender = mode == 3 ? 0 : mode >= 4 ? 3 : 2;
+    if (mode == 0 || mode >= 3) FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &KEY);
+    else if (mode == 1) FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &OTHER_KEY);
     uint8_t buf[MSG_MAX];
     int n = vf_arm_status_t_encode(buf, 0, sizeof buf, &m);
     FZ_CHECK(n > 0);
-    if (f & 0x20) n -= fz_u8(in) % 9;
-    if (f & 0x40) buf[fz_u8(in) % n] ^= fz_u8(in);
+    if (f & 0x20) {
+        int cut = fz_u8(in) % 9;
+        n -= cut;
+        if (cut) S.authentic = 0;
+    }
+    if (f & 0x40) {
+        int at = fz_u8(in) % n;
+        uint8_t x = fz_u8(in);
+        buf[at] ^= x;
+        if (x) S.authentic = 0;
+    }
     deliver(STATUS_CH, buf, n);
+}
+
+// Whether raw bytes are a message signed with the key: decoded, its tag checked by the harness.
+static int raw_authentic(const char* channel, const uint8_t* buf, size_t n) {
+    uint8_t tag[VFK_MAC_BYTES];
+    if (channel == PROPS_CH) {
+        vf_props_t m;
+        if (vf_props_t_decode(buf, 0, (int)n, &m) != (int)n) return 0;
+        memcpy(tag, m.mac, sizeof tag);
+        FZ_SIGN(vf_props_t, m, channel, &KEY);
+        return memcmp(tag, m.mac, sizeof tag) == 0;
+    }
+    vf_arm_status_t m;
+    if (vf_arm_status_t_decode(buf, 0, (int)n, &m) != (int)n) return 0;
+    memcpy(tag, m.mac, sizeof tag);
+    FZ_SIGN(vf_arm_status_t, m, channel, &KEY);
+    return memcmp(tag, m.mac, sizeof tag) == 0;
 }
 
 static void ev_raw(fzIn* in, const char* channel) {
     uint8_t buf[MSG_MAX];
     size_t n = fz_bytes(in, buf, fz_u16(in) % MSG_MAX);
+    S.authentic = S.keyed && raw_authentic(channel, buf, n);
     deliver(channel, buf, (int)n);
 }
 
@@ -442,7 +556,11 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     memset(&S, 0, sizeof S);
     NOW.real_us = T0_REAL_US;
     NOW.mono_us = T0_MONO_US;
-    S.config = fz_u8(&in) % NCONFIGS;
+    uint8_t c = fz_u8(&in);
+    S.config = c % NCONFIGS;
+    S.keyed = (c / NCONFIGS) & 1;                     // 0..4: without a key (the older seeds), 5..9: with
+    vflAuth auth = {S.keyed ? &KEY : NULL, 1, 30000000, CONFIGS[S.config].stale_us, fz_now};
+    vfl_setAuth(&auth);
     ex_init(S.config);
     check_always();
     for (int k = 0; fz_left(&in) && k < 4096; k++) {  // bound: 4096 events per input
@@ -463,6 +581,10 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                 (long long)v.rejected, (long long)v.ignored, (long long)v.decisions, (long long)v.actions,
                 (long long)v.arm_received, (long long)v.rej_arm, (long long)v.restarts, (int)v.state,
                 vfe_modeName(v.mode));
+        const vflCounters* k = vfl_counters();
+        fprintf(stderr, "fuzz_exec: %s; transport dropped auth %lld mac %lld replay %lld sender %lld; gap %lld\n",
+                S.keyed ? "keyed" : "unkeyed", (long long)k->rej_auth, (long long)k->rej_mac,
+                (long long)k->rej_replay, (long long)k->rej_sender, (long long)k->props_gap);
     }
     return 0;
 }

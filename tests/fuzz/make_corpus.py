@@ -20,9 +20,13 @@ from pathlib import Path
 
 from vf import arm_status_t, props_t
 
+from deploy.keys import seal
+
 ROOT = Path(__file__).resolve().parents[2]
 CORPUS = ROOT / "tests" / "fuzz" / "corpus"
 T0_REAL_US = 1700000000000000  # = fuzz_exec.c's clock at the start of each input
+KEY = bytes(0x5A ^ i for i in range(32))  # = fuzz_exec.c's KEY (configs 5..9 run with it)
+KEYED = 5                                  # config byte + KEYED: the same config, with the key
 
 
 def table_info(task: str) -> tuple[int, int, int]:
@@ -44,22 +48,25 @@ def i64(u: int) -> int:
 
 # --- fuzz_exec events --------------------------------------------------------------------------
 
-def ev_props(values: list[int], age_100us: int = 0, seq_delta: int = 1) -> bytes:
-    """A structured props event: op 0, flags 0, age, seq delta, 2 bits per prop."""
+def ev_props(values: list[int], age_100us: int = 0, seq_delta: int = 1, sign: int | None = None) -> bytes:
+    """A structured props event: op 0, flags 0, age, seq delta, 2 bits per prop; with a key
+    (keyed configs) the sign byte: 0 signed, 1 another key, 2 untagged, 3 sender 0, 4 another sender."""
     packed = bytearray()
     for i in range(0, len(values), 4):
         b = 0
         for k, v in enumerate(values[i:i + 4]):
             b |= v << (2 * k)
         packed.append(b)
-    return bytes([0, 0]) + struct.pack("<Hb", age_100us, seq_delta) + bytes(packed)
+    return bytes([0, 0]) + struct.pack("<Hb", age_100us, seq_delta) + bytes(packed) + \
+        (b"" if sign is None else bytes([sign]))
 
 
-def ev_arm(state: int, seq_from_last: int = 0, dt_100us: int = 0, utime: int | None = None) -> bytes:
+def ev_arm(state: int, seq_from_last: int = 0, dt_100us: int = 0, utime: int | None = None,
+           sign: int | None = None) -> bytes:
     """A structured arm status event about the last command (seq_from_last in -2..2), stamped
     dt_100us from the harness's clock, or at utime (flag 0x80)."""
     ev = bytes([2, (state & 3) | (0x80 if utime is not None else 0), seq_from_last + 2]) + struct.pack("<h", dt_100us)
-    return ev + (struct.pack("<q", utime) if utime is not None else b"")
+    return ev + (struct.pack("<q", utime) if utime is not None else b"") + (b"" if sign is None else bytes([sign]))
 
 
 def ev_raw(op: int, msg: bytes) -> bytes:
@@ -70,20 +77,21 @@ def ev_tick(dt_100us: int, large: bool = False) -> bytes:
     return bytes([6 if large else 5]) + struct.pack("<H", dt_100us) + b"\x00"
 
 
-def props_msg(nprops: int, schema: int, calib: int, seq: int, utime: int, values: list[int]) -> bytes:
+def props_msg(nprops: int, schema: int, calib: int, seq: int, utime: int, values: list[int],
+              key: bytes | None = None) -> bytes:
     m = props_t()
     m.utime, m.seq, m.nprops = utime, seq, nprops
     m.schema, m.calib_digest = i64(schema), i64(calib)
     m.value = values + [0] * (32 - len(values))
     m.score = [0.5 if v == 2 else 0.95 for v in m.value]
-    return bytes(m.encode())
+    return seal(m, "VF_PROPS", key, 100)
 
 
-def status_msg(seq: int, state: int, utime: int, error: int = 0, reason: bytes = b"") -> bytes:
+def status_msg(seq: int, state: int, utime: int, error: int = 0, reason: bytes = b"", key: bytes | None = None) -> bytes:
     m = arm_status_t()
     m.utime, m.seq, m.state, m.error = utime, seq, state, error
     m.reason = reason + b"\0" * (64 - len(reason))
-    return bytes(m.encode())
+    return seal(m, "VF_ARM_STATUS", key, 2)
 
 
 def exec_seeds(task: str) -> dict[str, bytes]:
@@ -145,6 +153,31 @@ def exec_seeds(task: str) -> dict[str, bytes]:
     times += ev_arm(1, utime=0) + ev_arm(2) + ev_props([1] * nprops, seq_delta=1) + ev_tick(10)
     times += ev_props([0] * nprops) + ev_arm(2, dt_100us=-1) + ev_tick(65535, large=True)
     seeds["seed-arm-times"] = bytes(times)
+    # with the key (config 5 = 0 keyed): a signed episode, then each forgery between signed ones
+    signed = bytearray([KEYED])
+    for _ in range(12):
+        signed += ev_props([rng.choice((0, 1, 1, 2)) for _ in range(nprops)], sign=0)
+        signed += ev_arm(1, sign=0) + ev_arm(2, sign=0) + ev_tick(100)
+    seeds["seed-keyed-episode"] = bytes(signed)
+    forged = bytearray([KEYED]) + ev_props([1] * nprops, sign=0) + ev_arm(2, sign=0) + ev_tick(100)
+    for mode in (1, 2, 3, 4):                                          # another key, untagged, sender 0, other sender
+        forged += ev_props([1] * nprops, sign=mode) + ev_arm(2, sign=mode)
+    forged += ev_props([1] * nprops, seq_delta=0, sign=0)              # the same message again: a replay
+    forged += ev_props([1] * nprops, age_100us=2000, seq_delta=-1, sign=0)  # an older one: a replay
+    forged += bytes([0, 0x40]) + struct.pack("<Hb", 0, 1) + bytes((nprops + 3) // 4) + bytes([0, 9, 1])  # tampered
+    forged += ev_tick(20000, large=True) + ev_props([0] * nprops, sign=4)  # the followed one silent: another follows
+    forged += ev_raw(3, props_msg(nprops, schema, calib, 1000, T0_REAL_US, [1] * nprops, KEY))
+    forged += ev_raw(3, props_msg(nprops, schema, calib, 1001, T0_REAL_US + 10**9, [1] * nprops))
+    seeds["seed-keyed-forged"] = bytes(forged)
+    raw_keyed = bytearray([KEYED + 1])
+    t = T0_REAL_US
+    for seq in range(1, 4):
+        raw_keyed += ev_raw(3, props_msg(nprops, schema, calib, seq, t, [1] * nprops, KEY))
+        raw_keyed += ev_raw(4, status_msg(seq, 2, t + 1000, key=KEY))
+        raw_keyed += ev_raw(3, props_msg(nprops, schema, calib, seq, t, [1] * nprops, KEY))  # replayed
+        raw_keyed += ev_tick(100)
+        t += 10000
+    seeds["seed-keyed-raw"] = bytes(raw_keyed)
     return seeds
 
 
@@ -162,6 +195,9 @@ def can_codec_seeds() -> dict[str, bytes]:
         "seed-failed": can_record(1, 0x111, bytes.fromhex("0700000003040000")),        # seq 7 FAILED E_PRECONDITION
         "seed-heartbeats": can_record(2, 0x710, bytes([7, 1])) + can_record(3, 0x711, bytes([255, 0])),
         "seed-bad": can_record(1, 0x111 | 0x80000000, bytes.fromhex("0100000009000000")),  # EFF flag, state 9
+        # selector 0x40 | message: exact DLC; an authenticator round trip for each (fuzz_can_codec.c)
+        "seed-auth-cmd": can_record(0x60, 0x110, bytes.fromhex("0200000001e80300")),
+        "seed-auth-status": can_record(0x61, 0x111, bytes.fromhex("0200000001000000")),
     }
 
 
@@ -180,7 +216,20 @@ def can_exec_seeds() -> dict[str, bytes]:
     lost = poll(0) + hb() + cmd + b"".join(poll(100) + hb() for _ in range(12))        # repeats, then none
     silent = poll(0) + hb() + cmd + status(1) + poll(300) + poll(300) + cmd
     frames = bytes([2]) + struct.pack("<IB", 0x111, 8) + bytes.fromhex("0100000002000000")
-    return {"seed-episode": episode, "seed-lost-status": lost, "seed-silence": silent, "seed-frame": frames}
+    # With a key (op 6): statuses with an authenticator chosen by the byte after the state
+    # (0 genuine, 1 replay, 2 flipped MAC bit, 3 none, 4 stale, 5 another key)
+    key = bytes([6])
+
+    def status_keyed(state: int, how: int) -> bytes:
+        return bytes([1 | (1 << 6), state, how])
+
+    keyed = (poll(0) + hb() + key + poll(50) + cmd + poll(100) + hb() + status_keyed(1, 0)
+             + status_keyed(1, 1) + status_keyed(2, 2) + status_keyed(2, 3) + poll(150) + hb()
+             + status_keyed(2, 4) + status_keyed(2, 5) + status_keyed(2, 0) + status_keyed(2, 1))
+    keyed_lost = poll(0) + hb() + key + cmd + b"".join(poll(100) + hb() for _ in range(6))  # repeats, new auth
+    keyed_frame = key + frames + bytes([2]) + struct.pack("<IB", 0x121, 8) + bytes(8)
+    return {"seed-episode": episode, "seed-lost-status": lost, "seed-silence": silent, "seed-frame": frames,
+            "seed-keyed-episode": keyed, "seed-keyed-lost-status": keyed_lost, "seed-keyed-frame": keyed_frame}
 
 
 def table_seeds(ntables: int) -> dict[str, bytes]:
