@@ -43,13 +43,14 @@ def table_calibration(exe: Path) -> TableCalibration:
     return TableCalibration(int(m.group(1), 16), file, sha, float(m.group(4)), float(m.group(5)))
 
 
-def check(task: Task, backend: str, exe: Path) -> None:
+def check(task: Task, backend: str, exe: Path, calibration: Path | None = None) -> None:
     """Raise VerifsaError, naming the file that changed, unless the executor's table and the
-    perception of `backend` carry the same calibration digest."""
+    perception of `backend` (with `calibration`, default the task's) carry the same
+    calibration digest."""
     from perception import task_io
 
     table = table_calibration(exe)
-    th = task_io.thresholds(task, backend)
+    th = task_io.thresholds(task, backend, calibration)
     if th.digest & 0xFFFFFFFFFFFFFFFF == table.digest:
         return
     fix = f"run `make gen TASK={task.root}` (make run then rebuilds the executor)"

@@ -29,7 +29,7 @@ from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import Task, load_task
 
-from . import launch, stack
+from . import keys, launch, stack
 from .monitor import Live, parse_end
 from .netnet import FAULTS, URL, Fault, Network
 from .procs import Supervisor
@@ -119,6 +119,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
     run_dir.mkdir(parents=True)
     end_text = args.end or str(task.extra.get("run", {}).get("end", "state == final"))
     gen = ROOT / "gen" / task.root.resolve().name
+    args.key_path = keys.run_key(getattr(args, "key", "") or "", run_dir)  # authenticated, as make run
     parts = stack.parts(task, gen, run_dir, URL, args)
     watch: PartitionWatch | None = None
     t0 = time.time()
@@ -126,7 +127,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
         for p in parts:
             p.ns = net.hosts[PLACE[p.name]]
         sup = Supervisor(run_dir, None)
-        live = EpisodeLive(c)
+        live = EpisodeLive(c, keys.load_key(args.key_path))
         with net.hosts["exec"].entered():   # the launcher listens where the logger records
             lc = lcm.LCM(URL)
             subs = launch.subscribe(lc, live, quiet=True)
@@ -151,7 +152,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
             net_counts = net.counters()
         names = net.names()
     elapsed = time.time() - t0
-    rec = read_log(run_dir / "run.lcmlog", frames=False)
+    rec = read_log(run_dir / "run.lcmlog", frames=False, key=keys.load_key(args.key_path))
     o = outcome(task, c, rec, res.reason, elapsed)
     st = rec.status[-1] if rec.status else None
     faulted = st is not None and st.mode == 4
@@ -161,6 +162,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
         "elapsed_s": round(elapsed, 1), "decisions": o["decisions"], "uncertain_halts": o["uncertain_halts"],
         "stale_entries": o.get("stale_events"), "rejected": o.get("rejected"),
         "rej_seq": st.rej_seq if st is not None else None, "rej_old": st.rej_old if st is not None else None,
+        "rej_replay": st.rej_replay if st is not None else None, "props_gap": st.props_gap if st is not None else None,
         "actions": sum(o["actions"].values()),
         "unsafe_events": o.get("unsafe_events"), "oldest_acted_on_ms": round(oldest_acted_on_ms(rec), 1),
         "fault_reason": bytes(st.fault).decode("utf-8", "replace").rstrip("\0") if st is not None and faulted else "",
@@ -198,6 +200,7 @@ def evidence(f: Fault, row: dict[str, Any]) -> tuple[str, bool]:
 
 COLS = [("fault", "fault"), ("netem", "netem"), ("decisions", "decisions"), ("uncertain_halts", "UNC halts"),
         ("stale_entries", "stale"), ("rejected", "rejected"), ("rej_seq", "of them seq"), ("rej_old", "of them old"),
+        ("rej_replay", "of them replay"), ("props_gap", "props lost"),
         ("oldest_acted_on_ms", "oldest acted on [ms]"), ("unsafe_events", "unsafe"), ("finished", "finished"),
         ("evidence", "fault seen")]
 

@@ -63,6 +63,8 @@ class Live:
     """The latest of each message the launcher listens to."""
 
     controller: Controller
+    key: bytes | None = None   # the run's key: messages whose tag is not right are counted, not shown
+    bad_tags: dict[str, int] = field(default_factory=dict)  # channel -> messages with a bad/missing tag
     status: Any = None
     props: Any = None
     truth: Any = None
@@ -70,6 +72,14 @@ class Live:
     n_actions: int = 0
     last_action: str = ""
     events: list[str] = field(default_factory=list)
+
+    def authentic(self, msg: Any, channel: str) -> bool:
+        """True when there is no key or msg's tag is right; else counted in bad_tags."""
+        from deploy.keys import check
+        if self.key is None or not check(msg, channel, self.key):
+            return True
+        self.bad_tags[channel] = self.bad_tags.get(channel, 0) + 1
+        return False
 
     def final_states(self) -> set[int]:
         return {s.id for s in self.controller.states if s.step is None}
@@ -104,7 +114,8 @@ class Live:
             # rej_old (props captured before the last action finished) is the protocol working;
             # the rest of `rejected` is bad input, which the operator should notice.
             parts.append(f"N={s.n_certain} bound={s.bound:.3f} unc={s.unc_steps} "
-                         f"bad={s.rejected - s.rej_old} old={s.rej_old}")
+                         f"bad={s.rejected - s.rej_old} old={s.rej_old}"
+                         + (f" gap={s.props_gap}" if s.props_gap else "") + ("" if s.auth else " UNAUTHENTICATED"))
         else:
             parts.append("executor: no status yet")
         if self.props is not None:
@@ -117,4 +128,6 @@ class Live:
                 parts.append(f"red table/bin {t.red_on_table}/{t.red_in_bin} yellow bin {t.yellow_in_bin}")
         if self.last_action:
             parts.append(f"last={self.last_action}")
+        if self.bad_tags:
+            parts.append("BAD TAGS " + ",".join(f"{c}={n}" for c, n in sorted(self.bad_tags.items())))
         return " | ".join(parts)

@@ -43,9 +43,11 @@ class Supervisor:
         self.ns = ns
         self.parts: list[Part] = []
 
-    def start(self, part: Part) -> Part:
+    def start(self, part: Part, restart: bool = False) -> Part:
         part.log = self.run_dir / f"{part.name}.log"
-        part._fh = part.log.open("wb")
+        if part._fh is not None:
+            part._fh.close()
+        part._fh = part.log.open("ab" if restart else "wb")  # a restart adds to the part's log
         env = {**os.environ, **part.env}
         cmd: Sequence[str] = part.cmd
         ns = part.ns if part.ns is not None else self.ns
@@ -53,8 +55,18 @@ class Supervisor:
             cmd = ["ip", "netns", "exec", ns.name, *cmd]  # ip execs cmd: the PID is cmd's
         part.proc = subprocess.Popen(cmd, stdout=part._fh, stderr=subprocess.STDOUT, env=env,
                                      stdin=subprocess.DEVNULL, start_new_session=True)
-        self.parts.append(part)
+        if not restart:
+            self.parts.append(part)
         return part
+
+    def restart(self, part: Part) -> Part:
+        """Start an exited part again, same command, same log (appended): deploy/supervise.py."""
+        if part.proc is not None and part.proc.poll() is None:
+            raise RuntimeError(f"{part.name} (pid {part.proc.pid}) is still running")
+        if part._fh is not None:
+            part._fh.write(b"\n--- restarted by the supervisor ---\n")
+            part._fh.flush()
+        return self.start(part, restart=True)
 
     def dead(self) -> list[Part]:
         """Parts that have exited."""

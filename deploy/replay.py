@@ -105,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
         print(dropped, flush=True)
     gen = Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
     c = Controller.load(gen / "controller.json")
-    recording = read_log(checked, frames=False)
+    key_file = Path(args.key) if args.key else (log.parent / "key" if (log.parent / "key").exists() else None)
+    from .keys import load_key
+    recording = read_log(checked, frames=False, key=None if key_file is None else load_key(key_file))
+    with_key = [] if key_file is None else ["--key", str(key_file)]
     recorded = [Decision.of(a) for a in recording.actions]
     if not recorded:
         raise VerifsaError(f"{log} holds no VF_ACTION messages to compare with"
@@ -138,7 +141,8 @@ def run(args: argparse.Namespace) -> int:
                 if args.perception:
                     lc.subscribe("VF_PROPS", lambda ch, data: props_seen.append(len(data)))
             if args.perception:
-                pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL]
+                pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL,
+                        *with_key]
                 for opt in ("t", "f"):
                     if getattr(args, opt) is not None:
                         pcmd += [f"--{opt}", str(getattr(args, opt))]
@@ -151,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
                             raise VerifsaError("replay: perception did not start within 120 s")
                         _pump(lc, sup)
             exec_cmd = [str(stack.exec_binary(task)), "--action-channel", "VF_ACTION_REPLAY", "--status-channel",
-                        "VF_EXEC_STATUS_REPLAY", "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL]
+                        "VF_EXEC_STATUS_REPLAY", "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL, *with_key]
             if args.perception and (args.t is not None or args.f is not None):
                 exec_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
             lead = 1.0
@@ -306,6 +310,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="play and compare only the intact part of a log cut mid-event or with a corrupt header, "
                         "saying how many events and bytes are dropped (default: refuse such a log, naming the "
                         "byte offset where it breaks)")
+    p.add_argument("--key", default=None,
+                   help="the run's key file: the replayed executor checks the recorded tags with it (and fresh "
+                        "perception tags with it); default: the log's folder's key, if there is one")
     args = p.parse_args(argv)
     try:
         return run(args)

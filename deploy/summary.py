@@ -9,6 +9,10 @@ summary.json ("log") what was dropped.
 A1 violations: each certain proposition value (T or F) that perception published is compared
 with the simulator's truth at the frame's capture time (the latest VF_SIM_TRUTH with
 utime <= props.utime); a disagreement is an evaluation where the paper's Assumption 1 failed.
+
+With the run's key (make run writes it to logs/<run>/key; or --key), every tagged message read
+is checked (deploy/keys.py): one whose tag is wrong or missing is left out of the summary and
+counted in "messages" as "bad_tag:<channel>".
 """
 
 from __future__ import annotations
@@ -41,10 +45,13 @@ class Recording:
     log: lcmlog.Check | None = None
 
 
-def read_log(path: "Path | lcmlog.Check", frames: bool = True, allow_truncated: bool = False) -> Recording:
+def read_log(path: "Path | lcmlog.Check", frames: bool = True, allow_truncated: bool = False,
+             key: bytes | None = None) -> Recording:
     """The decoded messages of a whole log (lcmlog.verified: a broken one is refused unless
-    allow_truncated; then its intact part)."""
+    allow_truncated; then its intact part). key: drop (and count) messages not tagged with it."""
     from vf import action_t, exec_status_t, image_t, props_t, sim_truth_t
+
+    from .keys import check
 
     log = lcmlog.verified(path, allow_truncated)
     rec = Recording(log=log)
@@ -55,7 +62,12 @@ def read_log(path: "Path | lcmlog.Check", frames: bool = True, allow_truncated: 
         try:
             if ev.channel in decoders:
                 typ, dst = decoders[ev.channel]
-                dst.append(typ.decode(ev.data))
+                msg = typ.decode(ev.data)
+                if key is not None and ev.channel != "VF_SIM_TRUTH" and check(msg, ev.channel, key):
+                    bad = f"bad_tag:{ev.channel}"
+                    rec.counts[bad] = rec.counts.get(bad, 0) + 1
+                    continue
+                dst.append(msg)
             elif frames and ev.channel.startswith("VF_CAM_"):
                 rec.frames.setdefault(ev.channel[len("VF_CAM_"):].lower(), []).append(image_t.decode(ev.data))
         except ValueError:
@@ -94,6 +106,12 @@ def a1_check(rec: Recording, props: Sequence[str],
             "empirical_accuracy": (1.0 - wrong / certain) if certain else None, "per_prop": per}
 
 
+def _text(b: bytes | str) -> str:
+    """A NUL-padded byte field (exec_status_t.fault) as text."""
+    raw = b.encode() if isinstance(b, str) else bytes(b)
+    return raw.split(b"\0", 1)[0].decode("utf-8", errors="replace")
+
+
 def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: float) -> dict[str, Any]:
     last_truth = rec.truth[-1] if rec.truth else None
     first_t = rec.truth[0].utime if rec.truth else 0
@@ -129,7 +147,13 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
         out.update({"final_state": c.states[st.state].name if 0 <= st.state < len(c.states) else st.state,
                     "mode": st.mode, "n_certain": st.n_certain, "p_min": st.p_min,
                     "guarantee_bound": st.bound, "rejected": st.rejected,
-                    "stale_events": st.stale, "verified_table": bool(st.verified)})
+                    "authenticated": bool(st.auth), "props_gap": st.props_gap,
+                    "rejected_by_transport": {"auth": st.rej_auth, "mac": st.rej_mac, "replay": st.rej_replay,
+                                              "sender": st.rej_sender},
+                    "stale_events": st.stale, "verified_table": bool(st.verified),
+                    "publisher_restarts": st.restarts,
+                    # every FAULT reason any executor (a restarted one too) reported, in order
+                    "faults": list(dict.fromkeys(_text(x.fault) for x in rec.status if _text(x.fault)))})
         if a1["empirical_accuracy"] is not None:
             out["guarantee_vs_empirical"] = {
                 "per_evaluation_bound_p_min": st.p_min,
@@ -255,9 +279,10 @@ def log_integrity(log: lcmlog.Check) -> dict[str, Any]:
 
 
 def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed: float,
-                  video: bool = True, allow_truncated: bool = False) -> dict[str, Any]:
+                  video: bool = True, allow_truncated: bool = False,
+                  supervise: dict[str, Any] | None = None, key: bytes | None = None) -> dict[str, Any]:
     try:
-        rec = read_log(run_dir / LOG_NAME, frames=video, allow_truncated=allow_truncated)
+        rec = read_log(run_dir / LOG_NAME, frames=video, allow_truncated=allow_truncated, key=key)
     except lcmlog.LogError as e:
         if not e.truncatable:
             raise
@@ -269,11 +294,24 @@ def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed
               f"{rec.log.dropped()}", file=sys.stderr)
     summary: dict[str, Any] = {"format": "verifsa.run/1", "outcome": outcome(task, c, rec, reason, elapsed),
                "messages": rec.counts, "stop_reason": reason, "log": log_integrity(rec.log)}
+    if supervise is not None:  # make run SUPERVISE=1: the policy, restarts, every exit (deploy/supervise.py)
+        summary["supervise"] = supervise
     timeline_png(c, rec, run_dir / "timeline.png")
     if video:
         summary["video_frames"] = camera_mp4(task, c, rec, run_dir / "camera.mp4")
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _kept_supervise(path: Path) -> dict[str, Any] | None:
+    """The supervisor's record of an earlier summary.json (it is not in the log), or None."""
+    try:
+        doc = json.loads(path.read_text()) if path.exists() else {}
+    except (OSError, ValueError) as e:
+        print(f"summary: {path}: unreadable ({str(e)[:200]}); its supervise record is not kept", file=sys.stderr)
+        return None
+    sup = doc.get("supervise") if isinstance(doc, dict) else None
+    return sup if isinstance(sup, dict) else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -284,12 +322,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--allow-truncated", action="store_true",
                    help="summarize the intact part of a log that is cut or corrupt (default: refuse it, "
                         "naming the byte offset where it breaks)")
+    p.add_argument("--key", type=Path, default=None,
+                   help="check the messages' tags with this key file (default: <run_dir>/key when there is one)")
     a = p.parse_args(argv)
     try:
+        from .keys import load_key
+        key_path = a.key if a.key is not None else (a.run_dir / "key" if (a.run_dir / "key").exists() else None)
         task = load_task(a.task)
         c = Controller.load(Path("gen") / task.root.resolve().name / "controller.json")
+        sup = _kept_supervise(a.run_dir / "summary.json")
         s = write_outputs(task, c, a.run_dir, "summary rewritten", 0.0, video=not a.no_video,
-                          allow_truncated=a.allow_truncated)
+                          allow_truncated=a.allow_truncated, supervise=sup,
+                          key=None if key_path is None else load_key(key_path))
     except VerifsaError as e:
         print(f"summary: error: {e}", file=sys.stderr)
         return 2

@@ -20,7 +20,7 @@ from typing import Sequence
 from synth.errors import VerifsaError
 from synth.task import load_task
 
-from . import stack
+from . import stack, supervise
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITS = ("verifsa-logger.service", "verifsa-perception.service", "verifsa-executor.service", "verifsa.target")
@@ -49,6 +49,10 @@ def render(task_dir: str, dest: Path, can: str = "") -> list[Path]:
     out = [env]
     for name in UNITS:
         unit = (ROOT / "deploy/systemd" / name).read_text()
+        part = name.removeprefix("verifsa-").removesuffix(".service")
+        if part in supervise.POLICY:  # the restart policy of make run SUPERVISE=1, one table
+            unit = unit.replace("@START_LIMIT@", supervise.unit_lines(part)[0])
+            unit = unit.replace("@RESTART@", supervise.unit_lines(part)[1])
         for k, v in subs.items():
             unit = unit.replace(k, v)
         left = re.findall(r"@[A-Z_]+@", unit)

@@ -52,6 +52,10 @@ def _parser() -> argparse.ArgumentParser:
                         "only for sources that stamp wall-clock capture times (a paced vf-sim, real cameras)")
     r.add_argument("--log-s", type=float, default=5.0, help="log the counters every N seconds (default %(default)s)")
     r.add_argument("--duration", type=float, default=0.0, help="stop after N seconds (0: run until SIGTERM)")
+    r.add_argument("--key", type=Path, default=None, metavar="FILE",
+                   help="tag every props_t with the deployment key in FILE (deploy/keys.py); without: UNAUTHENTICATED")
+    r.add_argument("--sender-id", type=int, default=100, metavar="N",
+                   help="this publisher's id in props_t, 1..2**31-1 (default %(default)s; docs/runtime.md)")
 
     c = sub.add_parser("calibrate", help="score a labelled dataset, choose t and f, write calibration.json and its plot")
     _common(c, data=True)
@@ -122,13 +126,24 @@ def _cmd_run(a: argparse.Namespace) -> int:
               f"p_t and p_f (measured at t={th.t} f={th.f}) do not apply, and an executor refuses these props "
               f"unless started with --calib-digest", file=sys.stderr)
         th = new
+    from deploy.keys import KeyFileError, key_arg
+    if not 1 <= a.sender_id < 2**31:
+        print(f"perception: error: --sender-id {a.sender_id} is not in 1..2147483647", file=sys.stderr)
+        return 2
+    try:
+        key = key_arg(a.key)
+    except KeyFileError as e:
+        print(f"perception: error: --key: {e}", file=sys.stderr)
+        return 2
+    if key is None:
+        print("perception: WARNING: running UNAUTHENTICATED (no --key): props are not tagged", file=sys.stderr)
     backend = make_backend(name, scene, task.prop_names, a.weights, {p.name: p.query for p in task.props})
     per = Perceiver(task.prop_names, backend, th.t, th.f, stale_s=a.stale_ms / 1000.0,
                     max_skew_us=int(a.max_skew_ms * 1000), max_age_us=int(a.max_age_ms * 1000),
                     calib_digest=th.digest)
     print(f"perception: thresholds from {th.source}; calibration digest 0x{th.digest & (2**64 - 1):016x}",
           file=sys.stderr)
-    return node.run(per, a.lcm_url, a.draw, a.draw_every, a.log_s, a.duration, task.name)
+    return node.run(per, a.lcm_url, a.draw, a.draw_every, a.log_s, a.duration, task.name, key, a.sender_id)
 
 
 def _cmd_calibrate(a: argparse.Namespace) -> int:

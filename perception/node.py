@@ -28,9 +28,13 @@ def _stop(signum: int, frame: FrameType | None) -> None:
 
 
 def run(perceiver: Perceiver, url: str, draw_dir: Path | None = None, draw_every: int = 10,
-        log_s: float = 5.0, duration_s: float = 0.0, task_name: str = "") -> int:
-    """Serve until SIGTERM/SIGINT (or duration_s > 0 elapsed). Returns the exit status."""
+        log_s: float = 5.0, duration_s: float = 0.0, task_name: str = "", key: bytes | None = None,
+        sender: int = 100) -> int:
+    """Serve until SIGTERM/SIGINT (or duration_s > 0 elapsed). Returns the exit status. key: tag
+    every props_t with it (deploy/keys.py seal), sent as sender."""
     import lcm
+
+    from deploy.keys import seal
 
     global _running
     _running = True
@@ -46,7 +50,7 @@ def run(perceiver: Perceiver, url: str, draw_dir: Path | None = None, draw_every
         got = perceiver.on_image(channel, data, time.monotonic())
         if got is None:
             return
-        lc.publish(PROPS_CHANNEL, perceiver.props_t(got).encode())
+        lc.publish(PROPS_CHANNEL, seal(perceiver.props_t(got), PROPS_CHANNEL, key, sender))
         if perceiver.last_error != said[0]:  # a broken backend: said once per distinct message
             said[0] = perceiver.last_error
             print(f"perception: error: {said[0]} (its camera's props published as U)", file=sys.stderr, flush=True)

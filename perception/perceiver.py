@@ -167,4 +167,5 @@ class Perceiver:
         m.calib_digest = self.calib_digest
         m.value = p.values + [0] * (MAX_PROPS - len(p.values))
         m.score = [0.0 if math.isnan(s) else float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
+        m.sender, m.mac = 100, bytes(32)  # node.run seals it (deploy/keys.py): its sender and tag
         return m

@@ -11,7 +11,9 @@
 #include <string.h>
 
 #include "../runtime/can_proto.h"
+#include "../runtime/can_secoc.h"
 #include "../runtime/can_sock.h"
+#include "../runtime/vf_key.h"
 
 #define CAN_HANDLE_MAX_RX 64      // frames handled per vf_canHandle call
 #define US_PER_MS 1000
@@ -31,6 +33,9 @@ struct vfCan_ {
   vf_can_arm_cmd   last_cmd;      // the last one
   int              have_status;   // a status for last_cmd was sent
   struct can_frame last_status;   // the last one
+  vfkKey           key;           // --key: loaded = frames authenticated (can_secoc.h)
+  vf_can_secoc     sec;           // ARM_CMD's freshness (receiver), ARM_STATUS's (sender)
+  int64_t          fv_offset_us;  // freshness clock = monotonic + this (wall clock at start)
   vfCanCounters    n;
 };
 
@@ -58,6 +63,22 @@ static void send_frame(vfCan* c, const struct can_frame* f, int64_t* counter) {
   }
 }
 
+// Send an ARM_STATUS frame and, with a key, its authenticator (a new freshness value each time,
+// also when the same status is sent again for a repeated command).
+static void send_status(vfCan* c, const struct can_frame* f) {
+  send_frame(c, f, &c->n.tx_status);
+  if (!c->key.loaded) {
+    return;
+  }
+  int64_t now = vf_can_mono_us();
+  struct can_frame auth;
+  if (now < 0 || vf_can_secoc_tx(&c->sec, f, now + c->fv_offset_us, &auth) < 0) {
+    c->n.tx_errors++;
+    return;
+  }
+  send_frame(c, &auth, &c->n.tx_auth);
+}
+
 // Status sink of the firmware: encode and send ARM_STATUS.
 static void onStatus(const vfFwStatus* st, void* arg) {
   vfCan* c = arg;
@@ -74,13 +95,16 @@ static void onStatus(const vfFwStatus* st, void* arg) {
     c->have_status = 1;
     c->last_status = f;
   }
-  send_frame(c, &f, &c->n.tx_status);
+  send_status(c, &f);
 }
 
-vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, char* err, int err_sz) {
-  const canid_t ids[] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_EXEC_HEARTBEAT};
+vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err,
+                  int err_sz) {
+  const canid_t ids_plain[] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_EXEC_HEARTBEAT};
+  const canid_t ids_auth[] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_ARM_CMD_AUTH, VF_CAN_ID_EXEC_HEARTBEAT};
   int64_t now = vf_can_mono_us();
-  if (now < 0) {
+  int64_t real = vf_can_now_us();
+  if (now < 0 || real < 0) {
     snprintf(err, (size_t)err_sz, "clock_gettime: %s", strerror(errno));
     return NULL;
   }
@@ -89,12 +113,34 @@ vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, char* err, int
     snprintf(err, (size_t)err_sz, "out of memory");
     return NULL;
   }
-  c->fd = vf_can_sock_open(iface, ids, sizeof(ids) / sizeof(ids[0]));
+  if (key_path) {
+    if (vfk_init() != 0) {
+      snprintf(err, (size_t)err_sz, "libsodium cannot start");
+      free(c);
+      return NULL;
+    }
+    if (vfk_load(&c->key, key_path, err, (size_t)err_sz) != 0) {
+      free(c);
+      return NULL;
+    }
+  }
+  c->fv_offset_us = real - now;
+  vf_can_secoc_init(&c->sec, c->key.loaded ? &c->key : NULL, VF_CAN_ID_ARM_CMD, real);
+  c->fd = c->key.loaded ? vf_can_sock_open(iface, ids_auth, sizeof(ids_auth) / sizeof(ids_auth[0]))
+                        : vf_can_sock_open(iface, ids_plain, sizeof(ids_plain) / sizeof(ids_plain[0]));
   if (c->fd < 0) {
     snprintf(err, (size_t)err_sz, "CAN interface %s: %s%s%s", iface, vf_can_strerror(c->fd),
              c->fd == -VF_CAN_E_SYS ? ": " : "", c->fd == -VF_CAN_E_SYS ? strerror(errno) : "");
+    vfk_wipe(&c->key);
     free(c);
     return NULL;
+  }
+  if (c->key.loaded) {
+    fprintf(stderr, "vf-sim: can %s: frames authenticated (%d-bit MAC, %d-bit freshness; docs/can.md)\n",
+            iface, 8 * VF_CAN_MAC_BYTES, 8 * VF_CAN_FV_TX_BYTES);
+  } else {
+    fprintf(stderr, "vf-sim: can %s: no --key: CAN runs UNAUTHENTICATED (anyone on the bus can command the arm)\n",
+            iface);
   }
   snprintf(c->iface, sizeof(c->iface), "%s", iface);
   c->fw = fw;
@@ -103,6 +149,7 @@ vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, char* err, int
   if (vf_fwAddSink(fw, onStatus, c) != 0) {
     snprintf(err, (size_t)err_sz, "firmware has %d status sinks already", VF_FW_MAXSINK);
     (void)vf_can_sock_close(c->fd);
+    vfk_wipe(&c->key);
     free(c);
     return NULL;
   }
@@ -122,7 +169,16 @@ void vf_canFree(vfCan* c) {
             (long long)n->rejected, (long long)n->exec_heartbeats, (long long)n->exec_silences,
             (long long)n->tx_status, (long long)n->tx_heartbeat, (long long)n->tx_dropped,
             (long long)n->tx_errors);
+    if (c->key.loaded) {
+      const vf_can_secoc_counters* a = &c->sec.n;
+      fprintf(stderr,
+              "vf-sim: can %s: auth ok %lld, rejected unauth %lld mac %lld replay %lld fresh %lld, "
+              "tx auth %lld\n",
+              c->iface, (long long)a->auth_ok, (long long)a->rej_unauth, (long long)a->rej_mac,
+              (long long)a->rej_replay, (long long)a->rej_fresh, (long long)c->n.tx_auth);
+    }
   }
+  vfk_wipe(&c->key);
   if (vf_can_sock_close(c->fd) < 0) {
     perror("vf-sim: can close");
   }
@@ -138,7 +194,7 @@ static void onCmd(vfCan* c, const vf_can_arm_cmd* m) {
       fprintf(stderr, "vf-sim: can: cmd %lu repeated\n", (unsigned long)m->seq);
     }
     if (c->have_status) {
-      send_frame(c, &c->last_status, &c->n.tx_status);
+      send_status(c, &c->last_status);
     }
     return;
   }
@@ -176,6 +232,21 @@ static void onExecHeartbeat(vfCan* c, const vf_can_heartbeat* hb, int64_t now) {
 static void onFrame(vfCan* c, const struct can_frame* f, int64_t now) {
   c->n.rx_frames++;
   log_frame(c, "rx", f);
+  struct can_frame pdu;
+  if (c->key.loaded && (f->can_id == VF_CAN_ID_ARM_CMD_AUTH ||
+                        (f->can_id == VF_CAN_ID_ARM_CMD && f->can_dlc == VF_CAN_DLC_ARM_CMD))) {
+    int rc = vf_can_secoc_rx(&c->sec, f, now, now + c->fv_offset_us, &pdu);
+    if (rc == 0) {
+      return;  // a command waiting for its authenticator
+    }
+    if (rc < 0) {
+      if (c->verbose >= 1) {
+        fprintf(stderr, "vf-sim: can: ARM_CMD dropped: %s\n", vf_can_strerror(rc));
+      }
+      return;  // counted under its reason (sec.n); never acted on
+    }
+    f = &pdu;  // authentic: decode it as without a key
+  }
   if (f->can_id == VF_CAN_ID_ARM_CMD) {
     vf_can_arm_cmd m;
     int rc = vf_can_decode_arm_cmd(f, &m);
@@ -200,6 +271,9 @@ static void onFrame(vfCan* c, const struct can_frame* f, int64_t now) {
 }
 
 static void service(vfCan* c, int64_t now) {
+  if (vf_can_secoc_poll(&c->sec, now) && c->verbose >= 1) {
+    fprintf(stderr, "vf-sim: can: ARM_CMD dropped: no authenticator within %d ms\n", VF_CAN_AUTH_WAIT_MS);
+  }
   if (now >= c->hb_next_us) {
     const vfFirmware* fw = c->fw;
     uint8_t state = fw->busy ? VF_CAN_ARM_BUSY
@@ -282,3 +356,5 @@ int vf_canHandle(vfCan* c, double timeout) {
 int vf_canFd(const vfCan* c) { return c ? c->fd : -1; }
 
 const vfCanCounters* vf_canCounters(const vfCan* c) { return &c->n; }
+
+const vf_can_secoc_counters* vf_canAuthCounters(const vfCan* c) { return &c->sec.n; }

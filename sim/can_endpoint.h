@@ -10,6 +10,9 @@
 //   - the executor's heartbeat is watched: silence longer than VF_CAN_HEARTBEAT_TIMEOUT_MS is
 //     counted and logged (the running action ends by its own timeout; nothing new starts
 //     without a command, and a command is a sign of life).
+//   - with a key (--key FILE): a command is decoded only after its authenticator frame verified
+//     (runtime/can_secoc.h); unauthenticated, forged, replayed or stale commands are counted by
+//     reason and never reach the firmware; each ARM_STATUS goes out with a fresh authenticator.
 // Action ids are mapped to the scene's names (vfScene.action_id); an id the scene does not have
 // reaches the firmware with an empty name, which answers FAILED E_UNKNOWN_ACTION.
 
@@ -18,6 +21,7 @@
 
 #include <stdint.h>
 
+#include "../runtime/can_secoc.h"
 #include "firmware.h"
 
 typedef struct vfCan_ vfCan;
@@ -34,12 +38,16 @@ typedef struct {
   int64_t tx_heartbeat;    // ARM_HEARTBEAT frames sent
   int64_t tx_dropped;      // frames not sent: transmit queue full
   int64_t tx_errors;       // frames not sent: other send errors
+  int64_t tx_auth;         // authenticator frames sent (with a key)
 } vfCanCounters;
 
-// Open a raw CAN socket on iface, filtered to ARM_CMD and EXEC_HEARTBEAT, and register a status
-// sink on fw. Returns NULL with a message in err on failure (no such interface, socket error,
-// VF_FW_MAXSINK sinks already). verbose: 0 quiet, 1 events, 2 every frame (stderr).
-vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, char* err, int err_sz);
+// Open a raw CAN socket on iface, filtered to ARM_CMD and EXEC_HEARTBEAT (+ ARM_CMD_AUTH with a
+// key), and register a status sink on fw. key_path: the deployment key file (vf_key.h), or NULL:
+// unauthenticated (said on stderr). Returns NULL with a message in err on failure (no such
+// interface, socket error, a bad key file, VF_FW_MAXSINK sinks already). verbose: 0 quiet,
+// 1 events, 2 every frame (stderr).
+vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err,
+                  int err_sz);
 
 // Close the socket and free c. Nullable: c.
 void vf_canFree(vfCan* c);
@@ -54,5 +62,8 @@ int vf_canFd(const vfCan* c);
 
 // The counters.
 const vfCanCounters* vf_canCounters(const vfCan* c);
+
+// The authentication counters (all 0 without a key).
+const vf_can_secoc_counters* vf_canAuthCounters(const vfCan* c);
 
 #endif  // VF_SIM_CAN_ENDPOINT_H_

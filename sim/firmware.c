@@ -64,6 +64,24 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
     fw->sim->tick_us = vf_wallUs();
   }
 
+  // sessions: a newer one starts afresh, an older one is refused (firmware.h)
+  if (cmd->session != 0 && cmd->session < fw->session) {
+    snprintf(reason, sizeof(reason), "session %lld older than %lld", (long long)cmd->session,
+             (long long)fw->session);
+    fw->refused++;
+    fw->refused_session++;
+    report(fw, cmd->seq, VF_FW_FAILED, -VF_E_BADSEQ, reason);
+    return;
+  }
+  if (cmd->session > fw->session) {
+    fprintf(stderr, "vf-sim: new session %lld (was %lld, last seq %lld)%s\n",
+            (long long)cmd->session, (long long)fw->session, (long long)fw->last_seq,
+            fw->busy ? ": the running command goes on" : "");
+    fw->session = cmd->session;
+    fw->last_seq = 0;
+    fw->sessions++;
+  }
+
   // refusals: never executed, the accepted seq stays
   if (cmd->seq <= fw->last_seq) {
     snprintf(reason, sizeof(reason), "seq %lld not after %lld", (long long)cmd->seq,

@@ -3,6 +3,11 @@
 // hands it to vf_fwCommand, and registers a sink that encodes and sends every vfFwStatus.
 //
 // Protocol:
+//   - session (when non-zero): a session newer than the current one starts afresh (the
+//     accepted seq resets to 0: a restarted executor counts from 1 again); an older one is
+//     refused, FAILED E_BAD_SEQ "session ... older than ..." (counted in refused_session).
+//     Session 0 is no session: the transport's own rules (CAN: its freshness) and the seq
+//     order below, exactly as before sessions existed.
 //   - seq must be greater than the last accepted seq, else FAILED E_BAD_SEQ
 //   - a command while another runs: FAILED E_BUSY (the running one goes on)
 //   - name unknown to the scene, or action id not the scene's id for that name: FAILED
@@ -29,6 +34,7 @@ typedef struct {
   int32_t action;                // action id
   char    name[VF_NAMELEN];      // action name
   int32_t timeout_ms;            // [ms of sim time], 0 = none
+  int64_t session;               // sender's session (executor start time [us]), 0 = none
 } vfFwCmd;
 
 typedef struct {
@@ -44,7 +50,10 @@ typedef void (*vfFwSink)(const vfFwStatus* st, void* arg);
 
 typedef struct {
   vfSim*   sim;                  // the simulated robot
-  int64_t  last_seq;             // highest accepted seq (0 none)
+  int64_t  last_seq;             // highest accepted seq (0 none) in the current session
+  int64_t  session;              // current session (0 none yet)
+  int64_t  sessions;             // sessions started (a newer session seen)
+  int64_t  refused_session;      // commands refused for an older session
   int      busy;                 // a command runs
   int64_t  cur_seq;              // its seq
   int      cur_action;           // its index in the scene's actions

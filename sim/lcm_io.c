@@ -9,6 +9,7 @@
 
 #include <lcm/lcm.h>
 
+#include "../runtime/vf_key.h"
 #include "lcm_io.h"
 #include "vf_arm_cmd_t.h"
 #include "vf_arm_status_t.h"
@@ -25,7 +26,70 @@ struct vfLcm_ {
   vfFwCmd                  last_cmd;   // the last command handed to the firmware
   int                      have_cmd;   // last_cmd is valid
   int64_t                  repeats;    // copies of last_cmd answered without running them
+  vfkKey                   key;        // vf_lcmAuth: the deployment key (key.loaded 0: none)
+  int32_t                  sender;     // our id in VF_ARM_STATUS
+  int64_t                  fresh_us;   // with a key: older commands are replays
+  int                      have_auth;  // a command was accepted under the key (auth_* valid)
+  int64_t                  auth_utime; // its utime and seq: the replay high-water mark
+  int64_t                  auth_seq;
+  vfLcmRejects             rej;        // commands dropped by the authentication
 };
+
+// With a key: 0 when the command is authentic and fresh, else 1 (counted, logged, never run).
+static int cmdRefused(vfLcm* l, const char* channel, const vf_arm_cmd_t* msg) {
+  if (!l->key.loaded) {
+    return 0;
+  }
+  vf_arm_cmd_t z = *msg;
+  memset(z.mac, 0, sizeof(z.mac));
+  uint8_t enc[1024];
+  int n = vf_arm_cmd_t_encoded_size(&z) <= (int)sizeof(enc) ? vf_arm_cmd_t_encode(enc, 0, sizeof(enc), &z) : -1;
+  int tag = vfk_lcmCheck(&l->key, channel, enc, n, msg->sender, msg->mac);
+  const char* why = NULL;
+  int64_t* counter = NULL;
+  if (tag == VFK_UNTAGGED) {
+    why = "no tag (unauthenticated)";
+    counter = &l->rej.auth;
+  } else if (tag != VFK_TAG_OK) {
+    why = "wrong tag";
+    counter = &l->rej.mac;
+  } else if ((l->fresh_us > 0 && msg->utime < vf_wallUs() - l->fresh_us) ||
+             (l->have_auth && (msg->utime < l->auth_utime ||
+                               (msg->utime == l->auth_utime && msg->seq <= l->auth_seq)))) {
+    why = "replayed (not newer than the last command accepted, or too old)";
+    counter = &l->rej.replay;
+  }
+  if (!counter) {
+    l->have_auth = 1;
+    l->auth_utime = msg->utime;
+    l->auth_seq = msg->seq;
+    return 0;
+  }
+  (*counter)++;
+  int64_t total = l->rej.auth + l->rej.mac + l->rej.replay;
+  if (total <= 10 || total % 1000 == 0) {  // a flood does not flood the log
+    fprintf(stderr, "vf-sim: cmd %lld (sender %d) refused: %s; not run (%lld refused so far)\n",
+            (long long)msg->seq, (int)msg->sender, why, (long long)total);
+  }
+  return 1;
+}
+
+int vf_lcmAuth(vfLcm* l, const char* key_path, int32_t sender, int64_t fresh_us, char* err, int err_sz) {
+  l->sender = sender > 0 ? sender : 2;
+  l->fresh_us = fresh_us;
+  if (!key_path) {
+    return 0;
+  }
+  if (vfk_init() < 0) {
+    snprintf(err, err_sz, "libsodium cannot start");
+    return -1;
+  }
+  return vfk_load(&l->key, key_path, err, (size_t)err_sz);
+}
+
+vfLcmRejects vf_lcmRejects(const vfLcm* l) {
+  return l->rej;
+}
 
 static void onStatus(const vfFwStatus* st, void* arg);
 
@@ -33,18 +97,22 @@ static void onStatus(const vfFwStatus* st, void* arg);
 static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_cmd_t* msg,
                   void* arg) {
   (void)rbuf;
-  (void)channel;
   vfLcm* l = arg;
+  if (cmdRefused(l, channel, msg)) {
+    return;
+  }
   vfFwCmd cmd;
   memset(&cmd, 0, sizeof(cmd));
   cmd.seq = msg->seq;
   cmd.action = msg->action;
   snprintf(cmd.name, sizeof(cmd.name), "%s", msg->name ? msg->name : "");
   cmd.timeout_ms = msg->timeout_ms;
+  cmd.session = msg->session;
   // A copy of the last command (the network duplicated the datagram, or a sender repeated it):
   // answered with the latest status for its seq, never run twice and never refused (a refusal
   // under that seq would read as the command itself failing). As the CAN endpoint does.
-  if (l->have_cmd && cmd.seq == l->last_cmd.seq && cmd.action == l->last_cmd.action &&
+  if (l->have_cmd && cmd.session == l->last_cmd.session && cmd.seq == l->last_cmd.seq &&
+      cmd.action == l->last_cmd.action &&
       cmd.timeout_ms == l->last_cmd.timeout_ms && !strcmp(cmd.name, l->last_cmd.name)) {
     l->repeats++;
     if (l->repeats <= 10 || l->repeats % 1000 == 0) {  // a flood of copies does not flood the log
@@ -71,12 +139,32 @@ static void onStatus(const vfFwStatus* st, void* arg) {
   msg.state = st->state;
   msg.error = st->error;
   memcpy(msg.reason, st->reason, strnlen(st->reason, sizeof(msg.reason) - 1));
+  msg.sender = l->sender;
+  if (l->key.loaded) {
+    uint8_t enc[512];
+    int n = vf_arm_status_t_encode(enc, 0, sizeof(enc), &msg);
+    if (n < 0 || vfk_lcmTag(&l->key, "VF_ARM_STATUS", enc, (size_t)n, msg.mac) != 0) {
+      fprintf(stderr, "vf-sim: tagging VF_ARM_STATUS failed\n");
+    }
+  }
   if (vf_arm_status_t_publish(l->lcm, "VF_ARM_STATUS", &msg) != 0) {
     l->errors++;
     fprintf(stderr, "vf-sim: publish VF_ARM_STATUS failed\n");
   } else {
     l->published++;
   }
+}
+
+void vf_lcmStatusRepeat(vfLcm* l, int64_t utime) {
+  vfFwStatus st = l->fw->last;  // while a command runs: BUSY for it, whatever was refused since
+  if (l->fw->busy) {
+    memset(&st, 0, sizeof(st));
+    st.time = l->fw->sim->d->time;
+    st.seq = l->fw->cur_seq;
+    st.state = VF_FW_BUSY;
+  }
+  st.utime = utime;
+  onStatus(&st, l);
 }
 
 vfLcm* vf_lcmMake(const char* url, vfFirmware* fw, char* err, int err_sz) {
@@ -86,6 +174,7 @@ vfLcm* vf_lcmMake(const char* url, vfFirmware* fw, char* err, int err_sz) {
     return NULL;
   }
   l->fw = fw;
+  l->sender = 2;
   l->lcm = lcm_create(url);
   if (!l->lcm) {
     snprintf(err, err_sz, "lcm_create(%s) failed", url);
@@ -116,6 +205,7 @@ void vf_lcmFree(vfLcm* l) {
   if (l->lcm) {
     lcm_destroy(l->lcm);
   }
+  vfk_wipe(&l->key);
   free(l);
 }
 

@@ -50,9 +50,16 @@ static const char usage[] =
   "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
   "  --fps F               frames per second of sim time, per camera (default 15)\n"
   "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
+  "  --status-ms MS        run: repeat the arm's latest status on VF_ARM_STATUS every MS of wall\n"
+  "                        time, stamped now (a restarted executor learns whether the arm is\n"
+  "                        busy: docs/run.md); 0 = only on events (default)\n"
   "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
   "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
   "  --can IFACE           run: arm commands and status also on SocketCAN IFACE (docs/can.md)\n"
+  "  --key FILE            run: authenticate VF_ARM_CMD and tag VF_ARM_STATUS with the deployment\n"
+  "                        key in FILE (deploy/keys.py; docs/runtime.md), and the CAN frames with\n"
+  "                        their SecOC authenticator (docs/can.md); without: UNAUTHENTICATED\n"
+  "  --sender-id N         run: the firmware's id in VF_ARM_STATUS (default 2)\n"
   "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
   "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
   "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
@@ -80,8 +87,11 @@ typedef struct {
   int       n;                   // dataset: frames
   char      out[VF_PATHLEN];     // dataset: folder
   char      can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
+  char      key[VF_PATHLEN];     // run: --key file, "" = UNAUTHENTICATED
+  int       sender_id;           // run: --sender-id
   int       rest;                // dataset: 1 = states at rest after an action (--poses rest)
   int       variation_given;     // --variation was on the command line
+  double    status_ms;           // run: repeat the latest arm status every [ms], 0 = never
 } vfArgs;
 
 //---------------------------------- arguments -----------------------------------------------------
@@ -180,6 +190,8 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
       bad = parseNum(v, 0.1, 200, &o->fps);
     } else if (!strcmp(k, "--realtime")) {
       bad = parseNum(v, 0, 1000, &o->realtime);
+    } else if (!strcmp(k, "--status-ms")) {
+      bad = parseNum(v, 0, 60000, &a->status_ms);
     } else if (!strcmp(k, "--duration")) {
       bad = parseNum(v, 0, 1e7, &o->duration);
     } else if (!strcmp(k, "--lcm-url")) {
@@ -202,6 +214,11 @@ static int parseArgs(int argc, char** argv, vfArgs* a) {
       bad = copyStr(a->out, sizeof(a->out), v);
     } else if (!strcmp(k, "--can")) {
       bad = copyStr(a->can, sizeof(a->can), v);
+    } else if (!strcmp(k, "--key")) {
+      bad = copyStr(a->key, sizeof(a->key), v) || !v[0];
+    } else if (!strcmp(k, "--sender-id")) {
+      bad = parseNum(v, 1, 2147483647.0, &x);
+      a->sender_id = (int)x;
     } else {
       fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
       return -1;
@@ -446,7 +463,7 @@ static void placeDistractors(vfSim* s, int64_t state) {
 
 //---------------------------------- run mode ------------------------------------------------------
 
-static int runMode(vfSim* s, const char* can_iface) {
+static int runMode(vfSim* s, const char* can_iface, const char* key, int sender_id, double status_ms) {
   vfFirmware fw;
   vf_fwInit(&fw, s);
   char err[256];
@@ -455,9 +472,18 @@ static int runMode(vfSim* s, const char* can_iface) {
     fprintf(stderr, "vf-sim: LCM: %s\n", err);
     return 1;
   }
+  if (vf_lcmAuth(l, key[0] ? key : NULL, sender_id, 30000000, err, sizeof(err)) < 0) {
+    fprintf(stderr, "vf-sim: --key: %s\n", err);
+    vf_lcmFree(l);
+    return 2;
+  }
+  if (!key[0]) {
+    fprintf(stderr, "vf-sim: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
+            "command the arm\n");
+  }
   vfCan* can = NULL;  // --can: commands and status also on SocketCAN (can_endpoint.h)
   if (can_iface[0]) {
-    can = vf_canMake(can_iface, &fw, 1, err, sizeof(err));
+    can = vf_canMake(can_iface, &fw, 1, key[0] ? key : NULL, err, sizeof(err));
     if (!can) {
       fprintf(stderr, "vf-sim: CAN: %s\n", err);
       vf_lcmFree(l);
@@ -482,6 +508,7 @@ static int runMode(vfSim* s, const char* can_iface) {
   s->wall_stamps = s->opt.realtime > 0;  // paced: stamps are the wall clock (vfsim.h)
   s->tick_us = s->epoch_us;
   double mono0 = vf_monoS();
+  double next_status = mono0;  // --status-ms: the next repeat of the arm's latest status
   fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n",
           s->scene->name, (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam,
           s->opt.width, s->opt.height, s->opt.fps, s->opt.realtime);
@@ -509,6 +536,10 @@ static int runMode(vfSim* s, const char* can_iface) {
       break;
     }
     vf_fwTick(&fw);
+    if (status_ms > 0 && vf_monoS() >= next_status) {
+      next_status = vf_monoS() + status_ms / 1000.0;
+      vf_lcmStatusRepeat(l, vf_wallUs());
+    }
     int truth_now = s->dirty;
     if (s->d->time + 1e-9 >= next_frame) {
       next_frame += period;
@@ -543,10 +574,12 @@ static int runMode(vfSim* s, const char* can_iface) {
   // summary on stdout (JSON), for benchmarks and logs
   printf("{\"type\": \"summary\", \"sim_time\": %.3f, \"wall\": %.3f, \"realtime_factor\": %.3f, "
          "\"frames\": %lld, \"published\": %lld, \"publish_errors\": %lld, \"accepted\": %lld, "
-         "\"refused\": %lld, \"done\": %lld, \"failed\": %lld}\n",
+         "\"refused\": %lld, \"done\": %lld, \"failed\": %lld, \"auth\": %d, \"rej_auth\": %lld, "
+         "\"rej_mac\": %lld, \"rej_replay\": %lld}\n",
          s->d->time, wall, wall > 0 ? s->d->time / wall : 0, (long long)nframes,
          (long long)vf_lcmPublished(l), (long long)vf_lcmErrors(l), (long long)fw.accepted,
-         (long long)fw.refused, (long long)fw.done, (long long)fw.failed);
+         (long long)fw.refused, (long long)fw.done, (long long)fw.failed, key[0] ? 1 : 0,
+         (long long)vf_lcmRejects(l).auth, (long long)vf_lcmRejects(l).mac, (long long)vf_lcmRejects(l).replay);
   fflush(stdout);
   framesFree(&fr);
   vf_canFree(can);
@@ -989,7 +1022,7 @@ int main(int argc, char** argv) {
   } else if (!strcmp(a.mode, "bench")) {
     rc = benchMode(&s, &a);
   } else {
-    rc = runMode(&s, a.can);
+    rc = runMode(&s, a.can, a.key, a.sender_id, a.status_ms);
   }
   vf_simFree(&s);
   if (fflush(stdout) != 0) {

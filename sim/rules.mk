@@ -5,14 +5,15 @@
 
 SIM_BIN     := build/sim/vf-sim
 SIM_SRC     := $(addprefix sim/,main.c world.c arm.c render.c png.c firmware.c lcm_io.c \
-                 scene_blocks.c scene_road.c can_endpoint.c) runtime/can_proto.c runtime/can_sock.c
-SIM_HDR     := $(wildcard sim/*.h) runtime/can_proto.h runtime/can_sock.h
+                 scene_blocks.c scene_road.c can_endpoint.c) runtime/can_proto.c runtime/can_sock.c \
+                 runtime/can_secoc.c runtime/vf_key.c
+SIM_HDR     := $(wildcard sim/*.h) runtime/can_proto.h runtime/can_sock.h runtime/can_secoc.h runtime/vf_key.h
 SIM_LCMC    := $(addprefix gen/lcmtypes/c/,vf_arm_cmd_t.c vf_arm_status_t.c vf_image_t.c vf_sim_truth_t.c)
 SIM_LCMDIR   = $(firstword $(wildcard $(VENV)/lib/python3*/site-packages/include/lcm))
 SIM_LCMPFX   = $(patsubst %/include/lcm,%,$(SIM_LCMDIR))
 SIM_CFLAGS  := -std=c11 -O2 -g -Wall -Wextra -Werror -D_XOPEN_SOURCE=700 \
                -DVF_MODEL_DIR='"$(CURDIR)/sim/models"'
-SIM_LDLIBS  := -lmujoco -lz -ldl -lm
+SIM_LDLIBS  := -lmujoco -lz -ldl -lm $$(pkg-config --libs libsodium 2>/dev/null || echo -lsodium)
 
 .PHONY: sim
 sim: $(SIM_BIN) ## build the simulator (build/sim/vf-sim)

@@ -105,6 +105,18 @@ def test_episode_same_decisions_and_frames(hil):
     recs = capture.decode_file(files / "candump.log")
     assert all(r.name for r in recs), [r for r in recs if not r.name][:3]  # nothing malformed on the bus
     ids = {1: "target_one_block", 2: "classify_color", 3: "place_block", 4: "leave_block"}
+    # The run was authenticated (--key): the executor's commands and the arm's reports are those
+    # followed by an authenticator whose MAC verifies under the key; the attacker's frames
+    # (episode.sh: seq 1000 without one, 1001 forged, a replay of the first pair) are not.
+    key = bytes.fromhex((files / "can.key").read_text().strip())
+    authentic = authenticated(recs, key)
+    attacker = [r.signals["seq"] for r in recs if r.name == "ARM_CMD" and id(r) not in authentic]
+    assert 1000 in attacker and 1001 in attacker, attacker
+    for r in recs:
+        if r.name in ("ARM_CMD", "ARM_STATUS") and r.signals["seq"] < 1000 and id(r) not in authentic:
+            assert r.name == "ARM_CMD" and r.signals["seq"] == 1, r  # only the replayed first command
+    assert not [r for r in recs if r.name == "ARM_STATUS" and r.signals["seq"] >= 1000]  # never acted on
+    recs = [r for r in recs if id(r) in authentic or r.name not in ("ARM_CMD", "ARM_STATUS")]
     cmds = [r.signals for r in recs if r.name == "ARM_CMD"]
     assert [c["seq"] for c in cmds] == list(range(1, len(cmds) + 1))  # no repeats needed on vcan
     commanded = [d.split(" / ")[1].rstrip("]") for d in can if not d.endswith("/ noop]")]
@@ -115,6 +127,29 @@ def test_episode_same_decisions_and_frames(hil):
         assert [st for seq, st in status if seq == c["seq"]] == [1, 2], (c, status)
     beats = [r for r in recs if r.name == "ARM_HEARTBEAT"]
     assert len(beats) > 50 and all((b.signals["counter"] - a.signals["counter"]) % 256 == 1 for a, b in zip(beats, beats[1:]))
+
+
+def authenticated(recs: list, key: bytes) -> set[int]:
+    """ids of the ARM_CMD / ARM_STATUS records followed (within 3 frames) by an authenticator that
+    verifies, with a freshness value above the last one accepted for that ID (a replay is not
+    authentic): the full value is the one with the transmitted low 32 bits nearest the capture
+    time (the FV is the sender's clock in us)."""
+    ok: set[int] = set()
+    last: dict[int, int] = {}
+    for i, r in enumerate(recs):
+        if r.name not in ("ARM_CMD", "ARM_STATUS"):
+            continue
+        nxt = next((q for q in recs[i + 1:i + 4] if q.frame_id == r.frame_id + 0x10), None)
+        if nxt is None or nxt.name != r.name + "_AUTH":
+            continue
+        t_us = int(r.time * 1e6)
+        low = nxt.signals["freshness"]
+        fv = min(((t_us >> 32) + k << 32 | low for k in (-1, 0, 1)), key=lambda v: abs(v - t_us))
+        if (nxt.data[4:] == capture.secoc_mac(key, r.frame_id, r.data, fv) and abs(fv - t_us) < 2_000_000
+                and fv > last.get(r.frame_id, 0)):
+            last[r.frame_id] = fv
+            ok.add(id(r))
+    return ok
 
 
 def test_runner_fails_without_verdict(tmp_path):

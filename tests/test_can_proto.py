@@ -11,10 +11,14 @@ from __future__ import annotations
 import random
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import cantools
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "deploy" / "can"))
+import capture  # noqa: E402  (deploy/can/capture.py)
 
 ROOT = Path(__file__).resolve().parents[1]
 DBC = ROOT / "deploy" / "can" / "verifsa.dbc"
@@ -189,3 +193,95 @@ def test_wrong_length_and_id_are_refused():
 def test_codec_rejects_malformed_input():
     r = subprocess.run([str(CODEC)], input="E NOPE 1 2 3\n", capture_output=True, text=True, timeout=10)
     assert r.returncode == 2 and "malformed" in r.stderr
+
+
+# ---- authentication (runtime/can_secoc.h, docs/can.md "Authentication") ----------------------
+E_MAC, E_REPLAY, E_FRESH = 11, 12, 13
+KEY = bytes(range(32))
+REAL0 = 1_700_000_000_000_000  # a wall clock [us]
+
+
+secoc_mac = capture.secoc_mac  # the MAC as docs/can.md writes it, in Python (deploy/can/capture.py)
+
+
+def auth_line(fv: int, fid: int, pdu: bytes, key: bytes = KEY) -> str:
+    return f"A {key.hex()} {fv} {fid:03X} {pdu.hex()}"
+
+
+def verify_line(last: int, real: int, fid: int, pdu: bytes, aid: int, auth: bytes, key: bytes = KEY) -> str:
+    return f"V {key.hex()} {last} {real} {fid:03X} {pdu.hex()} {aid:03X} {auth.hex()}"
+
+
+def test_auth_constants_match_dbc(db):
+    d = header_defines()
+    src = (ROOT / "runtime" / "can_secoc.h").read_text()
+    sec = {m.group(1): int(m.group(2), 0) for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+|\d+)u?\b", src, re.M)}
+    for pdu, auth in [("ARM_CMD", "ARM_CMD_AUTH"), ("ARM_STATUS", "ARM_STATUS_AUTH")]:
+        m = db.get_message_by_name(auth)
+        assert m.frame_id == d[f"VF_CAN_ID_{pdu}"] + sec["VF_CAN_AUTH_ID_OFFSET"] and not m.is_extended_frame
+        assert m.length == sec["VF_CAN_DLC_AUTH"] == 8
+        fr, mac = m.get_signal_by_name("freshness"), m.get_signal_by_name("mac")
+        assert (fr.start, fr.length) == (0, 8 * sec["VF_CAN_FV_TX_BYTES"])
+        assert (mac.start, mac.length) == (8 * sec["VF_CAN_FV_TX_BYTES"], 8 * sec["VF_CAN_MAC_BYTES"])
+        assert m.frame_id > d[f"VF_CAN_ID_{pdu}"]  # sent after its PDU, also by a priority queue
+
+
+@pytest.mark.parametrize("name", ["ARM_CMD", "ARM_STATUS"])
+def test_authenticator_matches_an_independent_hmac(db, name):
+    rng = random.Random("auth" + name)
+    msg = db.get_message_by_name(name)
+    auth = db.get_message_by_name(name + "_AUTH")
+    cases = [(msg.encode(random_valid(db, name, rng), strict=True), REAL0 + rng.randint(0, 2**40)) for _ in range(200)]
+    out = codec([auth_line(fv, msg.frame_id, pdu) for pdu, fv in cases])
+    for (pdu, fv), line in zip(cases, out):
+        ok, fid, dlc, data = line.split()
+        assert (ok, int(fid, 16), int(dlc)) == ("OK", auth.frame_id, 8), line
+        raw_auth = bytes.fromhex(data)
+        assert raw_auth[4:] == secoc_mac(KEY, msg.frame_id, pdu, fv)
+        sig = db.decode_message(auth.frame_id, raw_auth)
+        assert sig["freshness"] == fv & 0xFFFFFFFF
+        assert sig["mac"] == int.from_bytes(secoc_mac(KEY, msg.frame_id, pdu, fv), "little")
+    # round trip: each authenticator checks against the value before it, giving the full FV back
+    checks = [verify_line(fv - 1 - i, fv, msg.frame_id, pdu, auth.frame_id, bytes.fromhex(line.split()[3]))
+              for i, ((pdu, fv), line) in enumerate(zip(cases, out))]
+    assert codec(checks) == [f"OK fv={fv}" for _, fv in cases]
+
+
+def test_forged_replayed_stale_frames_are_refused_with_their_reason(db):
+    cmd = db.get_message_by_name("ARM_CMD")
+    pdu = cmd.encode({"seq": 5, "action": 3, "timeout": 30000, "reserved": 0}, strict=True)
+    fv = REAL0 + 123_456
+    a = bytes.fromhex(codec([auth_line(fv, 0x110, pdu)])[0].split()[3])
+    flip_pdu = bytes([pdu[0] ^ 1]) + pdu[1:]
+    flip_mac = a[:7] + bytes([a[7] ^ 0x80])
+    flip_fv = bytes([a[0] ^ 1]) + a[1:]
+    other = bytes(range(1, 33))
+    cases = [
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x120, a), "OK"),
+        (verify_line(fv, fv, 0x110, pdu, 0x120, a), f"ERR {E_REPLAY}"),           # the same FV again
+        (verify_line(fv + 5000, fv + 6000, 0x110, pdu, 0x120, a), f"ERR {E_REPLAY}"),  # an older one
+        (verify_line(fv - 1, fv + 3_000_000, 0x110, pdu, 0x120, a), f"ERR {E_FRESH}"),  # 3 s old
+        (verify_line(fv - 1, fv - 3_000_000, 0x110, pdu, 0x120, a), f"ERR {E_FRESH}"),  # 3 s ahead
+        (verify_line(fv - 1, fv, 0x110, flip_pdu, 0x120, a), f"ERR {E_MAC}"),     # payload changed
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x120, flip_mac), f"ERR {E_MAC}"),   # MAC changed
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x120, flip_fv), f"ERR {E_MAC}"),    # freshness changed
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x120, a, key=other), f"ERR {E_MAC}"),  # another key
+        (verify_line(fv - 1, fv, 0x111, pdu, 0x121, a), f"ERR {E_MAC}"),          # another Data ID
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x121, a), f"ERR {E_ID}"),           # not its authenticator
+        (verify_line(fv - 1, fv, 0x110, pdu, 0x120, a[:7]), f"ERR {E_LEN}"),
+    ]
+    got = codec([c for c, _ in cases])
+    assert [g.split()[0] if g.startswith("OK") else " ".join(g.split()[:2]) for g in got] == [w for _, w in cases], got
+
+
+def test_freshness_is_reconstructed_across_the_low_bits_wrap():
+    """Only the low 32 bits travel: the receiver takes the smallest value above the last accepted
+    one with those bits, also when they wrapped (SecOC's freshness reconstruction)."""
+    last = (REAL0 | 0xFFFFFFFF) - 0x10       # just below a wrap of the low 32 bits
+    pdu = bytes.fromhex("0100000002000000")
+    lines = []
+    fvs = [last + 1, last + 0x10, last + 0x11, last + 0x20, last + 1_999_000]
+    for fv in fvs:
+        a = codec([auth_line(fv, 0x111, pdu)])[0].split()[3]
+        lines.append(verify_line(last, fv, 0x111, pdu, 0x121, bytes.fromhex(a)))
+    assert codec(lines) == [f"OK fv={fv}" for fv in fvs]

@@ -34,10 +34,18 @@ def test_units_render_and_verify(executor: None, tmp_path: Path, can: str) -> No
     v = subprocess.run(["systemd-analyze", "verify", "--man=no", *units], capture_output=True, text=True)
     assert v.returncode == 0 and not v.stderr.strip(), v.stderr
     exe = (tmp_path / "verifsa-executor.service").read_text()
-    assert "ExecStart=" + str(ROOT / "build/red_blocks/vf-exec") in exe and "Restart=no" in exe
+    assert "ExecStart=" + str(ROOT / "build/red_blocks/vf-exec") in exe
+    from deploy.supervise import POLICY
+    for part in ("logger", "perception", "executor"):  # the units say make run SUPERVISE=1's numbers
+        text = (tmp_path / f"verifsa-{part}.service").read_text()
+        pol = POLICY[part]
+        assert f"\nRestart={pol.restart}\n" in text and f"\nStartLimitBurst={pol.burst}\n" in text
+        assert f"\nStartLimitIntervalSec={pol.interval_s:g}\n" in text
+        assert (f"\nRestartSec={pol.restart_s:g}\n" in text) == (pol.restart != "no")
     assert ("--can can0" in exe) == bool(can)
     env = (tmp_path / "verifsa-robot.env").read_text()
     assert f"VERIFSA_TASK={ROOT / 'tasks/red_blocks'}" in env and "VERIFSA_LCM_URL=udpm://" in env
+    assert "--key ${VERIFSA_KEY}" in exe and "VERIFSA_KEY=/" in env
 
 
 def test_a_bad_interface_name_is_refused(executor: None, tmp_path: Path) -> None:
@@ -71,20 +79,21 @@ def test_replay_plays_only_what_the_recorded_executor_received(tmp_path: Path) -
     import lcm
     from vf import arm_status_t, exec_status_t, props_t
 
+    from deploy.keys import seal
     from deploy.replay import _write_inputs
 
     def props(seq: int) -> bytes:
         m = props_t()
         m.seq, m.nprops = seq, 0
-        return m.encode()
+        return seal(m, "VF_PROPS", None, 100)
 
     log = tmp_path / "run.lcmlog"
     w = lcm.EventLog(str(log), "w")
-    events = [(1000, "VF_PROPS", props(1)), (1100, "VF_EXEC_STATUS", exec_status_t().encode()),
-              (1200, "VF_PROPS", props(2)), (1300, "VF_ARM_STATUS", arm_status_t().encode()),
+    events = [(1000, "VF_PROPS", props(1)), (1100, "VF_EXEC_STATUS", seal(exec_status_t(), "VF_EXEC_STATUS", None, 1)),
+              (1200, "VF_PROPS", props(2)), (1300, "VF_ARM_STATUS", seal(arm_status_t(), "VF_ARM_STATUS", None, 2)),
               (1400, "VF_CAM_WRIST", b"frame"), (1500, "VF_PROPS", b"\x01junk"),
-              (1600, "VF_EXEC_STATUS", exec_status_t().encode()), (1700, "VF_PROPS", props(3)),
-              (1800, "VF_ARM_STATUS", arm_status_t().encode())]
+              (1600, "VF_EXEC_STATUS", seal(exec_status_t(), "VF_EXEC_STATUS", None, 1)), (1700, "VF_PROPS", props(3)),
+              (1800, "VF_ARM_STATUS", seal(arm_status_t(), "VF_ARM_STATUS", None, 2))]
     for t, ch, data in events:
         w.write_event(t, ch, data)
     w.close()

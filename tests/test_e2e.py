@@ -55,6 +55,13 @@ def test_red_blocks_clears_every_red_block_never_a_yellow_and_replays(tmp_path: 
     for f in ("run.lcmlog", "timeline.png", "camera.mp4", "summary.json"):
         assert (run / f).stat().st_size > 0, f
     assert s["video_frames"] > 100
+    # authenticated (issue 15): a key made for the run, given to every part; nothing dropped for
+    # a tag, a replay or another sender; the key itself in no log or output
+    assert o["authenticated"] and o["rejected_by_transport"] == {"auth": 0, "mac": 0, "replay": 0, "sender": 0}, o
+    assert (run / "key").stat().st_mode & 0o777 == 0o600
+    secret = (run / "key").read_text().strip()
+    assert not any(k.startswith("bad_tag:") for k in s["messages"]), s["messages"]
+    assert not [p.name for p in run.glob("*.log") if secret in p.read_text(errors="replace")]
     # replay plays at the recorded pace: it takes as long as the run did (--duration is only a cap)
     r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks"],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)

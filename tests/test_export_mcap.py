@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from deploy.keys import seal
+
 ROOT = Path(__file__).resolve().parents[1]
 TOPIC = {"VF_PROPS": ["/props"], "VF_EXEC_STATUS": ["/executor/status", "/controller/state"],
          "VF_ACTION": ["/executor/decision"], "VF_ARM_CMD": ["/arm/command"], "VF_ARM_STATUS": ["/arm/status"],
@@ -111,29 +113,29 @@ def _log(path: Path) -> list[int]:
         p.utime, p.seq, p.nprops = t, k + 1, 4
         p.value = [0 if k == 2 else 1, 1 if k else 2, 1, 0] + [0] * 28   # k = 2: no block, says perception
         p.score = [0.9, 0.9 if k else 0.6, 0.9, 0.1] + [0.0] * 28
-        log.write_event(t + 2000, "VF_PROPS", p.encode())
+        log.write_event(t + 2000, "VF_PROPS", seal(p, "VF_PROPS", None, 100))
         n += 1
         s = exec_status_t()
         s.utime, s.state, s.mode, s.n_certain, s.p_min, s.bound = t + 3000, min(k, 1), 0, k, 0.99, 0.99 ** k
         s.fault = b"\0" * 64
-        log.write_event(t + 3000, "VF_EXEC_STATUS", s.encode())
+        log.write_event(t + 3000, "VF_EXEC_STATUS", seal(s, "VF_EXEC_STATUS", None, 1))
         n += 1
         if k == 4:   # cut short: the right type, too few bytes
-            log.write_event(t + 3100, "VF_EXEC_STATUS", s.encode()[:-10])
+            log.write_event(t + 3100, "VF_EXEC_STATUS", seal(s, "VF_EXEC_STATUS", None, 1)[:-40])  # into the fields before the tag
             bad.append(n)
             n += 1
         a = action_t()
         a.utime, a.seq, a.props_seq = t + 2500, k + 1, k + 1
         a.state_from, a.state_to, a.edge, a.action, a.kind = (0, 0, -1, 0, 1) if k == 0 else (0, 1, 0, 1, 0)
-        log.write_event(t + 2600, "VF_ACTION", a.encode())
+        log.write_event(t + 2600, "VF_ACTION", seal(a, "VF_ACTION", None, 1))
         n += 1
         if k == 3:
             cmd = arm_cmd_t()
             cmd.utime, cmd.seq, cmd.action, cmd.name, cmd.timeout_ms = t + 2700, 1, 1, "target_one_block", 20000
-            log.write_event(t + 2700, "VF_ARM_CMD", cmd.encode())
+            log.write_event(t + 2700, "VF_ARM_CMD", seal(cmd, "VF_ARM_CMD", None, 1))
             st = arm_status_t()
             st.utime, st.seq, st.state, st.reason = t + 2800, 1, 1, b"\0" * 64
-            log.write_event(t + 2800, "VF_ARM_STATUS", st.encode())
+            log.write_event(t + 2800, "VF_ARM_STATUS", seal(st, "VF_ARM_STATUS", None, 2))
             log.write_event(t + 2900, "VF_PROPS", b"\x01\x02 not a props_t")
             bad.append(n + 2)
             n += 3

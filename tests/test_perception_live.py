@@ -59,6 +59,7 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
         def command(seq: int, action: int, name: str) -> int:
             m = arm_cmd_t()
             m.utime, m.seq, m.action, m.name, m.timeout_ms = int(time.time() * 1e6), seq, action, name, 20000
+            m.sender, m.mac = 1, bytes(32)  # untagged: this sim runs without --key
             lc.publish("VF_ARM_CMD", m.encode())
             end = time.monotonic() + 120
             while time.monotonic() < end:

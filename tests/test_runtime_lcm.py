@@ -26,6 +26,7 @@ import pytest
 from netns import URL, Netns, require_root
 from synth.codegen import Calibration
 from synth.guarantee import load_calibration
+from deploy.keys import seal
 from synth.schema import calib_digest, file_sha256, schema_hash_signed
 from test_runtime_support import build_exec, run_cmd, table_calib_digest, task_case, write
 
@@ -52,6 +53,9 @@ class Peer:
     answer: Callable[[Any], list[Any]] | None = None
     stop: threading.Event = field(default_factory=threading.Event)
     done_utime: dict[int, int] = field(default_factory=dict)
+    key: bytes | None = None       # tag what it sends with it (deploy/keys.py seal)
+    sender: int = 100              # its props publisher id
+    arm_sender: int = 2            # its arm responder id
 
     def start(self) -> None:
         self.lc.subscribe("VF_ACTION", lambda ch, data: self.actions.put(action_t.decode(data)))
@@ -77,11 +81,12 @@ class Peer:
         m.reason = b"\0" * 64
         if state == arm_status_t.DONE:
             self.done_utime[seq] = m.utime
-        self.lc.publish("VF_ARM_STATUS", m.encode())
+        self.lc.publish("VF_ARM_STATUS", seal(m, "VF_ARM_STATUS", self.key, self.arm_sender))
 
     def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
               schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = (),
-              calib: int | None = None) -> None:
+              calib: int | None = None, sender: int | None = None, key: bytes | None | bool = True) -> bytes:
+        """Publish a props_t (sender, key: the Peer's unless given; key=None: untagged); the bytes sent."""
         m = props_t()
         m.utime = now_us() if utime is None else utime
         m.seq = seq
@@ -91,7 +96,9 @@ class Peer:
         m.nprops = len(values) if nprops is None else nprops
         m.value = (values + [0] * 32)[:32]
         m.score = ((scores or [0.9 if v == 1 else (0.1 if v == 0 else 0.3) for v in values]) + [0.0] * 32)[:32]
-        self.lc.publish("VF_PROPS", m.encode())
+        data = seal(m, "VF_PROPS", self.key if key is True else (key or None), self.sender if sender is None else sender)
+        self.lc.publish("VF_PROPS", data)
+        return data
 
     def raw(self, channel: str, data: bytes) -> None:
         self.lc.publish(channel, data)
@@ -133,13 +140,14 @@ class ExecRun:
 
 @contextlib.contextmanager
 def executor(exe: Path, *args: str, answer: Callable[[Any], list[int]] | None = None, sig: int = signal.SIGTERM,
-             stale_ms: str | None = "2000", env: dict[str, str] | None = None) -> Iterator[ExecRun]:
+             stale_ms: str | None = "2000", env: dict[str, str] | None = None,
+             key: bytes | None = None) -> Iterator[ExecRun]:
     """vf-exec in a network namespace of its own with a Peer beside it; on leaving, the executor
     is stopped with `sig` (its exit status and stderr land in run.rc and run.err) and the Peer."""
     import subprocess
     with Netns("rt") as ns:
         with ns.entered():
-            peer = Peer(lcm.LCM(URL), calib=table_calib_digest(exe.parent), answer=answer)
+            peer = Peer(lcm.LCM(URL), calib=table_calib_digest(exe.parent), answer=answer, key=key)
             peer.start()
         cmd = run_cmd(exe, "--lcm-url", URL, *(["--stale-ms", stale_ms] if stale_ms else []), *args)
         p = ns.popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -199,7 +207,7 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         good = props_t()
         good.utime, good.seq, good.schema, good.nprops = now_us(), seq, schema_hash_signed(P), 4
         good.value, good.score = [1, 0, 0, 0] + [0] * 28, [0.9, 0.1, 0.1, 0.1] + [0.0] * 28
-        data = good.encode()
+        data = seal(good, "VF_PROPS", None, 100)
         peer.raw("VF_PROPS", data[:-7])                                                    # truncated
         peer.raw("VF_PROPS", data + b"\0")                                                 # padded
         peer.raw("VF_PROPS", b"\xff" * len(data))                                          # wrong type hash
@@ -208,10 +216,10 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         peer.raw("VF_ARM_STATUS", b"\0" * 10)                                              # bad size
         bad_state = arm_status_t()
         bad_state.utime, bad_state.seq, bad_state.state, bad_state.reason = now_us(), 1, 9, b"\0" * 64
-        peer.raw("VF_ARM_STATUS", bad_state.encode())                                      # state 9
+        peer.raw("VF_ARM_STATUS", seal(bad_state, "VF_ARM_STATUS", None, 2))              # state 9
         unknown = arm_status_t()
         unknown.utime, unknown.seq, unknown.state, unknown.reason = now_us(), 99, 2, b"\0" * 64
-        peer.raw("VF_ARM_STATUS", unknown.encode())                                        # seq never sent
+        peer.raw("VF_ARM_STATUS", seal(unknown, "VF_ARM_STATUS", None, 2))                # seq never sent
         # every one of them received (a status after them; an action would have come before it)
         peer.last_status(where=lambda s: s.received == 18 and s.arm_received == 6 + 3)
         assert peer.actions.empty(), "a malformed message was acted on"
@@ -228,8 +236,10 @@ def test_red_blocks_over_lcm_no_allocation_and_counters(red_exe: Path) -> None:
         assert st.rej_arm == 3 and st.arm_received == 8 + 3
         assert st.rejected == 3 + 4 + 2 + 4 + 3
         assert (st.decisions, st.unc_steps, st.blocked, st.actions) == (6, 1, 0, 4)
-        assert st.n_certain == 4  # q1, q2, q3 and q1 again; q4's `true` edge evaluates nothing
-        assert st.bound == pytest.approx(0.975 ** 4)
+        # N counts prop evaluations, |R(q)| per certain decision: q1 reads 1 prop, q2 1, q3 3
+        # (targeted, red, yellow), q1 again 1; q4's `true` edge evaluates nothing
+        assert st.n_certain == 1 + 1 + 3 + 1
+        assert st.bound == pytest.approx(0.975 ** 6)
         assert st.state == 1
         # status rate: >= 5 Hz, by the executor's own stamps: the median gap (a busy machine may
         # hold up any one status; the period is what is promised)

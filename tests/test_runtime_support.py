@@ -374,8 +374,8 @@ class RefExec:
             self.n["unc_steps"] += 1
         if d.kind == Kind.BLOCKED:
             self.n["blocked"] += 1
-        if d.kind != Kind.UNC and self.c.relevant(self.state):
-            self.n["n_certain"] += 1
+        if d.kind != Kind.UNC and self.c.relevant(self.state):  # N: one per prop of R(q)
+            self.n["n_certain"] += len(self.c.relevant(self.state))
             self.bound = math.pow(self.p_min, self.n["n_certain"])
         self.state = d.state_to
         cmd = None

@@ -203,7 +203,9 @@ def test_paper_cross_road_trace(tmp_path: Path) -> None:
     assert states == ["q2", "q2", "q3", "q3", "q4"]  # the paper's q1 -> q2 -> q2 -> q3 -> q3 -> q4
     got = r.counters()
     assert got[11] == "1"  # one UNC step: q3 with the crossing uncertain (an uncertain crossing in q2 is not: R(q2) = {green})
-    assert got[15] == "4"  # N: four decisions on certain evaluations
+    # N counts certain prop evaluations: q1 reads 1, q2 1 and 1, q3's UNC step 0, q3 then 2 (green and
+    # the crossing): 5, the paper's N = 5 for this trace (the old per-decision count said 4)
+    assert got[15] == "5"
 
 
 def test_wait_for_done_then_only_newer_props(tmp_path: Path) -> None:

@@ -81,6 +81,7 @@ class Bus:
             seq = self.seq
         utime = self.sent[seq] if copy else int(time.time() * 1e6)
         m.utime, m.seq, m.action, m.name, m.timeout_ms = utime, seq, action, name, 20000
+        m.sender, m.mac = 1, bytes(32)  # untagged: the sim runs without --key here (tests/test_lcm_auth.py with)
         self.sent[seq] = m.utime
         self.lc.publish("VF_ARM_CMD", m.encode())
         return seq

@@ -11,6 +11,8 @@ one record per line and exits 0 (1 if the file cannot be read or a line is not c
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import re
 import sys
 from dataclasses import dataclass, field
@@ -34,6 +36,16 @@ class Record:
     name: str | None = None                       # DBC message name when it decodes
     signals: dict[str, Any] = field(default_factory=dict)
     error: str | None = None                      # why it is not a valid DBC frame
+
+
+def secoc_mac(key: bytes, frame_id: int, pdu: bytes, fv: int) -> bytes:
+    """The truncated MAC of an authenticator frame (docs/can.md "Authentication"), written from
+    the document, not from the C: HMAC-SHA-256 under the 32-byte key over the length-prefixed
+    parts (4-byte big-endian lengths, runtime/vf_key.h) [the PDU's ID as 4 big-endian bytes, its 8
+    data bytes, the full 64-bit freshness value big-endian], first 4 bytes."""
+    parts = [frame_id.to_bytes(4, "big"), pdu, fv.to_bytes(8, "big")]
+    msg = b"".join(len(p).to_bytes(4, "big") + p for p in parts)
+    return hmac.new(key, msg, hashlib.sha256).digest()[:4]
 
 
 def load_dbc() -> cantools.database.can.Database:

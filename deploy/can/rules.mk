@@ -11,6 +11,7 @@ CAN_CC     ?= gcc
 CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g
 CAN_SAN    := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 CAN_PROTO  := runtime/can_proto.c runtime/can_proto.h
+CAN_SECOC  := runtime/can_secoc.c runtime/can_secoc.h runtime/vf_key.c runtime/vf_key.h
 CAN_EMPTY  :=
 CAN_SPACE  := $(CAN_EMPTY) $(CAN_EMPTY)
 CAN_COMMA  := ,
@@ -18,13 +19,13 @@ CAN_COMMA  := ,
 .PHONY: can-host qemu-can hil-can
 
 # --- host: codec front end and unit tests, built with ASan/UBSan --------------------------------
-$(CAN_BUILD)/can_codec: runtime/can_codec.c $(CAN_PROTO) deploy/can/rules.mk
+$(CAN_BUILD)/can_codec: runtime/can_codec.c $(CAN_PROTO) $(CAN_SECOC) deploy/can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_codec.c runtime/can_proto.c -o $@
+	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_codec.c runtime/can_proto.c runtime/can_secoc.c runtime/vf_key.c -lsodium -o $@
 
-$(CAN_BUILD)/can_exec_test: runtime/can_exec_test.c runtime/can_exec.c runtime/can_exec.h runtime/transport.h $(CAN_PROTO) deploy/can/rules.mk
+$(CAN_BUILD)/can_exec_test: runtime/can_exec_test.c runtime/can_exec.c runtime/can_exec.h runtime/transport.h $(CAN_PROTO) $(CAN_SECOC) deploy/can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_exec_test.c runtime/can_exec.c runtime/can_proto.c -o $@
+	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) runtime/can_exec_test.c runtime/can_exec.c runtime/can_proto.c runtime/can_secoc.c runtime/vf_key.c -lsodium -o $@
 
 can-host: $(CAN_BUILD)/can_codec $(CAN_BUILD)/can_exec_test ## CAN: host-side codec tools and unit tests (ASan/UBSan)
 
@@ -42,14 +43,14 @@ CAN_PYSITE   = $(VF_PYSITE)
 CAN_LCM_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c \
                   -isystem $(CAN_PYSITE)/include
 CAN_LCM_LIBS = $(CAN_PYSITE)/lib/liblcm.a $(shell pkg-config --libs glib-2.0 2>/dev/null || echo -lglib-2.0) -lpthread -lm
-$(CAN_BUILD)/props_pub: tools/qemu/src/props_pub.c $(LCMSTAMP) deploy/can/rules.mk
+$(CAN_BUILD)/props_pub: tools/qemu/src/props_pub.c runtime/vf_key.c runtime/vf_key.h $(LCMSTAMP) deploy/can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/props_pub.c gen/lcmtypes/c/vf_props_t.c gen/lcmtypes/c/vf_sim_truth_t.c \
-	    $(CAN_LCM_LIBS) -o $@
-$(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(LCMSTAMP) deploy/can/rules.mk
+	$(CAN_CC) $(CAN_LCM_CFLAGS) -Iruntime tools/qemu/src/props_pub.c runtime/vf_key.c gen/lcmtypes/c/vf_props_t.c gen/lcmtypes/c/vf_sim_truth_t.c \
+	    $(CAN_LCM_LIBS) -lsodium -o $@
+$(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(CAN_SECOC) $(LCMSTAMP) deploy/can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/rtt.c runtime/can_proto.c runtime/can_sock.c \
-	    gen/lcmtypes/c/vf_arm_cmd_t.c gen/lcmtypes/c/vf_arm_status_t.c $(CAN_LCM_LIBS) -o $@
+	$(CAN_CC) $(CAN_LCM_CFLAGS) tools/qemu/src/rtt.c runtime/can_proto.c runtime/can_sock.c runtime/can_secoc.c \
+	    runtime/vf_key.c gen/lcmtypes/c/vf_arm_cmd_t.c gen/lcmtypes/c/vf_arm_status_t.c $(CAN_LCM_LIBS) -lsodium -o $@
 
 # --- the guest: Debian's standard kernel (fetched, never installed) and a busybox initramfs -----
 QEMU_KVER   := $(QEMU_BUILD)/kernel.version

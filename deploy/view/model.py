@@ -76,11 +76,14 @@ def meta(task: Task, c: Controller, gen: Path, mode: str) -> dict[str, Any]:
 
 
 def fields_of(msg: Any) -> dict[str, Any]:
-    """Every field of an lcm-gen message by name (bytes as text), so added fields come along."""
+    """Every field of an lcm-gen message by name (bytes as text, the tag `mac` as hex), so added
+    fields come along."""
     out: dict[str, Any] = {}
     for name in getattr(msg, "__slots__", ()):
         v = getattr(msg, name)
-        if isinstance(v, (bytes, bytearray)):
+        if name == "mac":  # the message's tag (docs/runtime.md "Security model"): binary, as hex
+            v = bytes(v).hex()
+        elif isinstance(v, (bytes, bytearray)):
             v = bytes(v).split(b"\0", 1)[0].decode("utf-8", "replace")
         elif isinstance(v, (list, tuple)):
             continue

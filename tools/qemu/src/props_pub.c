@@ -3,7 +3,7 @@
 //   props_pub --lcm-url URL --calib-digest HEX --props a,b,c,d --file PATH [--period-ms 100] [--duration-s S]
 //     every PERIOD ms, captured "now", with the values read from a small file each period, so a
 //     test script steers the executor by rewriting that file (echo TFFF > /tmp/props);
-//   props_pub --lcm-url URL --calib-digest HEX --from-truth [--duration-s S]
+//   props_pub --lcm-url URL --calib-digest HEX --from-truth [--duration-s S] [--key FILE]
 //     perfect perception: each VF_SIM_TRUTH from vf-sim becomes a props_t with the true values
 //     (certain, score 1), captured "now" (the sim's utime runs ahead of the wall clock when it
 //     runs faster than real time); prints "TRUTH ..." when the sim's event changes and
@@ -11,6 +11,9 @@
 //
 // The file holds one letter per prop, in --props order: T, F or U (anything else: U). Scores are
 // 1 for T/F and 0.5 for U. The schema is FNV-1a 64 over the names joined by '\n' (DESIGN.md 8).
+// --key FILE: the deployment key (runtime/vf_key.h): every props_t is tagged as perception tags it
+// (sender 100, HMAC-SHA-256 over the channel and the message, docs/runtime.md "Security model"),
+// so an executor given the same --key accepts them; without it props go untagged (sender 0).
 // --calib-digest: the executor's calibration digest (vf-exec --version), carried in every props_t
 // (the executor refuses props of another calibration: docs/runtime.md).
 // Exit status: 0 after --duration-s, SIGTERM/SIGINT or (--from-truth) the task's end; 1 on an LCM
@@ -25,6 +28,7 @@
 
 #include <lcm/lcm.h>
 
+#include "vf_key.h"
 #include "vf_props_t.h"
 #include "vf_sim_truth_t.h"
 
@@ -34,6 +38,19 @@
 
 static volatile sig_atomic_t running = 1;
 static int64_t calib_digest;  // --calib-digest
+static vfkKey key;            // --key (key.loaded 0: untagged)
+
+// Publish m on VF_PROPS, tagged with the key when one was given. 0, or -1 on failure.
+static int publish(lcm_t *lcm, vf_props_t *m) {
+  static uint8_t enc[1024];
+  memset(m->mac, 0, sizeof m->mac);
+  if (key.loaded) {
+    m->sender = 100;  // perception's sender id (perception run --sender-id)
+    int n = vf_props_t_encode(enc, 0, sizeof enc, m);
+    if (n < 0 || vfk_lcmTag(&key, "VF_PROPS", enc, (size_t)n, m->mac) != 0) return -1;
+  }
+  return vf_props_t_publish(lcm, "VF_PROPS", m) != 0 ? -1 : 0;
+}
 static void on_signal(int sig) { (void)sig; running = 0; }
 
 static int64_t now_us(clockid_t id) {
@@ -67,7 +84,7 @@ static void on_truth(const lcm_recv_buf_t *rb, const char *ch, const vf_sim_trut
     m.value[i] = t->value[i] ? 1 : 0;
     m.score[i] = 1.0f;
   }
-  if (vf_props_t_publish(x->lcm, "VF_PROPS", &m) != 0) {
+  if (publish(x->lcm, &m) != 0) {
     fprintf(stderr, "props_pub: publish failed\n");
     x->failed = 1;
   }
@@ -127,6 +144,10 @@ int main(int argc, char **argv) {
     else if (!strcmp(k, "--file")) path = v;
     else if (!strcmp(k, "--period-ms")) period_ms = strtol(v, NULL, 10);
     else if (!strcmp(k, "--duration-s")) duration_s = strtod(v, NULL);
+    else if (!strcmp(k, "--key")) {
+      char err[300];
+      if (vfk_init() != 0 || vfk_load(&key, v, err, sizeof err) != 0) { fprintf(stderr, "props_pub: --key: %s\n", err); return 2; }
+    }
     else if (!strcmp(k, "--calib-digest")) { calib_digest = (int64_t)strtoull(v, NULL, 16); have_calib = 1; }
     else { fprintf(stderr, "props_pub: unknown option %s\n", k); return 2; }
   }
@@ -143,7 +164,7 @@ int main(int argc, char **argv) {
   }
   if (truth && url) return from_truth(url, duration_s);
   if (!url || !names || !path || period_ms < 1 || period_ms > 10000 || strlen(names) >= NAMES_MAX) {
-    fprintf(stderr, "usage: props_pub --lcm-url URL --calib-digest HEX (--props a,b,... --file PATH [--period-ms MS] | --from-truth) [--duration-s S]\n");
+    fprintf(stderr, "usage: props_pub --lcm-url URL --calib-digest HEX (--props a,b,... --file PATH [--period-ms MS] | --from-truth) [--duration-s S] [--key FILE]\n");
     return 2;
   }
   char joined[NAMES_MAX];
@@ -179,7 +200,7 @@ int main(int argc, char **argv) {
       m.value[i] = v == 'T' ? 1 : v == 'F' ? 0 : 2;
       m.score[i] = v == 'T' || v == 'F' ? 1.0f : 0.5f;
     }
-    if (vf_props_t_publish(lcm, "VF_PROPS", &m) != 0) {
+    if (publish(lcm, &m) != 0) {
       fprintf(stderr, "props_pub: publish failed\n");
       rc = 1;
       break;

@@ -7,6 +7,11 @@
 //                                send to its DONE
 //   rtt lcm-echo URL SECONDS     the same two roles over LCM (VF_ARM_CMD / VF_ARM_STATUS)
 //   rtt lcm URL N
+//   rtt can-echo IFACE SECONDS KEYFILE, rtt can IFACE N KEYFILE
+//                                the CAN roles authenticated (runtime/can_secoc.h): each ARM_CMD
+//                                and ARM_STATUS followed by its authenticator, checked before use
+//   rtt mac - N                  the per-frame cost of authentication: N authenticators made and
+//                                N checked, prints "MAC n=.. gen_ns=.. verify_ns=.." (per frame)
 // The timing side prints "RTT transport=<t> n=<ok> lost=<k> p50_us=.. p99_us=.. mean_us=..
 // max_us=.."; the first WARMUP round trips are not counted. A command with no DONE within
 // WAIT_MS counts as lost. Exit status: 0 done, 1 I/O failure or every command lost, 2 usage.
@@ -20,7 +25,9 @@
 #include <lcm/lcm.h>
 
 #include "../../../runtime/can_proto.h"
+#include "../../../runtime/can_secoc.h"
 #include "../../../runtime/can_sock.h"
+#include "../../../runtime/vf_key.h"
 #include "vf_arm_cmd_t.h"
 #include "vf_arm_status_t.h"
 
@@ -51,9 +58,39 @@ static int report(const char *transport, int n, int lost) {
 }
 
 // ---- CAN ----
-static int can_echo(const char *iface, double seconds) {
-  const canid_t ids[] = {VF_CAN_ID_ARM_CMD};
-  int fd = vf_can_sock_open(iface, ids, 1);
+static vfkKey key;
+static vf_can_secoc sec;  // key loaded: this side's sender and receiver state
+
+// Send f and, with a key, its authenticator. Returns 0 or -1 (errno set).
+static int send_pdu(int fd, const struct can_frame *f) {
+  if (vf_can_sock_send(fd, f) != 0) return -1;
+  if (!key.loaded) return 0;
+  struct can_frame a;
+  if (vf_can_secoc_tx(&sec, f, vf_can_now_us(), &a) != 0) return -1;
+  return vf_can_sock_send(fd, &a) == 0 ? 0 : -1;
+}
+
+// A received frame as the PDU to use: 1 (*out set), 0 nothing yet / rejected.
+static int recv_pdu(const struct can_frame *f, struct can_frame *out) {
+  return vf_can_secoc_rx(&sec, f, vf_can_mono_us(), vf_can_now_us(), out) == 1;
+}
+
+static int load_key(const char *path, canid_t rx_id) {
+  char err[320];
+  if (path != NULL) {
+    if (vfk_init() != 0 || vfk_load(&key, path, err, sizeof err) != 0) {
+      fprintf(stderr, "rtt: %s\n", path ? err : "libsodium cannot start");
+      return -1;
+    }
+  }
+  vf_can_secoc_init(&sec, key.loaded ? &key : NULL, rx_id, vf_can_now_us());
+  return 0;
+}
+
+static int can_echo(const char *iface, double seconds, const char *keyfile) {
+  if (load_key(keyfile, VF_CAN_ID_ARM_CMD) < 0) return 1;
+  const canid_t ids[] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_ARM_CMD_AUTH};
+  int fd = vf_can_sock_open(iface, ids, key.loaded ? 2 : 1);
   if (fd < 0) { fprintf(stderr, "rtt: %s: %s\n", iface, vf_can_strerror(fd)); return 1; }
   int64_t t0 = vf_can_mono_us(), next_hb = t0;
   uint8_t counter = 0;
@@ -73,10 +110,11 @@ static int can_echo(const char *iface, double seconds) {
     if (n < 0 && errno != EINTR) { perror("rtt: poll"); return 1; }
     while (vf_can_sock_recv(fd, &f, NULL) == 0) {  // bound: frames waiting
       vf_can_arm_cmd c;
-      if (vf_can_decode_arm_cmd(&f, &c) != 0) continue;
+      struct can_frame pdu;
+      if (!recv_pdu(&f, &pdu) || vf_can_decode_arm_cmd(&pdu, &c) != 0) continue;
       vf_can_arm_status s = {c.seq, VF_CAN_ARM_DONE, 0};
       struct can_frame r;
-      if (vf_can_encode_arm_status(&s, &r) == 0 && vf_can_sock_send(fd, &r) == -VF_CAN_E_SYS) {
+      if (vf_can_encode_arm_status(&s, &r) == 0 && send_pdu(fd, &r) != 0) {
         perror("rtt: send");
         return 1;
       }
@@ -85,22 +123,25 @@ static int can_echo(const char *iface, double seconds) {
   return vf_can_sock_close(fd) == 0 ? 0 : 1;
 }
 
-static int can_time(const char *iface, int total) {
-  const canid_t ids[] = {VF_CAN_ID_ARM_STATUS};
-  int fd = vf_can_sock_open(iface, ids, 1);
+static int can_time(const char *iface, int total, const char *keyfile) {
+  if (load_key(keyfile, VF_CAN_ID_ARM_STATUS) < 0) return 1;
+  const canid_t ids[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_STATUS_AUTH};
+  int fd = vf_can_sock_open(iface, ids, key.loaded ? 2 : 1);
   if (fd < 0) { fprintf(stderr, "rtt: %s: %s\n", iface, vf_can_strerror(fd)); return 1; }
   int n = 0, lost = 0;
   for (int i = 0; i < total + WARMUP; i++) {  // bound: N + WARMUP
     vf_can_arm_cmd c = {(uint32_t)(i + 1), 1, 1000};
     struct can_frame f;
     int64_t t0 = vf_can_mono_us(), got = -1;
-    if (vf_can_encode_arm_cmd(&c, &f) != 0 || vf_can_sock_send(fd, &f) != 0) { perror("rtt: send"); return 1; }
+    if (vf_can_encode_arm_cmd(&c, &f) != 0 || send_pdu(fd, &f) != 0) { perror("rtt: send"); return 1; }
     while (got < 0 && vf_can_mono_us() - t0 < WAIT_MS * 1000) {  // bound: WAIT_MS
       struct pollfd p = {.fd = fd, .events = POLLIN};
       if (poll(&p, 1, WAIT_MS) < 0 && errno != EINTR) { perror("rtt: poll"); return 1; }
       vf_can_arm_status s;
+      struct can_frame pdu;
       while (got < 0 && vf_can_sock_recv(fd, &f, NULL) == 0)  // bound: frames waiting
-        if (vf_can_decode_arm_status(&f, &s) == 0 && s.seq == c.seq && s.state == VF_CAN_ARM_DONE)
+        if (recv_pdu(&f, &pdu) && vf_can_decode_arm_status(&pdu, &s) == 0 && s.seq == c.seq &&
+            s.state == VF_CAN_ARM_DONE)
           got = vf_can_mono_us() - t0;
     }
     if (i < WARMUP) continue;
@@ -108,7 +149,35 @@ static int can_time(const char *iface, int total) {
     else samples[n++] = got;
   }
   (void)vf_can_sock_close(fd);
-  return report("can", n, lost);
+  return report(key.loaded ? "can_auth" : "can", n, lost);
+}
+
+// Per-frame cost of making and of checking an authenticator (an ARM_CMD PDU, a fixed key).
+static int mac_cost(int total) {
+  if (vfk_init() != 0) return 1;
+  vfkKey k;
+  memset(&k, 0x5a, sizeof k);
+  k.loaded = 1;
+  vf_can_arm_cmd c = {1, 3, 30000};
+  struct can_frame f, a;
+  if (vf_can_encode_arm_cmd(&c, &f) != 0) return 1;
+  uint64_t fv0 = (uint64_t)vf_can_now_us(), fv = 0;
+  int64_t t0 = vf_can_mono_us();
+  unsigned sink = 0;
+  for (int i = 0; i < total; i++) {  // bound: N
+    f.data[0] = (uint8_t)i;
+    if (vf_can_auth_encode(&k, &f, fv0 + (uint64_t)i, &a) != 0) return 1;
+    sink += a.data[7];
+  }
+  int64_t t1 = vf_can_mono_us();
+  if (vf_can_auth_encode(&k, &f, fv0 + 1, &a) != 0) return 1;  // one genuine authenticator
+  int bad = 0;
+  for (int i = 0; i < total; i++)  // bound: N
+    bad += vf_can_auth_check(&k, &f, &a, fv0, (int64_t)fv0 + 1, &fv) != 0;
+  int64_t t2 = vf_can_mono_us();
+  printf("MAC n=%d gen_ns=%.0f verify_ns=%.0f bad=%d sink=%u\n", total, 1e3 * (double)(t1 - t0) / total,
+         1e3 * (double)(t2 - t1) / total, bad, sink & 1u);
+  return bad ? 1 : 0;
 }
 
 // ---- LCM ----
@@ -181,16 +250,17 @@ static int lcm_time(const char *url, int total) {
 }
 
 int main(int argc, char **argv) {
-  if (argc != 4) {
-    fprintf(stderr, "usage: rtt can-echo|can|lcm-echo|lcm IFACE-or-URL SECONDS-or-N\n");
+  if (argc != 4 && argc != 5) {
+    fprintf(stderr, "usage: rtt can-echo|can|lcm-echo|lcm|mac IFACE-or-URL SECONDS-or-N [KEYFILE]\n");
     return 2;
   }
-  const char *mode = argv[1], *where = argv[2];
+  const char *mode = argv[1], *where = argv[2], *keyfile = argc == 5 ? argv[4] : NULL;
   double v = strtod(argv[3], NULL);
-  if (!strcmp(mode, "can-echo")) return can_echo(where, v);
+  if (!strcmp(mode, "can-echo")) return can_echo(where, v, keyfile);
   if (!strcmp(mode, "lcm-echo")) return lcm_echo(where, v);
   if (v < 1 || v > N_MAX) { fprintf(stderr, "rtt: N must be 1..%d\n", N_MAX); return 2; }
-  if (!strcmp(mode, "can")) return can_time(where, (int)v);
+  if (!strcmp(mode, "mac")) return mac_cost((int)v);
+  if (!strcmp(mode, "can")) return can_time(where, (int)v, keyfile);
   if (!strcmp(mode, "lcm")) return lcm_time(where, (int)v);
   fprintf(stderr, "rtt: unknown mode %s\n", mode);
   return 2;

@@ -1,0 +1,127 @@
+"""Benchmarks of message authentication (issue 15; docs/runtime.md "Security model"), for
+`make bench` (bench/run.py):
+
+- latency: props_t published -> action_t received, p50/p99, over real LCM udpm in a network
+  namespace, vf-exec without a key and with --key (every props tagged by the sender, checked by
+  the executor; every action, status and command tagged by it), in the same run, alternating
+  (unkeyed, keyed, unkeyed, keyed) so that a busy machine weighs on both alike;
+- CPU: the executor's CPU time per props message over those round trips (every thread's
+  /proc/<pid>/task/*/schedstat, ns resolution), with and without the key;
+- vfk_mac: tags per second of a props_t (C, libsodium), and Python's seal() (hmac + hashlib,
+  what perception pays per message) against a plain encode.
+
+Run alone with `python -m bench.run auth`. Needs root for the namespace (the latency and CPU
+rows are skipped otherwise).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+for p in (ROOT, ROOT / "tests", ROOT / "gen" / "lcmtypes" / "python"):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+ROUND_TRIPS = 2000
+MACS = 200_000
+
+
+def _row(bench: str, case: str, value: float, unit: str, **kw: Any) -> dict[str, Any]:
+    return {"bench": bench, "case": case, "value": round(value, 3), "unit": unit, **kw}
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU time of every thread of pid (LCM's receive thread included) [s], in ns resolution."""
+    return sum(int((t / "schedstat").read_text().split()[0]) for t in Path(f"/proc/{pid}/task").iterdir()) / 1e9
+
+
+def _lat(table: Path, work: Path) -> Path:
+    import test_runtime_support as s
+    f = s.flags()
+    out = work / "vf_lat"
+    r = subprocess.run([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "runtime/vf_key.c", str(s.msgs_lib()),
+                        *f["LDLIBS"], "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"compile failed: {r.stderr}")
+    return out
+
+
+def _mac_rows(lat: Path) -> list[dict[str, Any]]:
+    r = subprocess.run([str(lat), "mac", str(MACS)], capture_output=True, text=True, timeout=300, check=True)
+    ns, mbs, size = r.stdout.split()
+    from vf import props_t
+
+    from deploy.keys import seal
+    m = props_t()
+    m.nprops, m.value, m.score = 4, [0] * 32, [0.1] * 32
+    key = os.urandom(32)
+    n = 20000
+    t0 = time.perf_counter()
+    for i in range(n):
+        m.seq = i
+        seal(m, "VF_PROPS", None, 100)
+    plain = (time.perf_counter() - t0) / n * 1e6
+    t0 = time.perf_counter()
+    for i in range(n):
+        m.seq = i
+        seal(m, "VF_PROPS", key, 100)
+    keyed = (time.perf_counter() - t0) / n * 1e6
+    return [_row("auth_mac", f"vfk_mac of a props_t ({size} B + framing), C/libsodium", float(ns), "ns"),
+            _row("auth_mac", "vfk_mac throughput", float(mbs), "MB/s"),
+            _row("auth_mac", "Python seal() per props_t, with key (hmac/hashlib)", keyed, "us", baseline=round(plain, 3)),
+            _row("auth_mac", "Python seal() cost of the tag", keyed - plain, "us")]
+
+
+def _latency_rows(table: Path, c: Any, lat: Path, key: Path) -> list[dict[str, Any]]:
+    import test_runtime_support as s
+    from netns import URL, Netns
+    from synth.schema import schema_hash_signed
+    exe = s.build_exec(table)
+    got: dict[bool, list[tuple[float, float, float]]] = {False: [], True: []}
+    with Netns("bauth") as ns:
+        for keyed in (False, True, False, True):
+            ex = ns.popen([str(exe), "--lcm-url", URL, "-q", "--stale-ms", "5000", *(["--key", str(key)] if keyed else [])],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            time.sleep(0.3)
+            cpu0 = _cpu_s(ex.pid)
+            vx = ns.run([str(lat), "props", URL, str(ROUND_TRIPS), str(schema_hash_signed(c.props)), str(len(c.props)),
+                         hex(s.table_calib_digest(table)), *([str(key)] if keyed else [])],
+                        capture_output=True, text=True, timeout=300)
+            cpu = _cpu_s(ex.pid) - cpu0
+            ns.stop(ex)
+            if vx.returncode != 0:
+                raise RuntimeError(f"executor round trip failed ({'keyed' if keyed else 'unkeyed'}): {vx.stderr}")
+            p50, p99, _, n = (float(x) for x in vx.stdout.split())
+            got[keyed].append((p50, p99, cpu / (n + 100) * 1e6))
+    med = {k: [statistics.median(x[i] for x in v) for i in range(3)] for k, v in got.items()}
+    (u50, u99, ucpu), (k50, k99, kcpu) = med[False], med[True]
+    return [
+        _row("auth_latency", "props -> action p50, with --key", k50, "us", baseline=round(u50, 2)),
+        _row("auth_latency", "props -> action p99, with --key", k99, "us", baseline=round(u99, 2)),
+        _row("auth_latency", "p50 with key - without", k50 - u50, "us"),
+        _row("auth_cpu", "vf-exec CPU per props message, with --key", kcpu, "us", baseline=round(ucpu, 2)),
+        _row("auth_cpu", "vf-exec CPU per message: key - none", kcpu - ucpu, "us"),
+    ]
+
+
+def run() -> list[dict[str, Any]]:
+    import test_runtime_support as s
+
+    from deploy.keys import new_key
+    with tempfile.TemporaryDirectory(prefix="vf-bench-auth-") as d:
+        work = Path(d)
+        task, c = s.task_case("red_blocks")
+        table = s.write(c, work / "red_blocks", task=task)
+        lat = _lat(table, work)
+        rows = _mac_rows(lat)
+        if os.geteuid() != 0:
+            return rows + [_row("auth_latency", "skipped: needs root for a network namespace", 0, "-")]
+        return rows + _latency_rows(table, c, lat, new_key(work / "key"))

@@ -1,0 +1,255 @@
+"""Authenticated LCM messages and the publisher followed (issue 15 items 2 and 3; docs/runtime.md
+"Security model"), over real LCM (udpm) in network namespaces these tests create.
+
+With --key, vf-exec drops props and arm status without a tag (rej_auth), with a wrong one
+(rej_mac) or replayed (rej_replay), and vf-sim refuses such arm commands: never acted on. With
+or without a key, props from a second publisher are rej_sender, and gaps in the followed
+publisher's seq are counted (props_gap). Key files: mode, length and path rules, the key never
+printed. Without a key, each part says at start-up that it runs UNAUTHENTICATED.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from deploy.keys import KeyFileError, check, load_key, new_key, seal
+from netns import URL, Netns, require_root
+from test_runtime_lcm import executor, now_us, red_exe, take  # noqa: F401 (red_exe: a fixture)
+from test_runtime_support import run_cmd, task_case
+
+lcm = pytest.importorskip("lcm")
+from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = ROOT / "build" / "sim" / "vf-sim"
+
+
+@pytest.fixture()
+def key_file(tmp_path: Path) -> Path:
+    return new_key(tmp_path / "key")
+
+
+def test_keyed_executor_drops_unauthenticated_wrong_key_and_replayed_messages(red_exe: Path, key_file: Path,
+                                                                              tmp_path: Path) -> None:
+    """Each forged kind is counted under its own reason and never acted on; the signed stream
+    still drives decisions; the executor's own status and decisions carry a valid tag."""
+    require_root()
+    _, c = task_case("red_blocks")
+    P = c.props
+    key = load_key(key_file)
+    other = load_key(new_key(tmp_path / "other"))
+    with executor(red_exe, "--key", str(key_file), key=key) as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.auth == 1 and check(st, "VF_EXEC_STATUS", key) == ""
+        first = peer.props(1, [1, 0, 0, 0], props=P)                     # signed: decided on, commanded
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_to, a.action) == (1, 1, 1) and check(a, "VF_ACTION", key) == ""
+        cmd = take(peer.cmds)
+        assert check(cmd, "VF_ARM_CMD", key) == ""
+        peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+        time.sleep(0.01)
+        peer.props(2, [1, 1, 0, 0], props=P, key=None)                   # untagged: rej_auth
+        peer.props(3, [1, 1, 0, 0], props=P, sender=0)                   # sender 0: rej_auth
+        peer.props(4, [1, 1, 0, 0], props=P, key=other)                  # another key: rej_mac
+        bad = bytearray(peer.props(5, [2, 1, 0, 0], props=P, key=other))
+        tampered = bytearray(first)
+        tampered[8 + 8 + 8 + 8 + 8 + 4 + 1] ^= 1                         # value[1] of a signed message: rej_mac
+        peer.raw("VF_PROPS", bytes(tampered))
+        peer.raw("VF_PROPS", first)                                      # the same bytes again: rej_replay
+        peer.props(1000, [1, 1, 0, 0], props=P, utime=now_us() - 3_600_000_000)  # a recording an hour old
+        peer.props(1, [1, 1, 0, 0], props=P, utime=props_t.decode(first).utime - 1)  # "restart", older
+        peer.arm(cmd.seq, arm_status_t.DONE)                             # signed, but no command runs: rej_arm
+        peer.key = None
+        peer.arm(cmd.seq, arm_status_t.FAILED)                           # untagged arm status: rej_auth
+        peer.key = key
+        st = peer.last_status(5.0, lambda s: s.rej_auth == 3 and s.rej_mac == 3 and s.rej_replay == 3)
+        assert st.decisions == 1 and st.actions == 1 and st.mode != exec_status_t.FAULT
+        assert st.rejected >= 9 and peer.actions.empty() and peer.cmds.empty(), "a forged message was acted on"
+        assert bad and st.rej_sender == 0
+        peer.props(6, [1, 1, 0, 0], props=P)                             # the signed stream goes on
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_from, a.state_to, a.action) == (6, 1, 2, 2)
+        assert take(peer.cmds).seq == cmd.seq + 1
+    assert run.rc == 0, run.err
+    assert key.hex() not in run.err and key.hex().upper() not in run.err
+    assert "UNAUTHENTICATED" not in run.err and f"key in {key_file}" in run.err
+
+
+def test_second_publisher_is_rej_sender_and_never_acted_on(red_exe: Path) -> None:
+    """Two perception processes on one channel: the first one followed, the other's props
+    dropped as rej_sender even when newer (no key needed: the sender id is in the message)."""
+    require_root()
+    _, c = task_case("red_blocks")
+    with executor(red_exe) as run:
+        peer = run.peer
+        st = peer.last_status(5.0)
+        assert st.auth == 0 and st.props_sender == 0
+        peer.props(1, [2, 0, 0, 0], props=c.props)                       # UNC, from sender 100
+        assert take(peer.actions).kind == action_t.UNC
+        for seq in (2, 3, 4):
+            peer.props(seq, [1, 0, 0, 0], props=c.props, sender=101)     # would target a block
+        st = peer.last_status(5.0, lambda s: s.rej_sender == 3)
+        assert st.props_sender == 100 and st.decisions == 1 and st.rejected == 3
+        time.sleep(0.1)
+        assert peer.actions.empty() and peer.cmds.empty(), "the second publisher was acted on"
+        peer.props(5, [1, 0, 0, 0], props=c.props)                       # the followed one still is
+        assert take(peer.actions).action == 1
+    assert run.rc == 0, run.err
+    assert "running UNAUTHENTICATED" in run.err
+
+
+def test_seq_gaps_of_the_followed_publisher_are_counted(red_exe: Path) -> None:
+    """Messages lost inside LCM or the network show as gaps in seq: 1 2 5 6 10 is 2 + 3 missing."""
+    require_root()
+    _, c = task_case("red_blocks")
+    with executor(red_exe) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        for seq in (1, 2, 5, 6, 10):
+            peer.props(seq, [2, 0, 0, 0], props=c.props)
+            take(peer.actions)
+        st = peer.last_status(5.0, lambda s: s.decisions == 5)
+        assert st.props_gap == 5 and st.rejected == 0
+        # a message the executor refuses arrived, so it is no gap: 11 (another calibration) and 10
+        # again (not newer) are refused; then 13 (12 never sent) and 16 (14 and 15 never sent)
+        peer.props(11, [2, 0, 0, 0], props=c.props, calib=peer.calib ^ 1)
+        peer.props(10, [2, 0, 0, 0], props=c.props)
+        peer.props(13, [2, 0, 0, 0], props=c.props)
+        take(peer.actions)
+        peer.props(16, [2, 0, 0, 0], props=c.props)
+        take(peer.actions)
+        st = peer.last_status(5.0, lambda s: s.decisions == 7)
+        assert (st.rej_calib, st.rej_seq) == (1, 1)
+        assert st.props_gap == 5 + 1 + 2  # 12 (never sent), then 14 and 15
+    assert run.rc == 0, run.err
+    assert "props gap 8" in run.err
+
+
+def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_path: Path) -> None:
+    """vf-sim --key: an untagged, a wrongly keyed and a replayed command are refused (the arm
+    never moves: no BUSY/DONE for them), a signed one runs; its status is tagged; counted in the summary."""
+    require_root()
+    if not SIM.exists():
+        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+    key = load_key(key_file)
+    other = load_key(new_key(tmp_path / "other"))
+    S = arm_status_t
+    with Netns("auth") as ns:
+        with ns.entered():
+            lc = lcm.LCM(URL)
+            got: list[arm_status_t] = []
+            truth: list[bytes] = []
+            lc.subscribe("VF_ARM_STATUS", lambda ch, d: got.append(arm_status_t.decode(d)))
+            lc.subscribe("VF_SIM_TRUTH", lambda ch, d: truth.append(d))
+            lc.publish("VF_TEST_HELLO", b"")
+        proc = ns.popen([str(SIM), "--seed", "4", "--red", "1", "--yellow", "0", "--realtime", "3", "--cameras",
+                         "none", "--lcm-url", URL, "--key", str(key_file)],
+                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+        def pump(seconds: float, until: "object" = None) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if select.select([lc.fileno()], [], [], 0.05)[0]:
+                    lc.handle()
+                if until is not None and until():  # type: ignore[operator]
+                    return True
+            return False
+
+        def cmd(seq: int, k: bytes | None, sender: int = 1, utime: int | None = None) -> bytes:
+            m = arm_cmd_t()
+            m.utime, m.seq, m.action, m.name, m.timeout_ms = utime or now_us(), seq, 1, "target_one_block", 20000
+            data = seal(m, "VF_ARM_CMD", k, sender)
+            lc.publish("VF_ARM_CMD", data)
+            return data
+
+        try:
+            assert pump(60, lambda: bool(truth)), "the sim published no truth"
+            cmd(1, None)                                                   # untagged
+            cmd(2, key, sender=0)                                          # sender 0
+            cmd(3, other)                                                  # another key
+            cmd(4, key, utime=now_us() - 3_600_000_000)                    # an old recording
+            pump(1.0)
+            assert not [s for s in got if s.seq in (1, 2, 3, 4) and s.state != S.IDLE], "a forged command ran"
+            good = cmd(5, key)
+            assert pump(60, lambda: any(s.seq == 5 and s.state == S.DONE for s in got))
+            lc.publish("VF_ARM_CMD", good)                                 # replayed after it ran
+            cmd(6, key, utime=now_us() - 2_000_000)                        # older than the accepted one
+            pump(1.0)
+            assert not [s for s in got if s.seq == 6 and s.state != S.IDLE]
+            assert all(check(s, "VF_ARM_STATUS", key) == "" for s in got)
+        finally:
+            proc.terminate()
+            out, err = proc.communicate(timeout=30)
+            with ns.entered():
+                del lc
+    summary = json.loads([ln for ln in out.splitlines() if '"summary"' in ln][-1])
+    assert (summary["auth"], summary["rej_auth"], summary["rej_mac"], summary["rej_replay"]) == (1, 2, 1, 3), err
+    assert summary["accepted"] == 1, summary
+    assert "refused: wrong tag" in err and key.hex() not in err + out
+    assert "UNAUTHENTICATED" not in err
+
+
+def test_key_files_bad_mode_or_length_are_refused_quoting_the_path(red_exe: Path, tmp_path: Path) -> None:
+    open_key = tmp_path / "open-key"
+    open_key.write_text("ab" * 32 + "\n")
+    open_key.chmod(0o644)
+    short = tmp_path / "short-key"
+    short.write_text("ab" * 31 + "\n")
+    short.chmod(0o600)
+    for path, why in ((open_key, "mode 0644"), (short, "not one line of 64 hex digits"),
+                      (tmp_path / "none", "No such file")):
+        r = subprocess.run(run_cmd(red_exe, "--key", str(path), "--duration-s", "0.1"), capture_output=True,
+                           text=True, timeout=30)
+        assert r.returncode == 2 and str(path) in r.stderr and why in r.stderr, r.stderr
+        with pytest.raises(KeyFileError, match=why) as e:
+            load_key(path)
+        assert str(path) in str(e.value)
+    assert "ab" * 31 not in r.stderr
+    good = new_key(tmp_path / "k")
+    assert good.stat().st_mode & 0o777 == 0o600 and len(load_key(good)) == 32
+    with pytest.raises(KeyFileError, match="exists: refusing to overwrite"):
+        new_key(good)
+    r = subprocess.run([str(ROOT / ".venv/bin/python"), "-m", "deploy.keys", "new", str(tmp_path / "k2")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT}/gen/lcmtypes/python"})
+    assert r.returncode == 0 and load_key(tmp_path / "k2").hex() not in r.stdout + r.stderr, r.stderr
+
+
+def test_without_a_key_the_executor_says_unauthenticated(red_exe: Path) -> None:
+    r = subprocess.run(run_cmd(red_exe, "--duration-s", "0.2", "--lcm-url", "memq://"), capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert sum("running UNAUTHENTICATED" in ln for ln in r.stderr.splitlines()) == 1, r.stderr
+
+
+def test_without_a_key_sim_and_perception_say_unauthenticated_and_a_bad_key_is_refused(tmp_path: Path) -> None:
+    if not SIM.exists():
+        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+    sim = subprocess.run([str(SIM), "--cameras", "none", "--duration", "0.2", "--realtime", "0", "--lcm-url", "memq://"],
+                         capture_output=True, text=True, timeout=60)
+    assert sim.returncode == 0, sim.stderr
+    assert sum("running UNAUTHENTICATED" in ln for ln in sim.stderr.splitlines()) == 1, sim.stderr
+    assert json.loads(sim.stdout.splitlines()[-1])["auth"] == 0
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT}/gen/lcmtypes/python"}
+    per = [str(ROOT / ".venv/bin/python"), "-m", "perception", "run", "--task", "tasks/red_blocks", "--lcm-url",
+           "memq://", "--duration", "0.1"]
+    r = subprocess.run(per, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0 and "running UNAUTHENTICATED" in r.stderr, r.stderr
+    bad = tmp_path / "k"
+    bad.write_text("00" * 32 + "\n")
+    bad.chmod(0o640)
+    for cmd in ([str(SIM), "--cameras", "none", "--duration", "0.2", "--lcm-url", "memq://", "--key", str(bad)],
+                [*per, "--key", str(bad)]):
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+        assert r.returncode == 2 and str(bad) in r.stderr and "mode 0640" in r.stderr, r.stderr
+        assert "00" * 32 not in r.stdout + r.stderr
