@@ -3,6 +3,8 @@
 Starts lcm-logger, the simulator, perception and the executor (in that order), shows live
 status, stops at the task's end condition, after --duration, on Ctrl-C, or when any part dies
 (saying which and why), then writes the run's summary, timeline plot and camera video.
+With --supervise (make run SUPERVISE=1) a part that fails is restarted as deploy/supervise.py's
+policy says (the systemd units' policy), and the run ends only when the policy gives up.
 As root the whole run lives in its own network namespace, removed afterwards; otherwise it
 uses the host's LCM URL.
 """
@@ -24,10 +26,11 @@ from synth.errors import VerifsaError
 from synth.fsa import Controller
 from synth.task import Task, load_task
 
-from . import calibcheck, stack
+from . import calibcheck, keys, stack
 from .monitor import Live, parse_end
 from .netns import URL, Netns
 from .procs import Supervisor
+from .supervise import Restarter
 
 ROOT = Path(__file__).resolve().parents[1]
 _stop_requested = False
@@ -56,9 +59,13 @@ def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
     def on(channel: str, data: bytes) -> None:
         try:
             if channel == "VF_EXEC_STATUS":
-                live.status = exec_status_t.decode(data)
+                st = exec_status_t.decode(data)
+                if live.authentic(st, channel):
+                    live.status = st
             elif channel == "VF_PROPS":
-                live.props = props_t.decode(data)
+                p = props_t.decode(data)
+                if live.authentic(p, channel):
+                    live.props = p
             elif channel == "VF_SIM_TRUTH":
                 t = sim_truth_t.decode(data)
                 if live.truth is None or t.nevents != live.truth.nevents:
@@ -68,6 +75,8 @@ def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
                 live.truth = t
             elif channel == "VF_ACTION":
                 a = action_t.decode(data)
+                if not live.authentic(a, channel):
+                    return
                 live.action = a
                 if a.action != 0:
                     live.n_actions += 1
@@ -84,7 +93,7 @@ def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
 
 
 def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str, duration: float,
-            quiet: bool) -> Outcome:
+            quiet: bool, restarter: Restarter | None = None) -> Outcome:
     """Handle LCM until the run ends; print a status line twice a second."""
     clauses = parse_end(end_text, live.controller.props)
     start = last_print = time.monotonic()
@@ -93,7 +102,11 @@ def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str
         while True:
             lc.handle_timeout(50)
             now = time.monotonic()
-            dead = sup.dead()
+            if restarter is not None:
+                why = restarter.poll()
+                if why:
+                    return Outcome(why, False)
+            dead = [] if restarter is not None else sup.dead()
             if dead:
                 p = dead[0]
                 rc = p.proc.returncode if p.proc else None
@@ -120,8 +133,15 @@ def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str
 def run(task: Task, args: argparse.Namespace) -> int:
     gen = ROOT / "gen" / task.root.resolve().name
     controller = Controller.load(gen / "controller.json")
+    backend = args.backend or task.perception.backend
+    calibration = None
+    if args.level is not None:  # the level's calibration and the table that records it
+        from . import leveltable
+        calibration = leveltable.calibration_file(task, backend, args.level)
+        if not args.no_build:
+            leveltable.ensure(task, backend, args.level)
     # the table's calibration must be the one perception runs with: refuse before anything starts
-    calibcheck.check(task, args.backend or task.perception.backend, stack.exec_binary(task))
+    calibcheck.check(task, backend, stack.exec_binary(task, args.level), calibration)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.log_dir) / f"{stamp}-{task.root.resolve().name}"
     run_dir.mkdir(parents=True, exist_ok=False)
@@ -131,6 +151,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
     parse_end(end_text, controller.props)  # reject a bad condition before anything starts
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
+    args.key_path = keys.run_key(getattr(args, "key", ""), run_dir)  # every part gets it (--key): docs/runtime.md
     parts = stack.parts(task, gen, run_dir, url, args)
     _say(f"{task.name}: logs in {run_dir}; {'network namespace' if use_ns else 'host LCM ' + url}")
     ns = Netns("run") if use_ns else None
@@ -139,7 +160,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
     t0 = time.time()
     with (ns if ns is not None else _nullctx()):
         sup = Supervisor(run_dir, ns)
-        live = Live(controller)
+        live = Live(controller, keys.load_key(args.key_path))
         # LCM makes its receive socket lazily, at the first subscribe: the launcher's subscriber
         # is made with this thread inside the namespace, so the socket is made there (and stays).
         with (ns.entered() if ns is not None else _nullctx()):
@@ -153,12 +174,16 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 from .view.launch import start_view
                 view = start_view(task, url, ns.name if ns is not None else "", run_dir)
                 _say(f"view at {view.url} (the browser view; it ends with the run)")
+            restarter = Restarter(sup, lambda: live.status is not None and live.status.mode == 4,
+                                  _world_grace_s(task), say=_say) if args.supervise else None
             for p in parts:
                 sup.start(p)
+                if restarter is not None:
+                    restarter.started(p)
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
                 time.sleep(0.2 if p.name != "logger" else 0.3)
             with (ns.entered() if ns is not None else _nullctx()):
-                out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet)
+                out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet, restarter)
         finally:
             sup.stop_all()
             if view is not None:
@@ -166,10 +191,17 @@ def run(task: Task, args: argparse.Namespace) -> int:
     elapsed = time.time() - t0
     _say(f"stopped: {out.reason} after {elapsed:.1f} s")
     from .summary import write_outputs
-    summary = write_outputs(task, controller, run_dir, out.reason, elapsed, video=not args.no_video)
+    summary = write_outputs(task, controller, run_dir, out.reason, elapsed, video=not args.no_video,
+                            supervise=restarter.record() if restarter is not None else None,
+                            key=keys.load_key(args.key_path))
     print(json.dumps(summary["outcome"], indent=2))
     _say(f"wrote {run_dir}/summary.json, timeline.png" + ("" if args.no_video else ", camera.mp4"))
     return 0 if out.ok or (out.reason == "duration" and args.duration_ok) else 1
+
+
+def _world_grace_s(task: Task) -> float:
+    """How long a run goes on after the sim died: the longest action timeout, and 5 s more."""
+    return max([a.timeout_ms for a in task.actions] or [20000]) / 1000.0 + 5.0
 
 
 class _nullctx:
@@ -192,13 +224,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--add-rate", type=float, help="blocks added per minute (default: task.yaml sim.add_rate_per_min)")
     p.add_argument("--variation", choices=["on", "off"], default="on", help="visual variation in the simulator")
     p.add_argument("--backend", default="", help="perception backend (default: task.yaml perception.backend)")
+    p.add_argument("--level", type=int, choices=range(4), default=None,
+                   help="simulator difficulty level 0..3 (vf-sim --level); perception runs with that level's "
+                        "calibration.L<k>.json and the executor with the table recording it (default: the "
+                        "task's calibration.json, gen/<task>/)")
+    p.add_argument("--no-build", action="store_true",
+                   help="with --level: do not (re)build the level's executor, only check its calibration "
+                        "(make campaign builds each level's once, before its episodes)")
     p.add_argument("--realtime", type=float, default=1.0, help="simulator speed: 1.0 real time, 2.0 twice as fast")
     p.add_argument("--lcm-url", default="", help=f"LCM URL (default {URL})")
     p.add_argument("--no-netns", action="store_true", help="do not create a network namespace even as root")
     p.add_argument("--log-dir", default="logs", help="where logs/<run>/ goes")
     p.add_argument("--no-video", action="store_true", help="skip the camera video")
     p.add_argument("--quiet", action="store_true", help="no live status")
+    p.add_argument("--supervise", action="store_true", help="restart failed parts as deploy/supervise.py says (make run SUPERVISE=1)")
     p.add_argument("--view", action="store_true", help="serve the live browser view on 127.0.0.1 (make run VIEW=1)")
+    p.add_argument("--key", default="", help="deployment key file (make run KEY=...; default: a new one in logs/<run>/key)")
     return p
 
 

@@ -35,8 +35,10 @@ def python_env() -> dict[str, str]:
     return {"PYTHONPATH": f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}"}
 
 
-def exec_binary(task: Task) -> Path:
-    return ROOT / "build" / task.root.resolve().name / "vf-exec"
+def exec_binary(task: Task, level: int | None = None) -> Path:
+    """build/<task>/vf-exec; at a difficulty level the level's table's (deploy/leveltable.py)."""
+    folder = task.root.resolve().name if level is None else f"{task.root.resolve().name}.L{level}"
+    return ROOT / "build" / folder / "vf-exec"
 
 
 def sim_binary() -> Path:
@@ -51,13 +53,25 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
     sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]
+    level = getattr(args, "level", None)   # --level K: the sim's difficulty, that level's calibration
+    if level is not None:
+        sim += ["--level", str(level)]
     for opt, key, given in (("--red", "red", args.red), ("--yellow", "yellow", args.yellow),
                             ("--add-rate", "add_rate_per_min", args.add_rate)):
         val = given if given is not None else sim_cfg.get(key)
         if val is not None:
             sim += [opt, str(val)]
+    supervised = bool(getattr(args, "supervise", False))
+    if supervised:  # a restarted executor learns from the repeated status whether the arm is free
+        sim += ["--status-ms", "200"]
     perception = [py, "-m", "perception", "run", "--task", str(task.root), "--lcm-url", url]
     if args.backend:
         perception += ["--backend", args.backend]
-    executor = [str(exec_binary(task)), "--lcm-url", url]
+    if level is not None:
+        from .leveltable import calibration_file
+        perception += ["--calibration", str(calibration_file(task, args.backend or task.perception.backend, level))]
+    executor = [str(exec_binary(task, level)), "--lcm-url", url] + (["--wait-arm"] if supervised else [])
+    key_path = getattr(args, "key_path", None)  # the deployment key: every part tags and checks (docs/runtime.md)
+    if key_path is not None:
+        sim, perception, executor = (c + ["--key", str(key_path)] for c in (sim, perception, executor))
     return [logger, Part("sim", sim), Part("perception", perception, env), Part("executor", executor)]

@@ -1,0 +1,229 @@
+"""`make campaign`: Theorem 2 against closed-loop runs, episode after episode (docs/campaign.md).
+
+For each level in --levels and each i < --episodes, one episode (deploy/campaign_episode.py): a
+full hardware-in-the-loop run at that level, seed = --seed + i (the same scenes at every
+level: the levels differ only in what the camera sees), with the task's verified controller
+and the level's calibration. --jobs episodes run at a time in a local pool (default: the
+cores), or one Ray task each (--ray auto|local|ADDRESS; deploy/campaign_ray.py). The
+results, the per-level table and the plots go to campaigns/<id>/ (deploy/campaign_report.py).
+
+Ctrl-C or SIGTERM stops the campaign: running episodes are stopped (each launcher removes its
+namespace; one that cannot is cleaned up after), episodes not yet run are recorded as such,
+and the partial results are written like complete ones (results.json beside, then moved).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from pathlib import Path
+from types import FrameType
+from typing import Any, Callable, Sequence
+
+from synth.errors import VerifsaError
+from synth.task import load_task
+
+from .campaign_episode import EpisodeSpec, run_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+FORMAT = "verifsa.campaign/2"  # /2: n, a1, accuracy per prop evaluation (/1: per decision)
+
+
+def _say(msg: str) -> None:
+    print(f"campaign: {msg}", file=sys.stderr, flush=True)
+
+
+def parse_levels(text: str) -> list[int]:
+    try:
+        levels = [int(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise VerifsaError(f"--levels: expected comma-separated levels 0..3, got {text[:200]!r}") from None
+    if not levels or any(k not in range(4) for k in levels) or len(set(levels)) != len(levels):
+        raise VerifsaError(f"--levels: expected distinct levels 0..3, got {text[:200]!r}")
+    return levels
+
+
+def specs(a: argparse.Namespace) -> list[EpisodeSpec]:
+    if a.seed < 1 or a.seed + a.episodes - 1 >= 10000:  # perception/levels.py SEED_BASE
+        raise VerifsaError(f"seeds {a.seed}..{a.seed + a.episodes - 1}: campaign seeds must lie in 1..9999, "
+                           f"disjoint from the calibration datasets' 10000 + level")
+    out: list[EpisodeSpec] = []
+    for k in parse_levels(a.levels):
+        for i in range(a.episodes):
+            out.append(EpisodeSpec(len(out), a.task, k, a.seed + i, a.duration, a.realtime, a.keep_frames))
+    return out
+
+
+def _write_episode(out: Path, rec: dict[str, Any]) -> dict[str, Any]:
+    """The episode's files into out/episodes/<name>/; the record without the bytes."""
+    d = out / "episodes" / rec["name"]
+    d.mkdir(parents=True, exist_ok=True)
+    for fname, data in rec.pop("files", {}).items():
+        tmp = d / (fname + ".tmp")
+        tmp.write_bytes(data)
+        tmp.replace(d / fname)
+    rec["dir"] = str(d.relative_to(out))
+    return rec
+
+
+def _git_commit() -> str:
+    r = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True).stdout.strip()
+    return r.stdout.strip() + ("+dirty" if dirty else "")
+
+
+def _write_json(out: Path, doc: dict[str, Any]) -> None:
+    tmp = out / "results.json.tmp"
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    tmp.replace(out / "results.json")
+
+
+def write_results(out: Path, doc: dict[str, Any]) -> None:
+    """results.json with the episode records first, then the report and the table: a report that
+    fails (a bug, a missing plotting library) loses no episode's record."""
+    _write_json(out, doc)
+    from .campaign_report import write_report
+    doc["table"] = write_report(out, doc)
+    _write_json(out, doc)
+
+
+class _Bar:
+    """The progress line: episodes done, ETA, unsafe episodes and failures so far."""
+
+    def __init__(self, total: int) -> None:
+        from synth.progress import Progress
+        self.p = Progress(total, "campaign")
+        self.unsafe = self.failed = 0
+
+    def done(self, rec: dict[str, Any]) -> None:
+        m = rec.get("metrics") or {}
+        self.unsafe += 0 if m.get("safe", True) else 1
+        self.failed += rec["status"] == "failed"
+        self.p.step(f"{rec['name']} {rec['status']}; unsafe so far {self.unsafe}, failed {self.failed}")
+        if not self.p.on:
+            _say(f"{self.p.k}/{self.p.total} {rec['name']}: {rec['status']}"
+                 + (f" safe={m.get('safe')} N={m.get('n')} A1={m.get('a1')} decisions={m.get('n_decisions')} halts={m.get('halts')} "
+                    f"rt={m.get('rt_factor')}" if m else f" ({rec.get('reason', '')[:120]})")
+                 + f"; unsafe so far {self.unsafe}")
+
+
+def run_local(eps: list[EpisodeSpec], jobs: int, stop: threading.Event,
+              sink: Callable[[dict[str, Any]], None]) -> None:
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        pending: set[Future[dict[str, Any]]] = set()
+        todo = list(eps)
+        while todo or pending:
+            while todo and len(pending) < jobs and not stop.is_set():
+                pending.add(pool.submit(run_episode, todo.pop(0), stop))
+            if stop.is_set():
+                todo.clear()
+            if not pending:
+                break
+            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for f in done:
+                sink(f.result())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m deploy.campaign", description=__doc__.splitlines()[0])
+    p.add_argument("--task", default="tasks/red_blocks")
+    p.add_argument("--episodes", type=int, default=16, help="episodes per level (default 16)")
+    p.add_argument("--levels", default="0,1,2,3", help="difficulty levels, comma- or space-separated (default 0,1,2,3)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="episodes at a time (default: the cores)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the first episode: seed + i (1..9999)")
+    p.add_argument("--duration", type=float, default=60.0, help="wall-clock cap per episode [s] (default 60)")
+    p.add_argument("--realtime", type=float, default=2.0, help="sim speed asked for (the achieved one is reported)")
+    p.add_argument("--ray", default="", help="run on Ray: auto (a running cluster), local (a private one on "
+                                              "127.0.0.1), or the cluster's ADDRESS")
+    p.add_argument("--out", type=Path, default=ROOT / "campaigns", help="campaigns/<id>/ goes here")
+    p.add_argument("--id", default="", help="campaign id (default: <date>-<task>)")
+    p.add_argument("--keep-frames", action="store_true", help="keep each episode's full log (camera frames)")
+    a = p.parse_args(argv)
+    try:
+        task = load_task(a.task)
+        if a.episodes < 1 or a.jobs < 1:
+            raise VerifsaError(f"--episodes and --jobs must be >= 1, got {a.episodes} and {a.jobs}")
+        eps = specs(a)
+        backend = task.perception.backend
+        from . import leveltable
+        tables: dict[str, str] = {}
+        for k in sorted({e.level for e in eps}):  # before any episode: launchers then find them built
+            leveltable.ensure(task, backend, k)
+            tables[str(k)] = str(leveltable.calibration_file(task, backend, k).resolve().relative_to(ROOT))
+    except VerifsaError as e:
+        print(f"campaign: error: {e}", file=sys.stderr)
+        return 2
+    cid = a.id or f"{time.strftime('%Y%m%d-%H%M%S')}-{task.root.resolve().name}"
+    out = a.out / cid
+    out.mkdir(parents=True, exist_ok=False)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        if not stop.is_set():
+            _say(f"signal {signum}: stopping the running episodes, writing partial results")
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    doc: dict[str, Any] = {
+        "format": FORMAT, "id": cid, "task": task.name, "task_dir": a.task, "backend": backend,
+        "levels": parse_levels(a.levels), "episodes_per_level": a.episodes, "seed_base": a.seed,
+        "jobs": a.jobs, "engine": f"ray:{a.ray}" if a.ray else "local", "duration_s": a.duration,
+        "realtime": a.realtime, "calibrations": tables, "commit": _git_commit(),
+        "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "command": " ".join(["python -m deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),
+        "interrupted": False, "episodes": [],
+    }
+    _say(f"{len(eps)} episodes ({a.episodes} per level {a.levels}) of {task.name}, {a.jobs} at a time"
+         f"{' on Ray ' + a.ray if a.ray else ''}; results in {out}")
+    bar = _Bar(len(eps))
+    records: dict[int, dict[str, Any]] = {}
+
+    def sink(rec: dict[str, Any]) -> None:
+        records[rec["spec"]["index"]] = _write_episode(out, rec)
+        bar.done(rec)
+
+    t0 = time.time()
+    failure = ""
+    try:
+        if a.ray:
+            from .campaign_ray import run_ray
+            run_ray(eps, a.ray, stop, sink, num_cpus=a.jobs if a.ray == "local" else None)
+        else:
+            run_local(eps, a.jobs, stop, sink)
+    except VerifsaError as e:
+        failure = str(e)
+    finally:
+        bar.p.done()
+        from dataclasses import asdict
+        for sp in eps:  # an episode never run is recorded, never dropped
+            if sp.index not in records:
+                records[sp.index] = {"spec": asdict(sp), "name": sp.name, "status": "not run",
+                                     "reason": "the campaign was stopped before it started"}
+        doc["interrupted"] = stop.is_set()
+        doc["wall_s"] = round(time.time() - t0, 1)
+        doc["machine"]["load_at_end"] = os.getloadavg()
+        doc["episodes"] = [records[i] for i in sorted(records)]
+        write_results(out, doc)
+    if failure:
+        print(f"campaign: error: {failure}; wrote {out}/results.json with every episode not run", file=sys.stderr)
+        return 2
+    _say(f"wrote {out}/results.json, report.md" + (" (partial: interrupted)" if doc["interrupted"] else ""))
+    for row in doc["table"]:
+        if row.get("finding"):
+            print(f"\n*** FINDING: {row['finding']} ***\n", file=sys.stderr)
+    print((out / "report.md").read_text().split("\n## ")[1] if "\n## " in (out / "report.md").read_text() else "")
+    return 130 if doc["interrupted"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
