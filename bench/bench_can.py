@@ -5,7 +5,7 @@ Boots the CAN test guest (`make qemu-can` builds it; tools/qemu/tests/bench.sh r
 at once; over vcan0 with the DBC's ARM_CMD / ARM_STATUS frames on raw CAN sockets, and over LCM
 udpm (arm_cmd_t / arm_status_t) on the guest's loopback with a multicast route. The guest runs
 under TCG (emulated CPU): compare the two transports with each other, not with native numbers
-(DESIGN.md section 10: LCM C<->C on udpm natively ~70 us p50).
+(docs/design.md section 10: LCM C<->C on udpm natively ~70 us p50).
 
 CAN authentication (docs/can.md "Authentication"): the same CAN round trip with a key (each frame
 followed by its authenticator, checked before use) beside the unauthenticated one, in the same

@@ -61,12 +61,12 @@ def run() -> list[dict[str, Any]]:
                        "--shadows", shadows])
             fps[shadows] = float(b["fps"])
         rows.append(dict(bench="sim", case=f"render {w}x{h} no shadows", value=fps["off"], unit="frames/s",
-                         target="220-680 (DESIGN.md 10)" if w == 320 else ""))
+                         target="220-680 (docs/design.md section 10)" if w == 320 else ""))
         rows.append(dict(bench="sim", case=f"render {w}x{h} shadows", value=fps["on"], unit="frames/s",
-                         baseline=fps["off"], target="~40 (DESIGN.md 10)" if w == 320 else ""))
+                         baseline=fps["off"], target="~40 (docs/design.md section 10)" if w == 320 else ""))
     phys = _json(["bench", "--cameras", "none", "--duration", "20"])
     rows.append(dict(bench="sim", case="physics, red_blocks with 5 blocks", value=float(phys["steps_per_s"]),
-                     unit="steps/s", target="~35000 (DESIGN.md 10, simpler model)"))
+                     unit="steps/s", target="~35000 (docs/design.md section 10, simpler model)"))
     with tempfile.TemporaryDirectory() as tmp:
         d = _json(["dataset", "--n", "200", "--seed", "1", "--variation", "on", "--out", tmp])
     rows.append(dict(bench="sim", case="dataset 320x240, variation on, PNG + labels", value=float(d["fps"]),

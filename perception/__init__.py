@@ -1,4 +1,4 @@
-"""perception: camera frames to calibrated three-valued propositions (DESIGN.md 5, 7, 9).
+"""perception: camera frames to calibrated three-valued propositions (docs/design.md sections 5, 7, 9).
 
 Modules: evalprop (Algorithm 1), stats (Clopper–Pearson), calibration (curves, thresholds,
 calibration.json), plot (fig: stats), scenes (camera per prop, colour rules), frames, backend

@@ -1,4 +1,4 @@
-"""Calibration (the paper's "Determining True and False Thresholds", DESIGN.md section 7).
+"""Calibration (the paper's "Determining True and False Thresholds", docs/design.md section 7).
 
 Input: a score table, one row per validation frame, one column per proposition, with the true
 value of each (proposition, frame). For a true threshold t, p_t = correct / predicted-true

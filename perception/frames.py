@@ -1,4 +1,4 @@
-"""Camera frames: image_t messages decoded and checked (DESIGN.md section 9)."""
+"""Camera frames: image_t messages decoded and checked (docs/design.md section 9)."""
 
 from __future__ import annotations
 

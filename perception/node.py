@@ -1,4 +1,4 @@
-"""The perception process: VF_CAM_* frames in, VF_PROPS out, over LCM (DESIGN.md section 9).
+"""The perception process: VF_CAM_* frames in, VF_PROPS out, over LCM (docs/design.md section 9).
 
 Ends cleanly on SIGTERM or SIGINT (a flag checked between handle_timeout calls), logs its
 counters every log_s seconds and once at the end, on stderr.

@@ -1,4 +1,4 @@
-// vf_core.c: the table check and the step of DESIGN.md section 5 (see vf_core.h).
+// vf_core.c: the table check and the step of docs/design.md section 5 (see vf_core.h).
 #include "vf_core.h"
 
 #include <stdio.h>

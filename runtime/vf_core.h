@@ -1,5 +1,5 @@
 // vf_core.h: the executor core. The generated transition table's types, its start-up check,
-// and the step of DESIGN.md section 5. Prefix vf_ (core layer). No allocation, no I/O.
+// and the step of docs/design.md section 5. Prefix vf_ (core layer). No allocation, no I/O.
 //
 // A table is written by synth/codegen.py into gen/<task>/vf_table.c; its header checks
 // VF_TABLE_FORMAT and refuses to compile against another format ("#error Regenerate").
@@ -127,7 +127,7 @@ int vf_checkTable(const vfTable* t, char* err, int errsz);
 // A value outside {F,T,U} counts as uncertain (callers reject such messages before).
 void vf_pack(const int8_t* values, int nprops, uint32_t* bits, uint32_t* unc);
 
-// One step from state q (DESIGN.md section 5): UNC if a prop of R(q) is uncertain; else the
+// One step from state q (docs/design.md section 5): UNC if a prop of R(q) is uncertain; else the
 // first edge whose guard holds; else BLOCKED. q must be a valid state of a checked table.
 // O(edges + cubes of q), no allocation.
 void vf_step(const vfTable* t, int32_t q, uint32_t bits, uint32_t unc, vfDecision* out);

@@ -1,4 +1,4 @@
-// vf_exec.c: the executor's state machine (see vf_exec.h, DESIGN.md section 5).
+// vf_exec.c: the executor's state machine (see vf_exec.h, docs/design.md section 5).
 #include "vf_exec.h"
 
 #include <math.h>

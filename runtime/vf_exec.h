@@ -1,4 +1,4 @@
-// vf_exec.h: the executor's state machine over one table (DESIGN.md section 5), independent of
+// vf_exec.h: the executor's state machine over one table (docs/design.md section 5), independent of
 // the transport. Prefix vfe_ (executor layer). Sense -> decide -> act as three visible phases:
 // vfe_onProps validates a proposition message (sense), steps the table (decide) and returns the
 // command to send (act); vfe_onArmStatus and vfe_tick handle the actuator and the clock.

@@ -107,7 +107,7 @@ static void usage(FILE* f) {
     fprintf(f,
         "usage: vf-exec [OPTIONS]\n"
         "Runs the controller table of task \"%s\" (IR sha256 %.16s..., %s) over LCM: reads\n"
-        "proposition messages, steps the table (DESIGN.md section 5), commands the arm, reports status.\n"
+        "proposition messages, steps the table (docs/design.md section 5), commands the arm, reports status.\n"
         "\n"
         "  -u, --lcm-url URL             LCM provider (default $LCM_DEFAULT_URL, else\n"
         "                                %s)\n"

@@ -1,4 +1,4 @@
-// The arm's firmware: the command protocol (DESIGN.md section 9), independent of the transport.
+// The arm's firmware: the command protocol (docs/design.md section 9), independent of the transport.
 // A transport (LCM: lcm_io.c; SocketCAN later; the script mode) decodes a command into vfFwCmd,
 // hands it to vf_fwCommand, and registers a sink that encodes and sends every vfFwStatus.
 //

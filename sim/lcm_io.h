@@ -1,5 +1,5 @@
 // LCM transport of vf-sim: VF_ARM_CMD in, VF_ARM_STATUS, VF_CAM_<NAME> and VF_SIM_TRUTH out
-// (DESIGN.md section 9). The protocol itself lives in firmware.c.
+// (docs/design.md section 9). The protocol itself lives in firmware.c.
 
 #ifndef VF_SIM_LCM_IO_H_
 #define VF_SIM_LCM_IO_H_

@@ -1,4 +1,4 @@
-// vf-sim: the MuJoCo 2.2 simulator that stands in for the robot (issue 5, DESIGN.md 1, 9, 10).
+// vf-sim: the MuJoCo 2.2 simulator that stands in for the robot (issue 5, docs/design.md sections 1, 9, 10).
 // Shared declarations of the core (vf_ prefix), the scenes and the modes.
 //
 // Layers: vf_sim* (model, physics, truth, events: world.c), vf_arm* (IK, trajectories: arm.c),

@@ -1,4 +1,4 @@
-"""Code generation: the verified controller as a static C transition table (DESIGN.md section 8).
+"""Code generation: the verified controller as a static C transition table (docs/design.md section 8).
 
 `write_table(task, controller, outdir, verified=...)` writes `vf_table.h` and `vf_table.c` into
 outdir (gen/<task>/). The table is what runtime/ (the C executor) steps:

@@ -1,9 +1,9 @@
 """The controller IR: a finite-state controller over the task's props and actions.
 
-`gen/<task>/controller.json`, format "verifsa.fsa/1" (DESIGN.md section 4). A Controller
+`gen/<task>/controller.json`, format "verifsa.fsa/1" (docs/design.md section 4). A Controller
 validates itself when built, so an invalid one cannot exist: states are numbered 0..n-1,
 the initial state exists, every edge names known states, an action of the task, and a guard
-over the task's props. Each state's edges are in priority order (DESIGN.md section 5). The
+over the task's props. Each state's edges are in priority order (docs/design.md section 5). The
 UNC self-loop of every state is implicit: it is the executor's first rule, not an edge.
 """
 

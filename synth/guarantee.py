@@ -1,4 +1,4 @@
-"""The probabilistic guarantee (DESIGN.md section 7): the paper's Theorems 1 and 2 from a
+"""The probabilistic guarantee (docs/design.md section 7): the paper's Theorems 1 and 2 from a
 calibration file, finite-sample Clopper–Pearson lower bounds, per-proposition accuracies, and the
 exact probability by probabilistic model checking (synth.verify.storm, stormpy).
 

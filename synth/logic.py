@@ -1,6 +1,6 @@
 """Propositional formulas over proposition names: the guards of the controller.
 
-Syntax (DESIGN.md section 4): names, `true`, `false`, `!`, `&`, `|`, parentheses; `!` binds
+Syntax (docs/design.md section 4): names, `true`, `false`, `!`, `&`, `|`, parentheses; `!` binds
 tighter than `&`, which binds tighter than `|`. Formulas are immutable values; `simplify`
 gives the canonical form the synthesizer writes (negation normal form, flattened, duplicate
 and complementary literals folded, literals in task order), and `cubes` the disjunctive

@@ -106,7 +106,7 @@ def synthesis_markdown(syn: Synthesis) -> str:
     if c is not None:
         out += ["", "## Controller", "",
                 "Every state also has the UNC self-loop: when a proposition its guards read is uncertain, "
-                "it stays and does nothing (DESIGN.md section 5).", "",
+                "it stays and does nothing (docs/design.md section 5).", "",
                 ("Edge rules: guarded acting edges (`grammar.guard_preconditions: true`): every edge that takes an "
                  "action also requires that action's precondition (docs/grammar.md)." if t.grammar.guard_preconditions
                  else "Edge rules: the paper's literal Table 1 (`grammar.guard_preconditions: false`): the acting "

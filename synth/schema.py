@@ -1,4 +1,4 @@
-"""The hashes that tie proposition messages to a table (DESIGN.md section 8).
+"""The hashes that tie proposition messages to a table (docs/design.md section 8).
 
 Schema hash: 64-bit FNV-1a over the UTF-8 proposition names joined by '\\n'.
 

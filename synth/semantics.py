@@ -1,4 +1,4 @@
-"""The execution rule of DESIGN.md section 5, as the Python reference.
+"""The execution rule of docs/design.md section 5, as the Python reference.
 
 The C executor (runtime/), the verifier's product construction and the tests all follow this
 one function; the generated-code tests compare the C step against it on every state and every

@@ -1,4 +1,4 @@
-"""Task packages: `<dir>/task.yaml` and the files it names (DESIGN.md section 3).
+"""Task packages: `<dir>/task.yaml` and the files it names (docs/design.md section 3).
 
 A Task validates itself when loaded: names are identifiers, unique, at most 32 props, action
 ids unique and positive (0 is the reserved `noop`), every named file exists, and every key at

@@ -1,4 +1,4 @@
-"""synth/codegen.py: the generated C table (DESIGN.md section 8, issue 4).
+"""synth/codegen.py: the generated C table (docs/design.md section 8, issue 4).
 
 Byte-identical regeneration, banner and format guard, limits shared with runtime/vf_core.h,
 the schema hash in C, unverified tables, calibration, errors that quote their input, and C

@@ -5,7 +5,7 @@
   and `fig: arm`), and a synthetic 100-state, 14-prop one;
 - building the generated table with the real executor sources, using the flags of
   runtime/rules.mk (`make runtime-flags`), so that the tests compile what `make exec` compiles;
-- the executor-level Python reference of DESIGN.md section 5 (wait for DONE, props captured
+- the executor-level Python reference of docs/design.md section 5 (wait for DONE, props captured
   after it, stale -> U, timeout -> FAULT, validation and counters), built on
   synth.semantics.step, for the trace tests.
 """
@@ -278,7 +278,7 @@ class Props:
 
 @dataclass
 class RefExec:
-    """DESIGN.md section 5 at the executor level, in Python, on top of synth.semantics.step."""
+    """docs/design.md section 5 at the executor level, in Python, on top of synth.semantics.step."""
 
     c: Controller
     stale_us: int

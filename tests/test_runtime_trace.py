@@ -1,5 +1,5 @@
 """Trace tests: the same event traces (proposition messages, arm reports, clock ticks)
-through the Python reference of DESIGN.md section 5 (test_runtime_support.RefExec, on
+through the Python reference of docs/design.md section 5 (test_runtime_support.RefExec, on
 synth.semantics.step) and the compiled executor core (vf-check: the real table, vf_step and
 vfe_*, with ASan/UBSan). Every answer and every counter must agree.
 """

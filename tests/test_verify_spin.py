@@ -1,4 +1,4 @@
-"""The Spin adapter against DESIGN.md section 6's pitfalls, each on a real Spin run: a truncated
+"""The Spin adapter against docs/design.md section 6's pitfalls, each on a real Spin run: a truncated
 search is a failure (not "errors: 0"), a blocked process is an encoding error (not a verdict),
 non-determinism is kept, variables are wide enough, shortest counterexamples, temp dirs go."""
 

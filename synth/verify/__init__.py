@@ -1,5 +1,5 @@
 """Verification of a controller against the task's environment model and LTL specs
-(DESIGN.md section 6): Spin for every spec under A1 and without A1, an independent
+(docs/design.md section 6): Spin for every spec under A1 and without A1, an independent
 explicit-state checker for safety specs, counterexample tables, and the guarantee.
 
 Entry point: `verify_task(task, controller, calibration=...) -> Verification`.

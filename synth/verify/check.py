@@ -1,4 +1,4 @@
-"""verify_task: every spec of a task, under A1 and without A1, by Spin (DESIGN.md section 6),
+"""verify_task: every spec of a task, under A1 and without A1, by Spin (docs/design.md section 6),
 with pure safety specs cross-checked by the explicit-state checker, dead ends reported, and the
 probability guarantee (section 7) when a calibration file exists.
 

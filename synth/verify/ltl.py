@@ -1,4 +1,4 @@
-"""Linear temporal logic over the trace letter L(p) ∪ {a} (DESIGN.md section 6).
+"""Linear temporal logic over the trace letter L(p) ∪ {a} (docs/design.md section 6).
 
 Syntax of the task's `specs` and `assumptions`: proposition and action names, `true`, `false`,
 `!`, `&` (or `&&`), `|` (or `||`), `->`, `<->`, the unary temporal operators `G` (`[]`), `F`

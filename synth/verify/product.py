@@ -1,4 +1,4 @@
-"""The product M ⊗ C̄ that both checkers explore (DESIGN.md sections 5 and 6), and its steps.
+"""The product M ⊗ C̄ that both checkers explore (docs/design.md sections 5 and 6), and its steps.
 
 One step from model state s and controller state q:
 1. the environment picks the values of the free props (task props the model does not label);

@@ -1,4 +1,4 @@
-"""Promela for the product M ⊗ C̄ (DESIGN.md section 6), for the Spin adapter (spin.py).
+"""Promela for the product M ⊗ C̄ (docs/design.md section 6), for the Spin adapter (spin.py).
 
 Each product step is one `atomic` block of a fixed number of transitions, the same on every
 branch: M's move on the previous action, the free picks, one observation slot per observed prop

@@ -8,7 +8,7 @@ several times that at -O2) while the search itself takes milliseconds; `optimize
 `-DSAFETY -DBFS`, whose first counterexample is a shortest one; ltl checks use a nested
 depth-first search for acceptance cycles (`pan -a`), whose counterexample is not minimal.
 
-Pitfalls handled (DESIGN.md section 6): a search cut short by the depth limit still prints
+Pitfalls handled (docs/design.md section 6): a search cut short by the depth limit still prints
 "errors: 0", so "max search depth too small", "Search not completed", a memory limit, or a
 missing "errors:" line raise CheckerError instead of being read as "holds"; an "invalid end
 state" (the generated process blocked somewhere it should not) is a CheckerError too, never a

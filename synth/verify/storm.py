@@ -1,5 +1,5 @@
 """The stormpy adapter: the exact probability that a safety spec G ψ holds for the first H steps
-of M ⊗ C̄ when perception errs at its calibrated rates (DESIGN.md section 7, beyond the paper).
+of M ⊗ C̄ when perception errs at its calibrated rates (docs/design.md section 7, beyond the paper).
 
 The product becomes an MDP, written in Storm's explicit DRN format and model checked with
 stormpy. Everything the proof leaves open stays an adversary's choice (non-determinism): M's

@@ -1,5 +1,5 @@
 """Counterexamples as tables a person reads: step, model state and label, what perception saw,
-controller state before → after, action (DESIGN.md section 6), in Markdown and plain text."""
+controller state before → after, action (docs/design.md section 6), in Markdown and plain text."""
 
 from __future__ import annotations
 

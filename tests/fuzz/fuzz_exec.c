@@ -5,7 +5,7 @@
 // bus) and hand them to vfe_onProps / vfe_onPropsError / vfe_onArmStatus as vf_main.c does;
 // clock events go to vfe_tick. After every event the harness checks, and abort()s if one fails:
 //   - every decision equals the reference step: vf_step (the table's semantics, runtime/vf_core.c)
-//     and ref_step (fuzz_ref.h: DESIGN.md section 5 written out literal by literal) on the values of the
+//     and ref_step (fuzz_ref.h: docs/design.md section 5 written out literal by literal) on the values of the
 //     decoded message (all U when it was stale), from the state the executor was in;
 //   - no decision and no command while an action runs or in FAULT; FAULT is never left;
 //   - nothing is acted on from a rejected message: no decision, no command, state, decision and

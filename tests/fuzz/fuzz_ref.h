@@ -1,4 +1,4 @@
-// fuzz_ref.h: the reference step of the harnesses, DESIGN.md section 5 written out one literal
+// fuzz_ref.h: the reference step of the harnesses, docs/design.md section 5 written out one literal
 // at a time (UNC if a prop of R(q) is uncertain, else the first edge with a cube whose every
 // literal holds, else BLOCKED), independent of vf_step's masks. values: VF_F/VF_T/VF_U per prop;
 // all_u: every prop uncertain (stale props). Header-only, like fuzz_input.h.
