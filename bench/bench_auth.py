@@ -59,7 +59,7 @@ def _mac_rows(lat: Path) -> list[dict[str, Any]]:
     ns, mbs, size = r.stdout.split()
     from vf import props_t
 
-    from deploy.keys import seal
+    from verifsa.core.authkey import seal
     m = props_t()
     m.nprops, m.value, m.score = 4, [0] * 32, [0.1] * 32
     key = os.urandom(32)
@@ -83,7 +83,7 @@ def _mac_rows(lat: Path) -> list[dict[str, Any]]:
 def _latency_rows(table: Path, c: Any, lat: Path, key: Path) -> list[dict[str, Any]]:
     import test_runtime_support as s
     from netns import URL, Netns
-    from synth.schema import schema_hash_signed
+    from verifsa.core.schema import schema_hash_signed
     exe = s.build_exec(table)
     got: dict[bool, list[tuple[float, float, float]]] = {False: [], True: []}
     with Netns("bauth") as ns:
@@ -115,7 +115,7 @@ def _latency_rows(table: Path, c: Any, lat: Path, key: Path) -> list[dict[str, A
 def run() -> list[dict[str, Any]]:
     import test_runtime_support as s
 
-    from deploy.keys import new_key
+    from verifsa.core.authkey import new_key
     with tempfile.TemporaryDirectory(prefix="vf-bench-auth-") as d:
         work = Path(d)
         task, c = s.task_case("red_blocks")

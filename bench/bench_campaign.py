@@ -22,7 +22,7 @@ EPISODES = 4
 def _campaign(out: Path, cid: str, level: int, extra: list[str]) -> dict[str, Any]:
     env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}", "VERIFSA_PROGRESS": "0",
            "RAY_USAGE_STATS_ENABLED": "0"}
-    cmd = [sys.executable, "-m", "deploy.campaign", "--task", "tasks/red_blocks", "--episodes", str(EPISODES),
+    cmd = [sys.executable, "-m", "verifsa.deploy.campaign", "--task", "tasks/red_blocks", "--episodes", str(EPISODES),
            "--levels", str(level), "--duration", "60", "--out", str(out), "--id", cid, *extra]
     r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     if r.returncode != 0:

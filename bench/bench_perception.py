@@ -24,13 +24,13 @@ for p in (ROOT, ROOT / "gen" / "lcmtypes" / "python"):
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from perception import dataset, task_io  # noqa: E402
-from perception.backend import make_backend  # noqa: E402
-from perception.calibration import count  # noqa: E402
-from perception.errors import PerceptionError  # noqa: E402
-from perception.evaluate import score_samples  # noqa: E402
-from perception.frames import image_t_bytes  # noqa: E402
-from perception.perceiver import Perceiver  # noqa: E402
+from verifsa.perception import dataset, task_io  # noqa: E402
+from verifsa.perception.backend import make_backend  # noqa: E402
+from verifsa.perception.calibration import count  # noqa: E402
+from verifsa.perception.errors import PerceptionError  # noqa: E402
+from verifsa.perception.evaluate import score_samples  # noqa: E402
+from verifsa.perception.frames import image_t_bytes  # noqa: E402
+from verifsa.perception.perceiver import Perceiver  # noqa: E402
 
 DATA = ROOT / "build" / "perception" / "data"
 TARGET_FPS = {"color": 100.0, "cnn": 30.0}

@@ -91,7 +91,7 @@ def _proc_kib(pid: int, key: str) -> float:
 def _latency_rows(table: Path, c: Any) -> list[dict[str, Any]]:
     import test_runtime_support as s
     from netns import URL, Netns
-    from synth.schema import schema_hash_signed
+    from verifsa.core.schema import schema_hash_signed
     f = s.flags()
     lat = _cc([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "runtime/vf_key.c", str(s.msgs_lib()), *f["LDLIBS"]],
               table / "vf_lat")

@@ -24,12 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from synth.task import load_task  # noqa: E402
-from synth.verify import explicit, ltl, spin  # noqa: E402
-from synth.verify.check import check_spec  # noqa: E402
-from synth.verify.examples import cross_road, random_controller, random_factored, red_blocks  # noqa: E402
-from synth.verify.model import load_model  # noqa: E402
-from synth.verify.product import make_product  # noqa: E402
+from verifsa.core.task import load_task  # noqa: E402
+from verifsa.synth.verify import explicit, ltl, spin  # noqa: E402
+from verifsa.synth.verify.check import check_spec  # noqa: E402
+from verifsa.synth.verify.examples import cross_road, random_controller, random_factored, red_blocks  # noqa: E402
+from verifsa.synth.verify.model import load_model  # noqa: E402
+from verifsa.synth.verify.product import make_product  # noqa: E402
 
 NS = (5, 20, 50, 100)
 KS = (3, 6, 10, 14)
@@ -79,7 +79,7 @@ def gen_times() -> list[dict[str, Any]]:
     for name in ("cross_road", "red_blocks"):
         with tempfile.TemporaryDirectory(prefix="verifsa-bench-") as out:
             t0 = time.perf_counter()
-            r = subprocess.run([sys.executable, "-m", "synth.cli", "gen", f"tasks/{name}", "--out", out],
+            r = subprocess.run([sys.executable, "-m", "verifsa.synth.cli", "gen", f"tasks/{name}", "--out", out],
                                cwd=ROOT, capture_output=True, text=True, check=False)
             dt = time.perf_counter() - t0
         rows.append({"bench": "verify", "case": f"verifsa gen {name} (exit {r.returncode})", "value": round(dt, 3),

@@ -1,5 +1,5 @@
 """Before `make run` starts anything: the executor's table and perception must agree on the
-calibration (issue 11 item 3). The table's calibration digest (synth/schema.py: thresholds t, f
+calibration (issue 11 item 3). The table's calibration digest (core/schema.py: thresholds t, f
 and the SHA-256 of the calibration file make gen read) is what the built executor reports
 (`vf-exec --version`); perception's is that of the thresholds and the file it will run with
 (perception/task_io.py). On a mismatch the executor would refuse every props message
@@ -13,8 +13,8 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from synth.errors import VerifsaError
-from synth.task import Task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ def check(task: Task, backend: str, exe: Path, calibration: Path | None = None) 
     """Raise VerifsaError, naming the file that changed, unless the executor's table and the
     perception of `backend` (with `calibration`, default the task's) carry the same
     calibration digest."""
-    from perception import task_io
+    from verifsa.perception import task_io
 
     table = table_calibration(exe)
     th = task_io.thresholds(task, backend, calibration)

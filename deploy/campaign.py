@@ -27,8 +27,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, Callable, Sequence
 
-from synth.errors import VerifsaError
-from synth.task import load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import load_task
 
 from .campaign_episode import EpisodeSpec, run_episode
 
@@ -99,7 +99,7 @@ class _Bar:
     """The progress line: episodes done, ETA, unsafe episodes and failures so far."""
 
     def __init__(self, total: int) -> None:
-        from synth.progress import Progress
+        from verifsa.core.progress import Progress
         self.p = Progress(total, "campaign")
         self.unsafe = self.failed = 0
 
@@ -133,7 +133,7 @@ def run_local(eps: list[EpisodeSpec], jobs: int, stop: threading.Event,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.campaign", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.campaign", description=__doc__.splitlines()[0])
     p.add_argument("--task", default="tasks/red_blocks")
     p.add_argument("--episodes", type=int, default=16, help="episodes per level (default 16)")
     p.add_argument("--levels", default="0,1,2,3", help="difficulty levels, comma- or space-separated (default 0,1,2,3)")
@@ -180,7 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "realtime": a.realtime, "calibrations": tables, "commit": _git_commit(),
         "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "command": " ".join(["python -m deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),
+        "command": " ".join(["python -m verifsa.deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),
         "interrupted": False, "episodes": [],
     }
     _say(f"{len(eps)} episodes ({a.episodes} per level {a.levels}) of {task.name}, {a.jobs} at a time"

@@ -1,4 +1,4 @@
-"""`python -m deploy.campaign_compare A B`: how often two campaigns with the same seeds agree.
+"""`python -m verifsa.deploy.campaign_compare A B`: how often two campaigns with the same seeds agree.
 
 Episodes are matched by (level, seed). For each pair that ran in both, it compares the spec
 outcome (safe), whether the task completed, the sequence of actions commanded, the decisions
@@ -62,7 +62,7 @@ def markdown(c: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if len(args) != 2:
-        print("usage: python -m deploy.campaign_compare CAMPAIGN_A CAMPAIGN_B (folders or results.json)", file=sys.stderr)
+        print("usage: python -m verifsa.deploy.campaign_compare CAMPAIGN_A CAMPAIGN_B (folders or results.json)", file=sys.stderr)
         return 2
     docs = []
     for p in map(Path, args):

@@ -131,7 +131,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     """The episode's numbers from its log (module docstring)."""
     from vf import action_t, exec_status_t, props_t, sim_truth_t
 
-    from synth.fsa import Controller
+    from verifsa.synth.fsa import Controller
 
     c = Controller.load(gen_controller)
     reads = [set(c.relevant(q)) for q in range(len(c.states))]
@@ -217,7 +217,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
 
 
 def _launch_cmd(spec: EpisodeSpec, log_dir: Path) -> list[str]:
-    return [sys.executable, "-m", "deploy.launch", "--task", spec.task, "--level", str(spec.level),
+    return [sys.executable, "-m", "verifsa.deploy.launch", "--task", spec.task, "--level", str(spec.level),
             "--seed", str(spec.seed), "--duration", str(spec.duration), "--duration-ok", "--quiet",
             "--no-video", "--no-build", "--realtime", str(spec.realtime), "--log-dir", str(log_dir)]
 

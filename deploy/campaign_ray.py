@@ -48,7 +48,7 @@ def run_ray(eps: list[EpisodeSpec], address: str, stop: threading.Event,
     try:
         ray = init(address, num_cpus)
     except Exception as e:  # ray raises ConnectionError, ValueError, RuntimeError for a bad address
-        from synth.errors import VerifsaError
+        from verifsa.core.errors import VerifsaError
         raise VerifsaError(f"ray: cannot start or join the cluster {address[:200]!r}: {str(e)[:200]}") from None
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(_episode)

@@ -24,8 +24,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from synth.guarantee import load_calibration
-from synth.stats import clopper_pearson_lower, clopper_pearson_upper
+from verifsa.core.calibration import load_calibration
+from verifsa.core.stats import clopper_pearson_lower, clopper_pearson_upper
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -269,13 +269,13 @@ def recount(out: Path, doc: dict[str, Any]) -> None:
 
 
 def main(argv: "list[str] | None" = None) -> int:
-    """`python -m deploy.campaign_report campaigns/<id>`: the metrics, the table, report.md and
+    """`python -m verifsa.deploy.campaign_report campaigns/<id>`: the metrics, the table, report.md and
     the plots made again from the episode logs (results.json is rewritten beside, then moved)."""
     import argparse
     import json
     import sys
 
-    p = argparse.ArgumentParser(prog="python -m deploy.campaign_report", description=main.__doc__)
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.campaign_report", description=main.__doc__)
     p.add_argument("campaign", type=Path)
     a = p.parse_args(argv)
     try:

@@ -26,8 +26,8 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
+from verifsa.core.errors import VerifsaError
+from verifsa.synth.fsa import Controller
 
 from .view.model import ARM_STATES, KINDS, MODES, ROOT, fields_of, thresholds
 
@@ -108,8 +108,8 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
     from mcap.writer import Writer
     from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, image_t, props_t, sim_truth_t
 
-    from perception import task_io
-    from perception.backend import make_backend
+    from verifsa.perception import task_io
+    from verifsa.perception.backend import make_backend
 
     from .view.server import task_for_log
 

@@ -25,11 +25,12 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.task import Task, load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task, load_task
+from verifsa.synth.fsa import Controller
 
-from . import keys, launch, stack
+from verifsa.core import authkey as keys
+from . import launch, stack
 from .monitor import Live, parse_end
 from .netnet import FAULTS, URL, Fault, Network
 from .procs import Supervisor
@@ -218,7 +219,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m deploy.hilnet", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.hilnet", description=__doc__.splitlines()[0])
     p.add_argument("--task", default="tasks/red_blocks", help="task package (gen/<task>/ and build/<task>/vf-exec must exist)")
     p.add_argument("--faults", default=",".join(FAULTS), help=f"comma-separated, from: {', '.join(FAULTS)}")
     p.add_argument("--duration", type=float, default=120.0, help="most seconds per episode")

@@ -22,11 +22,12 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.task import Task, load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task, load_task
+from verifsa.synth.fsa import Controller
 
-from . import calibcheck, keys, stack
+from verifsa.core import authkey as keys
+from . import calibcheck, stack
 from .monitor import Live, parse_end
 from .netns import URL, Netns
 from .procs import Supervisor
@@ -213,7 +214,7 @@ class _nullctx:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m deploy.launch", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.launch", description=__doc__.splitlines()[0])
     p.add_argument("--task", default="tasks/red_blocks", help="task package (its gen/<task>/ must exist: make gen)")
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: at the end condition only)")
     p.add_argument("--duration-ok", action="store_true", help="exit 0 when stopped by --duration")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator
 
-from synth.errors import VerifsaError
+from verifsa.core.errors import VerifsaError
 
 SYNC = 0xEDA1DA01
 SYNC_BYTES = SYNC.to_bytes(4, "big")

@@ -17,11 +17,11 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-from synth.codegen import Calibration, calibration_name, write_table
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.guarantee import load_calibration
-from synth.task import Task
+from verifsa.core.calibration import load_calibration
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task
+from verifsa.synth.codegen import table_calibration, write_table
+from verifsa.synth.fsa import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,7 @@ def name(task: Task, level: int) -> str:
 
 
 def calibration_file(task: Task, backend: str, level: int) -> Path:
-    from perception.levels import level_path
+    from verifsa.perception.levels import level_path
     p = level_path(task, backend, level)
     if not p.is_file():
         raise VerifsaError(f"no level-{level} calibration {p} for backend {backend}: "
@@ -63,11 +63,10 @@ def _ensure(task: Task, backend: str, level: int, make: str) -> Path:
         raise VerifsaError(f"{src}/vf_table.h is not a verified table: a level's table is made only "
                            f"from a controller make gen proved")
     path = calibration_file(task, backend, level)
-    cal = load_calibration(path)
     out = ROOT / "gen" / name(task, level)
     controller = Controller.load(src / "controller.json")
     write_table(task, controller, out, verified=True,
-                calibration=Calibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, path)))
+                calibration=table_calibration(task, load_calibration(path)))
     cj = out / "controller.json"
     text = (src / "controller.json").read_text(encoding="utf-8")
     if not cj.is_file() or cj.read_text(encoding="utf-8") != text:

@@ -14,8 +14,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
+from verifsa.core.errors import VerifsaError
+from verifsa.synth.fsa import Controller
 
 OPS: dict[str, Callable[[Any, Any], bool]] = {
     "==": operator.eq, "!=": operator.ne, ">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
@@ -75,7 +75,7 @@ class Live:
 
     def authentic(self, msg: Any, channel: str) -> bool:
         """True when there is no key or msg's tag is right; else counted in bad_tags."""
-        from deploy.keys import check
+        from verifsa.core.authkey import check
         if self.key is None or not check(msg, channel, self.key):
             return True
         self.bad_tags[channel] = self.bad_tags.get(channel, 0) + 1

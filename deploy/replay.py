@@ -36,9 +36,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.task import load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import load_task
+from verifsa.synth.fsa import Controller
 
 from . import lcmlog, stack
 from .netns import URL, Netns
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     gen = Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
     c = Controller.load(gen / "controller.json")
     key_file = Path(args.key) if args.key else (log.parent / "key" if (log.parent / "key").exists() else None)
-    from .keys import load_key
+    from verifsa.core.authkey import load_key
     recording = read_log(checked, frames=False, key=None if key_file is None else load_key(key_file))
     with_key = [] if key_file is None else ["--key", str(key_file)]
     recorded = [Decision.of(a) for a in recording.actions]
@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
                 if args.perception:
                     lc.subscribe("VF_PROPS", lambda ch, data: props_seen.append(len(data)))
             if args.perception:
-                pcmd = [str(Path(sys.executable)), "-m", "perception", "run", "--task", str(task.root), "--lcm-url", URL,
+                pcmd = [str(Path(sys.executable)), "-m", "verifsa.perception", "run", "--task", str(task.root), "--lcm-url", URL,
                         *with_key]
                 for opt in ("t", "f"):
                     if getattr(args, opt) is not None:
@@ -228,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
 def _what_if_digest(task: Any, t: float | None, f: float | None) -> int:
     """The calibration digest of a perception run with other thresholds (perception/task_io.py),
     for the replayed executor to accept: the what-if of --t/--f (unsigned)."""
-    from perception import task_io
+    from verifsa.perception import task_io
     try:
         th = task_io.overridden(task_io.thresholds(task, task.perception.backend), t, f)
     except ValueError as e:
@@ -299,7 +299,7 @@ def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tup
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.replay", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.replay", description=__doc__.splitlines()[0])
     p.add_argument("log", help="the run's LCM log, logs/<run>/run.lcmlog")
     p.add_argument("--task", default="tasks/red_blocks", help="the run's task package")
     p.add_argument("--out", help="where the replay's logs go (default logs/<run>/replay/)")

@@ -1,7 +1,7 @@
 """`make soak`: a long supervised `make run` with blocks added at random under visual difficulty,
 the memory of every process sampled (docs/run.md, "Soak").
 
-Runs `python -m deploy.launch --supervise --level L --add-rate R --duration S` (a run that
+Runs `python -m verifsa.deploy.launch --supervise --level L --add-rate R --duration S` (a run that
 only --duration ends), reads VmRSS from /proc/<pid>/status of each part (the PIDs the
 launcher prints, restarted parts included) every --sample-s, and writes into the run's folder
 soak.csv (t_s, part, pid, rss_kib), soak.png (RSS over time) and soak.json: per part the mean
@@ -123,7 +123,7 @@ def verdict(run: dict[str, Any], rss: dict[str, dict[str, Any]], launch_rc: int)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.soak", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.soak", description=__doc__.splitlines()[0])
     p.add_argument("--task", default="tasks/red_blocks")
     p.add_argument("--seconds", type=float, default=3600.0, help="length of the run (make soak SOAK_S=...)")
     p.add_argument("--level", type=int, default=1, choices=range(4), help="visual difficulty (vf-sim --level)")
@@ -139,14 +139,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     # the sim's RSS grows for its first ~50 s (caches, renderer) and is flat after: not a leak
     warmup = a.warmup_s if a.warmup_s is not None else min(120.0, max(60.0, 0.1 * a.seconds), 0.5 * a.seconds)
     if a.add_rate is None:  # the task's, said in the report (the sim's --add-rate either way)
-        from synth.task import load_task
+        from verifsa.core.task import load_task
         rate = (load_task(a.task).extra.get("sim", {}) or {}).get("add_rate_per_min")
         a.add_rate = float(rate) if rate is not None else None
     log_dir = Path(a.log_dir)
     log_dir.mkdir(parents=True, exist_ok=True)
     before = set(log_dir.iterdir())
     err_path = log_dir / f"soak-{time.strftime('%Y%m%d-%H%M%S')}.launch.log"
-    cmd = [sys.executable, "-m", "deploy.launch", "--task", a.task, "--supervise", "--level", str(a.level),
+    cmd = [sys.executable, "-m", "verifsa.deploy.launch", "--task", a.task, "--supervise", "--level", str(a.level),
            "--duration", str(a.seconds), "--duration-ok", "--end", NEVER, "--seed", str(a.seed),
            "--quiet", "--no-video", "--log-dir", str(log_dir)]
     if a.add_rate is not None:

@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from synth.task import Task
+from verifsa.core.task import Task
 
 from .procs import Part
 
@@ -64,7 +64,7 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     supervised = bool(getattr(args, "supervise", False))
     if supervised:  # a restarted executor learns from the repeated status whether the arm is free
         sim += ["--status-ms", "200"]
-    perception = [py, "-m", "perception", "run", "--task", str(task.root), "--lcm-url", url]
+    perception = [py, "-m", "verifsa.perception", "run", "--task", str(task.root), "--lcm-url", url]
     if args.backend:
         perception += ["--backend", args.backend]
     if level is not None:

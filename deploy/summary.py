@@ -1,7 +1,7 @@
 """After a run: read its LCM log and write summary.json, timeline.png and camera.mp4.
 
 Everything comes from the log (lcm-logger recorded every channel), so a summary can be made
-again from any log: `python -m deploy.summary logs/<run>/`. The log is read through
+again from any log: `python -m verifsa.deploy.summary logs/<run>/`. The log is read through
 deploy/lcmlog.py: a broken one (cut mid-event, a corrupt header) is refused with the byte
 offset where it breaks, unless --allow-truncated, which summarizes its intact part and says in
 summary.json ("log") what was dropped.
@@ -11,7 +11,7 @@ with the simulator's truth at the frame's capture time (the latest VF_SIM_TRUTH 
 utime <= props.utime); a disagreement is an evaluation where the paper's Assumption 1 failed.
 
 With the run's key (make run writes it to logs/<run>/key; or --key), every tagged message read
-is checked (deploy/keys.py): one whose tag is wrong or missing is left out of the summary and
+is checked (core/authkey.py): one whose tag is wrong or missing is left out of the summary and
 counted in "messages" as "bad_tag:<channel>".
 """
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.task import Task, load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task, load_task
+from verifsa.synth.fsa import Controller
 
 from . import lcmlog
 
@@ -51,7 +51,7 @@ def read_log(path: "Path | lcmlog.Check", frames: bool = True, allow_truncated: 
     allow_truncated; then its intact part). key: drop (and count) messages not tagged with it."""
     from vf import action_t, exec_status_t, image_t, props_t, sim_truth_t
 
-    from .keys import check
+    from verifsa.core.authkey import check
 
     log = lcmlog.verified(path, allow_truncated)
     rec = Recording(log=log)
@@ -219,9 +219,9 @@ def camera_mp4(task: Task, c: Controller, rec: Recording, path: Path, fps: float
     import cv2
     import numpy as np
 
-    from perception import task_io
-    from perception.backend import make_backend
-    from perception.draw import compose
+    from verifsa.perception import task_io
+    from verifsa.perception.backend import make_backend
+    from verifsa.perception.draw import compose
 
     if not rec.frames:
         return 0
@@ -286,7 +286,7 @@ def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed
     except lcmlog.LogError as e:
         if not e.truncatable:
             raise
-        raise lcmlog.LogError(f"{e}; `python -m deploy.summary --allow-truncated {run_dir}` "
+        raise lcmlog.LogError(f"{e}; `python -m verifsa.deploy.summary --allow-truncated {run_dir}` "
                               f"summarizes its intact part", e.check) from None
     assert rec.log is not None
     if not rec.log.whole:
@@ -315,7 +315,7 @@ def _kept_supervise(path: Path) -> dict[str, Any] | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.summary", description="(Re)write a run's summary from its log")
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.summary", description="(Re)write a run's summary from its log")
     p.add_argument("run_dir", type=Path, help="logs/<run>/ holding run.lcmlog")
     p.add_argument("--task", default="tasks/red_blocks", help="the run's task package")
     p.add_argument("--no-video", action="store_true")
@@ -326,7 +326,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="check the messages' tags with this key file (default: <run_dir>/key when there is one)")
     a = p.parse_args(argv)
     try:
-        from .keys import load_key
+        from verifsa.core.authkey import load_key
         key_path = a.key if a.key is not None else (a.run_dir / "key" if (a.run_dir / "key").exists() else None)
         task = load_task(a.task)
         c = Controller.load(Path("gen") / task.root.resolve().name / "controller.json")

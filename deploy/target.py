@@ -1,6 +1,6 @@
 """The robot side: render the systemd units of deploy/systemd/ for an installed checkout.
 
-    python -m deploy.target --task tasks/red_blocks [--can can0] [--dest /etc/systemd/system]
+    python -m verifsa.deploy.target --task tasks/red_blocks [--can can0] [--dest /etc/systemd/system]
 
 writes verifsa-logger.service, verifsa-perception.service, verifsa-executor.service and
 verifsa.target with this checkout's absolute paths (the executor, .venv's python, the real
@@ -17,8 +17,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from synth.errors import VerifsaError
-from synth.task import load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import load_task
 
 from . import stack, supervise
 
@@ -64,7 +64,7 @@ def render(task_dir: str, dest: Path, can: str = "") -> list[Path]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.target", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.target", description=__doc__.splitlines()[0])
     p.add_argument("--task", default="tasks/red_blocks", help="the task package whose table the executor runs")
     p.add_argument("--can", default="", help="drive the arm over SocketCAN on this interface (default: LCM)")
     p.add_argument("--dest", type=Path, default=Path("/etc/systemd/system"), help="where the units go")

@@ -7,7 +7,7 @@ proposition-evaluation accuracies of the paper's figure `fig: stats`. Theorem 1 
 P[A1] >= min(p_t, p_f) per certain evaluation. Beyond the paper: one-sided Clopper–Pearson
 lower bounds at a stated confidence, per-proposition figures, and a threshold search.
 
-The output is `calibration.json`, format "verifsa.calibration/1"; synth.guarantee.load_calibration
+The output is `calibration.json`, format "verifsa.calibration/1"; core.calibration.load_calibration
 reads it, for the guarantee and for perception's own thresholds alike.
 """
 
@@ -22,11 +22,11 @@ from typing import Any, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from verifsa.core.calibration import FORMAT
+from verifsa.core.stats import Counts, clopper_pearson_lower
 from .errors import CalibrationError
 from .evalprop import check_thresholds
-from synth.stats import Counts, clopper_pearson_lower
 
-FORMAT = "verifsa.calibration/1"
 CONFIDENCE = 0.95
 GRID = np.round(np.arange(0, 101) / 100.0, 2)  # thresholds searched and plotted: 0.00 .. 1.00
 

@@ -1,4 +1,4 @@
-"""`python -m perception <command>`: run, calibrate, train-cnn, draw, examples, synth-data.
+"""`python -m verifsa.perception <command>`: run, calibrate, train-cnn, draw, examples, synth-data.
 
 Exit status: 0 success, 2 a user error (bad task, data, thresholds; the message quotes it).
 """
@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from synth.errors import VerifsaError
+from verifsa.core.errors import VerifsaError
 
 from .backend import BACKENDS
 from .errors import CalibrationError
@@ -29,7 +29,7 @@ def _common(p: argparse.ArgumentParser, data: bool = False) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m perception", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m verifsa.perception", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
 
@@ -53,7 +53,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--log-s", type=float, default=5.0, help="log the counters every N seconds (default %(default)s)")
     r.add_argument("--duration", type=float, default=0.0, help="stop after N seconds (0: run until SIGTERM)")
     r.add_argument("--key", type=Path, default=None, metavar="FILE",
-                   help="tag every props_t with the deployment key in FILE (deploy/keys.py); without: UNAUTHENTICATED")
+                   help="tag every props_t with the deployment key in FILE (core/authkey.py); without: UNAUTHENTICATED")
     r.add_argument("--sender-id", type=int, default=100, metavar="N",
                    help="this publisher's id in props_t, 1..2**31-1 (default %(default)s; docs/runtime.md)")
 
@@ -126,7 +126,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
               f"p_t and p_f (measured at t={th.t} f={th.f}) do not apply, and an executor refuses these props "
               f"unless started with --calib-digest", file=sys.stderr)
         th = new
-    from deploy.keys import KeyFileError, key_arg
+    from verifsa.core.authkey import KeyFileError, key_arg
     if not 1 <= a.sender_id < 2**31:
         print(f"perception: error: --sender-id {a.sender_id} is not in 1..2147483647", file=sys.stderr)
         return 2
@@ -164,7 +164,7 @@ def _cmd_calibrate(a: argparse.Namespace) -> int:
         if a.target_accuracy is None and a.t is None and a.thresholds_from is None:
             a.thresholds_from = task_io.calibration_path(task, name)
     if a.thresholds_from is not None:
-        from synth.guarantee import load_calibration
+        from verifsa.core.calibration import load_calibration
         cal = load_calibration(a.thresholds_from)
         if cal.backend != name:
             raise CalibrationError(f"{a.thresholds_from}: thresholds of backend {cal.backend!r}, not {name!r}")

@@ -48,7 +48,7 @@ def load_meta(scene: str, weights: Path = WEIGHTS) -> tuple[dict[str, Any], list
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
     except OSError as e:
-        raise BackendError(f"cnn: cannot read {path}: {e.strerror} (train with `python -m perception train-cnn`)") from None
+        raise BackendError(f"cnn: cannot read {path}: {e.strerror} (train with `python -m verifsa.perception train-cnn`)") from None
     except json.JSONDecodeError as e:
         raise BackendError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
     if meta.get("format") != META_FORMAT:

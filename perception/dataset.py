@@ -21,7 +21,7 @@ from typing import Any, Iterator, Sequence
 import cv2
 import numpy as np
 
-from synth.jsonl import read_objects
+from verifsa.core.jsonl import read_objects
 
 from .errors import DatasetError
 from .frames import Image, Sample

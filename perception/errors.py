@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from synth.errors import VerifsaError
+from verifsa.core.calibration import CalibrationError
+from verifsa.core.errors import VerifsaError
+
+__all__ = ["PerceptionError", "FrameError", "DatasetError", "CalibrationError", "BackendError", "SceneError"]
+# CalibrationError is core's, the one class for a calibration that cannot be chosen or read
 
 
 class PerceptionError(VerifsaError):
@@ -15,10 +19,6 @@ class FrameError(PerceptionError):
 
 class DatasetError(PerceptionError):
     """A labelled dataset (frames + labels.jsonl) is missing, malformed or empty."""
-
-
-class CalibrationError(PerceptionError):
-    """Thresholds cannot be chosen, or a calibration file is malformed."""
 
 
 class BackendError(PerceptionError):

@@ -1,5 +1,5 @@
 """Example frames for docs/perception.md: one labelled sim frame per situation, drawn like the
-paper's fig: arm-obs (`python -m perception examples`). A situation is a predicate over the
+paper's fig: arm-obs (`python -m verifsa.perception examples`). A situation is a predicate over the
 sim's labels (objects in view, occluded/glare flags, truth) and the values Algorithm 1 gave."""
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.task import Task
+from verifsa.core.task import Task
 
 from .errors import CalibrationError
 from .task_io import calibration_path

@@ -31,10 +31,10 @@ def run(perceiver: Perceiver, url: str, draw_dir: Path | None = None, draw_every
         log_s: float = 5.0, duration_s: float = 0.0, task_name: str = "", key: bytes | None = None,
         sender: int = 100) -> int:
     """Serve until SIGTERM/SIGINT (or duration_s > 0 elapsed). Returns the exit status. key: tag
-    every props_t with it (deploy/keys.py seal), sent as sender."""
+    every props_t with it (core/authkey.py seal), sent as sender."""
     import lcm
 
-    from deploy.keys import seal
+    from verifsa.core.authkey import seal
 
     global _running
     _running = True

@@ -29,10 +29,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from verifsa.core.schema import calib_digest_signed, schema_hash_signed
 from .backend import Backend, CameraScores
 from .evalprop import eval_scores
 from .frames import Frame, WrongSize, frame_from_image_t
-from synth.schema import calib_digest_signed, schema_hash_signed
 
 MAX_PROPS = 32
 
@@ -167,5 +167,5 @@ class Perceiver:
         m.calib_digest = self.calib_digest
         m.value = p.values + [0] * (MAX_PROPS - len(p.values))
         m.score = [0.0 if math.isnan(s) else float(s) for s in p.scores] + [0.0] * (MAX_PROPS - len(p.scores))
-        m.sender, m.mac = 100, bytes(32)  # node.run seals it (deploy/keys.py): its sender and tag
+        m.sender, m.mac = 100, bytes(32)  # node.run seals it (core/authkey.py): its sender and tag
         return m

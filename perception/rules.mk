@@ -14,7 +14,7 @@ PERC_TARGET_cross_road := 0.99
 PERC_TARGET_CNN_red_blocks := 0.98
 PERC_TARGET_CNN_cross_road := 0.995
 PERC_SCENES := red_blocks cross_road
-PERC_PY      = PYTHONPATH=$(CURDIR)/gen/lcmtypes/python $(PY) -m perception
+PERC_PY      = PYTHONPATH=$(CURDIR)/gen/lcmtypes/python $(PY) -m verifsa.perception
 
 # $(call perc_dataset,scene,purpose,seed,frames)
 define perc_dataset
@@ -69,6 +69,6 @@ calibrate-levels: $(LCMSTAMP) $(SIM_BIN) ## per-level calibrations of TASK (rest
 	  $(SIM_BIN) dataset --scene $(LEVEL_SCENE) --n $(LEVEL_FRAMES) --seed $$(($(LEVEL_SEED_BASE) + k)) \
 	    --level $$k --variation on --poses rest --out $$d.tmp; \
 	  rm -rf $$d; mv $$d.tmp $$d; \
-	  for b in $(LEVEL_BACKENDS); do $(PY) -m perception calibrate --task $(TASK) --backend $$b --data $$d --level $$k; done; \
+	  for b in $(LEVEL_BACKENDS); do $(PY) -m verifsa.perception calibrate --task $(TASK) --backend $$b --data $$d --level $$k; done; \
 	done
-	$(PY) -m perception levels --task $(TASK) --backends "$$(echo $(LEVEL_BACKENDS) | tr ' ' ,)" --plot-dir docs/img
+	$(PY) -m verifsa.perception levels --task $(TASK) --backends "$$(echo $(LEVEL_BACKENDS) | tr ' ' ,)" --plot-dir docs/img

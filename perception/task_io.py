@@ -6,9 +6,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from synth.guarantee import Calibration, load_calibration
-from synth.schema import calib_digest_signed
-from synth.task import Task, load_task
+from verifsa.core.calibration import Calibration, load_calibration
+from verifsa.core.schema import calib_digest_signed
+from verifsa.core.task import Task, load_task
 
 from .errors import CalibrationError
 from .scenes import Scene, scene_for
@@ -28,7 +28,7 @@ class Thresholds:
 
     @property
     def digest(self) -> int:
-        """The calibration digest every props_t carries (synth/schema.py; signed int64): the
+        """The calibration digest every props_t carries (core/schema.py; signed int64): the
         executor refuses props whose digest is not its table's."""
         return calib_digest_signed(self.t, self.f, self.sha256)
 
@@ -56,7 +56,7 @@ def thresholds(task: Task, backend: str, path: Path | None = None) -> Thresholds
     cal = load_calibration(p)
     if cal.backend != backend:
         raise CalibrationError(f"{p}: calibrated for backend {cal.backend!r}, not {backend!r}; "
-                               f"run `python -m perception calibrate --backend {backend}`")
+                               f"run `python -m verifsa.perception calibrate --backend {backend}`")
     if (cal.t, cal.f) != (task.perception.t, task.perception.f):
         print(f"perception: note: {p.name} thresholds t={cal.t} f={cal.f} differ from task.yaml "
               f"t={task.perception.t} f={task.perception.f}; using the calibrated ones", file=sys.stderr)

@@ -5,7 +5,7 @@ Data recipe (docs/perception.md): frames from the simulator's dataset mode with 
 variation on, e.g.
 
     build/sim/vf-sim dataset --scene red_blocks --n 1500 --seed 11 --out data/red_blocks_train --variation on
-    .venv/bin/python -m perception train-cnn --task tasks/red_blocks --data data/red_blocks_train
+    .venv/bin/python -m verifsa.perception train-cnn --task tasks/red_blocks --data data/red_blocks_train
 
 One network per camera: four 3x3 convolutions (8-16-32-32 channels, three of stride 2), a global
 max pool (is the object anywhere) and a 4 x 4 mean-pool grid (where is it: the wrist props need

@@ -1,4 +1,4 @@
-"""`python -m synth` is the `verifsa` command."""
+"""`python -m verifsa.synth` is the `verifsa` command."""
 
 import sys
 

@@ -29,14 +29,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from verifsa.core.errors import GrammarError, PddlError
+from verifsa.core.task import NOOP, Task
 from . import grammar as g
 from . import logic
-from .errors import GrammarError, PddlError
 from .fsa import Controller, Edge, State
 from .logic import Formula
 from .matcher import Match, match_atom, match_prop
 from .pddl import PAnd, PAtom, PForm, PNot, POr
-from .task import NOOP, Task
 
 
 @dataclass(frozen=True)

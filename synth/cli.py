@@ -14,11 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+from verifsa.core.errors import VerifsaError, is_file
+from verifsa.core.task import Task, load_task
 from . import __version__
 from . import grammar as g
-from .errors import VerifsaError, is_file
 from .fsa import Controller
-from .task import Task, load_task
 
 GEN_MARK = ".verifsa-gen"
 
@@ -351,9 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _deploy_cmd(args: argparse.Namespace) -> int:
     """verifsa view / export: deploy.view's and deploy.export_mcap's own command lines."""
     if args.cmd == "view":
-        from deploy.view.server import main as view_main
+        from verifsa.deploy.view.server import main as view_main
         return view_main(["replay", *args.rest])
-    from deploy.export_mcap import main as export_main
+    from verifsa.deploy.export_mcap import main as export_main
     return export_main(args.rest)
 
 

@@ -4,12 +4,12 @@
 outdir (gen/<task>/). The table is what runtime/ (the C executor) steps:
 
 - props are bits of a uint32_t mask, in the task's order; the schema hash is FNV-1a 64 over
-  the prop names joined by '\\n' (synth/schema.py; the executor recomputes it at start-up);
+  the prop names joined by '\\n' (core/schema.py; the executor recomputes it at start-up);
 - a guard is a list of cubes (care mask, value mask), from logic.cubes();
 - each state's edges are in priority order, with R(q) (the relevant props) as a mask;
 - actions carry their wire id, name and FAULT timeout from the task package;
 - p_t and p_f come from the task's calibration.json when there is one;
-- the calibration digest (synth/schema.py: thresholds t, f and the calibration file's SHA-256)
+- the calibration digest (core/schema.py: thresholds t, f and the calibration file's SHA-256)
   names what perception must run with; the executor refuses props that carry another one.
 
 Every row carries a comment naming the state, its step text and the grammar rule. A banner
@@ -29,11 +29,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from verifsa.core.calibration import Calibration, load_calibration
+from verifsa.core.errors import VerifsaError
+from verifsa.core.schema import calib_digest, schema_hash
+from verifsa.core.task import NOOP, Task
 from . import __version__, logic
-from .errors import VerifsaError
 from .fsa import Controller
-from .schema import calib_digest, schema_hash
-from .task import NOOP, Task
 
 GENERATOR_VERSION = "2"          # bump whenever the generated text changes for the same inputs
 TABLE_FORMAT = 2                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
@@ -56,8 +57,8 @@ class CodegenError(VerifsaError):
 
 
 @dataclass(frozen=True)
-class Calibration:
-    """What the table records of the calibration: the thresholds, the measured accuracies, and
+class TableCalibration:
+    """What the table records of a calibration (verifsa.core.calibration.Calibration is the file): the thresholds, the measured accuracies, and
     the file they come from (its name in the task folder and the SHA-256 of its bytes; both ""
     for a calibration given by hand)."""
 
@@ -81,8 +82,8 @@ class Calibration:
         return min(self.p_t, self.p_f)
 
 
-def task_calibration(task: Task) -> Calibration | None:
-    """The task's calibration.json, read and checked by synth.guarantee (the one reader of that
+def task_calibration(task: Task) -> TableCalibration | None:
+    """The task's calibration.json, read and checked by core.calibration (the one reader of that
     format), as the table records it; None when the task has none (uncalibrated: the executor
     reports p_min 0 unless given --p-min). p_t and p_f hold for the calibration's own
     thresholds, which perception runs with when they differ from task.yaml's
@@ -90,9 +91,12 @@ def task_calibration(task: Task) -> Calibration | None:
     path = task.perception.calibration
     if path is None or not path.is_file():
         return None
-    from .guarantee import load_calibration
-    cal = load_calibration(path)
-    return Calibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, path))
+    return table_calibration(task, load_calibration(path))
+
+
+def table_calibration(task: Task, cal: Calibration) -> TableCalibration:
+    """What the table of task records of the calibration file cal."""
+    return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path))
 
 
 def calibration_name(task: Task, path: Path) -> str:
@@ -152,7 +156,7 @@ def _mask(m: int) -> str:
 
 
 def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
-           calibration: Calibration | None, thresholds: tuple[float, float] | None = None) -> dict[str, str]:
+           calibration: TableCalibration | None, thresholds: tuple[float, float] | None = None) -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
     non-noop action. thresholds: (t, f) perception runs with when there is no calibration
     (task.yaml's; None: 0, 0). Raises CodegenError when the controller exceeds the executor's
@@ -353,7 +357,7 @@ def check_against_task(task: Task, controller: Controller) -> dict[str, int]:
 
 
 def write_table(task: Task, controller: Controller, outdir: Path, *, verified: bool,
-                calibration: Calibration | None = None) -> list[Path]:
+                calibration: TableCalibration | None = None) -> list[Path]:
     """Write vf_table.h and vf_table.c for controller into outdir (gen/<task>/); returns their
     paths. verified=False marks the table unverified (only on the user's explicit request).
     calibration: what to record; None reads the task's calibration.json when present.

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Sequence
 
+from verifsa.core.errors import ControllerError, read_text
 from . import logic
-from .errors import ControllerError, read_text
 
 FORMAT = "verifsa.fsa/1"
 Rule = Literal["VP", "if", "wait", "after", "until", "goto", "end"]

@@ -26,7 +26,7 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Union
 
-from .errors import GrammarError
+from verifsa.core.errors import GrammarError
 
 # --- conditions ----------------------------------------------------------------------------
 

@@ -14,9 +14,8 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Iterable, Iterator, Mapping, Sequence, TypeVar, Union
 
-from .errors import FormulaError
-
-NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+from verifsa.core.errors import FormulaError
+from verifsa.core.names import NAME_RE
 
 
 @dataclass(frozen=True)

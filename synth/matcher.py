@@ -23,9 +23,9 @@ import re
 from dataclasses import dataclass
 from typing import Sequence
 
+from verifsa.core.errors import GrammarError, MatchError
+from verifsa.core.task import Task
 from . import grammar as g
-from .errors import GrammarError, MatchError
-from .task import Task
 
 STOPWORDS = frozenset(
     "a an the to of for on in at is are be been being it its this that these those from there "

@@ -23,7 +23,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Union
 
-from .errors import PddlError
+from verifsa.core.errors import PddlError
 
 # A parsed PDDL formula before its atoms are matched to props.
 

@@ -10,19 +10,19 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, TypeVar
 
+from verifsa.core.errors import GlmError, MatchError, PddlError, StepsError
+from verifsa.core.progress import track
+from verifsa.core.task import Task
 from . import grammar as g
 from .build import ActionInfo, build_controller, pddl_to_formula
-from .errors import GlmError, MatchError, PddlError, StepsError
 from .fsa import Controller
 from .glm.base import Backend, Exchange, Tag
 from .glm.replay import ReplayBackend
 from .glm.transcript import Recording
 from .matcher import Match, is_action_phrase, is_condition_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
-from .progress import track
 from .prompts import STEPS_REMINDER, clip, pddl_prompt, pddl_reminder, reask_prompt, steps_prompt
 from .steps import split_steps
-from .task import Task
 
 T = TypeVar("T")
 

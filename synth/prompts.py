@@ -5,7 +5,7 @@ the re-ask of an unusable answer and the repair prompt after a failed verificati
 
 from __future__ import annotations
 
-from .task import Task
+from verifsa.core.task import Task
 
 
 def steps_prompt(task: Task) -> str:

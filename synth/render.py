@@ -14,8 +14,8 @@ import subprocess
 import textwrap
 from pathlib import Path
 
+from verifsa.core.errors import VerifsaError
 from . import grammar as g
-from .errors import VerifsaError
 from .fsa import Controller
 from .pddl import form_str
 from .pipeline import Synthesis

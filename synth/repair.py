@@ -15,10 +15,10 @@ import difflib
 from dataclasses import dataclass, field
 from typing import Callable
 
+from verifsa.core.task import Task
 from .glm.base import Backend
 from .pipeline import Synthesis, revise
 from .prompts import repair_prompt
-from .task import Task
 from .verify import SpecResult, Verification
 from .verify import ltl, tables
 from .verify.product import Counterexample, Step

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from .errors import StepsError
+from verifsa.core.errors import StepsError
 
 _STEP = re.compile(r"^\s*(?:[-*]\s*)?(?:\*\*)?(?:step\s+)?(\d+)\s*[.):](?:\*\*)?\s*(.*)$", re.I)
 

@@ -10,7 +10,7 @@ import os
 
 import pytest
 
-from deploy.netns import URL, Netns as _Netns
+from verifsa.deploy.netns import URL, Netns as _Netns
 
 __all__ = ["URL", "Netns", "require_root"]
 

@@ -30,7 +30,7 @@ ENV = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}", "VE
 
 
 def _cmd(out: Path, cid: str, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "deploy.campaign", "--task", TASK, "--out", str(out), "--id", cid,
+    return [sys.executable, "-m", "verifsa.deploy.campaign", "--task", TASK, "--out", str(out), "--id", cid,
             "--duration", "40", "--realtime", "2", *extra]
 
 
@@ -74,8 +74,8 @@ def _recount(log: Path) -> dict[str, Any]:
     decisions behind them, halts."""
     from vf import action_t, exec_status_t, props_t, sim_truth_t
 
-    from deploy import lcmlog
-    from synth.fsa import Controller
+    from verifsa.deploy import lcmlog
+    from verifsa.synth.fsa import Controller
 
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")
     props, truth, acts, status = {}, [], [], None
@@ -267,7 +267,7 @@ def test_bad_levels_and_seeds_are_refused(tmp_path: Path) -> None:
 def test_compare_sets_decisions_of_a_v1_campaign_against_v2() -> None:
     """deploy/campaign_compare.py: /1's n and a1 counted decisions, /2's count prop evaluations;
     the comparison is of decisions either way (the same run in both formats agrees)."""
-    from deploy.campaign_compare import compare
+    from verifsa.deploy.campaign_compare import compare
 
     def doc(fmt: str, n: int, a1: int, **more: int) -> dict[str, Any]:
         m = {"safe": True, "actions": [1, 2, 3], "n": n, "a1": a1, "halts": 0, **more}

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def verifsa(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=cwd, capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", *args], cwd=cwd, capture_output=True, text=True)
 
 
 @pytest.mark.parametrize("sub", [[], ["gen"], ["controller"], ["query"], ["parse"], ["verify"], ["transcript"],
@@ -233,7 +233,7 @@ def test_a_checker_error_is_reported_with_verification_json(tmp_path: Path) -> N
             (bin_dir / tool).symlink_to(found)
     out = tmp_path / "out"
     env = {"PATH": str(bin_dir), "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
-    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT, env=env,
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "spin is not installed" in r.stderr, r.stderr
     assert not list(out.glob("vf_table.*"))

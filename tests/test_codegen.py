@@ -17,12 +17,12 @@ from pathlib import Path
 
 import pytest
 
-from synth import codegen
-from synth.codegen import CodegenError, write_table
-from synth.guarantee import CalibrationError
-from synth.fsa import Controller, Edge
-from synth.schema import calib_digest, file_sha256, schema_hash
-from synth.task import load_task
+from verifsa.core.calibration import CalibrationError
+from verifsa.core.schema import calib_digest, file_sha256, schema_hash
+from verifsa.core.task import load_task
+from verifsa.synth import codegen
+from verifsa.synth.codegen import CodegenError, write_table
+from verifsa.synth.fsa import Controller, Edge
 from test_runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
                                   paper_red_blocks, synthetic, task_case, write)
 
@@ -47,7 +47,7 @@ def test_same_bytes_under_any_hash_seed(tmp_path: Path) -> None:
     import sys
     code = ("import sys; sys.path[:0] = ['tests', '.']\n"
             "from test_runtime_support import task_case\n"
-            "from synth.codegen import render\n"
+            "from verifsa.synth.codegen import render\n"
             "t, c = task_case('red_blocks')\n"
             "f = render(c, timeouts={a.name: a.timeout_ms for a in t.actions}, verified=True, calibration=None)\n"
             "sys.stdout.write(f['vf_table.c'] + f['vf_table.h'])\n")
@@ -119,7 +119,7 @@ def test_tampered_table_is_refused(tmp_path: Path) -> None:
 
 
 def test_calibration_digest_in_c_equals_python(tmp_path: Path) -> None:
-    """The calibration digest (synth/schema.py) is computed byte for byte the same in C
+    """The calibration digest (core/schema.py) is computed byte for byte the same in C
     (vf_calibDigest), and a table written from the task's calibration.json carries the digest
     of its thresholds and the file's SHA-256, which vf_checkTable recomputes."""
     task, c = task_case("red_blocks")
@@ -184,7 +184,7 @@ def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:
 
 def test_calibration_is_baked_in(tmp_path: Path) -> None:
     task, c = task_case("red_blocks")
-    cal = codegen.Calibration(task.perception.t, task.perception.f, 0.98, 0.975)
+    cal = codegen.TableCalibration(task.perception.t, task.perception.f, 0.98, 0.975)
     write_table(task, c, tmp_path, verified=True, calibration=cal)
     src = (tmp_path / "vf_table.c").read_text()
     assert ".has_calibration = 1," in src and ".p_t = 0.98," in src and ".p_f = 0.975," in src
@@ -197,7 +197,7 @@ def test_calibration_is_baked_in(tmp_path: Path) -> None:
 def test_calibration_at_other_thresholds_is_recorded_as_measured(tmp_path: Path) -> None:
     # perception runs with the calibration's thresholds (perception/task_io.py): the table keeps them
     task, c = task_case("red_blocks")
-    write_table(task, c, tmp_path, verified=True, calibration=codegen.Calibration(0.6, 0.1, 0.99, 0.98))
+    write_table(task, c, tmp_path, verified=True, calibration=codegen.TableCalibration(0.6, 0.1, 0.99, 0.98))
     src = (tmp_path / "vf_table.c").read_text()
     assert ".t = 0.6," in src and ".f = 0.1," in src and ".p_f = 0.98," in src
 
@@ -231,7 +231,7 @@ def test_calibration_file_of_the_task_is_read(tmp_path: Path) -> None:
     ({"n_correct_true": True}, "True"),
 ])
 def test_a_bad_calibration_file_stops_the_table(tmp_path: Path, over: dict[str, object], why: str) -> None:
-    # one reader for calibration.json (synth.guarantee): what the guarantee refuses, no table records
+    # one reader for calibration.json (core.calibration): what the guarantee refuses, no table records
     task, c = task_case("red_blocks")
     root = tmp_path / "pkg"
     shutil.copytree(task.root, root)
@@ -244,7 +244,7 @@ def test_a_bad_calibration_file_stops_the_table(tmp_path: Path, over: dict[str, 
 @pytest.mark.parametrize("bad", [float("nan"), 1.5, -0.1, True])
 def test_calibration_values_must_be_rates(bad: float) -> None:
     with pytest.raises(CodegenError, match=re.escape(repr(bad))):
-        codegen.Calibration(0.5, 0.2, bad, 0.9)
+        codegen.TableCalibration(0.5, 0.2, bad, 0.9)
 
 
 def test_controller_must_fit_the_task(tmp_path: Path) -> None:

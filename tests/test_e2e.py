@@ -31,7 +31,7 @@ def build(task: str) -> None:
 
 def launch(tmp: Path, task: str, *extra: str, timeout: float = 900) -> tuple[int, dict[str, Any], Path]:
     require_root()
-    r = subprocess.run([sys.executable, "-m", "deploy.launch", "--task", f"tasks/{task}", "--log-dir", str(tmp),
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.launch", "--task", f"tasks/{task}", "--log-dir", str(tmp),
                         "--quiet", *extra], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     runs = sorted(tmp.iterdir())
     assert len(runs) == 1, (r.stdout, r.stderr)
@@ -63,12 +63,12 @@ def test_red_blocks_clears_every_red_block_never_a_yellow_and_replays(tmp_path: 
     assert not any(k.startswith("bad_tag:") for k in s["messages"]), s["messages"]
     assert not [p.name for p in run.glob("*.log") if secret in p.read_text(errors="replace")]
     # replay plays at the recorded pace: it takes as long as the run did (--duration is only a cap)
-    r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks"],
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks"],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
     # the recorded frames through a fresh perception process, same calibrated thresholds: the
     # controller makes the same moves
-    r = subprocess.run([sys.executable, "-m", "deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks",
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.replay", str(run / "run.lcmlog"), "--task", "tasks/red_blocks",
                         "--perception", "--out", str(tmp_path / "replay-perception")],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0 and "all identical" in r.stdout, r.stdout + r.stderr
@@ -87,9 +87,9 @@ def test_perception_dying_halts_the_executor_and_it_goes_on_when_perception_retu
     import lcm
     from vf import arm_cmd_t, exec_status_t
 
-    from deploy import stack
-    from deploy.procs import Part, Supervisor
-    from synth.task import load_task
+    from verifsa.deploy import stack
+    from verifsa.deploy.procs import Part, Supervisor
+    from verifsa.core.task import load_task
 
     build("red_blocks")
     task = load_task(ROOT / "tasks/red_blocks")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from deploy.keys import seal
+from verifsa.core.authkey import seal
 
 ROOT = Path(__file__).resolve().parents[1]
 TOPIC = {"VF_PROPS": ["/props"], "VF_EXEC_STATUS": ["/executor/status", "/controller/state"],
@@ -37,7 +37,7 @@ def check_mcap(log: Path, out: Path, decodable: set[int] | None = None) -> dict[
     import lcm
     from mcap.reader import make_reader
 
-    from synth.fsa import Controller
+    from verifsa.synth.fsa import Controller
     from vf import action_t, props_t
 
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")
@@ -95,8 +95,8 @@ def _log(path: Path) -> list[int]:
     import lcm
     from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t, sim_truth_t
 
-    from perception import synthetic as S
-    from perception.frames import image_t_bytes
+    from verifsa.perception import synthetic as S
+    from verifsa.perception.frames import image_t_bytes
 
     rng = np.random.default_rng(3)
     log = lcm.EventLog(str(path), "w", overwrite=True)
@@ -151,7 +151,7 @@ def test_export_writes_foxglove_mcap_that_matches_the_log(tmp_path: Path) -> Non
     log = tmp_path / "run.lcmlog"
     bad = _log(log)
     out = tmp_path / "run.mcap"
-    r = subprocess.run([sys.executable, "-m", "synth", "export", str(log), "--mcap", str(out), "--task",
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "export", str(log), "--mcap", str(out), "--task",
                         "tasks/red_blocks"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "skipped an undecodable VF_PROPS message" in r.stderr      # said, not written, not fatal
@@ -164,6 +164,6 @@ def test_export_writes_foxglove_mcap_that_matches_the_log(tmp_path: Path) -> Non
     assert got["/executor/decision"][0]["kind_name"] == "UNC"
     assert any(m["points"] for m in got["/camera/overhead/detections"])   # the blocks, boxed
     # a log that is not there: one line, exit 2, nothing written
-    r = subprocess.run([sys.executable, "-m", "synth", "export", str(tmp_path / "nope.lcmlog"), "--mcap",
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "export", str(tmp_path / "nope.lcmlog"), "--mcap",
                         str(tmp_path / "x.mcap")], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "no log at" in r.stderr and not (tmp_path / "x.mcap").exists()

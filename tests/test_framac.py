@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from synth.verify import framac
+from verifsa.synth.verify import framac
 from test_runtime_support import ROOT, task_case, write
 
 
@@ -51,7 +51,7 @@ def test_gen_records_the_verdict(tmp_path: Path) -> None:
     import json
     import sys
     out = tmp_path / "cross_road"
-    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(ROOT / "tasks" / "cross_road"), "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(ROOT / "tasks" / "cross_road"), "--out", str(out)],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     rec = json.loads((out / "verification.json").read_text())["runtime_errors"]

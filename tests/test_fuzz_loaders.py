@@ -1,5 +1,5 @@
 """Property tests (hypothesis) of the loaders of untrusted files: any input gives a result or the
-project's own error (synth/errors.py, with a message), never another exception.
+project's own error (core/errors.py, with a message), never another exception.
 
 Inputs: random bytes; random YAML documents; the real task packages' task.yaml / model.yaml with
 one subtree replaced by a random YAML value (so that the deep checks are reached, not only the
@@ -20,12 +20,12 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from synth.errors import GlmError, ModelError, TaskError, VerifsaError
-from synth.glm.transcript import Transcript
-from synth.jsonl import read_objects
-from synth.task import load_task
-from synth.verify.model import load_model
-from synth.yamlio import SourceFile
+from verifsa.core.errors import GlmError, ModelError, TaskError, VerifsaError
+from verifsa.core.jsonl import read_objects
+from verifsa.core.task import load_task
+from verifsa.core.yamlio import SourceFile
+from verifsa.synth.glm.transcript import Transcript
+from verifsa.synth.verify.model import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ["red_blocks", "cross_road", "parcel_sort"]

@@ -13,12 +13,12 @@ from pathlib import Path
 import pytest
 
 from chat_server import ChatServer
-from synth.errors import GlmError
-from synth.glm.openai_backend import OpenAIBackend
-from synth.glm.replay import ReplayBackend
-from synth.glm.transcript import Recording, Transcript
-from synth.pipeline import synthesize
-from synth.task import load_task
+from verifsa.core.errors import GlmError
+from verifsa.synth.glm.openai_backend import OpenAIBackend
+from verifsa.synth.glm.replay import ReplayBackend
+from verifsa.synth.glm.transcript import Recording, Transcript
+from verifsa.synth.pipeline import synthesize
+from verifsa.core.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,7 +98,7 @@ def test_openai_backend_unreachable_endpoint_is_an_error() -> None:
 
 
 def _verifsa(*args: str, env: dict[str, str] | None = None) -> "subprocess.CompletedProcess[str]":
-    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", *args], cwd=ROOT, capture_output=True, text=True,
                           env={**os.environ, **(env or {})}, timeout=120)
 
 

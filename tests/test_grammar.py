@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth import grammar as g
-from synth.errors import GrammarError
+from verifsa.core.errors import GrammarError
+from verifsa.synth import grammar as g
 
 
 def one(text: str) -> g.Clause:

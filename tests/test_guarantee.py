@@ -11,13 +11,13 @@ from typing import Any
 
 import pytest
 
-from synth import guarantee as g
-from synth.fsa import Controller, Edge, State
-from synth.task import load_task
-from synth.verify import ltl, verify_task
-from synth.verify.examples import cross_road, red_blocks
-from synth.verify.model import TRUE_DNF, Command, System, load_model
-from synth.verify.storm import exact_safety
+from verifsa.core.task import load_task
+from verifsa.synth import guarantee as g
+from verifsa.synth.fsa import Controller, Edge, State
+from verifsa.synth.verify import ltl, verify_task
+from verifsa.synth.verify.examples import cross_road, red_blocks
+from verifsa.synth.verify.model import TRUE_DNF, Command, System, load_model
+from verifsa.synth.verify.storm import exact_safety
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,8 +67,8 @@ def test_clopper_pearson_matches_the_binomial_tail(k: int, n: int, conf: float) 
 
 
 def test_perception_writes_the_bounds_synth_reads() -> None:
-    """One implementation (synth/stats.py) serves the calibration writer and the guarantee."""
-    from perception import calibration
+    """One implementation (core/stats.py) serves the calibration writer and the guarantee."""
+    from verifsa.perception import calibration
     assert calibration.clopper_pearson_lower is g.clopper_pearson_lower
 
 
@@ -143,7 +143,7 @@ def test_no_theorem_2_when_a_spec_is_not_proved(tmp_path: Path) -> None:
     """With the unconditional F at_other_side (q1 waits at the crossing) ẽ is false: Theorem 2
     gives nothing, although Theorem 1 still does."""
     import dataclasses
-    from synth.task import Spec
+    from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/cross_road")
     task = dataclasses.replace(task, specs=task.specs[:1] + (Spec("reach_other_side", "F at_other_side"),))
     d = verify_task(task, cross_road(), calibration=paper_calibration(tmp_path)).to_json()["guarantee"]

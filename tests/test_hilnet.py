@@ -28,8 +28,8 @@ def test_perception_uses_this_checkouts_messages(tmp_path: Path) -> None:
     import argparse
     import os
 
-    from deploy import stack
-    from synth.task import load_task
+    from verifsa.deploy import stack
+    from verifsa.core.task import load_task
 
     task = load_task(ROOT / "tasks/cross_road")
     args = argparse.Namespace(seed=1, red=None, yellow=None, add_rate=None, variation="on", realtime=1.0, backend="")
@@ -47,7 +47,7 @@ def test_faults_on_the_network_never_make_the_run_unsafe(tmp_path: Path) -> None
                        cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     out = tmp_path / "rows.json"
-    r = subprocess.run([sys.executable, "-m", "deploy.hilnet", "--task", "tasks/cross_road", "--faults",
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.hilnet", "--task", "tasks/cross_road", "--faults",
                         "none,loss,partition", "--duration", "45", "--log-dir", str(tmp_path), "--json", str(out)],
                        cwd=ROOT, capture_output=True, text=True, timeout=400)
     rows = {row["fault"]: row for row in json.loads(out.read_text())}

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.keys import KeyFileError, check, load_key, new_key, seal
+from verifsa.core.authkey import KeyFileError, check, load_key, new_key, seal
 from netns import URL, Netns, require_root
 from test_runtime_lcm import executor, now_us, red_exe, take  # noqa: F401 (red_exe: a fixture)
 from test_runtime_support import run_cmd, task_case
@@ -218,7 +218,7 @@ def test_key_files_bad_mode_or_length_are_refused_quoting_the_path(red_exe: Path
     assert good.stat().st_mode & 0o777 == 0o600 and len(load_key(good)) == 32
     with pytest.raises(KeyFileError, match="exists: refusing to overwrite"):
         new_key(good)
-    r = subprocess.run([str(ROOT / ".venv/bin/python"), "-m", "deploy.keys", "new", str(tmp_path / "k2")],
+    r = subprocess.run([str(ROOT / ".venv/bin/python"), "-m", "verifsa.core.authkey", "new", str(tmp_path / "k2")],
                        cwd=ROOT, capture_output=True, text=True, timeout=60,
                        env={**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT}/gen/lcmtypes/python"})
     assert r.returncode == 0 and load_key(tmp_path / "k2").hex() not in r.stdout + r.stderr, r.stderr
@@ -241,7 +241,7 @@ def test_without_a_key_sim_and_perception_say_unauthenticated_and_a_bad_key_is_r
     assert sum("running UNAUTHENTICATED" in ln for ln in sim.stderr.splitlines()) == 1, sim.stderr
     assert json.loads(sim.stdout.splitlines()[-1])["auth"] == 0
     env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT}/gen/lcmtypes/python"}
-    per = [str(ROOT / ".venv/bin/python"), "-m", "perception", "run", "--task", "tasks/red_blocks", "--lcm-url",
+    per = [str(ROOT / ".venv/bin/python"), "-m", "verifsa.perception", "run", "--task", "tasks/red_blocks", "--lcm-url",
            "memq://", "--duration", "0.1"]
     r = subprocess.run(per, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0 and "running UNAUTHENTICATED" in r.stderr, r.stderr

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth import logic
-from synth.errors import FormulaError
+from verifsa.core.errors import FormulaError
+from verifsa.synth import logic
 
 NAMES = ["a", "b", "c", "d"]
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from synth.errors import MatchError
-from synth.matcher import match_action, match_atom, match_prop, words
-from synth.task import load_task
+from verifsa.core.errors import MatchError
+from verifsa.core.task import load_task
+from verifsa.synth.matcher import match_action, match_atom, match_prop, words
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM = load_task(ROOT / "tasks/red_blocks")

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth.errors import PddlError
-from synth.pddl import PAnd, PAtom, PNot, POr, PForm, form_str, parse_answer, parse_formula
+from verifsa.core.errors import PddlError
+from verifsa.synth.pddl import PAnd, PAtom, PNot, POr, PForm, form_str, parse_answer, parse_formula
 
 a, b, c = PAtom("a"), PAtom("b"), PAtom("c")
 

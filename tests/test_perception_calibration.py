@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from perception.calibration import FORMAT, ScoreTable, calibrate, choose_thresholds, count, curves, write_calibration
-from perception.errors import CalibrationError
-from synth import guarantee
-from synth.guarantee import load_calibration
-from perception.evalprop import Value, eval_prop, eval_scores
-from perception.plot import plot_calibration
-from synth.stats import betainc, clopper_pearson_lower, clopper_pearson_upper
+from verifsa.core.calibration import load_calibration
+from verifsa.core.stats import betainc, clopper_pearson_lower, clopper_pearson_upper
+from verifsa.perception.calibration import FORMAT, ScoreTable, calibrate, choose_thresholds, count, curves, write_calibration
+from verifsa.perception.errors import CalibrationError
+from verifsa.perception.evalprop import Value, eval_prop, eval_scores
+from verifsa.perception.plot import plot_calibration
+from verifsa.synth import guarantee
 
 # A hand-computed example: 10 (score, truth) pairs.
 S = np.array([0.05, 0.10, 0.15, 0.30, 0.40, 0.50, 0.60, 0.80, 0.90, 0.95])

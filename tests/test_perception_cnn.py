@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from perception import synthetic as S
-from perception.cnn import INPUT_SIZE, WEIGHTS, CnnBackend, preprocess
-from perception.frames import Sample
-from perception.scenes import CROSS_ROAD, RED_BLOCKS
+from verifsa.perception import synthetic as S
+from verifsa.perception.cnn import INPUT_SIZE, WEIGHTS, CnnBackend, preprocess
+from verifsa.perception.frames import Sample
+from verifsa.perception.scenes import CROSS_ROAD, RED_BLOCKS
 
 torch = pytest.importorskip("torch")
-from perception.train_cnn import predict_torch, tensors, train, train_camera  # noqa: E402
+from verifsa.perception.train_cnn import predict_torch, tensors, train, train_camera  # noqa: E402
 
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 
@@ -70,7 +70,7 @@ def test_preprocess_shape_and_range() -> None:
 @pytest.mark.parametrize("scene,props", [(RED_BLOCKS, PROPS),
                                           (CROSS_ROAD, ["at_pedestrian_crossing", "traffic_light_is_green", "at_other_side"])])
 def test_committed_weights_load_and_score(scene: object, props: list[str]) -> None:
-    from perception.scenes import Scene
+    from verifsa.perception.scenes import Scene
     assert isinstance(scene, Scene)
     if not (WEIGHTS / f"{scene.name}.json").is_file():
         pytest.skip(f"no committed cnn weights for {scene.name}")

@@ -1,5 +1,5 @@
 """The publish path over real LCM (udpm) inside a network namespace this test creates:
-`python -m perception run` as a process, frames in, props_t out, bad frames counted, silence
+`python -m verifsa.perception run` as a process, frames in, props_t out, bad frames counted, silence
 means no messages, SIGTERM ends it cleanly with its counters logged."""
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from netns import URL, Netns
-from perception import synthetic as S
-from perception.frames import image_t_bytes
-from synth.schema import schema_hash_signed
+from verifsa.perception import synthetic as S
+from verifsa.perception.frames import image_t_bytes
+from verifsa.core.schema import schema_hash_signed
 
 ROOT = Path(__file__).resolve().parents[1]
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
@@ -49,7 +49,7 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}")
     stale_s = 2.0
     with Netns("perc") as ns:
-        proc = ns.popen([sys.executable, "-m", "perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
+        proc = ns.popen([sys.executable, "-m", "verifsa.perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
                          "--backend", "color", "--lcm-url", URL, "--stale-ms", str(int(stale_s * 1000)),
                          "--log-s", "0.5", "--draw", str(tmp_path / "draw"), "--draw-every", "5"],
                         cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)

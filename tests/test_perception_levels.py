@@ -13,15 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from perception import levels, task_io
-from synth.guarantee import load_calibration
+from verifsa.core.calibration import load_calibration
+from verifsa.perception import levels, task_io
 from tests.test_sim import run, sim  # noqa: F401  (the session fixture that builds vf-sim)
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def perception(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "perception", *args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "verifsa.perception", *args], cwd=ROOT, capture_output=True, text=True,
                           timeout=120)
 
 

@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from netns import URL, Netns
-from synth.schema import schema_hash_signed
+from verifsa.core.schema import schema_hash_signed
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "build" / "sim" / "vf-sim"
@@ -39,7 +39,7 @@ def test_props_follow_the_sim_truth(tmp_path: Path) -> None:
     with Netns("perclive") as ns:
         sim = ns.popen([str(SIM), "run", "--scene", "red_blocks", "--seed", "4", "--variation", "on",
                         "--realtime", "2", "--lcm-url", URL], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        per = ns.popen([sys.executable, "-m", "perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
+        per = ns.popen([sys.executable, "-m", "verifsa.perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
                         "--lcm-url", URL, "--log-s", "1", "--draw", str(tmp_path / "draw"),
                         "--draw-every", "15"], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
         with ns.entered():

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from perception import synthetic as S
-from perception.backend import make_backend
-from perception.errors import BackendError
-from perception.scenes import RED_BLOCKS
+from verifsa.perception import synthetic as S
+from verifsa.perception.backend import make_backend
+from verifsa.perception.errors import BackendError
+from verifsa.perception.scenes import RED_BLOCKS
 
 transformers = pytest.importorskip("transformers")
 torch = pytest.importorskip("torch")
@@ -64,7 +64,7 @@ def test_adapter_scores_every_prop_of_a_camera(tiny_owlvit: Path) -> None:
 
 
 def test_adapter_uses_the_task_queries(tiny_owlvit: Path) -> None:
-    from perception.openvocab import OpenVocabBackend
+    from verifsa.perception.openvocab import OpenVocabBackend
     b = make_backend("owlvit", RED_BLOCKS, PROPS, tiny_owlvit, QUERIES)
     assert isinstance(b, OpenVocabBackend)
     img = np.zeros((240, 320, 3), np.uint8)

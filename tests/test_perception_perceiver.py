@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.backend import CameraScores
-from perception.color import ColorBackend
-from perception.frames import RGB8, image_t_bytes
-from perception.perceiver import Perceiver
-from perception.scenes import RED_BLOCKS
-from perception import synthetic as S
-from synth.schema import schema_hash_signed
-from synth.task import load_task
+from verifsa.perception.backend import CameraScores
+from verifsa.perception.color import ColorBackend
+from verifsa.perception.frames import RGB8, image_t_bytes
+from verifsa.perception.perceiver import Perceiver
+from verifsa.perception.scenes import RED_BLOCKS
+from verifsa.perception import synthetic as S
+from verifsa.core.schema import schema_hash_signed
+from verifsa.core.task import load_task
 from vf import image_t, props_t
 
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
@@ -149,8 +149,8 @@ def test_a_prop_without_a_score_is_uncertain_never_false(frames: dict[str, np.nd
 def test_props_carry_the_calibration_digest_of_the_thresholds_and_file_used(frames: dict[str, np.ndarray]) -> None:
     """Issue 11 item 3: every props_t names the thresholds and calibration file perception runs
     with (the executor refuses another table's); other thresholds give another digest."""
-    from perception import task_io
-    from synth.schema import calib_digest_signed, file_sha256
+    from verifsa.perception import task_io
+    from verifsa.core.schema import calib_digest_signed, file_sha256
     task = load_task("tasks/red_blocks")
     th = task_io.thresholds(task, "color")
     assert task.perception.calibration is not None

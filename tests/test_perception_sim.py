@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from perception import dataset, task_io
-from perception.backend import make_backend
-from perception.evalprop import eval_scores
-from perception.evaluate import score_samples
+from verifsa.perception import dataset, task_io
+from verifsa.perception.backend import make_backend
+from verifsa.perception.evalprop import eval_scores
+from verifsa.perception.evaluate import score_samples
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "build" / "sim" / "vf-sim"

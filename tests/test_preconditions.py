@@ -18,19 +18,19 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from synth import grammar as g
-from synth import logic
-from synth.build import ActionInfo, build_controller
-from synth.errors import TaskError
-from synth.fsa import Controller
-from synth.matcher import Match, is_action_phrase, is_condition_phrase
-from synth.pipeline import synthesize, synthesize_full
-from synth.task import GrammarConfig, Task, load_task
-from synth.verify import explicit, ltl, verify_task
-from synth.verify.examples import cross_road, parcel_sort, red_blocks
-from synth.verify.implicit import precondition_specs
-from synth.verify.model import load_model
-from synth.verify.product import make_product
+from verifsa.core.errors import TaskError
+from verifsa.core.task import GrammarConfig, Task, load_task
+from verifsa.synth import grammar as g
+from verifsa.synth import logic
+from verifsa.synth.build import ActionInfo, build_controller
+from verifsa.synth.fsa import Controller
+from verifsa.synth.matcher import Match, is_action_phrase, is_condition_phrase
+from verifsa.synth.pipeline import synthesize, synthesize_full
+from verifsa.synth.verify import explicit, ltl, verify_task
+from verifsa.synth.verify.examples import cross_road, parcel_sort, red_blocks
+from verifsa.synth.verify.implicit import precondition_specs
+from verifsa.synth.verify.model import load_model
+from verifsa.synth.verify.product import make_product
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -85,7 +85,7 @@ def test_cup_literal_until_pours_without_a_cup_and_guarded_until_does_not() -> N
 
 
 def _gen(pkg: Path, out: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(out)],
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
 
 
@@ -156,7 +156,7 @@ def test_parcel_sort_lists_the_action_with_nothing_to_check() -> None:
 def test_the_guarded_cup_table_steps_like_the_reference_and_never_pours_without_a_cup(tmp_path: Path) -> None:
     """The guarded edges reach the C table and the Python reference step unchanged: the compiled
     step equals synth.semantics.step everywhere, and neither pours unless the cup is seen."""
-    from synth.semantics import Tri, step
+    from verifsa.synth.semantics import Tri, step
     from test_runtime_step import cases, compare
     from test_runtime_support import build_check, write
     task = load_task(DATA / "cup")

@@ -1,4 +1,4 @@
-"""Progress (synth/progress.py) is shown on a terminal and nowhere else: `verifsa gen` under a
+"""Progress (core/progress.py) is shown on a terminal and nowhere else: `verifsa gen` under a
 real pseudo-terminal counts its steps with an ETA, and with stderr on a pipe its output is
 exactly what it was without the helper (no progress line, no carriage returns)."""
 
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from synth.progress import Progress, track
+from verifsa.core.progress import Progress, track
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +48,7 @@ def test_counted_steps_with_eta_on_a_terminal_and_silence_elsewhere(monkeypatch:
 def _gen(tmp: Path, stderr_tty: bool) -> tuple[int, str]:
     env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
     env.pop("VERIFSA_PROGRESS", None)
-    cmd = [sys.executable, "-m", "synth", "gen", "tasks/red_blocks", "--out", str(tmp)]
+    cmd = [sys.executable, "-m", "verifsa.synth", "gen", "tasks/red_blocks", "--out", str(tmp)]
     if not stderr_tty:
         r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
         return r.returncode, r.stderr

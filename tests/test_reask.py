@@ -13,12 +13,12 @@ from typing import Callable
 import pytest
 
 from chat_server import ChatServer
-from synth.errors import MatchError, PddlError, StepsError
-from synth.fsa import Controller
-from synth.glm.openai_backend import OpenAIBackend
-from synth.glm.transcript import Recording, Transcript
-from synth.pipeline import revise, synthesize, synthesize_full
-from synth.task import load_task
+from verifsa.core.errors import MatchError, PddlError, StepsError
+from verifsa.synth.fsa import Controller
+from verifsa.synth.glm.openai_backend import OpenAIBackend
+from verifsa.synth.glm.transcript import Recording, Transcript
+from verifsa.synth.pipeline import revise, synthesize, synthesize_full
+from verifsa.core.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = "tiny-test-model"
@@ -128,7 +128,7 @@ def test_a_replay_without_the_reask_gives_the_plain_error(tmp_path: Path) -> Non
 
 
 def verifsa(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", *args], cwd=ROOT, capture_output=True, text=True,
                           timeout=120)
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from chat_server import ChatServer
-from synth.glm.transcript import Transcript
+from verifsa.synth.glm.transcript import Transcript
 
 pytestmark = pytest.mark.slow  # Spin verifies every round
 
@@ -39,7 +39,7 @@ PDDL = {
 
 
 def verifsa(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "synth", *args], cwd=ROOT, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", *args], cwd=ROOT, capture_output=True, text=True,
                           env={**os.environ, **(env or {})}, timeout=300)
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import pytest
 
-from deploy import lcmlog, replay, stack, summary
+from verifsa.deploy import lcmlog, replay, stack, summary
 from netns import URL, Netns, require_root
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,13 +49,13 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     from test_runtime_support import table_calib_digest
     from vf import action_t, exec_status_t, props_t
 
-    from synth.task import load_task
+    from verifsa.core.task import load_task
 
     r = subprocess.run(["make", "-s", "gen", "TASK=tasks/red_blocks", "build/red_blocks/vf-exec"], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     task = load_task(ROOT / "tasks/red_blocks")
-    from synth.fsa import Controller
+    from verifsa.synth.fsa import Controller
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")
     log = tmp_path_factory.mktemp("rec") / "run.lcmlog"
     with Netns("rec") as ns:

@@ -24,10 +24,10 @@ from typing import Any, Callable, Iterator
 import pytest
 
 from netns import URL, Netns, require_root
-from synth.codegen import Calibration
-from synth.guarantee import load_calibration
-from deploy.keys import seal
-from synth.schema import calib_digest, file_sha256, schema_hash_signed
+from verifsa.synth.codegen import TableCalibration
+from verifsa.core.calibration import load_calibration
+from verifsa.core.authkey import seal
+from verifsa.core.schema import calib_digest, file_sha256, schema_hash_signed
 from test_runtime_support import build_exec, run_cmd, table_calib_digest, task_case, write
 
 lcm = pytest.importorskip("lcm")
@@ -53,7 +53,7 @@ class Peer:
     answer: Callable[[Any], list[Any]] | None = None
     stop: threading.Event = field(default_factory=threading.Event)
     done_utime: dict[int, int] = field(default_factory=dict)
-    key: bytes | None = None       # tag what it sends with it (deploy/keys.py seal)
+    key: bytes | None = None       # tag what it sends with it (core/authkey.py seal)
     sender: int = 100              # its props publisher id
     arm_sender: int = 2            # its arm responder id
 
@@ -125,7 +125,7 @@ def take(q: "queue.Queue[Any]", timeout: float = 60.0) -> Any:
 def red_exe(tmp_path_factory: pytest.TempPathFactory) -> Path:
     task, c = task_case("red_blocks")
     d = write(c, tmp_path_factory.mktemp("red"), task=task,
-              calibration=Calibration(task.perception.t, task.perception.f, 0.98, 0.975))
+              calibration=TableCalibration(task.perception.t, task.perception.f, 0.98, 0.975))
     return build_exec(d, count=True)
 
 

@@ -16,11 +16,11 @@ TESTS = ["tests/test_runtime_step.py::test_task_package_step_equals_reference",
 def test_a_synthesis_regression_fails_the_equivalence_tests(tmp_path: Path) -> None:
     # a pytest plugin that breaks synthesis the way a regression would: it raises
     (tmp_path / "broken_synthesis.py").write_text(
-        "import synth.pipeline\n"
-        "from synth.errors import GrammarError\n"
+        "import verifsa.synth.pipeline\n"
+        "from verifsa.core.errors import GrammarError\n"
         "def synthesize(task, backend=None):\n"
         "    raise GrammarError('synthesis broken on purpose')\n"
-        "synth.pipeline.synthesize = synthesize\n")
+        "verifsa.synth.pipeline.synthesize = synthesize\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT), str(ROOT / "gen/lcmtypes/python")]))
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rfs", "-p", "no:cacheprovider",
                         "-p", "broken_synthesis", *TESTS], cwd=ROOT, env=env, capture_output=True,

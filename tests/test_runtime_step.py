@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from synth.fsa import Controller
-from synth.semantics import Tri, step
+from verifsa.synth.fsa import Controller
+from verifsa.synth.semantics import Tri, step
 from test_runtime_support import (SYNTH_TIMEOUTS, Check, build_check, paper_cross_road, paper_red_blocks, synthetic,
                                   task_case, task_dirs, timeouts_of, write)
 

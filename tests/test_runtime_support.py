@@ -22,11 +22,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from synth import codegen
-from synth.fsa import Controller, Edge, State
-from synth.schema import schema_hash
-from synth.semantics import Kind, Tri, step
-from synth.task import Task, load_task
+from verifsa.core.schema import schema_hash
+from verifsa.core.task import Task, load_task
+from verifsa.synth import codegen
+from verifsa.synth.fsa import Controller, Edge, State
+from verifsa.synth.semantics import Kind, Tri, step
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -106,7 +106,7 @@ def task_dirs() -> list[Path]:
 @functools.lru_cache(maxsize=None)
 def task_case(name: str) -> tuple[Task, Controller]:
     """load_task + synthesize for tasks/<name> (raises what they raise)."""
-    from synth.pipeline import synthesize
+    from verifsa.synth.pipeline import synthesize
     t = load_task(ROOT / "tasks" / name)
     return t, synthesize(t)
 
@@ -150,7 +150,7 @@ def run_cmd(exe: Path, *args: str, name: str | None = None) -> list[str]:
 
 
 def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
-          calibration: codegen.Calibration | None = None, task: Task | None = None) -> Path:
+          calibration: codegen.TableCalibration | None = None, task: Task | None = None) -> Path:
     """Generate the table for controller into outdir (through write_table when task is given)."""
     outdir.mkdir(parents=True, exist_ok=True)
     if task is not None:

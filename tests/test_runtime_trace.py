@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from synth.fsa import Controller
-from synth.schema import schema_hash
+from verifsa.core.schema import schema_hash
+from verifsa.synth.fsa import Controller
 from test_runtime_support import (FAULT, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
                                   paper_red_blocks, task_case, task_dirs, write)
 from test_runtime_step import PAPER_TIMEOUTS

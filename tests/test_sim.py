@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from synth.schema import schema_hash
+from verifsa.core.schema import schema_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = ROOT / "build" / "sim" / "vf-sim"

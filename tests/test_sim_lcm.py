@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from netns import URL, Netns
-from synth.schema import schema_hash_signed
+from verifsa.core.schema import schema_hash_signed
 from vf import arm_cmd_t, arm_status_t, image_t, sim_truth_t
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy import soak
+from verifsa.deploy import soak
 from netns import require_root
 from test_e2e import build
 
@@ -47,7 +47,7 @@ def test_rss_growth_beyond_the_threshold_fails_and_flat_or_warmup_growth_does_no
 def test_a_short_soak_samples_every_process_and_summarizes_the_run(tmp_path: Path) -> None:
     require_root()
     build("red_blocks")
-    r = subprocess.run([sys.executable, "-m", "deploy.soak", "--seconds", "40", "--sample-s", "2", "--warmup-s", "10",
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.soak", "--seconds", "40", "--sample-s", "2", "--warmup-s", "10",
                         "--add-rate", "6", "--log-dir", str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
                        timeout=400)
     runs = [d for d in tmp_path.iterdir() if d.is_dir()]
@@ -72,7 +72,7 @@ def test_a_short_soak_samples_every_process_and_summarizes_the_run(tmp_path: Pat
         assert rep["rss"][part]["max_mib"] == pytest.approx(max(after), abs=0.01)
     assert (d / "soak.png").stat().st_size > 0 and rep["ok"], rep["failures"]
     # the summary written again from the log keeps the supervisor's record (it is not in the log)
-    r = subprocess.run([sys.executable, "-m", "deploy.summary", str(d), "--no-video"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.summary", str(d), "--no-video"], cwd=ROOT,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     again = json.loads((d / "summary.json").read_text())

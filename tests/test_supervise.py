@@ -122,7 +122,7 @@ class Launch:
         self.tmp = tmp
         self.err = tmp / "launch.err"
         self.fh = self.err.open("w")
-        self.p = subprocess.Popen([sys.executable, "-m", "deploy.launch", "--task", "tasks/red_blocks",
+        self.p = subprocess.Popen([sys.executable, "-m", "verifsa.deploy.launch", "--task", "tasks/red_blocks",
                                    "--log-dir", str(tmp / "runs"), "--quiet", "--no-video", "--supervise",
                                    "--seed", "6", "--red", "2", "--yellow", "1", "--add-rate", "0", *extra],
                                   cwd=ROOT, stdout=subprocess.PIPE, stderr=self.fh, text=True)
@@ -215,7 +215,7 @@ def test_the_sim_killed_mid_action_faults_the_executor_and_ends_the_run(tmp_path
     assert o["faults"][0].startswith("not DONE within its timeout: cmd ")
     assert o["unsafe_events"] == 0 and o["yellow_placed"] == 0
     # never acted after the FAULT: no decision, no command after it (the log's own record)
-    from deploy.summary import read_log
+    from verifsa.deploy.summary import read_log
     rec = read_log(run.run_dir() / "run.lcmlog", frames=False)
     fault_at = min(x.utime for x in rec.status if x.mode == exec_status_t.FAULT)
     assert not [a for a in rec.actions if a.utime > fault_at]

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from synth import logic
-from synth.errors import ControllerError, GlmError, MatchError, PddlError, StepsError
-from synth.fsa import Controller
-from synth.glm.base import Exchange
-from synth.glm.transcript import Transcript
-from synth.pipeline import synthesize, synthesize_full
-from synth.task import load_task
+from verifsa.core.errors import ControllerError, GlmError, MatchError, PddlError, StepsError
+from verifsa.core.task import load_task
+from verifsa.synth import logic
+from verifsa.synth.fsa import Controller
+from verifsa.synth.glm.base import Exchange
+from verifsa.synth.glm.transcript import Transcript
+from verifsa.synth.pipeline import synthesize, synthesize_full
 
 ROOT = Path(__file__).resolve().parents[1]
 

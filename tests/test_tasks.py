@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from synth.task import load_task
+from verifsa.core.task import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(p.parent.name for p in (ROOT / "tasks").glob("*/task.yaml"))
@@ -34,8 +34,8 @@ def test_package_loads_and_thresholds_match_its_calibration(name: str) -> None:
 def test_yaml_keys_true_false_on_are_kept_as_words(tmp_path: Path) -> None:
     """YAML 1.1 reads `true:` and `on:` as booleans; as mapping keys they must stay the words
     written, or `thresholds: {true: 0.8, false: 0.4}` silently falls back to the defaults."""
-    from synth.errors import TaskError
-    from synth.yamlio import SourceFile
+    from verifsa.core.errors import TaskError
+    from verifsa.core.yamlio import SourceFile
     p = tmp_path / "x.yaml"
     p.write_text("thresholds: {true: 0.8, false: 0.4}\nt:\n  - {from: a, on: noop}\nflag: yes\n")
     d = SourceFile(p, TaskError).data
@@ -63,7 +63,7 @@ def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: 
                                                                       message: str) -> None:
     """issue 11 item 5: a typo of a key is never ignored (`threshold:` used to run the task with
     the default thresholds, exit 0). The error names the typo's line (found in the edited text)."""
-    from synth.errors import TaskError
+    from verifsa.core.errors import TaskError
     pkg = tmp_path / "cross_road"
     shutil.copytree(ROOT / "tasks/cross_road", pkg)
     text = (pkg / "task.yaml").read_text()
@@ -76,7 +76,7 @@ def test_an_unknown_key_is_an_error_with_its_line_and_the_closest_key(tmp_path: 
         load_task(pkg)
     assert f"{pkg / 'task.yaml'}{error}" in str(e.value)
     assert str(e.value).splitlines()[1].strip() == f"{line} | {lines[line - 1].strip()}"
-    r = subprocess.run([sys.executable, "-m", "synth", "gen", str(pkg), "--out", str(tmp_path / "out")],
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(tmp_path / "out")],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     errors = [ln for ln in r.stderr.splitlines() if ln.startswith("verifsa: error: ")]
     assert r.returncode == 2 and len(errors) == 1 and error in errors[0], r.stderr
@@ -94,8 +94,8 @@ MODEL_TYPOS = [  # (package, model.yaml text, replaced by, the error names)
 
 @pytest.mark.parametrize("pkg, old, new, error", MODEL_TYPOS)
 def test_an_unknown_model_key_is_an_error(tmp_path: Path, pkg: str, old: str, new: str, error: str) -> None:
-    from synth.errors import ModelError
-    from synth.verify.model import load_model
+    from verifsa.core.errors import ModelError
+    from verifsa.synth.verify.model import load_model
     task = load_task(ROOT / "tasks" / pkg)
     text = task.model.read_text()
     assert text.count(old) == 1
@@ -109,8 +109,8 @@ def test_an_unknown_model_key_is_an_error(tmp_path: Path, pkg: str, old: str, ne
 
 
 def test_the_factored_effects_keys_are_checked(tmp_path: Path) -> None:
-    from synth.errors import ModelError
-    from synth.verify.model import load_model
+    from verifsa.core.errors import ModelError
+    from verifsa.synth.verify.model import load_model
     task = load_task(ROOT / "tasks/parcel_sort")
     text = task.model.read_text()
     assert "set: [" in text
@@ -123,7 +123,7 @@ def test_the_factored_effects_keys_are_checked(tmp_path: Path) -> None:
 def test_a_model_path_too_long_to_look_up_is_the_loaders_error(tmp_path: Path) -> None:
     """hypothesis found it: `model: [[[[...` (thousands of characters) made the existence check
     raise OSError ENAMETOOLONG out of load_task; such a path names no file, and says so."""
-    from synth.errors import TaskError
+    from verifsa.core.errors import TaskError
     pkg = tmp_path / "cross_road"
     shutil.copytree(ROOT / "tasks/cross_road", pkg)
     text = (pkg / "task.yaml").read_text()

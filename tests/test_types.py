@@ -10,5 +10,5 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_python_rooms_type_check() -> None:
-    r = subprocess.run([sys.executable, "-m", "mypy", "synth", "deploy", "perception", "bench"], cwd=ROOT, capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "mypy", "-p", "verifsa", "-p", "bench"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -9,10 +9,10 @@ import random
 
 import pytest
 
-from synth import logic
-from synth.verify import explicit, ltl, spin
-from synth.verify.examples import random_controller, random_explicit, random_factored, random_safety
-from synth.verify.product import Counterexample, Product, make_product
+from verifsa.synth import logic
+from verifsa.synth.verify import explicit, ltl, spin
+from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored, random_safety
+from verifsa.synth.verify.product import Counterexample, Product, make_product
 
 N_CASES = 200
 DEAD_EVERY = 5

@@ -8,10 +8,10 @@ import random
 
 import pytest
 
-from synth.verify import explicit, ltl, spin
-from synth.verify.check import CERTAIN, fairness
-from synth.verify.examples import random_controller, random_explicit, random_factored
-from synth.verify.product import Product, make_product
+from verifsa.synth.verify import explicit, ltl, spin
+from verifsa.synth.verify.check import CERTAIN, fairness
+from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored
+from verifsa.synth.verify.product import Product, make_product
 
 N_CASES = 40
 

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from synth.errors import FormulaError
-from synth.verify import ltl
-from synth.verify.check import fairness
+from verifsa.core.errors import FormulaError
+from verifsa.synth.verify import ltl
+from verifsa.synth.verify.check import fairness
 
 A, B, C = ltl.Atom("a"), ltl.Atom("b"), ltl.Atom("c")
 

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from synth.errors import ModelError
-from synth.task import load_task
-from synth.verify.check import check_spec
-from synth.verify.examples import ARM_ACTIONS, ARM_PROPS, CROSS_ACTIONS, CROSS_PROPS, cross_road, red_blocks
-from synth.verify.model import System, load_model
+from verifsa.core.errors import ModelError
+from verifsa.core.task import load_task
+from verifsa.synth.verify.check import check_spec
+from verifsa.synth.verify.examples import ARM_ACTIONS, ARM_PROPS, CROSS_ACTIONS, CROSS_PROPS, cross_road, red_blocks
+from verifsa.synth.verify.model import System, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -150,8 +150,8 @@ def test_bad_model_files_quote_the_line(tmp_path: Path, text: str, line: int | N
 
 
 def test_parcel_sort_verifies_against_its_model() -> None:
-    from synth.verify import verify_task
-    from synth.verify.examples import parcel_sort
+    from verifsa.synth.verify import verify_task
+    from verifsa.synth.verify.examples import parcel_sort
     v = verify_task(load_task(ROOT / "tasks/parcel_sort"), parcel_sort(), calibration=None)
     assert v.ok and all(s.under_a1.holds and not s.without_a1.holds for s in v.specs)
     assert v.dead_ends["A1"].holds            # under A1 it never scans, pushes or rejects nothing

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from synth.fsa import Controller, Edge
-from synth.task import load_task
-from synth.verify import Verification, verify_task
-from synth.verify.examples import cross_road, red_blocks
+from verifsa.core.task import load_task
+from verifsa.synth.fsa import Controller, Edge
+from verifsa.synth.verify import Verification, verify_task
+from verifsa.synth.verify.examples import cross_road, red_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,7 +20,7 @@ def paper_cross_task():  # type: ignore[no-untyped-def]
     """tasks/cross_road with the unconditional liveness question F at_other_side beside the
     paper's safety spec (the package itself asks it from the kerb, where it holds)."""
     import dataclasses
-    from synth.task import Spec
+    from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/cross_road")
     safety = next(s for s in task.specs if s.name == "no_cross_on_red")
     return dataclasses.replace(task, specs=(safety, Spec("reach_other_side", "F at_other_side")))
@@ -134,8 +134,8 @@ def test_cross_road_liveness_fails_only_from_the_crossing(tmp_path: Path) -> Non
     """Started anywhere but at the crossing, F at_other_side holds under A1 (with the task's
     G F traffic_light_is_green and the perception fairness), and without that assumption it
     fails: the verdict above is exactly q1's wait, and the assumption is what makes it hold."""
-    from synth.verify.check import check_spec
-    from synth.verify.model import load_model
+    from verifsa.synth.verify.check import check_spec
+    from verifsa.synth.verify.model import load_model
     task = load_task(ROOT / "tasks/cross_road")
     text = (ROOT / "tasks/cross_road/model.yaml").read_text()
     assert "\ninitial: all\n" in text
@@ -149,7 +149,7 @@ def test_cross_road_liveness_fails_only_from_the_crossing(tmp_path: Path) -> Non
 
 def test_assume_a1_false_counts_the_verdict_without_a1() -> None:
     import dataclasses
-    from synth.task import Spec
+    from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/red_blocks")
     strict = dataclasses.replace(task, specs=(Spec("never_place_yellow", "G !(place_block & block_yellow)", False),))
     v = verify_task(strict, red_blocks(), calibration=None)
@@ -162,8 +162,8 @@ def test_assume_a1_false_counts_the_verdict_without_a1() -> None:
 
 def test_a_bad_spec_names_the_task_file_and_spec() -> None:
     import dataclasses
-    from synth.errors import FormulaError
-    from synth.task import Spec
+    from verifsa.core.errors import FormulaError
+    from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/red_blocks")
     bad = dataclasses.replace(task, specs=(Spec("oops", "G !(place_block & blue)"),))
     with pytest.raises(FormulaError) as e:
@@ -177,8 +177,8 @@ def test_a_dead_end_before_the_goal_fails_liveness_in_both_checkers(tmp_path: Pa
     but the runs that halt there never reach the other side: the spec fails, with the path to
     the dead end, and the explicit checker agrees. The dead end in s111 after the pedestrian
     has crossed (the shipped model's) affects neither spec: it comes after the goal."""
-    from synth.verify.check import check_spec
-    from synth.verify.model import load_model
+    from verifsa.synth.verify.check import check_spec
+    from verifsa.synth.verify.model import load_model
     task = load_task(ROOT / "tasks/cross_road")
     text = (ROOT / "tasks/cross_road/model.yaml").read_text()
     kerb = "\ninitial: [s000, s010, s001, s011, s101, s111]\n"

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from synth.errors import CheckerError, FormulaError
-from synth.fsa import Controller, Edge, State
-from synth.verify import explicit, ltl, promela, spin
-from synth.verify.check import check_spec
-from synth.verify.examples import cross_road
-from synth.verify.model import TRUE_DNF, Command, System, load_model
-from synth.verify.product import make_product
+from verifsa.core.errors import CheckerError, FormulaError
+from verifsa.synth.fsa import Controller, Edge, State
+from verifsa.synth.verify import explicit, ltl, promela, spin
+from verifsa.synth.verify.check import check_spec
+from verifsa.synth.verify.examples import cross_road
+from verifsa.synth.verify.model import TRUE_DNF, Command, System, load_model
+from verifsa.synth.verify.product import make_product
 
 ROOT = Path(__file__).resolve().parents[1]
 PROPS = ("goal", "bad")

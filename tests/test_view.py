@@ -19,7 +19,7 @@ import pytest
 
 from netns import URL, Netns, require_root
 
-from synth.schema import calib_digest
+from verifsa.core.schema import calib_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
@@ -104,11 +104,11 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     import lcm
     from vf import action_t
 
-    from deploy import stack
-    from deploy.procs import Part, Supervisor
-    from deploy.view.launch import start_view
-    from synth.fsa import Controller
-    from synth.task import load_task
+    from verifsa.deploy import stack
+    from verifsa.deploy.procs import Part, Supervisor
+    from verifsa.deploy.view.launch import start_view
+    from verifsa.synth.fsa import Controller
+    from verifsa.core.task import load_task
 
     require_root()
     build()
@@ -196,7 +196,7 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     rec = read_log(log)
 
     # the replay: verifsa view LOG
-    srv = subprocess.Popen([sys.executable, "-m", "synth", "view", str(log), "--task", "tasks/red_blocks"],
+    srv = subprocess.Popen([sys.executable, "-m", "verifsa.synth", "view", str(log), "--task", "tasks/red_blocks"],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert srv.stdout is not None
@@ -257,7 +257,7 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     # and the same run as MCAP for Foxglove (tests/test_export_mcap.py checks it against the log)
     from test_export_mcap import check_mcap
     out = tmp_path / "run.mcap"
-    r = subprocess.run([sys.executable, "-m", "synth", "export", str(log), "--mcap", str(out), "--task",
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "export", str(log), "--mcap", str(out), "--task",
                         "tasks/red_blocks"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     got = check_mcap(log, out)
@@ -272,7 +272,7 @@ def test_make_run_view_serves_on_loopback_only_and_ends_with_the_run(tmp_path: P
 
     require_root()
     build()
-    p = subprocess.Popen([sys.executable, "-m", "deploy.launch", "--task", "tasks/red_blocks", "--view",
+    p = subprocess.Popen([sys.executable, "-m", "verifsa.deploy.launch", "--task", "tasks/red_blocks", "--view",
                           "--duration", "6", "--duration-ok", "--quiet", "--no-video", "--log-dir", str(tmp_path)],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

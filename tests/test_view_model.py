@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from deploy.view.model import Decoder, meta
-from deploy.view.server import Art, Hub, load_replay
-from synth.fsa import Controller
-from synth.task import load_task
+from verifsa.deploy.view.model import Decoder, meta
+from verifsa.deploy.view.server import Art, Hub, load_replay
+from verifsa.synth.fsa import Controller
+from verifsa.core.task import load_task
 from test_export_mcap import _log
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from synth.errors import VerifsaError
-from synth.task import Task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -37,7 +37,7 @@ class View:
 
 
 def start_view(task: Task, url: str, netns: str, run_dir: Path, timeout_s: float = 60.0) -> View:
-    cmd = [sys.executable, "-m", "deploy.view", "live", "--task", str(task.root), "--lcm-url", url]
+    cmd = [sys.executable, "-m", "verifsa.deploy.view", "live", "--task", str(task.root), "--lcm-url", url]
     if netns:
         cmd += ["--netns", netns]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from synth.fsa import Controller
-from synth.task import Task
+from verifsa.core.task import Task
+from verifsa.synth.fsa import Controller
 
 KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
 MODES = {0: "RUN", 1: "WAIT_ACTION", 2: "UNC", 3: "STALE", 4: "FAULT"}

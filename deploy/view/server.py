@@ -2,8 +2,8 @@
 that streams the events (deploy/view/model.py), and camera frames as JPEG with perception's
 detections drawn. It listens on 127.0.0.1 only and prints its URL on stdout.
 
-    python -m deploy.view live --task tasks/red_blocks [--netns NAME] [--lcm-url URL]
-    python -m deploy.view replay logs/<run>/run.lcmlog [--task tasks/red_blocks]   (verifsa view LOG)
+    python -m verifsa.deploy.view live --task tasks/red_blocks [--netns NAME] [--lcm-url URL]
+    python -m verifsa.deploy.view replay logs/<run>/run.lcmlog [--task tasks/red_blocks]   (verifsa view LOG)
 
 Live, a thread receives every LCM channel (inside the run's network namespace when --netns
 names one: only that thread's socket is made there; the HTTP socket stays on the host's
@@ -24,9 +24,9 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from synth.errors import VerifsaError
-from synth.fsa import Controller
-from synth.task import Task, load_task
+from verifsa.core.errors import VerifsaError
+from verifsa.core.task import Task, load_task
+from verifsa.synth.fsa import Controller
 
 from .model import ROOT, Decoder, meta
 
@@ -50,9 +50,9 @@ class Art:
         import numpy as np
         from vf import image_t
 
-        from perception import task_io
-        from perception.backend import make_backend
-        from perception.draw import draw_camera
+        from verifsa.perception import task_io
+        from verifsa.perception.backend import make_backend
+        from verifsa.perception.draw import draw_camera
 
         img = image_t.decode(data)
         if img.format == 0 and img.size == img.width * img.height * 3:
@@ -303,7 +303,7 @@ async def serve(hub: Hub, port: int, announce: str, on_loop: Callable[[], None] 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m deploy.view", description=__doc__.splitlines()[0] if __doc__ else "")
+    p = argparse.ArgumentParser(prog="python -m verifsa.deploy.view", description=__doc__.splitlines()[0] if __doc__ else "")
     sub = p.add_subparsers(dest="mode", required=True)
     lv = sub.add_parser("live", help="show a running stack (make run VIEW=1 starts this)")
     lv.add_argument("--task", default="tasks/red_blocks", help="the run's task package")

@@ -19,9 +19,9 @@ from urllib.parse import urlsplit, urlunsplit
 
 import openai
 
-from ..errors import GlmError
-from ..prompts import clip as _clip
+from verifsa.core.errors import GlmError
 from .base import Exchange, Tag
+from ..prompts import clip as _clip
 from .transcript import Recording
 
 TEMPERATURE = 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import difflib
 from pathlib import Path
 
-from ..errors import GlmError
+from verifsa.core.errors import GlmError
 from .base import Exchange, Tag
 from .transcript import Transcript
 

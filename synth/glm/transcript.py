@@ -22,8 +22,8 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
-from ..errors import GlmError
-from ..jsonl import read_objects
+from verifsa.core.errors import GlmError
+from verifsa.core.jsonl import read_objects
 from .base import Exchange
 
 _TYPES: dict[str, tuple[type, ...]] = {"model": (str,), "source": (str,), "backend": (str,), "base_url": (str,),

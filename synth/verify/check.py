@@ -24,11 +24,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
 
-from ..errors import CheckerError, FormulaError
-from ..fsa import Controller
-from ..progress import track
-from ..task import Task
+from verifsa.core.errors import CheckerError, FormulaError
+from verifsa.core.progress import track
+from verifsa.core.task import Task
 from . import explicit, ltl, spin
+from ..fsa import Controller
 from .implicit import Precondition, untracked
 from .model import System, load_model
 from .product import Counterexample, Mode, Product, make_product
@@ -200,6 +200,7 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None,
     guarantee = None
     if calibration is not None and Path(calibration).is_file():
         from .. import guarantee as g
-        guarantee = g.compute(task, controller, system, g.load_calibration(Path(calibration)), specs)
+        from verifsa.core.calibration import load_calibration
+        guarantee = g.compute(task, controller, system, load_calibration(Path(calibration)), specs)
     return Verification(task.name, controller.digest(), str(task.model), specs, dead, guarantee,
                         time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce")

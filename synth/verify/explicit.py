@@ -18,9 +18,9 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
+from verifsa.core.errors import CheckerError
+from verifsa.core.task import NOOP
 from .. import logic
-from ..errors import CheckerError
-from ..task import NOOP
 from . import ltl
 from .product import OBS, Counterexample, Product, Step
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
+from verifsa.core.task import Task
 from .. import logic
 from ..build import ActionInfo
-from ..task import Task
 
 PREFIX = "pre:"
 

@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence, Union
 
-from ..errors import FormulaError
+from verifsa.core.errors import FormulaError
 from ..logic import Cursor
 
 

@@ -27,10 +27,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from .. import keys, logic
-from ..errors import FormulaError, ModelError
-from ..task import NOOP
-from ..yamlio import LineDict, SourceFile, check_keys, line_of
+from verifsa.core import keys
+
+from verifsa.core.errors import FormulaError, ModelError
+from verifsa.core.names import NAME_RE
+from verifsa.core.task import NOOP
+from verifsa.core.yamlio import LineDict, SourceFile, check_keys, line_of
+from .. import logic
 
 FORMAT = "verifsa.model/1"
 
@@ -195,7 +198,7 @@ def _explicit(src: SourceFile, d: LineDict, task_props: list[str], actions: list
         raise src.fail(line_of(d, "states"), f"at most 32767 states fit a Promela short, got {len(names)}")
     vals: list[dict[str, bool]] = []
     for n in names:
-        if not isinstance(n, str) or not logic.NAME_RE.fullmatch(n):
+        if not isinstance(n, str) or not NAME_RE.fullmatch(n):
             raise src.fail(states.lines[n], f"state name {n!r} is not an identifier")
         f = _formula(src, states.lines[n], states[n], props, f"label of state {n!r}")
         sat = [v for v in logic.valuations(props) if logic.evaluate(f, v)]

@@ -20,8 +20,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from verifsa.core.errors import ModelError
 from .. import logic
-from ..errors import ModelError
 from ..fsa import Controller
 from .model import System
 

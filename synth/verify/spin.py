@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from verifsa.core.errors import CheckerError
 from .. import logic
-from ..errors import CheckerError
 from . import ltl, promela
 from .product import OBS, Counterexample, Product, Step
 

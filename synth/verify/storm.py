@@ -21,10 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
+from verifsa.core.errors import CheckerError
 from .. import logic
-from ..errors import CheckerError
-from ..fsa import Controller
 from . import ltl
+from ..fsa import Controller
 from .model import System
 
 MAX_STATES = 500_000

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from vf import arm_status_t, props_t
 
-from deploy.keys import seal
+from verifsa.core.authkey import seal
 
 ROOT = Path(__file__).resolve().parents[2]
 CORPUS = ROOT / "tests" / "fuzz" / "corpus"

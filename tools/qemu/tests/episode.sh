@@ -10,7 +10,7 @@
 URL='udpm://239.255.76.67:7667?ttl=0'
 SIM_ARGS="run --cameras none --realtime ${vfepisode_realtime:-1} --red 2 --yellow 1 --seed 1 --models /models"
 
-# The deployment key: 64 hex digits and a newline, mode 0600 (deploy/keys.py makes it on a robot);
+# The deployment key: 64 hex digits and a newline, mode 0600 (core/authkey.py makes it on a robot);
 # kept in $OUT so that the host checks the captured MACs with it (tests/test_can_hil.py).
 KEY="$OUT/can.key"
 head -c 32 /dev/urandom | od -An -tx1 -v | tr -d ' \n' > "$KEY"; echo >> "$KEY"; chmod 600 "$KEY"

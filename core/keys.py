@@ -1,11 +1,11 @@
 """The keys task.yaml and model.yaml may have, at every level: the one schema the loaders check
-(synth.yamlio.check_keys), so that a typo is an error and never a silently ignored key.
+(core.yamlio.check_keys), so that a typo is an error and never a silently ignored key.
 
 How a schema reads: a dict maps each allowed key to the schema of its value; `None` is a value
 whose reader checks it (a string, a number, a list of strings, ...); a one-element list `[s]`
 is a list of mappings each following s, and a one-element tuple `(s,)` one such mapping or a
 list of them; the key `ANY` stands for keys the user names (model states, factored actions). Adding a key is one line in the dict it belongs to,
-e.g. `"repair": None,` in TASK["glm"]; the reader of its value is separate (synth/task.py,
+e.g. `"repair": None,` in TASK["glm"]; the reader of its value is separate (core/task.py,
 synth/verify/model.py, or the part that owns the section, e.g. deploy/ for `sim` and `run`).
 """
 

@@ -105,7 +105,7 @@ def line_of(container: Any, key: Any) -> int | None:
 
 
 def check_keys(src: SourceFile, data: Any, schema: Schema, where: str = "") -> None:
-    """Every key of every mapping in data is one the schema (synth/keys.py) allows; an unknown
+    """Every key of every mapping in data is one the schema (core/keys.py) allows; an unknown
     key is an error with its file:line and the closest known key. Values of the wrong shape
     are left to their readers, which say what they expected."""
     if isinstance(schema, (list, tuple)):

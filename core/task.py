@@ -2,7 +2,7 @@
 
 A Task validates itself when loaded: names are identifiers, unique, at most 32 props, action
 ids unique and positive (0 is the reserved `noop`), every named file exists, and every key at
-every level is one synth/keys.py allows. Errors name the file and line and quote it.
+every level is one core/keys.py allows. Errors name the file and line and quote it.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .errors import TaskError, is_file
-from .logic import NAME_RE
+from .names import NAME_RE
 from . import keys
 from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 

@@ -10,7 +10,7 @@ Tag of a message m (props_t, action_t, arm_cmd_t, arm_status_t, exec_status_t) p
 where P(x) is len(x) as 4 big-endian bytes followed by x, and encode() is the LCM encoding
 (type fingerprint first). The tag goes into m.mac; m.sender is covered like every other field.
 
-    python -m deploy.keys new PATH     make a key file (refuses to overwrite one)
+    python -m verifsa.core.authkey new PATH     make a key file (refuses to overwrite one)
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from synth.errors import VerifsaError
+from verifsa.core.errors import VerifsaError
 
 KEY_BYTES = 32
 MAC_BYTES = 32
@@ -128,7 +128,7 @@ def key_arg(path: str | Path | None) -> bytes | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m deploy.keys", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m verifsa.core.authkey", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     n = sub.add_parser("new", help="make a new key file (mode 0600; refuses to overwrite)")
     n.add_argument("path", type=Path, help="where the key file goes, e.g. /etc/verifsa/key")
