@@ -37,9 +37,10 @@ $(LCMSTAMP): $(LCMTYPES) $(STAMP)
 	touch $@
 
 # Each room adds its own rules in its rules.mk, and its prerequisites of test and bench.
+# can/ comes first: runtime/ and sim/ name its sources (CAN_SRC, CAN_HDR) in their rules.
 TEST_DEPS  :=
 BENCH_DEPS :=
-include $(wildcard synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk deploy/can/rules.mk runtime/target/rules.mk)
+include $(wildcard can/rules.mk synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk runtime/target/rules.mk)
 include $(wildcard tests/fuzz/rules.mk)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)

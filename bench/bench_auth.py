@@ -47,7 +47,7 @@ def _lat(table: Path, work: Path) -> Path:
     import test_runtime_support as s
     f = s.flags()
     out = work / "vf_lat"
-    r = subprocess.run([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "runtime/vf_key.c", str(s.msgs_lib()),
+    r = subprocess.run([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "can/vf_key.c", str(s.msgs_lib()),
                         *f["LDLIBS"], "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"compile failed: {r.stderr}")

@@ -93,7 +93,7 @@ def _latency_rows(table: Path, c: Any) -> list[dict[str, Any]]:
     from netns import URL, Netns
     from synth.schema import schema_hash_signed
     f = s.flags()
-    lat = _cc([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "runtime/vf_key.c", str(s.msgs_lib()), *f["LDLIBS"]],
+    lat = _cc([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "can/vf_key.c", str(s.msgs_lib()), *f["LDLIBS"]],
               table / "vf_lat")
     exe = s.build_exec(table)
     rows: list[dict[str, Any]] = []

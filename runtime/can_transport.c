@@ -254,7 +254,7 @@ static void can_close(vftLink *link) {
 
 const vftBackend vft_can = {
     .name = "can",
-    .arg_help = "SocketCAN interface, e.g. can0 or vcan0 (frames: deploy/can/verifsa.dbc)",
+    .arg_help = "SocketCAN interface, e.g. can0 or vcan0 (frames: can/verifsa.dbc)",
     .open = can_open,
     .send = can_send,
     .fd = can_fd,

@@ -31,23 +31,23 @@ VF_DEPS    ?=
 VF_ARCH    ?=
 VF_WARN    := -Wall -Wextra -Werror -Wshadow -Wconversion
 # LCM's headers and lcm-gen's are third-party code: -isystem keeps -Wconversion on ours only
-VF_CFLAGS   = -std=c11 $(VF_WARN) -O2 -g $(VF_ARCH) -Iruntime -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
+VF_CFLAGS   = -std=c11 $(VF_WARN) -O2 -g $(VF_ARCH) -Iruntime -Ican -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC)
 # lcm-gen's C is not -Wconversion clean; it gets the same standard and -Werror without it
 VF_GEN_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wno-unused-parameter -O2 -g -Igen/lcmtypes/c -I$(VF_LCM_INC)
-# libsodium (runtime/vf_key.c: HMAC-SHA-256 of the message tags, docs/runtime.md "Security model")
+# libsodium (can/vf_key.c: HMAC-SHA-256 of the message tags, docs/runtime.md "Security model")
 VF_SODIUM  ?= $(shell pkg-config --libs libsodium 2>/dev/null || echo -lsodium)
 VF_LDLIBS   = $(VF_LCM_LIB) $(VF_GLIB) $(VF_SODIUM) -lpthread -lm
 VF_SAN     ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
 VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
-VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c runtime/vf_key.c
-VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h
+VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c can/vf_key.c
+VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h $(CAN_HDR)
 VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)
-# SocketCAN backend (runtime/can_*.c, the CAN engineer's library sources, no mains): the file that
+# SocketCAN backend (runtime/can_*.c over the can/ room's library, CAN_SRC of can/rules.mk): the file that
 # defines `const vftBackend vft_can` (transport.h) makes --can IFACE work; without it vf-exec
 # builds and says "built without SocketCAN". Add new CAN sources to this list.
-# can_secoc.c: the SecOC-style frame authentication (--key; it uses vf_key.c of VF_LCM_SRC, libsodium).
-VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c runtime/can_exec.c runtime/can_proto.c runtime/can_sock.c runtime/can_secoc.c)
+# can/can_secoc.c: the SecOC-style frame authentication (--key; it uses can/vf_key.c of VF_LCM_SRC, libsodium).
+VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c runtime/can_exec.c $(filter-out can/vf_key.c,$(CAN_SRC)))
 
 .PHONY: exec runtime-flags
 

@@ -1,5 +1,5 @@
-// SocketCAN transport of vf-sim (see can_endpoint.h). Frames: runtime/can_proto.h; socket:
-// runtime/can_sock.h (shared with the executor's backend, so both ends read the DBC the same way).
+// SocketCAN transport of vf-sim (see can_endpoint.h). Frames: can/can_proto.h; socket:
+// can/can_sock.h (shared with the executor's backend, so both ends read the DBC the same way).
 
 #define _DEFAULT_SOURCE
 #include "can_endpoint.h"
@@ -10,10 +10,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../runtime/can_proto.h"
-#include "../runtime/can_secoc.h"
-#include "../runtime/can_sock.h"
-#include "../runtime/vf_key.h"
+#include "../can/can_proto.h"
+#include "../can/can_secoc.h"
+#include "../can/can_sock.h"
+#include "../can/vf_key.h"
 
 #define CAN_HANDLE_MAX_RX 64      // frames handled per vf_canHandle call
 #define US_PER_MS 1000

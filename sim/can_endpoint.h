@@ -1,4 +1,4 @@
-// SocketCAN transport of vf-sim: the arm's firmware on a CAN bus (deploy/can/verifsa.dbc,
+// SocketCAN transport of vf-sim: the arm's firmware on a CAN bus (can/verifsa.dbc,
 // docs/can.md). ARM_CMD and EXEC_HEARTBEAT in, ARM_STATUS and ARM_HEARTBEAT out; the protocol
 // itself stays in firmware.c, this layer adds what CAN needs:
 //   - a repeated command (same seq, action and timeout as the last one handed to the firmware:
@@ -11,7 +11,7 @@
 //     counted and logged (the running action ends by its own timeout; nothing new starts
 //     without a command, and a command is a sign of life).
 //   - with a key (--key FILE): a command is decoded only after its authenticator frame verified
-//     (runtime/can_secoc.h); unauthenticated, forged, replayed or stale commands are counted by
+//     (can/can_secoc.h); unauthenticated, forged, replayed or stale commands are counted by
 //     reason and never reach the firmware; each ARM_STATUS goes out with a fresh authenticator.
 // Action ids are mapped to the scene's names (vfScene.action_id); an id the scene does not have
 // reaches the firmware with an empty name, which answers FAILED E_UNKNOWN_ACTION.
@@ -21,7 +21,7 @@
 
 #include <stdint.h>
 
-#include "../runtime/can_secoc.h"
+#include "../can/can_secoc.h"
 #include "firmware.h"
 
 typedef struct vfCan_ vfCan;

@@ -9,7 +9,7 @@
 
 #include <lcm/lcm.h>
 
-#include "../runtime/vf_key.h"
+#include "../can/vf_key.h"
 #include "lcm_io.h"
 #include "vf_arm_cmd_t.h"
 #include "vf_arm_status_t.h"

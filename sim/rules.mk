@@ -1,13 +1,13 @@
 # sim/: the MuJoCo 2.2 simulator (issue 5). Included by the top-level Makefile.
 #   make build/sim/vf-sim     the simulator binary
 # MuJoCo 2.2.2 from Debian libmujoco-dev (/usr/include/mujoco, libmujoco.so), headless GL from
-# OSMesa and EGL (Mesa llvmpipe), liblcm from the pinned .venv (it needs the system glib).
+# OSMesa and EGL (Mesa llvmpipe), liblcm from the pinned .venv (it needs the system glib). The CAN
+# protocol (CAN_SRC, CAN_HDR) comes from the can/ room (can/rules.mk), shared with runtime/.
 
 SIM_BIN     := build/sim/vf-sim
 SIM_SRC     := $(addprefix sim/,main.c world.c arm.c render.c png.c firmware.c lcm_io.c \
-                 scene_blocks.c scene_road.c can_endpoint.c) runtime/can_proto.c runtime/can_sock.c \
-                 runtime/can_secoc.c runtime/vf_key.c
-SIM_HDR     := $(wildcard sim/*.h) runtime/can_proto.h runtime/can_sock.h runtime/can_secoc.h runtime/vf_key.h
+                 scene_blocks.c scene_road.c can_endpoint.c) $(CAN_SRC)
+SIM_HDR     := $(wildcard sim/*.h) $(CAN_HDR)
 SIM_LCMC    := $(addprefix gen/lcmtypes/c/,vf_arm_cmd_t.c vf_arm_status_t.c vf_image_t.c vf_sim_truth_t.c)
 SIM_LCMDIR   = $(firstword $(wildcard $(VENV)/lib/python3*/site-packages/include/lcm))
 SIM_LCMPFX   = $(patsubst %/include/lcm,%,$(SIM_LCMDIR))

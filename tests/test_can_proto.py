@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "deploy" / "can"))
 import capture  # noqa: E402  (deploy/can/capture.py)
 
 ROOT = Path(__file__).resolve().parents[1]
-DBC = ROOT / "deploy" / "can" / "verifsa.dbc"
+DBC = ROOT / "can" / "verifsa.dbc"
 CODEC = ROOT / "build" / "can" / "can_codec"
-HEADER = ROOT / "runtime" / "can_proto.h"
+HEADER = ROOT / "can" / "can_proto.h"
 
 E_ARG, E_ID, E_LEN, E_RANGE = 1, 2, 3, 4
 FIELDS = {  # message -> C field order (as can_codec prints and parses them)
@@ -214,7 +214,7 @@ def verify_line(last: int, real: int, fid: int, pdu: bytes, aid: int, auth: byte
 
 def test_auth_constants_match_dbc(db):
     d = header_defines()
-    src = (ROOT / "runtime" / "can_secoc.h").read_text()
+    src = (ROOT / "can" / "can_secoc.h").read_text()
     sec = {m.group(1): int(m.group(2), 0) for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+|\d+)u?\b", src, re.M)}
     for pdu, auth in [("ARM_CMD", "ARM_CMD_AUTH"), ("ARM_STATUS", "ARM_STATUS_AUTH")]:
         m = db.get_message_by_name(auth)

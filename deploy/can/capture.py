@@ -21,7 +21,7 @@ from typing import Any
 
 import cantools
 
-DBC = Path(__file__).resolve().parent / "verifsa.dbc"
+DBC = Path(__file__).resolve().parents[2] / "can" / "verifsa.dbc"
 LINE = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#(R\d?|[0-9A-Fa-f]*)$")
 
 

@@ -13,7 +13,7 @@ VF_CC      := aarch64-linux-gnu-gcc
 VF_LCM_INC := $(A64_LCM)/include
 VF_LCM_LIB := $(A64_LCM)/lib/liblcm.a
 VF_GLIB    := -lglib-2.0
-# libsodium for the message tags (runtime/vf_key.c): Debian's arm64 package (multiarch), as glib
+# libsodium for the message tags (can/vf_key.c): Debian's arm64 package (multiarch), as glib
 VF_SODIUM  := -lsodium
 # ASan's leak checker needs ptrace, which qemu-user lacks (ASan reads its options from the host
 # process's environment, so qemu's -E does not reach it); every other check stays on

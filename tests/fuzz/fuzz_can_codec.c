@@ -1,5 +1,5 @@
-// fuzz_can_codec.c: libFuzzer harness of the CAN frame codecs (runtime/can_proto.c) against the
-// DBC's rules written out here (deploy/can/verifsa.dbc, docs/can.md):
+// fuzz_can_codec.c: libFuzzer harness of the CAN frame codecs (can/can_proto.c) against the
+// DBC's rules written out here (can/verifsa.dbc, docs/can.md):
 //   - decode: a frame decodes iff it has the message's exact ID (no EFF/RTR/ERR flag), exact DLC,
 //     every signal in range and reserved bytes 0, with the error code of the first rule broken;
 //     a decoded frame encodes back to the same ID, DLC and data bytes (round trip), and the

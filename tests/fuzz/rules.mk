@@ -17,7 +17,7 @@ FUZZ_DIR        := build/fuzz
 FUZZ_HARNESSES  := $(addprefix exec_,$(FUZZ_TASKS)) can_codec can_exec table
 FUZZ_BINS       := $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_HARNESSES))
 FUZZ_SAN        := -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
-FUZZ_CFLAGS     := -std=c11 -Wall -Wextra -Werror $(FUZZ_SAN) -Iruntime -Itests/fuzz
+FUZZ_CFLAGS     := -std=c11 -Wall -Wextra -Werror $(FUZZ_SAN) -Iruntime -Ican -Itests/fuzz
 FUZZ_HDRS       := $(wildcard tests/fuzz/*.h) runtime/vf_core.h runtime/vf_exec.h runtime/transport.h
 # The tables that exist when make starts: a regenerated table rebuilds the harnesses; missing ones
 # are made by the stamp's sub-make (a prerequisite naming them would stop at runtime/rules.mk's
@@ -40,19 +40,19 @@ $(FUZZ_DIR)/tables.stamp: tests/fuzz/rules.mk
 	@mkdir -p $(@D) && touch $@
 
 # The executor's input side against TASK's table: LCM decode (vf_lcm.c) + vfe_* + the reference.
-$(FUZZ_DIR)/fuzz_exec_%: tests/fuzz/fuzz_exec.c $(FUZZ_HDRS) $(VF_CORE_SRC) runtime/vf_lcm.c runtime/vf_lcm.h runtime/vf_key.c runtime/vf_key.h $(LCMSTAMP) $(FUZZ_DIR)/tables.stamp $(FUZZ_GEN)
+$(FUZZ_DIR)/fuzz_exec_%: tests/fuzz/fuzz_exec.c $(FUZZ_HDRS) $(VF_CORE_SRC) runtime/vf_lcm.c runtime/vf_lcm.h can/vf_key.c can/vf_key.h $(LCMSTAMP) $(FUZZ_DIR)/tables.stamp $(FUZZ_GEN)
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -Wno-unused-parameter -Igen/$* -isystem gen/lcmtypes/c -isystem $(VF_LCM_INC) \
-	    tests/fuzz/fuzz_exec.c $(VF_CORE_SRC) runtime/vf_lcm.c runtime/vf_key.c gen/$*/vf_table.c \
+	    tests/fuzz/fuzz_exec.c $(VF_CORE_SRC) runtime/vf_lcm.c can/vf_key.c gen/$*/vf_table.c \
 	    gen/lcmtypes/c/vf_props_t.c gen/lcmtypes/c/vf_arm_status_t.c gen/lcmtypes/c/vf_arm_cmd_t.c \
 	    gen/lcmtypes/c/vf_action_t.c gen/lcmtypes/c/vf_exec_status_t.c $(VF_LDLIBS) -o $@
 
 $(FUZZ_DIR)/fuzz_can_codec: tests/fuzz/fuzz_can_codec.c $(FUZZ_HDRS) $(CAN_PROTO) $(CAN_SECOC)
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) tests/fuzz/fuzz_can_codec.c runtime/can_proto.c runtime/can_secoc.c runtime/vf_key.c -lsodium -o $@
+	$(FUZZ_CC) $(FUZZ_CFLAGS) tests/fuzz/fuzz_can_codec.c can/can_proto.c can/can_secoc.c can/vf_key.c -lsodium -o $@
 
 $(FUZZ_DIR)/fuzz_can_exec: tests/fuzz/fuzz_can_exec.c $(FUZZ_HDRS) runtime/can_exec.c runtime/can_exec.h $(CAN_PROTO) $(CAN_SECOC)
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) tests/fuzz/fuzz_can_exec.c runtime/can_exec.c runtime/can_proto.c runtime/can_secoc.c runtime/vf_key.c -lsodium -o $@
+	$(FUZZ_CC) $(FUZZ_CFLAGS) tests/fuzz/fuzz_can_exec.c runtime/can_exec.c can/can_proto.c can/can_secoc.c can/vf_key.c -lsodium -o $@
 
 # The checker on mutated tables: each task's table renamed vf_table_<task>, compiled on its own.
 $(FUZZ_DIR)/table_%.o: $(FUZZ_DIR)/tables.stamp $(FUZZ_GEN) runtime/vf_core.h

@@ -11,7 +11,7 @@
 //
 // The file holds one letter per prop, in --props order: T, F or U (anything else: U). Scores are
 // 1 for T/F and 0.5 for U. The schema is FNV-1a 64 over the names joined by '\n' (docs/design.md section 8).
-// --key FILE: the deployment key (runtime/vf_key.h): every props_t is tagged as perception tags it
+// --key FILE: the deployment key (can/vf_key.h): every props_t is tagged as perception tags it
 // (sender 100, HMAC-SHA-256 over the channel and the message, docs/runtime.md "Security model"),
 // so an executor given the same --key accepts them; without it props go untagged (sender 0).
 // --calib-digest: the executor's calibration digest (vf-exec --version), carried in every props_t

@@ -1,4 +1,4 @@
-// rtt: command-to-status round trip, over SocketCAN (the DBC's frames, runtime/can_proto.h and
+// rtt: command-to-status round trip, over SocketCAN (the DBC's frames, can/can_proto.h and
 // can_sock.h) or over LCM (arm_cmd_t / arm_status_t), for bench/bench_can.py in the qemu guest.
 //
 //   rtt can-echo IFACE SECONDS   the arm: answers each ARM_CMD with ARM_STATUS DONE at once,
@@ -8,7 +8,7 @@
 //   rtt lcm-echo URL SECONDS     the same two roles over LCM (VF_ARM_CMD / VF_ARM_STATUS)
 //   rtt lcm URL N
 //   rtt can-echo IFACE SECONDS KEYFILE, rtt can IFACE N KEYFILE
-//                                the CAN roles authenticated (runtime/can_secoc.h): each ARM_CMD
+//                                the CAN roles authenticated (can/can_secoc.h): each ARM_CMD
 //                                and ARM_STATUS followed by its authenticator, checked before use
 //   rtt mac - N                  the per-frame cost of authentication: N authenticators made and
 //                                N checked, prints "MAC n=.. gen_ns=.. verify_ns=.." (per frame)
@@ -24,10 +24,10 @@
 
 #include <lcm/lcm.h>
 
-#include "../../../runtime/can_proto.h"
-#include "../../../runtime/can_secoc.h"
-#include "../../../runtime/can_sock.h"
-#include "../../../runtime/vf_key.h"
+#include "../../../can/can_proto.h"
+#include "../../../can/can_secoc.h"
+#include "../../../can/can_sock.h"
+#include "../../../can/vf_key.h"
 #include "vf_arm_cmd_t.h"
 #include "vf_arm_status_t.h"
 

@@ -3,7 +3,7 @@
 # one command at a time, timed from send to its DONE, an echo process answering at once.
 # bench/bench_can.py reads the RTT lines. N round trips each: $vfbench_n (default 1000).
 # CAN twice: unauthenticated, then with a key (each frame followed by its authenticator,
-# runtime/can_secoc.h); and the per-frame cost of making / checking one authenticator (MAC line).
+# can/can_secoc.h); and the per-frame cost of making / checking one authenticator (MAC line).
 . /tests/lib.sh
 N=${vfbench_n:-1000}
 URL='udpm://239.255.76.67:7667?ttl=0'

@@ -1,5 +1,5 @@
 // can_codec: a line-oriented front end to can_proto.h, for tests that compare the C encoders and
-// decoders with cantools' reading of deploy/can/verifsa.dbc (tests/test_can_proto.py).
+// decoders with cantools' reading of can/verifsa.dbc (tests/test_can_proto.py).
 //
 // stdin, one request per line (numbers decimal, ID hex, data hex without spaces):
 //   E ARM_CMD <seq> <action> <timeout_ms>      E ARM_STATUS <seq> <state> <error>

@@ -1,11 +1,11 @@
-// verifsa CAN protocol, version 1: encoders and decoders for the frames of deploy/can/verifsa.dbc.
+// verifsa CAN protocol, version 1: encoders and decoders for the frames of can/verifsa.dbc.
 //
 // Pure functions on struct can_frame: no sockets, no allocation, no global state; every call is
 // O(1) and touches only its arguments. The DBC is the source of truth; tests/test_can_proto.py
 // checks these functions against cantools' reading of the DBC, frame by frame.
 //
 // Return values: >= 0 success, else a negated VF_CAN_E_* code from the list below.
-// Socket I/O: runtime/can_sock.h. The protocol's rules (repeats, heartbeats, silence): docs/can.md.
+// Socket I/O: can/can_sock.h. The protocol's rules (repeats, heartbeats, silence): docs/can.md.
 #ifndef VF_CAN_PROTO_H
 #define VF_CAN_PROTO_H
 

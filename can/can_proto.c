@@ -1,4 +1,4 @@
-// verifsa CAN protocol v1: encoders and decoders (see can_proto.h, deploy/can/verifsa.dbc).
+// verifsa CAN protocol v1: encoders and decoders (see can_proto.h, can/verifsa.dbc).
 // All signals are little-endian ("@1+" in the DBC), byte-aligned, unsigned.
 #include "can_proto.h"
 

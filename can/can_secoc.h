@@ -1,6 +1,6 @@
 // can_secoc: AUTOSAR-SecOC-style authentication of the verifsa CAN frames (docs/can.md,
 // "Authentication"). Pure functions and a small receiver state machine: no sockets, no
-// allocation, O(1) per call (one or two HMAC-SHA-256 over 24 bytes, runtime/vf_key.h).
+// allocation, O(1) per call (one or two HMAC-SHA-256 over 24 bytes, can/vf_key.h).
 //
 // Each authenticated frame (ARM_CMD, ARM_STATUS: the "authentic PDU", unchanged, 8 bytes) is
 // followed on the bus by its authenticator frame (the "cryptographic PDU", SecOC's secured-PDU
