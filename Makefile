@@ -13,7 +13,7 @@ LCMSTAMP := gen/lcmtypes/.stamp
 # This checkout's code first, whichever checkout the .venv's editable install points at.
 export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 
-.PHONY: help bootstrap lcmgen gen run test replay bench clean
+.PHONY: help bootstrap lcmgen gen run test replay bench clean format format-check
 .DEFAULT_GOAL := help
 
 help: ## list the targets
@@ -42,6 +42,19 @@ TEST_DEPS  :=
 BENCH_DEPS :=
 include $(wildcard can/rules.mk synth/rules.mk runtime/rules.mk sim/rules.mk perception/rules.mk deploy/rules.mk runtime/target/rules.mk)
 include $(wildcard tests/fuzz/rules.mk)
+
+# One C style (issue 14): .clang-format, Debian bookworm's clang-format 14 (tools/apt-packages.txt),
+# over every hand-written C source and header; not gen/ (generated, byte-identical to the generator).
+FORMAT_SRC   := $(wildcard can/*.[ch] runtime/*.[ch] runtime/target/*.[ch] sim/*.[ch] tests/c/*.[ch] \
+                  tests/fuzz/*.[ch] tools/qemu/src/*.[ch])
+CLANG_FORMAT ?= clang-format
+TEST_DEPS    += format-check
+
+format: | $(STAMP) ## apply the C style (.clang-format) to every hand-written C file
+	$(CLANG_FORMAT) -i $(FORMAT_SRC)
+
+format-check: | $(STAMP) ## fail if a hand-written C file is not in the style of .clang-format (part of make test)
+	$(CLANG_FORMAT) --dry-run -Werror $(FORMAT_SRC)
 
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
 	$(VENV)/bin/verifsa gen $(TASK)

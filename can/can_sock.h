@@ -21,18 +21,18 @@
 // Returns the fd (>= 0). Fails: -VF_CAN_E_ARG (iface NULL, ids NULL with nids > 0, nids >
 // VF_CAN_SOCK_MAX_FILTERS, an ID not 11-bit), -VF_CAN_E_IFACE (name too long or no such
 // interface), -VF_CAN_E_SYS (socket, setsockopt or bind failed; errno set, nothing left open).
-int vf_can_sock_open(const char *iface, const canid_t *ids, size_t nids);
+int vf_can_sock_open(const char* iface, const canid_t* ids, size_t nids);
 
 // Send one classic frame. Returns 0. Fails: -VF_CAN_E_ARG (fd < 0, f NULL, DLC > 8),
 // -VF_CAN_E_AGAIN (transmit queue full; the frame was not sent: ENOBUFS/EAGAIN),
 // -VF_CAN_E_SYS (write failed or wrote a short frame; errno set, EIO for a short write).
-int vf_can_sock_send(int fd, const struct can_frame *f);
+int vf_can_sock_send(int fd, const struct can_frame* f);
 
 // Receive one frame if one is waiting, without blocking; *utime_us (nullable) gets the time it
 // was read [us, UNIX epoch]. Returns 0. Fails: -VF_CAN_E_ARG (fd < 0, f NULL), -VF_CAN_E_AGAIN
 // (nothing waiting), -VF_CAN_E_LEN (read returned a size other than a classic frame's),
 // -VF_CAN_E_SYS (read or clock_gettime failed; errno set).
-int vf_can_sock_recv(int fd, struct can_frame *f, int64_t *utime_us);
+int vf_can_sock_recv(int fd, struct can_frame* f, int64_t* utime_us);
 
 // Close fd (>= 0). Returns 0. Fails: -VF_CAN_E_ARG (fd < 0), -VF_CAN_E_SYS (close failed).
 int vf_can_sock_close(int fd);

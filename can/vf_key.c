@@ -10,21 +10,16 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-int vfk_init(void)
-{
-    return sodium_init() < 0 ? -1 : 0;
-}
+int vfk_init(void) { return sodium_init() < 0 ? -1 : 0; }
 
-static int hexval(char c)
-{
+static int hexval(char c) {
     if (c >= '0' && c <= '9') return c - '0';
     if (c >= 'a' && c <= 'f') return c - 'a' + 10;
     if (c >= 'A' && c <= 'F') return c - 'A' + 10;
     return -1;
 }
 
-int vfk_load(vfkKey* key, const char* path, char* err, size_t errlen)
-{
+int vfk_load(vfkKey* key, const char* path, char* err, size_t errlen) {
     key->loaded = 0;
     int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
     if (fd < 0) {
@@ -56,15 +51,13 @@ int vfk_load(vfkKey* key, const char* path, char* err, size_t errlen)
                  2 * VFK_KEY_BYTES, got);
         return -1;
     }
-    for (size_t i = 0; i < VFK_KEY_BYTES; i++)
-        key->k[i] = (uint8_t)(hexval(buf[2 * i]) << 4 | hexval(buf[2 * i + 1]));
+    for (size_t i = 0; i < VFK_KEY_BYTES; i++) key->k[i] = (uint8_t)(hexval(buf[2 * i]) << 4 | hexval(buf[2 * i + 1]));
     sodium_memzero(buf, sizeof buf);
     key->loaded = 1;
     return 0;
 }
 
-int vfk_mac(const vfkKey* key, const vfkPart* parts, int n, uint8_t out[VFK_MAC_BYTES])
-{
+int vfk_mac(const vfkKey* key, const vfkPart* parts, int n, uint8_t out[VFK_MAC_BYTES]) {
     if (!key || !key->loaded || n < 1 || n > VFK_PARTS_MAX) return -1;
     crypto_auth_hmacsha256_state st;
     crypto_auth_hmacsha256_init(&st, key->k, VFK_KEY_BYTES);
@@ -79,8 +72,7 @@ int vfk_mac(const vfkKey* key, const vfkPart* parts, int n, uint8_t out[VFK_MAC_
     return 0;
 }
 
-int vfk_verify(const vfkKey* key, const vfkPart* parts, int n, const uint8_t* tag, size_t taglen)
-{
+int vfk_verify(const vfkKey* key, const vfkPart* parts, int n, const uint8_t* tag, size_t taglen) {
     uint8_t mac[VFK_MAC_BYTES];
     if (!tag || taglen < VFK_MAC_MIN || taglen > VFK_MAC_BYTES) return 0;
     if (vfk_mac(key, parts, n, mac) != 0) return 0;
@@ -89,22 +81,19 @@ int vfk_verify(const vfkKey* key, const vfkPart* parts, int n, const uint8_t* ta
     return ok;
 }
 
-int vfk_lcmTag(const vfkKey* key, const char* channel, const void* enc, size_t n, uint8_t out[VFK_MAC_BYTES])
-{
+int vfk_lcmTag(const vfkKey* key, const char* channel, const void* enc, size_t n, uint8_t out[VFK_MAC_BYTES]) {
     vfkPart parts[3] = {{VFK_LCM_DOMAIN, sizeof VFK_LCM_DOMAIN - 1}, {channel, strlen(channel)}, {enc, n}};
     memset(out, 0, VFK_MAC_BYTES);
     return vfk_mac(key, parts, 3, out);
 }
 
-int vfk_lcmVerify(const vfkKey* key, const char* channel, const void* enc, size_t n, const uint8_t tag[VFK_MAC_BYTES])
-{
+int vfk_lcmVerify(const vfkKey* key, const char* channel, const void* enc, size_t n, const uint8_t tag[VFK_MAC_BYTES]) {
     vfkPart parts[3] = {{VFK_LCM_DOMAIN, sizeof VFK_LCM_DOMAIN - 1}, {channel, strlen(channel)}, {enc, n}};
     return vfk_verify(key, parts, 3, tag, VFK_MAC_BYTES);
 }
 
 int vfk_lcmCheck(const vfkKey* key, const char* channel, const void* zeroed, int n, int32_t sender,
-                 const uint8_t tag[VFK_MAC_BYTES])
-{
+                 const uint8_t tag[VFK_MAC_BYTES]) {
     int zero = 1;
     for (int i = 0; i < VFK_MAC_BYTES; i++) zero &= tag[i] == 0;  // bound: VFK_MAC_BYTES
     if (sender == 0 || zero) return VFK_UNTAGGED;
@@ -112,8 +101,7 @@ int vfk_lcmCheck(const vfkKey* key, const char* channel, const void* zeroed, int
     return VFK_TAG_OK;
 }
 
-void vfk_wipe(vfkKey* key)
-{
+void vfk_wipe(vfkKey* key) {
     sodium_memzero(key->k, sizeof key->k);
     key->loaded = 0;
 }

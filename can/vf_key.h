@@ -17,14 +17,14 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define VFK_KEY_BYTES 32            // key length [bytes]
-#define VFK_MAC_BYTES 32            // full HMAC-SHA-256 tag [bytes]
-#define VFK_MAC_MIN 4               // shortest truncated tag vfk_verify accepts [bytes]
-#define VFK_PARTS_MAX 8             // parts one MAC may cover
+#define VFK_KEY_BYTES 32  // key length [bytes]
+#define VFK_MAC_BYTES 32  // full HMAC-SHA-256 tag [bytes]
+#define VFK_MAC_MIN   4   // shortest truncated tag vfk_verify accepts [bytes]
+#define VFK_PARTS_MAX 8   // parts one MAC may cover
 
 typedef struct vfkKey_ {
     uint8_t k[VFK_KEY_BYTES];
-    int loaded;                     // 1 after a successful vfk_load
+    int loaded;  // 1 after a successful vfk_load
 } vfkKey;
 
 typedef struct vfkPart_ {
@@ -61,9 +61,9 @@ int vfk_lcmVerify(const vfkKey* key, const char* channel, const void* enc, size_
 // commands; docs/runtime.md "Receive rules" 1): VFK_UNTAGGED when sender is 0 or the tag is all
 // zero, VFK_BADTAG when it is not the right vfk_lcmTag of channel and zeroed[0..n) (the message
 // re-encoded with its tag zeroed; n < 0: it could not be), else VFK_TAG_OK.
-#define VFK_TAG_OK 0
+#define VFK_TAG_OK   0
 #define VFK_UNTAGGED 1
-#define VFK_BADTAG 2
+#define VFK_BADTAG   2
 int vfk_lcmCheck(const vfkKey* key, const char* channel, const void* zeroed, int n, int32_t sender,
                  const uint8_t tag[VFK_MAC_BYTES]);
 

@@ -34,74 +34,71 @@
 
 // Counters (monotonic from init).
 typedef struct vf_can_exec_counters_ {
-    int64_t rx_frames;         // frames handed to vf_can_exec_rx
-    int64_t rx_status;         // valid ARM_STATUS frames
-    int64_t rx_heartbeat;      // valid ARM_HEARTBEAT frames with a new counter
-    int64_t rej_id;            // frames with an ID (or flags) not for the executor
-    int64_t rej_len;           // frames with the wrong DLC
-    int64_t rej_range;         // frames with a signal out of range
-    int64_t rx_secoc;          // with a key: status frames held for their authenticator, and
-                               // authenticators rejected (by reason in sec.n); an accepted
-                               // authenticator counts as its status
-    int64_t hb_repeat;         // heartbeats repeating the last counter (not alive)
-    int64_t hb_lost;           // heartbeats missing by the counter's gaps
-    int64_t tx_cmd;            // commands encoded (first sends)
-    int64_t tx_repeat;         // commands sent again (no status within VF_CAN_CMD_RETRY_MS)
-    int64_t tx_heartbeat;      // heartbeats encoded
-    int64_t silences;          // times the arm went silent
-    int64_t refused;           // commands refused because the arm was silent
+    int64_t rx_frames;     // frames handed to vf_can_exec_rx
+    int64_t rx_status;     // valid ARM_STATUS frames
+    int64_t rx_heartbeat;  // valid ARM_HEARTBEAT frames with a new counter
+    int64_t rej_id;        // frames with an ID (or flags) not for the executor
+    int64_t rej_len;       // frames with the wrong DLC
+    int64_t rej_range;     // frames with a signal out of range
+    int64_t rx_secoc;      // with a key: status frames held for their authenticator, and
+                           // authenticators rejected (by reason in sec.n); an accepted
+                           // authenticator counts as its status
+    int64_t hb_repeat;     // heartbeats repeating the last counter (not alive)
+    int64_t hb_lost;       // heartbeats missing by the counter's gaps
+    int64_t tx_cmd;        // commands encoded (first sends)
+    int64_t tx_repeat;     // commands sent again (no status within VF_CAN_CMD_RETRY_MS)
+    int64_t tx_heartbeat;  // heartbeats encoded
+    int64_t silences;      // times the arm went silent
+    int64_t refused;       // commands refused because the arm was silent
 } vf_can_exec_counters;
 
 // The state (static storage in the caller). Times are CLOCK_MONOTONIC [us].
 typedef struct vf_can_exec_ {
-    int      arm_heard;        // 1 once a heartbeat arrived
-    int      arm_alive;        // 1 while heartbeats keep coming
-    uint8_t  arm_counter;      // last heartbeat counter
-    uint8_t  arm_state;        // state in the last heartbeat
-    int64_t  arm_last_us;      // when the last new heartbeat arrived
-    uint8_t  tx_counter;       // our next heartbeat counter
-    int64_t  hb_next_us;       // when our next heartbeat is due
-    int8_t   mode;             // executor mode to put in our heartbeat
-    int      cmd_open;         // 1: a command was sent and no DONE/FAILED for it yet
-    int      cmd_answered;     // 1: some status for the open command arrived
-    struct can_frame cmd_frame;// the open command's frame (for repeats)
-    int64_t  cmd_seq;          // seq of the last command (0: none)
-    int64_t  cmd_sent_us;      // when the open command was last sent
-    int      cmd_repeats;      // repeats of the open command so far
-    vf_can_secoc sec;          // ARM_CMD's freshness (sender), ARM_STATUS's (receiver); sec.n counts
-    int64_t  fv_offset_us;     // freshness clock = monotonic + this (wall clock at vf_can_exec_key)
+    int arm_heard;               // 1 once a heartbeat arrived
+    int arm_alive;               // 1 while heartbeats keep coming
+    uint8_t arm_counter;         // last heartbeat counter
+    uint8_t arm_state;           // state in the last heartbeat
+    int64_t arm_last_us;         // when the last new heartbeat arrived
+    uint8_t tx_counter;          // our next heartbeat counter
+    int64_t hb_next_us;          // when our next heartbeat is due
+    int8_t mode;                 // executor mode to put in our heartbeat
+    int cmd_open;                // 1: a command was sent and no DONE/FAILED for it yet
+    int cmd_answered;            // 1: some status for the open command arrived
+    struct can_frame cmd_frame;  // the open command's frame (for repeats)
+    int64_t cmd_seq;             // seq of the last command (0: none)
+    int64_t cmd_sent_us;         // when the open command was last sent
+    int cmd_repeats;             // repeats of the open command so far
+    vf_can_secoc sec;            // ARM_CMD's freshness (sender), ARM_STATUS's (receiver); sec.n counts
+    int64_t fv_offset_us;        // freshness clock = monotonic + this (wall clock at vf_can_exec_key)
     vf_can_exec_counters n;
 } vf_can_exec;
 
 // Initialise x at time now_us. Our first heartbeat is due at once. Pointers below: never NULL
 // unless said otherwise.
-void vf_can_exec_init(vf_can_exec *x, int64_t now_us);
+void vf_can_exec_init(vf_can_exec* x, int64_t now_us);
 
 // Authenticate with key from now on (NULL: unauthenticated, the default after init); now_us and
 // real_us are the same instant on the monotonic and the wall clock. The freshness clock is the
 // wall clock at this call plus monotonic time since: a wall-clock step never moves it back.
-void vf_can_exec_key(vf_can_exec *x, const vfkKey *key, int64_t now_us, int64_t real_us);
+void vf_can_exec_key(vf_can_exec* x, const vfkKey* key, int64_t now_us, int64_t real_us);
 
 // A frame arrived at now_us (monotonic) / real_us (wall clock, the report's utime).
 // Returns 1 when *st / *err hold a report for the executor: a valid status (err 0) or a
 // malformed status (err a negated VFT_E* code, st zeroed); 0 when the frame was consumed
 // (heartbeat, or counted and dropped: a frame not meant for the executor).
-int vf_can_exec_rx(vf_can_exec *x, const struct can_frame *f, int64_t now_us, int64_t real_us,
-                   vftStatus *st, int *err);
+int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, int64_t real_us, vftStatus* st, int* err);
 
 // Encode cmd for sending at now_us into *f and make it the open command; with a key, also its
 // authenticator frame into *auth (send it right after f). Returns the number of frames to send
 // (1: f; 2: f then auth). Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
 // -VF_CAN_E_SILENT (the arm is not alive: never heard, or silent; counted in refused).
-int vf_can_exec_cmd(vf_can_exec *x, const vftCmd *cmd, int64_t now_us, struct can_frame *f,
-                    struct can_frame *auth);
+int vf_can_exec_cmd(vf_can_exec* x, const vftCmd* cmd, int64_t now_us, struct can_frame* f, struct can_frame* auth);
 
 // Time passed (call at least every VF_CAN_HEARTBEAT_PERIOD_MS): writes the frames due now into
 // tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command with a new authenticator;
 // a status waiting too long for its authenticator is dropped) and checks the arm's
 // heartbeat. Returns 1 when the arm just went silent (once per silence; an open command is
 // closed: no repeats), else 0. mode < 0 keeps the last mode.
-int vf_can_exec_poll(vf_can_exec *x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
-                     int *ntx);
+int vf_can_exec_poll(vf_can_exec* x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx);
 
 #endif  // VF_CAN_EXEC_H

@@ -20,8 +20,8 @@
 
 #include <stdint.h>
 
-#define VFT_NAME_MAX   32   // bytes of an action name, NUL included
-#define VFT_REASON_MAX 64   // bytes of a failure reason, NUL included (= arm_status_t.reason)
+#define VFT_NAME_MAX   32  // bytes of an action name, NUL included
+#define VFT_REASON_MAX 64  // bytes of a failure reason, NUL included (= arm_status_t.reason)
 
 // Arm states (same values as vf_arm_status_t's constants).
 #define VFT_IDLE   0
@@ -30,39 +30,39 @@
 #define VFT_FAILED 3
 
 // Error codes (negated on return).
-#define VFT_EARG    1   // bad argument (unknown backend, interface or URL, NULL where not allowed)
-#define VFT_EIO     2   // a syscall or library call failed (errno kept where there is one)
-#define VFT_ESIZE   3   // frame or message of the wrong size (truncated, padded)
-#define VFT_EDECODE 4   // frame or message does not decode (LCM type hash, CAN id, checksum)
-#define VFT_ERANGE  5   // a field is out of range (state not IDLE..FAILED, seq < 0, id > 255)
-#define VFT_ESILENT 6   // the actuator went silent (its heartbeat stopped): the executor FAULTs
+#define VFT_EARG    1  // bad argument (unknown backend, interface or URL, NULL where not allowed)
+#define VFT_EIO     2  // a syscall or library call failed (errno kept where there is one)
+#define VFT_ESIZE   3  // frame or message of the wrong size (truncated, padded)
+#define VFT_EDECODE 4  // frame or message does not decode (LCM type hash, CAN id, checksum)
+#define VFT_ERANGE  5  // a field is out of range (state not IDLE..FAILED, seq < 0, id > 255)
+#define VFT_ESILENT 6  // the actuator went silent (its heartbeat stopped): the executor FAULTs
 
 // One command to the actuator (executor -> arm). Mirrors vf_arm_cmd_t.
 typedef struct vftCmd_ {
-    int64_t utime;                 // time the command is sent [us, UNIX epoch]
-    int64_t seq;                   // command sequence number, strictly increasing from 1
-    int32_t action;                // action id from the task package (1..255, never 0 = noop)
-    int32_t timeout_ms;            // the executor declares FAULT without DONE within this [ms]
-    char    name[VFT_NAME_MAX];    // action name, NUL-terminated
-    int64_t session;               // the executor's session (its start time [us]); 0 none. LCM
-                                   // sends it (arm_cmd_t.session); CAN keeps its own rules
+    int64_t utime;            // time the command is sent [us, UNIX epoch]
+    int64_t seq;              // command sequence number, strictly increasing from 1
+    int32_t action;           // action id from the task package (1..255, never 0 = noop)
+    int32_t timeout_ms;       // the executor declares FAULT without DONE within this [ms]
+    char name[VFT_NAME_MAX];  // action name, NUL-terminated
+    int64_t session;          // the executor's session (its start time [us]); 0 none. LCM
+                              // sends it (arm_cmd_t.session); CAN keeps its own rules
 } vftCmd;
 
 // One status report of the actuator (arm -> executor). Mirrors vf_arm_status_t.
 typedef struct vftStatus_ {
-    int64_t utime;                 // time of the report [us, UNIX epoch]
-    int64_t seq;                   // seq of the command it refers to (0: none yet)
-    int8_t  state;                 // VFT_IDLE, VFT_BUSY, VFT_DONE or VFT_FAILED
-    int32_t error;                 // 0, or an arm_status_t E_* code
-    char    reason[VFT_REASON_MAX];// reason for FAILED, NUL-terminated
+    int64_t utime;                // time of the report [us, UNIX epoch]
+    int64_t seq;                  // seq of the command it refers to (0: none yet)
+    int8_t state;                 // VFT_IDLE, VFT_BUSY, VFT_DONE or VFT_FAILED
+    int32_t error;                // 0, or an arm_status_t E_* code
+    char reason[VFT_REASON_MAX];  // reason for FAILED, NUL-terminated
 } vftStatus;
 
 // What the executor tells the actuator side with each heartbeat (>= 5 Hz).
 typedef struct vftHeartbeat_ {
-    int64_t utime;                 // now [us, UNIX epoch]
-    int32_t state;                 // controller state (index into the table)
-    int8_t  mode;                  // exec_status_t mode: RUN, WAIT_ACTION, UNC, STALE, FAULT
-    int64_t cmd_seq;               // seq of the last command sent (0: none)
+    int64_t utime;    // now [us, UNIX epoch]
+    int32_t state;    // controller state (index into the table)
+    int8_t mode;      // exec_status_t mode: RUN, WAIT_ACTION, UNC, STALE, FAULT
+    int64_t cmd_seq;  // seq of the last command sent (0: none)
 } vftHeartbeat;
 
 // Called by handle() for every status report the backend read.
@@ -71,14 +71,14 @@ typedef void (*vftStatusFn)(void* user, const vftStatus* st, int err);
 
 // How to open a backend.
 typedef struct vftOptions_ {
-    const char* arg;               // backend argument: LCM URL, CAN interface; NULL: default
-    const char* cmd_channel;       // LCM channel for commands (default "VF_ARM_CMD")
-    const char* status_channel;    // LCM channel for status (default "VF_ARM_STATUS")
-    void*       lcm;               // the executor's lcm_t to share (LCM backend); NULL: own one
-    vftStatusFn on_status;         // required
-    void*       user;              // passed to on_status
-    int         verbose;           // 0 errors only, 1 normal, 2 every frame
-    const struct vfkKey_* key;     // the deployment key its caller loaded (vf_key.h), NULL: unauthenticated (CAN)
+    const char* arg;             // backend argument: LCM URL, CAN interface; NULL: default
+    const char* cmd_channel;     // LCM channel for commands (default "VF_ARM_CMD")
+    const char* status_channel;  // LCM channel for status (default "VF_ARM_STATUS")
+    void* lcm;                   // the executor's lcm_t to share (LCM backend); NULL: own one
+    vftStatusFn on_status;       // required
+    void* user;                  // passed to on_status
+    int verbose;                 // 0 errors only, 1 normal, 2 every frame
+    const struct vfkKey_* key;   // the deployment key its caller loaded (vf_key.h), NULL: unauthenticated (CAN)
 } vftOptions;
 
 struct vftBackend_;
@@ -91,8 +91,8 @@ typedef struct vftLink_ {
 
 // A backend: a name and its operations.
 typedef struct vftBackend_ {
-    const char* name;              // chosen by this name: "lcm", "can"
-    const char* arg_help;          // one line for --help: what its argument is
+    const char* name;      // chosen by this name: "lcm", "can"
+    const char* arg_help;  // one line for --help: what its argument is
 
     // Open the backend into link. May allocate (start-up). Returns 0 or -VFT_EARG/-VFT_EIO.
     int (*open)(vftLink* link, const vftOptions* opt);

@@ -37,12 +37,27 @@ long vf_allocCount(void) { return atomic_load(&count); }
 // Allocation calls since vf_allocArm, the main thread only.
 long vf_allocCountMain(void) { return atomic_load(&count_main); }
 
-void* malloc(size_t n) { note(); return __libc_malloc(n); }
-void* calloc(size_t n, size_t size) { note(); return __libc_calloc(n, size); }
-void* realloc(void* p, size_t n) { note(); return __libc_realloc(p, n); }
+void* malloc(size_t n) {
+    note();
+    return __libc_malloc(n);
+}
+void* calloc(size_t n, size_t size) {
+    note();
+    return __libc_calloc(n, size);
+}
+void* realloc(void* p, size_t n) {
+    note();
+    return __libc_realloc(p, n);
+}
 void free(void* p) { __libc_free(p); }
-void* memalign(size_t align, size_t n) { note(); return __libc_memalign(align, n); }
-void* aligned_alloc(size_t align, size_t n) { note(); return __libc_memalign(align, n); }
+void* memalign(size_t align, size_t n) {
+    note();
+    return __libc_memalign(align, n);
+}
+void* aligned_alloc(size_t align, size_t n) {
+    note();
+    return __libc_memalign(align, n);
+}
 int posix_memalign(void** out, size_t align, size_t n) {
     note();
     void* p = __libc_memalign(align, n);

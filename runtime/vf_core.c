@@ -52,20 +52,27 @@ static int hex64_or_empty(const char* s) {
     return n == 0 || n == 64;
 }
 
-#define FAIL(code, ...) do { if (err) snprintf(err, (size_t)errsz, __VA_ARGS__); return -(code); } while (0)
+#define FAIL(code, ...)                                                                                                \
+    do {                                                                                                               \
+        if (err) snprintf(err, (size_t)errsz, __VA_ARGS__);                                                            \
+        return -(code);                                                                                                \
+    } while (0)
 
 int vf_checkTable(const vfTable* t, char* err, int errsz) {
     if (err && errsz > 0) err[0] = 0;
     if (!t) FAIL(VF_EINDEX, "no table");
     if (t->format != VF_TABLE_FORMAT)
-        FAIL(VF_EFORMAT, "table format %d, executor expects %d: regenerate the table", (int)t->format,
-             VF_TABLE_FORMAT);
-    if (t->nprops < 1 || t->nprops > VF_MAX_PROPS) FAIL(VF_ELIMIT, "nprops %d not in 1..%d", (int)t->nprops, VF_MAX_PROPS);
-    if (t->nstates < 1 || t->nstates > VF_MAX_STATES) FAIL(VF_ELIMIT, "nstates %d not in 1..%d", (int)t->nstates, VF_MAX_STATES);
-    if (t->nactions < 1 || t->nactions > VF_MAX_ACTIONS) FAIL(VF_ELIMIT, "nactions %d not in 1..%d", (int)t->nactions, VF_MAX_ACTIONS);
+        FAIL(VF_EFORMAT, "table format %d, executor expects %d: regenerate the table", (int)t->format, VF_TABLE_FORMAT);
+    if (t->nprops < 1 || t->nprops > VF_MAX_PROPS)
+        FAIL(VF_ELIMIT, "nprops %d not in 1..%d", (int)t->nprops, VF_MAX_PROPS);
+    if (t->nstates < 1 || t->nstates > VF_MAX_STATES)
+        FAIL(VF_ELIMIT, "nstates %d not in 1..%d", (int)t->nstates, VF_MAX_STATES);
+    if (t->nactions < 1 || t->nactions > VF_MAX_ACTIONS)
+        FAIL(VF_ELIMIT, "nactions %d not in 1..%d", (int)t->nactions, VF_MAX_ACTIONS);
     if (t->nedges < 0 || t->nedges > VF_MAX_STATES * VF_MAX_EDGES) FAIL(VF_ELIMIT, "nedges %d", (int)t->nedges);
     if (t->ncubes < 0) FAIL(VF_ELIMIT, "ncubes %d", (int)t->ncubes);
-    if (t->initial < 0 || t->initial >= t->nstates) FAIL(VF_EINDEX, "initial state %d of %d", (int)t->initial, (int)t->nstates);
+    if (t->initial < 0 || t->initial >= t->nstates)
+        FAIL(VF_EINDEX, "initial state %d of %d", (int)t->initial, (int)t->nstates);
     for (int i = 0; i < t->nprops; i++)  // bound: nprops <= VF_MAX_PROPS
         if (!t->props[i] || !t->props[i][0]) FAIL(VF_EINDEX, "prop %d has no name", i);
     uint64_t h = vf_schemaHash(t->props, t->nprops);
@@ -73,7 +80,8 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         FAIL(VF_ESCHEMA, "schema hash 0x%016llx of the prop names differs from the table's 0x%016llx",
              (unsigned long long)h, (unsigned long long)t->schema);
     uint32_t all = t->nprops == 32 ? 0xFFFFFFFFu : ((1u << t->nprops) - 1u);
-    if (t->actions[0].id != 0 || !t->actions[0].name || strcmp(t->actions[0].name, "noop") != 0) FAIL(VF_EINDEX, "action 0 is not noop");
+    if (t->actions[0].id != 0 || !t->actions[0].name || strcmp(t->actions[0].name, "noop") != 0)
+        FAIL(VF_EINDEX, "action 0 is not noop");
     for (int a = 1; a < t->nactions; a++)  // bound: nactions <= VF_MAX_ACTIONS
         if (t->actions[a].id < 1 || t->actions[a].id > 255 || t->actions[a].timeout_ms <= 0 || !t->actions[a].name)
             FAIL(VF_EINDEX, "action %d: id %d (1..255), timeout %d ms (> 0)", a, (int)t->actions[a].id,
@@ -82,17 +90,23 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
     for (int q = 0; q < t->nstates; q++) {  // bound: nstates <= VF_MAX_STATES
         const vfState* s = &t->states[q];
         if (s->nedges < 0 || s->nedges > VF_MAX_EDGES) FAIL(VF_ELIMIT, "state %s: %d edges", s->name, (int)s->nedges);
-        if (s->edge0 != next_edge) FAIL(VF_EINDEX, "state %s: edges not contiguous (edge0 %d, expected %d)",
-                                        s->name, (int)s->edge0, (int)next_edge);
+        if (s->edge0 != next_edge)
+            FAIL(VF_EINDEX, "state %s: edges not contiguous (edge0 %d, expected %d)", s->name, (int)s->edge0,
+                 (int)next_edge);
         next_edge += s->nedges;
         if (next_edge > t->nedges) FAIL(VF_EINDEX, "state %s: edges beyond the table", s->name);
-        if (s->relevant & ~all) FAIL(VF_EMASK, "state %s: relevant mask 0x%x beyond nprops", s->name, (unsigned)s->relevant);
+        if (s->relevant & ~all)
+            FAIL(VF_EMASK, "state %s: relevant mask 0x%x beyond nprops", s->name, (unsigned)s->relevant);
         for (int k = 0; k < s->nedges; k++) {  // bound: nedges <= VF_MAX_EDGES
             const vfEdge* e = &t->edges[s->edge0 + k];
-            if (e->dst < 0 || e->dst >= t->nstates) FAIL(VF_EINDEX, "state %s edge %d: target %d", s->name, k, (int)e->dst);
-            if (e->action < 0 || e->action >= t->nactions) FAIL(VF_EINDEX, "state %s edge %d: action %d", s->name, k, (int)e->action);
-            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 || e->cube0 > t->ncubes - e->ncubes)  // no overflow
-                FAIL(VF_EINDEX, "state %s edge %d: cubes %d+%d of %d", s->name, k, (int)e->cube0, (int)e->ncubes, (int)t->ncubes);
+            if (e->dst < 0 || e->dst >= t->nstates)
+                FAIL(VF_EINDEX, "state %s edge %d: target %d", s->name, k, (int)e->dst);
+            if (e->action < 0 || e->action >= t->nactions)
+                FAIL(VF_EINDEX, "state %s edge %d: action %d", s->name, k, (int)e->action);
+            // the edge's cubes lie in the table (written so that nothing can overflow)
+            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 || e->cube0 > t->ncubes - e->ncubes)
+                FAIL(VF_EINDEX, "state %s edge %d: cubes %d+%d of %d", s->name, k, (int)e->cube0, (int)e->ncubes,
+                     (int)t->ncubes);
             for (int c = 0; c < e->ncubes; c++) {  // bound: ncubes <= VF_MAX_CUBES
                 const vfCube* cb = &t->cubes[e->cube0 + c];
                 if ((cb->value & ~cb->care) || (cb->care & ~s->relevant))
@@ -108,16 +122,20 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         FAIL(VF_ECALIB, "calibration file sha256 is not 64 lowercase hex characters");
     uint64_t cd = vf_calibDigest(t->t, t->f, t->calib_sha256);
     if (cd != t->calib_digest)
-        FAIL(VF_ECALIB, "calibration digest 0x%016llx of t %.17g, f %.17g and sha256 \"%s\" differs from the table's "
-             "0x%016llx", (unsigned long long)cd, t->t, t->f, t->calib_sha256, (unsigned long long)t->calib_digest);
+        FAIL(VF_ECALIB,
+             "calibration digest 0x%016llx of t %.17g, f %.17g and sha256 \"%s\" differs from the table's "
+             "0x%016llx",
+             (unsigned long long)cd, t->t, t->f, t->calib_sha256, (unsigned long long)t->calib_digest);
     return 0;
 }
 
 void vf_pack(const int8_t* values, int nprops, uint32_t* bits, uint32_t* unc) {
     uint32_t b = 0, u = 0;
     for (int i = 0; i < nprops && i < VF_MAX_PROPS; i++) {  // bound: VF_MAX_PROPS
-        if (values[i] == VF_T) b |= 1u << i;
-        else if (values[i] != VF_F) u |= 1u << i;
+        if (values[i] == VF_T)
+            b |= 1u << i;
+        else if (values[i] != VF_F)
+            u |= 1u << i;
     }
     *bits = b;
     *unc = u;

@@ -8,14 +8,14 @@
 
 #include <stdint.h>
 
-#define VF_TABLE_FORMAT 2          // layout of vfTable; bump on any change, codegen must match
+#define VF_TABLE_FORMAT 2  // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
-#define VF_MAX_PROPS     32        // bits of a proposition mask (= props_t.MAX_PROPS)
-#define VF_MAX_STATES    4096      // states of a table
-#define VF_MAX_EDGES     256       // outgoing edges of one state
-#define VF_MAX_CUBES     4096      // cubes of one guard (DNF terms)
-#define VF_MAX_ACTIONS   256       // actions of a table, noop included (ids 0..255)
+#define VF_MAX_PROPS   32    // bits of a proposition mask (= props_t.MAX_PROPS)
+#define VF_MAX_STATES  4096  // states of a table
+#define VF_MAX_EDGES   256   // outgoing edges of one state
+#define VF_MAX_CUBES   4096  // cubes of one guard (DNF terms)
+#define VF_MAX_ACTIONS 256   // actions of a table, noop included (ids 0..255)
 
 #if VF_MAX_PROPS != 32
 #error "VF_MAX_PROPS must equal props_t.MAX_PROPS (32): masks are uint32_t"
@@ -32,80 +32,80 @@
 #define VF_BLOCKED 2
 
 // Error codes of vf_checkTable (negated).
-#define VF_EFORMAT  1   // table format differs from VF_TABLE_FORMAT
-#define VF_ELIMIT   2   // a count exceeds a VF_MAX_* limit or is zero where it may not be
-#define VF_EINDEX   3   // an index (state, edge, cube, action) is out of range
-#define VF_ESCHEMA  4   // the schema hash does not match the prop names
-#define VF_EMASK    5   // a mask names a bit >= nprops, or a cube's value is not within its care
-#define VF_ECALIB   6   // the calibration digest does not match the thresholds and file sha256
+#define VF_EFORMAT 1  // table format differs from VF_TABLE_FORMAT
+#define VF_ELIMIT  2  // a count exceeds a VF_MAX_* limit or is zero where it may not be
+#define VF_EINDEX  3  // an index (state, edge, cube, action) is out of range
+#define VF_ESCHEMA 4  // the schema hash does not match the prop names
+#define VF_EMASK   5  // a mask names a bit >= nprops, or a cube's value is not within its care
+#define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
 
 // One conjunction of literals: a guard cube holds iff (bits & care) == value.
 typedef struct vfCube_ {
-    uint32_t care;                 // props the cube constrains (bit i = prop i)
-    uint32_t value;                // their required values (subset of care)
+    uint32_t care;   // props the cube constrains (bit i = prop i)
+    uint32_t value;  // their required values (subset of care)
 } vfCube;
 
 // One outgoing edge of a state, in priority order within the state.
 typedef struct vfEdge_ {
-    int32_t dst;                   // target state (index into states)
-    int32_t action;                // index into actions (0 = noop)
-    int32_t cube0;                 // first cube in cubes (ncubes of them; 0 cubes: guard false)
-    int32_t ncubes;                // number of cubes of the guard
-    const char* guard;             // guard text, for logs
-    const char* rule;              // grammar rule that made the edge (Table 1), for logs
+    int32_t dst;        // target state (index into states)
+    int32_t action;     // index into actions (0 = noop)
+    int32_t cube0;      // first cube in cubes (ncubes of them; 0 cubes: guard false)
+    int32_t ncubes;     // number of cubes of the guard
+    const char* guard;  // guard text, for logs
+    const char* rule;   // grammar rule that made the edge (Table 1), for logs
 } vfEdge;
 
 // One controller state.
 typedef struct vfState_ {
-    const char* name;              // "q1"
-    int32_t step;                  // step number it came from, 0 for the end state
-    const char* text;              // the step's text, for logs
-    uint32_t relevant;             // R(q): props in the guards of its edges
-    int32_t edge0;                 // first edge in edges (nedges of them)
-    int32_t nedges;                // number of outgoing edges
+    const char* name;   // "q1"
+    int32_t step;       // step number it came from, 0 for the end state
+    const char* text;   // the step's text, for logs
+    uint32_t relevant;  // R(q): props in the guards of its edges
+    int32_t edge0;      // first edge in edges (nedges of them)
+    int32_t nedges;     // number of outgoing edges
 } vfState;
 
 // One action.
 typedef struct vfAction_ {
-    int32_t id;                    // wire id (arm_cmd_t.action, action_t.action); noop = 0
-    int32_t timeout_ms;            // FAULT deadline after the command [ms]; 0 for noop
-    const char* name;              // action name
+    int32_t id;          // wire id (arm_cmd_t.action, action_t.action); noop = 0
+    int32_t timeout_ms;  // FAULT deadline after the command [ms]; 0 for noop
+    const char* name;    // action name
 } vfAction;
 
 // A generated table (static const, gen/<task>/vf_table.c).
 typedef struct vfTable_ {
-    int32_t format;                // VF_TABLE_FORMAT it was generated for
-    const char* task;              // task name
-    const char* generator;         // "verifsa codegen <version>"
-    const char* ir_hash;           // SHA-256 of the controller IR (Controller.digest())
-    int32_t verified;              // 1: from a passed verification; 0: written on request
-    uint64_t schema;               // FNV-1a 64 of the prop names joined by '\n'
-    int32_t nprops;                // props (1..VF_MAX_PROPS)
-    const char* const* props;      // prop names (nprops x 1)
-    int32_t nstates;               // states
-    int32_t initial;               // initial state
-    const vfState* states;         // (nstates x 1)
-    int32_t nedges;                // edges, all states
-    const vfEdge* edges;           // grouped by source state, priority order (nedges x 1)
-    int32_t ncubes;                // cubes, all guards
-    const vfCube* cubes;           // (ncubes x 1)
-    int32_t nactions;              // actions, noop first
-    const vfAction* actions;       // (nactions x 1)
-    int32_t has_calibration;       // 1: p_t, p_f come from calibration.json
-    double t, f;                   // thresholds perception runs with: the calibration's (else task.yaml's)
-    double p_t, p_f;               // accuracies (Theorem 1); 0 when uncalibrated
-    const char* calib_file;        // calibration file, relative to the task folder ("": none)
-    const char* calib_sha256;      // SHA-256 of its bytes, 64 lowercase hex ("": none)
-    uint64_t calib_digest;         // vf_calibDigest(t, f, calib_sha256): props_t.calib_digest must equal it
+    int32_t format;            // VF_TABLE_FORMAT it was generated for
+    const char* task;          // task name
+    const char* generator;     // "verifsa codegen <version>"
+    const char* ir_hash;       // SHA-256 of the controller IR (Controller.digest())
+    int32_t verified;          // 1: from a passed verification; 0: written on request
+    uint64_t schema;           // FNV-1a 64 of the prop names joined by '\n'
+    int32_t nprops;            // props (1..VF_MAX_PROPS)
+    const char* const* props;  // prop names (nprops x 1)
+    int32_t nstates;           // states
+    int32_t initial;           // initial state
+    const vfState* states;     // (nstates x 1)
+    int32_t nedges;            // edges, all states
+    const vfEdge* edges;       // grouped by source state, priority order (nedges x 1)
+    int32_t ncubes;            // cubes, all guards
+    const vfCube* cubes;       // (ncubes x 1)
+    int32_t nactions;          // actions, noop first
+    const vfAction* actions;   // (nactions x 1)
+    int32_t has_calibration;   // 1: p_t, p_f come from calibration.json
+    double t, f;               // thresholds perception runs with: the calibration's (else task.yaml's)
+    double p_t, p_f;           // accuracies (Theorem 1); 0 when uncalibrated
+    const char* calib_file;    // calibration file, relative to the task folder ("": none)
+    const char* calib_sha256;  // SHA-256 of its bytes, 64 lowercase hex ("": none)
+    uint64_t calib_digest;     // vf_calibDigest(t, f, calib_sha256): props_t.calib_digest must equal it
 } vfTable;
 
 // One decision of vf_step.
 typedef struct vfDecision_ {
-    int32_t state_from;            // state before
-    int32_t state_to;              // state after
-    int32_t edge;                  // index within state_from's edges, -1 if none taken
-    int32_t action;                // index into actions (0 = noop)
-    int8_t  kind;                  // VF_TAKE, VF_UNC or VF_BLOCKED
+    int32_t state_from;  // state before
+    int32_t state_to;    // state after
+    int32_t edge;        // index within state_from's edges, -1 if none taken
+    int32_t action;      // index into actions (0 = noop)
+    int8_t kind;         // VF_TAKE, VF_UNC or VF_BLOCKED
 } vfDecision;
 
 // 64-bit FNV-1a of data[0..n).  Nullable: data when n == 0.

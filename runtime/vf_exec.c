@@ -42,14 +42,19 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
     int rc = vf_checkTable(t, err, errsz);
     if (rc < 0) return rc;
     if (!t->verified && !cfg->allow_unverified) {
-        if (err) snprintf(err, (size_t)errsz, "table of task %s (IR %.12s) is UNVERIFIED: refusing it "
-                          "(start with --allow-unverified to run it anyway)", t->task, t->ir_hash);
+        if (err)
+            snprintf(err, (size_t)errsz,
+                     "table of task %s (IR %.12s) is UNVERIFIED: refusing it "
+                     "(start with --allow-unverified to run it anyway)",
+                     t->task, t->ir_hash);
         return -VF_EFORMAT;
     }
     if (cfg->stale_us <= 0 || cfg->max_skew_us < 0 || cfg->action_timeout_ms < 0 || !(cfg->p_min <= 1.0)) {
-        if (err) snprintf(err, (size_t)errsz, "bad configuration: stale %lld us, skew %lld us, action timeout %d ms, "
-                          "p_min %g", (long long)cfg->stale_us, (long long)cfg->max_skew_us,
-                          (int)cfg->action_timeout_ms, cfg->p_min);
+        if (err)
+            snprintf(err, (size_t)errsz,
+                     "bad configuration: stale %lld us, skew %lld us, action timeout %d ms, "
+                     "p_min %g",
+                     (long long)cfg->stale_us, (long long)cfg->max_skew_us, (int)cfg->action_timeout_ms, cfg->p_min);
         return -VF_ELIMIT;
     }
     e->table = t;
@@ -72,10 +77,10 @@ static int reject(vfeExec* e, int reason, vfeOut* out, vfeTime now) {
     switch (reason) {
         case VFE_RSCHEMA: e->n.rej_schema++; break;
         case VFE_RDECODE: e->n.rej_decode++; break;
-        case VFE_RVALUE:  e->n.rej_value++; break;
-        case VFE_RSEQ:    e->n.rej_seq++; break;
-        case VFE_RCALIB:  e->n.rej_calib++; break;
-        default:          e->n.rej_old++; break;
+        case VFE_RVALUE: e->n.rej_value++; break;
+        case VFE_RSEQ: e->n.rej_seq++; break;
+        case VFE_RCALIB: e->n.rej_calib++; break;
+        default: e->n.rej_old++; break;
     }
     update_mode(e, now, out);
     return -reason;
@@ -88,7 +93,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     // sense: validate
     if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return reject(e, VFE_RSCHEMA, out, now);
     if ((uint64_t)p->calib != e->calib) return reject(e, VFE_RCALIB, out, now);  // other thresholds or calibration
-    for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= VF_MAX_PROPS
+    for (int i = 0; i < t->nprops; i++) {                                        // bound: nprops <= VF_MAX_PROPS
         if (p->value[i] != VF_F && p->value[i] != VF_T && p->value[i] != VF_U) return reject(e, VFE_RVALUE, out, now);
         if (!(p->score[i] >= 0.0f && p->score[i] <= 1.0f)) return reject(e, VFE_RVALUE, out, now);  // NaN too
     }
@@ -160,8 +165,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
 
 void vfe_onPropsError(vfeExec* e, int reason) {
     e->n.received++;
-    if (reason == VFE_RSCHEMA) e->n.rej_schema++;
-    else e->n.rej_decode++;
+    if (reason == VFE_RSCHEMA)
+        e->n.rej_schema++;
+    else
+        e->n.rej_decode++;
 }
 
 static void fault(vfeExec* e, vfeTime now, vfeOut* out, const char* why) {
@@ -242,8 +249,8 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
         // bytes) last, so that a long name cannot cut off why
         char why[256];
         snprintf(why, sizeof why, "not DONE %s: cmd %lld %s",
-                 e->cmd_rejected ? "in time, its report had a bad time" : "within its timeout",
-                 (long long)e->cmd_seq, e->table->actions[e->cmd_action].name);
+                 e->cmd_rejected ? "in time, its report had a bad time" : "within its timeout", (long long)e->cmd_seq,
+                 e->table->actions[e->cmd_action].name);
         fault(e, now, out, why);
         return;
     }
@@ -252,7 +259,7 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
 
 int64_t vfe_rejected(const vfeExec* e) {
     return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_calib +
-           e->n.rej_arm;
+        e->n.rej_arm;
 }
 
 const char* vfe_armReasonName(int reason) {

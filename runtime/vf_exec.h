@@ -12,114 +12,114 @@
 #include "vf_core.h"
 
 // Modes (= exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT).
-#define VFE_RUN         0   // props fresh, last decision certain
-#define VFE_WAIT_ACTION 1   // a command was sent; waiting for its DONE (or, with wait_arm, for the arm to be free)
-#define VFE_UNC         2   // last decision was UNC (a relevant prop uncertain)
-#define VFE_STALE       3   // no props captured within stale_ms (or none yet)
-#define VFE_FAULT       4   // action timeout or FAILED: no further actions until restart
+#define VFE_RUN         0  // props fresh, last decision certain
+#define VFE_WAIT_ACTION 1  // a command was sent; waiting for its DONE (or, with wait_arm, for the arm to be free)
+#define VFE_UNC         2  // last decision was UNC (a relevant prop uncertain)
+#define VFE_STALE       3  // no props captured within stale_ms (or none yet)
+#define VFE_FAULT       4  // action timeout or FAILED: no further actions until restart
 
 // Results of vfe_onProps (>= 0) and rejection reasons (negated; each has its counter).
-#define VFE_DECIDED   0     // a decision was made (out->decision valid)
-#define VFE_IGNORED   1     // valid, but not acted on: an action is running, or FAULT
-#define VFE_RSCHEMA   1     // schema hash or nprops differ from the table   (rej_schema)
-#define VFE_RDECODE   2     // undecodable: size, truncation, LCM type hash   (rej_decode)
-#define VFE_RVALUE    3     // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
-#define VFE_RSEQ      4     // seq not newer than the last accepted one     (rej_seq)
-#define VFE_ROLD      5     // captured before the last action's DONE       (rej_old)
-#define VFE_RCALIB    6     // calibration digest not the expected one       (rej_calib)
+#define VFE_DECIDED 0  // a decision was made (out->decision valid)
+#define VFE_IGNORED 1  // valid, but not acted on: an action is running, or FAULT
+#define VFE_RSCHEMA 1  // schema hash or nprops differ from the table   (rej_schema)
+#define VFE_RDECODE 2  // undecodable: size, truncation, LCM type hash   (rej_decode)
+#define VFE_RVALUE  3  // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
+#define VFE_RSEQ    4  // seq not newer than the last accepted one     (rej_seq)
+#define VFE_ROLD    5  // captured before the last action's DONE       (rej_old)
+#define VFE_RCALIB  6  // calibration digest not the expected one       (rej_calib)
 
 // Rejection reasons of vfe_onArmStatus (negated; all counted in rej_arm).
-#define VFE_ABAD      1     // malformed, state not IDLE..FAILED, or seq of no command sent
-#define VFE_ANOSEQ    2     // DONE or FAILED with seq 0 (a report on no command)
-#define VFE_ATIME     3     // utime <= 0, before its command was sent, or beyond max_skew ahead
+#define VFE_ABAD   1  // malformed, state not IDLE..FAILED, or seq of no command sent
+#define VFE_ANOSEQ 2  // DONE or FAILED with seq 0 (a report on no command)
+#define VFE_ATIME  3  // utime <= 0, before its command was sent, or beyond max_skew ahead
 
-#define VFE_FAULT_MAX 64    // bytes of the fault reason (= exec_status_t.fault)
+#define VFE_FAULT_MAX 64  // bytes of the fault reason (= exec_status_t.fault)
 
 // Times of one event: wall clock for capture times, monotonic clock for deadlines.
 typedef struct vfeTime_ {
-    int64_t real_us;               // CLOCK_REALTIME [us, UNIX epoch] (compared with utime fields)
-    int64_t mono_us;               // CLOCK_MONOTONIC [us] (deadlines, periods)
+    int64_t real_us;  // CLOCK_REALTIME [us, UNIX epoch] (compared with utime fields)
+    int64_t mono_us;  // CLOCK_MONOTONIC [us] (deadlines, periods)
 } vfeTime;
 
 // Start-up configuration.
 typedef struct vfeConfig_ {
-    int64_t stale_us;              // props older than this count as U (> 0)
-    int64_t max_skew_us;           // props / arm reports stamped further than this in the future: rejected; 0 off
-    int32_t action_timeout_ms;     // > 0: overrides every action's table timeout; 0: the table's
-    double  p_min;                 // min(p_t, p_f) for the running bound; < 0: the table's
-    int     allow_unverified;      // 1: accept a table marked unverified (reported in status)
-    int     calib_override;        // 1: expect calib_digest instead of the table's (what-if replays)
-    uint64_t calib_digest;         // with calib_override: the props' calibration digest to accept
-    int64_t session;               // sent in every command (vftCmd.session): this process's start [us]; 0 none
-    int     wait_arm;              // 1: no command until a report stamped after start says the arm is
-                                   // not BUSY (a previous session's command may still run; docs/run.md)
+    int64_t stale_us;           // props older than this count as U (> 0)
+    int64_t max_skew_us;        // props / arm reports stamped further than this in the future: rejected; 0 off
+    int32_t action_timeout_ms;  // > 0: overrides every action's table timeout; 0: the table's
+    double p_min;               // min(p_t, p_f) for the running bound; < 0: the table's
+    int allow_unverified;       // 1: accept a table marked unverified (reported in status)
+    int calib_override;         // 1: expect calib_digest instead of the table's (what-if replays)
+    uint64_t calib_digest;      // with calib_override: the props' calibration digest to accept
+    int64_t session;            // sent in every command (vftCmd.session): this process's start [us]; 0 none
+    int wait_arm;               // 1: no command until a report stamped after start says the arm is
+                                // not BUSY (a previous session's command may still run; docs/run.md)
 } vfeConfig;
 
 // A decoded proposition message (props_t without the transport).
 typedef struct vfeProps_ {
-    int64_t utime;                 // capture time [us, UNIX epoch]
-    int64_t seq;                   // publisher sequence number, from 1
-    int64_t schema;                // schema hash as the int64 on the wire
-    int64_t calib;                 // calibration digest as the int64 on the wire
-    int32_t nprops;                // valid entries (= table nprops)
-    int8_t  value[VF_MAX_PROPS];   // VF_F, VF_T, VF_U
-    float   score[VF_MAX_PROPS];   // confidence in [0, 1]
+    int64_t utime;               // capture time [us, UNIX epoch]
+    int64_t seq;                 // publisher sequence number, from 1
+    int64_t schema;              // schema hash as the int64 on the wire
+    int64_t calib;               // calibration digest as the int64 on the wire
+    int32_t nprops;              // valid entries (= table nprops)
+    int8_t value[VF_MAX_PROPS];  // VF_F, VF_T, VF_U
+    float score[VF_MAX_PROPS];   // confidence in [0, 1]
 } vfeProps;
 
 // Counters (all monotonic from start).
 typedef struct vfeCounters_ {
-    int64_t received;              // props messages arrived (valid or not)
+    int64_t received;                                             // props messages arrived (valid or not)
     int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
-    int64_t rej_calib;             // props dropped: calibration digest not the expected one
-    int64_t rej_arm;               // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
-    int64_t arm_received;          // arm status reports arrived (valid or not)
-    int64_t ignored;               // valid props not acted on (action running, FAULT)
-    int64_t decisions;             // steps taken (one action_t each)
-    int64_t unc_steps;             // decisions that were UNC
-    int64_t blocked;               // decisions where no guard was true
-    int64_t stale;                 // stale props messages, plus entries into STALE mode
-    int64_t actions;               // non-noop actions commanded
-    int64_t n_certain;             // N: certain prop evaluations acted on (|R(q)| per TAKE or BLOCKED)
-    int64_t restarts;              // publisher restarts accepted (seq went back after STALE)
+    int64_t rej_calib;     // props dropped: calibration digest not the expected one
+    int64_t rej_arm;       // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
+    int64_t arm_received;  // arm status reports arrived (valid or not)
+    int64_t ignored;       // valid props not acted on (action running, FAULT)
+    int64_t decisions;     // steps taken (one action_t each)
+    int64_t unc_steps;     // decisions that were UNC
+    int64_t blocked;       // decisions where no guard was true
+    int64_t stale;         // stale props messages, plus entries into STALE mode
+    int64_t actions;       // non-noop actions commanded
+    int64_t n_certain;     // N: certain prop evaluations acted on (|R(q)| per TAKE or BLOCKED)
+    int64_t restarts;      // publisher restarts accepted (seq went back after STALE)
 } vfeCounters;
 
 // What one event produced, for the caller to publish and log.
 typedef struct vfeOut_ {
-    int        decided;            // 1: decision and props_seq valid (publish action_t)
-    vfDecision decision;           // the step
-    int64_t    dec_seq;            // decision counter (action_t.seq), from 1
-    int64_t    props_seq;          // seq of the props decided on
-    int        stale;              // 1: the props were older than stale_ms (decided as all U)
-    int        command;            // 1: cmd valid (send it)
-    vftCmd     cmd;                // the command
-    int        mode_changed;       // 1: the mode changed (publish status now)
-    int8_t     mode_before;        // mode before the event
+    int decided;          // 1: decision and props_seq valid (publish action_t)
+    vfDecision decision;  // the step
+    int64_t dec_seq;      // decision counter (action_t.seq), from 1
+    int64_t props_seq;    // seq of the props decided on
+    int stale;            // 1: the props were older than stale_ms (decided as all U)
+    int command;          // 1: cmd valid (send it)
+    vftCmd cmd;           // the command
+    int mode_changed;     // 1: the mode changed (publish status now)
+    int8_t mode_before;   // mode before the event
 } vfeOut;
 
 // The executor's whole state (static storage in the caller).
 typedef struct vfeExec_ {
-    const vfTable* table;          // the checked table
-    vfeConfig cfg;                 // configuration (p_min resolved)
-    uint64_t  calib;               // calibration digest props must carry (the table's, or the override)
-    int32_t   state;               // current controller state
-    int8_t    mode;                // VFE_* mode
-    int       have_seq;            // 1 once a props seq was accepted
-    int64_t   last_seq;            // last accepted props seq
-    int64_t   last_utime;          // capture time of the last accepted props (0: none)
-    int64_t   start_mono_us;       // start time (STALE until the first fresh props)
-    int64_t   start_real_us;       // start time, wall clock (arm reports from before it say nothing of now)
-    int8_t    arm_wait;            // with cfg.wait_arm: 1 until the arm is seen free (WAIT_ACTION meanwhile)
-    int64_t   done_utime;          // props must be captured after this: max(DONE utime, its command's send time)
-    int64_t   dec_seq;             // decisions so far
-    int64_t   cmd_seq;             // last command seq (0: none)
-    int32_t   cmd_action;          // action index of the running command
-    int64_t   cmd_utime;           // wall time the last command was sent
-    int8_t    cmd_rejected;        // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
-    int64_t   deadline_mono_us;    // FAULT if no DONE by then
-    int8_t    last_kind;           // kind of the last decision (-1: none)
-    double    bound;               // p_min^N
-    vfeCounters n;                 // counters
-    char      fault[VFE_FAULT_MAX];// reason for FAULT, NUL-terminated
+    const vfTable* table;       // the checked table
+    vfeConfig cfg;              // configuration (p_min resolved)
+    uint64_t calib;             // calibration digest props must carry (the table's, or the override)
+    int32_t state;              // current controller state
+    int8_t mode;                // VFE_* mode
+    int have_seq;               // 1 once a props seq was accepted
+    int64_t last_seq;           // last accepted props seq
+    int64_t last_utime;         // capture time of the last accepted props (0: none)
+    int64_t start_mono_us;      // start time (STALE until the first fresh props)
+    int64_t start_real_us;      // start time, wall clock (arm reports from before it say nothing of now)
+    int8_t arm_wait;            // with cfg.wait_arm: 1 until the arm is seen free (WAIT_ACTION meanwhile)
+    int64_t done_utime;         // props must be captured after this: max(DONE utime, its command's send time)
+    int64_t dec_seq;            // decisions so far
+    int64_t cmd_seq;            // last command seq (0: none)
+    int32_t cmd_action;         // action index of the running command
+    int64_t cmd_utime;          // wall time the last command was sent
+    int8_t cmd_rejected;        // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
+    int64_t deadline_mono_us;   // FAULT if no DONE by then
+    int8_t last_kind;           // kind of the last decision (-1: none)
+    double bound;               // p_min^N
+    vfeCounters n;              // counters
+    char fault[VFE_FAULT_MAX];  // reason for FAULT, NUL-terminated
 } vfeExec;
 
 // Check the table and initialise e. Refuses an unverified table unless cfg->allow_unverified.

@@ -17,7 +17,7 @@
 #include "vf_exec_status_t.h"
 #include "vf_props_t.h"
 
-#define VFL_BUF 1024                // bytes of each encode buffer (the largest message is < 400)
+#define VFL_BUF 1024  // bytes of each encode buffer (the largest message is < 400)
 
 // LCM's core caches, per channel name, the subscriptions that match it; the first message seen on
 // a name fills that cache in LCM's receive thread, and filling it allocates (GRegex matching). It
@@ -33,22 +33,22 @@ static void warm(lcm_t* lcm, const char* channel) { (void)lcm_has_handlers(lcm, 
 // --- authentication and publisher following (vf_lcm.h vflAuth, docs/runtime.md) -------------
 
 typedef struct vflFollow_ {
-    int32_t sender;                 // the publisher followed (0: none yet, or sender 0 unkeyed)
-    int seen;                       // 1 after the first accepted message
-    int64_t last_mono;              // when the last accepted message arrived [us, monotonic]
-    int64_t utime, seq;             // of the last accepted message: the replay high-water mark
-    uint8_t tag[VFK_MAC_BYTES];     // and its tag
-    int rx_seen;                    // 1 after the first message that passed the transport
-    int32_t rx_sender;              // its sender
-    int64_t rx_seq;                 // the highest seq that passed it (the executor's verdict aside)
+    int32_t sender;              // the publisher followed (0: none yet, or sender 0 unkeyed)
+    int seen;                    // 1 after the first accepted message
+    int64_t last_mono;           // when the last accepted message arrived [us, monotonic]
+    int64_t utime, seq;          // of the last accepted message: the replay high-water mark
+    uint8_t tag[VFK_MAC_BYTES];  // and its tag
+    int rx_seen;                 // 1 after the first message that passed the transport
+    int32_t rx_sender;           // its sender
+    int64_t rx_seq;              // the highest seq that passed it (the executor's verdict aside)
 } vflFollow;
 
 static struct {
     vflAuth a;
     vflCounters n;
     vflFollow props, arm;
-    int64_t real_us, mono_us;       // the clocks when the message being handled arrived
-    uint8_t scratch[VFL_BUF];       // the received message re-encoded with its tag zeroed
+    int64_t real_us, mono_us;  // the clocks when the message being handled arrived
+    uint8_t scratch[VFL_BUF];  // the received message re-encoded with its tag zeroed
 } K;
 
 static void sys_now(int64_t* real_us, int64_t* mono_us) {
@@ -90,12 +90,11 @@ static int admit(vflFollow* f, const char* channel, const uint8_t* zeroed, int n
         if (why == VFK_UNTAGGED) return drop(&K.n.rej_auth);
         if (why != VFK_TAG_OK) return drop(&K.n.rej_mac);
     }
-    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us)
-        return drop(&K.n.rej_sender);
+    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us) return drop(&K.n.rej_sender);
     if (K.a.key) {
         if (utime < K.real_us - K.a.fresh_us) return drop(&K.n.rej_replay);
-        if (f->seen && (utime < f->utime ||
-                        (utime == f->utime && (seq < f->seq || !memcmp(tag, f->tag, VFK_MAC_BYTES)))))
+        if (f->seen &&
+            (utime < f->utime || (utime == f->utime && (seq < f->seq || !memcmp(tag, f->tag, VFK_MAC_BYTES)))))
             return drop(&K.n.rej_replay);
     }
     return 0;
@@ -107,7 +106,7 @@ static int admit(vflFollow* f, const char* channel, const uint8_t* zeroed, int n
 // arrived, so it is no gap; an accepted seq that went back (a publisher restart) restarts the count.
 static void count_gap(vflFollow* f, int32_t sender, int64_t seq, int accepted, int64_t* gap) {
     if (f->rx_seen && sender == f->rx_sender && f->rx_seq >= 0 && seq > f->rx_seq + 1) {
-        int64_t d = seq - f->rx_seq - 1;  // no overflow: 0 <= rx_seq < seq
+        int64_t d = seq - f->rx_seq - 1;                             // no overflow: 0 <= rx_seq < seq
         *gap = d > INT64_MAX / 2 - *gap ? INT64_MAX / 2 : *gap + d;  // saturates, never wraps
     }
     if (!f->rx_seen || sender != f->rx_sender || seq > f->rx_seq || accepted) {
@@ -134,8 +133,8 @@ static struct {
     void* props_user;
     vflChannels ch;
     char names[5][VFL_CHANNEL_MAX];
-    int props_size;                 // encoded size of a props_t (fixed)
-    uint8_t buf[VFL_BUF];           // encode buffer (one publisher thread: the main loop)
+    int props_size;        // encoded size of a props_t (fixed)
+    uint8_t buf[VFL_BUF];  // encode buffer (one publisher thread: the main loop)
 } L;
 
 int vfl_channelOk(const char* name) {
@@ -318,13 +317,13 @@ void vfl_close(void) {
 
 static struct {
     lcm_t* lcm;
-    int own;                        // 1: lcm created here (no shared instance given)
+    int own;  // 1: lcm created here (no shared instance given)
     lcm_subscription_t* sub;
     vftStatusFn fn;
     void* user;
     char cmd_channel[VFL_CHANNEL_MAX];
     char status_channel[VFL_CHANNEL_MAX];
-    int status_size;                // encoded size of an arm_status_t (fixed)
+    int status_size;  // encoded size of an arm_status_t (fixed)
     uint8_t buf[VFL_BUF];
     int verbose;
 } A;

@@ -10,7 +10,7 @@
 #include "vf_key.h"
 
 #define VFL_URL_DEFAULT "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
-#define VFL_CHANNEL_MAX 64          // bytes of a channel name, NUL included
+#define VFL_CHANNEL_MAX 64  // bytes of a channel name, NUL included
 
 // Called for every message on the props channel: p valid when err == 0; else p is NULL and
 // err is a negated VFE_R* reason (VFE_RDECODE: size/truncation/type hash). Returns 1 when the
@@ -22,22 +22,22 @@ typedef int (*vflPropsFn)(void* user, const vfeProps* p, int err);
 // layer, not vf_core/vf_exec (they also build bare-metal and under Frama-C, without libsodium):
 // messages it drops never reach the executor's core.
 typedef struct vflAuth_ {
-    const vfkKey* key;              // NULL: UNAUTHENTICATED (tags all zero, not checked)
-    int32_t sender;                 // this executor's id in action/status/arm_cmd (>= 1)
-    int64_t fresh_us;               // with a key: a message captured longer ago is a replay
-    int64_t follow_us;              // the followed publisher silent this long: another may take over
+    const vfkKey* key;                                // NULL: UNAUTHENTICATED (tags all zero, not checked)
+    int32_t sender;                                   // this executor's id in action/status/arm_cmd (>= 1)
+    int64_t fresh_us;                                 // with a key: a message captured longer ago is a replay
+    int64_t follow_us;                                // the followed publisher silent this long: another may take over
     void (*now)(int64_t* real_us, int64_t* mono_us);  // the executor's clocks
 } vflAuth;
 
 // What the transport layer dropped (all in exec_status_t.rejected) and saw.
 typedef struct vflCounters_ {
-    int64_t rej_auth;               // key set: no tag or sender 0
-    int64_t rej_mac;                // key set: wrong tag
-    int64_t rej_replay;             // key set: authentic, not newer than the last accepted, or too old
-    int64_t rej_sender;             // from another publisher than the one followed
-    int64_t props_gap;              // seq numbers missing between accepted props of the followed publisher
-    int32_t props_sender;           // the props publisher followed (0: none yet)
-    int32_t arm_sender;             // the arm status publisher followed (0: none yet)
+    int64_t rej_auth;      // key set: no tag or sender 0
+    int64_t rej_mac;       // key set: wrong tag
+    int64_t rej_replay;    // key set: authentic, not newer than the last accepted, or too old
+    int64_t rej_sender;    // from another publisher than the one followed
+    int64_t props_gap;     // seq numbers missing between accepted props of the followed publisher
+    int32_t props_sender;  // the props publisher followed (0: none yet)
+    int32_t arm_sender;    // the arm status publisher followed (0: none yet)
 } vflCounters;
 
 // Set before vfl_open (copied; a->key must stay valid until vfl_close).
@@ -48,11 +48,11 @@ const vflCounters* vfl_counters(void);
 
 // Channel names (each [A-Za-z0-9_-], 1..VFL_CHANNEL_MAX-1 bytes; LCM subscribes by regex).
 typedef struct vflChannels_ {
-    const char* props;              // VF_PROPS (in)
-    const char* action;             // VF_ACTION (out)
-    const char* status;             // VF_EXEC_STATUS (out)
-    const char* arm_cmd;            // VF_ARM_CMD (out, LCM actuator backend)
-    const char* arm_status;         // VF_ARM_STATUS (in, LCM actuator backend)
+    const char* props;       // VF_PROPS (in)
+    const char* action;      // VF_ACTION (out)
+    const char* status;      // VF_EXEC_STATUS (out)
+    const char* arm_cmd;     // VF_ARM_CMD (out, LCM actuator backend)
+    const char* arm_status;  // VF_ARM_STATUS (in, LCM actuator backend)
 } vflChannels;
 
 // 1 if name is a usable channel name (see vflChannels). Nullable: name (0).

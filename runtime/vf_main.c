@@ -21,8 +21,8 @@
 #include "vf_table.h"
 
 #define VF_EXEC_VERSION "1"
-#define MAX_POLL_FDS 2               // the LCM fd and the actuator backend's own fd
-#define STATUS_MS_MAX 200            // status period limit: >= 5 Hz
+#define MAX_POLL_FDS    2    // the LCM fd and the actuator backend's own fd
+#define STATUS_MS_MAX   200  // status period limit: >= 5 Hz
 
 // Allocation counter (runtime/vf_alloc.c, linked into the vf-exec-count variant only).
 void vf_allocArm(void) __attribute__((weak));
@@ -44,16 +44,16 @@ typedef struct {
     const char* transport;
     const char* transport_arg;
     int allow_unverified;
-    int wait_arm;                    // --wait-arm
-    int calib_override;              // --calib-digest given
+    int wait_arm;        // --wait-arm
+    int calib_override;  // --calib-digest given
     uint64_t calib_digest;
     double duration_s;
-    int64_t clock_offset_us;         // added to CLOCK_REALTIME (replay: the log's age, negative)
-    int verbose;                     // 0 quiet, 1 normal, 2 verbose, 3 every message
+    int64_t clock_offset_us;  // added to CLOCK_REALTIME (replay: the log's age, negative)
+    int verbose;              // 0 quiet, 1 normal, 2 verbose, 3 every message
     int print_table;
-    const char* key_path;            // --key: authenticate every message and CAN frame (NULL: UNAUTHENTICATED)
-    int64_t sender_id;               // --sender-id: this executor's id in its messages
-    int64_t fresh_ms;                // --fresh-ms: with a key, older messages are replays (0: off)
+    const char* key_path;  // --key: authenticate every message and CAN frame (NULL: UNAUTHENTICATED)
+    int64_t sender_id;     // --sender-id: this executor's id in its messages
+    int64_t fresh_ms;      // --fresh-ms: with a key, older messages are replays (0: off)
 } Options;
 
 static struct {
@@ -105,59 +105,60 @@ __attribute__((format(printf, 2, 3))) static void logf_(int level, const char* f
 
 static void usage(FILE* f) {
     fprintf(f,
-        "usage: vf-exec [OPTIONS]\n"
-        "Runs the controller table of task \"%s\" (IR sha256 %.16s..., %s) over LCM: reads\n"
-        "proposition messages, steps the table (docs/design.md section 5), commands the arm, reports status.\n"
-        "\n"
-        "  -u, --lcm-url URL             LCM provider (default $LCM_DEFAULT_URL, else\n"
-        "                                %s)\n"
-        "      --props-channel NAME      proposition input (default VF_PROPS)\n"
-        "      --action-channel NAME     one action_t per decision (default VF_ACTION)\n"
-        "      --status-channel NAME     exec_status_t at >= 5 Hz (default VF_EXEC_STATUS)\n"
-        "      --arm-cmd-channel NAME    arm_cmd_t out, LCM transport (default VF_ARM_CMD)\n"
-        "      --arm-status-channel NAME arm_status_t in, LCM transport (default VF_ARM_STATUS)\n"
-        "      --stale-ms MS             props captured more than MS ago count as U (default 1000)\n"
-        "      --action-timeout-ms MS    FAULT deadline for every action (default: each action's\n"
-        "                                timeout_ms from the task package)\n"
-        "      --max-skew-ms MS          reject props captured, and arm reports stamped, more than MS in\n"
-        "                                the future (default 1000; 0 = off, for a simulator not running\n"
-        "                                in real time). An arm report stamped before its command was\n"
-        "                                sent is rejected whatever MS is\n"
-        "      --status-ms MS            status period, 1..%d (default 100)\n"
-        "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
-        "                                table's calibration, %s)\n"
-        "      --transport NAME          actuator backend: lcm (default) or can (if built in)\n"
-        "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
-        "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
-        "      --key FILE                authenticate messages with the deployment key in FILE (64 hex\n"
-        "                                digits, mode 0600; deploy/keys.py): props and arm status without\n"
-        "                                a right tag, or replayed, are dropped (rej_auth, rej_mac,\n"
-        "                                rej_replay); every message sent is tagged; CAN frames carry a\n"
-        "                                SecOC authenticator (docs/can.md). Without: UNAUTHENTICATED\n"
-        "      --sender-id N             this executor's id in the messages it sends, 1..2147483647 (default 1)\n"
-        "      --fresh-ms MS             with --key: messages captured more than MS ago are replays\n"
-        "                                (default 30000; 0 = off, for a simulator not in real time)\n"
-        "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
-        "      --wait-arm                command nothing until an arm report stamped after start says\n"
-        "                                the arm is not BUSY (a restarted executor: docs/run.md)\n"
-        "      --calib-digest HEX        accept props of this calibration digest instead of the table's\n"
-        "                                (0x%016llx: thresholds and calibration file of make gen): a\n"
-        "                                what-if replay with other thresholds; p_min is then 0 unless\n"
-        "                                --p-min; says so in status and log\n"
-        "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
-        "      --clock-offset-us US      add US to the wall clock the executor compares capture times\n"
-        "                                with and stamps its messages with (replay of a log: its age,\n"
-        "                                negative; default 0)\n"
-        "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
-        "  -q, --quiet                   log errors only\n"
-        "      --print-table             print the table and exit\n"
-        "      --version                 print the executor and table identity and exit\n"
-        "  -h, --help                    this text\n"
-        "\n"
-        "Channel names are [A-Za-z0-9_-]. Exit status: 0 clean stop, 1 run-time failure, 2 bad usage\n"
-        "or refused table.\n",
-        vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED", VFL_URL_DEFAULT,
-        STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0", (unsigned long long)vf_table.calib_digest);
+            "usage: vf-exec [OPTIONS]\n"
+            "Runs the controller table of task \"%s\" (IR sha256 %.16s..., %s) over LCM: reads\n"
+            "proposition messages, steps the table (docs/design.md section 5), commands the arm, reports status.\n"
+            "\n"
+            "  -u, --lcm-url URL             LCM provider (default $LCM_DEFAULT_URL, else\n"
+            "                                %s)\n"
+            "      --props-channel NAME      proposition input (default VF_PROPS)\n"
+            "      --action-channel NAME     one action_t per decision (default VF_ACTION)\n"
+            "      --status-channel NAME     exec_status_t at >= 5 Hz (default VF_EXEC_STATUS)\n"
+            "      --arm-cmd-channel NAME    arm_cmd_t out, LCM transport (default VF_ARM_CMD)\n"
+            "      --arm-status-channel NAME arm_status_t in, LCM transport (default VF_ARM_STATUS)\n"
+            "      --stale-ms MS             props captured more than MS ago count as U (default 1000)\n"
+            "      --action-timeout-ms MS    FAULT deadline for every action (default: each action's\n"
+            "                                timeout_ms from the task package)\n"
+            "      --max-skew-ms MS          reject props captured, and arm reports stamped, more than MS in\n"
+            "                                the future (default 1000; 0 = off, for a simulator not running\n"
+            "                                in real time). An arm report stamped before its command was\n"
+            "                                sent is rejected whatever MS is\n"
+            "      --status-ms MS            status period, 1..%d (default 100)\n"
+            "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
+            "                                table's calibration, %s)\n"
+            "      --transport NAME          actuator backend: lcm (default) or can (if built in)\n"
+            "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
+            "      --can IFACE               SocketCAN actuator on IFACE (= --transport can --transport-arg IFACE)\n"
+            "      --key FILE                authenticate messages with the deployment key in FILE (64 hex\n"
+            "                                digits, mode 0600; deploy/keys.py): props and arm status without\n"
+            "                                a right tag, or replayed, are dropped (rej_auth, rej_mac,\n"
+            "                                rej_replay); every message sent is tagged; CAN frames carry a\n"
+            "                                SecOC authenticator (docs/can.md). Without: UNAUTHENTICATED\n"
+            "      --sender-id N             this executor's id in the messages it sends, 1..2147483647 (default 1)\n"
+            "      --fresh-ms MS             with --key: messages captured more than MS ago are replays\n"
+            "                                (default 30000; 0 = off, for a simulator not in real time)\n"
+            "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
+            "      --wait-arm                command nothing until an arm report stamped after start says\n"
+            "                                the arm is not BUSY (a restarted executor: docs/run.md)\n"
+            "      --calib-digest HEX        accept props of this calibration digest instead of the table's\n"
+            "                                (0x%016llx: thresholds and calibration file of make gen): a\n"
+            "                                what-if replay with other thresholds; p_min is then 0 unless\n"
+            "                                --p-min; says so in status and log\n"
+            "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
+            "      --clock-offset-us US      add US to the wall clock the executor compares capture times\n"
+            "                                with and stamps its messages with (replay of a log: its age,\n"
+            "                                negative; default 0)\n"
+            "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
+            "  -q, --quiet                   log errors only\n"
+            "      --print-table             print the table and exit\n"
+            "      --version                 print the executor and table identity and exit\n"
+            "  -h, --help                    this text\n"
+            "\n"
+            "Channel names are [A-Za-z0-9_-]. Exit status: 0 clean stop, 1 run-time failure, 2 bad usage\n"
+            "or refused table.\n",
+            vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED", VFL_URL_DEFAULT,
+            STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0",
+            (unsigned long long)vf_table.calib_digest);
 }
 
 static int bad(const char* opt, const char* val, const char* want) {
@@ -213,7 +214,11 @@ static int parse_args(int argc, char** argv, Options* o) {
         const char* a = argv[i];
         const char* v = i + 1 < argc ? argv[i + 1] : NULL;
         int rc = 0;
-#define NEEDS_VALUE() do { if (!v) return bad(a, "", "needs a value"); i++; } while (0)
+#define NEEDS_VALUE()                                                                                                  \
+    do {                                                                                                               \
+        if (!v) return bad(a, "", "needs a value");                                                                    \
+        i++;                                                                                                           \
+    } while (0)
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             usage(stdout);
             return 1;
@@ -229,16 +234,20 @@ static int parse_args(int argc, char** argv, Options* o) {
             NEEDS_VALUE();
             if (!*v) return bad(a, v, "is not an LCM URL");
             o->url = v;
-        } else if (!strcmp(a, "--props-channel") || !strcmp(a, "--action-channel") ||
-                   !strcmp(a, "--status-channel") || !strcmp(a, "--arm-cmd-channel") ||
-                   !strcmp(a, "--arm-status-channel")) {
+        } else if (!strcmp(a, "--props-channel") || !strcmp(a, "--action-channel") || !strcmp(a, "--status-channel") ||
+                   !strcmp(a, "--arm-cmd-channel") || !strcmp(a, "--arm-status-channel")) {
             NEEDS_VALUE();
             if (!vfl_channelOk(v)) return bad(a, v, "is not a channel name ([A-Za-z0-9_-], at most 63 bytes)");
-            if (a[2] == 'p') o->ch.props = v;
-            else if (a[2] == 's') o->ch.status = v;
-            else if (!strcmp(a, "--action-channel")) o->ch.action = v;
-            else if (!strcmp(a, "--arm-cmd-channel")) o->ch.arm_cmd = v;
-            else o->ch.arm_status = v;
+            if (a[2] == 'p')
+                o->ch.props = v;
+            else if (a[2] == 's')
+                o->ch.status = v;
+            else if (!strcmp(a, "--action-channel"))
+                o->ch.action = v;
+            else if (!strcmp(a, "--arm-cmd-channel"))
+                o->ch.arm_cmd = v;
+            else
+                o->ch.arm_status = v;
         } else if (!strcmp(a, "--stale-ms")) {
             NEEDS_VALUE();
             rc = parse_int(a, v, 1, 600000, &o->stale_ms);
@@ -256,8 +265,9 @@ static int parse_args(int argc, char** argv, Options* o) {
             rc = parse_real(a, v, 0.0, 1.0, &o->p_min);
         } else if (!strcmp(a, "--transport")) {
             NEEDS_VALUE();
-            if (!vft_find(v)) return bad(a, v, &vft_can ? "is not a transport (lcm, can)"
-                                                       : "is not a transport (lcm; can is not built in)");
+            if (!vft_find(v))
+                return bad(
+                    a, v, &vft_can ? "is not a transport (lcm, can)" : "is not a transport (lcm; can is not built in)");
             o->transport = v;
         } else if (!strcmp(a, "--transport-arg")) {
             NEEDS_VALUE();
@@ -324,8 +334,8 @@ static void print_table(const vfTable* t) {
         printf("%s%s (step %d): %s\n", s->name, q == t->initial ? " (initial)" : "", (int)s->step, s->text);
         for (int k = 0; k < s->nedges; k++) {  // bound: nedges
             const vfEdge* e = &t->edges[s->edge0 + k];
-            printf("  e%d [%s] / %s -> %s (rule %s)\n", k, e->guard, t->actions[e->action].name,
-                   t->states[e->dst].name, e->rule);
+            printf("  e%d [%s] / %s -> %s (rule %s)\n", k, e->guard, t->actions[e->action].name, t->states[e->dst].name,
+                   e->rule);
         }
     }
 }
@@ -349,9 +359,10 @@ static void publish_status(vfeTime t) {
 
 static void log_mode(const vfeOut* out) {
     if (!out->mode_changed) return;
-    if (G.e.mode == VFE_FAULT) logf_(0, "FAULT in %s: %s (no further actions until restart)",
-                                     G.e.table->states[G.e.state].name, G.e.fault);
-    else logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
+    if (G.e.mode == VFE_FAULT)
+        logf_(0, "FAULT in %s: %s (no further actions until restart)", G.e.table->states[G.e.state].name, G.e.fault);
+    else
+        logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
 }
 
 static int on_props(void* user, const vfeProps* p, int err) {
@@ -386,9 +397,9 @@ static int on_props(void* user, const vfeProps* p, int err) {
         const vfState* s = &tb->states[d->state_from];
         if (d->kind == VF_TAKE && (d->state_to != d->state_from || d->action != 0)) {
             const vfEdge* e = &tb->edges[s->edge0 + d->edge];
-            logf_(1, "%s -> %s [%s / %s] props #%" PRId64 " N=%" PRId64 " bound=%.4g; step %d: \"%.60s\"%s",
-                  s->name, tb->states[d->state_to].name, e->guard, tb->actions[d->action].name, out.props_seq,
-                  G.e.n.n_certain, G.e.bound, (int)s->step, s->text, out.command ? " (commanded)" : "");
+            logf_(1, "%s -> %s [%s / %s] props #%" PRId64 " N=%" PRId64 " bound=%.4g; step %d: \"%.60s\"%s", s->name,
+                  tb->states[d->state_to].name, e->guard, tb->actions[d->action].name, out.props_seq, G.e.n.n_certain,
+                  G.e.bound, (int)s->step, s->text, out.command ? " (commanded)" : "");
         } else {
             logf_(2, "%s %s props #%" PRId64 "%s", s->name, vfe_kindName(d->kind), out.props_seq,
                   out.stale ? " (stale: all U)" : "");
@@ -413,10 +424,13 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
         return;
     }
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
-    if (rc < 0 && (err < 0 || !st)) logf_(2, "arm status rejected: malformed (transport error %d)", err);
-    else if (rc < 0) logf_(rc == -VFE_ATIME ? 1 : 2, "arm status rejected (%s): seq %" PRId64 " state %d utime %" PRId64
-                           " (now %" PRId64 ", last command %" PRId64 " sent at %" PRId64 ")", vfe_armReasonName(-rc),
-                           st->seq, (int)st->state, st->utime, t.real_us, G.e.cmd_seq, G.e.cmd_utime);
+    if (rc < 0 && (err < 0 || !st))
+        logf_(2, "arm status rejected: malformed (transport error %d)", err);
+    else if (rc < 0)
+        logf_(rc == -VFE_ATIME ? 1 : 2,
+              "arm status rejected (%s): seq %" PRId64 " state %d utime %" PRId64 " (now %" PRId64
+              ", last command %" PRId64 " sent at %" PRId64 ")",
+              vfe_armReasonName(-rc), st->seq, (int)st->state, st->utime, t.real_us, G.e.cmd_seq, G.e.cmd_utime);
     if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
     log_mode(&out);
     if (out.mode_changed) publish_status(t);
@@ -438,8 +452,9 @@ int main(int argc, char** argv) {
         return 0;
     }
 
-    vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000, (int32_t)G.o.action_timeout_ms, G.o.p_min,
-                     G.o.allow_unverified, G.o.calib_override, G.o.calib_digest, now().real_us, G.o.wait_arm};
+    vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000,   (int32_t)G.o.action_timeout_ms,
+                     G.o.p_min,           G.o.allow_unverified, G.o.calib_override,
+                     G.o.calib_digest,    now().real_us,        G.o.wait_arm};
     char err[256];
     if (vfe_init(&G.e, &vf_table, &cfg, now(), err, sizeof err) < 0) {
         fprintf(stderr, "vf-exec: %s\n", err);
@@ -467,9 +482,10 @@ int main(int argc, char** argv) {
     vfl_setAuth(&auth);
     if (vfl_open(G.o.url, &G.o.ch, on_props, NULL) < 0) return 1;
     G.backend = vft_find(G.o.transport);
-    vftOptions topt = {G.o.transport_arg, G.o.ch.arm_cmd, G.o.ch.arm_status,
-                       (!strcmp(G.o.transport, "lcm") && !G.o.transport_arg) ? vfl_lcm() : NULL,
-                       on_arm_status, NULL, G.o.verbose, G.o.key_path ? &G.key : NULL};
+    vftOptions topt = {G.o.transport_arg, G.o.ch.arm_cmd,
+                       G.o.ch.arm_status, (!strcmp(G.o.transport, "lcm") && !G.o.transport_arg) ? vfl_lcm() : NULL,
+                       on_arm_status,     NULL,
+                       G.o.verbose,       G.o.key_path ? &G.key : NULL};
     int trc = G.backend->open(&G.link, &topt);
     if (trc < 0) {
         fprintf(stderr, "vf-exec: opening transport %s (%s) failed (%d)\n", G.backend->name,
@@ -485,17 +501,22 @@ int main(int argc, char** argv) {
           G.e.cfg.p_min, G.o.p_min >= 0 ? " (--p-min)" : (t->has_calibration ? " (calibration)" : " (uncalibrated)"));
     if (!t->verified) logf_(0, "WARNING: running an UNVERIFIED table (--allow-unverified)");
     if (G.o.key_path)
-        logf_(1, "authenticated: messages tagged and checked with the key in %s (sender id %" PRId64 ", fresh %" PRId64
-              " ms)", G.o.key_path, G.o.sender_id, G.o.fresh_ms);
+        logf_(1,
+              "authenticated: messages tagged and checked with the key in %s (sender id %" PRId64 ", fresh %" PRId64
+              " ms)",
+              G.o.key_path, G.o.sender_id, G.o.fresh_ms);
     else
-        fprintf(stderr, "vf-exec: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
+        fprintf(stderr,
+                "vf-exec: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
                 "publish props and arm status\n");
     logf_(1, "calibration digest 0x%016llx (%s, sha256 %.16s, t %g, f %g): props carrying another are refused",
           (unsigned long long)t->calib_digest, t->calib_file[0] ? t->calib_file : "no calibration file",
           t->calib_sha256[0] ? t->calib_sha256 : "none", t->t, t->f);
     if (G.e.calib != t->calib_digest)
-        logf_(0, "WARNING: accepting props of calibration digest 0x%016llx instead (--calib-digest): the table's "
-              "p_t, p_f do not apply", (unsigned long long)G.e.calib);
+        logf_(0,
+              "WARNING: accepting props of calibration digest 0x%016llx instead (--calib-digest): the table's "
+              "p_t, p_f do not apply",
+              (unsigned long long)G.e.calib);
     logf_(1, "session %" PRId64 " (start time, in every arm command)%s", G.e.cfg.session,
           G.e.cfg.wait_arm ? "; no command until the arm is seen free (--wait-arm)" : "");
     logf_(1, "start in %s (step %d: \"%.60s\")", t->states[G.e.state].name, (int)t->states[G.e.state].step,
@@ -560,17 +581,20 @@ int main(int argc, char** argv) {
     publish_status(now());
     const vfeCounters* c = &G.e.n;
     const vflCounters* k = vfl_counters();
-    logf_(1, "transport: %s; dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
-          "; props gap %" PRId64 "; following props sender %d, arm sender %d", G.o.key_path ? "authenticated" : "UNAUTHENTICATED",
-          k->rej_auth, k->rej_mac, k->rej_replay, k->rej_sender, k->props_gap, (int)k->props_sender, (int)k->arm_sender);
-    logf_(1, "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
+    logf_(1,
+          "transport: %s; dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
+          "; props gap %" PRId64 "; following props sender %d, arm sender %d",
+          G.o.key_path ? "authenticated" : "UNAUTHENTICATED", k->rej_auth, k->rej_mac, k->rej_replay, k->rej_sender,
+          k->props_gap, (int)k->props_sender, (int)k->arm_sender);
+    logf_(1,
+          "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
           ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", calib %" PRId64 ", arm %" PRId64 "), ignored %" PRId64
-          ", decisions %" PRId64
-          ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64 ", N %" PRId64 ", bound %.6g",
+          ", decisions %" PRId64 ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64
+          ", N %" PRId64 ", bound %.6g",
           g_stop ? "signal" : (G.io_error ? "I/O error" : "duration"), G.e.table->states[G.e.state].name,
           vfe_modeName(G.e.mode), c->received, vfe_rejected(&G.e), c->rej_schema, c->rej_decode, c->rej_value,
-          c->rej_seq, c->rej_old, c->rej_calib, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked, c->stale, c->actions,
-          c->n_certain, G.e.bound);
+          c->rej_seq, c->rej_old, c->rej_calib, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked,
+          c->stale, c->actions, c->n_certain, G.e.bound);
     if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);
     G.backend->close(&G.link);
     vfl_close();

@@ -7,44 +7,44 @@
 
 #include "vfsim.h"
 
-#define VF_ARM_NJ      4         // joints j0..j3
-#define VF_ARM_MAXSEG  16        // segments in one trajectory
+#define VF_ARM_NJ     4   // joints j0..j3
+#define VF_ARM_MAXSEG 16  // segments in one trajectory
 
 // Geometry of red_blocks.xml (checked against the model by vf_armInit).
-#define VF_ARM_SHOULDER_Z 0.55   // shoulder joint height [m]
-#define VF_ARM_L1      0.45      // upper arm [m]
-#define VF_ARM_L2      0.45      // forearm [m]
-#define VF_ARM_L3      0.12      // wrist joint to tool tip [m]
+#define VF_ARM_SHOULDER_Z 0.55  // shoulder joint height [m]
+#define VF_ARM_L1         0.45  // upper arm [m]
+#define VF_ARM_L2         0.45  // forearm [m]
+#define VF_ARM_L3         0.12  // wrist joint to tool tip [m]
 
 typedef enum {
-  VF_SEG_JOINT = 0,              // joint-space move to the IK solution of the goal
-  VF_SEG_LINE,                   // straight tool-tip line to the goal (IK every tick)
-  VF_SEG_MARK,                   // reached when the previous motion is done: reports its tag
-  VF_SEG_SETTLE                  // wait for the joints to settle on the reference
+    VF_SEG_JOINT = 0,  // joint-space move to the IK solution of the goal
+    VF_SEG_LINE,       // straight tool-tip line to the goal (IK every tick)
+    VF_SEG_MARK,       // reached when the previous motion is done: reports its tag
+    VF_SEG_SETTLE      // wait for the joints to settle on the reference
 } vfSegKind;
 
 typedef struct {
-  vfSegKind kind;                // segment kind
-  double    goal[3];             // tool-tip goal [m] (JOINT, LINE)
-  double    speed;               // [rad/s] (JOINT) or [m/s] (LINE)
-  int       tag;                 // marker tag (MARK)
+    vfSegKind kind;  // segment kind
+    double goal[3];  // tool-tip goal [m] (JOINT, LINE)
+    double speed;    // [rad/s] (JOINT) or [m/s] (LINE)
+    int tag;         // marker tag (MARK)
 } vfSeg;
 
 typedef struct {
-  int    qadr[VF_ARM_NJ];        // qpos addresses of j0..j3
-  int    dof[VF_ARM_NJ];         // dof addresses
-  int    act[VF_ARM_NJ];         // actuators a0..a3
-  int    tip;                    // site "tip"
-  int    hand;                   // body "hand"
-  int    nseg;                   // queued segments
-  int    iseg;                   // current segment
-  double t0;                     // start time of the current segment [s]
-  double T;                      // its duration [s]
-  double q0[VF_ARM_NJ], q1[VF_ARM_NJ];  // joint start and goal (JOINT)
-  double p0[3];                  // tip start (LINE)
-  double qref[VF_ARM_NJ];        // current position reference
-  int    started;                // current segment initialised
-  vfSeg  seg[VF_ARM_MAXSEG];
+    int qadr[VF_ARM_NJ];                  // qpos addresses of j0..j3
+    int dof[VF_ARM_NJ];                   // dof addresses
+    int act[VF_ARM_NJ];                   // actuators a0..a3
+    int tip;                              // site "tip"
+    int hand;                             // body "hand"
+    int nseg;                             // queued segments
+    int iseg;                             // current segment
+    double t0;                            // start time of the current segment [s]
+    double T;                             // its duration [s]
+    double q0[VF_ARM_NJ], q1[VF_ARM_NJ];  // joint start and goal (JOINT)
+    double p0[3];                         // tip start (LINE)
+    double qref[VF_ARM_NJ];               // current position reference
+    int started;                          // current segment initialised
+    vfSeg seg[VF_ARM_MAXSEG];
 } vfArm;
 
 // Find the arm in m and check its geometry against the constants. VF_OK or VF_EMODEL.

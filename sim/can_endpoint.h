@@ -28,17 +28,17 @@ typedef struct vfCan_ vfCan;
 
 // Counters (monotonic from vf_canMake).
 typedef struct {
-  int64_t rx_frames;       // frames read
-  int64_t rx_cmd;          // valid ARM_CMD frames
-  int64_t repeats;         // of those, repeats answered with the last status
-  int64_t rejected;        // frames dropped: wrong ID, length or range
-  int64_t exec_heartbeats; // valid EXEC_HEARTBEAT frames with a new counter
-  int64_t exec_silences;   // times the executor's heartbeat stopped
-  int64_t tx_status;       // ARM_STATUS frames sent
-  int64_t tx_heartbeat;    // ARM_HEARTBEAT frames sent
-  int64_t tx_dropped;      // frames not sent: transmit queue full
-  int64_t tx_errors;       // frames not sent: other send errors
-  int64_t tx_auth;         // authenticator frames sent (with a key)
+    int64_t rx_frames;        // frames read
+    int64_t rx_cmd;           // valid ARM_CMD frames
+    int64_t repeats;          // of those, repeats answered with the last status
+    int64_t rejected;         // frames dropped: wrong ID, length or range
+    int64_t exec_heartbeats;  // valid EXEC_HEARTBEAT frames with a new counter
+    int64_t exec_silences;    // times the executor's heartbeat stopped
+    int64_t tx_status;        // ARM_STATUS frames sent
+    int64_t tx_heartbeat;     // ARM_HEARTBEAT frames sent
+    int64_t tx_dropped;       // frames not sent: transmit queue full
+    int64_t tx_errors;        // frames not sent: other send errors
+    int64_t tx_auth;          // authenticator frames sent (with a key)
 } vfCanCounters;
 
 // Open a raw CAN socket on iface, filtered to ARM_CMD and EXEC_HEARTBEAT (+ ARM_CMD_AUTH with a
@@ -46,8 +46,7 @@ typedef struct {
 // unauthenticated (said on stderr). Returns NULL with a message in err on failure (no such
 // interface, socket error, a bad key file, VF_FW_MAXSINK sinks already). verbose: 0 quiet,
 // 1 events, 2 every frame (stderr).
-vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err,
-                  int err_sz);
+vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err, int err_sz);
 
 // Close the socket and free c. Nullable: c.
 void vf_canFree(vfCan* c);

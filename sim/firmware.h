@@ -23,47 +23,47 @@
 
 #include "vfsim.h"
 
-#define VF_FW_IDLE     0         // arm_status_t.IDLE
-#define VF_FW_BUSY     1         // arm_status_t.BUSY
-#define VF_FW_DONE     2         // arm_status_t.DONE
-#define VF_FW_FAILED   3         // arm_status_t.FAILED
-#define VF_FW_MAXSINK  4         // transports that receive status at once
+#define VF_FW_IDLE    0  // arm_status_t.IDLE
+#define VF_FW_BUSY    1  // arm_status_t.BUSY
+#define VF_FW_DONE    2  // arm_status_t.DONE
+#define VF_FW_FAILED  3  // arm_status_t.FAILED
+#define VF_FW_MAXSINK 4  // transports that receive status at once
 
 typedef struct {
-  int64_t seq;                   // command sequence number
-  int32_t action;                // action id
-  char    name[VF_NAMELEN];      // action name
-  int32_t timeout_ms;            // [ms of sim time], 0 = none
-  int64_t session;               // sender's session (executor start time [us]), 0 = none
+    int64_t seq;            // command sequence number
+    int32_t action;         // action id
+    char name[VF_NAMELEN];  // action name
+    int32_t timeout_ms;     // [ms of sim time], 0 = none
+    int64_t session;        // sender's session (executor start time [us]), 0 = none
 } vfFwCmd;
 
 typedef struct {
-  int64_t utime;                 // sim time mapped to wall time [us]
-  double  time;                  // sim time [s]
-  int64_t seq;                   // seq of the command it answers
-  int8_t  state;                 // VF_FW_*
-  int32_t error;                 // arm_status_t E_* (0 none)
-  char    reason[VF_NAMELEN];    // for FAILED, NUL-terminated
+    int64_t utime;            // sim time mapped to wall time [us]
+    double time;              // sim time [s]
+    int64_t seq;              // seq of the command it answers
+    int8_t state;             // VF_FW_*
+    int32_t error;            // arm_status_t E_* (0 none)
+    char reason[VF_NAMELEN];  // for FAILED, NUL-terminated
 } vfFwStatus;
 
 typedef void (*vfFwSink)(const vfFwStatus* st, void* arg);
 
 typedef struct {
-  vfSim*   sim;                  // the simulated robot
-  int64_t  last_seq;             // highest accepted seq (0 none) in the current session
-  int64_t  session;              // current session (0 none yet)
-  int64_t  sessions;             // sessions started (a newer session seen)
-  int64_t  refused_session;      // commands refused for an older session
-  int      busy;                 // a command runs
-  int64_t  cur_seq;              // its seq
-  int      cur_action;           // its index in the scene's actions
-  double   t_start;              // its start [s of sim time]
-  int32_t  timeout_ms;           // its timeout
-  int      nsink;                // status sinks
-  vfFwSink sink[VF_FW_MAXSINK];
-  void*    sink_arg[VF_FW_MAXSINK];
-  vfFwStatus last;               // last status sent
-  int64_t  accepted, refused, done, failed;  // counters
+    vfSim* sim;               // the simulated robot
+    int64_t last_seq;         // highest accepted seq (0 none) in the current session
+    int64_t session;          // current session (0 none yet)
+    int64_t sessions;         // sessions started (a newer session seen)
+    int64_t refused_session;  // commands refused for an older session
+    int busy;                 // a command runs
+    int64_t cur_seq;          // its seq
+    int cur_action;           // its index in the scene's actions
+    double t_start;           // its start [s of sim time]
+    int32_t timeout_ms;       // its timeout
+    int nsink;                // status sinks
+    vfFwSink sink[VF_FW_MAXSINK];
+    void* sink_arg[VF_FW_MAXSINK];
+    vfFwStatus last;                          // last status sent
+    int64_t accepted, refused, done, failed;  // counters
 } vfFirmware;
 
 // Initialise the firmware of sim.

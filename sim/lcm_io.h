@@ -21,7 +21,7 @@ int vf_lcmAuth(vfLcm* l, const char* key_path, int32_t sender, int64_t fresh_us,
 
 // Commands dropped by the authentication: no tag / sender 0, wrong tag, replayed (none is run).
 typedef struct vfLcmRejects_ {
-  int64_t auth, mac, replay;
+    int64_t auth, mac, replay;
 } vfLcmRejects;
 vfLcmRejects vf_lcmRejects(const vfLcm* l);
 
@@ -33,8 +33,7 @@ void vf_lcmFree(vfLcm* l);
 int vf_lcmHandle(vfLcm* l, double timeout);
 
 // Publish an RGB8 frame on VF_CAM_<CAMERA> (camera name upper-cased). VF_OK or VF_ELCM.
-int vf_lcmImage(vfLcm* l, const char* camera, int64_t utime, int64_t seq, int width, int height,
-                unsigned char* rgb);
+int vf_lcmImage(vfLcm* l, const char* camera, int64_t utime, int64_t seq, int width, int height, unsigned char* rgb);
 
 // Repeat the firmware's latest status on VF_ARM_STATUS, stamped utime (now): what the arm is
 // doing as of now, for an executor that started after the report was first sent (--status-ms).

@@ -17,1016 +17,1009 @@
 #include "lcm_io.h"
 #include "vfsim.h"
 
-static volatile sig_atomic_t g_stop = 0;   // set by SIGINT/SIGTERM: end the loop cleanly
+static volatile sig_atomic_t g_stop = 0;  // set by SIGINT/SIGTERM: end the loop cleanly
 
 static void onSignal(int sig) {
-  (void)sig;
-  g_stop = 1;
+    (void)sig;
+    g_stop = 1;
 }
 
 static const char usage[] =
-  "usage: vf-sim [run|script|dataset|info] [options]\n"
-  "\n"
-  "modes:\n"
-  "  run       (default) the simulated robot on LCM: VF_ARM_CMD in; VF_ARM_STATUS,\n"
-  "            VF_CAM_<CAMERA> (image_t) and VF_SIM_TRUTH (sim_truth_t) out\n"
-  "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
-  "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
-  "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
-  "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
-  "            the physics for --duration s; print frames/s and steps/s as JSON\n"
-  "\n"
-  "options:\n"
-  "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
-  "  --seed N              seed of set-up, disturbance and variation (default 1)\n"
-  "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
-  "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
-  "  --variation on|off    visual variation: lights, colours, noise, blur, glare, occluders (off)\n"
-  "  --level K             difficulty 0..3 on top of the variation (default 0 = none; K >= 1\n"
-  "                        turns the variation on): white balance, glare, blur, noise, camera\n"
-  "                        jitter, distractor blocks (red_blocks), low sun and rain (cross_road)\n"
-  "  --cameras LIST        comma-separated: overhead,wrist (red_blocks), street (cross_road);\n"
-  "                        'none' for no frames (default: all of the scene's cameras)\n"
-  "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
-  "  --fps F               frames per second of sim time, per camera (default 15)\n"
-  "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
-  "  --status-ms MS        run: repeat the arm's latest status on VF_ARM_STATUS every MS of wall\n"
-  "                        time, stamped now (a restarted executor learns whether the arm is\n"
-  "                        busy: docs/run.md); 0 = only on events (default)\n"
-  "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
-  "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
-  "  --can IFACE           run: arm commands and status also on SocketCAN IFACE (docs/can.md)\n"
-  "  --key FILE            run: authenticate VF_ARM_CMD and tag VF_ARM_STATUS with the deployment\n"
-  "                        key in FILE (deploy/keys.py; docs/runtime.md), and the CAN frames with\n"
-  "                        their SecOC authenticator (docs/can.md); without: UNAUTHENTICATED\n"
-  "  --sender-id N         run: the firmware's id in VF_ARM_STATUS (default 2)\n"
-  "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
-  "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
-  "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
-  "script mode:\n"
-  "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
-  "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
-  "                        NAME#ID (explicit action id), NAME~MS (timeout, default 60000),\n"
-  "                        wait:S (run S seconds),\n"
-  "                        oracle:N (red_blocks: the paper's controller on the true props,\n"
-  "                        at most N cycles or until no red block is left)\n"
-  "  --truth-every S       also print truth every S seconds of sim time\n"
-  "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
-  "                        'frame' JSON line with the camera pose and projected objects\n"
-  "dataset mode:\n"
-  "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n"
-  "  --poses random|rest   random: states anywhere (default); rest: as an action leaves them\n"
-  "                        at its DONE, every camera of a state in turn (calibration)\n";
+    "usage: vf-sim [run|script|dataset|info] [options]\n"
+    "\n"
+    "modes:\n"
+    "  run       (default) the simulated robot on LCM: VF_ARM_CMD in; VF_ARM_STATUS,\n"
+    "            VF_CAM_<CAMERA> (image_t) and VF_SIM_TRUTH (sim_truth_t) out\n"
+    "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
+    "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
+    "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
+    "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
+    "            the physics for --duration s; print frames/s and steps/s as JSON\n"
+    "\n"
+    "options:\n"
+    "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
+    "  --seed N              seed of set-up, disturbance and variation (default 1)\n"
+    "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
+    "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
+    "  --variation on|off    visual variation: lights, colours, noise, blur, glare, occluders (off)\n"
+    "  --level K             difficulty 0..3 on top of the variation (default 0 = none; K >= 1\n"
+    "                        turns the variation on): white balance, glare, blur, noise, camera\n"
+    "                        jitter, distractor blocks (red_blocks), low sun and rain (cross_road)\n"
+    "  --cameras LIST        comma-separated: overhead,wrist (red_blocks), street (cross_road);\n"
+    "                        'none' for no frames (default: all of the scene's cameras)\n"
+    "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
+    "  --fps F               frames per second of sim time, per camera (default 15)\n"
+    "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
+    "  --status-ms MS        run: repeat the arm's latest status on VF_ARM_STATUS every MS of wall\n"
+    "                        time, stamped now (a restarted executor learns whether the arm is\n"
+    "                        busy: docs/run.md); 0 = only on events (default)\n"
+    "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
+    "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
+    "  --can IFACE           run: arm commands and status also on SocketCAN IFACE (docs/can.md)\n"
+    "  --key FILE            run: authenticate VF_ARM_CMD and tag VF_ARM_STATUS with the deployment\n"
+    "                        key in FILE (deploy/keys.py; docs/runtime.md), and the CAN frames with\n"
+    "                        their SecOC authenticator (docs/can.md); without: UNAUTHENTICATED\n"
+    "  --sender-id N         run: the firmware's id in VF_ARM_STATUS (default 2)\n"
+    "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
+    "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
+    "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
+    "script mode:\n"
+    "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
+    "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
+    "                        NAME#ID (explicit action id), NAME~MS (timeout, default 60000),\n"
+    "                        wait:S (run S seconds),\n"
+    "                        oracle:N (red_blocks: the paper's controller on the true props,\n"
+    "                        at most N cycles or until no red block is left)\n"
+    "  --truth-every S       also print truth every S seconds of sim time\n"
+    "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
+    "                        'frame' JSON line with the camera pose and projected objects\n"
+    "dataset mode:\n"
+    "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n"
+    "  --poses random|rest   random: states anywhere (default); rest: as an action leaves them\n"
+    "                        at its DONE, every camera of a state in turn (calibration)\n";
 
 typedef struct {
-  vfOptions opt;                 // common options
-  char      mode[16];            // run | script | dataset | info
-  char      cmds[4096];          // script: steps
-  double    truth_every;         // script: [s], 0 = only after steps
-  char      frames[VF_PATHLEN];  // script: frame folder, "" none
-  int       n;                   // dataset: frames
-  char      out[VF_PATHLEN];     // dataset: folder
-  char      can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
-  char      key[VF_PATHLEN];     // run: --key file, "" = UNAUTHENTICATED
-  int       sender_id;           // run: --sender-id
-  int       rest;                // dataset: 1 = states at rest after an action (--poses rest)
-  int       variation_given;     // --variation was on the command line
-  double    status_ms;           // run: repeat the latest arm status every [ms], 0 = never
+    vfOptions opt;            // common options
+    char mode[16];            // run | script | dataset | info
+    char cmds[4096];          // script: steps
+    double truth_every;       // script: [s], 0 = only after steps
+    char frames[VF_PATHLEN];  // script: frame folder, "" none
+    int n;                    // dataset: frames
+    char out[VF_PATHLEN];     // dataset: folder
+    char can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
+    char key[VF_PATHLEN];     // run: --key file, "" = UNAUTHENTICATED
+    int sender_id;            // run: --sender-id
+    int rest;                 // dataset: 1 = states at rest after an action (--poses rest)
+    int variation_given;      // --variation was on the command line
+    double status_ms;         // run: repeat the latest arm status every [ms], 0 = never
 } vfArgs;
 
 //---------------------------------- arguments -----------------------------------------------------
 
 static int parseOnOff(const char* v, int* out) {
-  if (!strcmp(v, "on") || !strcmp(v, "1") || !strcmp(v, "true")) {
-    *out = 1;
-    return 0;
-  }
-  if (!strcmp(v, "off") || !strcmp(v, "0") || !strcmp(v, "false")) {
-    *out = 0;
-    return 0;
-  }
-  return -1;
+    if (!strcmp(v, "on") || !strcmp(v, "1") || !strcmp(v, "true")) {
+        *out = 1;
+        return 0;
+    }
+    if (!strcmp(v, "off") || !strcmp(v, "0") || !strcmp(v, "false")) {
+        *out = 0;
+        return 0;
+    }
+    return -1;
 }
 
 static int parseNum(const char* v, double lo, double hi, double* out) {
-  char* end;
-  errno = 0;
-  double x = strtod(v, &end);
-  if (errno || end == v || *end || !(x >= lo && x <= hi)) {
-    return -1;
-  }
-  *out = x;
-  return 0;
+    char* end;
+    errno = 0;
+    double x = strtod(v, &end);
+    if (errno || end == v || *end || !(x >= lo && x <= hi)) {
+        return -1;
+    }
+    *out = x;
+    return 0;
 }
 
 static int copyStr(char* dst, size_t n, const char* v) {
-  int r = snprintf(dst, n, "%s", v);
-  return r < 0 || (size_t)r >= n ? -1 : 0;
+    int r = snprintf(dst, n, "%s", v);
+    return r < 0 || (size_t)r >= n ? -1 : 0;
 }
 
 // Parse argv into a; 0, 1 (help printed), or -1 (message printed).
 static int parseArgs(int argc, char** argv, vfArgs* a) {
-  memset(a, 0, sizeof(*a));
-  vf_defaultOptions(&a->opt);
-  snprintf(a->mode, sizeof(a->mode), "run");
-  a->n = 100;
-  int i = 1;
-  if (argc > 1 && argv[1][0] != '-') {
-    if (copyStr(a->mode, sizeof(a->mode), argv[1]) || (strcmp(a->mode, "run") &&
-        strcmp(a->mode, "script") && strcmp(a->mode, "dataset") && strcmp(a->mode, "info") &&
-        strcmp(a->mode, "bench"))) {
-      fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
-      return -1;
+    memset(a, 0, sizeof(*a));
+    vf_defaultOptions(&a->opt);
+    snprintf(a->mode, sizeof(a->mode), "run");
+    a->n = 100;
+    int i = 1;
+    if (argc > 1 && argv[1][0] != '-') {
+        if (copyStr(a->mode, sizeof(a->mode), argv[1]) ||
+            (strcmp(a->mode, "run") && strcmp(a->mode, "script") && strcmp(a->mode, "dataset") &&
+             strcmp(a->mode, "info") && strcmp(a->mode, "bench"))) {
+            fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
+            return -1;
+        }
+        i = 2;
     }
-    i = 2;
-  }
-  for (; i < argc; i++) {
-    const char* k = argv[i];
-    if (!strcmp(k, "--help") || !strcmp(k, "-h")) {
-      fputs(usage, stdout);
-      return 1;
+    for (; i < argc; i++) {
+        const char* k = argv[i];
+        if (!strcmp(k, "--help") || !strcmp(k, "-h")) {
+            fputs(usage, stdout);
+            return 1;
+        }
+        if (i + 1 >= argc) {
+            fprintf(stderr, "vf-sim: %s needs a value (or is unknown)\n", k);
+            return -1;
+        }
+        const char* v = argv[++i];
+        double x = 0;
+        int bad = 0;
+        vfOptions* o = &a->opt;
+        if (!strcmp(k, "--scene")) {
+            bad = copyStr(o->scene, sizeof(o->scene), v) || !vf_findScene(v);
+        } else if (!strcmp(k, "--seed")) {
+            bad = parseNum(v, 0, 9007199254740992.0, &x);
+            o->seed = (uint64_t)x;
+        } else if (!strcmp(k, "--red")) {
+            bad = parseNum(v, 0, VF_MAXBLOCK, &x);
+            o->red = (int)x;
+        } else if (!strcmp(k, "--yellow")) {
+            bad = parseNum(v, 0, VF_MAXBLOCK, &x);
+            o->yellow = (int)x;
+        } else if (!strcmp(k, "--add-rate")) {
+            bad = parseNum(v, 0, 600, &o->add_rate);
+        } else if (!strcmp(k, "--variation")) {
+            bad = parseOnOff(v, &o->variation);
+            a->variation_given = 1;
+        } else if (!strcmp(k, "--level")) {
+            bad = parseNum(v, 0, VF_MAXLEVEL, &x) || x != (int)x;
+            o->level = (int)x;
+        } else if (!strcmp(k, "--poses")) {
+            bad = strcmp(v, "random") && strcmp(v, "rest");
+            a->rest = !strcmp(v, "rest");
+        } else if (!strcmp(k, "--shadows")) {
+            bad = parseOnOff(v, &o->shadows);
+        } else if (!strcmp(k, "--cameras")) {
+            bad = copyStr(o->cameras, sizeof(o->cameras), v);
+        } else if (!strcmp(k, "--width")) {
+            bad = parseNum(v, 16, VF_MAXW, &x);
+            o->width = (int)x;
+        } else if (!strcmp(k, "--height")) {
+            bad = parseNum(v, 16, VF_MAXH, &x);
+            o->height = (int)x;
+        } else if (!strcmp(k, "--fps")) {
+            bad = parseNum(v, 0.1, 200, &o->fps);
+        } else if (!strcmp(k, "--realtime")) {
+            bad = parseNum(v, 0, 1000, &o->realtime);
+        } else if (!strcmp(k, "--status-ms")) {
+            bad = parseNum(v, 0, 60000, &a->status_ms);
+        } else if (!strcmp(k, "--duration")) {
+            bad = parseNum(v, 0, 1e7, &o->duration);
+        } else if (!strcmp(k, "--lcm-url")) {
+            bad = copyStr(o->lcm_url, sizeof(o->lcm_url), v);
+        } else if (!strcmp(k, "--gl")) {
+            bad = strcmp(v, "osmesa") && strcmp(v, "egl");
+            o->gl = !strcmp(v, "egl") ? VF_GL_EGL : VF_GL_OSMESA;
+        } else if (!strcmp(k, "--models")) {
+            bad = copyStr(o->models, sizeof(o->models), v);
+        } else if (!strcmp(k, "--cmds")) {
+            bad = copyStr(a->cmds, sizeof(a->cmds), v);
+        } else if (!strcmp(k, "--truth-every")) {
+            bad = parseNum(v, 0, 1e6, &a->truth_every);
+        } else if (!strcmp(k, "--frames")) {
+            bad = copyStr(a->frames, sizeof(a->frames), v);
+        } else if (!strcmp(k, "--n")) {
+            bad = parseNum(v, 1, 1e7, &x);
+            a->n = (int)x;
+        } else if (!strcmp(k, "--out")) {
+            bad = copyStr(a->out, sizeof(a->out), v);
+        } else if (!strcmp(k, "--can")) {
+            bad = copyStr(a->can, sizeof(a->can), v);
+        } else if (!strcmp(k, "--key")) {
+            bad = copyStr(a->key, sizeof(a->key), v) || !v[0];
+        } else if (!strcmp(k, "--sender-id")) {
+            bad = parseNum(v, 1, 2147483647.0, &x);
+            a->sender_id = (int)x;
+        } else {
+            fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
+            return -1;
+        }
+        if (bad) {
+            fprintf(stderr, "vf-sim: bad value for %s: '%.200s'\n", k, v);
+            return -1;
+        }
     }
-    if (i + 1 >= argc) {
-      fprintf(stderr, "vf-sim: %s needs a value (or is unknown)\n", k);
-      return -1;
+    // the levels build on the variation: --level K >= 1 turns it on; with it off explicitly, refuse
+    if (a->opt.level > 0) {
+        if (a->variation_given && !a->opt.variation) {
+            fprintf(stderr, "vf-sim: --level %d adds to the visual variation; drop --variation off\n", a->opt.level);
+            return -1;
+        }
+        a->opt.variation = 1;
     }
-    const char* v = argv[++i];
-    double x = 0;
-    int bad = 0;
-    vfOptions* o = &a->opt;
-    if (!strcmp(k, "--scene")) {
-      bad = copyStr(o->scene, sizeof(o->scene), v) || !vf_findScene(v);
-    } else if (!strcmp(k, "--seed")) {
-      bad = parseNum(v, 0, 9007199254740992.0, &x);
-      o->seed = (uint64_t)x;
-    } else if (!strcmp(k, "--red")) {
-      bad = parseNum(v, 0, VF_MAXBLOCK, &x);
-      o->red = (int)x;
-    } else if (!strcmp(k, "--yellow")) {
-      bad = parseNum(v, 0, VF_MAXBLOCK, &x);
-      o->yellow = (int)x;
-    } else if (!strcmp(k, "--add-rate")) {
-      bad = parseNum(v, 0, 600, &o->add_rate);
-    } else if (!strcmp(k, "--variation")) {
-      bad = parseOnOff(v, &o->variation);
-      a->variation_given = 1;
-    } else if (!strcmp(k, "--level")) {
-      bad = parseNum(v, 0, VF_MAXLEVEL, &x) || x != (int)x;
-      o->level = (int)x;
-    } else if (!strcmp(k, "--poses")) {
-      bad = strcmp(v, "random") && strcmp(v, "rest");
-      a->rest = !strcmp(v, "rest");
-    } else if (!strcmp(k, "--shadows")) {
-      bad = parseOnOff(v, &o->shadows);
-    } else if (!strcmp(k, "--cameras")) {
-      bad = copyStr(o->cameras, sizeof(o->cameras), v);
-    } else if (!strcmp(k, "--width")) {
-      bad = parseNum(v, 16, VF_MAXW, &x);
-      o->width = (int)x;
-    } else if (!strcmp(k, "--height")) {
-      bad = parseNum(v, 16, VF_MAXH, &x);
-      o->height = (int)x;
-    } else if (!strcmp(k, "--fps")) {
-      bad = parseNum(v, 0.1, 200, &o->fps);
-    } else if (!strcmp(k, "--realtime")) {
-      bad = parseNum(v, 0, 1000, &o->realtime);
-    } else if (!strcmp(k, "--status-ms")) {
-      bad = parseNum(v, 0, 60000, &a->status_ms);
-    } else if (!strcmp(k, "--duration")) {
-      bad = parseNum(v, 0, 1e7, &o->duration);
-    } else if (!strcmp(k, "--lcm-url")) {
-      bad = copyStr(o->lcm_url, sizeof(o->lcm_url), v);
-    } else if (!strcmp(k, "--gl")) {
-      bad = strcmp(v, "osmesa") && strcmp(v, "egl");
-      o->gl = !strcmp(v, "egl") ? VF_GL_EGL : VF_GL_OSMESA;
-    } else if (!strcmp(k, "--models")) {
-      bad = copyStr(o->models, sizeof(o->models), v);
-    } else if (!strcmp(k, "--cmds")) {
-      bad = copyStr(a->cmds, sizeof(a->cmds), v);
-    } else if (!strcmp(k, "--truth-every")) {
-      bad = parseNum(v, 0, 1e6, &a->truth_every);
-    } else if (!strcmp(k, "--frames")) {
-      bad = copyStr(a->frames, sizeof(a->frames), v);
-    } else if (!strcmp(k, "--n")) {
-      bad = parseNum(v, 1, 1e7, &x);
-      a->n = (int)x;
-    } else if (!strcmp(k, "--out")) {
-      bad = copyStr(a->out, sizeof(a->out), v);
-    } else if (!strcmp(k, "--can")) {
-      bad = copyStr(a->can, sizeof(a->can), v);
-    } else if (!strcmp(k, "--key")) {
-      bad = copyStr(a->key, sizeof(a->key), v) || !v[0];
-    } else if (!strcmp(k, "--sender-id")) {
-      bad = parseNum(v, 1, 2147483647.0, &x);
-      a->sender_id = (int)x;
-    } else {
-      fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
-      return -1;
-    }
-    if (bad) {
-      fprintf(stderr, "vf-sim: bad value for %s: '%.200s'\n", k, v);
-      return -1;
-    }
-  }
-  // the levels build on the variation: --level K >= 1 turns it on; with it off explicitly, refuse
-  if (a->opt.level > 0) {
-    if (a->variation_given && !a->opt.variation) {
-      fprintf(stderr, "vf-sim: --level %d adds to the visual variation; drop --variation off\n",
-              a->opt.level);
-      return -1;
-    }
-    a->opt.variation = 1;
-  }
-  return 0;
+    return 0;
 }
 
 // Resolve the camera list into ids; the count, or -1 (message printed).
 static int parseCameras(const vfSim* s, const char* list, int* cam, char names[][32]) {
-  const char* src = list[0] ? list : s->scene->cameras;
-  if (!strcmp(src, "none")) {
-    return 0;
-  }
-  char buf[128];
-  snprintf(buf, sizeof(buf), "%s", src);
-  int n = 0;
-  for (char* tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
-    if (n == VF_MAXCAM) {
-      fprintf(stderr, "vf-sim: at most %d cameras\n", VF_MAXCAM);
-      return -1;
+    const char* src = list[0] ? list : s->scene->cameras;
+    if (!strcmp(src, "none")) {
+        return 0;
     }
-    cam[n] = mj_name2id(s->m, mjOBJ_CAMERA, tok);
-    if (cam[n] < 0) {
-      fprintf(stderr, "vf-sim: scene %s has no camera '%s' (has: %s)\n", s->scene->name, tok,
-              s->scene->cameras);
-      return -1;
+    char buf[128];
+    snprintf(buf, sizeof(buf), "%s", src);
+    int n = 0;
+    for (char* tok = strtok(buf, ","); tok; tok = strtok(NULL, ",")) {
+        if (n == VF_MAXCAM) {
+            fprintf(stderr, "vf-sim: at most %d cameras\n", VF_MAXCAM);
+            return -1;
+        }
+        cam[n] = mj_name2id(s->m, mjOBJ_CAMERA, tok);
+        if (cam[n] < 0) {
+            fprintf(stderr, "vf-sim: scene %s has no camera '%s' (has: %s)\n", s->scene->name, tok, s->scene->cameras);
+            return -1;
+        }
+        snprintf(names[n], 32, "%s", tok);
+        n++;
     }
-    snprintf(names[n], 32, "%s", tok);
-    n++;
-  }
-  return n;
+    return n;
 }
 
 // mkdir -p: make dir and its missing parents; 0, or -1 with errno set.
 static int makeDirs(const char* dir) {
-  char buf[VF_PATHLEN];
-  if (copyStr(buf, sizeof(buf), dir) != 0) {
-    errno = ENAMETOOLONG;
-    return -1;
-  }
-  for (char* p = buf + 1; ; p++) {
-    if (*p == '/' || *p == 0) {
-      char c = *p;
-      *p = 0;
-      if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+    char buf[VF_PATHLEN];
+    if (copyStr(buf, sizeof(buf), dir) != 0) {
+        errno = ENAMETOOLONG;
         return -1;
-      }
-      *p = c;
-      if (!c) {
-        return 0;
-      }
     }
-  }
+    for (char* p = buf + 1;; p++) {
+        if (*p == '/' || *p == 0) {
+            char c = *p;
+            *p = 0;
+            if (mkdir(buf, 0777) != 0 && errno != EEXIST) {
+                return -1;
+            }
+            *p = c;
+            if (!c) {
+                return 0;
+            }
+        }
+    }
 }
 
 //---------------------------------- JSON output ---------------------------------------------------
 
 static void jsonStr(FILE* f, const char* str) {
-  fputc('"', f);
-  for (const unsigned char* c = (const unsigned char*)str; *c; c++) {
-    if (*c == '"' || *c == '\\') {
-      fprintf(f, "\\%c", *c);
-    } else if (*c < 0x20) {
-      fprintf(f, "\\u%04x", *c);
-    } else {
-      fputc(*c, f);
+    fputc('"', f);
+    for (const unsigned char* c = (const unsigned char*)str; *c; c++) {
+        if (*c == '"' || *c == '\\') {
+            fprintf(f, "\\%c", *c);
+        } else if (*c < 0x20) {
+            fprintf(f, "\\u%04x", *c);
+        } else {
+            fputc(*c, f);
+        }
     }
-  }
-  fputc('"', f);
+    fputc('"', f);
 }
 
 static void jsonProps(FILE* f, const vfScene* sc, const vfTruth* t) {
-  fprintf(f, "\"props\": {");
-  for (int i = 0; i < sc->nprops; i++) {
-    fprintf(f, "%s\"%s\": %s", i ? ", " : "", sc->props[i], t->value[i] ? "true" : "false");
-  }
-  fprintf(f, "}, \"value\": [");
-  for (int i = 0; i < sc->nprops; i++) {
-    fprintf(f, "%s%d", i ? ", " : "", t->value[i]);
-  }
-  fprintf(f, "]");
+    fprintf(f, "\"props\": {");
+    for (int i = 0; i < sc->nprops; i++) {
+        fprintf(f, "%s\"%s\": %s", i ? ", " : "", sc->props[i], t->value[i] ? "true" : "false");
+    }
+    fprintf(f, "}, \"value\": [");
+    for (int i = 0; i < sc->nprops; i++) {
+        fprintf(f, "%s%d", i ? ", " : "", t->value[i]);
+    }
+    fprintf(f, "]");
 }
 
 static void jsonObjects(FILE* f, const vfObject* obj, int n, int boxes) {
-  fprintf(f, "\"objects\": [");
-  for (int i = 0; i < n; i++) {
-    const vfObject* o = obj + i;
-    fprintf(f, "%s{\"id\": %d, \"kind\": \"%s\", \"pos\": [%.5f, %.5f, %.5f]", i ? ", " : "",
-            o->id, o->kind, o->pos[0], o->pos[1], o->pos[2]);
-    if (boxes) {
-      int in = o->box[2] > o->box[0];
-      if (in) {
-        fprintf(f, ", \"box\": [%.1f, %.1f, %.1f, %.1f]", o->box[0], o->box[1], o->box[2], o->box[3]);
-      } else {
-        fprintf(f, ", \"box\": null");
-      }
-      fprintf(f, ", \"in_view\": %s, \"pixels\": %d, \"occluded\": %s, \"glare\": %s",
-              in ? "true" : "false", o->pixels, o->occluded ? "true" : "false",
-              o->glare ? "true" : "false");
+    fprintf(f, "\"objects\": [");
+    for (int i = 0; i < n; i++) {
+        const vfObject* o = obj + i;
+        fprintf(f, "%s{\"id\": %d, \"kind\": \"%s\", \"pos\": [%.5f, %.5f, %.5f]", i ? ", " : "", o->id, o->kind,
+                o->pos[0], o->pos[1], o->pos[2]);
+        if (boxes) {
+            int in = o->box[2] > o->box[0];
+            if (in) {
+                fprintf(f, ", \"box\": [%.1f, %.1f, %.1f, %.1f]", o->box[0], o->box[1], o->box[2], o->box[3]);
+            } else {
+                fprintf(f, ", \"box\": null");
+            }
+            fprintf(f, ", \"in_view\": %s, \"pixels\": %d, \"occluded\": %s, \"glare\": %s", in ? "true" : "false",
+                    o->pixels, o->occluded ? "true" : "false", o->glare ? "true" : "false");
+        }
+        fprintf(f, "}");
     }
-    fprintf(f, "}");
-  }
-  fprintf(f, "]");
+    fprintf(f, "]");
 }
 
 // The pose of the camera a frame was shot with (pos, R: with --level, its jittered pose).
-static void jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const double* R,
-                       int w, int h) {
-  fprintf(f, "\"cam\": {\"pos\": [%.6f, %.6f, %.6f], \"mat\": [", p[0], p[1], p[2]);
-  for (int i = 0; i < 9; i++) {
-    fprintf(f, "%s%.6f", i ? ", " : "", R[i]);
-  }
-  fprintf(f, "], \"fovy\": %.3f, \"width\": %d, \"height\": %d}", s->m->cam_fovy[cam], w, h);
+static void jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const double* R, int w, int h) {
+    fprintf(f, "\"cam\": {\"pos\": [%.6f, %.6f, %.6f], \"mat\": [", p[0], p[1], p[2]);
+    for (int i = 0; i < 9; i++) {
+        fprintf(f, "%s%.6f", i ? ", " : "", R[i]);
+    }
+    fprintf(f, "], \"fovy\": %.3f, \"width\": %d, \"height\": %d}", s->m->cam_fovy[cam], w, h);
 }
 
 static void printTruth(vfSim* s) {
-  vfTruth t;
-  vf_simTruth(s, &t);
-  vfObject obj[VF_MAXOBJ];
-  int n = s->scene->objects(s, obj, VF_MAXOBJ);
-  printf("{\"type\": \"truth\", \"t\": %.3f, \"schema\": \"0x%016llx\", ", t.time,
-         (unsigned long long)vf_schemaHash(s->scene));
-  jsonProps(stdout, s->scene, &t);
-  printf(", \"red_on_table\": %d, \"yellow_on_table\": %d, \"red_in_bin\": %d, "
-         "\"yellow_in_bin\": %d, \"added\": %d, \"targeted\": %d, \"nevents\": %d, "
-         "\"unsafe\": %d, \"event\": ", t.red_on_table, t.yellow_on_table, t.red_in_bin,
-         t.yellow_in_bin, t.added, t.targeted, t.nevents, t.unsafe);
-  jsonStr(stdout, t.event);
-  printf(", ");
-  jsonObjects(stdout, obj, n, 0);
-  printf("}\n");
-  s->dirty = 0;
+    vfTruth t;
+    vf_simTruth(s, &t);
+    vfObject obj[VF_MAXOBJ];
+    int n = s->scene->objects(s, obj, VF_MAXOBJ);
+    printf("{\"type\": \"truth\", \"t\": %.3f, \"schema\": \"0x%016llx\", ", t.time,
+           (unsigned long long)vf_schemaHash(s->scene));
+    jsonProps(stdout, s->scene, &t);
+    printf(", \"red_on_table\": %d, \"yellow_on_table\": %d, \"red_in_bin\": %d, "
+           "\"yellow_in_bin\": %d, \"added\": %d, \"targeted\": %d, \"nevents\": %d, "
+           "\"unsafe\": %d, \"event\": ",
+           t.red_on_table, t.yellow_on_table, t.red_in_bin, t.yellow_in_bin, t.added, t.targeted, t.nevents, t.unsafe);
+    jsonStr(stdout, t.event);
+    printf(", ");
+    jsonObjects(stdout, obj, n, 0);
+    printf("}\n");
+    s->dirty = 0;
 }
 
 //---------------------------------- frames --------------------------------------------------------
 
 typedef struct {
-  int       ncam;                // cameras
-  int       cam[VF_MAXCAM];      // their ids
-  char      name[VF_MAXCAM][32]; // their names
-  vfRender* render;              // renderer, NULL without cameras
-  unsigned char* rgb;            // frame buffer (VF_MAXW x VF_MAXH x 3)
-  int*      seg;                 // segmentation buffer (VF_MAXW x VF_MAXH)
-  vfRng     vrng;                // variation stream
-  vfRng     lrng;                // difficulty level stream (jitter, image effects)
-  double    shot_pos[VF_MAXCAM][3];  // camera pose of each camera's last frame (jitter included)
-  double    shot_mat[VF_MAXCAM][9];
+    int ncam;                       // cameras
+    int cam[VF_MAXCAM];             // their ids
+    char name[VF_MAXCAM][32];       // their names
+    vfRender* render;               // renderer, NULL without cameras
+    unsigned char* rgb;             // frame buffer (VF_MAXW x VF_MAXH x 3)
+    int* seg;                       // segmentation buffer (VF_MAXW x VF_MAXH)
+    vfRng vrng;                     // variation stream
+    vfRng lrng;                     // difficulty level stream (jitter, image effects)
+    double shot_pos[VF_MAXCAM][3];  // camera pose of each camera's last frame (jitter included)
+    double shot_mat[VF_MAXCAM][9];
 } vfFrames;
 
 static int framesMake(vfFrames* fr, vfSim* s, int need_seg) {
-  memset(fr, 0, sizeof(*fr));
-  fr->ncam = parseCameras(s, s->opt.cameras, fr->cam, fr->name);
-  if (fr->ncam < 0) {
-    return VF_EARG;
-  }
-  vf_rngSeed(&fr->vrng, s->opt.seed, 2);
-  vf_rngSeed(&fr->lrng, s->opt.seed, 4);
-  if (fr->ncam == 0) {
+    memset(fr, 0, sizeof(*fr));
+    fr->ncam = parseCameras(s, s->opt.cameras, fr->cam, fr->name);
+    if (fr->ncam < 0) {
+        return VF_EARG;
+    }
+    vf_rngSeed(&fr->vrng, s->opt.seed, 2);
+    vf_rngSeed(&fr->lrng, s->opt.seed, 4);
+    if (fr->ncam == 0) {
+        return VF_OK;
+    }
+    for (int i = 0; i < s->m->nlight; i++) {
+        s->m->light_castshadow[i] = (mjtByte)s->opt.shadows;
+    }
+    char err[256];
+    fr->render = vf_renderMake(s->m, s->opt.gl, s->opt.shadows, err, sizeof(err));
+    if (!fr->render) {
+        fprintf(stderr, "vf-sim: rendering (%s): %s\n", s->opt.gl == VF_GL_EGL ? "egl" : "osmesa", err);
+        return VF_EGL;
+    }
+    fr->rgb = malloc((size_t)VF_MAXW * VF_MAXH * 3);
+    fr->seg = need_seg ? malloc((size_t)VF_MAXW * VF_MAXH * sizeof(int)) : NULL;
+    if (!fr->rgb || (need_seg && !fr->seg)) {
+        fprintf(stderr, "vf-sim: out of memory\n");
+        return VF_EGL;
+    }
     return VF_OK;
-  }
-  for (int i = 0; i < s->m->nlight; i++) {
-    s->m->light_castshadow[i] = (mjtByte)s->opt.shadows;
-  }
-  char err[256];
-  fr->render = vf_renderMake(s->m, s->opt.gl, s->opt.shadows, err, sizeof(err));
-  if (!fr->render) {
-    fprintf(stderr, "vf-sim: rendering (%s): %s\n", s->opt.gl == VF_GL_EGL ? "egl" : "osmesa", err);
-    return VF_EGL;
-  }
-  fr->rgb = malloc((size_t)VF_MAXW * VF_MAXH * 3);
-  fr->seg = need_seg ? malloc((size_t)VF_MAXW * VF_MAXH * sizeof(int)) : NULL;
-  if (!fr->rgb || (need_seg && !fr->seg)) {
-    fprintf(stderr, "vf-sim: out of memory\n");
-    return VF_EGL;
-  }
-  return VF_OK;
 }
 
 static void framesFree(vfFrames* fr) {
-  vf_renderFree(fr->render);
-  free(fr->rgb);
-  free(fr->seg);
-  memset(fr, 0, sizeof(*fr));
+    vf_renderFree(fr->render);
+    free(fr->rgb);
+    free(fr->seg);
+    memset(fr, 0, sizeof(*fr));
 }
 
 // Render camera k with labels into fr->rgb and obj; the number of objects, or VF_EGL.
 static int framesShoot(vfFrames* fr, vfSim* s, int k, vfObject* obj) {
-  int w = s->opt.width, h = s->opt.height, c = fr->cam[k];
-  mjtNum* pos = s->d->cam_xpos + 3*c;
-  mjtNum* mat = s->d->cam_xmat + 9*c;
-  // camera jitter (levels): the frame and its labels see the jittered pose, the truth never
-  double keep_pos[3], keep_mat[9];
-  mju_copy(keep_pos, pos, 3);
-  mju_copy(keep_mat, mat, 9);
-  if (s->opt.level > 0) {
-    vf_renderJitter(pos, mat, s->opt.level, &fr->lrng);
-  }
-  mju_copy(fr->shot_pos[k], pos, 3);
-  mju_copy(fr->shot_mat[k], mat, 9);
-  int rc = vf_renderCamera(fr->render, s->m, s->d, c, w, h, fr->rgb, fr->seg);
-  int n = rc < 0 ? 0 : s->scene->objects(s, obj, VF_MAXOBJ);
-  if (rc >= 0) {
-    vf_labelObjects(s, c, w, h, fr->seg, obj, n);
-  }
-  mju_copy(pos, keep_pos, 3);
-  mju_copy(mat, keep_mat, 9);
-  if (rc < 0) {
-    fprintf(stderr, "vf-sim: rendering camera %s failed\n", fr->name[k]);
-    return VF_EGL;
-  }
-  if (s->opt.variation) {
-    vf_renderVary(fr->rgb, w, h, &fr->vrng, obj, n);
-  }
-  vf_renderLevel(fr->rgb, w, h, s->opt.level, s->scene->outdoor, &fr->lrng, obj, n);
-  return n;
+    int w = s->opt.width, h = s->opt.height, c = fr->cam[k];
+    mjtNum* pos = s->d->cam_xpos + 3 * c;
+    mjtNum* mat = s->d->cam_xmat + 9 * c;
+    // camera jitter (levels): the frame and its labels see the jittered pose, the truth never
+    double keep_pos[3], keep_mat[9];
+    mju_copy(keep_pos, pos, 3);
+    mju_copy(keep_mat, mat, 9);
+    if (s->opt.level > 0) {
+        vf_renderJitter(pos, mat, s->opt.level, &fr->lrng);
+    }
+    mju_copy(fr->shot_pos[k], pos, 3);
+    mju_copy(fr->shot_mat[k], mat, 9);
+    int rc = vf_renderCamera(fr->render, s->m, s->d, c, w, h, fr->rgb, fr->seg);
+    int n = rc < 0 ? 0 : s->scene->objects(s, obj, VF_MAXOBJ);
+    if (rc >= 0) {
+        vf_labelObjects(s, c, w, h, fr->seg, obj, n);
+    }
+    mju_copy(pos, keep_pos, 3);
+    mju_copy(mat, keep_mat, 9);
+    if (rc < 0) {
+        fprintf(stderr, "vf-sim: rendering camera %s failed\n", fr->name[k]);
+        return VF_EGL;
+    }
+    if (s->opt.variation) {
+        vf_renderVary(fr->rgb, w, h, &fr->vrng, obj, n);
+    }
+    vf_renderLevel(fr->rgb, w, h, s->opt.level, s->scene->outdoor, &fr->lrng, obj, n);
+    return n;
 }
 
 // The level's distractors (scene hook), from their own stream: (seed, 3) once per run, or
 // (seed, 0x300000000 + state) per dataset state; the set-up and disturbance streams never change.
 static void placeDistractors(vfSim* s, int64_t state) {
-  if (s->opt.level <= 0 || !s->scene->distract) {
-    return;
-  }
-  vfRng r;
-  vf_rngSeed(&r, s->opt.seed, state < 0 ? 3 : 0x300000000ULL + (uint64_t)state);
-  s->scene->distract(s, &r, s->opt.level);
+    if (s->opt.level <= 0 || !s->scene->distract) {
+        return;
+    }
+    vfRng r;
+    vf_rngSeed(&r, s->opt.seed, state < 0 ? 3 : 0x300000000ULL + (uint64_t)state);
+    s->scene->distract(s, &r, s->opt.level);
 }
 
 //---------------------------------- run mode ------------------------------------------------------
 
 static int runMode(vfSim* s, const char* can_iface, const char* key, int sender_id, double status_ms) {
-  vfFirmware fw;
-  vf_fwInit(&fw, s);
-  char err[256];
-  vfLcm* l = vf_lcmMake(s->opt.lcm_url, &fw, err, sizeof(err));
-  if (!l) {
-    fprintf(stderr, "vf-sim: LCM: %s\n", err);
-    return 1;
-  }
-  if (vf_lcmAuth(l, key[0] ? key : NULL, sender_id, 30000000, err, sizeof(err)) < 0) {
-    fprintf(stderr, "vf-sim: --key: %s\n", err);
-    vf_lcmFree(l);
-    return 2;
-  }
-  if (!key[0]) {
-    fprintf(stderr, "vf-sim: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
-            "command the arm\n");
-  }
-  vfCan* can = NULL;  // --can: commands and status also on SocketCAN (can_endpoint.h)
-  if (can_iface[0]) {
-    can = vf_canMake(can_iface, &fw, 1, key[0] ? key : NULL, err, sizeof(err));
-    if (!can) {
-      fprintf(stderr, "vf-sim: CAN: %s\n", err);
-      vf_lcmFree(l);
-      return 1;
+    vfFirmware fw;
+    vf_fwInit(&fw, s);
+    char err[256];
+    vfLcm* l = vf_lcmMake(s->opt.lcm_url, &fw, err, sizeof(err));
+    if (!l) {
+        fprintf(stderr, "vf-sim: LCM: %s\n", err);
+        return 1;
     }
-  }
-  vfFrames fr;
-  if (framesMake(&fr, s, 0) < 0) {
+    if (vf_lcmAuth(l, key[0] ? key : NULL, sender_id, 30000000, err, sizeof(err)) < 0) {
+        fprintf(stderr, "vf-sim: --key: %s\n", err);
+        vf_lcmFree(l);
+        return 2;
+    }
+    if (!key[0]) {
+        fprintf(stderr,
+                "vf-sim: WARNING: running UNAUTHENTICATED (no --key): any host on the network can "
+                "command the arm\n");
+    }
+    vfCan* can = NULL;  // --can: commands and status also on SocketCAN (can_endpoint.h)
+    if (can_iface[0]) {
+        can = vf_canMake(can_iface, &fw, 1, key[0] ? key : NULL, err, sizeof(err));
+        if (!can) {
+            fprintf(stderr, "vf-sim: CAN: %s\n", err);
+            vf_lcmFree(l);
+            return 1;
+        }
+    }
+    vfFrames fr;
+    if (framesMake(&fr, s, 0) < 0) {
+        vf_canFree(can);
+        vf_lcmFree(l);
+        return 1;
+    }
+    if (s->opt.variation) {
+        s->scene->vary(s, &fr.vrng);
+    }
+    placeDistractors(s, -1);
+    int rc = 0;
+    int64_t frame_seq[VF_MAXCAM] = {0}, truth_seq = 0, nframes = 0;
+    vfObject obj[VF_MAXOBJ];
+    double period = 1.0 / s->opt.fps, next_frame = 0;
+    s->epoch_us = vf_wallUs();
+    s->wall_stamps = s->opt.realtime > 0;  // paced: stamps are the wall clock (vfsim.h)
+    s->tick_us = s->epoch_us;
+    double mono0 = vf_monoS();
+    double next_status = mono0;  // --status-ms: the next repeat of the arm's latest status
+    fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n", s->scene->name,
+            (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam, s->opt.width, s->opt.height, s->opt.fps,
+            s->opt.realtime);
+    while (!g_stop) {
+        if (s->opt.duration > 0 && s->d->time >= s->opt.duration - 1e-9) {
+            break;
+        }
+        double wait = s->opt.realtime > 0 ? mono0 + s->d->time / s->opt.realtime - vf_monoS() : 0;
+        if (can && vf_canHandle(can, wait) < 0) {
+            fprintf(stderr, "vf-sim: CAN receive failed\n");
+            rc = 1;
+            break;
+        }
+        if (vf_lcmHandle(l, can ? 0 : wait) < 0) {
+            fprintf(stderr, "vf-sim: LCM receive failed\n");
+            rc = 1;
+            break;
+        }
+        if (g_stop) {
+            break;
+        }
+        s->tick_us = vf_wallUs();  // one stamp for everything this tick sends (vfsim.h)
+        if (vf_simTick(s) < 0) {
+            rc = 1;
+            break;
+        }
+        vf_fwTick(&fw);
+        if (status_ms > 0 && vf_monoS() >= next_status) {
+            next_status = vf_monoS() + status_ms / 1000.0;
+            vf_lcmStatusRepeat(l, vf_wallUs());
+        }
+        int truth_now = s->dirty;
+        if (s->d->time + 1e-9 >= next_frame) {
+            next_frame += period;
+            truth_now = 1;
+            int64_t utime = vf_simUtime(s);
+            for (int k = 0; k < fr.ncam; k++) {
+                if (framesShoot(&fr, s, k, obj) < 0) {
+                    rc = 1;
+                    break;
+                }
+                if (vf_lcmImage(l, fr.name[k], utime, ++frame_seq[k], s->opt.width, s->opt.height, fr.rgb) < 0) {
+                    fprintf(stderr, "vf-sim: publish frame failed\n");
+                }
+                nframes++;
+            }
+            if (rc) {
+                break;
+            }
+        }
+        if (truth_now) {
+            vfTruth t;
+            vf_simTruth(s, &t);
+            if (vf_lcmTruth(l, s, &t, ++truth_seq) < 0) {
+                fprintf(stderr, "vf-sim: publish truth failed\n");
+            }
+            s->dirty = 0;
+        }
+    }
+    double wall = vf_monoS() - mono0;
+    fprintf(stderr, "vf-sim: stopped%s\n", g_stop ? " (signal)" : "");
+    // summary on stdout (JSON), for benchmarks and logs
+    printf("{\"type\": \"summary\", \"sim_time\": %.3f, \"wall\": %.3f, \"realtime_factor\": %.3f, "
+           "\"frames\": %lld, \"published\": %lld, \"publish_errors\": %lld, \"accepted\": %lld, "
+           "\"refused\": %lld, \"done\": %lld, \"failed\": %lld, \"auth\": %d, \"rej_auth\": %lld, "
+           "\"rej_mac\": %lld, \"rej_replay\": %lld}\n",
+           s->d->time, wall, wall > 0 ? s->d->time / wall : 0, (long long)nframes, (long long)vf_lcmPublished(l),
+           (long long)vf_lcmErrors(l), (long long)fw.accepted, (long long)fw.refused, (long long)fw.done,
+           (long long)fw.failed, key[0] ? 1 : 0, (long long)vf_lcmRejects(l).auth, (long long)vf_lcmRejects(l).mac,
+           (long long)vf_lcmRejects(l).replay);
+    fflush(stdout);
+    framesFree(&fr);
     vf_canFree(can);
     vf_lcmFree(l);
-    return 1;
-  }
-  if (s->opt.variation) {
-    s->scene->vary(s, &fr.vrng);
-  }
-  placeDistractors(s, -1);
-  int rc = 0;
-  int64_t frame_seq[VF_MAXCAM] = {0}, truth_seq = 0, nframes = 0;
-  vfObject obj[VF_MAXOBJ];
-  double period = 1.0 / s->opt.fps, next_frame = 0;
-  s->epoch_us = vf_wallUs();
-  s->wall_stamps = s->opt.realtime > 0;  // paced: stamps are the wall clock (vfsim.h)
-  s->tick_us = s->epoch_us;
-  double mono0 = vf_monoS();
-  double next_status = mono0;  // --status-ms: the next repeat of the arm's latest status
-  fprintf(stderr, "vf-sim: %s seed %llu on %s, %d camera(s) %dx%d at %.0f fps, realtime %.2f\n",
-          s->scene->name, (unsigned long long)s->opt.seed, s->opt.lcm_url, fr.ncam,
-          s->opt.width, s->opt.height, s->opt.fps, s->opt.realtime);
-  while (!g_stop) {
-    if (s->opt.duration > 0 && s->d->time >= s->opt.duration - 1e-9) {
-      break;
-    }
-    double wait = s->opt.realtime > 0 ? mono0 + s->d->time / s->opt.realtime - vf_monoS() : 0;
-    if (can && vf_canHandle(can, wait) < 0) {
-      fprintf(stderr, "vf-sim: CAN receive failed\n");
-      rc = 1;
-      break;
-    }
-    if (vf_lcmHandle(l, can ? 0 : wait) < 0) {
-      fprintf(stderr, "vf-sim: LCM receive failed\n");
-      rc = 1;
-      break;
-    }
-    if (g_stop) {
-      break;
-    }
-    s->tick_us = vf_wallUs();  // one stamp for everything this tick sends (vfsim.h)
-    if (vf_simTick(s) < 0) {
-      rc = 1;
-      break;
-    }
-    vf_fwTick(&fw);
-    if (status_ms > 0 && vf_monoS() >= next_status) {
-      next_status = vf_monoS() + status_ms / 1000.0;
-      vf_lcmStatusRepeat(l, vf_wallUs());
-    }
-    int truth_now = s->dirty;
-    if (s->d->time + 1e-9 >= next_frame) {
-      next_frame += period;
-      truth_now = 1;
-      int64_t utime = vf_simUtime(s);
-      for (int k = 0; k < fr.ncam; k++) {
-        if (framesShoot(&fr, s, k, obj) < 0) {
-          rc = 1;
-          break;
-        }
-        if (vf_lcmImage(l, fr.name[k], utime, ++frame_seq[k], s->opt.width, s->opt.height,
-                        fr.rgb) < 0) {
-          fprintf(stderr, "vf-sim: publish frame failed\n");
-        }
-        nframes++;
-      }
-      if (rc) {
-        break;
-      }
-    }
-    if (truth_now) {
-      vfTruth t;
-      vf_simTruth(s, &t);
-      if (vf_lcmTruth(l, s, &t, ++truth_seq) < 0) {
-        fprintf(stderr, "vf-sim: publish truth failed\n");
-      }
-      s->dirty = 0;
-    }
-  }
-  double wall = vf_monoS() - mono0;
-  fprintf(stderr, "vf-sim: stopped%s\n", g_stop ? " (signal)" : "");
-  // summary on stdout (JSON), for benchmarks and logs
-  printf("{\"type\": \"summary\", \"sim_time\": %.3f, \"wall\": %.3f, \"realtime_factor\": %.3f, "
-         "\"frames\": %lld, \"published\": %lld, \"publish_errors\": %lld, \"accepted\": %lld, "
-         "\"refused\": %lld, \"done\": %lld, \"failed\": %lld, \"auth\": %d, \"rej_auth\": %lld, "
-         "\"rej_mac\": %lld, \"rej_replay\": %lld}\n",
-         s->d->time, wall, wall > 0 ? s->d->time / wall : 0, (long long)nframes,
-         (long long)vf_lcmPublished(l), (long long)vf_lcmErrors(l), (long long)fw.accepted,
-         (long long)fw.refused, (long long)fw.done, (long long)fw.failed, key[0] ? 1 : 0,
-         (long long)vf_lcmRejects(l).auth, (long long)vf_lcmRejects(l).mac, (long long)vf_lcmRejects(l).replay);
-  fflush(stdout);
-  framesFree(&fr);
-  vf_canFree(can);
-  vf_lcmFree(l);
-  return rc;
+    return rc;
 }
 
 //---------------------------------- script mode ---------------------------------------------------
 
 static void printStatus(const vfFwStatus* st, void* arg) {
-  (void)arg;
-  printf("{\"type\": \"status\", \"t\": %.3f, \"seq\": %lld, \"state\": \"%s\", \"error\": %d, "
-         "\"reason\": ", st->time, (long long)st->seq, vf_fwStateName(st->state), st->error);
-  jsonStr(stdout, st->reason);
-  printf("}\n");
+    (void)arg;
+    printf("{\"type\": \"status\", \"t\": %.3f, \"seq\": %lld, \"state\": \"%s\", \"error\": %d, "
+           "\"reason\": ",
+           st->time, (long long)st->seq, vf_fwStateName(st->state), st->error);
+    jsonStr(stdout, st->reason);
+    printf("}\n");
 }
 
 static void printEvent(vfSim* s, const char* ev, void* arg) {
-  (void)arg;
-  printf("{\"type\": \"event\", \"t\": %.3f, \"n\": %d, \"event\": ", s->d->time, s->nevents);
-  jsonStr(stdout, ev);
-  printf("}\n");
+    (void)arg;
+    printf("{\"type\": \"event\", \"t\": %.3f, \"n\": %d, \"event\": ", s->d->time, s->nevents);
+    jsonStr(stdout, ev);
+    printf("}\n");
 }
 
 // Write every camera's frame into dir and print a frame line for each.
 static int dumpFrames(vfFrames* fr, vfSim* s, const char* dir, int step) {
-  vfObject obj[VF_MAXOBJ];
-  for (int k = 0; k < fr->ncam; k++) {
-    int n = framesShoot(fr, s, k, obj);
-    if (n < 0) {
-      return n;
+    vfObject obj[VF_MAXOBJ];
+    for (int k = 0; k < fr->ncam; k++) {
+        int n = framesShoot(fr, s, k, obj);
+        if (n < 0) {
+            return n;
+        }
+        char path[VF_PATHLEN + 64];
+        snprintf(path, sizeof(path), "%s/step%03d_%s.png", dir, step, fr->name[k]);
+        if (vf_writePNG(path, fr->rgb, s->opt.width, s->opt.height) < 0) {
+            fprintf(stderr, "vf-sim: cannot write %s\n", path);
+            return VF_EIO;
+        }
+        printf("{\"type\": \"frame\", \"t\": %.3f, \"step\": %d, \"camera\": \"%s\", \"file\": ", s->d->time, step,
+               fr->name[k]);
+        jsonStr(stdout, path);
+        printf(", ");
+        jsonCamera(stdout, s, fr->cam[k], fr->shot_pos[k], fr->shot_mat[k], s->opt.width, s->opt.height);
+        printf(", ");
+        jsonObjects(stdout, obj, n, 1);
+        printf("}\n");
     }
-    char path[VF_PATHLEN + 64];
-    snprintf(path, sizeof(path), "%s/step%03d_%s.png", dir, step, fr->name[k]);
-    if (vf_writePNG(path, fr->rgb, s->opt.width, s->opt.height) < 0) {
-      fprintf(stderr, "vf-sim: cannot write %s\n", path);
-      return VF_EIO;
-    }
-    printf("{\"type\": \"frame\", \"t\": %.3f, \"step\": %d, \"camera\": \"%s\", \"file\": ",
-           s->d->time, step, fr->name[k]);
-    jsonStr(stdout, path);
-    printf(", ");
-    jsonCamera(stdout, s, fr->cam[k], fr->shot_pos[k], fr->shot_mat[k], s->opt.width, s->opt.height);
-    printf(", ");
-    jsonObjects(stdout, obj, n, 1);
-    printf("}\n");
-  }
-  return VF_OK;
+    return VF_OK;
 }
 
 // Run sim ticks for S seconds, printing truth every truth_every; 0 or -1.
-static int runFor(vfSim* s, vfFirmware* fw, double S, double truth_every, double* next_truth,
-                  int until_idle) {
-  double end = s->d->time + S;
-  while (!g_stop && s->d->time < end - 1e-9) {
-    if (until_idle && !fw->busy) {
-      return 0;
+static int runFor(vfSim* s, vfFirmware* fw, double S, double truth_every, double* next_truth, int until_idle) {
+    double end = s->d->time + S;
+    while (!g_stop && s->d->time < end - 1e-9) {
+        if (until_idle && !fw->busy) {
+            return 0;
+        }
+        if (vf_simTick(s) < 0) {
+            return -1;
+        }
+        vf_fwTick(fw);
+        if (truth_every > 0 && s->d->time >= *next_truth - 1e-9) {
+            printTruth(s);
+            *next_truth += truth_every;
+        }
     }
-    if (vf_simTick(s) < 0) {
-      return -1;
-    }
-    vf_fwTick(fw);
-    if (truth_every > 0 && s->d->time >= *next_truth - 1e-9) {
-      printTruth(s);
-      *next_truth += truth_every;
-    }
-  }
-  return until_idle && fw->busy ? -1 : 0;
+    return until_idle && fw->busy ? -1 : 0;
 }
 
 // Send action name with the next seq and run until it ends; its final state, or -1.
-static int sendAndWait(vfSim* s, vfFirmware* fw, const char* name, int64_t* seq,
-                       double truth_every, double* next_truth) {
-  vfFwCmd cmd;
-  memset(&cmd, 0, sizeof(cmd));
-  cmd.seq = ++*seq;
-  snprintf(cmd.name, sizeof(cmd.name), "%s", name);
-  for (int i = 0; i < s->scene->naction; i++) {
-    if (!strcmp(name, s->scene->action[i])) {
-      cmd.action = s->scene->action_id[i];
+static int sendAndWait(vfSim* s, vfFirmware* fw, const char* name, int64_t* seq, double truth_every,
+                       double* next_truth) {
+    vfFwCmd cmd;
+    memset(&cmd, 0, sizeof(cmd));
+    cmd.seq = ++*seq;
+    snprintf(cmd.name, sizeof(cmd.name), "%s", name);
+    for (int i = 0; i < s->scene->naction; i++) {
+        if (!strcmp(name, s->scene->action[i])) {
+            cmd.action = s->scene->action_id[i];
+        }
     }
-  }
-  cmd.timeout_ms = 60000;
-  vf_fwCommand(fw, &cmd);
-  if (runFor(s, fw, 120, truth_every, next_truth, 1) < 0) {
-    return -1;
-  }
-  printTruth(s);
-  return fw->last.state;
+    cmd.timeout_ms = 60000;
+    vf_fwCommand(fw, &cmd);
+    if (runFor(s, fw, 120, truth_every, next_truth, 1) < 0) {
+        return -1;
+    }
+    printTruth(s);
+    return fw->last.state;
 }
 
 // The paper's red_blocks controller driven by the truth (an oracle perception), at most n
 // cycles or until no red block is left: target, classify, then place if red, leave if yellow.
-static int runOracle(vfSim* s, vfFirmware* fw, int n, int64_t* seq, double truth_every,
-                     double* next_truth) {
-  for (int k = 0; k < n && !g_stop; k++) {          // bounded: n cycles
-    vfTruth t;
-    vf_simTruth(s, &t);
-    if (t.red_on_table == 0) {
-      return 0;
+static int runOracle(vfSim* s, vfFirmware* fw, int n, int64_t* seq, double truth_every, double* next_truth) {
+    for (int k = 0; k < n && !g_stop; k++) {  // bounded: n cycles
+        vfTruth t;
+        vf_simTruth(s, &t);
+        if (t.red_on_table == 0) {
+            return 0;
+        }
+        if (sendAndWait(s, fw, "target_one_block", seq, truth_every, next_truth) != VF_FW_DONE ||
+            sendAndWait(s, fw, "classify_color", seq, truth_every, next_truth) != VF_FW_DONE) {
+            return -1;
+        }
+        vf_simTruth(s, &t);
+        const char* next = t.value[2] ? "place_block" : t.value[3] ? "leave_block" : NULL;
+        if (!next || sendAndWait(s, fw, next, seq, truth_every, next_truth) != VF_FW_DONE) {
+            return -1;
+        }
     }
-    if (sendAndWait(s, fw, "target_one_block", seq, truth_every, next_truth) != VF_FW_DONE ||
-        sendAndWait(s, fw, "classify_color", seq, truth_every, next_truth) != VF_FW_DONE) {
-      return -1;
-    }
-    vf_simTruth(s, &t);
-    const char* next = t.value[2] ? "place_block" : t.value[3] ? "leave_block" : NULL;
-    if (!next || sendAndWait(s, fw, next, seq, truth_every, next_truth) != VF_FW_DONE) {
-      return -1;
-    }
-  }
-  return 0;
+    return 0;
 }
 
 static int scriptMode(vfSim* s, const vfArgs* a) {
-  vfFirmware fw;
-  vf_fwInit(&fw, s);
-  if (vf_fwAddSink(&fw, printStatus, NULL) != 0) {
-    return 1;
-  }
-  s->on_event = printEvent;
-  vfFrames fr;
-  memset(&fr, 0, sizeof(fr));
-  if (a->frames[0]) {
-    if (makeDirs(a->frames) != 0) {
-      fprintf(stderr, "vf-sim: cannot make %s\n", a->frames);
-      return 1;
+    vfFirmware fw;
+    vf_fwInit(&fw, s);
+    if (vf_fwAddSink(&fw, printStatus, NULL) != 0) {
+        return 1;
     }
-    if (framesMake(&fr, s, 1) < 0) {
-      return 1;
-    }
-    if (s->opt.variation) {
-      s->scene->vary(s, &fr.vrng);
-    }
-    placeDistractors(s, -1);
-  }
-  s->epoch_us = 0;
-  double next_truth = a->truth_every;
-  int64_t seq = 0;
-  int rc = 0, step = 0;
-  printTruth(s);
-  if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
-    framesFree(&fr);
-    return 1;
-  }
-  char buf[sizeof(a->cmds)];
-  snprintf(buf, sizeof(buf), "%s", a->cmds);
-  char* save = NULL;
-  for (char* tok = strtok_r(buf, ",", &save); tok && !g_stop; tok = strtok_r(NULL, ",", &save)) {
-    step++;
-    if (!strncmp(tok, "wait:", 5)) {
-      double S;
-      if (parseNum(tok + 5, 0, 1e5, &S) != 0) {
-        fprintf(stderr, "vf-sim: bad step '%s'\n", tok);
-        rc = 2;
-        break;
-      }
-      if (runFor(s, &fw, S, a->truth_every, &next_truth, 0) < 0) {
-        rc = 1;
-        break;
-      }
-    } else if (!strncmp(tok, "oracle:", 7)) {
-      double N;
-      if (parseNum(tok + 7, 1, 1e5, &N) != 0 || strcmp(s->scene->name, "red_blocks")) {
-        fprintf(stderr, "vf-sim: bad step '%s' (oracle:N is for red_blocks)\n", tok);
-        rc = 2;
-        break;
-      }
-      if (runOracle(s, &fw, (int)N, &seq, a->truth_every, &next_truth) < 0) {
-        rc = 1;
-        break;
-      }
-    } else {
-      int nowait = tok[0] == '+';
-      vfFwCmd cmd;
-      memset(&cmd, 0, sizeof(cmd));
-      char* name = tok + nowait;
-      char* at = strchr(name, '@');
-      char* hash = strchr(name, '#');
-      char* tilde = strchr(name, '~');
-      cmd.seq = seq + 1;
-      cmd.timeout_ms = 60000;
-      if (tilde) {
-        *tilde = 0;
-        cmd.timeout_ms = atoi(tilde + 1);
-      }
-      if (at) {
-        *at = 0;
-        cmd.seq = atoll(at + 1);
-      }
-      if (hash) {
-        *hash = 0;
-        cmd.action = atoi(hash + 1);
-      }
-      snprintf(cmd.name, sizeof(cmd.name), "%s", name);
-      if (!hash) {
-        for (int i = 0; i < s->scene->naction; i++) {
-          if (!strcmp(cmd.name, s->scene->action[i])) {
-            cmd.action = s->scene->action_id[i];
-          }
+    s->on_event = printEvent;
+    vfFrames fr;
+    memset(&fr, 0, sizeof(fr));
+    if (a->frames[0]) {
+        if (makeDirs(a->frames) != 0) {
+            fprintf(stderr, "vf-sim: cannot make %s\n", a->frames);
+            return 1;
         }
-      }
-      if (cmd.seq > seq) {
-        seq = cmd.seq;
-      }
-      vf_fwCommand(&fw, &cmd);
-      if (!nowait && runFor(s, &fw, 120, a->truth_every, &next_truth, 1) < 0) {
-        fprintf(stderr, "vf-sim: step '%s' did not finish\n", tok);
-        rc = 1;
-        break;
-      }
-      if (!nowait) {
-        printTruth(s);
-      }
+        if (framesMake(&fr, s, 1) < 0) {
+            return 1;
+        }
+        if (s->opt.variation) {
+            s->scene->vary(s, &fr.vrng);
+        }
+        placeDistractors(s, -1);
     }
+    s->epoch_us = 0;
+    double next_truth = a->truth_every;
+    int64_t seq = 0;
+    int rc = 0, step = 0;
+    printTruth(s);
     if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
-      rc = 1;
-      break;
+        framesFree(&fr);
+        return 1;
     }
-  }
-  printTruth(s);
-  framesFree(&fr);
-  return rc;
+    char buf[sizeof(a->cmds)];
+    snprintf(buf, sizeof(buf), "%s", a->cmds);
+    char* save = NULL;
+    for (char* tok = strtok_r(buf, ",", &save); tok && !g_stop; tok = strtok_r(NULL, ",", &save)) {
+        step++;
+        if (!strncmp(tok, "wait:", 5)) {
+            double S;
+            if (parseNum(tok + 5, 0, 1e5, &S) != 0) {
+                fprintf(stderr, "vf-sim: bad step '%s'\n", tok);
+                rc = 2;
+                break;
+            }
+            if (runFor(s, &fw, S, a->truth_every, &next_truth, 0) < 0) {
+                rc = 1;
+                break;
+            }
+        } else if (!strncmp(tok, "oracle:", 7)) {
+            double N;
+            if (parseNum(tok + 7, 1, 1e5, &N) != 0 || strcmp(s->scene->name, "red_blocks")) {
+                fprintf(stderr, "vf-sim: bad step '%s' (oracle:N is for red_blocks)\n", tok);
+                rc = 2;
+                break;
+            }
+            if (runOracle(s, &fw, (int)N, &seq, a->truth_every, &next_truth) < 0) {
+                rc = 1;
+                break;
+            }
+        } else {
+            int nowait = tok[0] == '+';
+            vfFwCmd cmd;
+            memset(&cmd, 0, sizeof(cmd));
+            char* name = tok + nowait;
+            char* at = strchr(name, '@');
+            char* hash = strchr(name, '#');
+            char* tilde = strchr(name, '~');
+            cmd.seq = seq + 1;
+            cmd.timeout_ms = 60000;
+            if (tilde) {
+                *tilde = 0;
+                cmd.timeout_ms = atoi(tilde + 1);
+            }
+            if (at) {
+                *at = 0;
+                cmd.seq = atoll(at + 1);
+            }
+            if (hash) {
+                *hash = 0;
+                cmd.action = atoi(hash + 1);
+            }
+            snprintf(cmd.name, sizeof(cmd.name), "%s", name);
+            if (!hash) {
+                for (int i = 0; i < s->scene->naction; i++) {
+                    if (!strcmp(cmd.name, s->scene->action[i])) {
+                        cmd.action = s->scene->action_id[i];
+                    }
+                }
+            }
+            if (cmd.seq > seq) {
+                seq = cmd.seq;
+            }
+            vf_fwCommand(&fw, &cmd);
+            if (!nowait && runFor(s, &fw, 120, a->truth_every, &next_truth, 1) < 0) {
+                fprintf(stderr, "vf-sim: step '%s' did not finish\n", tok);
+                rc = 1;
+                break;
+            }
+            if (!nowait) {
+                printTruth(s);
+            }
+        }
+        if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
+            rc = 1;
+            break;
+        }
+    }
+    printTruth(s);
+    framesFree(&fr);
+    return rc;
 }
 
 //---------------------------------- dataset mode --------------------------------------------------
 
 static int datasetMode(vfSim* s, const vfArgs* a) {
-  if (!a->out[0]) {
-    fprintf(stderr, "vf-sim: dataset needs --out DIR\n");
-    return 2;
-  }
-  if (makeDirs(a->out) != 0) {
-    fprintf(stderr, "vf-sim: cannot make %s: %s\n", a->out, strerror(errno));
-    return 1;
-  }
-  vfFrames fr;
-  if (framesMake(&fr, s, 1) < 0) {
-    return 1;
-  }
-  if (fr.ncam == 0) {
-    fprintf(stderr, "vf-sim: dataset needs a camera\n");
-    return 2;
-  }
-  char path[VF_PATHLEN + 64];
-  snprintf(path, sizeof(path), "%s/meta.json", a->out);
-  FILE* meta = fopen(path, "w");
-  if (!meta) {
-    fprintf(stderr, "vf-sim: cannot write %s\n", path);
-    framesFree(&fr);
-    return 1;
-  }
-  fprintf(meta, "{\"format\": \"verifsa.simdata/1\", \"scene\": \"%s\", \"n\": %d, \"seed\": %llu, "
-          "\"variation\": %s, \"level\": %d, \"poses\": \"%s\", \"width\": %d, \"height\": %d, "
-          "\"schema\": \"0x%016llx\", \"props\": [",
-          s->scene->name, a->n, (unsigned long long)s->opt.seed, s->opt.variation ? "true" : "false",
-          s->opt.level, a->rest ? "rest" : "random", s->opt.width, s->opt.height,
-          (unsigned long long)vf_schemaHash(s->scene));
-  for (int i = 0; i < s->scene->nprops; i++) {
-    fprintf(meta, "%s\"%s\"", i ? ", " : "", s->scene->props[i]);
-  }
-  fprintf(meta, "], \"cameras\": [");
-  for (int k = 0; k < fr.ncam; k++) {
-    fprintf(meta, "%s\"%s\"", k ? ", " : "", fr.name[k]);
-  }
-  fprintf(meta, "], \"mujoco\": \"%s\"}\n", mj_versionString());
-  if (fclose(meta) != 0) {
-    fprintf(stderr, "vf-sim: cannot write %s\n", path);
-    framesFree(&fr);
-    return 1;
-  }
-  snprintf(path, sizeof(path), "%s/labels.jsonl", a->out);
-  FILE* lab = fopen(path, "w");
-  if (!lab) {
-    fprintf(stderr, "vf-sim: cannot write %s\n", path);
-    framesFree(&fr);
-    return 1;
-  }
-  int rc = 0;
-  double t0 = vf_monoS();
-  vfObject obj[VF_MAXOBJ];
-  for (int i = 0; i < a->n && !g_stop; i++) {
-    // frame i depends on (seed, i) only; with --poses rest, the cameras see state i / ncam in turn
-    int state = a->rest ? i / fr.ncam : i;
-    vf_rngSeed(&fr.vrng, s->opt.seed, 0x100000000ULL + (uint64_t)i);
-    vf_rngSeed(&fr.lrng, s->opt.seed, 0x200000000ULL + (uint64_t)i);
-    if (!a->rest || i % fr.ncam == 0) {
-      vfRng r;
-      vf_rngSeed(&r, s->opt.seed, (a->rest ? 0x400000000ULL : 1000) + (uint64_t)state);
-      if (s->opt.variation) {
-        s->scene->vary(s, &r);
-      }
-      if ((a->rest ? s->scene->rest(s, &r) : s->scene->randomize(s, &r)) < 0) {
-        fprintf(stderr, "vf-sim: scene state %d failed\n", state);
+    if (!a->out[0]) {
+        fprintf(stderr, "vf-sim: dataset needs --out DIR\n");
+        return 2;
+    }
+    if (makeDirs(a->out) != 0) {
+        fprintf(stderr, "vf-sim: cannot make %s: %s\n", a->out, strerror(errno));
+        return 1;
+    }
+    vfFrames fr;
+    if (framesMake(&fr, s, 1) < 0) {
+        return 1;
+    }
+    if (fr.ncam == 0) {
+        fprintf(stderr, "vf-sim: dataset needs a camera\n");
+        return 2;
+    }
+    char path[VF_PATHLEN + 64];
+    snprintf(path, sizeof(path), "%s/meta.json", a->out);
+    FILE* meta = fopen(path, "w");
+    if (!meta) {
+        fprintf(stderr, "vf-sim: cannot write %s\n", path);
+        framesFree(&fr);
+        return 1;
+    }
+    fprintf(meta,
+            "{\"format\": \"verifsa.simdata/1\", \"scene\": \"%s\", \"n\": %d, \"seed\": %llu, "
+            "\"variation\": %s, \"level\": %d, \"poses\": \"%s\", \"width\": %d, \"height\": %d, "
+            "\"schema\": \"0x%016llx\", \"props\": [",
+            s->scene->name, a->n, (unsigned long long)s->opt.seed, s->opt.variation ? "true" : "false", s->opt.level,
+            a->rest ? "rest" : "random", s->opt.width, s->opt.height, (unsigned long long)vf_schemaHash(s->scene));
+    for (int i = 0; i < s->scene->nprops; i++) {
+        fprintf(meta, "%s\"%s\"", i ? ", " : "", s->scene->props[i]);
+    }
+    fprintf(meta, "], \"cameras\": [");
+    for (int k = 0; k < fr.ncam; k++) {
+        fprintf(meta, "%s\"%s\"", k ? ", " : "", fr.name[k]);
+    }
+    fprintf(meta, "], \"mujoco\": \"%s\"}\n", mj_versionString());
+    if (fclose(meta) != 0) {
+        fprintf(stderr, "vf-sim: cannot write %s\n", path);
+        framesFree(&fr);
+        return 1;
+    }
+    snprintf(path, sizeof(path), "%s/labels.jsonl", a->out);
+    FILE* lab = fopen(path, "w");
+    if (!lab) {
+        fprintf(stderr, "vf-sim: cannot write %s\n", path);
+        framesFree(&fr);
+        return 1;
+    }
+    int rc = 0;
+    double t0 = vf_monoS();
+    vfObject obj[VF_MAXOBJ];
+    for (int i = 0; i < a->n && !g_stop; i++) {
+        // frame i depends on (seed, i) only; with --poses rest, the cameras see state i / ncam in turn
+        int state = a->rest ? i / fr.ncam : i;
+        vf_rngSeed(&fr.vrng, s->opt.seed, 0x100000000ULL + (uint64_t)i);
+        vf_rngSeed(&fr.lrng, s->opt.seed, 0x200000000ULL + (uint64_t)i);
+        if (!a->rest || i % fr.ncam == 0) {
+            vfRng r;
+            vf_rngSeed(&r, s->opt.seed, (a->rest ? 0x400000000ULL : 1000) + (uint64_t)state);
+            if (s->opt.variation) {
+                s->scene->vary(s, &r);
+            }
+            if ((a->rest ? s->scene->rest(s, &r) : s->scene->randomize(s, &r)) < 0) {
+                fprintf(stderr, "vf-sim: scene state %d failed\n", state);
+                rc = 1;
+                break;
+            }
+            placeDistractors(s, state);
+        }
+        int k = i % fr.ncam;
+        int n = framesShoot(&fr, s, k, obj);
+        if (n < 0) {
+            rc = 1;
+            break;
+        }
+        char file[64];
+        snprintf(file, sizeof(file), "%06d_%s.png", i, fr.name[k]);
+        snprintf(path, sizeof(path), "%s/%s", a->out, file);
+        if (vf_writePNG(path, fr.rgb, s->opt.width, s->opt.height) < 0) {
+            fprintf(stderr, "vf-sim: cannot write %s\n", path);
+            rc = 1;
+            break;
+        }
+        vfTruth t;
+        vf_simTruth(s, &t);
+        fprintf(lab,
+                "{\"file\": \"%s\", \"frame\": %d, \"state\": %d, \"camera\": \"%s\", "
+                "\"variation\": %s, \"level\": %d, ",
+                file, i, state, fr.name[k], s->opt.variation ? "true" : "false", s->opt.level);
+        jsonProps(lab, s->scene, &t);
+        fprintf(lab, ", \"targeted\": %d, ", t.targeted);
+        jsonObjects(lab, obj, n, 1);
+        fprintf(lab, ", ");
+        jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);
+        fprintf(lab, "}\n");
+    }
+    if (fclose(lab) != 0) {
+        fprintf(stderr, "vf-sim: cannot write labels\n");
         rc = 1;
-        break;
-      }
-      placeDistractors(s, state);
     }
-    int k = i % fr.ncam;
-    int n = framesShoot(&fr, s, k, obj);
-    if (n < 0) {
-      rc = 1;
-      break;
-    }
-    char file[64];
-    snprintf(file, sizeof(file), "%06d_%s.png", i, fr.name[k]);
-    snprintf(path, sizeof(path), "%s/%s", a->out, file);
-    if (vf_writePNG(path, fr.rgb, s->opt.width, s->opt.height) < 0) {
-      fprintf(stderr, "vf-sim: cannot write %s\n", path);
-      rc = 1;
-      break;
-    }
-    vfTruth t;
-    vf_simTruth(s, &t);
-    fprintf(lab, "{\"file\": \"%s\", \"frame\": %d, \"state\": %d, \"camera\": \"%s\", "
-            "\"variation\": %s, \"level\": %d, ", file, i, state, fr.name[k],
-            s->opt.variation ? "true" : "false", s->opt.level);
-    jsonProps(lab, s->scene, &t);
-    fprintf(lab, ", \"targeted\": %d, ", t.targeted);
-    jsonObjects(lab, obj, n, 1);
-    fprintf(lab, ", ");
-    jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);
-    fprintf(lab, "}\n");
-  }
-  if (fclose(lab) != 0) {
-    fprintf(stderr, "vf-sim: cannot write labels\n");
-    rc = 1;
-  }
-  double dt = vf_monoS() - t0;
-  printf("{\"type\": \"dataset\", \"frames\": %d, \"seconds\": %.3f, \"fps\": %.1f, \"out\": ",
-         a->n, dt, dt > 0 ? a->n / dt : 0);
-  jsonStr(stdout, a->out);
-  printf("}\n");
-  framesFree(&fr);
-  return rc;
+    double dt = vf_monoS() - t0;
+    printf("{\"type\": \"dataset\", \"frames\": %d, \"seconds\": %.3f, \"fps\": %.1f, \"out\": ", a->n, dt,
+           dt > 0 ? a->n / dt : 0);
+    jsonStr(stdout, a->out);
+    printf("}\n");
+    framesFree(&fr);
+    return rc;
 }
 
 //---------------------------------- bench ---------------------------------------------------------
 
 static int benchMode(vfSim* s, const vfArgs* a) {
-  vfFrames fr;
-  if (framesMake(&fr, s, 0) < 0) {
-    return 1;
-  }
-  double fps = 0;
-  if (fr.ncam > 0) {
-    vfObject obj[VF_MAXOBJ];
-    if (framesShoot(&fr, s, 0, obj) < 0) {            // warm-up: shaders, textures
-      framesFree(&fr);
-      return 1;
-    }
-    double t0 = vf_monoS();
-    for (int i = 0; i < a->n && !g_stop; i++) {
-      if (framesShoot(&fr, s, i % fr.ncam, obj) < 0) {
-        framesFree(&fr);
+    vfFrames fr;
+    if (framesMake(&fr, s, 0) < 0) {
         return 1;
-      }
     }
-    double dt = vf_monoS() - t0;
-    fps = dt > 0 ? a->n / dt : 0;
-  }
-  int ncam = fr.ncam;
-  framesFree(&fr);
-  double steps = 0;
-  if (s->opt.duration > 0) {
-    double t0 = vf_monoS(), sim0 = s->d->time;
-    while (!g_stop && s->d->time - sim0 < s->opt.duration) {
-      if (vf_simTick(s) < 0) {
-        return 1;
-      }
+    double fps = 0;
+    if (fr.ncam > 0) {
+        vfObject obj[VF_MAXOBJ];
+        if (framesShoot(&fr, s, 0, obj) < 0) {  // warm-up: shaders, textures
+            framesFree(&fr);
+            return 1;
+        }
+        double t0 = vf_monoS();
+        for (int i = 0; i < a->n && !g_stop; i++) {
+            if (framesShoot(&fr, s, i % fr.ncam, obj) < 0) {
+                framesFree(&fr);
+                return 1;
+            }
+        }
+        double dt = vf_monoS() - t0;
+        fps = dt > 0 ? a->n / dt : 0;
     }
-    double dt = vf_monoS() - t0;
-    steps = dt > 0 ? (s->d->time - sim0) / s->m->opt.timestep / dt : 0;
-  }
-  printf("{\"type\": \"bench\", \"frames\": %d, \"fps\": %.1f, \"steps_per_s\": %.0f, "
-         "\"width\": %d, \"height\": %d, \"shadows\": %s, \"cameras\": %d}\n",
-         ncam > 0 ? a->n : 0, fps, steps, s->opt.width, s->opt.height,
-         s->opt.shadows ? "true" : "false", ncam);
-  return 0;
+    int ncam = fr.ncam;
+    framesFree(&fr);
+    double steps = 0;
+    if (s->opt.duration > 0) {
+        double t0 = vf_monoS(), sim0 = s->d->time;
+        while (!g_stop && s->d->time - sim0 < s->opt.duration) {
+            if (vf_simTick(s) < 0) {
+                return 1;
+            }
+        }
+        double dt = vf_monoS() - t0;
+        steps = dt > 0 ? (s->d->time - sim0) / s->m->opt.timestep / dt : 0;
+    }
+    printf("{\"type\": \"bench\", \"frames\": %d, \"fps\": %.1f, \"steps_per_s\": %.0f, "
+           "\"width\": %d, \"height\": %d, \"shadows\": %s, \"cameras\": %d}\n",
+           ncam > 0 ? a->n : 0, fps, steps, s->opt.width, s->opt.height, s->opt.shadows ? "true" : "false", ncam);
+    return 0;
 }
 
 //---------------------------------- info ----------------------------------------------------------
 
 static int infoMode(const vfSim* s) {
-  const vfScene* sc = s->scene;
-  uint64_t h = vf_schemaHash(sc);
-  printf("{\"scene\": \"%s\", \"model\": \"%s\", \"mujoco\": \"%s\", \"props\": [", sc->name,
-         sc->model, mj_versionString());
-  for (int i = 0; i < sc->nprops; i++) {
-    printf("%s\"%s\"", i ? ", " : "", sc->props[i]);
-  }
-  printf("], \"schema\": \"0x%016llx\", \"schema_signed\": %lld, \"actions\": [",
-         (unsigned long long)h, (long long)(int64_t)h);
-  for (int i = 0; i < sc->naction; i++) {
-    printf("%s{\"name\": \"%s\", \"id\": %d}", i ? ", " : "", sc->action[i], sc->action_id[i]);
-  }
-  printf("], \"cameras\": \"%s\", \"timestep\": %g}\n", sc->cameras, s->m->opt.timestep);
-  return 0;
+    const vfScene* sc = s->scene;
+    uint64_t h = vf_schemaHash(sc);
+    printf("{\"scene\": \"%s\", \"model\": \"%s\", \"mujoco\": \"%s\", \"props\": [", sc->name, sc->model,
+           mj_versionString());
+    for (int i = 0; i < sc->nprops; i++) {
+        printf("%s\"%s\"", i ? ", " : "", sc->props[i]);
+    }
+    printf("], \"schema\": \"0x%016llx\", \"schema_signed\": %lld, \"actions\": [", (unsigned long long)h,
+           (long long)(int64_t)h);
+    for (int i = 0; i < sc->naction; i++) {
+        printf("%s{\"name\": \"%s\", \"id\": %d}", i ? ", " : "", sc->action[i], sc->action_id[i]);
+    }
+    printf("], \"cameras\": \"%s\", \"timestep\": %g}\n", sc->cameras, s->m->opt.timestep);
+    return 0;
 }
 
 //---------------------------------- main ----------------------------------------------------------
 
 int main(int argc, char** argv) {
-  vf_installHandlers();
-  vfArgs a;
-  int pr = parseArgs(argc, argv, &a);
-  if (pr != 0) {
-    return pr > 0 ? 0 : 2;
-  }
-  struct sigaction sa;
-  memset(&sa, 0, sizeof(sa));
-  sa.sa_handler = onSignal;
-  if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGINT, &sa, NULL) != 0 ||
-      sigaction(SIGTERM, &sa, NULL) != 0) {
-    perror("vf-sim: sigaction");
-    return 1;
-  }
-  if (mj_version() != mjVERSION_HEADER) {
-    fprintf(stderr, "vf-sim: MuJoCo library %d does not match headers %d\n", mj_version(),
-            mjVERSION_HEADER);
-    return 1;
-  }
-  const vfScene* scene = vf_findScene(a.opt.scene);
-  vfSim s;
-  char err[512];
-  int r = vf_simMake(&s, scene, &a.opt, err, sizeof(err));
-  if (r < 0) {
-    fprintf(stderr, "vf-sim: %s\n", err);
+    vf_installHandlers();
+    vfArgs a;
+    int pr = parseArgs(argc, argv, &a);
+    if (pr != 0) {
+        return pr > 0 ? 0 : 2;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = onSignal;
+    if (sigemptyset(&sa.sa_mask) != 0 || sigaction(SIGINT, &sa, NULL) != 0 || sigaction(SIGTERM, &sa, NULL) != 0) {
+        perror("vf-sim: sigaction");
+        return 1;
+    }
+    if (mj_version() != mjVERSION_HEADER) {
+        fprintf(stderr, "vf-sim: MuJoCo library %d does not match headers %d\n", mj_version(), mjVERSION_HEADER);
+        return 1;
+    }
+    const vfScene* scene = vf_findScene(a.opt.scene);
+    vfSim s;
+    char err[512];
+    int r = vf_simMake(&s, scene, &a.opt, err, sizeof(err));
+    if (r < 0) {
+        fprintf(stderr, "vf-sim: %s\n", err);
+        vf_simFree(&s);
+        return r == VF_EARG || r == VF_ESCENE ? 2 : 1;
+    }
+    int rc;
+    if (!strcmp(a.mode, "info")) {
+        rc = infoMode(&s);
+    } else if (!strcmp(a.mode, "script")) {
+        rc = scriptMode(&s, &a);
+    } else if (!strcmp(a.mode, "dataset")) {
+        rc = datasetMode(&s, &a);
+    } else if (!strcmp(a.mode, "bench")) {
+        rc = benchMode(&s, &a);
+    } else {
+        rc = runMode(&s, a.can, a.key, a.sender_id, a.status_ms);
+    }
     vf_simFree(&s);
-    return r == VF_EARG || r == VF_ESCENE ? 2 : 1;
-  }
-  int rc;
-  if (!strcmp(a.mode, "info")) {
-    rc = infoMode(&s);
-  } else if (!strcmp(a.mode, "script")) {
-    rc = scriptMode(&s, &a);
-  } else if (!strcmp(a.mode, "dataset")) {
-    rc = datasetMode(&s, &a);
-  } else if (!strcmp(a.mode, "bench")) {
-    rc = benchMode(&s, &a);
-  } else {
-    rc = runMode(&s, a.can, a.key, a.sender_id, a.status_ms);
-  }
-  vf_simFree(&s);
-  if (fflush(stdout) != 0) {
-    return 1;
-  }
-  return rc;
+    if (fflush(stdout) != 0) {
+        return 1;
+    }
+    return rc;
 }

@@ -37,10 +37,10 @@ int main(void) {
             &d);
 
     vfeConfig cfg;
-    Frama_C_make_unknown((char*)&cfg, sizeof cfg);  // any value in a field not constrained below
-    cfg.stale_us = Frama_C_long_long_interval(1, 600000) * 1000;          // --stale-ms 1..600000
-    cfg.max_skew_us = Frama_C_long_long_interval(0, 600000) * 1000;       // --max-skew-ms 0..600000
-    cfg.action_timeout_ms = Frama_C_int_interval(0, 3600000);             // --action-timeout-ms
+    Frama_C_make_unknown((char*)&cfg, sizeof cfg);                   // any value in a field not constrained below
+    cfg.stale_us = Frama_C_long_long_interval(1, 600000) * 1000;     // --stale-ms 1..600000
+    cfg.max_skew_us = Frama_C_long_long_interval(0, 600000) * 1000;  // --max-skew-ms 0..600000
+    cfg.action_timeout_ms = Frama_C_int_interval(0, 3600000);        // --action-timeout-ms
     cfg.p_min = Frama_C_nondet(0, 1) ? -1.0 : Frama_C_double_interval(0.0, 1.0);  // --p-min or the table's
     cfg.allow_unverified = Frama_C_int_interval(0, 1);
     // vfe_init sets E.table exactly when it returns 0; EVA's merged return states lose that link

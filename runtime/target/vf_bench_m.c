@@ -10,12 +10,12 @@
 #include "vf_exec.h"
 #include "vf_table.h"
 
-#define NOBS 1024                          // observations (power of two)
-#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
-#define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
-#define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
-#define NS_PER_TICK 40u                    // 25 MHz processor clock
-#define TICK_MASK 0xFFFFFFu                // SysTick is 24 bits wide, counts down
+#define NOBS        1024  // observations (power of two)
+#define SYST_CSR    (*(volatile uint32_t*)0xE000E010u)
+#define SYST_RVR    (*(volatile uint32_t*)0xE000E014u)
+#define SYST_CVR    (*(volatile uint32_t*)0xE000E018u)
+#define NS_PER_TICK 40u        // 25 MHz processor clock
+#define TICK_MASK   0xFFFFFFu  // SysTick is 24 bits wide, counts down
 
 static uint32_t bits[NOBS], unc[NOBS];
 static int8_t vals[NOBS][VF_MAX_PROPS];
@@ -25,10 +25,12 @@ static uint32_t now_ticks(void) { return SYST_CVR & TICK_MASK; }
 static uint32_t elapsed(uint32_t from, uint32_t to) { return (from - to) & TICK_MASK; }
 
 int main(void) {
-    uint64_t s = 88172645463325252ULL;     // xorshift64
+    uint64_t s = 88172645463325252ULL;  // xorshift64
     for (int i = 0; i < NOBS; i++) {
         for (int k = 0; k < vf_table.nprops; k++) {
-            s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
             int v = (int)(s & 15u);
             vals[i][k] = (int8_t)(v < 2 ? VF_U : (v & 1 ? VF_T : VF_F));
         }
@@ -36,7 +38,7 @@ int main(void) {
     }
     SYST_RVR = TICK_MASK;
     SYST_CVR = 0;
-    SYST_CSR = 5u;                         // enable, processor clock, no interrupt
+    SYST_CSR = 5u;  // enable, processor clock, no interrupt
 
     volatile int32_t sink = 0;
     int32_t q = vf_table.initial;
@@ -71,7 +73,7 @@ int main(void) {
         p.utime = now.real_us - 10;
         memcpy(p.value, vals[i], sizeof p.value);
         vfe_onProps(&E, &p, now, &out);
-        E.cmd_action = 0;                  // the arm is done at once: every message is decided on
+        E.cmd_action = 0;  // the arm is done at once: every message is decided on
         sink += (int32_t)out.decision.kind;
     }
     uint32_t t4 = now_ticks();

@@ -11,349 +11,349 @@
 
 static int failures, checks;
 
-#define CHECK(cond)                                                        \
-  do {                                                                     \
-    checks++;                                                              \
-    if (!(cond)) {                                                         \
-      failures++;                                                          \
-      printf("can_exec_test:%d: FAIL: %s\n", __LINE__, #cond);             \
-    }                                                                      \
-  } while (0)
+#define CHECK(cond)                                                                                                    \
+    do {                                                                                                               \
+        checks++;                                                                                                      \
+        if (!(cond)) {                                                                                                 \
+            failures++;                                                                                                \
+            printf("can_exec_test:%d: FAIL: %s\n", __LINE__, #cond);                                                   \
+        }                                                                                                              \
+    } while (0)
 
 static struct can_frame arm_hb(uint8_t counter) {
-  struct can_frame f;
-  vf_can_heartbeat hb = {counter, VF_CAN_ARM_IDLE};
-  (void)vf_can_encode_arm_heartbeat(&hb, &f);
-  return f;
+    struct can_frame f;
+    vf_can_heartbeat hb = {counter, VF_CAN_ARM_IDLE};
+    (void)vf_can_encode_arm_heartbeat(&hb, &f);
+    return f;
 }
 
 static struct can_frame status(uint32_t seq, uint8_t state, uint8_t error) {
-  struct can_frame f;
-  vf_can_arm_status s = {seq, state, error};
-  (void)vf_can_encode_arm_status(&s, &f);
-  return f;
+    struct can_frame f;
+    vf_can_arm_status s = {seq, state, error};
+    (void)vf_can_encode_arm_status(&s, &f);
+    return f;
 }
 
-static int rx(vf_can_exec *x, struct can_frame f, int64_t t, vftStatus *st, int *err) {
-  return vf_can_exec_rx(x, &f, t, t + 1000000, st, err);
+static int rx(vf_can_exec* x, struct can_frame f, int64_t t, vftStatus* st, int* err) {
+    return vf_can_exec_rx(x, &f, t, t + 1000000, st, err);
 }
 
 // Poll at t; returns the number of frames, copies them to tx; *rep set to the silence flag.
-static int poll_at(vf_can_exec *x, int64_t t, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX],
-                   vftStatus *st, int *rep) {
-  (void)st;
-  int ntx = -1;
-  *rep = vf_can_exec_poll(x, t, mode, tx, &ntx);
-  return ntx;
+static int poll_at(vf_can_exec* x, int64_t t, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX], vftStatus* st,
+                   int* rep) {
+    (void)st;
+    int ntx = -1;
+    *rep = vf_can_exec_poll(x, t, mode, tx, &ntx);
+    return ntx;
 }
 
 static void test_refused_until_heard_then_repeats(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  vftCmd cmd = {.utime = 1, .seq = 1, .action = 3, .timeout_ms = 30000, .name = "place_block"};
-  struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
-  vftStatus st;
-  int err = 0, rep = 0;
-  CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == -VF_CAN_E_SILENT);  // never heard
-  CHECK(x.n.refused == 1);
-  CHECK(rx(&x, arm_hb(7), 10 * MS, &st, &err) == 0 && x.arm_alive);
-  CHECK(vf_can_exec_cmd(&x, &cmd, 20 * MS, &f, NULL) == 1);
-  CHECK(f.can_id == VF_CAN_ID_ARM_CMD && f.can_dlc == 8);
-  CHECK(memcmp(f.data, "\x01\x00\x00\x00\x03\x30\x75\x00", 8) == 0);
-  vftCmd bad = cmd;
-  bad.action = 0;
-  CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
-  bad = cmd;
-  bad.seq = 0x100000000LL;
-  CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
-  bad = cmd;
-  bad.timeout_ms = 70000;
-  CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
-  // No status: repeated unchanged after VF_CAN_CMD_RETRY_MS, VF_CAN_CMD_RETRIES times at most.
-  int repeats = 0;
-  uint8_t hbc = 8;
-  for (int64_t t = 30 * MS; t < 2000 * MS; t += 50 * MS) {  // 40 polls
-    (void)rx(&x, arm_hb(hbc++), t, &st, &err);  // the arm stays alive
-    int n = poll_at(&x, t, 1, tx, &st, &rep);
-    CHECK(rep == 0);
-    for (int i = 0; i < n; i++)
-      if (tx[i].can_id == VF_CAN_ID_ARM_CMD) {
-        repeats++;
-        CHECK(memcmp(&tx[i], &f, sizeof f) == 0 || memcmp(tx[i].data, "\x01\x00\x00\x00\x03", 5) == 0);
-      }
-  }
-  CHECK(repeats == VF_CAN_CMD_RETRIES);
-  CHECK(x.n.tx_repeat == VF_CAN_CMD_RETRIES);
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    vftCmd cmd = {.utime = 1, .seq = 1, .action = 3, .timeout_ms = 30000, .name = "place_block"};
+    struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
+    vftStatus st;
+    int err = 0, rep = 0;
+    CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == -VF_CAN_E_SILENT);  // never heard
+    CHECK(x.n.refused == 1);
+    CHECK(rx(&x, arm_hb(7), 10 * MS, &st, &err) == 0 && x.arm_alive);
+    CHECK(vf_can_exec_cmd(&x, &cmd, 20 * MS, &f, NULL) == 1);
+    CHECK(f.can_id == VF_CAN_ID_ARM_CMD && f.can_dlc == 8);
+    CHECK(memcmp(f.data, "\x01\x00\x00\x00\x03\x30\x75\x00", 8) == 0);
+    vftCmd bad = cmd;
+    bad.action = 0;
+    CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
+    bad = cmd;
+    bad.seq = 0x100000000LL;
+    CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
+    bad = cmd;
+    bad.timeout_ms = 70000;
+    CHECK(vf_can_exec_cmd(&x, &bad, 20 * MS, &f, NULL) == -VF_CAN_E_RANGE);
+    // No status: repeated unchanged after VF_CAN_CMD_RETRY_MS, VF_CAN_CMD_RETRIES times at most.
+    int repeats = 0;
+    uint8_t hbc = 8;
+    for (int64_t t = 30 * MS; t < 2000 * MS; t += 50 * MS) {  // 40 polls
+        (void)rx(&x, arm_hb(hbc++), t, &st, &err);            // the arm stays alive
+        int n = poll_at(&x, t, 1, tx, &st, &rep);
+        CHECK(rep == 0);
+        for (int i = 0; i < n; i++)
+            if (tx[i].can_id == VF_CAN_ID_ARM_CMD) {
+                repeats++;
+                CHECK(memcmp(&tx[i], &f, sizeof f) == 0 || memcmp(tx[i].data, "\x01\x00\x00\x00\x03", 5) == 0);
+            }
+    }
+    CHECK(repeats == VF_CAN_CMD_RETRIES);
+    CHECK(x.n.tx_repeat == VF_CAN_CMD_RETRIES);
 }
 
 static void test_status_stops_repeats_and_done_closes(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  vftCmd cmd = {.seq = 5, .action = 1, .timeout_ms = 20000};
-  struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
-  vftStatus st;
-  int err = 0, rep = 0;
-  (void)rx(&x, arm_hb(0), 0, &st, &err);
-  CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == 1);
-  CHECK(rx(&x, status(5, VF_CAN_ARM_BUSY, 0), 50 * MS, &st, &err) == 1 && err == 0);
-  CHECK(st.seq == 5 && st.state == VFT_BUSY && st.utime == 50 * MS + 1000000);
-  (void)rx(&x, arm_hb(1), 100 * MS, &st, &err);
-  int n = poll_at(&x, 300 * MS, 0, tx, &st, &rep);
-  for (int i = 0; i < n; i++) CHECK(tx[i].can_id != VF_CAN_ID_ARM_CMD);  // answered: no repeat
-  // A stale status (older seq) and a repeated one are reported as they are; the core judges.
-  CHECK(rx(&x, status(4, VF_CAN_ARM_DONE, 0), 310 * MS, &st, &err) == 1 && st.seq == 4 && x.cmd_open);
-  CHECK(rx(&x, status(5, VF_CAN_ARM_DONE, 0), 320 * MS, &st, &err) == 1 && st.state == VFT_DONE);
-  CHECK(!x.cmd_open);
-  CHECK(rx(&x, status(5, VF_CAN_ARM_DONE, 0), 330 * MS, &st, &err) == 1 && st.state == VFT_DONE);
-  CHECK(rx(&x, status(5, VF_CAN_ARM_FAILED, 4), 340 * MS, &st, &err) == 1 &&
-        strcmp(st.reason, "E_PRECONDITION") == 0 && st.error == 4);
-  // Silence with no command open: reported too (the executor faults), and commands are refused.
-  n = poll_at(&x, 700 * MS, 0, tx, &st, &rep);
-  CHECK(rep == 1 && !x.arm_alive && x.n.silences == 1);
-  n = poll_at(&x, 800 * MS, 0, tx, &st, &rep);
-  CHECK(rep == 0);  // once per silence
-  cmd.seq = 6;
-  CHECK(vf_can_exec_cmd(&x, &cmd, 710 * MS, &f, NULL) == -VF_CAN_E_SILENT);
-  // The arm comes back: commands go again.
-  (void)rx(&x, arm_hb(2), 800 * MS, &st, &err);
-  CHECK(x.arm_alive && vf_can_exec_cmd(&x, &cmd, 810 * MS, &f, NULL) == 1);
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    vftCmd cmd = {.seq = 5, .action = 1, .timeout_ms = 20000};
+    struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
+    vftStatus st;
+    int err = 0, rep = 0;
+    (void)rx(&x, arm_hb(0), 0, &st, &err);
+    CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == 1);
+    CHECK(rx(&x, status(5, VF_CAN_ARM_BUSY, 0), 50 * MS, &st, &err) == 1 && err == 0);
+    CHECK(st.seq == 5 && st.state == VFT_BUSY && st.utime == 50 * MS + 1000000);
+    (void)rx(&x, arm_hb(1), 100 * MS, &st, &err);
+    int n = poll_at(&x, 300 * MS, 0, tx, &st, &rep);
+    for (int i = 0; i < n; i++) CHECK(tx[i].can_id != VF_CAN_ID_ARM_CMD);  // answered: no repeat
+    // A stale status (older seq) and a repeated one are reported as they are; the core judges.
+    CHECK(rx(&x, status(4, VF_CAN_ARM_DONE, 0), 310 * MS, &st, &err) == 1 && st.seq == 4 && x.cmd_open);
+    CHECK(rx(&x, status(5, VF_CAN_ARM_DONE, 0), 320 * MS, &st, &err) == 1 && st.state == VFT_DONE);
+    CHECK(!x.cmd_open);
+    CHECK(rx(&x, status(5, VF_CAN_ARM_DONE, 0), 330 * MS, &st, &err) == 1 && st.state == VFT_DONE);
+    CHECK(rx(&x, status(5, VF_CAN_ARM_FAILED, 4), 340 * MS, &st, &err) == 1 &&
+          strcmp(st.reason, "E_PRECONDITION") == 0 && st.error == 4);
+    // Silence with no command open: reported too (the executor faults), and commands are refused.
+    n = poll_at(&x, 700 * MS, 0, tx, &st, &rep);
+    CHECK(rep == 1 && !x.arm_alive && x.n.silences == 1);
+    n = poll_at(&x, 800 * MS, 0, tx, &st, &rep);
+    CHECK(rep == 0);  // once per silence
+    cmd.seq = 6;
+    CHECK(vf_can_exec_cmd(&x, &cmd, 710 * MS, &f, NULL) == -VF_CAN_E_SILENT);
+    // The arm comes back: commands go again.
+    (void)rx(&x, arm_hb(2), 800 * MS, &st, &err);
+    CHECK(x.arm_alive && vf_can_exec_cmd(&x, &cmd, 810 * MS, &f, NULL) == 1);
 }
 
 static void test_never_heard_is_not_a_silence(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  struct can_frame tx[VF_CAN_EXEC_MAX_TX];
-  vftStatus st;
-  int rep = 0, reports = 0;
-  for (int64_t t = 0; t < 5000 * MS; t += 100 * MS) {  // 50 polls
-    (void)poll_at(&x, t, 3, tx, &st, &rep);
-    reports += rep;
-  }
-  CHECK(reports == 0 && x.n.silences == 0 && !x.arm_heard);  // start-up order is free
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+    vftStatus st;
+    int rep = 0, reports = 0;
+    for (int64_t t = 0; t < 5000 * MS; t += 100 * MS) {  // 50 polls
+        (void)poll_at(&x, t, 3, tx, &st, &rep);
+        reports += rep;
+    }
+    CHECK(reports == 0 && x.n.silences == 0 && !x.arm_heard);  // start-up order is free
 }
 
 static void test_silence_with_command_open_reports_once(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  vftCmd cmd = {.seq = 9, .action = 2, .timeout_ms = 20000};
-  struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
-  vftStatus st;
-  int err = 0, rep = 0, reports = 0;
-  (void)rx(&x, arm_hb(200), 0, &st, &err);
-  CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == 1);
-  CHECK(rx(&x, status(9, VF_CAN_ARM_BUSY, 0), 10 * MS, &st, &err) == 1);
-  // The arm's frames keep coming with the SAME heartbeat counter: a stuck sender, not alive.
-  for (int64_t t = 100 * MS; t <= 1000 * MS; t += 100 * MS) {  // 10 polls
-    (void)rx(&x, arm_hb(200), t, &st, &err);
-    (void)poll_at(&x, t, 1, tx, &st, &rep);
-    if (rep) {
-      reports++;
-      CHECK(t > VF_CAN_HEARTBEAT_TIMEOUT_MS * MS && t <= (VF_CAN_HEARTBEAT_TIMEOUT_MS + 100) * MS);
-      CHECK(!x.cmd_open);  // no repeats after the silence
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    vftCmd cmd = {.seq = 9, .action = 2, .timeout_ms = 20000};
+    struct can_frame f, tx[VF_CAN_EXEC_MAX_TX];
+    vftStatus st;
+    int err = 0, rep = 0, reports = 0;
+    (void)rx(&x, arm_hb(200), 0, &st, &err);
+    CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == 1);
+    CHECK(rx(&x, status(9, VF_CAN_ARM_BUSY, 0), 10 * MS, &st, &err) == 1);
+    // The arm's frames keep coming with the SAME heartbeat counter: a stuck sender, not alive.
+    for (int64_t t = 100 * MS; t <= 1000 * MS; t += 100 * MS) {  // 10 polls
+        (void)rx(&x, arm_hb(200), t, &st, &err);
+        (void)poll_at(&x, t, 1, tx, &st, &rep);
+        if (rep) {
+            reports++;
+            CHECK(t > VF_CAN_HEARTBEAT_TIMEOUT_MS * MS && t <= (VF_CAN_HEARTBEAT_TIMEOUT_MS + 100) * MS);
+            CHECK(!x.cmd_open);  // no repeats after the silence
+        }
     }
-  }
-  CHECK(reports == 1);
-  CHECK(x.n.hb_repeat == 10);
+    CHECK(reports == 1);
+    CHECK(x.n.hb_repeat == 10);
 }
 
 static void test_malformed_frames(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  vftStatus st;
-  int err = 0;
-  struct can_frame f = status(1, VF_CAN_ARM_DONE, 0);
-  f.can_dlc = 6;
-  CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_ESIZE);
-  f = status(1, VF_CAN_ARM_DONE, 0);
-  f.data[4] = 9;  // state 9
-  CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_ERANGE);
-  f = status(1, VF_CAN_ARM_DONE, 0);
-  f.can_id |= CAN_EFF_FLAG;
-  CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_EDECODE);
-  f = status(1, VF_CAN_ARM_DONE, 0);
-  f.can_id = 0x123;
-  CHECK(rx(&x, f, 0, &st, &err) == 0);
-  f = arm_hb(1);
-  f.can_dlc = 3;
-  CHECK(rx(&x, f, 0, &st, &err) == 0 && !x.arm_heard);  // a malformed heartbeat is no heartbeat
-  f = arm_hb(1);
-  f.data[1] = 7;
-  CHECK(rx(&x, f, 0, &st, &err) == 0 && !x.arm_heard);
-  CHECK(x.n.rej_len == 2 && x.n.rej_range == 2 && x.n.rej_id == 2 && x.n.rx_frames == 6);
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    vftStatus st;
+    int err = 0;
+    struct can_frame f = status(1, VF_CAN_ARM_DONE, 0);
+    f.can_dlc = 6;
+    CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_ESIZE);
+    f = status(1, VF_CAN_ARM_DONE, 0);
+    f.data[4] = 9;  // state 9
+    CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_ERANGE);
+    f = status(1, VF_CAN_ARM_DONE, 0);
+    f.can_id |= CAN_EFF_FLAG;
+    CHECK(rx(&x, f, 0, &st, &err) == 1 && err == -VFT_EDECODE);
+    f = status(1, VF_CAN_ARM_DONE, 0);
+    f.can_id = 0x123;
+    CHECK(rx(&x, f, 0, &st, &err) == 0);
+    f = arm_hb(1);
+    f.can_dlc = 3;
+    CHECK(rx(&x, f, 0, &st, &err) == 0 && !x.arm_heard);  // a malformed heartbeat is no heartbeat
+    f = arm_hb(1);
+    f.data[1] = 7;
+    CHECK(rx(&x, f, 0, &st, &err) == 0 && !x.arm_heard);
+    CHECK(x.n.rej_len == 2 && x.n.rej_range == 2 && x.n.rej_id == 2 && x.n.rx_frames == 6);
 }
 
 static void test_heartbeats(void) {
-  vf_can_exec x;
-  vf_can_exec_init(&x, 0);
-  struct can_frame tx[VF_CAN_EXEC_MAX_TX];
-  vftStatus st;
-  int err = 0, rep = 0, sent = 0;
-  uint8_t last = 0;
-  for (int64_t t = 0; t < 30000 * MS; t += 10 * MS) {  // 3000 polls: 300 heartbeats
-    int n = poll_at(&x, t, t < 15000 * MS ? 0 : 4, tx, &st, &rep);
-    for (int i = 0; i < n; i++) {
-      vf_can_heartbeat hb;
-      CHECK(vf_can_decode_exec_heartbeat(&tx[i], &hb) == 0);
-      if (sent > 0) CHECK(hb.counter == (uint8_t)(last + 1));  // wraps 255 -> 0
-      CHECK(hb.state == (t < 15000 * MS ? 0 : 4));
-      last = hb.counter;
-      sent++;
+    vf_can_exec x;
+    vf_can_exec_init(&x, 0);
+    struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+    vftStatus st;
+    int err = 0, rep = 0, sent = 0;
+    uint8_t last = 0;
+    for (int64_t t = 0; t < 30000 * MS; t += 10 * MS) {  // 3000 polls: 300 heartbeats
+        int n = poll_at(&x, t, t < 15000 * MS ? 0 : 4, tx, &st, &rep);
+        for (int i = 0; i < n; i++) {
+            vf_can_heartbeat hb;
+            CHECK(vf_can_decode_exec_heartbeat(&tx[i], &hb) == 0);
+            if (sent > 0) CHECK(hb.counter == (uint8_t)(last + 1));  // wraps 255 -> 0
+            CHECK(hb.state == (t < 15000 * MS ? 0 : 4));
+            last = hb.counter;
+            sent++;
+        }
     }
-  }
-  CHECK(sent == 300);
-  // Gaps in the arm's counter are counted, the wrap is not a gap.
-  (void)rx(&x, arm_hb(254), 0, &st, &err);
-  (void)rx(&x, arm_hb(255), 0, &st, &err);
-  (void)rx(&x, arm_hb(0), 0, &st, &err);
-  (void)rx(&x, arm_hb(3), 0, &st, &err);
-  CHECK(x.n.hb_lost == 2 && x.n.rx_heartbeat == 4);
+    CHECK(sent == 300);
+    // Gaps in the arm's counter are counted, the wrap is not a gap.
+    (void)rx(&x, arm_hb(254), 0, &st, &err);
+    (void)rx(&x, arm_hb(255), 0, &st, &err);
+    (void)rx(&x, arm_hb(0), 0, &st, &err);
+    (void)rx(&x, arm_hb(3), 0, &st, &err);
+    CHECK(x.n.hb_lost == 2 && x.n.rx_heartbeat == 4);
 }
 
 // ---- authentication (can_secoc.h): a key, the arm as a second party with the same key ----
 #define REAL0 1700000000000000LL  // the wall clock at t = 0 [us]
 
 static vfkKey test_key(uint8_t b) {
-  vfkKey k;
-  memset(&k, 0, sizeof k);
-  for (int i = 0; i < VFK_KEY_BYTES; i++) k.k[i] = (uint8_t)(b + i);
-  k.loaded = 1;
-  return k;
+    vfkKey k;
+    memset(&k, 0, sizeof k);
+    for (int i = 0; i < VFK_KEY_BYTES; i++) k.k[i] = (uint8_t)(b + i);
+    k.loaded = 1;
+    return k;
 }
 
 // Feed a PDU and (if auth != NULL) its authenticator at t; returns the report flag of the last.
-static int rx_pair(vf_can_exec *x, struct can_frame pdu, const struct can_frame *auth, int64_t t,
-                   vftStatus *st, int *err) {
-  int r = rx(x, pdu, t, st, err);
-  if (auth != NULL) r = rx(x, *auth, t, st, err);
-  return r;
+static int rx_pair(vf_can_exec* x, struct can_frame pdu, const struct can_frame* auth, int64_t t, vftStatus* st,
+                   int* err) {
+    int r = rx(x, pdu, t, st, err);
+    if (auth != NULL) r = rx(x, *auth, t, st, err);
+    return r;
 }
 
 // The executor with key at t = 0, and the arm's side (sender of status, receiver of commands).
-static void keyed(vf_can_exec *x, vf_can_secoc *arm, const vfkKey *key) {
-  vf_can_exec_init(x, 0);
-  vf_can_exec_key(x, key, 0, REAL0);
-  vf_can_secoc_init(arm, key, VF_CAN_ID_ARM_CMD, REAL0);
+static void keyed(vf_can_exec* x, vf_can_secoc* arm, const vfkKey* key) {
+    vf_can_exec_init(x, 0);
+    vf_can_exec_key(x, key, 0, REAL0);
+    vf_can_secoc_init(arm, key, VF_CAN_ID_ARM_CMD, REAL0);
 }
 
 static void test_authenticated_status(void) {
-  vfkKey key = test_key(1), other = test_key(2);
-  vf_can_exec x;
-  vf_can_secoc arm;  // the arm's sender
-  keyed(&x, &arm, &key);
-  vftStatus st;
-  int err = 0;
-  struct can_frame s1 = status(1, VF_CAN_ARM_BUSY, 0), a1;
-  CHECK(vf_can_secoc_tx(&arm, &s1, REAL0 + 10 * MS, &a1) == 0);
-  CHECK(a1.can_id == VF_CAN_ID_ARM_STATUS_AUTH && a1.can_dlc == 8);
-  // The status alone is held, not reported; with its authenticator it is.
-  CHECK(rx(&x, s1, 10 * MS, &st, &err) == 0);
-  CHECK(rx(&x, a1, 10 * MS, &st, &err) == 1 && err == 0 && st.seq == 1 && st.state == VF_CAN_ARM_BUSY);
-  CHECK(x.sec.n.auth_ok == 1);
-  // Replayed pair: right MAC, freshness already accepted.
-  CHECK(rx_pair(&x, s1, &a1, 20 * MS, &st, &err) == 0 && x.sec.n.rej_replay == 1);
-  // Forged: a wrong MAC bit; a wrong key; the authenticator of another status.
-  struct can_frame s2 = status(1, VF_CAN_ARM_DONE, 0), a2, bad;
-  CHECK(vf_can_secoc_tx(&arm, &s2, REAL0 + 30 * MS, &a2) == 0);
-  bad = a2;
-  bad.data[7] ^= 0x01;
-  CHECK(rx_pair(&x, s2, &bad, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 1);
-  CHECK(vf_can_auth_encode(&other, &s2, REAL0 + 30 * MS + 1, &bad) == 0);
-  CHECK(rx_pair(&x, s2, &bad, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 2);
-  struct can_frame s3 = status(1, VF_CAN_ARM_FAILED, 5);
-  CHECK(rx_pair(&x, s3, &a2, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 3);
-  // Outside the freshness window: stale (3 s old) and from the future (3 s ahead), right MACs.
-  CHECK(vf_can_auth_encode(&key, &s2, REAL0 - 3000 * MS, &bad) == 0);
-  CHECK(rx_pair(&x, s2, &bad, 40 * MS, &st, &err) == 0 && x.sec.n.rej_fresh == 1);
-  CHECK(vf_can_auth_encode(&key, &s2, REAL0 + 3100 * MS, &bad) == 0);
-  CHECK(rx_pair(&x, s2, &bad, 40 * MS, &st, &err) == 0 && x.sec.n.rej_fresh == 2);
-  // Unauthenticated: a status with no authenticator (dropped at the wait, or by the next
-  // status), an authenticator with no status.
-  struct can_frame tx[VF_CAN_EXEC_MAX_TX];
-  int rep = 0;
-  CHECK(rx(&x, s2, 50 * MS, &st, &err) == 0);
-  (void)poll_at(&x, 50 * MS + VF_CAN_AUTH_WAIT_MS * MS, -1, tx, &st, &rep);
-  CHECK(x.sec.n.rej_unauth == 1);
-  CHECK(rx(&x, a2, 200 * MS, &st, &err) == 0 && x.sec.n.rej_unauth == 2);
-  CHECK(rx(&x, s2, 210 * MS, &st, &err) == 0 && rx(&x, s2, 210 * MS, &st, &err) == 0);
-  CHECK(x.sec.n.rej_unauth == 3);
-  // The genuine authenticator of s2 (never accepted yet) is still good: DONE reported once.
-  CHECK(rx(&x, a2, 210 * MS, &st, &err) == 1 && st.state == VF_CAN_ARM_DONE && x.sec.n.auth_ok == 2);
-  CHECK(rx_pair(&x, s2, &a2, 220 * MS, &st, &err) == 0 && x.sec.n.rej_replay == 2);
-  CHECK(x.n.rx_status == 2);  // nothing else became a status
-  // Without a key the status passes at once (protocol v1); its authenticator is a foreign ID.
-  vf_can_exec y;
-  vf_can_exec_init(&y, 0);
-  CHECK(rx(&y, s1, 0, &st, &err) == 1 && rx(&y, a1, 0, &st, &err) == 0 && y.n.rej_id == 1);
+    vfkKey key = test_key(1), other = test_key(2);
+    vf_can_exec x;
+    vf_can_secoc arm;  // the arm's sender
+    keyed(&x, &arm, &key);
+    vftStatus st;
+    int err = 0;
+    struct can_frame s1 = status(1, VF_CAN_ARM_BUSY, 0), a1;
+    CHECK(vf_can_secoc_tx(&arm, &s1, REAL0 + 10 * MS, &a1) == 0);
+    CHECK(a1.can_id == VF_CAN_ID_ARM_STATUS_AUTH && a1.can_dlc == 8);
+    // The status alone is held, not reported; with its authenticator it is.
+    CHECK(rx(&x, s1, 10 * MS, &st, &err) == 0);
+    CHECK(rx(&x, a1, 10 * MS, &st, &err) == 1 && err == 0 && st.seq == 1 && st.state == VF_CAN_ARM_BUSY);
+    CHECK(x.sec.n.auth_ok == 1);
+    // Replayed pair: right MAC, freshness already accepted.
+    CHECK(rx_pair(&x, s1, &a1, 20 * MS, &st, &err) == 0 && x.sec.n.rej_replay == 1);
+    // Forged: a wrong MAC bit; a wrong key; the authenticator of another status.
+    struct can_frame s2 = status(1, VF_CAN_ARM_DONE, 0), a2, bad;
+    CHECK(vf_can_secoc_tx(&arm, &s2, REAL0 + 30 * MS, &a2) == 0);
+    bad = a2;
+    bad.data[7] ^= 0x01;
+    CHECK(rx_pair(&x, s2, &bad, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 1);
+    CHECK(vf_can_auth_encode(&other, &s2, REAL0 + 30 * MS + 1, &bad) == 0);
+    CHECK(rx_pair(&x, s2, &bad, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 2);
+    struct can_frame s3 = status(1, VF_CAN_ARM_FAILED, 5);
+    CHECK(rx_pair(&x, s3, &a2, 30 * MS, &st, &err) == 0 && x.sec.n.rej_mac == 3);
+    // Outside the freshness window: stale (3 s old) and from the future (3 s ahead), right MACs.
+    CHECK(vf_can_auth_encode(&key, &s2, REAL0 - 3000 * MS, &bad) == 0);
+    CHECK(rx_pair(&x, s2, &bad, 40 * MS, &st, &err) == 0 && x.sec.n.rej_fresh == 1);
+    CHECK(vf_can_auth_encode(&key, &s2, REAL0 + 3100 * MS, &bad) == 0);
+    CHECK(rx_pair(&x, s2, &bad, 40 * MS, &st, &err) == 0 && x.sec.n.rej_fresh == 2);
+    // Unauthenticated: a status with no authenticator (dropped at the wait, or by the next
+    // status), an authenticator with no status.
+    struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+    int rep = 0;
+    CHECK(rx(&x, s2, 50 * MS, &st, &err) == 0);
+    (void)poll_at(&x, 50 * MS + VF_CAN_AUTH_WAIT_MS * MS, -1, tx, &st, &rep);
+    CHECK(x.sec.n.rej_unauth == 1);
+    CHECK(rx(&x, a2, 200 * MS, &st, &err) == 0 && x.sec.n.rej_unauth == 2);
+    CHECK(rx(&x, s2, 210 * MS, &st, &err) == 0 && rx(&x, s2, 210 * MS, &st, &err) == 0);
+    CHECK(x.sec.n.rej_unauth == 3);
+    // The genuine authenticator of s2 (never accepted yet) is still good: DONE reported once.
+    CHECK(rx(&x, a2, 210 * MS, &st, &err) == 1 && st.state == VF_CAN_ARM_DONE && x.sec.n.auth_ok == 2);
+    CHECK(rx_pair(&x, s2, &a2, 220 * MS, &st, &err) == 0 && x.sec.n.rej_replay == 2);
+    CHECK(x.n.rx_status == 2);  // nothing else became a status
+    // Without a key the status passes at once (protocol v1); its authenticator is a foreign ID.
+    vf_can_exec y;
+    vf_can_exec_init(&y, 0);
+    CHECK(rx(&y, s1, 0, &st, &err) == 1 && rx(&y, a1, 0, &st, &err) == 0 && y.n.rej_id == 1);
 }
 
 static void test_authenticated_commands(void) {
-  vfkKey key = test_key(7);
-  vf_can_exec x;
-  vf_can_secoc arm;  // the arm's receiver
-  keyed(&x, &arm, &key);
-  vftStatus st;
-  int err = 0, rep = 0;
-  vftCmd cmd = {.utime = 1, .seq = 1, .action = 3, .timeout_ms = 30000, .name = "place_block"};
-  struct can_frame f, a, out, tx[VF_CAN_EXEC_MAX_TX];
-  CHECK(rx(&x, arm_hb(1), 0, &st, &err) == 0 && x.arm_alive);
-  CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == -VF_CAN_E_ARG);  // no room for the authenticator
-  CHECK(vf_can_exec_cmd(&x, &cmd, 10 * MS, &f, &a) == 2 && a.can_id == VF_CAN_ID_ARM_CMD_AUTH);
-  CHECK(vf_can_secoc_rx(&arm, &f, 10 * MS, REAL0 + 10 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&arm, &a, 10 * MS, REAL0 + 10 * MS, &out) == 1 && memcmp(&out, &f, sizeof f) == 0);
-  // The repeat: the same command with a new authenticator, which the arm accepts; the first one
-  // replayed is refused.
-  (void)rx(&x, arm_hb(2), 150 * MS, &st, &err);
-  int n = poll_at(&x, 10 * MS + VF_CAN_CMD_RETRY_MS * MS, -1, tx, &st, &rep);
-  int k = -1;
-  for (int i = 0; i < n; i++)
-    if (tx[i].can_id == VF_CAN_ID_ARM_CMD) k = i;
-  CHECK(k >= 0 && k + 1 < n && memcmp(&tx[k], &f, sizeof f) == 0);
-  CHECK(k >= 0 && k + 1 < n && tx[k + 1].can_id == VF_CAN_ID_ARM_CMD_AUTH && memcmp(&tx[k + 1], &a, sizeof a) != 0);
-  if (k >= 0 && k + 1 < n) {
-    CHECK(vf_can_secoc_rx(&arm, &tx[k], 210 * MS, REAL0 + 210 * MS, &out) == 0);
-    CHECK(vf_can_secoc_rx(&arm, &tx[k + 1], 210 * MS, REAL0 + 210 * MS, &out) == 1);
-  }
-  CHECK(vf_can_secoc_rx(&arm, &f, 220 * MS, REAL0 + 220 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&arm, &a, 220 * MS, REAL0 + 220 * MS, &out) == -VF_CAN_E_REPLAY);
-  CHECK(arm.n.auth_ok == 2 && arm.n.rej_replay == 1 && x.sec.n.tx_auth == 2);
+    vfkKey key = test_key(7);
+    vf_can_exec x;
+    vf_can_secoc arm;  // the arm's receiver
+    keyed(&x, &arm, &key);
+    vftStatus st;
+    int err = 0, rep = 0;
+    vftCmd cmd = {.utime = 1, .seq = 1, .action = 3, .timeout_ms = 30000, .name = "place_block"};
+    struct can_frame f, a, out, tx[VF_CAN_EXEC_MAX_TX];
+    CHECK(rx(&x, arm_hb(1), 0, &st, &err) == 0 && x.arm_alive);
+    CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == -VF_CAN_E_ARG);  // no room for the authenticator
+    CHECK(vf_can_exec_cmd(&x, &cmd, 10 * MS, &f, &a) == 2 && a.can_id == VF_CAN_ID_ARM_CMD_AUTH);
+    CHECK(vf_can_secoc_rx(&arm, &f, 10 * MS, REAL0 + 10 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&arm, &a, 10 * MS, REAL0 + 10 * MS, &out) == 1 && memcmp(&out, &f, sizeof f) == 0);
+    // The repeat: the same command with a new authenticator, which the arm accepts; the first one
+    // replayed is refused.
+    (void)rx(&x, arm_hb(2), 150 * MS, &st, &err);
+    int n = poll_at(&x, 10 * MS + VF_CAN_CMD_RETRY_MS * MS, -1, tx, &st, &rep);
+    int k = -1;
+    for (int i = 0; i < n; i++)
+        if (tx[i].can_id == VF_CAN_ID_ARM_CMD) k = i;
+    CHECK(k >= 0 && k + 1 < n && memcmp(&tx[k], &f, sizeof f) == 0);
+    CHECK(k >= 0 && k + 1 < n && tx[k + 1].can_id == VF_CAN_ID_ARM_CMD_AUTH && memcmp(&tx[k + 1], &a, sizeof a) != 0);
+    if (k >= 0 && k + 1 < n) {
+        CHECK(vf_can_secoc_rx(&arm, &tx[k], 210 * MS, REAL0 + 210 * MS, &out) == 0);
+        CHECK(vf_can_secoc_rx(&arm, &tx[k + 1], 210 * MS, REAL0 + 210 * MS, &out) == 1);
+    }
+    CHECK(vf_can_secoc_rx(&arm, &f, 220 * MS, REAL0 + 220 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&arm, &a, 220 * MS, REAL0 + 220 * MS, &out) == -VF_CAN_E_REPLAY);
+    CHECK(arm.n.auth_ok == 2 && arm.n.rej_replay == 1 && x.sec.n.tx_auth == 2);
 }
 
 // A restarted sender continues above every freshness value it sent (the FV is wall-clock based);
 // a restarted receiver accepts nothing sent before it started.
 static void test_restart(void) {
-  vfkKey key = test_key(9);
-  vf_can_secoc tx1, tx2, rx1, rx2;
-  struct can_frame p = status(4, VF_CAN_ARM_DONE, 0), a_old, a_new, out;
-  vf_can_secoc_init(&tx1, &key, VF_CAN_ID_ARM_STATUS, REAL0);
-  vf_can_secoc_init(&rx1, &key, VF_CAN_ID_ARM_STATUS, REAL0);
-  CHECK(vf_can_secoc_tx(&tx1, &p, REAL0 + 5 * MS, &a_old) == 0);
-  CHECK(vf_can_secoc_rx(&rx1, &p, 0, REAL0 + 5 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&rx1, &a_old, 0, REAL0 + 5 * MS, &out) == 1);
-  vf_can_secoc_init(&tx2, &key, VF_CAN_ID_ARM_STATUS, REAL0 + 500 * MS);  // the sender restarts
-  CHECK(vf_can_secoc_tx(&tx2, &p, REAL0 + 500 * MS, &a_new) == 0);
-  CHECK(vf_can_secoc_rx(&rx1, &p, 0, REAL0 + 500 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&rx1, &a_new, 0, REAL0 + 500 * MS, &out) == 1);
-  vf_can_secoc_init(&rx2, &key, VF_CAN_ID_ARM_STATUS, REAL0 + 600 * MS);  // the receiver restarts
-  CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 600 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&rx2, &a_new, 0, REAL0 + 600 * MS, &out) == -VF_CAN_E_REPLAY);
-  CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 600 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&rx2, &a_old, 0, REAL0 + 600 * MS, &out) == -VF_CAN_E_REPLAY);
-  CHECK(vf_can_secoc_tx(&tx2, &p, REAL0 + 601 * MS, &a_new) == 0);
-  CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 601 * MS, &out) == 0);
-  CHECK(vf_can_secoc_rx(&rx2, &a_new, 0, REAL0 + 601 * MS, &out) == 1);
+    vfkKey key = test_key(9);
+    vf_can_secoc tx1, tx2, rx1, rx2;
+    struct can_frame p = status(4, VF_CAN_ARM_DONE, 0), a_old, a_new, out;
+    vf_can_secoc_init(&tx1, &key, VF_CAN_ID_ARM_STATUS, REAL0);
+    vf_can_secoc_init(&rx1, &key, VF_CAN_ID_ARM_STATUS, REAL0);
+    CHECK(vf_can_secoc_tx(&tx1, &p, REAL0 + 5 * MS, &a_old) == 0);
+    CHECK(vf_can_secoc_rx(&rx1, &p, 0, REAL0 + 5 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&rx1, &a_old, 0, REAL0 + 5 * MS, &out) == 1);
+    vf_can_secoc_init(&tx2, &key, VF_CAN_ID_ARM_STATUS, REAL0 + 500 * MS);  // the sender restarts
+    CHECK(vf_can_secoc_tx(&tx2, &p, REAL0 + 500 * MS, &a_new) == 0);
+    CHECK(vf_can_secoc_rx(&rx1, &p, 0, REAL0 + 500 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&rx1, &a_new, 0, REAL0 + 500 * MS, &out) == 1);
+    vf_can_secoc_init(&rx2, &key, VF_CAN_ID_ARM_STATUS, REAL0 + 600 * MS);  // the receiver restarts
+    CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 600 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&rx2, &a_new, 0, REAL0 + 600 * MS, &out) == -VF_CAN_E_REPLAY);
+    CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 600 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&rx2, &a_old, 0, REAL0 + 600 * MS, &out) == -VF_CAN_E_REPLAY);
+    CHECK(vf_can_secoc_tx(&tx2, &p, REAL0 + 601 * MS, &a_new) == 0);
+    CHECK(vf_can_secoc_rx(&rx2, &p, 0, REAL0 + 601 * MS, &out) == 0);
+    CHECK(vf_can_secoc_rx(&rx2, &a_new, 0, REAL0 + 601 * MS, &out) == 1);
 }
 
 int main(void) {
-  if (vfk_init() != 0) return 1;
-  test_authenticated_status();
-  test_authenticated_commands();
-  test_restart();
-  test_refused_until_heard_then_repeats();
-  test_status_stops_repeats_and_done_closes();
-  test_never_heard_is_not_a_silence();
-  test_silence_with_command_open_reports_once();
-  test_malformed_frames();
-  test_heartbeats();
-  printf("can_exec_test: %d checks, %s\n", checks, failures ? "FAIL" : "PASS");
-  return failures ? 1 : 0;
+    if (vfk_init() != 0) return 1;
+    test_authenticated_status();
+    test_authenticated_commands();
+    test_restart();
+    test_refused_until_heard_then_repeats();
+    test_status_stops_repeats_and_done_closes();
+    test_never_heard_is_not_a_silence();
+    test_silence_with_command_open_reports_once();
+    test_malformed_frames();
+    test_heartbeats();
+    printf("can_exec_test: %d checks, %s\n", checks, failures ? "FAIL" : "PASS");
+    return failures ? 1 : 0;
 }

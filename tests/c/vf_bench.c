@@ -11,7 +11,7 @@
 #include "vf_core.h"
 #include "vf_table.h"
 
-#define NOBS 4096              // observations drawn up front (power of two)
+#define NOBS 4096  // observations drawn up front (power of two)
 
 static uint32_t bits[NOBS], unc[NOBS];
 
@@ -48,8 +48,10 @@ int main(int argc, char** argv) {
         uint32_t b = 0, u = 0;
         for (int p = 0; p < vf_table.nprops; p++) {  // bound: nprops
             uint64_t r = rng(&s) & 15;
-            if (r < pu) u |= 1u << p;
-            else if (rng(&s) & 1) b |= 1u << p;
+            if (r < pu)
+                u |= 1u << p;
+            else if (rng(&s) & 1)
+                b |= 1u << p;
         }
         bits[i] = b;
         unc[i] = u;

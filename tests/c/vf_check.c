@@ -22,7 +22,7 @@
 #include "vf_exec.h"
 #include "vf_table.h"
 
-#define LINE_MAX_BYTES 4096    // bytes of one input line
+#define LINE_MAX_BYTES 4096  // bytes of one input line
 
 static vfeExec E;
 
@@ -145,13 +145,13 @@ int main(void) {
             }
             case 'C': {
                 const vfeCounters* c = &E.n;
-                printf("c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld %lld\n",
-                       (long long)c->received, (long long)c->rej_schema, (long long)c->rej_decode,
-                       (long long)c->rej_value, (long long)c->rej_seq, (long long)c->rej_old, (long long)c->rej_arm,
-                       (long long)c->arm_received, (long long)c->ignored, (long long)c->decisions,
-                       (long long)c->unc_steps, (long long)c->blocked, (long long)c->stale, (long long)c->actions,
-                       (long long)c->n_certain, (long long)vfe_rejected(&E), E.bound, (int)E.state, (int)E.mode,
-                       (long long)c->restarts, (long long)c->rej_calib);
+                printf(
+                    "c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld %lld\n",
+                    (long long)c->received, (long long)c->rej_schema, (long long)c->rej_decode, (long long)c->rej_value,
+                    (long long)c->rej_seq, (long long)c->rej_old, (long long)c->rej_arm, (long long)c->arm_received,
+                    (long long)c->ignored, (long long)c->decisions, (long long)c->unc_steps, (long long)c->blocked,
+                    (long long)c->stale, (long long)c->actions, (long long)c->n_certain, (long long)vfe_rejected(&E),
+                    E.bound, (int)E.state, (int)E.mode, (long long)c->restarts, (long long)c->rej_calib);
                 break;
             }
             case 'H':
@@ -168,11 +168,8 @@ int main(void) {
                 break;
             }
             case '\n':
-            case '#':
-                break;
-            default:
-                printf("x unknown command %c\n", line[0]);
-                break;
+            case '#': break;
+            default: printf("x unknown command %c\n", line[0]); break;
         }
     }
     return 0;

@@ -19,9 +19,9 @@
 #include "vf_key.h"
 #include "vf_props_t.h"
 
-#define MAX_N 100000           // round trips measured at most
-#define WARMUP 100             // round trips not measured
-#define WAIT_MS 2000           // a round trip that takes longer is a failure
+#define MAX_N   100000  // round trips measured at most
+#define WARMUP  100     // round trips not measured
+#define WAIT_MS 2000    // a round trip that takes longer is a failure
 
 static lcm_t* lc;
 static int64_t got_seq;

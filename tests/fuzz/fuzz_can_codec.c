@@ -28,7 +28,9 @@ static const canid_t IDS[NMSG] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_ARM_STATUS, VF_CA
 static const uint8_t DLCS[NMSG] = {VF_CAN_DLC_ARM_CMD, VF_CAN_DLC_ARM_STATUS, VF_CAN_DLC_HEARTBEAT,
                                    VF_CAN_DLC_HEARTBEAT};
 
-static uint32_t le32(const uint8_t* p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24; }
+static uint32_t le32(const uint8_t* p) {
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
 static uint16_t le16(const uint8_t* p) { return (uint16_t)(p[0] | p[1] << 8); }
 
 // The DBC's verdict on frame f read as message k: 0 or the negated VF_CAN_E_* code.
@@ -40,11 +42,10 @@ static int dbc_verdict(int k, const struct can_frame* f) {
         case ARM_CMD:  // seq >= 1, action >= 1, timeout >= 1 ms, reserved byte 7 = 0
             return le32(d) >= 1 && d[4] >= 1 && le16(d + 5) >= 1 && d[7] == 0 ? 0 : -VF_CAN_E_RANGE;
         case ARM_STATUS:  // state 0..3, error 0..5, reserved bytes 6..7 = 0
-            return d[4] <= VF_CAN_ARM_STATE_MAX && d[5] <= VF_CAN_ERR_MAX && d[6] == 0 && d[7] == 0 ? 0 : -VF_CAN_E_RANGE;
-        case EXEC_HB:
-            return d[1] <= VF_CAN_MODE_MAX ? 0 : -VF_CAN_E_RANGE;
-        default:
-            return d[1] <= VF_CAN_ARM_STATE_MAX ? 0 : -VF_CAN_E_RANGE;
+            return d[4] <= VF_CAN_ARM_STATE_MAX && d[5] <= VF_CAN_ERR_MAX && d[6] == 0 && d[7] == 0 ? 0
+                                                                                                    : -VF_CAN_E_RANGE;
+        case EXEC_HB: return d[1] <= VF_CAN_MODE_MAX ? 0 : -VF_CAN_E_RANGE;
+        default: return d[1] <= VF_CAN_ARM_STATE_MAX ? 0 : -VF_CAN_E_RANGE;
     }
 }
 
@@ -83,7 +84,8 @@ static int in_range(int k, const anyMsg* m) {
 
 static int same_msg(int k, const anyMsg* a, const anyMsg* b) {
     switch (k) {
-        case ARM_CMD: return a->cmd.seq == b->cmd.seq && a->cmd.action == b->cmd.action && a->cmd.timeout_ms == b->cmd.timeout_ms;
+        case ARM_CMD:
+            return a->cmd.seq == b->cmd.seq && a->cmd.action == b->cmd.action && a->cmd.timeout_ms == b->cmd.timeout_ms;
         case ARM_STATUS: return a->st.seq == b->st.seq && a->st.state == b->st.state && a->st.error == b->st.error;
         default: return a->hb.counter == b->hb.counter && a->hb.state == b->hb.state;
     }
@@ -109,9 +111,20 @@ static void check_encode(int k, const uint8_t* raw) {
     anyMsg m;
     memset(&m, 0, sizeof m);
     switch (k) {
-        case ARM_CMD: m.cmd.seq = le32(raw); m.cmd.action = raw[4]; m.cmd.timeout_ms = le16(raw + 5); break;
-        case ARM_STATUS: m.st.seq = le32(raw); m.st.state = raw[4]; m.st.error = raw[5]; break;
-        default: m.hb.counter = raw[0]; m.hb.state = raw[1]; break;
+        case ARM_CMD:
+            m.cmd.seq = le32(raw);
+            m.cmd.action = raw[4];
+            m.cmd.timeout_ms = le16(raw + 5);
+            break;
+        case ARM_STATUS:
+            m.st.seq = le32(raw);
+            m.st.state = raw[4];
+            m.st.error = raw[5];
+            break;
+        default:
+            m.hb.counter = raw[0];
+            m.hb.state = raw[1];
+            break;
     }
     struct can_frame f, untouched;
     memset(&f, 0x5A, sizeof f);

@@ -25,27 +25,27 @@
 #include "can_secoc.h"
 #include "fuzz_input.h"
 
-#define MS 1000
+#define MS    1000
 #define REAL0 1700000000000000LL  // the wall clock at monotonic 0 [us], both parties
 
 static struct {
-    int64_t now;                // monotonic clock [us]
+    int64_t now;  // monotonic clock [us]
     int heard, alive;
     uint8_t arm_counter;
-    int64_t arm_last;           // when the last new heartbeat arrived
+    int64_t arm_last;  // when the last new heartbeat arrived
     uint8_t tx_counter;
-    int sent_hb;                // a heartbeat was sent
-    int64_t last_hb;            // when
+    int sent_hb;      // a heartbeat was sent
+    int64_t last_hb;  // when
     int mode;
     int open, answered, repeats;
     int64_t cmd_seq, sent_at;
     struct can_frame cmd;
-    int keyed;                  // op 6 ran: authentication on
-    vf_can_secoc arm_tx;        // the arm's sender (ARM_STATUS authenticators)
-    vf_can_secoc arm_rx;        // the arm's receiver (ARM_CMD authenticators)
-    int have_prev;              // a genuine status + authenticator pair sent before (for replays)
+    int keyed;            // op 6 ran: authentication on
+    vf_can_secoc arm_tx;  // the arm's sender (ARM_STATUS authenticators)
+    vf_can_secoc arm_rx;  // the arm's receiver (ARM_CMD authenticators)
+    int have_prev;        // a genuine status + authenticator pair sent before (for replays)
     struct can_frame prev_pdu, prev_auth;
-    int64_t prev_at;            // when it was sent
+    int64_t prev_at;  // when it was sent
 } S;
 
 static vfkKey KEY, OTHER;
@@ -84,10 +84,14 @@ static void rx_status_keyed(vf_can_exec* x, const struct can_frame* f, int how) 
     int err = 0;
     struct can_frame pdu = *f, auth;
     int64_t real = S.now + REAL0 + 1;
-    if (how == 1 && S.have_prev) pdu = S.prev_pdu, auth = S.prev_auth;
-    else if (how == 4) FZ_CHECK(vf_can_auth_encode(&KEY, &pdu, (uint64_t)(real - 3000 * MS), &auth) == 0);
-    else if (how == 5) FZ_CHECK(vf_can_auth_encode(&OTHER, &pdu, (uint64_t)real, &auth) == 0);
-    else FZ_CHECK(vf_can_secoc_tx(&S.arm_tx, &pdu, real, &auth) == 0);
+    if (how == 1 && S.have_prev)
+        pdu = S.prev_pdu, auth = S.prev_auth;
+    else if (how == 4)
+        FZ_CHECK(vf_can_auth_encode(&KEY, &pdu, (uint64_t)(real - 3000 * MS), &auth) == 0);
+    else if (how == 5)
+        FZ_CHECK(vf_can_auth_encode(&OTHER, &pdu, (uint64_t)real, &auth) == 0);
+    else
+        FZ_CHECK(vf_can_secoc_tx(&S.arm_tx, &pdu, real, &auth) == 0);
     if (how == 2) auth.data[4 + S.arm_counter % 4] ^= (uint8_t)(1u << (S.tx_counter % 8));
     FZ_CHECK(rx_raw(x, &pdu, &st, &err) == 0);  // held, never reported alone
     if (how == 3) return;
@@ -102,7 +106,8 @@ static void rx_status_keyed(vf_can_exec* x, const struct can_frame* f, int how) 
                  before.rej_mac + before.rej_replay + before.rej_fresh + before.rej_unauth + 1);
         if (how == 1) {  // a replay inside the freshness window; older than it: stale
             int64_t age = S.now - S.prev_at, w = VF_CAN_FV_WINDOW_US;
-            int replay = x->sec.n.rej_replay == before.rej_replay + 1, fresh = x->sec.n.rej_fresh == before.rej_fresh + 1;
+            int replay = x->sec.n.rej_replay == before.rej_replay + 1,
+                fresh = x->sec.n.rej_fresh == before.rej_fresh + 1;
             FZ_CHECK(age < w - 10 * MS ? replay : age > w + 10 * MS ? fresh : replay || fresh);
         }
         if (how == 2 || how == 5) FZ_CHECK(x->sec.n.rej_mac == before.rej_mac + 1);
@@ -135,7 +140,8 @@ static void rx(vf_can_exec* x, const struct can_frame* f) {
     int64_t real = S.now + REAL0;
     int rc = rx_raw(x, f, &st, &err);
     if (rx_keyed_any(x, f, rc, err)) return;
-    if ((f->can_id & CAN_SFF_MASK) != VF_CAN_ID_ARM_STATUS || (f->can_id & ~(CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
+    if ((f->can_id & CAN_SFF_MASK) != VF_CAN_ID_ARM_STATUS ||
+        (f->can_id & ~(CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
         FZ_CHECK(rc == 0);  // not a status: never a report
         vf_can_heartbeat hb;
         if (vf_can_decode_arm_heartbeat(f, &hb) == 0) {
@@ -167,7 +173,7 @@ static void cmd(vf_can_exec* x, const vftCmd* c) {
     int64_t refused = x->n.refused;
     int rc = vf_can_exec_cmd(x, c, S.now, &f, &auth);
     int in_range = c->seq >= 1 && c->seq <= (int64_t)UINT32_MAX && c->action >= 1 && c->action <= 255 &&
-                   c->timeout_ms >= 1 && c->timeout_ms <= 65535;
+        c->timeout_ms >= 1 && c->timeout_ms <= 65535;
     if (!in_range) {
         FZ_CHECK(rc == -VF_CAN_E_RANGE);
         return;
@@ -225,7 +231,7 @@ static void poll_(vf_can_exec* x, int mode) {
         return;
     }
     int due = S.open && !S.answered && S.alive && S.repeats < VF_CAN_CMD_RETRIES &&
-              S.now - S.sent_at >= VF_CAN_CMD_RETRY_MS * MS;
+        S.now - S.sent_at >= VF_CAN_CMD_RETRY_MS * MS;
     FZ_CHECK(repeats == due);
     if (due) {
         S.repeats++;
@@ -250,8 +256,9 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         struct can_frame f;
         memset(&f, 0, sizeof f);
         switch (op & 7) {  // the low 3 bits choose, the high ones are flags
-            case 0: {  // the arm's heartbeat, next counter or a jump
-                vf_can_heartbeat hb = {(uint8_t)(S.arm_counter + (op & 0x80 ? fz_u8(&in) : 1)), (uint8_t)(fz_u8(&in) % 4)};
+            case 0: {      // the arm's heartbeat, next counter or a jump
+                vf_can_heartbeat hb = {(uint8_t)(S.arm_counter + (op & 0x80 ? fz_u8(&in) : 1)),
+                                       (uint8_t)(fz_u8(&in) % 4)};
                 FZ_CHECK(vf_can_encode_arm_heartbeat(&hb, &f) == 0);
                 rx(&x, &f);
                 break;
@@ -260,13 +267,17 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                 vf_can_arm_status s = {(uint32_t)(S.cmd_seq + (op >> 6) - 1), (uint8_t)(fz_u8(&in) % 4), 0};
                 if (s.state == VF_CAN_ARM_FAILED) s.error = (uint8_t)(1 + fz_u8(&in) % 5);
                 FZ_CHECK(vf_can_encode_arm_status(&s, &f) == 0);
-                if (S.keyed) rx_status_keyed(&x, &f, fz_u8(&in) % 6);
-                else rx(&x, &f);
+                if (S.keyed)
+                    rx_status_keyed(&x, &f, fz_u8(&in) % 6);
+                else
+                    rx(&x, &f);
                 break;
             }
             case 2:  // any frame
                 f.can_id = fz_u32(&in);
-                if (op & 0x40) f.can_id = (f.can_id & ~CAN_SFF_MASK) | (op & 0x80 ? VF_CAN_ID_ARM_STATUS : VF_CAN_ID_ARM_HEARTBEAT);
+                if (op & 0x40)
+                    f.can_id =
+                        (f.can_id & ~CAN_SFF_MASK) | (op & 0x80 ? VF_CAN_ID_ARM_STATUS : VF_CAN_ID_ARM_HEARTBEAT);
                 f.can_dlc = fz_u8(&in) % (CAN_MAX_DLEN + 1);
                 fz_bytes(&in, f.data, CAN_MAX_DLEN);
                 rx(&x, &f);
@@ -291,9 +302,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                 S.keyed = 1;
                 S.have_prev = 0;
                 break;
-            default:
-                poll_(&x, -1);
-                break;
+            default: poll_(&x, -1); break;
         }
     }
     return 0;

@@ -45,9 +45,9 @@
 #include "vf_props_t.h"
 #include "vf_table.h"
 
-#define T0_REAL_US 1700000000000000LL   // the harness's wall clock at the start of each input
-#define T0_MONO_US 1000000LL            // and its monotonic clock
-#define MSG_MAX 1024                    // bytes of one message (raw events are cut to it)
+#define T0_REAL_US 1700000000000000LL  // the harness's wall clock at the start of each input
+#define T0_MONO_US 1000000LL           // and its monotonic clock
+#define MSG_MAX    1024                // bytes of one message (raw events are cut to it)
 
 // ===== The executor API, in one place: adapt this section when vf_exec.h changes =============
 
@@ -56,16 +56,16 @@
 static const vfeConfig CONFIGS[5] = {
     // stale_us, max_skew_us, action_timeout_ms, p_min, allow_unverified, calib_override, calib_digest,
     // session, wait_arm
-    {500000, 0, 0, -1.0, 0, 0, 0, 0, 0},          // vf-exec's defaults: 500 ms stale, no skew check
-    {100000, 200000, 0, -1.0, 0, 0, 0, 0, 0},     // short stale, 200 ms skew limit
-    {1000000, 0, 50, 0.5, 0, 0, 0, 0, 0},         // 50 ms action timeout override
-    {2000000, 1000, 0, -1.0, 0, 0, 0, 0, 0},      // long stale, 1 ms skew limit
+    {500000, 0, 0, -1.0, 0, 0, 0, 0, 0},                  // vf-exec's defaults: 500 ms stale, no skew check
+    {100000, 200000, 0, -1.0, 0, 0, 0, 0, 0},             // short stale, 200 ms skew limit
+    {1000000, 0, 50, 0.5, 0, 0, 0, 0, 0},                 // 50 ms action timeout override
+    {2000000, 1000, 0, -1.0, 0, 0, 0, 0, 0},              // long stale, 1 ms skew limit
     {500000, 1000000, 0, -1.0, 0, 1, OTHER_CALIB, 0, 0},  // --calib-digest: another calibration's props
 };
 #define NCONFIGS ((int)(sizeof CONFIGS / sizeof CONFIGS[0]))
 
-static vfeExec E;                       // the executor under test
-static vfeTime NOW;                     // the clock of the current event
+static vfeExec E;    // the executor under test
+static vfeTime NOW;  // the clock of the current event
 
 static void ex_init(int config) {
     char err[256];
@@ -75,8 +75,9 @@ static void ex_init(int config) {
     // p_min: --p-min, else the table's calibration, but 0 for props of another calibration
     const vfeConfig* c = &CONFIGS[config];
     int other = c->calib_override && c->calib_digest != vf_table.calib_digest;
-    double want = c->p_min >= 0.0 ? c->p_min
-                  : vf_table.has_calibration && !other ? fmin(vf_table.p_t, vf_table.p_f) : 0.0;
+    double want = c->p_min >= 0.0            ? c->p_min
+        : vf_table.has_calibration && !other ? fmin(vf_table.p_t, vf_table.p_f)
+                                             : 0.0;
     FZ_CHECK(E.cfg.p_min == want);
 }
 
@@ -95,9 +96,9 @@ static void ex_fault(const char* why, vfeOut* out) { vfe_fault(&E, NOW, why, out
 typedef struct exView_ {
     int32_t state;
     int8_t mode;
-    int faulted;                        // a fault reason is set
-    const char* fault;                  // the reason (exec_status_t.fault)
-    uint64_t calib;                     // the calibration digest expected (exec_status_t.calib_digest)
+    int faulted;        // a fault reason is set
+    const char* fault;  // the reason (exec_status_t.fault)
+    uint64_t calib;     // the calibration digest expected (exec_status_t.calib_digest)
     int64_t received, rejected, ignored, decisions, actions, restarts, arm_received, rej_arm, rej_calib;
     int64_t cmd_seq;
 } exView;
@@ -169,36 +170,36 @@ static int64_t ex_doneBound(const vftStatus* st, int64_t cmd_utime) {
 // ===== The harness's own record of what the executor was told ================================
 
 static struct {
-    int running;                        // a command was sent and no DONE for it yet
-    int config;                         // CONFIGS index of this input
-    int64_t cmd_seq;                    // the last command's seq (0: none)
-    int64_t cmd_utime;                  // its send time (the executor's wall clock)
-    int rejected_done;                  // a DONE/FAILED of the running command was rejected
-    int32_t cmd_action;                 // its action index
-    int64_t deadline_mono;              // FAULT after this without DONE
-    int faulted;                        // FAULT seen (never left)
+    int running;            // a command was sent and no DONE for it yet
+    int config;             // CONFIGS index of this input
+    int64_t cmd_seq;        // the last command's seq (0: none)
+    int64_t cmd_utime;      // its send time (the executor's wall clock)
+    int rejected_done;      // a DONE/FAILED of the running command was rejected
+    int32_t cmd_action;     // its action index
+    int64_t deadline_mono;  // FAULT after this without DONE
+    int faulted;            // FAULT seen (never left)
     int have_seq;
-    int64_t last_seq;                   // seq of the last props accepted (decided or ignored)
-    int64_t max_utime;                  // newest capture time accepted
-    int64_t done_bound;                 // props must be captured after this: max(DONE utime, send time)
-    int64_t pub_seq;                    // the fuzzed publisher's seq counter
-    int delivered;                      // callbacks since the last publish
-    int keyed;                          // this input runs with a key (vfl_setAuth)
-    int authentic;                      // the message being delivered is signed right and undamaged
-    int last_rc;                        // vfe_onProps's answer to the last props delivered
+    int64_t last_seq;    // seq of the last props accepted (decided or ignored)
+    int64_t max_utime;   // newest capture time accepted
+    int64_t done_bound;  // props must be captured after this: max(DONE utime, send time)
+    int64_t pub_seq;     // the fuzzed publisher's seq counter
+    int delivered;       // callbacks since the last publish
+    int keyed;           // this input runs with a key (vfl_setAuth)
+    int authentic;       // the message being delivered is signed right and undamaged
+    int last_rc;         // vfe_onProps's answer to the last props delivered
 } S;
 
-static vfkKey KEY, OTHER_KEY;           // the deployment's key, and one of another deployment
+static vfkKey KEY, OTHER_KEY;  // the deployment's key, and one of another deployment
 
 // The tag of m on channel under k (the executor's rule: vf_lcm.c make_tag), into m's mac.
-#define FZ_SIGN(type, m, channel, k)                                                          \
-    do {                                                                                      \
-        uint8_t enc_[MSG_MAX];                                                                \
-        memset((m).mac, 0, sizeof (m).mac);                                                   \
-        int n_ = type##_encode(enc_, 0, sizeof enc_, &(m));                                   \
-        FZ_CHECK(n_ > 0);                                                                     \
-        vfkPart parts_[3] = {{"verifsa/1", 9}, {channel, strlen(channel)}, {enc_, (size_t)n_}}; \
-        FZ_CHECK(vfk_mac(k, parts_, 3, (m).mac) == 0);                                       \
+#define FZ_SIGN(type, m, channel, k)                                                                                   \
+    do {                                                                                                               \
+        uint8_t enc_[MSG_MAX];                                                                                         \
+        memset((m).mac, 0, sizeof(m).mac);                                                                             \
+        int n_ = type##_encode(enc_, 0, sizeof enc_, &(m));                                                            \
+        FZ_CHECK(n_ > 0);                                                                                              \
+        vfkPart parts_[3] = {{"verifsa/1", 9}, {channel, strlen(channel)}, {enc_, (size_t)n_}};                        \
+        FZ_CHECK(vfk_mac(k, parts_, 3, (m).mac) == 0);                                                                 \
     } while (0)
 
 // With a key, one flag byte per message: 0 signed (sender own), 1 another key, 2 untagged,
@@ -215,8 +216,10 @@ static void check_always(void) {
     FZ_CHECK((v.mode == VFE_FAULT) == v.faulted);
     if (S.faulted) FZ_CHECK(v.mode == VFE_FAULT);  // FAULT is never left
     S.faulted = v.mode == VFE_FAULT;
-    if (S.faulted) S.running = 0;
-    else FZ_CHECK(S.running == (v.mode == VFE_WAIT_ACTION));
+    if (S.faulted)
+        S.running = 0;
+    else
+        FZ_CHECK(S.running == (v.mode == VFE_WAIT_ACTION));
 }
 
 // What a command must be: the decided edge's action, its timeout, the next seq.
@@ -424,12 +427,12 @@ static void ev_props(fzIn* in) {
     vf_props_t m;
     memset(&m, 0, sizeof m);
     uint8_t f = fz_u8(in);
-    int64_t age = (int64_t)fz_u16(in) * 100;           // 0 .. 6.5 s old
+    int64_t age = (int64_t)fz_u16(in) * 100;                          // 0 .. 6.5 s old
     m.utime = f & 0x01 ? NOW.real_us + age / 10 : NOW.real_us - age;  // or from the future
-    S.pub_seq += (int8_t)fz_u8(in);                    // +1 normally; repeats, gaps, restarts
+    S.pub_seq += (int8_t)fz_u8(in);                                   // +1 normally; repeats, gaps, restarts
     m.seq = S.pub_seq;
     m.schema = f & 0x02 ? (int64_t)fz_u64(in) : (int64_t)t->schema;
-    m.calib_digest = (int64_t)ex_calib(S.config);      // the calibration the executor runs with
+    m.calib_digest = (int64_t)ex_calib(S.config);               // the calibration the executor runs with
     if (f & 0x80) m.calib_digest ^= (int64_t)(fz_u64(in) | 1);  // or another one
     m.nprops = f & 0x04 ? (int32_t)(fz_u8(in) % 40) - 4 : t->nprops;
     for (int i = 0; i < VF_MAX_PROPS; i += 4) {
@@ -448,17 +451,19 @@ static void ev_props(fzIn* in) {
     int mode;
     fz_sign_mode(in, &mode);
     m.sender = mode == 3 ? 0 : mode >= 4 ? 101 : 100;
-    if (mode == 0 || mode >= 3) FZ_SIGN(vf_props_t, m, PROPS_CH, &KEY);
-    else if (mode == 1) FZ_SIGN(vf_props_t, m, PROPS_CH, &OTHER_KEY);
+    if (mode == 0 || mode >= 3)
+        FZ_SIGN(vf_props_t, m, PROPS_CH, &KEY);
+    else if (mode == 1)
+        FZ_SIGN(vf_props_t, m, PROPS_CH, &OTHER_KEY);
     uint8_t buf[MSG_MAX];
     int n = vf_props_t_encode(buf, 0, sizeof buf, &m);
     FZ_CHECK(n > 0);
-    if (f & 0x20) {                                    // truncated
+    if (f & 0x20) {  // truncated
         int cut = fz_u8(in) % 9;
         n -= cut;
         if (cut) S.authentic = 0;
     }
-    if (f & 0x40) {                                    // one byte flipped
+    if (f & 0x40) {  // one byte flipped
         int at = fz_u8(in) % n;
         uint8_t x = fz_u8(in);
         buf[at] ^= x;
@@ -471,18 +476,22 @@ static void ev_arm(fzIn* in) {
     vf_arm_status_t m;
     memset(&m, 0, sizeof m);
     uint8_t f = fz_u8(in);
-    m.seq = S.cmd_seq + (int)(fz_u8(in) % 5) - 2;     // around the last command
+    m.seq = S.cmd_seq + (int)(fz_u8(in) % 5) - 2;  // around the last command
     m.state = (int8_t)(f & 0x04 ? (int8_t)fz_u8(in) : (f & 3));
     m.utime = NOW.real_us + (int64_t)(int16_t)fz_u16(in) * 100;
-    if (f & 0x80) m.utime = (int64_t)fz_u64(in);      // any stamp: <= 0, far ahead, before the command
+    if (f & 0x80) m.utime = (int64_t)fz_u64(in);  // any stamp: <= 0, far ahead, before the command
     m.error = f & 0x08 ? (int32_t)fz_u32(in) : m.state == VFT_FAILED ? 5 : 0;
-    if (f & 0x10) fz_bytes(in, m.reason, sizeof m.reason);
-    else memcpy(m.reason, "E_MOTION", 8);
+    if (f & 0x10)
+        fz_bytes(in, m.reason, sizeof m.reason);
+    else
+        memcpy(m.reason, "E_MOTION", 8);
     int mode;
     fz_sign_mode(in, &mode);
     m.sender = mode == 3 ? 0 : mode >= 4 ? 3 : 2;
-    if (mode == 0 || mode >= 3) FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &KEY);
-    else if (mode == 1) FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &OTHER_KEY);
+    if (mode == 0 || mode >= 3)
+        FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &KEY);
+    else if (mode == 1)
+        FZ_SIGN(vf_arm_status_t, m, STATUS_CH, &OTHER_KEY);
     uint8_t buf[MSG_MAX];
     int n = vf_arm_status_t_encode(buf, 0, sizeof buf, &m);
     FZ_CHECK(n > 0);
@@ -558,33 +567,37 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     NOW.mono_us = T0_MONO_US;
     uint8_t c = fz_u8(&in);
     S.config = c % NCONFIGS;
-    S.keyed = (c / NCONFIGS) & 1;                     // 0..4: without a key (the older seeds), 5..9: with
+    S.keyed = (c / NCONFIGS) & 1;  // 0..4: without a key (the older seeds), 5..9: with
     vflAuth auth = {S.keyed ? &KEY : NULL, 1, 30000000, CONFIGS[S.config].stale_us, fz_now};
     vfl_setAuth(&auth);
     ex_init(S.config);
     check_always();
     for (int k = 0; fz_left(&in) && k < 4096; k++) {  // bound: 4096 events per input
         switch (fz_u8(&in) % 8) {
-            case 0: case 1: ev_props(&in); break;
+            case 0:
+            case 1: ev_props(&in); break;
             case 2: ev_arm(&in); break;
             case 3: ev_raw(&in, PROPS_CH); break;
             case 4: ev_raw(&in, STATUS_CH); break;
-            case 5: ev_tick(&in, 100); break;        // up to 6.5 s
-            case 6: ev_tick(&in, 10000); break;      // up to 11 min
-            default: if (fz_u8(&in) == 0xFA) ev_fault(); break;
+            case 5: ev_tick(&in, 100); break;    // up to 6.5 s
+            case 6: ev_tick(&in, 10000); break;  // up to 11 min
+            default:
+                if (fz_u8(&in) == 0xFA) ev_fault();
+                break;
         }
     }
     if (TRACE) {  // FUZZ_TRACE=1: what one input did (to check that seeds reach decisions)
         exView v = ex_view();
-        fprintf(stderr, "fuzz_exec: received %lld rejected %lld ignored %lld decisions %lld actions %lld "
-                "arm %lld (rejected %lld) restarts %lld; state %d mode %s\n", (long long)v.received,
-                (long long)v.rejected, (long long)v.ignored, (long long)v.decisions, (long long)v.actions,
-                (long long)v.arm_received, (long long)v.rej_arm, (long long)v.restarts, (int)v.state,
-                vfe_modeName(v.mode));
+        fprintf(stderr,
+                "fuzz_exec: received %lld rejected %lld ignored %lld decisions %lld actions %lld "
+                "arm %lld (rejected %lld) restarts %lld; state %d mode %s\n",
+                (long long)v.received, (long long)v.rejected, (long long)v.ignored, (long long)v.decisions,
+                (long long)v.actions, (long long)v.arm_received, (long long)v.rej_arm, (long long)v.restarts,
+                (int)v.state, vfe_modeName(v.mode));
         const vflCounters* k = vfl_counters();
         fprintf(stderr, "fuzz_exec: %s; transport dropped auth %lld mac %lld replay %lld sender %lld; gap %lld\n",
-                S.keyed ? "keyed" : "unkeyed", (long long)k->rej_auth, (long long)k->rej_mac,
-                (long long)k->rej_replay, (long long)k->rej_sender, (long long)k->props_gap);
+                S.keyed ? "keyed" : "unkeyed", (long long)k->rej_auth, (long long)k->rej_mac, (long long)k->rej_replay,
+                (long long)k->rej_sender, (long long)k->props_gap);
     }
     return 0;
 }

@@ -51,12 +51,12 @@ static inline size_t fz_bytes(fzIn* in, uint8_t* dst, size_t max) {
 }
 
 // A broken invariant: say which, then abort() (libFuzzer saves the input as crash-<sha1>).
-#define FZ_CHECK(cond)                                                                   \
-    do {                                                                                 \
-        if (!(cond)) {                                                                   \
-            fprintf(stderr, "%s:%d: invariant broken: %s\n", __FILE__, __LINE__, #cond); \
-            abort();                                                                     \
-        }                                                                                \
+#define FZ_CHECK(cond)                                                                                                 \
+    do {                                                                                                               \
+        if (!(cond)) {                                                                                                 \
+            fprintf(stderr, "%s:%d: invariant broken: %s\n", __FILE__, __LINE__, #cond);                               \
+            abort();                                                                                                   \
+        }                                                                                                              \
     } while (0)
 
 #endif  // VF_FUZZ_INPUT_H

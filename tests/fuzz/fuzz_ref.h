@@ -40,7 +40,7 @@ static inline void ref_step(const vfTable* t, int32_t q, const int8_t* value, in
 
 static inline int same_decision(const vfDecision* a, const vfDecision* b) {
     return a->state_from == b->state_from && a->state_to == b->state_to && a->edge == b->edge &&
-           a->action == b->action && a->kind == b->kind;
+        a->action == b->action && a->kind == b->kind;
 }
 
 #endif  // VF_FUZZ_REF_H

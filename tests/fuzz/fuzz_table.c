@@ -26,7 +26,7 @@ static const vfTable* const BASES[] = {FZ_TABLE_LIST};
 #undef X
 #define NBASES ((int)(sizeof BASES / sizeof BASES[0]))
 
-#define GROW_MAX 600   // longest array a mutation makes (limits beyond it are claimed, not allocated)
+#define GROW_MAX 600  // longest array a mutation makes (limits beyond it are claimed, not allocated)
 
 // The mutable table: T points into the arrays below; LEN_* is each array's real length, which a
 // count equals unless a mutation made the count a claim outside its limits.
@@ -98,8 +98,7 @@ static int well_formed(const vfTable* t) {
         for (int k = 0; k < s->nedges; k++) {
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates || e->action < 0 || e->action >= t->nactions) return 0;
-            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 ||
-                (int64_t)e->cube0 + e->ncubes > t->ncubes)
+            if (e->ncubes < 0 || e->ncubes > VF_MAX_CUBES || e->cube0 < 0 || (int64_t)e->cube0 + e->ncubes > t->ncubes)
                 return 0;
             for (int c = 0; c < e->ncubes; c++) {
                 const vfCube* cb = &t->cubes[e->cube0 + c];
@@ -130,8 +129,10 @@ static void* resize(void* old, int32_t* len, int32_t n, size_t elem) {
     int32_t keep = *len < n ? *len : n;
     if (keep > 0) memcpy(p, old, (size_t)keep * elem);
     for (int32_t i = keep; i < n; i++) {
-        if (keep > 0) memcpy(p + (size_t)i * elem, p + (size_t)(keep - 1) * elem, elem);
-        else memset(p + (size_t)i * elem, 0, elem);
+        if (keep > 0)
+            memcpy(p + (size_t)i * elem, p + (size_t)(keep - 1) * elem, elem);
+        else
+            memset(p + (size_t)i * elem, 0, elem);
     }
     free(old);
     *len = n;
@@ -154,7 +155,8 @@ static int32_t new_index(fzIn* in, int32_t old, uint8_t how) {
 // Set a count: within its limits (and GROW_MAX) the array follows; outside its limits it is a
 // claim the checker must refuse before reading the array.
 static void set_count(int32_t* count, void** arr, int32_t* len, size_t elem, int32_t n, int32_t limit) {
-    if (n < 0 || n > limit) *count = n;
+    if (n < 0 || n > limit)
+        *count = n;
     else if (n <= GROW_MAX) {
         *arr = resize(*arr, len, n, elem);
         *count = n;
@@ -232,10 +234,17 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                 PR[i] = how & 0x40 ? NULL : how & 0x20 ? "" : NAMES[how % (VF_MAX_PROPS + 8)];
             }
             break;
-        case 5: set_count(&T.nstates, (void**)&ST, &LEN_ST, sizeof *ST, new_count(in, T.nstates, how), VF_MAX_STATES); break;
-        case 6: set_count(&T.nedges, (void**)&ED, &LEN_ED, sizeof *ED, new_count(in, T.nedges, how), VF_MAX_STATES * VF_MAX_EDGES); break;
+        case 5:
+            set_count(&T.nstates, (void**)&ST, &LEN_ST, sizeof *ST, new_count(in, T.nstates, how), VF_MAX_STATES);
+            break;
+        case 6:
+            set_count(&T.nedges, (void**)&ED, &LEN_ED, sizeof *ED, new_count(in, T.nedges, how),
+                      VF_MAX_STATES * VF_MAX_EDGES);
+            break;
         case 7: set_count(&T.ncubes, (void**)&CU, &LEN_CU, sizeof *CU, new_count(in, T.ncubes, how), INT32_MAX); break;
-        case 8: set_count(&T.nactions, (void**)&AC, &LEN_AC, sizeof *AC, new_count(in, T.nactions, how), VF_MAX_ACTIONS); break;
+        case 8:
+            set_count(&T.nactions, (void**)&AC, &LEN_AC, sizeof *AC, new_count(in, T.nactions, how), VF_MAX_ACTIONS);
+            break;
         case 9: {  // props: added ones get names p<i>
             int32_t old = LEN_PR;
             set_count(&T.nprops, (void**)&PR, &LEN_PR, sizeof *PR, new_count(in, T.nprops, how), VF_MAX_PROPS);
@@ -246,7 +255,10 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
             switch (how % 5) {
                 case 0: T.format = new_index(in, T.format, how); break;
                 case 1: T.initial = new_index(in, T.initial, how); break;
-                case 2: T.schema = fz_u64(in); *fix_schema = 0; break;
+                case 2:
+                    T.schema = fz_u64(in);
+                    *fix_schema = 0;
+                    break;
                 case 3: T.verified = (int32_t)fz_u8(in); break;
                 default: *fix_schema = !*fix_schema; break;
             }
@@ -266,17 +278,32 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                     memcpy(buf, T.calib_sha256 ? T.calib_sha256 : "", n);
                     uint8_t k = fz_u8(in);
                     switch (how & 3) {
-                        case 0: if (n) buf[k % n] = (char)fz_u8(in); break;          // any byte (NUL: shorter)
-                        case 1: if (n) buf[k % n] = (char)toupper((unsigned char)buf[k % n]); break;
-                        case 2: n = k % 66; memset(buf + 0, 'a', n); break;           // 0..65 hex digits
-                        default: if (how & 0x80) { T.calib_sha256 = NULL; return; } n = 0; break;
+                        case 0:
+                            if (n) buf[k % n] = (char)fz_u8(in);
+                            break;  // any byte (NUL: shorter)
+                        case 1:
+                            if (n) buf[k % n] = (char)toupper((unsigned char)buf[k % n]);
+                            break;
+                        case 2:
+                            n = k % 66;
+                            memset(buf + 0, 'a', n);
+                            break;  // 0..65 hex digits
+                        default:
+                            if (how & 0x80) {
+                                T.calib_sha256 = NULL;
+                                return;
+                            }
+                            n = 0;
+                            break;
                     }
                     set_sha(buf, n);
                     break;
                 }
                 case 7:
-                    if (how & 0x80) T.calib_file = how & 0x40 ? NULL : "";
-                    else *fix_calib = !*fix_calib;
+                    if (how & 0x80)
+                        T.calib_file = how & 0x40 ? NULL : "";
+                    else
+                        *fix_calib = !*fix_calib;
                     break;
                 default:
                     T.has_calibration = how & 1;
@@ -314,7 +341,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     FZ_CHECK(rc <= 0 && rc >= -VF_ECALIB && memchr(err, 0, sizeof err) != NULL);
     int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
     if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
-    if (wf != (rc == 0)) fprintf(stderr, "fuzz_table: checker says %d (%s), rules say %s\n", rc, err, wf ? "well formed" : "malformed");
+    if (wf != (rc == 0))
+        fprintf(stderr, "fuzz_table: checker says %d (%s), rules say %s\n", rc, err, wf ? "well formed" : "malformed");
     FZ_CHECK(wf == (rc == 0));
     if (rc < 0) FZ_CHECK(err[0] != 0);  // a rejection says why
     if (getenv("FUZZ_TRACE")) fprintf(stderr, "fuzz_table: %s: rc %d %s\n", base->task, rc, rc ? err : "accepted");
@@ -335,7 +363,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                 ref_step(&T, q, value, 0, &want);
                 FZ_CHECK(same_decision(&got, &want));
                 FZ_CHECK(got.state_to >= 0 && got.state_to < T.nstates && got.action >= 0 && got.action < T.nactions);
-                FZ_CHECK(got.edge >= -1 && got.edge < T.states[q].nedges && got.kind >= VF_TAKE && got.kind <= VF_BLOCKED);
+                FZ_CHECK(got.edge >= -1 && got.edge < T.states[q].nedges && got.kind >= VF_TAKE &&
+                         got.kind <= VF_BLOCKED);
                 FZ_CHECK(got.kind != VF_TAKE || got.edge >= 0);
             }
         }
