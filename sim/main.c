@@ -14,6 +14,7 @@
 
 #include "can_endpoint.h"
 #include "firmware.h"
+#include "json.h"
 #include "lcm_io.h"
 #include "vfsim.h"
 
@@ -286,83 +287,6 @@ static int makeDirs(const char* dir) {
     }
 }
 
-//---------------------------------- JSON output ---------------------------------------------------
-
-static void jsonStr(FILE* f, const char* str) {
-    fputc('"', f);
-    for (const unsigned char* c = (const unsigned char*)str; *c; c++) {
-        if (*c == '"' || *c == '\\') {
-            fprintf(f, "\\%c", *c);
-        } else if (*c < 0x20) {
-            fprintf(f, "\\u%04x", *c);
-        } else {
-            fputc(*c, f);
-        }
-    }
-    fputc('"', f);
-}
-
-static void jsonProps(FILE* f, const vfScene* sc, const vfTruth* t) {
-    fprintf(f, "\"props\": {");
-    for (int i = 0; i < sc->nprops; i++) {
-        fprintf(f, "%s\"%s\": %s", i ? ", " : "", sc->props[i], t->value[i] ? "true" : "false");
-    }
-    fprintf(f, "}, \"value\": [");
-    for (int i = 0; i < sc->nprops; i++) {
-        fprintf(f, "%s%d", i ? ", " : "", t->value[i]);
-    }
-    fprintf(f, "]");
-}
-
-static void jsonObjects(FILE* f, const vfObject* obj, int n, int boxes) {
-    fprintf(f, "\"objects\": [");
-    for (int i = 0; i < n; i++) {
-        const vfObject* o = obj + i;
-        fprintf(f, "%s{\"id\": %d, \"kind\": \"%s\", \"pos\": [%.5f, %.5f, %.5f]", i ? ", " : "", o->id, o->kind,
-                o->pos[0], o->pos[1], o->pos[2]);
-        if (boxes) {
-            int in = o->box[2] > o->box[0];
-            if (in) {
-                fprintf(f, ", \"box\": [%.1f, %.1f, %.1f, %.1f]", o->box[0], o->box[1], o->box[2], o->box[3]);
-            } else {
-                fprintf(f, ", \"box\": null");
-            }
-            fprintf(f, ", \"in_view\": %s, \"pixels\": %d, \"occluded\": %s, \"glare\": %s", in ? "true" : "false",
-                    o->pixels, o->occluded ? "true" : "false", o->glare ? "true" : "false");
-        }
-        fprintf(f, "}");
-    }
-    fprintf(f, "]");
-}
-
-// The pose of the camera a frame was shot with (pos, R: with --level, its jittered pose).
-static void jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const double* R, int w, int h) {
-    fprintf(f, "\"cam\": {\"pos\": [%.6f, %.6f, %.6f], \"mat\": [", p[0], p[1], p[2]);
-    for (int i = 0; i < 9; i++) {
-        fprintf(f, "%s%.6f", i ? ", " : "", R[i]);
-    }
-    fprintf(f, "], \"fovy\": %.3f, \"width\": %d, \"height\": %d}", s->m->cam_fovy[cam], w, h);
-}
-
-static void printTruth(vfSim* s) {
-    vfTruth t;
-    vf_simTruth(s, &t);
-    vfObject obj[VF_MAXOBJ];
-    int n = s->scene->objects(s, obj, VF_MAXOBJ);
-    printf("{\"type\": \"truth\", \"t\": %.3f, \"schema\": \"0x%016llx\", ", t.time,
-           (unsigned long long)vf_schemaHash(s->scene));
-    jsonProps(stdout, s->scene, &t);
-    printf(", \"red_on_table\": %d, \"yellow_on_table\": %d, \"red_in_bin\": %d, "
-           "\"yellow_in_bin\": %d, \"added\": %d, \"targeted\": %d, \"nevents\": %d, "
-           "\"unsafe\": %d, \"event\": ",
-           t.red_on_table, t.yellow_on_table, t.red_in_bin, t.yellow_in_bin, t.added, t.targeted, t.nevents, t.unsafe);
-    jsonStr(stdout, t.event);
-    printf(", ");
-    jsonObjects(stdout, obj, n, 0);
-    printf("}\n");
-    s->dirty = 0;
-}
-
 //---------------------------------- frames --------------------------------------------------------
 
 typedef struct {
@@ -590,14 +514,14 @@ static void printStatus(const vfFwStatus* st, void* arg) {
     printf("{\"type\": \"status\", \"t\": %.3f, \"seq\": %lld, \"state\": \"%s\", \"error\": %d, "
            "\"reason\": ",
            st->time, (long long)st->seq, vf_fwStateName(st->state), st->error);
-    jsonStr(stdout, st->reason);
+    vf_jsonStr(stdout, st->reason);
     printf("}\n");
 }
 
 static void printEvent(vfSim* s, const char* ev, void* arg) {
     (void)arg;
     printf("{\"type\": \"event\", \"t\": %.3f, \"n\": %d, \"event\": ", s->d->time, s->nevents);
-    jsonStr(stdout, ev);
+    vf_jsonStr(stdout, ev);
     printf("}\n");
 }
 
@@ -617,11 +541,11 @@ static int dumpFrames(vfFrames* fr, vfSim* s, const char* dir, int step) {
         }
         printf("{\"type\": \"frame\", \"t\": %.3f, \"step\": %d, \"camera\": \"%s\", \"file\": ", s->d->time, step,
                fr->name[k]);
-        jsonStr(stdout, path);
+        vf_jsonStr(stdout, path);
         printf(", ");
-        jsonCamera(stdout, s, fr->cam[k], fr->shot_pos[k], fr->shot_mat[k], s->opt.width, s->opt.height);
+        vf_jsonCamera(stdout, s, fr->cam[k], fr->shot_pos[k], fr->shot_mat[k], s->opt.width, s->opt.height);
         printf(", ");
-        jsonObjects(stdout, obj, n, 1);
+        vf_jsonObjects(stdout, obj, n, 1);
         printf("}\n");
     }
     return VF_OK;
@@ -639,7 +563,7 @@ static int runFor(vfSim* s, vfFirmware* fw, double S, double truth_every, double
         }
         vf_fwTick(fw);
         if (truth_every > 0 && s->d->time >= *next_truth - 1e-9) {
-            printTruth(s);
+            vf_printTruth(s);
             *next_truth += truth_every;
         }
     }
@@ -663,27 +587,29 @@ static int sendAndWait(vfSim* s, vfFirmware* fw, const char* name, int64_t* seq,
     if (runFor(s, fw, 120, truth_every, next_truth, 1) < 0) {
         return -1;
     }
-    printTruth(s);
+    vf_printTruth(s);
     return fw->last.state;
 }
 
-// The paper's red_blocks controller driven by the truth (an oracle perception), at most n
-// cycles or until no red block is left: target, classify, then place if red, leave if yellow.
+// The scene's controller driven by the truth (an oracle perception, vfScene.oracle), at most n
+// cycles or until the scene says there is nothing left to do. -1 when an action did not end DONE
+// or the truth allowed no action.
 static int runOracle(vfSim* s, vfFirmware* fw, int n, int64_t* seq, double truth_every, double* next_truth) {
-    for (int k = 0; k < n && !g_stop; k++) {  // bounded: n cycles
-        vfTruth t;
-        vf_simTruth(s, &t);
-        if (t.red_on_table == 0) {
-            return 0;
-        }
-        if (sendAndWait(s, fw, "target_one_block", seq, truth_every, next_truth) != VF_FW_DONE ||
-            sendAndWait(s, fw, "classify_color", seq, truth_every, next_truth) != VF_FW_DONE) {
-            return -1;
-        }
-        vf_simTruth(s, &t);
-        const char* next = t.value[2] ? "place_block" : t.value[3] ? "leave_block" : NULL;
-        if (!next || sendAndWait(s, fw, next, seq, truth_every, next_truth) != VF_FW_DONE) {
-            return -1;
+    for (int k = 0; k < n && !g_stop; k++) {                   // bounded: n cycles
+        for (int phase = 0; phase <= VF_MAXACTION; phase++) {  // bounded: one cycle's actions
+            const char* next = s->scene->oracle(s, phase);
+            if (next == NULL) {
+                return -1;
+            }
+            if (next[0] == '\0') {
+                if (phase == 0) {
+                    return 0;  // done
+                }
+                break;  // the cycle is over
+            }
+            if (sendAndWait(s, fw, next, seq, truth_every, next_truth) != VF_FW_DONE) {
+                return -1;
+            }
         }
     }
     return 0;
@@ -715,7 +641,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
     double next_truth = a->truth_every;
     int64_t seq = 0;
     int rc = 0, step = 0;
-    printTruth(s);
+    vf_printTruth(s);
     if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
         framesFree(&fr);
         return 1;
@@ -738,7 +664,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
             }
         } else if (!strncmp(tok, "oracle:", 7)) {
             double N;
-            if (parseNum(tok + 7, 1, 1e5, &N) != 0 || strcmp(s->scene->name, "red_blocks")) {
+            if (parseNum(tok + 7, 1, 1e5, &N) != 0 || !s->scene->oracle) {
                 fprintf(stderr, "vf-sim: bad step '%s' (oracle:N is for red_blocks)\n", tok);
                 rc = 2;
                 break;
@@ -787,7 +713,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
                 break;
             }
             if (!nowait) {
-                printTruth(s);
+                vf_printTruth(s);
             }
         }
         if (a->frames[0] && dumpFrames(&fr, s, a->frames, step) < 0) {
@@ -795,7 +721,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
             break;
         }
     }
-    printTruth(s);
+    vf_printTruth(s);
     framesFree(&fr);
     return rc;
 }
@@ -894,11 +820,11 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
                 "{\"file\": \"%s\", \"frame\": %d, \"state\": %d, \"camera\": \"%s\", "
                 "\"variation\": %s, \"level\": %d, ",
                 file, i, state, fr.name[k], s->opt.variation ? "true" : "false", s->opt.level);
-        jsonProps(lab, s->scene, &t);
+        vf_jsonProps(lab, s->scene, &t);
         fprintf(lab, ", \"targeted\": %d, ", t.targeted);
-        jsonObjects(lab, obj, n, 1);
+        vf_jsonObjects(lab, obj, n, 1);
         fprintf(lab, ", ");
-        jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);
+        vf_jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);
         fprintf(lab, "}\n");
     }
     if (fclose(lab) != 0) {
@@ -908,7 +834,7 @@ static int datasetMode(vfSim* s, const vfArgs* a) {
     double dt = vf_monoS() - t0;
     printf("{\"type\": \"dataset\", \"frames\": %d, \"seconds\": %.3f, \"fps\": %.1f, \"out\": ", a->n, dt,
            dt > 0 ? a->n / dt : 0);
-    jsonStr(stdout, a->out);
+    vf_jsonStr(stdout, a->out);
     printf("}\n");
     framesFree(&fr);
     return rc;

@@ -46,6 +46,7 @@ enum { A_TARGET = 0, A_CLASSIFY, A_PLACE, A_LEAVE, A_HOME };
 enum { MARK_GRASP = 2, MARK_RELEASE = 3 };
 enum { B_PARKED = 0, B_PLAY, B_BIN };
 enum { C_RED = 0, C_YELLOW = 1 };
+enum { P_ON_TABLE = 0, P_TARGETED, P_RED, P_YELLOW };  // indices into props[] (vf_sceneBlocks)
 
 typedef struct {
     vfArm arm;                // the arm
@@ -358,10 +359,10 @@ static void blocksTruth(vfSim* s, vfTruth* t) {
     }
     int tg = b->targeted;
     int over = tg >= 0 && onTable(s, b, tg) && cameraOver(s, b, tg);
-    t->value[0] = (int8_t)any;
-    t->value[1] = (int8_t)over;
-    t->value[2] = (int8_t)(over && b->color[tg] == C_RED);
-    t->value[3] = (int8_t)(over && b->color[tg] == C_YELLOW);
+    t->value[P_ON_TABLE] = (int8_t)any;
+    t->value[P_TARGETED] = (int8_t)over;
+    t->value[P_RED] = (int8_t)(over && b->color[tg] == C_RED);
+    t->value[P_YELLOW] = (int8_t)(over && b->color[tg] == C_YELLOW);
     t->added = b->added;
     t->targeted = tg;
 }
@@ -832,6 +833,17 @@ static void blocksAbort(vfSim* s) {
     b->action = -1;
 }
 
+// oracle:N: the paper's red_blocks controller on the true props: target, classify, then place if
+// red, leave if yellow; nothing left to do when no red block is on the table.
+static const char* blocksOracle(vfSim* s, int phase) {
+    if (phase == 1) return "classify_color";
+    if (phase != 0 && phase != 2) return "";  // the cycle is over
+    vfTruth t;
+    vf_simTruth(s, &t);
+    if (phase == 0) return t.red_on_table == 0 ? "" : "target_one_block";
+    return t.value[P_RED] ? "place_block" : t.value[P_YELLOW] ? "leave_block" : NULL;
+}
+
 const vfScene vf_sceneBlocks = {
     .name = "red_blocks",
     .model = "red_blocks.xml",
@@ -856,5 +868,6 @@ const vfScene vf_sceneBlocks = {
     .abort = blocksAbort,
     .rest = blocksRest,
     .distract = blocksDistract,
+    .oracle = blocksOracle,
     .outdoor = 0,
 };

@@ -275,5 +275,6 @@ const vfScene vf_sceneRoad = {
     .abort = roadAbort,
     .rest = roadRest,
     .distract = NULL,
+    .oracle = NULL,  // oracle:N is red_blocks' only
     .outdoor = 1,
 };

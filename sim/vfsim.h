@@ -181,6 +181,10 @@ typedef struct {
     // Difficulty level above 0: put the level's distractors (seen by cameras only: no contacts,
     // not in the truth, not targetable) from r. Nullable: the scene has none.
     void (*distract)(vfSim* s, vfRng* r, int level);
+    // Script mode's oracle:N: the scene's controller on the true props (vf_simTruth), one call per
+    // action of a cycle, phase 0 first: the next action's name; "" ends the cycle (at phase 0: there
+    // is nothing left to do); NULL: the truth allows no action. Nullable: the scene has no oracle.
+    const char* (*oracle)(vfSim* s, int phase);
     int outdoor;  // image-space level effects of the outdoors (low sun, rain)
 } vfScene;
 
