@@ -1,8 +1,9 @@
-// vf-sim: command line, and the four modes.
+// vf-sim: the modes (the command line is args.c, the JSON writer json.c, the scenes behind vfScene).
 //   run      the robot stand-in: LCM commands in, status, camera frames and truth out, paced
 //   script   commands from the command line through the same firmware, truth as JSON lines
 //   dataset  N labelled frames (PNG + labels.jsonl) with the visual variation, fast
 //   info     the scene's props, schema hash, actions and cameras as JSON
+//   bench    frames/s and physics steps/s of the start state
 // Exit status: 0 ok, 1 runtime failure, 2 bad usage, 70 MuJoCo error.
 
 #include <errno.h>
@@ -12,6 +13,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "args.h"
 #include "can_endpoint.h"
 #include "firmware.h"
 #include "json.h"
@@ -23,221 +25,6 @@ static volatile sig_atomic_t g_stop = 0;  // set by SIGINT/SIGTERM: end the loop
 static void onSignal(int sig) {
     (void)sig;
     g_stop = 1;
-}
-
-static const char usage[] =
-    "usage: vf-sim [run|script|dataset|info] [options]\n"
-    "\n"
-    "modes:\n"
-    "  run       (default) the simulated robot on LCM: VF_ARM_CMD in; VF_ARM_STATUS,\n"
-    "            VF_CAM_<CAMERA> (image_t) and VF_SIM_TRUTH (sim_truth_t) out\n"
-    "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
-    "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
-    "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
-    "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
-    "            the physics for --duration s; print frames/s and steps/s as JSON\n"
-    "\n"
-    "options:\n"
-    "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
-    "  --seed N              seed of set-up, disturbance and variation (default 1)\n"
-    "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
-    "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
-    "  --variation on|off    visual variation: lights, colours, noise, blur, glare, occluders (off)\n"
-    "  --level K             difficulty 0..3 on top of the variation (default 0 = none; K >= 1\n"
-    "                        turns the variation on): white balance, glare, blur, noise, camera\n"
-    "                        jitter, distractor blocks (red_blocks), low sun and rain (cross_road)\n"
-    "  --cameras LIST        comma-separated: overhead,wrist (red_blocks), street (cross_road);\n"
-    "                        'none' for no frames (default: all of the scene's cameras)\n"
-    "  --width W --height H  frame size (default 320x240, at most 1280x960)\n"
-    "  --fps F               frames per second of sim time, per camera (default 15)\n"
-    "  --realtime FACTOR     sim seconds per wall second; 0 = as fast as possible (default 1)\n"
-    "  --status-ms MS        run: repeat the arm's latest status on VF_ARM_STATUS every MS of wall\n"
-    "                        time, stamped now (a restarted executor learns whether the arm is\n"
-    "                        busy: docs/run.md); 0 = only on events (default)\n"
-    "  --duration S          stop after S seconds of sim time (default 0 = until a signal)\n"
-    "  --lcm-url URL         LCM provider (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)\n"
-    "  --can IFACE           run: arm commands and status also on SocketCAN IFACE (docs/can.md)\n"
-    "  --key FILE            run: authenticate VF_ARM_CMD and tag VF_ARM_STATUS with the deployment\n"
-    "                        key in FILE (deploy/keys.py; docs/runtime.md), and the CAN frames with\n"
-    "                        their SecOC authenticator (docs/can.md); without: UNAUTHENTICATED\n"
-    "  --sender-id N         run: the firmware's id in VF_ARM_STATUS (default 2)\n"
-    "  --gl osmesa|egl       headless GL backend (default osmesa)\n"
-    "  --shadows on|off      render shadows (default off: 5-15x faster on llvmpipe)\n"
-    "  --models DIR          folder with the MJCF scenes (default: the source tree's sim/models)\n"
-    "script mode:\n"
-    "  --cmds LIST           comma-separated steps: NAME (send, wait for DONE/FAILED),\n"
-    "                        +NAME (send without waiting), NAME@SEQ (explicit seq),\n"
-    "                        NAME#ID (explicit action id), NAME~MS (timeout, default 60000),\n"
-    "                        wait:S (run S seconds),\n"
-    "                        oracle:N (red_blocks: the paper's controller on the true props,\n"
-    "                        at most N cycles or until no red block is left)\n"
-    "  --truth-every S       also print truth every S seconds of sim time\n"
-    "  --frames DIR          after each step, write each camera's frame there (PNG) and a\n"
-    "                        'frame' JSON line with the camera pose and projected objects\n"
-    "dataset mode:\n"
-    "  --n N --out DIR       N frames (one scene state each, cameras in turn) into DIR\n"
-    "  --poses random|rest   random: states anywhere (default); rest: as an action leaves them\n"
-    "                        at its DONE, every camera of a state in turn (calibration)\n";
-
-typedef struct {
-    vfOptions opt;            // common options
-    char mode[16];            // run | script | dataset | info
-    char cmds[4096];          // script: steps
-    double truth_every;       // script: [s], 0 = only after steps
-    char frames[VF_PATHLEN];  // script: frame folder, "" none
-    int n;                    // dataset: frames
-    char out[VF_PATHLEN];     // dataset: folder
-    char can[32];             // run: SocketCAN interface for the firmware, "" = LCM only
-    char key[VF_PATHLEN];     // run: --key file, "" = UNAUTHENTICATED
-    int sender_id;            // run: --sender-id
-    int rest;                 // dataset: 1 = states at rest after an action (--poses rest)
-    int variation_given;      // --variation was on the command line
-    double status_ms;         // run: repeat the latest arm status every [ms], 0 = never
-} vfArgs;
-
-//---------------------------------- arguments -----------------------------------------------------
-
-static int parseOnOff(const char* v, int* out) {
-    if (!strcmp(v, "on") || !strcmp(v, "1") || !strcmp(v, "true")) {
-        *out = 1;
-        return 0;
-    }
-    if (!strcmp(v, "off") || !strcmp(v, "0") || !strcmp(v, "false")) {
-        *out = 0;
-        return 0;
-    }
-    return -1;
-}
-
-static int parseNum(const char* v, double lo, double hi, double* out) {
-    char* end;
-    errno = 0;
-    double x = strtod(v, &end);
-    if (errno || end == v || *end || !(x >= lo && x <= hi)) {
-        return -1;
-    }
-    *out = x;
-    return 0;
-}
-
-static int copyStr(char* dst, size_t n, const char* v) {
-    int r = snprintf(dst, n, "%s", v);
-    return r < 0 || (size_t)r >= n ? -1 : 0;
-}
-
-// Parse argv into a; 0, 1 (help printed), or -1 (message printed).
-static int parseArgs(int argc, char** argv, vfArgs* a) {
-    memset(a, 0, sizeof(*a));
-    vf_defaultOptions(&a->opt);
-    snprintf(a->mode, sizeof(a->mode), "run");
-    a->n = 100;
-    int i = 1;
-    if (argc > 1 && argv[1][0] != '-') {
-        if (copyStr(a->mode, sizeof(a->mode), argv[1]) ||
-            (strcmp(a->mode, "run") && strcmp(a->mode, "script") && strcmp(a->mode, "dataset") &&
-             strcmp(a->mode, "info") && strcmp(a->mode, "bench"))) {
-            fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
-            return -1;
-        }
-        i = 2;
-    }
-    for (; i < argc; i++) {
-        const char* k = argv[i];
-        if (!strcmp(k, "--help") || !strcmp(k, "-h")) {
-            fputs(usage, stdout);
-            return 1;
-        }
-        if (i + 1 >= argc) {
-            fprintf(stderr, "vf-sim: %s needs a value (or is unknown)\n", k);
-            return -1;
-        }
-        const char* v = argv[++i];
-        double x = 0;
-        int bad = 0;
-        vfOptions* o = &a->opt;
-        if (!strcmp(k, "--scene")) {
-            bad = copyStr(o->scene, sizeof(o->scene), v) || !vf_findScene(v);
-        } else if (!strcmp(k, "--seed")) {
-            bad = parseNum(v, 0, 9007199254740992.0, &x);
-            o->seed = (uint64_t)x;
-        } else if (!strcmp(k, "--red")) {
-            bad = parseNum(v, 0, VF_MAXBLOCK, &x);
-            o->red = (int)x;
-        } else if (!strcmp(k, "--yellow")) {
-            bad = parseNum(v, 0, VF_MAXBLOCK, &x);
-            o->yellow = (int)x;
-        } else if (!strcmp(k, "--add-rate")) {
-            bad = parseNum(v, 0, 600, &o->add_rate);
-        } else if (!strcmp(k, "--variation")) {
-            bad = parseOnOff(v, &o->variation);
-            a->variation_given = 1;
-        } else if (!strcmp(k, "--level")) {
-            bad = parseNum(v, 0, VF_MAXLEVEL, &x) || x != (int)x;
-            o->level = (int)x;
-        } else if (!strcmp(k, "--poses")) {
-            bad = strcmp(v, "random") && strcmp(v, "rest");
-            a->rest = !strcmp(v, "rest");
-        } else if (!strcmp(k, "--shadows")) {
-            bad = parseOnOff(v, &o->shadows);
-        } else if (!strcmp(k, "--cameras")) {
-            bad = copyStr(o->cameras, sizeof(o->cameras), v);
-        } else if (!strcmp(k, "--width")) {
-            bad = parseNum(v, 16, VF_MAXW, &x);
-            o->width = (int)x;
-        } else if (!strcmp(k, "--height")) {
-            bad = parseNum(v, 16, VF_MAXH, &x);
-            o->height = (int)x;
-        } else if (!strcmp(k, "--fps")) {
-            bad = parseNum(v, 0.1, 200, &o->fps);
-        } else if (!strcmp(k, "--realtime")) {
-            bad = parseNum(v, 0, 1000, &o->realtime);
-        } else if (!strcmp(k, "--status-ms")) {
-            bad = parseNum(v, 0, 60000, &a->status_ms);
-        } else if (!strcmp(k, "--duration")) {
-            bad = parseNum(v, 0, 1e7, &o->duration);
-        } else if (!strcmp(k, "--lcm-url")) {
-            bad = copyStr(o->lcm_url, sizeof(o->lcm_url), v);
-        } else if (!strcmp(k, "--gl")) {
-            bad = strcmp(v, "osmesa") && strcmp(v, "egl");
-            o->gl = !strcmp(v, "egl") ? VF_GL_EGL : VF_GL_OSMESA;
-        } else if (!strcmp(k, "--models")) {
-            bad = copyStr(o->models, sizeof(o->models), v);
-        } else if (!strcmp(k, "--cmds")) {
-            bad = copyStr(a->cmds, sizeof(a->cmds), v);
-        } else if (!strcmp(k, "--truth-every")) {
-            bad = parseNum(v, 0, 1e6, &a->truth_every);
-        } else if (!strcmp(k, "--frames")) {
-            bad = copyStr(a->frames, sizeof(a->frames), v);
-        } else if (!strcmp(k, "--n")) {
-            bad = parseNum(v, 1, 1e7, &x);
-            a->n = (int)x;
-        } else if (!strcmp(k, "--out")) {
-            bad = copyStr(a->out, sizeof(a->out), v);
-        } else if (!strcmp(k, "--can")) {
-            bad = copyStr(a->can, sizeof(a->can), v);
-        } else if (!strcmp(k, "--key")) {
-            bad = copyStr(a->key, sizeof(a->key), v) || !v[0];
-        } else if (!strcmp(k, "--sender-id")) {
-            bad = parseNum(v, 1, 2147483647.0, &x);
-            a->sender_id = (int)x;
-        } else {
-            fprintf(stderr, "vf-sim: unknown option %s\n%s", k, usage);
-            return -1;
-        }
-        if (bad) {
-            fprintf(stderr, "vf-sim: bad value for %s: '%.200s'\n", k, v);
-            return -1;
-        }
-    }
-    // the levels build on the variation: --level K >= 1 turns it on; with it off explicitly, refuse
-    if (a->opt.level > 0) {
-        if (a->variation_given && !a->opt.variation) {
-            fprintf(stderr, "vf-sim: --level %d adds to the visual variation; drop --variation off\n", a->opt.level);
-            return -1;
-        }
-        a->opt.variation = 1;
-    }
-    return 0;
 }
 
 // Resolve the camera list into ids; the count, or -1 (message printed).
@@ -268,7 +55,7 @@ static int parseCameras(const vfSim* s, const char* list, int* cam, char names[]
 // mkdir -p: make dir and its missing parents; 0, or -1 with errno set.
 static int makeDirs(const char* dir) {
     char buf[VF_PATHLEN];
-    if (copyStr(buf, sizeof(buf), dir) != 0) {
+    if (vf_copyStr(buf, sizeof(buf), dir) != 0) {
         errno = ENAMETOOLONG;
         return -1;
     }
@@ -653,7 +440,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
         step++;
         if (!strncmp(tok, "wait:", 5)) {
             double S;
-            if (parseNum(tok + 5, 0, 1e5, &S) != 0) {
+            if (vf_parseNum(tok + 5, 0, 1e5, &S) != 0) {
                 fprintf(stderr, "vf-sim: bad step '%s'\n", tok);
                 rc = 2;
                 break;
@@ -664,7 +451,7 @@ static int scriptMode(vfSim* s, const vfArgs* a) {
             }
         } else if (!strncmp(tok, "oracle:", 7)) {
             double N;
-            if (parseNum(tok + 7, 1, 1e5, &N) != 0 || !s->scene->oracle) {
+            if (vf_parseNum(tok + 7, 1, 1e5, &N) != 0 || !s->scene->oracle) {
                 fprintf(stderr, "vf-sim: bad step '%s' (oracle:N is for red_blocks)\n", tok);
                 rc = 2;
                 break;
@@ -907,7 +694,7 @@ static int infoMode(const vfSim* s) {
 int main(int argc, char** argv) {
     vf_installHandlers();
     vfArgs a;
-    int pr = parseArgs(argc, argv, &a);
+    int pr = vf_parseArgs(argc, argv, &a);
     if (pr != 0) {
         return pr > 0 ? 0 : 2;
     }
