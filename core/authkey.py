@@ -1,7 +1,7 @@
 """The per-deployment message key and the LCM message tags (issue 15, docs/runtime.md "Security model").
 
 Key file: one line of 64 hex digits (32 bytes from the OS's CSPRNG), mode 0600, read by
-runtime/vf_key.c (vfk_load) and load_key() below with the same rules. The key is never printed.
+can/vf_key.c (vfk_load) and load_key() below with the same rules. The key is never printed.
 
 Tag of a message m (props_t, action_t, arm_cmd_t, arm_status_t, exec_status_t) published on channel C:
 
@@ -85,7 +85,7 @@ def load_key(path: Path) -> bytes:
 
 
 def mac(key: bytes, parts: Sequence[bytes]) -> bytes:
-    """HMAC-SHA-256 over length-prefixed parts (= runtime/vf_key.c vfk_mac)."""
+    """HMAC-SHA-256 over length-prefixed parts (= can/vf_key.c vfk_mac)."""
     return hmac.new(key, b"".join(len(p).to_bytes(4, "big") + p for p in parts), hashlib.sha256).digest()
 
 

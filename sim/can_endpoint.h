@@ -1,4 +1,4 @@
-// SocketCAN transport of vf-sim: the arm's firmware on a CAN bus (deploy/can/verifsa.dbc,
+// SocketCAN transport of vf-sim: the arm's firmware on a CAN bus (can/verifsa.dbc,
 // docs/can.md). ARM_CMD and EXEC_HEARTBEAT in, ARM_STATUS and ARM_HEARTBEAT out; the protocol
 // itself stays in firmware.c, this layer adds what CAN needs:
 //   - a repeated command (same seq, action and timeout as the last one handed to the firmware:
@@ -11,7 +11,7 @@
 //     counted and logged (the running action ends by its own timeout; nothing new starts
 //     without a command, and a command is a sign of life).
 //   - with a key (--key FILE): a command is decoded only after its authenticator frame verified
-//     (runtime/can_secoc.h); unauthenticated, forged, replayed or stale commands are counted by
+//     (can/can_secoc.h); unauthenticated, forged, replayed or stale commands are counted by
 //     reason and never reach the firmware; each ARM_STATUS goes out with a fresh authenticator.
 // Action ids are mapped to the scene's names (vfScene.action_id); an id the scene does not have
 // reaches the firmware with an empty name, which answers FAILED E_UNKNOWN_ACTION.
@@ -21,24 +21,24 @@
 
 #include <stdint.h>
 
-#include "../runtime/can_secoc.h"
+#include "../can/can_secoc.h"
 #include "firmware.h"
 
 typedef struct vfCan_ vfCan;
 
 // Counters (monotonic from vf_canMake).
 typedef struct {
-  int64_t rx_frames;       // frames read
-  int64_t rx_cmd;          // valid ARM_CMD frames
-  int64_t repeats;         // of those, repeats answered with the last status
-  int64_t rejected;        // frames dropped: wrong ID, length or range
-  int64_t exec_heartbeats; // valid EXEC_HEARTBEAT frames with a new counter
-  int64_t exec_silences;   // times the executor's heartbeat stopped
-  int64_t tx_status;       // ARM_STATUS frames sent
-  int64_t tx_heartbeat;    // ARM_HEARTBEAT frames sent
-  int64_t tx_dropped;      // frames not sent: transmit queue full
-  int64_t tx_errors;       // frames not sent: other send errors
-  int64_t tx_auth;         // authenticator frames sent (with a key)
+    int64_t rx_frames;        // frames read
+    int64_t rx_cmd;           // valid ARM_CMD frames
+    int64_t repeats;          // of those, repeats answered with the last status
+    int64_t rejected;         // frames dropped: wrong ID, length or range
+    int64_t exec_heartbeats;  // valid EXEC_HEARTBEAT frames with a new counter
+    int64_t exec_silences;    // times the executor's heartbeat stopped
+    int64_t tx_status;        // ARM_STATUS frames sent
+    int64_t tx_heartbeat;     // ARM_HEARTBEAT frames sent
+    int64_t tx_dropped;       // frames not sent: transmit queue full
+    int64_t tx_errors;        // frames not sent: other send errors
+    int64_t tx_auth;          // authenticator frames sent (with a key)
 } vfCanCounters;
 
 // Open a raw CAN socket on iface, filtered to ARM_CMD and EXEC_HEARTBEAT (+ ARM_CMD_AUTH with a
@@ -46,8 +46,7 @@ typedef struct {
 // unauthenticated (said on stderr). Returns NULL with a message in err on failure (no such
 // interface, socket error, a bad key file, VF_FW_MAXSINK sinks already). verbose: 0 quiet,
 // 1 events, 2 every frame (stderr).
-vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err,
-                  int err_sz);
+vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* key_path, char* err, int err_sz);
 
 // Close the socket and free c. Nullable: c.
 void vf_canFree(vfCan* c);

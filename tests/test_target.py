@@ -153,7 +153,7 @@ def test_aarch64_binaries_are_arm(tmp_path: Path) -> None:
 
 
 def test_lcm_found_where_python_says(tmp_path: Path) -> None:
-    """runtime/rules.mk and deploy/can/rules.mk ask the .venv's Python for its site-packages."""
+    """runtime/rules.mk and can/rules.mk ask the .venv's Python for its site-packages."""
     site = tmp_path / "lib" / "python3.13" / "site-packages"
     py = tmp_path / "python"
     py.write_text(f"#!/bin/sh\necho {site}\n")

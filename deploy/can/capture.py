@@ -21,7 +21,7 @@ from typing import Any
 
 import cantools
 
-DBC = Path(__file__).resolve().parent / "verifsa.dbc"
+DBC = Path(__file__).resolve().parents[2] / "can" / "verifsa.dbc"
 LINE = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#(R\d?|[0-9A-Fa-f]*)$")
 
 
@@ -41,7 +41,7 @@ class Record:
 def secoc_mac(key: bytes, frame_id: int, pdu: bytes, fv: int) -> bytes:
     """The truncated MAC of an authenticator frame (docs/can.md "Authentication"), written from
     the document, not from the C: HMAC-SHA-256 under the 32-byte key over the length-prefixed
-    parts (4-byte big-endian lengths, runtime/vf_key.h) [the PDU's ID as 4 big-endian bytes, its 8
+    parts (4-byte big-endian lengths, can/vf_key.h) [the PDU's ID as 4 big-endian bytes, its 8
     data bytes, the full 64-bit freshness value big-endian], first 4 bytes."""
     parts = [frame_id.to_bytes(4, "big"), pdu, fv.to_bytes(8, "big")]
     msg = b"".join(len(p).to_bytes(4, "big") + p for p in parts)
