@@ -44,7 +44,7 @@ def _cpu_s(pid: int) -> float:
 
 
 def _lat(table: Path, work: Path) -> Path:
-    import test_runtime_support as s
+    import runtime_support as s
     f = s.flags()
     out = work / "vf_lat"
     r = subprocess.run([*f["CC"], *f["CFLAGS"], "tests/c/vf_lat.c", "can/vf_key.c", str(s.msgs_lib()),
@@ -81,7 +81,7 @@ def _mac_rows(lat: Path) -> list[dict[str, Any]]:
 
 
 def _latency_rows(table: Path, c: Any, lat: Path, key: Path) -> list[dict[str, Any]]:
-    import test_runtime_support as s
+    import runtime_support as s
     from netns import URL, Netns
     from verifsa.core.schema import schema_hash_signed
     exe = s.build_exec(table)
@@ -113,7 +113,7 @@ def _latency_rows(table: Path, c: Any, lat: Path, key: Path) -> list[dict[str, A
 
 
 def run() -> list[dict[str, Any]]:
-    import test_runtime_support as s
+    import runtime_support as s
 
     from verifsa.core.authkey import new_key
     with tempfile.TemporaryDirectory(prefix="vf-bench-auth-") as d:

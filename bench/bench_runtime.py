@@ -44,7 +44,7 @@ def _cc(args: list[str], out: Path) -> Path:
 
 
 def _tables(tmp: Path) -> list[tuple[str, Path, Any]]:
-    import test_runtime_support as s
+    import runtime_support as s
     out = []
     for d in s.task_dirs():
         try:
@@ -59,7 +59,7 @@ def _tables(tmp: Path) -> list[tuple[str, Path, Any]]:
 
 
 def _step_rows(tables: list[tuple[str, Path, Any]]) -> list[dict[str, Any]]:
-    import test_runtime_support as s
+    import runtime_support as s
     f = s.flags()
     rows = []
     for name, d, c in tables:
@@ -89,7 +89,7 @@ def _proc_kib(pid: int, key: str) -> float:
 
 
 def _latency_rows(table: Path, c: Any) -> list[dict[str, Any]]:
-    import test_runtime_support as s
+    import runtime_support as s
     from netns import URL, Netns
     from verifsa.core.schema import schema_hash_signed
     f = s.flags()
@@ -136,7 +136,7 @@ def run() -> list[dict[str, Any]]:
         tmp = Path(t)
         tables = _tables(tmp)
         rows = _step_rows(tables)
-        import test_runtime_support as s
+        import runtime_support as s
         red = next(((n, d, c) for n, d, c in tables if n == "red_blocks"), tables[0])
         rows += _size_rows(s.build_exec(red[1]), f"vf-exec {red[0]}")
         if os.geteuid() != 0:

@@ -14,11 +14,11 @@ from typing import Any, Literal
 
 from .errors import TaskError, is_file
 from .names import NAME_RE
+from .wire import MAX_PROPS
 from . import keys
 from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 
 NOOP = "noop"
-MAX_PROPS = 32
 Backend = Literal["replay", "openai"]
 Preconditions = Literal["report", "enforce"]
 

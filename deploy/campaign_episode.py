@@ -55,6 +55,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from verifsa.core.wire import Kind
+
 from . import lcmlog
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,14 +161,14 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     followup = 0
     prev_n_seq: int | None = None             # props seq of the previous decision, if one of the N
     for a in actions:
-        in_n = a.kind != 1 and 0 <= a.state_from < len(reads) and bool(reads[a.state_from])
+        in_n = a.kind != Kind.UNC and 0 <= a.state_from < len(reads) and bool(reads[a.state_from])
         if in_n and prev_n_seq is not None and a.props_seq == prev_n_seq + 1:
             followup += 1
         prev_n_seq = a.props_seq if in_n else None
-        if a.kind == 1:
+        if a.kind == Kind.UNC:
             halts += 1
             continue
-        if a.kind == 2:
+        if a.kind == Kind.BLOCKED:
             blocked += 1
         r = reads[a.state_from] if 0 <= a.state_from < len(reads) else set()
         if not r:

@@ -29,7 +29,9 @@ from typing import Any, Sequence
 from verifsa.core.errors import VerifsaError
 from verifsa.synth.fsa import Controller
 
-from .view.model import ARM_STATES, KINDS, MODES, ROOT, fields_of, thresholds
+from verifsa.core.wire import ARM_STATES, KINDS, MODES, letter
+
+from .view.model import ROOT, fields_of, thresholds
 
 _TIME = {"type": "object", "title": "time", "properties": {
     "sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
@@ -173,7 +175,7 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
                         n = max(0, min(m.nprops, len(c.props)))
                         last_values = [int(v) for v in m.value[:n]] + [2] * (len(c.props) - n)
                         msg = {"seq": m.seq, "utime": m.utime, "t": th["t"], "f": th["f"],
-                               "values": {p: "FTU"[v] if 0 <= v <= 2 else "?" for p, v in zip(c.props, m.value[:n])},
+                               "values": {p: letter(v) for p, v in zip(c.props, m.value[:n])},
                                "scores": {p: float(s) for p, s in zip(c.props, m.score[:n])}}
                         o.put("/props", _schema_of("verifsa.Props", msg), msg, t, m.utime)
                     elif ch == "VF_EXEC_STATUS":

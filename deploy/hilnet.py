@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
+from verifsa.core import authkey as keys
 from verifsa.core.task import Task, load_task
+from verifsa.core.wire import MODES, Mode
 from verifsa.synth.fsa import Controller
 
-from verifsa.core import authkey as keys
 from . import launch, stack
 from .monitor import Live, parse_end
 from .netnet import FAULTS, URL, Fault, Network
@@ -67,7 +68,7 @@ class EpisodeLive(Live):
     """Live that also ends the episode when the executor is in FAULT (it acts no more)."""
 
     def ended(self, clauses: list[Any]) -> bool:
-        return super().ended(clauses) or (self.status is not None and self.status.mode == 4)
+        return super().ended(clauses) or (self.status is not None and self.status.mode == Mode.FAULT)
 
 
 class PartitionWatch(threading.Thread):
@@ -156,7 +157,7 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
     rec = read_log(run_dir / "run.lcmlog", frames=False, key=keys.load_key(args.key_path))
     o = outcome(task, c, rec, res.reason, elapsed)
     st = rec.status[-1] if rec.status else None
-    faulted = st is not None and st.mode == 4
+    faulted = st is not None and st.mode == Mode.FAULT
     stopped = "executor FAULT" if res.ok and faulted else res.reason.splitlines()[0]
     row: dict[str, Any] = {
         "fault": f.name, "netem": f.netem, "stopped": stopped, "finished": res.ok and not faulted,
@@ -194,7 +195,7 @@ def evidence(f: Fault, row: dict[str, Any]) -> tuple[str, bool]:
     lost = sum(n["tx_dropped"].values())
     seen = bool(p.get("completed")) and 3 in p.get("modes_seen", []) and \
         (p.get("stale_after") or 0) > (p.get("stale_before") or 0)
-    modes = ",".join(("RUN", "WAIT", "UNC", "STALE", "FAULT")[m] for m in p.get("modes_seen", []))
+    modes = ",".join(MODES.get(m, str(m)) for m in p.get("modes_seen", []))
     return (f"{f.partition_s:g} s cut, {lost} sends lost, modes {modes or '-'}, "
             f"stale {p.get('stale_before')}->{p.get('stale_after')}, {p.get('actions_during', 0)} actions"), seen
 

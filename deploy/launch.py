@@ -23,10 +23,11 @@ from types import FrameType
 from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
+from verifsa.core import authkey as keys
 from verifsa.core.task import Task, load_task
+from verifsa.core.wire import Mode
 from verifsa.synth.fsa import Controller
 
-from verifsa.core import authkey as keys
 from . import calibcheck, stack
 from .monitor import Live, parse_end
 from .netns import URL, Netns
@@ -175,7 +176,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 from .view.launch import start_view
                 view = start_view(task, url, ns.name if ns is not None else "", run_dir)
                 _say(f"view at {view.url} (the browser view; it ends with the run)")
-            restarter = Restarter(sup, lambda: live.status is not None and live.status.mode == 4,
+            restarter = Restarter(sup, lambda: live.status is not None and live.status.mode == Mode.FAULT,
                                   _world_grace_s(task), say=_say) if args.supervise else None
             for p in parts:
                 sup.start(p)

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 from verifsa.core.errors import VerifsaError
+from verifsa.core.wire import MODES, letter
 from verifsa.synth.fsa import Controller
 
 OPS: dict[str, Callable[[Any, Any], bool]] = {
     "==": operator.eq, "!=": operator.ne, ">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
 TRUTH_FIELDS = ("red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added", "nevents")
-MODES = {0: "RUN", 1: "WAIT_ACTION", 2: "UNC", 3: "STALE", 4: "FAULT"}
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class Live:
         else:
             parts.append("executor: no status yet")
         if self.props is not None:
-            vals = "".join("FTU"[v] if 0 <= v <= 2 else "?" for v in self.props.value[: self.props.nprops])
+            vals = "".join(letter(v) for v in self.props.value[: self.props.nprops])
             parts.append(f"props={vals}")
         if self.truth is not None:
             t = self.truth

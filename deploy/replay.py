@@ -38,6 +38,7 @@ from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import load_task
+from verifsa.core.wire import KINDS
 from verifsa.synth.fsa import Controller
 
 from . import lcmlog, stack
@@ -45,7 +46,6 @@ from .netns import URL, Netns
 from .procs import Part, Supervisor
 from .summary import read_log
 
-KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
 CLOCK_LAG_US = 250_000  # more than lcm-logplayer takes to start; well within --max-skew-ms
 
 

@@ -27,6 +27,7 @@ from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task, load_task
+from verifsa.core.wire import Kind
 from verifsa.synth.fsa import Controller
 
 from . import lcmlog
@@ -129,8 +130,8 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
     out: dict[str, Any] = {
         "task": task.name, "stopped": reason.splitlines()[0], "elapsed_s": round(elapsed, 2),
         "decisions": len(rec.actions),
-        "uncertain_halts": sum(1 for a in rec.actions if a.kind == 1),
-        "blocked": sum(1 for a in rec.actions if a.kind == 2),
+        "uncertain_halts": sum(1 for a in rec.actions if a.kind == Kind.UNC),
+        "blocked": sum(1 for a in rec.actions if a.kind == Kind.BLOCKED),
         "actions": taken,
         "a1_acted_on": a1,        # the evaluations the executor decided on (props of R(q) only)
         "a1_published": a1_all,   # every evaluation perception published (also during motion)
@@ -192,7 +193,7 @@ def timeline_png(c: Controller, rec: Recording, path: Path) -> None:
                 ax.annotate(names.get(a.action, str(a.action)), (x, a.state_to), fontsize=7, rotation=30,
                             xytext=(2, 4), textcoords="offset points")
                 ax.plot([x], [a.state_to], "k^", ms=4)
-            elif a.kind == 1:
+            elif a.kind == Kind.UNC:
                 ax.plot([x], [a.state_from], "|", color="#f0ad4e", ms=6)
     ax.set_yticks(range(len(c.states)))
     ax.set_yticklabels([s.name for s in c.states], fontsize=8)

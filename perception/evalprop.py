@@ -13,17 +13,15 @@ frame whose backend raised has every prop of its camera U.
 
 from __future__ import annotations
 
-from enum import IntEnum
 from typing import Sequence
 
 import numpy as np
 import numpy.typing as npt
 
+from verifsa.core.wire import Tri
 
-class Value(IntEnum):
-    F = 0
-    T = 1
-    U = 2
+
+Value = Tri   # the three values of props_t.value (core/wire.py)
 
 
 def check_thresholds(t: float, f: float) -> None:

@@ -30,11 +30,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from verifsa.core.schema import calib_digest_signed, schema_hash_signed
+from verifsa.core.wire import MAX_PROPS
+
 from .backend import Backend, CameraScores
 from .evalprop import eval_scores
 from .frames import Frame, WrongSize, frame_from_image_t
-
-MAX_PROPS = 32
 
 
 @dataclass

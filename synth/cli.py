@@ -173,8 +173,8 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
         pres = precondition_specs(task, s.infos)
         _say(f"{task.name}: verifying {len(task.specs)} specs and {len([p for p in pres if not p.skipped])} "
              "pre:<action> specs with Spin (under A1 and without)")
-        progress.stage, progress.verifying = "verification (model.yaml, LTL specs, Spin, the guarantee)", True
-        return verify_task(task, s.controller, calibration=cal_path, preconditions=pres)
+        progress.stage, progress.verifying = "verification (model.yaml, LTL specs, Spin)", True
+        return verify_task(task, s.controller, preconditions=pres)
 
     def revised(s: Any) -> None:
         _announce(task, s)
@@ -190,16 +190,19 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
         rounds = repair.run(syn, v, be, k, verify, _say, on_synthesis=revised)
         syn, v = rounds[-1].syn, rounds[-1].verification
         md = synthesis_markdown(syn) + "\n" + repair.markdown(rounds, k)
-    (out / "verification.json").write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
+    from .report import bound
+    progress.stage = "the guarantee (calibration, Theorem 2, stormpy)"
+    report = bound(task, syn.controller, v, cal_path)
+    (out / "verification.json").write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")
     failed = [f"spec {s.name!r} does not hold {'under A1' if s.assume_a1 else 'without A1'}"
               for s in v.counted if not s.holds]
     from .render import failure_markdown
     head = "" if v.ok else failure_markdown(task.name, "verification: " + "; ".join(failed),
                                             "see the verdicts and the counterexample of each failed spec below",
                                             unverified=args.allow_unverified)
-    (out / "report.md").write_text(head + md + "\n" + v.markdown(), encoding="utf-8")
-    progress.stage, progress.verifying, progress.verdict = "writing the C table", False, v.markdown()
-    print(v.text())
+    (out / "report.md").write_text(head + md + "\n" + report.markdown(), encoding="utf-8")
+    progress.stage, progress.verifying, progress.verdict = "writing the C table", False, report.markdown()
+    print(report.text())
     if v.findings:
         _say(f"{task.name}: warning: {', '.join(s.name for s in v.findings)} fail under A1: the controller may act "
              "where the model's own precondition does not hold (a finding; task.yaml `preconditions: enforce` "
@@ -259,14 +262,13 @@ def cmd_verify(args: argparse.Namespace) -> int:
     task = load_task(args.task)
     syn = _synth(args, task)     # also for a loaded controller: the pre:<action> specs need the PDDL answers
     c = Controller.load(args.controller) if args.controller else syn.controller
-    from .verify import verify_task
+    from .report import check
     from .verify.implicit import precondition_specs
-    cal_path = _calibration(task)
-    v = verify_task(task, c, calibration=cal_path, preconditions=precondition_specs(task, syn.infos))
-    print(v.text())
+    report = check(task, c, calibration=_calibration(task), preconditions=precondition_specs(task, syn.infos))
+    print(report.text())
     if args.json:
-        Path(args.json).write_text(json.dumps(v.to_json(), indent=2) + "\n", encoding="utf-8")
-    return 0 if v.ok else 1
+        Path(args.json).write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")
+    return 0 if report.ok else 1
 
 
 def cmd_transcript_show(args: argparse.Namespace) -> int:

@@ -31,29 +31,51 @@ from typing import Mapping, Sequence
 
 from verifsa.core.calibration import Calibration, load_calibration
 from verifsa.core.errors import VerifsaError
+from verifsa.core import wire
 from verifsa.core.schema import calib_digest, schema_hash
 from verifsa.core.task import NOOP, Task
 from . import __version__, logic
 from .fsa import Controller
 
 GENERATOR_VERSION = "2"          # bump whenever the generated text changes for the same inputs
-TABLE_FORMAT = 2                 # = VF_TABLE_FORMAT in runtime/vf_core.h (a test checks it)
-
-# = the VF_MAX_* limits of runtime/vf_core.h (a test checks them). The generator refuses a
-# controller beyond them rather than emit a table the executor would reject.
-MAX_PROPS = 32
-MAX_STATES = 4096
-MAX_EDGES = 256
-MAX_CUBES = 4096
-MAX_ACTIONS = 256
-MAX_NAME = 31                    # action names travel in 32-byte fields (transport.h)
-
-HEADER = "vf_table.h"
-SOURCE = "vf_table.c"
 
 
 class CodegenError(VerifsaError):
     """The controller, task or calibration cannot be turned into a table; the message quotes why."""
+
+
+RUNTIME = Path(__file__).resolve().parents[1] / "runtime"
+
+
+def _defines(header: str, names: Sequence[str]) -> dict[str, int]:
+    """The integer #defines `names` of runtime/<header>: the executor's own numbers, read rather
+    than copied, so that the generator and the executor cannot disagree."""
+    path = RUNTIME / header
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise CodegenError(f"{path}: cannot read the executor's limits: {e.strerror}") from None
+    found = {m.group(1): int(m.group(2)) for m in re.finditer(r"^#define (\w+)\s+(\d+)\b", text, re.M)}
+    missing = [n for n in names if n not in found]
+    if missing:
+        raise CodegenError(f"{path}: no integer #define for {', '.join(missing)}")
+    return {n: found[n] for n in names}
+
+
+# The table's format and limits are runtime/vf_core.h's; the generator refuses a controller
+# beyond them rather than emit a table the executor would reject. MAX_PROPS is the wire's
+# (lcmtypes/props_t.lcm), which vf_core.h's VF_MAX_PROPS is too.
+_CORE = _defines("vf_core.h", ("VF_TABLE_FORMAT", "VF_MAX_STATES", "VF_MAX_EDGES", "VF_MAX_CUBES", "VF_MAX_ACTIONS"))
+TABLE_FORMAT = _CORE["VF_TABLE_FORMAT"]
+MAX_PROPS = wire.MAX_PROPS
+MAX_STATES = _CORE["VF_MAX_STATES"]
+MAX_EDGES = _CORE["VF_MAX_EDGES"]
+MAX_CUBES = _CORE["VF_MAX_CUBES"]
+MAX_ACTIONS = _CORE["VF_MAX_ACTIONS"]
+MAX_NAME = _defines("transport.h", ("VFT_NAME_MAX",))["VFT_NAME_MAX"] - 1   # action names, NUL excluded
+
+HEADER = "vf_table.h"
+SOURCE = "vf_table.c"
 
 
 @dataclass(frozen=True)

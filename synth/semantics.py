@@ -8,27 +8,14 @@ valuation in {T, F, U}.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntEnum
 from typing import Mapping
+
+from verifsa.core.wire import Kind, Tri
 
 from . import logic
 from .fsa import Controller
 
-
-class Tri(IntEnum):
-    """A proposition's value as perception reports it (the wire values of props_t.value)."""
-
-    F = 0
-    T = 1
-    U = 2
-
-
-class Kind(IntEnum):
-    """What a step did (the wire values of action_t.kind)."""
-
-    TAKE = 0
-    UNC = 1
-    BLOCKED = 2
+__all__ = ["Tri", "Kind", "Decision", "step"]  # Tri and Kind: the wire's (core/wire.py)
 
 
 @dataclass(frozen=True)

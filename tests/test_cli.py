@@ -240,5 +240,5 @@ def test_a_checker_error_is_reported_with_verification_json(tmp_path: Path) -> N
     v = json.loads((out / "verification.json").read_text())
     assert v["ok"] is False and v["error"].startswith("CheckerError: spin is not installed")
     report = (out / "report.md").read_text()
-    assert "**What failed:** verification (model.yaml, LTL specs, Spin, the guarantee)." in report
+    assert "**What failed:** verification (model.yaml, LTL specs, Spin)." in report
     assert "| q3 |" in report                            # the controller that was to be checked

@@ -23,7 +23,7 @@ from verifsa.core.task import load_task
 from verifsa.synth import codegen
 from verifsa.synth.codegen import CodegenError, write_table
 from verifsa.synth.fsa import Controller, Edge
-from test_runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
+from runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
                                   paper_red_blocks, synthetic, task_case, write)
 
 
@@ -46,7 +46,7 @@ def test_same_bytes_under_any_hash_seed(tmp_path: Path) -> None:
     import os
     import sys
     code = ("import sys; sys.path[:0] = ['tests', '.']\n"
-            "from test_runtime_support import task_case\n"
+            "from runtime_support import task_case\n"
             "from verifsa.synth.codegen import render\n"
             "t, c = task_case('red_blocks')\n"
             "f = render(c, timeouts={a.name: a.timeout_ms for a in t.actions}, verified=True, calibration=None)\n"
@@ -74,14 +74,28 @@ def test_banner_no_timestamps_no_paths(tmp_path: Path) -> None:
         assert rows and all(codegen.c_comment(s.text, 60)[:30] in r for r in rows)
 
 
-def test_limits_and_format_match_the_runtime() -> None:
-    hdr = (ROOT / "runtime" / "vf_core.h").read_text()
-    defs = dict(re.findall(r"^#define (VF_\w+)\s+(\d+)", hdr, re.M))
-    assert int(defs["VF_TABLE_FORMAT"]) == codegen.TABLE_FORMAT
-    for name in ("PROPS", "STATES", "EDGES", "CUBES", "ACTIONS"):
-        assert int(defs[f"VF_MAX_{name}"]) == getattr(codegen, f"MAX_{name}"), name
-    t = (ROOT / "runtime" / "transport.h").read_text()
-    assert int(re.search(r"#define VFT_NAME_MAX\s+(\d+)", t).group(1)) == codegen.MAX_NAME + 1  # type: ignore[union-attr]
+def test_limits_and_format_are_the_runtimes(tmp_path: Path) -> None:
+    """codegen reads VF_TABLE_FORMAT, VF_MAX_* and VFT_NAME_MAX from the runtime's headers and
+    MAX_PROPS from the wire (props_t.lcm); the C compiler agrees with what it read."""
+    from vf.props_t import props_t
+    assert codegen.MAX_PROPS == props_t.MAX_PROPS
+    probe = tmp_path / "limits.c"
+    probe.write_text('#include <stdio.h>\n#include "vf_core.h"\n#include "transport.h"\n'
+                     'int main(void) { printf("%d %d %d %d %d %d %d\\n", VF_TABLE_FORMAT, VF_MAX_PROPS, '
+                     'VF_MAX_STATES, VF_MAX_EDGES, VF_MAX_CUBES, VF_MAX_ACTIONS, VFT_NAME_MAX); return 0; }\n')
+    exe = tmp_path / "limits"
+    subprocess.run(["cc", "-std=c11", f"-I{ROOT / 'runtime'}", f"-I{ROOT / 'gen/lcmtypes/c'}", str(probe), "-o", str(exe)],
+                   check=True)
+    got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
+    assert got == [codegen.TABLE_FORMAT, codegen.MAX_PROPS, codegen.MAX_STATES, codegen.MAX_EDGES,
+                   codegen.MAX_CUBES, codegen.MAX_ACTIONS, codegen.MAX_NAME + 1]
+
+
+def test_a_missing_limit_is_an_error_that_names_the_header(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "vf_core.h").write_text("#define VF_MAX_STATES 4096\n")
+    monkeypatch.setattr(codegen, "RUNTIME", tmp_path)
+    with pytest.raises(CodegenError, match=r"vf_core\.h: no integer #define for VF_MAX_EDGES"):
+        codegen._defines("vf_core.h", ("VF_MAX_STATES", "VF_MAX_EDGES"))
 
 
 def test_format_guard_stops_a_stale_table(tmp_path: Path) -> None:
@@ -284,7 +298,7 @@ def test_any_step_text_compiles_and_survives(tmp_path: Path) -> None:
 
 
 def test_every_task_package_generates_and_compiles(tmp_path: Path) -> None:
-    from test_runtime_support import task_dirs
+    from runtime_support import task_dirs
     done = []
     for d in task_dirs():
         try:

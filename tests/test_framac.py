@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from verifsa.synth.verify import framac
-from test_runtime_support import ROOT, task_case, write
+from runtime_support import ROOT, task_case, write
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -14,7 +14,8 @@ import pytest
 from verifsa.core.task import load_task
 from verifsa.synth import guarantee as g
 from verifsa.synth.fsa import Controller, Edge, State
-from verifsa.synth.verify import ltl, verify_task
+from verifsa.synth.report import check
+from verifsa.synth.verify import ltl
 from verifsa.synth.verify.examples import cross_road, red_blocks
 from verifsa.synth.verify.model import TRUE_DNF, Command, System, load_model
 from verifsa.synth.verify.storm import exact_safety
@@ -122,12 +123,12 @@ def test_exact_probability_of_a_hand_computable_product(p_t: float, h: int) -> N
 def test_exact_probability_is_never_below_theorem_2(tmp_path: Path, which: str) -> None:
     task = load_task(ROOT / ("tasks/cross_road" if which == "cross" else "tasks/red_blocks"))
     c = cross_road() if which == "cross" else red_blocks()
-    v = verify_task(task, c, calibration=paper_calibration(tmp_path))
+    v = check(task, c, calibration=paper_calibration(tmp_path))
     gu = v.guarantee
     assert gu is not None and gu.p_a1 == 0.975
     assert gu.exact, "the safety specs get an exact probability"
     for row in gu.exact:
-        spec = next(s for s in v.specs if s.name == row.spec)
+        spec = next(s for s in v.verification.specs if s.name == row.spec)
         assert spec.under_a1.holds and row.bound is not None
         assert row.bound == pytest.approx(0.975 ** row.evaluations)
         assert row.bound <= row.probability + 1e-12 <= 1.0 + 1e-12
@@ -146,7 +147,7 @@ def test_no_theorem_2_when_a_spec_is_not_proved(tmp_path: Path) -> None:
     from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/cross_road")
     task = dataclasses.replace(task, specs=task.specs[:1] + (Spec("reach_other_side", "F at_other_side"),))
-    d = verify_task(task, cross_road(), calibration=paper_calibration(tmp_path)).to_json()["guarantee"]
+    d = check(task, cross_road(), calibration=paper_calibration(tmp_path)).to_json()["guarantee"]
     assert d["theorem1_p_a1"] == 0.975 and d["theorem2_p_phi"] is None
 
 

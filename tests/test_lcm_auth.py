@@ -22,7 +22,7 @@ import pytest
 from verifsa.core.authkey import KeyFileError, check, load_key, new_key, seal
 from netns import URL, Netns, require_root
 from test_runtime_lcm import executor, now_us, red_exe, take  # noqa: F401 (red_exe: a fixture)
-from test_runtime_support import run_cmd, task_case
+from runtime_support import run_cmd, task_case
 
 lcm = pytest.importorskip("lcm")
 from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t  # noqa: E402

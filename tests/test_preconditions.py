@@ -68,7 +68,7 @@ def test_cup_literal_until_pours_without_a_cup_and_guarded_until_does_not() -> N
     pres = precondition_specs(task, syn_g.infos)
     assert [(p.name, p.ltl) for p in pres] == [("pre:pour_water", "G (pour_water -> cup_on_table)")]
 
-    v_l = verify_task(task, syn_l.controller, calibration=None, preconditions=pres)
+    v_l = verify_task(task, syn_l.controller, preconditions=pres)
     (pre_l,) = v_l.implicit
     assert pre_l.kind == "precondition" and not pre_l.under_a1.holds
     cex = pre_l.under_a1.counterexample
@@ -76,7 +76,7 @@ def test_cup_literal_until_pours_without_a_cup_and_guarded_until_does_not() -> N
     assert v_l.ok and v_l.findings == [pre_l]             # a finding: preconditions: report (default)
     assert "FIND pre:pour_water" in v_l.text() and "counterexample for pre:pour_water under A1" in v_l.text()
 
-    v_g = verify_task(task, syn_g.controller, calibration=None, preconditions=pres)
+    v_g = verify_task(task, syn_g.controller, preconditions=pres)
     assert v_g.ok and v_g.implicit[0].under_a1.holds and not v_g.findings
     d = v_g.to_json()
     assert d["preconditions"] == "report" and [s["name"] for s in d["implicit_specs"]] == ["pre:pour_water"]
@@ -138,7 +138,7 @@ def test_red_blocks_pre_rows_hold_and_name_the_untracked_prop() -> None:
     task = load_task(ROOT / "tasks/red_blocks")
     syn = synthesize_full(task)
     assert syn.controller is not None
-    v = verify_task(task, syn.controller, calibration=None, preconditions=precondition_specs(task, syn.infos))
+    v = verify_task(task, syn.controller, preconditions=precondition_specs(task, syn.infos))
     assert [s.name for s in v.implicit] == ["pre:target_one_block", "pre:classify_color", "pre:place_block",
                                             "pre:leave_block"]
     assert all(s.under_a1.holds for s in v.implicit) and v.ok
@@ -158,7 +158,7 @@ def test_the_guarded_cup_table_steps_like_the_reference_and_never_pours_without_
     step equals synth.semantics.step everywhere, and neither pours unless the cup is seen."""
     from verifsa.synth.semantics import Tri, step
     from test_runtime_step import cases, compare
-    from test_runtime_support import build_check, write
+    from runtime_support import build_check, write
     task = load_task(DATA / "cup")
     c = synthesize(task)
     compare(c, build_check(write(c, tmp_path, task=task)))

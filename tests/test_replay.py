@@ -46,7 +46,7 @@ def wait_for(cond: Any, timeout: float, what: str) -> None:
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
     require_root()
     from test_runtime_lcm import Peer, take
-    from test_runtime_support import table_calib_digest
+    from runtime_support import table_calib_digest
     from vf import action_t, exec_status_t, props_t
 
     from verifsa.core.task import load_task

@@ -28,7 +28,7 @@ from verifsa.synth.codegen import TableCalibration
 from verifsa.core.calibration import load_calibration
 from verifsa.core.authkey import seal
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash_signed
-from test_runtime_support import build_exec, run_cmd, table_calib_digest, task_case, write
+from runtime_support import build_exec, run_cmd, table_calib_digest, task_case, write
 
 lcm = pytest.importorskip("lcm")
 vf = pytest.importorskip("vf")

@@ -17,7 +17,7 @@ import pytest
 
 from verifsa.synth.fsa import Controller
 from verifsa.synth.semantics import Tri, step
-from test_runtime_support import (SYNTH_TIMEOUTS, Check, build_check, paper_cross_road, paper_red_blocks, synthetic,
+from runtime_support import (SYNTH_TIMEOUTS, Check, build_check, paper_cross_road, paper_red_blocks, synthetic,
                                   task_case, task_dirs, timeouts_of, write)
 
 PAPER_TIMEOUTS = {"approach_pedestrian_crossing": 20000, "cross_road": 30000, "target_one_block": 20000,

@@ -1,5 +1,5 @@
 """Trace tests: the same event traces (proposition messages, arm reports, clock ticks)
-through the Python reference of docs/design.md section 5 (test_runtime_support.RefExec, on
+through the Python reference of docs/design.md section 5 (runtime_support.RefExec, on
 synth.semantics.step) and the compiled executor core (vf-check: the real table, vf_step and
 vfe_*, with ASan/UBSan). Every answer and every counter must agree.
 """
@@ -15,7 +15,7 @@ import pytest
 
 from verifsa.core.schema import schema_hash
 from verifsa.synth.fsa import Controller
-from test_runtime_support import (FAULT, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
+from runtime_support import (FAULT, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
                                   paper_red_blocks, task_case, task_dirs, write)
 from test_runtime_step import PAPER_TIMEOUTS
 

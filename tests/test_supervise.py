@@ -85,7 +85,7 @@ def test_a_newer_session_starts_afresh_and_an_older_one_is_refused(sim: Path) ->
 
 def test_a_new_executor_commands_nothing_while_the_arm_is_busy_with_an_older_command(red_exe: Path) -> None:
     require_root()
-    from test_runtime_support import task_case
+    from runtime_support import task_case
     _, c = task_case("red_blocks")
     before = now_us()
     with executor(red_exe, "--wait-arm") as run:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from test_runtime_support import (ROOT, Check, build_check, flags, paper_cross_road, paper_red_blocks, task_case,
+from runtime_support import (ROOT, Check, build_check, flags, paper_cross_road, paper_red_blocks, task_case,
                                   timeouts_of, write)
 from test_runtime_step import PAPER_TIMEOUTS, cases
 from test_runtime_trace import T0, Runner, random_trace

@@ -152,8 +152,9 @@ def test_bad_model_files_quote_the_line(tmp_path: Path, text: str, line: int | N
 def test_parcel_sort_verifies_against_its_model() -> None:
     from verifsa.synth.verify import verify_task
     from verifsa.synth.verify.examples import parcel_sort
-    v = verify_task(load_task(ROOT / "tasks/parcel_sort"), parcel_sort(), calibration=None)
+    v = verify_task(load_task(ROOT / "tasks/parcel_sort"), parcel_sort())
     assert v.ok and all(s.under_a1.holds and not s.without_a1.holds for s in v.specs)
     assert v.dead_ends["A1"].holds            # under A1 it never scans, pushes or rejects nothing
     assert not v.dead_ends["noA1"].holds      # misperceived, it scans an empty scanner
-    assert "no calibration file" in v.text()
+    from verifsa.synth.report import bound
+    assert "no calibration file" in bound(load_task(ROOT / "tasks/parcel_sort"), parcel_sort(), v, None).text()

@@ -28,13 +28,13 @@ def paper_cross_task():  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def cross() -> Verification:
-    return verify_task(paper_cross_task(), cross_road(), calibration=None)
+    return verify_task(paper_cross_task(), cross_road())
 
 
 def test_the_cross_road_package_holds_from_the_kerb() -> None:
     """The task package's own liveness spec, F at_other_side for a pedestrian who starts away
     from the crossing and not yet across, holds under A1: make gen writes its table."""
-    v = verify_task(load_task(ROOT / "tasks/cross_road"), cross_road(), calibration=None)
+    v = verify_task(load_task(ROOT / "tasks/cross_road"), cross_road())
     assert [s.name for s in v.specs] == ["no_cross_on_red", "reach_other_side_from_the_kerb"]
     live = v.specs[1]
     assert live.under_a1.holds and not live.without_a1.holds
@@ -43,7 +43,7 @@ def test_the_cross_road_package_holds_from_the_kerb() -> None:
 
 @pytest.fixture(scope="module")
 def arm() -> Verification:
-    return verify_task(load_task(ROOT / "tasks/red_blocks"), red_blocks(), calibration=None)
+    return verify_task(load_task(ROOT / "tasks/red_blocks"), red_blocks())
 
 
 def spec(v: Verification, name: str):  # type: ignore[no-untyped-def]
@@ -83,7 +83,7 @@ def test_cross_road_liveness_holds_when_q1_does_not_wait() -> None:
     edges = list(c.edges)
     edges[1] = Edge(0, 1, "at_pedestrian_crossing", "noop", "VP")
     fixed = Controller(c.task, c.props, c.actions, 0, c.states, tuple(edges))
-    v = verify_task(paper_cross_task(), fixed, calibration=None)
+    v = verify_task(paper_cross_task(), fixed)
     live = spec(v, "reach_other_side")
     assert live.under_a1.holds, live.under_a1.counterexample
     assert not live.without_a1.holds
@@ -152,7 +152,7 @@ def test_assume_a1_false_counts_the_verdict_without_a1() -> None:
     from verifsa.core.task import Spec
     task = load_task(ROOT / "tasks/red_blocks")
     strict = dataclasses.replace(task, specs=(Spec("never_place_yellow", "G !(place_block & block_yellow)", False),))
-    v = verify_task(strict, red_blocks(), calibration=None)
+    v = verify_task(strict, red_blocks())
     s = v.specs[0]
     assert s.under_a1.holds and not s.without_a1.holds
     assert not s.holds and not v.ok and s.deciding is s.without_a1
@@ -167,7 +167,7 @@ def test_a_bad_spec_names_the_task_file_and_spec() -> None:
     task = load_task(ROOT / "tasks/red_blocks")
     bad = dataclasses.replace(task, specs=(Spec("oops", "G !(place_block & blue)"),))
     with pytest.raises(FormulaError) as e:
-        verify_task(bad, red_blocks(), calibration=None)
+        verify_task(bad, red_blocks())
     assert "task.yaml: spec 'oops'" in str(e.value) and "unknown name 'blue'" in str(e.value)
 
 

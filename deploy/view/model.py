@@ -18,11 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from verifsa.core.task import Task
+from verifsa.core.wire import ARM_STATES, KINDS, MODES, Mode, letter
 from verifsa.synth.fsa import Controller
 
-KINDS = {0: "TAKE", 1: "UNC", 2: "BLOCKED"}
-MODES = {0: "RUN", 1: "WAIT_ACTION", 2: "UNC", 3: "STALE", 4: "FAULT"}
-ARM_STATES = {0: "IDLE", 1: "BUSY", 2: "DONE", 3: "FAILED"}
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -122,7 +120,7 @@ class Decoder:
                     del self.props[s]
                 n = max(0, min(m.nprops, len(self.c.props)))
                 return [{"k": "props", "t": t, "seq": m.seq, "utime": m.utime,
-                         "values": ["FTU"[v] if 0 <= v <= 2 else "?" for v in m.value[:n]],
+                         "values": [letter(v) for v in m.value[:n]],
                          "scores": [round(float(s), 4) for s in m.score[:n]]}]
             if channel == "VF_ACTION":
                 return self._action(action_t.decode(data), t)
@@ -165,7 +163,7 @@ class Decoder:
                 if name.startswith("rej_") and isinstance(v, int) and v > int(prev.get(name, 0)):
                     out.append({"k": "reject", "t": t, "reason": name[4:], "n": v - int(prev.get(name, 0)),
                                 "total": v})
-            if s.get("mode") == 4 and prev.get("mode") != 4:
+            if s.get("mode") == Mode.FAULT and prev.get("mode") != Mode.FAULT:
                 out.append({"k": "fault", "t": t, "reason": s.get("fault", "")})
         elif s.get("mode") == 4:
             out.append({"k": "fault", "t": t, "reason": s.get("fault", "")})

@@ -26,6 +26,7 @@ from typing import Any, Callable, Sequence
 
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task, load_task
+from verifsa.core.wire import Tri
 from verifsa.synth.fsa import Controller
 
 from .model import ROOT, Decoder, meta
@@ -65,7 +66,7 @@ class Art:
             if self._backend is None:
                 _, scene = task_io.load(str(self.task.root))
                 self._backend = make_backend(self.task.perception.backend, scene, list(self.c.props))
-            vals = {p: "FTU".index(v) for p, v in zip(self.c.props, values) if v in "FTU"}
+            vals = {p: int(Tri[v]) for p, v in zip(self.c.props, values) if v in Tri.__members__}
             if cam in self._backend.cameras:
                 bgr = draw_camera(rgb, self._backend.score(cam, rgb), vals, cam)
             else:

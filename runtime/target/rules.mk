@@ -15,7 +15,7 @@ target-deps: ## install the target toolchains: aarch64 cross gcc + arm64 glib, a
 	tools/target/install-deps all
 
 # The generated-code tests and the LCM netns test, their binaries cross-built and run under
-# qemu-aarch64-static (tests/test_runtime_support.py: VF_TARGET). Part of `make test`.
+# qemu-aarch64-static (tests/runtime_support.py: VF_TARGET). Part of `make test`.
 target-test-aarch64: $(LCMSTAMP)
 	@$(MAKE) -s --no-print-directory TARGET=aarch64 runtime-flags >/dev/null
 	VF_TARGET=aarch64 $(PY) -m pytest -q $(TARGET_TESTS_AARCH64)

@@ -1,6 +1,6 @@
 """verify_task: every spec of a task, under A1 and without A1, by Spin (docs/design.md section 6),
-with pure safety specs cross-checked by the explicit-state checker, dead ends reported, and the
-probability guarantee (section 7) when a calibration file exists.
+with pure safety specs cross-checked by the explicit-state checker and dead ends reported. The
+probability guarantee (section 7) is computed from its result afterwards (synth/report.py).
 
 What is checked for a spec Φ in each mode (A1: perception right wherever certain; noA1: any
 observation):
@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from pathlib import Path
 from typing import Sequence
 
 from verifsa.core.errors import CheckerError, FormulaError
@@ -170,11 +169,10 @@ def check_dead_ends(system: System, controller: Controller, mode: Mode) -> Check
                        "no step takes an action the model cannot take", "dead ends (assertions, BFS)", cex, "")
 
 
-def verify_task(task: Task, controller: Controller, *, calibration: Path | None,
+def verify_task(task: Task, controller: Controller, *,
                 preconditions: Sequence[Precondition] = ()) -> Verification:
     """Check every spec of the task under A1 and without A1, and the implicit specs
-    `preconditions` (implicit.precondition_specs of the synthesis); the guarantee from
-    `calibration` (calibration.json) when that file exists."""
+    `preconditions` (implicit.precondition_specs of the synthesis)."""
     t0 = time.perf_counter()
     if list(controller.props) != task.prop_names:
         raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
@@ -197,10 +195,5 @@ def verify_task(task: Task, controller: Controller, *, calibration: Path | None,
                 for p in track([p for p in preconditions if not p.skipped], "Spin", lambda p: p.name)]
     unchecked = [(p.name, p.skipped) for p in preconditions if p.skipped]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
-    guarantee = None
-    if calibration is not None and Path(calibration).is_file():
-        from .. import guarantee as g
-        from verifsa.core.calibration import load_calibration
-        guarantee = g.compute(task, controller, system, load_calibration(Path(calibration)), specs)
-    return Verification(task.name, controller.digest(), str(task.model), specs, dead, guarantee,
+    return Verification(task.name, controller.digest(), str(task.model), specs, dead,
                         time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce")

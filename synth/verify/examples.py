@@ -1,5 +1,6 @@
 """Controllers and models for tests and benchmarks: the paper's two controllers as the synthesis
-front end produces them (guards in logic.simplify's canonical form, task prop order), and seeded
+front end produces them (guards in logic.simplify's canonical form, task prop order; the one copy
+of them, which the runtime tests use too), tasks/parcel_sort's, and seeded
 random controllers, models and safety specs for the differential test and bench/bench_verify.py.
 """
 
@@ -27,28 +28,39 @@ ARM_ACTIONS = ("noop", "target_one_block", "classify_color", "place_block", "lea
 
 
 def cross_road() -> Controller:
-    """The paper's figure `fig: cross` (top; the UNC loops are implicit)."""
-    return _c("cross_road", CROSS_PROPS, CROSS_ACTIONS, 4, [
-        (0, 1, "!at_pedestrian_crossing", "approach_pedestrian_crossing"),
-        (0, 0, "at_pedestrian_crossing", "noop"),
-        (1, 2, "traffic_light_is_green", "noop"),
-        (1, 1, "!traffic_light_is_green", "noop"),
-        (2, 3, "at_pedestrian_crossing & traffic_light_is_green", "cross_road"),
-        (2, 2, "!at_pedestrian_crossing | !traffic_light_is_green", "noop"),
-        (3, 3, "true", "noop")])
+    """The paper's crossing-road controller, figure `fig: cross` (top; the UNC loops are
+    implicit), with its steps' text and the grammar rule of each edge."""
+    s = (State(0, "q1", 1, "Approach the pedestrian crossing."),
+         State(1, "q2", 2, "Wait for the traffic light to turn green."),
+         State(2, "q3", 3, "Cross the road."),
+         State(3, "q4", None, "(all steps done)"))
+    e = (Edge(0, 1, "!at_pedestrian_crossing", "approach_pedestrian_crossing", "VP"),
+         Edge(0, 0, "at_pedestrian_crossing", "noop", "VP"),
+         Edge(1, 2, "traffic_light_is_green", "noop", "wait"),
+         Edge(1, 1, "!traffic_light_is_green", "noop", "wait"),
+         Edge(2, 3, "at_pedestrian_crossing & traffic_light_is_green", "cross_road", "VP"),
+         Edge(2, 2, "!at_pedestrian_crossing | !traffic_light_is_green", "noop", "VP"),
+         Edge(3, 3, "true", "noop", "end"))
+    return Controller("cross_road", CROSS_PROPS, CROSS_ACTIONS, 0, s, e)
 
 
 def red_blocks() -> Controller:
-    """The paper's figure `fig: arm` (the UNC loops are implicit)."""
-    return _c("red_blocks", ARM_PROPS, ARM_ACTIONS, 4, [
-        (0, 1, "block_on_table", "target_one_block"),
-        (0, 0, "!block_on_table", "noop"),
-        (1, 2, "block_targeted", "classify_color"),
-        (1, 1, "!block_targeted", "noop"),
-        (2, 3, "block_targeted & block_red", "place_block"),
-        (2, 3, "block_targeted & block_yellow", "leave_block"),
-        (2, 2, "(!block_targeted | !block_red) & (!block_targeted | !block_yellow)", "noop"),
-        (3, 0, "true", "noop")])
+    """The paper's robot-arm controller, figure `fig: arm` (the UNC loops are implicit), with
+    its steps' text and the grammar rule of each edge."""
+    s = (State(0, "q1", 1, "Target one block on the table."),
+         State(1, "q2", 2, "Classify the color of the targeted block."),
+         State(2, "q3", 3, "If the block is red, place it from the table to an off-table location (B). "
+                           "If the block is yellow, leave it on the table."),
+         State(3, "q4", 4, "Go to step 1."))
+    e = (Edge(0, 1, "block_on_table", "target_one_block", "VP"),
+         Edge(0, 0, "!block_on_table", "noop", "VP"),
+         Edge(1, 2, "block_targeted", "classify_color", "VP"),
+         Edge(1, 1, "!block_targeted", "noop", "VP"),
+         Edge(2, 3, "block_targeted & block_red", "place_block", "if"),
+         Edge(2, 3, "block_targeted & block_yellow", "leave_block", "if"),
+         Edge(2, 2, "(!block_targeted | !block_red) & (!block_targeted | !block_yellow)", "noop", "if"),
+         Edge(3, 0, "true", "noop", "goto"))
+    return Controller("red_blocks", ARM_PROPS, ARM_ACTIONS, 0, s, e)
 
 
 PARCEL_PROPS = ("parcel_at_scanner", "parcel_scanned", "label_readable", "parcel_sealed")

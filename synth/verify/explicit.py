@@ -20,9 +20,10 @@ from typing import Callable, Iterator
 
 from verifsa.core.errors import CheckerError
 from verifsa.core.task import NOOP
+from verifsa.core.wire import letter
 from .. import logic
 from . import ltl
-from .product import OBS, Counterexample, Product, Step
+from .product import Counterexample, Product, Step
 
 Node = tuple[tuple[int, ...], int]          # (model state, controller state) before a step
 
@@ -170,7 +171,7 @@ def _trace(p: Product, parent: dict[Node, tuple[Node, _Move] | None], last: Node
         note = ""
         if dead and i == len(rows) - 1:
             note = f"the model has no transition for {mv.action} in {p.system.describe(s)}"
-        steps.append(Step(i + 1, p.system.describe(s), label, {x: OBS[v] for x, v in mv.obs},
+        steps.append(Step(i + 1, p.system.describe(s), label, {x: letter(v) for x, v in mv.obs},
                           c.states[q].name, c.states[mv.q_to].name, mv.kind, mv.action, mv.edge,
                           mv.first, False, note))
     return Counterexample(steps, dead_end=dead)

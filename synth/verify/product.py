@@ -26,7 +26,6 @@ from ..fsa import Controller
 from .model import System
 
 Mode = Literal["A1", "noA1"]
-OBS = "FTU"   # wire values 0 F, 1 T, 2 U (synth.semantics.Tri)
 
 
 @dataclass(frozen=True)

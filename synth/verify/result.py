@@ -1,22 +1,18 @@
-"""The verification result: per spec, the verdict under A1 and without A1, counterexamples, dead
-ends and the guarantee; as `verification.json` (format "verifsa.verification/1"), a Markdown
-section for report.md, and text for the terminal."""
+"""The verification result: per spec, the verdict under A1 and without A1, counterexamples and
+dead ends; as the body of `verification.json` (format "verifsa.verification/1"), a Markdown
+section for report.md, and text for the terminal. The guarantee is computed afterwards from this
+result (synth/guarantee.py); synth/report.py puts the two together."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from . import tables
 from .product import Counterexample
 
-if TYPE_CHECKING:
-    from ..guarantee import Guarantee
-
 FORMAT = "verifsa.verification/1"
 MODE_TEXT = {"A1": "under A1", "noA1": "without A1"}
-NO_CALIBRATION = ("no calibration file, so no probability is stated (Theorems 1 and 2 need perception's "
-                  "calibration.json, named by the task's perception.calibration)")
 
 
 @dataclass(frozen=True)
@@ -86,7 +82,6 @@ class Verification:
     model: str
     specs: list[SpecResult]
     dead_ends: dict[str, CheckResult]
-    guarantee: "Guarantee | None"
     seconds: float
     implicit: list[SpecResult] = field(default_factory=list)          # pre:<action>, checked
     unchecked: list[tuple[str, str]] = field(default_factory=list)    # (pre:<action>, why not)
@@ -120,8 +115,7 @@ class Verification:
                 "preconditions": "enforce" if self.enforce else "report",
                 "implicit_specs": [s.to_json() for s in self.implicit],
                 "unchecked_preconditions": [{"name": n, "reason": r} for n, r in self.unchecked],
-                "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()},
-                "guarantee": None if self.guarantee is None else self.guarantee.to_json()}
+                "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()}}
 
     def _halted(self) -> list[str]:
         """The liveness specs that fail because a run halts at a dead end (their counterexample
@@ -169,10 +163,6 @@ class Verification:
         for title, cex in self._findings():
             kind = "lasso (infinite run)" if cex.lasso else f"{len(cex.steps)} steps"
             L += ["", f"### Counterexample: {title} ({kind})", "", tables.markdown(cex)]
-        if self.guarantee is not None:
-            L += ["", self.guarantee.markdown()]
-        else:
-            L += ["", NO_CALIBRATION]
         return "\n".join(L) + "\n"
 
     def _implicit_markdown(self) -> list[str]:
@@ -213,8 +203,4 @@ class Verification:
                 what = "" if s in self.counted else " (a finding: preconditions: report)"
                 L.append(f"  counterexample for {s.name} {MODE_TEXT[s.deciding.mode]}{what}:")
                 L.append(tables.text(s.deciding.counterexample))
-        if self.guarantee is not None:
-            L.append(self.guarantee.text())
-        else:
-            L.append(f"  guarantee: {NO_CALIBRATION}")
         return "\n".join(L) + "\n"

@@ -28,9 +28,10 @@ from functools import lru_cache
 from pathlib import Path
 
 from verifsa.core.errors import CheckerError
+from verifsa.core.wire import letter
 from .. import logic
 from . import ltl, promela
-from .product import OBS, Counterexample, Product, Step
+from .product import Counterexample, Product, Step
 
 DEFAULT_DEPTH = 1_000_000
 MEMLIM_MB = 4096
@@ -182,7 +183,7 @@ def _step(r: dict[str, int], index: int, loop: bool, p: Product, layout: promela
     label.update({x: r[f"fr{pidx[x]}"] == 1 for x in p.tracked})
     qf, qt = r["qf"], r["q"]
     rel = c.relevant(qf)
-    obs = {x: OBS[r[f"ob{pidx[x]}"]] for x in rel}
+    obs = {x: letter(r[f"ob{pidx[x]}"]) for x in rel}   # ob<i> holds the wire value
     kind = {0: "take", 1: "UNC", 2: "blocked"}[r["kd"]]
     action = c.actions[r["a"]]
     edge = r["e"] if kind == "take" else None

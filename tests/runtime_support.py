@@ -1,8 +1,8 @@
 """Shared pieces of the codegen/runtime tests (no tests here).
 
-- the controllers under test: every task package in tasks/ (through the lead's
+- the controllers under test: every task package in tasks/ (through
   synth.pipeline.synthesize), the paper's two controllers built by hand (figures `fig: cross`
-  and `fig: arm`), and a synthetic 100-state, 14-prop one;
+  and `fig: arm`, synth/verify/examples.py) and a synthetic 100-state, 14-prop one;
 - building the generated table with the real executor sources, using the flags of
   runtime/rules.mk (`make runtime-flags`), so that the tests compile what `make exec` compiles;
 - the executor-level Python reference of docs/design.md section 5 (wait for DONE, props captured
@@ -27,50 +27,14 @@ from verifsa.core.task import Task, load_task
 from verifsa.synth import codegen
 from verifsa.synth.fsa import Controller, Edge, State
 from verifsa.synth.semantics import Kind, Tri, step
+from verifsa.synth.verify.examples import cross_road as paper_cross_road
+from verifsa.synth.verify.examples import red_blocks as paper_red_blocks
 
 ROOT = Path(__file__).resolve().parents[1]
 
 # --- controllers --------------------------------------------------------------------------
 
-CROSS_PROPS = ("at_pedestrian_crossing", "traffic_light_is_green", "at_other_side")
-ARM_PROPS = ("block_on_table", "block_targeted", "block_red", "block_yellow")
-
-
-def paper_cross_road() -> Controller:
-    """The paper's crossing-road controller (fig: cross), by hand."""
-    s = (State(0, "q1", 1, "Approach the pedestrian crossing."),
-         State(1, "q2", 2, "Wait for the traffic light to turn green."),
-         State(2, "q3", 3, "Cross the road."),
-         State(3, "q4", None, "(all steps done)"))
-    e = (Edge(0, 1, "!at_pedestrian_crossing", "approach_pedestrian_crossing", "VP"),
-         Edge(0, 0, "at_pedestrian_crossing", "noop", "VP"),
-         Edge(1, 2, "traffic_light_is_green", "noop", "wait"),
-         Edge(1, 1, "!traffic_light_is_green", "noop", "wait"),
-         Edge(2, 3, "at_pedestrian_crossing & traffic_light_is_green", "cross_road", "VP"),
-         Edge(2, 2, "!at_pedestrian_crossing | !traffic_light_is_green", "noop", "VP"),
-         Edge(3, 3, "true", "noop", "end"))
-    return Controller("cross_road", CROSS_PROPS, ("noop", "approach_pedestrian_crossing", "cross_road"), 0, s, e,
-                      (0, 1, 2))
-
-
-def paper_red_blocks() -> Controller:
-    """The paper's robot-arm controller (fig: arm), by hand."""
-    s = (State(0, "q1", 1, "Target one block on the table."),
-         State(1, "q2", 2, "Classify the color of the targeted block."),
-         State(2, "q3", 3, "If the block is red, place it from the table to an off-table location (B). "
-                           "If the block is yellow, leave it on the table."),
-         State(3, "q4", 4, "Go to step 1."))
-    e = (Edge(0, 1, "block_on_table", "target_one_block", "VP"),
-         Edge(0, 0, "!block_on_table", "noop", "VP"),
-         Edge(1, 2, "block_targeted", "classify_color", "VP"),
-         Edge(1, 1, "!block_targeted", "noop", "VP"),
-         Edge(2, 3, "block_targeted & block_red", "place_block", "if"),
-         Edge(2, 3, "block_targeted & block_yellow", "leave_block", "if"),
-         Edge(2, 2, "(!block_targeted | !block_red) & (!block_targeted | !block_yellow)", "noop", "if"),
-         Edge(3, 0, "true", "noop", "goto"))
-    return Controller("red_blocks", ARM_PROPS,
-                      ("noop", "target_one_block", "classify_color", "place_block", "leave_block"), 0, s, e,
-                      (0, 1, 2, 3, 4))
+# the paper's two controllers (fig: cross, fig: arm) are synth/verify/examples.py's, imported above
 
 
 def synthetic(nstates: int = 100, nprops: int = 14, seed: int = 4) -> Controller:
