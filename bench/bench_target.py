@@ -20,7 +20,7 @@ from bench.bench_runtime import _row, _tables  # noqa: E402
 CPUS = {"cortex-m0": None, "cortex-m3": "mps2-an385", "cortex-m4": "mps2-an386"}  # M0: size only (no QEMU board)
 CORE = ["runtime/vf_core.c", "runtime/vf_exec.c", "runtime/transport.c"]
 CFLAGS = ["-std=c11", "-Wall", "-Wextra", "-Werror", "-mthumb", "-mfloat-abi=soft", "-Os", "-ffunction-sections",
-          "-fdata-sections", "-Iruntime"]
+          "-fdata-sections", "-Iruntime", "-Igen/lcmtypes/c"]
 
 
 def _size(objs: list[Path]) -> tuple[int, int, int]:

@@ -31,9 +31,9 @@ $(CAN_BUILD)/can_codec: tests/c/can_codec.c $(CAN_PROTO) $(CAN_SECOC) can/rules.
 	@mkdir -p $(@D)
 	$(CAN_CC) $(CAN_CFLAGS) $(CAN_SAN) tests/c/can_codec.c can/can_proto.c can/can_secoc.c can/vf_key.c -lsodium -o $@
 
-$(CAN_BUILD)/can_exec_test: tests/c/can_exec_test.c runtime/can_exec.c runtime/can_exec.h runtime/transport.h $(CAN_PROTO) $(CAN_SECOC) can/rules.mk
+$(CAN_BUILD)/can_exec_test: tests/c/can_exec_test.c runtime/can_exec.c runtime/can_exec.h runtime/transport.h $(CAN_PROTO) $(CAN_SECOC) $(LCMSTAMP) can/rules.mk
 	@mkdir -p $(@D)
-	$(CAN_CC) $(CAN_CFLAGS) -Iruntime $(CAN_SAN) tests/c/can_exec_test.c runtime/can_exec.c can/can_proto.c can/can_secoc.c can/vf_key.c -lsodium -o $@
+	$(CAN_CC) $(CAN_CFLAGS) -Iruntime -Igen/lcmtypes/c $(CAN_SAN) tests/c/can_exec_test.c runtime/can_exec.c can/can_proto.c can/can_secoc.c can/vf_key.c -lsodium -o $@
 
 can-host: $(CAN_BUILD)/can_codec $(CAN_BUILD)/can_exec_test ## CAN: host-side codec tools and unit tests (ASan/UBSan)
 

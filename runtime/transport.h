@@ -20,14 +20,16 @@
 
 #include <stdint.h>
 
+#include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
+
 #define VFT_NAME_MAX   32  // bytes of an action name, NUL included
 #define VFT_REASON_MAX 64  // bytes of a failure reason, NUL included (= arm_status_t.reason)
 
-// Arm states (same values as vf_arm_status_t's constants).
-#define VFT_IDLE   0
-#define VFT_BUSY   1
-#define VFT_DONE   2
-#define VFT_FAILED 3
+// Arm states (arm_status_t.IDLE ... FAILED).
+#define VFT_IDLE   VF_ARM_STATUS_T_IDLE
+#define VFT_BUSY   VF_ARM_STATUS_T_BUSY
+#define VFT_DONE   VF_ARM_STATUS_T_DONE
+#define VFT_FAILED VF_ARM_STATUS_T_FAILED
 
 // Error codes (negated on return).
 #define VFT_EARG    1  // bad argument (unknown backend, interface or URL, NULL where not allowed)

@@ -8,28 +8,30 @@
 
 #include <stdint.h>
 
+#include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
+
 #define VF_TABLE_FORMAT 2  // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
-#define VF_MAX_PROPS   32    // bits of a proposition mask (= props_t.MAX_PROPS)
-#define VF_MAX_STATES  4096  // states of a table
-#define VF_MAX_EDGES   256   // outgoing edges of one state
-#define VF_MAX_CUBES   4096  // cubes of one guard (DNF terms)
-#define VF_MAX_ACTIONS 256   // actions of a table, noop included (ids 0..255)
+#define VF_MAX_PROPS   VF_PROPS_T_MAX_PROPS  // bits of a proposition mask (props_t.MAX_PROPS)
+#define VF_MAX_STATES  4096                  // states of a table
+#define VF_MAX_EDGES   256                   // outgoing edges of one state
+#define VF_MAX_CUBES   4096                  // cubes of one guard (DNF terms)
+#define VF_MAX_ACTIONS 256                   // actions of a table, noop included (ids 0..255)
 
 #if VF_MAX_PROPS != 32
 #error "VF_MAX_PROPS must equal props_t.MAX_PROPS (32): masks are uint32_t"
 #endif
 
-// Proposition values as perception reports them (= props_t.F/T/U).
-#define VF_F 0
-#define VF_T 1
-#define VF_U 2
+// Proposition values as perception reports them (props_t.F/T/U).
+#define VF_F VF_PROPS_T_F
+#define VF_T VF_PROPS_T_T
+#define VF_U VF_PROPS_T_U
 
-// Decision kinds (= action_t.TAKE/UNC/BLOCKED).
-#define VF_TAKE    0
-#define VF_UNC     1
-#define VF_BLOCKED 2
+// Decision kinds (action_t.TAKE/UNC/BLOCKED).
+#define VF_TAKE    VF_ACTION_T_TAKE
+#define VF_UNC     VF_ACTION_T_UNC
+#define VF_BLOCKED VF_ACTION_T_BLOCKED
 
 // Error codes of vf_checkTable (negated).
 #define VF_EFORMAT 1  // table format differs from VF_TABLE_FORMAT

@@ -11,12 +11,16 @@
 #include "transport.h"
 #include "vf_core.h"
 
-// Modes (= exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT).
-#define VFE_RUN         0  // props fresh, last decision certain
-#define VFE_WAIT_ACTION 1  // a command was sent; waiting for its DONE (or, with wait_arm, for the arm to be free)
-#define VFE_UNC         2  // last decision was UNC (a relevant prop uncertain)
-#define VFE_STALE       3  // no props captured within stale_ms (or none yet)
-#define VFE_FAULT       4  // action timeout or FAILED: no further actions until restart
+// Modes (exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT; vf_wire.h).
+// RUN: props fresh, last decision certain. WAIT_ACTION: a command was sent; waiting for its DONE
+// (or, with wait_arm, for the arm to be free). UNC: last decision was UNC (a relevant prop
+// uncertain). STALE: no props captured within stale_ms (or none yet). FAULT: action timeout or
+// FAILED: no further actions until restart.
+#define VFE_RUN         VF_EXEC_STATUS_T_RUN
+#define VFE_WAIT_ACTION VF_EXEC_STATUS_T_WAIT_ACTION
+#define VFE_UNC         VF_EXEC_STATUS_T_UNC
+#define VFE_STALE       VF_EXEC_STATUS_T_STALE
+#define VFE_FAULT       VF_EXEC_STATUS_T_FAULT
 
 // Results of vfe_onProps (>= 0) and rejection reasons (negated; each has its counter).
 #define VFE_DECIDED 0  // a decision was made (out->decision valid)

@@ -106,7 +106,7 @@ def test_format_guard_stops_a_stale_table(tmp_path: Path) -> None:
     (fake / "vf_core.h").write_text(text.replace(f"#define VF_TABLE_FORMAT {codegen.TABLE_FORMAT} ",
                                                           f"#define VF_TABLE_FORMAT {codegen.TABLE_FORMAT + 1} "))
     f = flags()
-    r = subprocess.run([*f["CC"], "-std=c11", f"-I{fake}", "-c", str(tmp_path / "t" / "vf_table.c"), "-o",
+    r = subprocess.run([*f["CC"], "-std=c11", f"-I{fake}", f"-I{ROOT / 'gen/lcmtypes/c'}", "-c", str(tmp_path / "t" / "vf_table.c"), "-o",
                         str(tmp_path / "x.o")], capture_output=True, text=True)
     assert r.returncode != 0 and "Regenerate" in r.stderr
 

@@ -126,7 +126,7 @@ def test_step_path_needs_no_allocation_and_no_stdio(tmp_path: Path) -> None:
     for src in f["CORE_SRC"]:
         obj = tmp_path / (Path(src).stem + ".o")
         subprocess.run(["arm-none-eabi-gcc", "-std=c11", "-mcpu=cortex-m0", "-mthumb", "-Os", "-ffunction-sections",
-                        "-fdata-sections", "-Iruntime", "-c", src, "-o", str(obj)], cwd=ROOT, check=True)
+                        "-fdata-sections", "-Iruntime", "-Igen/lcmtypes/c", "-c", src, "-o", str(obj)], cwd=ROOT, check=True)
         refs.update(relocations(obj))
     seen, todo = set(), list(STEP_ROOTS)
     while todo:

@@ -81,7 +81,7 @@ def _version() -> str:
 def run_eva(table_dir: Path, core: Sequence[Path] | None = None, timeout_s: int = TIMEOUT_S) -> EvaResult:
     """EVA on the core (core: other copies of CORE, for tests) with table_dir/vf_table.{c,h}."""
     srcs = [str(p) for p in (core or [ROOT / s for s in CORE])]
-    cmd = ["frama-c", *OPTIONS, f"-cpp-extra-args=-I{ROOT / 'runtime'} -I{table_dir.resolve()}", *srcs,
+    cmd = ["frama-c", *OPTIONS, f"-cpp-extra-args=-I{ROOT / 'runtime'} -I{ROOT / 'gen' / 'lcmtypes' / 'c'} -I{table_dir.resolve()}", *srcs,
            str((table_dir / "vf_table.c").resolve()), str(ROOT / DRIVER)]
     t0 = time.perf_counter()
     try:

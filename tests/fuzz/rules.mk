@@ -17,8 +17,8 @@ FUZZ_DIR        := build/fuzz
 FUZZ_HARNESSES  := $(addprefix exec_,$(FUZZ_TASKS)) can_codec can_exec table
 FUZZ_BINS       := $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_HARNESSES))
 FUZZ_SAN        := -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
-FUZZ_CFLAGS     := -std=c11 -Wall -Wextra -Werror $(FUZZ_SAN) -Iruntime -Ican -Itests/fuzz
-FUZZ_HDRS       := $(wildcard tests/fuzz/*.h) runtime/vf_core.h runtime/vf_exec.h runtime/transport.h
+FUZZ_CFLAGS     := -std=c11 -Wall -Wextra -Werror $(FUZZ_SAN) -Iruntime -Ican -Itests/fuzz -isystem gen/lcmtypes/c
+FUZZ_HDRS       := $(wildcard tests/fuzz/*.h) runtime/vf_core.h runtime/vf_exec.h runtime/transport.h $(LCMSTAMP)
 # The tables that exist when make starts: a regenerated table rebuilds the harnesses; missing ones
 # are made by the stamp's sub-make (a prerequisite naming them would stop at runtime/rules.mk's
 # "run make gen first" rule before the sub-make ran).
