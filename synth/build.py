@@ -36,7 +36,6 @@ from . import logic
 from .fsa import Controller, Edge, State
 from .logic import Formula
 from .matcher import Match, match_atom, match_prop
-from .pddl import PAnd, PAtom, PForm, PNot, POr
 
 
 @dataclass(frozen=True)
@@ -52,29 +51,22 @@ class ActionInfo:
     notes: tuple[str, ...]       # repairs the PDDL parser made
 
 
-def pddl_to_formula(task: Task, f: PForm, prompt: str, matches: list[Match]) -> Formula:
-    if isinstance(f, PAtom):
-        m = match_atom(task, f.name, prompt)
+def pddl_to_formula(task: Task, f: Formula, prompt: str, matches: list[Match]) -> Formula:
+    """A parsed PDDL formula (its Vars are PDDL atoms) over the task's props."""
+    def prop(atom: str) -> Formula:
+        m = match_atom(task, atom, prompt)
         matches.append(m)
         return logic.Var(m.name)
-    if isinstance(f, PNot):
-        return logic.Not(pddl_to_formula(task, f.arg, prompt, matches))
-    parts = tuple(pddl_to_formula(task, a, prompt, matches) for a in f.args)
-    if isinstance(f, PAnd):
-        return logic.conj(*parts)
-    assert isinstance(f, POr)
-    return logic.disj(*parts)
+    return logic.substitute(f, prop)
 
 
 def cond_to_formula(task: Task, c: g.Cond, matches: list[Match]) -> Formula:
-    if isinstance(c, g.Atom):
-        m = match_prop(task, c.text)
+    """A grammar condition (its Vars are condition phrases) over the task's props."""
+    def prop(phrase: str) -> Formula:
+        m = match_prop(task, phrase)
         matches.append(m)
         return logic.Var(m.name)
-    if isinstance(c, g.CNot):
-        return logic.Not(cond_to_formula(task, c.arg, matches))
-    parts = tuple(cond_to_formula(task, a, matches) for a in c.args)
-    return logic.conj(*parts) if isinstance(c, g.CAnd) else logic.disj(*parts)
+    return logic.substitute(c, prop)
 
 
 @dataclass

@@ -27,31 +27,13 @@ from dataclasses import dataclass
 from typing import Callable, Union
 
 from verifsa.core.errors import GrammarError
+from .logic import And, Formula, Not, Or, Var
 
 # --- conditions ----------------------------------------------------------------------------
+# A condition is a logic.Formula whose Var names are condition phrases ("the block is red")
+# before matcher.py maps them to props (build.py substitutes the props).
 
-
-@dataclass(frozen=True)
-class Atom:
-    text: str                      # a condition phrase, e.g. "the block is red"
-
-
-@dataclass(frozen=True)
-class CNot:
-    arg: "Cond"
-
-
-@dataclass(frozen=True)
-class CAnd:
-    args: tuple["Cond", ...]
-
-
-@dataclass(frozen=True)
-class COr:
-    args: tuple["Cond", ...]
-
-
-Cond = Union[Atom, CNot, CAnd, COr]
+Cond = Formula
 
 # --- clauses -------------------------------------------------------------------------------
 
@@ -160,13 +142,13 @@ def parse_cond(text: str, where: str = "") -> Cond:
         raise GrammarError(f"empty condition in {where!r}")
     ors = re.split(r"\s+or\s+", t, flags=re.I)
     if len(ors) > 1:
-        return COr(tuple(parse_cond(o, where) for o in ors))
+        return Or(tuple(parse_cond(o, where) for o in ors))
     ands = re.split(r"\s+and\s+", t, flags=re.I)
     if len(ands) > 1:
-        return CAnd(tuple(parse_cond(a, where) for a in ands))
+        return And(tuple(parse_cond(a, where) for a in ands))
     m = _COND_NEG_PREFIX.match(t)
     if m:
-        return CNot(parse_cond(t[m.end():], where))
+        return Not(parse_cond(t[m.end():], where))
     negs = _COND_NEG_INNER.findall(t)
     if len(negs) > 1:
         raise GrammarError(f"condition {t!r} in {where!r} has {len(negs)} negations; say it without double negation")
@@ -174,8 +156,8 @@ def parse_cond(text: str, where: str = "") -> Cond:
         stripped = " ".join(_COND_NEG_INNER.sub(" ", t).split())
         if not stripped:
             raise GrammarError(f"condition {t!r} in {where!r} is only a negation")
-        return CNot(Atom(stripped))
-    return Atom(t)
+        return Not(Var(stripped))
+    return Var(t)
 
 
 # --- clause parsing ------------------------------------------------------------------------
@@ -269,13 +251,15 @@ def parse_step(text: str, is_action: Test | None = None, is_condition: Test | No
 # --- printing (for reports, round-trip tests and `verifsa parse`) ---------------------------
 
 def cond_str(c: Cond) -> str:
-    if isinstance(c, Atom):
-        return f"[{c.text}]"
-    if isinstance(c, CNot):
+    if isinstance(c, Var):
+        return f"[{c.name}]"
+    if isinstance(c, Not):
         return f"not {cond_str(c.arg)}"
-    if isinstance(c, CAnd):
-        return " and ".join(cond_str(a) if not isinstance(a, COr) else f"({cond_str(a)})" for a in c.args)
-    return " or ".join(cond_str(a) for a in c.args)
+    if isinstance(c, And):
+        return " and ".join(cond_str(a) if not isinstance(a, Or) else f"({cond_str(a)})" for a in c.args)
+    if isinstance(c, Or):
+        return " or ".join(cond_str(a) for a in c.args)
+    return "true" if c.value else "false"
 
 
 def vp_str(vp: VP | None) -> str:
@@ -292,7 +276,7 @@ def clause_str(c: Clause) -> str:
         return f"[if] {cond_str(c.cond)}, {vp_str(c.vp)}"
     if isinstance(c, Wait):
         e = vp_str(c.event) if c.cond is None else \
-            cond_str(c.cond) if isinstance(c.cond, Atom) else f"({cond_str(c.cond)})"
+            cond_str(c.cond) if isinstance(c.cond, Var) else f"({cond_str(c.cond)})"
         if c.rule == "after":
             return f"{vp_str(c.vp)} [after] {e}"
         return f"[wait] {e} {vp_str(c.vp)}"

@@ -12,10 +12,19 @@ from __future__ import annotations
 import itertools
 import re
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator, Mapping, Sequence, TypeVar, Union
+from typing import Callable, Generic, Iterable, Iterator, Mapping, Sequence, TypeVar, Union
 
 from verifsa.core.errors import FormulaError
 from verifsa.core.names import NAME_RE
+
+
+# One boolean tree for the whole project: guards (here), grammar conditions (grammar.py, Var
+# names are condition phrases), PDDL formulas (pddl.py, Var names are PDDL atoms) and the
+# boolean part of LTL (verify/ltl.py adds its temporal nodes and makes them the children
+# type F). The printers live beside the tree: to_str and cubes here, cond_str and form_str
+# with their parsers, to_str/to_spin/to_expr in ltl.py.
+
+F = TypeVar("F", covariant=True)  # the children's type: Formula here, ltl.Ltl in LTL
 
 
 @dataclass(frozen=True)
@@ -29,21 +38,21 @@ class Var:
 
 
 @dataclass(frozen=True)
-class Not:
-    arg: "Formula"
+class Not(Generic[F]):
+    arg: F
 
 
 @dataclass(frozen=True)
-class And:
-    args: tuple["Formula", ...]
+class And(Generic[F]):
+    args: tuple[F, ...]
 
 
 @dataclass(frozen=True)
-class Or:
-    args: tuple["Formula", ...]
+class Or(Generic[F]):
+    args: tuple[F, ...]
 
 
-Formula = Union[Const, Var, Not, And, Or]
+Formula = Union[Const, Var, "Not[Formula]", "And[Formula]", "Or[Formula]"]
 T = TypeVar("T")
 
 TRUE = Const(True)
@@ -68,24 +77,42 @@ def neg(f: Formula) -> Formula:
     return Not(f)
 
 
+def substitute(f: Formula, fn: Callable[[str], Formula]) -> Formula:
+    """f with every Var replaced by fn(its name), visited left to right (the order in which
+    fn sees the names); the shape of f is kept. This is how a grammar condition or a PDDL
+    formula, whose Var names are phrases and atoms, becomes one over the task's props."""
+    if isinstance(f, Var):
+        return fn(f.name)
+    if isinstance(f, Const):
+        return f
+    if isinstance(f, Not):
+        return Not(substitute(f.arg, fn))
+    parts = tuple(substitute(a, fn) for a in f.args)
+    return And(parts) if isinstance(f, And) else Or(parts)
+
+
 # --- parsing -------------------------------------------------------------------------------
 
-_TOKEN_RE = re.compile(r"\s*(?:([A-Za-z_][A-Za-z0-9_]*)|(.))")
+_NAME_START = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def tokenize(text: str) -> list[tuple[str, int]]:
-    """Split text into (token, column) pairs; names, or single punctuation characters."""
+def tokenize(text: str, ops: Sequence[str] = ()) -> list[tuple[str, int]]:
+    """Split text into (token, column) pairs: the first of ops (multi-character operators,
+    longest first; ltl.py's `<->`, `&&`, ...) that starts there, else a name, else one
+    character; white space separates. The one tokenizer of guards and of LTL."""
     out: list[tuple[str, int]] = []
     pos = 0
-    while pos < len(text):
-        m = _TOKEN_RE.match(text, pos)
-        if m is None or m.end() == pos:  # only trailing white space is left
-            break
-        tok = m.group(1) or m.group(2)
-        if tok is not None:
-            out.append((tok, m.start(1) if m.group(1) else m.start(2)))
-        pos = m.end()
-    return out
+    while True:
+        while pos < len(text) and text[pos].isspace():
+            pos += 1
+        if pos >= len(text):
+            return out
+        tok = next((o for o in ops if text.startswith(o, pos)), None)
+        if tok is None:
+            m = _NAME_START.match(text, pos)
+            tok = m.group(0) if m else text[pos]
+        out.append((tok, pos))
+        pos += len(tok)
 
 
 class Cursor:

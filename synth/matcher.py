@@ -26,6 +26,7 @@ from typing import Sequence
 from verifsa.core.errors import GrammarError, MatchError
 from verifsa.core.task import Task
 from . import grammar as g
+from .logic import Const, Not, Var
 
 STOPWORDS = frozenset(
     "a an the to of for on in at is are be been being it its this that these those from there "
@@ -94,13 +95,15 @@ def is_condition_phrase(task: Task, phrase: str) -> bool:
         return False
 
     def names_props(c: g.Cond) -> bool:
-        if isinstance(c, g.Atom):
+        if isinstance(c, Var):
             try:
-                match_prop(task, c.text)
+                match_prop(task, c.name)
                 return True
             except MatchError:
                 return False
-        if isinstance(c, g.CNot):
+        if isinstance(c, Const):
+            return True
+        if isinstance(c, Not):
             return names_props(c.arg)
         return all(names_props(a) for a in c.args)
 

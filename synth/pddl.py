@@ -21,41 +21,19 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Union
 
 from verifsa.core.errors import PddlError
+from .logic import TRUE, And, Const, Formula, Not, Or, Var
 
-# A parsed PDDL formula before its atoms are matched to props.
-
-
-@dataclass(frozen=True)
-class PAtom:
-    name: str
-
-
-@dataclass(frozen=True)
-class PNot:
-    arg: "PForm"
-
-
-@dataclass(frozen=True)
-class PAnd:
-    args: tuple["PForm", ...]
-
-
-@dataclass(frozen=True)
-class POr:
-    args: tuple["PForm", ...]
-
-
-PForm = Union[PAtom, PNot, PAnd, POr]
+# A parsed PDDL formula is a logic.Formula whose Var names are the atoms before they are
+# matched to props (build.py substitutes the props); "()" is TRUE.
 
 
 @dataclass(frozen=True)
 class PddlAnswer:
     action: str                    # the name after "Action:" / ":action", "" if none
-    precondition: PForm | None     # None when the answer has none; PAnd(()) for "()" (true)
-    effect: PForm | None
+    precondition: Formula | None   # None when the answer has none; TRUE for "()"
+    effect: Formula | None
     notes: tuple[str, ...] = field(default=())  # repairs made (e.g. closing parentheses added)
 
 
@@ -120,17 +98,17 @@ class _SexpParser:
     def fail(self, why: str) -> PddlError:
         return PddlError(f"{self.what} {self.text!r} (answer to {self.prompt!r}): {why}")
 
-    def parse_all(self) -> PForm:
-        forms: list[PForm] = []
+    def parse_all(self) -> Formula:
+        forms: list[Formula] = []
         while self.i < len(self.toks):
             f = self.parse_one(top=True)
             if f is not None:
                 forms.append(f)
         if not forms:
-            return PAnd(())  # "()" or nothing at all: no condition, i.e. true
-        return forms[0] if len(forms) == 1 else PAnd(tuple(forms))
+            return TRUE  # "()" or nothing at all: no condition, i.e. true
+        return forms[0] if len(forms) == 1 else And(tuple(forms))
 
-    def parse_one(self, top: bool = False) -> PForm | None:
+    def parse_one(self, top: bool = False) -> Formula | None:
         tok = self.toks[self.i]
         if tok == ")":
             raise self.fail("unbalanced ')'")
@@ -138,7 +116,7 @@ class _SexpParser:
             # bare words: "a", "not a", "a and b" at top level
             if not top:
                 self.i += 1
-                return PAtom(_atom_name([tok]))
+                return Var(_atom_name([tok]))
             return self.parse_bare()
         self.i += 1
         if self.i < len(self.toks) and self.toks[self.i] == ")":
@@ -150,7 +128,7 @@ class _SexpParser:
             raise self.fail(f"{head!r} is not supported (only and, or, not over propositions)")
         if op in ("and", "or", "not"):
             self.i += 1
-            args: list[PForm] = []
+            args: list[Formula] = []
             while self.i < len(self.toks) and self.toks[self.i] != ")":
                 a = self.parse_one()
                 if a is not None:
@@ -161,12 +139,12 @@ class _SexpParser:
             if op == "not":
                 if len(args) != 1:
                     raise self.fail(f"'not' takes one argument, got {len(args)}")
-                return PNot(args[0])
+                return Not(args[0])
             if not args:
                 return None
             if len(args) == 1:
                 return args[0]
-            return PAnd(tuple(args)) if op == "and" else POr(tuple(args))
+            return And(tuple(args)) if op == "and" else Or(tuple(args))
         if head == "(":  # ((a)) : a parenthesised formula
             inner = self.parse_one()
             if self.i >= len(self.toks) or self.toks[self.i] != ")":
@@ -183,9 +161,9 @@ class _SexpParser:
         name = _atom_name(words)
         if not name:
             raise self.fail("predicate with only parameters")
-        return PAtom(name)
+        return Var(name)
 
-    def parse_bare(self) -> PForm | None:
+    def parse_bare(self) -> Formula | None:
         words: list[str] = []
         while self.i < len(self.toks) and self.toks[self.i] not in ("(", ")"):
             words.append(self.toks[self.i].rstrip(",."))
@@ -193,7 +171,7 @@ class _SexpParser:
         return _bare_formula([w for w in words if w], self.fail)
 
 
-def _bare_formula(words: list[str], fail: object) -> PForm | None:
+def _bare_formula(words: list[str], fail: object) -> Formula | None:
     """'a', 'not a', 'a and b', 'a, b' without parentheses."""
     if not words:
         return None
@@ -207,7 +185,7 @@ def _bare_formula(words: list[str], fail: object) -> PForm | None:
             groups.append([])
         else:
             groups[-1].append(w)
-    parts: list[PForm] = []
+    parts: list[Formula] = []
     for g in groups:
         if not g:
             raise fail(f"'{sep}' with nothing beside it")  # type: ignore[operator]
@@ -215,15 +193,15 @@ def _bare_formula(words: list[str], fail: object) -> PForm | None:
         body = g[1:] if neg else g
         if not body:
             raise fail("'not' with nothing after it")  # type: ignore[operator]
-        atoms: list[PForm] = [PAtom(_atom_name([w])) for w in body]  # "a b" -> a & b (a set)
-        f: PForm = atoms[0] if len(atoms) == 1 else PAnd(tuple(atoms))
-        parts.append(PNot(f) if neg else f)
+        atoms: list[Formula] = [Var(_atom_name([w])) for w in body]  # "a b" -> a & b (a set)
+        f: Formula = atoms[0] if len(atoms) == 1 else And(tuple(atoms))
+        parts.append(Not(f) if neg else f)
     if len(parts) == 1:
         return parts[0]
-    return POr(tuple(parts)) if sep == "or" else PAnd(tuple(parts))
+    return Or(tuple(parts)) if sep == "or" else And(tuple(parts))
 
 
-def parse_formula(text: str, what: str = "formula", prompt: str = "") -> tuple[PForm, list[str]]:
+def parse_formula(text: str, what: str = "formula", prompt: str = "") -> tuple[Formula, list[str]]:
     """Parse one precondition/effect text; returns the formula and the repairs made."""
     notes: list[str] = []
     t = text.strip().rstrip(".")
@@ -280,13 +258,15 @@ def _drop_outer_close(t: str) -> str:
     return "".join(out).strip()
 
 
-def form_str(f: PForm | None) -> str:
+def form_str(f: Formula | None) -> str:
     """PDDL text of a parsed formula (round-trips through parse_formula)."""
-    if f is None or f == PAnd(()):
+    if f is None or f == TRUE or f == And(()):
         return "()"
-    if isinstance(f, PAtom):
+    if isinstance(f, Const):
+        raise ValueError("PDDL has no 'false'")
+    if isinstance(f, Var):
         return f"({f.name})"
-    if isinstance(f, PNot):
+    if isinstance(f, Not):
         return f"(not {form_str(f.arg)})"
-    op = "and" if isinstance(f, PAnd) else "or"
+    op = "and" if isinstance(f, And) else "or"
     return f"({op} " + " ".join(form_str(a) for a in f.args) + ")"

@@ -20,6 +20,7 @@ from .glm.base import Backend
 from .pipeline import Synthesis, revise
 from .prompts import repair_prompt
 from .verify import SpecResult, Verification
+from .logic import Const, Not, Var
 from .verify import ltl, tables
 from .verify.product import Counterexample, Step
 
@@ -29,21 +30,23 @@ _OBS = {"T": "true", "F": "false", "U": "unsure"}
 
 def ltl_words(f: ltl.Ltl) -> str:
     """An LTL formula in words: `G (a -> b)` is `always (if a then b)`."""
-    if isinstance(f, ltl.Atom):
+    if isinstance(f, Var):
         return f.name
-    if isinstance(f, ltl.Bool):
+    if isinstance(f, Const):
         return "true" if f.value else "false"
 
     def sub(g: ltl.Ltl) -> str:
-        return ltl_words(g) if isinstance(g, (ltl.Atom, ltl.Bool)) or (isinstance(g, ltl.Un) and g.op == "!") \
-            else f"({ltl_words(g)})"
+        return ltl_words(g) if isinstance(g, (Var, Const, Not)) else f"({ltl_words(g)})"
 
+    if isinstance(f, Not):
+        return f"{_UN['!']} {sub(f.arg)}"
     if isinstance(f, ltl.Un):
         return f"{_UN[f.op]} {sub(f.arg)}"
-    a, b = sub(f.left), sub(f.right)
+    op, left, right = ltl.binary(f)
+    a, b = sub(left), sub(right)
     return {"&": f"{a} and {b}", "|": f"{a} or {b}", "->": f"if {a} then {b}", "<->": f"{a} exactly when {b}",
             "U": f"{a} until {b}", "W": f"{a} until {b}, or {a} forever",
-            "R": f"{b} until and including when {a}, or {b} forever"}[f.op]
+            "R": f"{b} until and including when {a}, or {b} forever"}[op]
 
 
 def _where(q: str, steps: dict[str, int | None]) -> str:

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from verifsa.core.errors import GrammarError
 from verifsa.synth import grammar as g
+from verifsa.synth.logic import And, Not, Or, Var
 
 
 def one(text: str) -> g.Clause:
@@ -17,22 +18,22 @@ def one(text: str) -> g.Clause:
 
 
 def test_and() -> None:
-    assert g.parse_cond("green light and no car") == g.CAnd((g.Atom("green light"), g.CNot(g.Atom("car"))))
+    assert g.parse_cond("green light and no car") == And((Var("green light"), Not(Var("car"))))
 
 
 def test_or() -> None:
-    assert g.parse_cond("traffic light or crosswalk") == g.COr((g.Atom("traffic light"), g.Atom("crosswalk")))
+    assert g.parse_cond("traffic light or crosswalk") == Or((Var("traffic light"), Var("crosswalk")))
 
 
 def test_no_and_not() -> None:
-    assert g.parse_cond("no car") == g.CNot(g.Atom("car"))
-    assert g.parse_cond("not the light") == g.CNot(g.Atom("the light"))
-    assert g.parse_cond("the label is not readable") == g.CNot(g.Atom("the label is readable"))
-    assert g.parse_cond("the door isn't open") == g.CNot(g.Atom("the door is open"))
+    assert g.parse_cond("no car") == Not(Var("car"))
+    assert g.parse_cond("not the light") == Not(Var("the light"))
+    assert g.parse_cond("the label is not readable") == Not(Var("the label is readable"))
+    assert g.parse_cond("the door isn't open") == Not(Var("the door is open"))
 
 
 def test_or_binds_looser_than_and() -> None:
-    assert g.parse_cond("a and b or c") == g.COr((g.CAnd((g.Atom("a"), g.Atom("b"))), g.Atom("c")))
+    assert g.parse_cond("a and b or c") == Or((And((Var("a"), Var("b"))), Var("c")))
 
 
 def test_go_to_step() -> None:
@@ -44,13 +45,13 @@ def test_go_to_step() -> None:
 
 
 def test_if_comma() -> None:
-    assert one("If green light, cross.") == g.If(g.Atom("green light"), g.VP("cross"))
-    assert one("If the light is green then cross the road") == g.If(g.Atom("the light is green"), g.VP("cross the road"))
-    assert one("if it is red, then place it") == g.If(g.Atom("it is red"), g.VP("place it"))
+    assert one("If green light, cross.") == g.If(Var("green light"), g.VP("cross"))
+    assert one("If the light is green then cross the road") == g.If(Var("the light is green"), g.VP("cross the road"))
+    assert one("if it is red, then place it") == g.If(Var("it is red"), g.VP("place it"))
 
 
 def test_if_postfix() -> None:
-    assert one("Cross the road if the light is green.") == g.If(g.Atom("the light is green"), g.VP("cross the road"))
+    assert one("Cross the road if the light is green.") == g.If(Var("the light is green"), g.VP("cross the road"))
 
 
 def test_wait_with_and_without_action() -> None:
@@ -78,9 +79,9 @@ def props_only(text: str) -> bool:
     import re
 
     def ok(c: g.Cond) -> bool:
-        if isinstance(c, g.Atom):
-            return re.fullmatch(r"the \w+ is \w+", c.text) is not None
-        return ok(c.arg) if isinstance(c, g.CNot) else all(ok(x) for x in c.args)
+        if isinstance(c, Var):
+            return re.fullmatch(r"the \w+ is \w+", c.name) is not None
+        return ok(c.arg) if isinstance(c, Not) else all(ok(x) for x in c.args)
     try:
         return ok(g.parse_cond(text))
     except GrammarError:
@@ -92,12 +93,12 @@ def test_a_condition_after_wait_and_after_is_the_guard_not_an_event() -> None:
     c = g.parse_step("Wait until the light is green and the road is not busy, then cross the road.",
                      None, props_only)[0].clause
     assert c == g.Wait(g.VP("the light is green and the road is not busy"), g.VP("cross the road"), "wait",
-                       g.CAnd((g.Atom("the light is green"), g.CNot(g.Atom("the road is busy")))))
+                       And((Var("the light is green"), Not(Var("the road is busy")))))
     c = g.parse_step("Return to work after the battery is full or the task is urgent.", None, props_only)[0].clause
     assert c == g.Wait(g.VP("the battery is full or the task is urgent"), g.VP("return to work"), "after",
-                       g.COr((g.Atom("the battery is full"), g.Atom("the task is urgent"))))
+                       Or((Var("the battery is full"), Var("the task is urgent"))))
     c = g.parse_step("Wait for not the door is open.", None, props_only)[0].clause
-    assert c == g.Wait(g.VP("not the door is open"), None, "wait", g.CNot(g.Atom("the door is open")))
+    assert c == g.Wait(g.VP("not the door is open"), None, "wait", Not(Var("the door is open")))
     assert g.clause_str(c) == "[wait] (not [the door is open]) (nothing)"
     # not a condition over the props: an event, as the paper has it
     c = g.parse_step("Wait for the traffic light to turn green.", None, props_only)[0].clause
@@ -105,9 +106,9 @@ def test_a_condition_after_wait_and_after_is_the_guard_not_an_event() -> None:
 
 
 def test_until() -> None:
-    assert one("Do not cross until green light.") == g.Until(g.VP("cross", negated=True), g.Atom("green light"))
+    assert one("Do not cross until green light.") == g.Until(g.VP("cross", negated=True), Var("green light"))
     assert one("Run the belt until no parcel is at the scanner.") == \
-        g.Until(g.VP("run the belt"), g.CNot(g.Atom("parcel is at the scanner")))
+        g.Until(g.VP("run the belt"), Not(Var("parcel is at the scanner")))
 
 
 def test_plain_vp() -> None:
@@ -119,8 +120,8 @@ def test_step_with_two_sentences_like_the_arms_step_3() -> None:
     s = g.parse_step("If the block is red, place it from the table to an off-table location (B). "
                      "If the block is yellow, leave it on the table.")
     assert [x.clause for x in s] == [
-        g.If(g.Atom("the block is red"), g.VP("place it from the table to an off-table location (B)")),
-        g.If(g.Atom("the block is yellow"), g.VP("leave it on the table")),
+        g.If(Var("the block is red"), g.VP("place it from the table to an off-table location (B)")),
+        g.If(Var("the block is yellow"), g.VP("leave it on the table")),
     ]
 
 
@@ -140,27 +141,27 @@ def test_bad_steps_are_rejected_with_the_text_quoted(text: str, why: str) -> Non
 noun = st.sampled_from(["block", "light", "parcel", "door", "label", "cup"])
 adj = st.sampled_from(["red", "green", "sealed", "open", "readable", "full"])
 verb = st.sampled_from(["pick", "push", "scan", "open", "move", "lift"])
-atoms = st.builds(lambda n, a: g.Atom(f"the {n} is {a}"), noun, adj)
+atoms = st.builds(lambda n, a: Var(f"the {n} is {a}"), noun, adj)
 vps = st.builds(lambda v, n: g.VP(f"{v} the {n}"), verb, noun)
 
 
-def lit(a: g.Atom, negate: bool) -> g.Cond:
-    return g.CNot(a) if negate else a
+def lit(a: Var, negate: bool) -> g.Cond:
+    return Not(a) if negate else a
 
 
 conds = st.one_of(
     st.builds(lit, atoms, st.booleans()),
-    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: g.CAnd(tuple(xs))),
-    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: g.COr(tuple(xs))),
+    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: And(tuple(xs))),
+    st.lists(st.builds(lit, atoms, st.booleans()), min_size=2, max_size=3).map(lambda xs: Or(tuple(xs))),
 )
 
 
 def say_cond(c: g.Cond) -> str:
-    if isinstance(c, g.Atom):
-        return c.text
-    if isinstance(c, g.CNot):
+    if isinstance(c, Var):
+        return c.name
+    if isinstance(c, Not):
         return "not " + say_cond(c.arg)
-    sep = " and " if isinstance(c, g.CAnd) else " or "
+    sep = " and " if isinstance(c, And) else " or "
     return sep.join(say_cond(a) for a in c.args)
 
 

@@ -69,3 +69,20 @@ def test_bad_formulas_are_rejected_with_the_text_quoted(text: str, why: str) -> 
     with pytest.raises(FormulaError) as e:
         logic.parse(text, ["a", "b"])
     assert why in str(e.value) and repr(text) in str(e.value)
+
+
+def test_substitute_keeps_the_shape_and_visits_left_to_right() -> None:
+    f = logic.parse("a & !(b | c) & true")
+    seen: list[str] = []
+
+    def up(name: str) -> logic.Formula:
+        seen.append(name)
+        return logic.Var(name.upper())
+    assert logic.substitute(f, up) == logic.parse("A & !(B | C) & true")
+    assert seen == ["a", "b", "c"]
+
+
+def test_one_tokenizer_with_multi_character_operators() -> None:
+    assert logic.tokenize(" a&b ") == [("a", 1), ("&", 2), ("b", 3)]
+    assert logic.tokenize("a <-> b->c", ("<->", "->")) == [("a", 0), ("<->", 2), ("b", 6), ("->", 7), ("c", 9)]
+    assert logic.tokenize("a <- b", ("<->", "->")) == [("a", 0), ("<", 2), ("-", 3), ("b", 5)]

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from verifsa.core.errors import TaskError
 from verifsa.core.task import GrammarConfig, Task, load_task
 from verifsa.synth import grammar as g
+from verifsa.synth.logic import And, Not, Or, Var
 from verifsa.synth import logic
 from verifsa.synth.build import ActionInfo, build_controller
 from verifsa.synth.fsa import Controller
@@ -176,10 +177,10 @@ def test_conditions_with_and_or_not_after_wait_and_after_are_guards_without_an_e
                                                    'Define an action "charge the battery" in PDDL',
                                                    'Define an action "return to work" in PDDL']
     w1, w2 = syn.steps[0][0].clause, syn.steps[1][0].clause
-    assert isinstance(w1, g.Wait) and w1.cond == g.CAnd((g.Atom("the robot is docked"),
-                                                         g.CNot(g.Atom("the battery is full"))))
+    assert isinstance(w1, g.Wait) and w1.cond == And((Var("the robot is docked"),
+                                                         Not(Var("the battery is full"))))
     assert isinstance(w2, g.Wait) and w2.rule == "after" and \
-        w2.cond == g.COr((g.Atom("the battery is full"), g.Atom("the task is urgent")))
+        w2.cond == Or((Var("the battery is full"), Var("the task is urgent")))
     assert syn.controller is not None
     assert edges(syn.controller) == [
         ("q1", "robot_docked & !battery_full", "charge_battery", "q2"),

@@ -8,6 +8,7 @@ import random
 
 import pytest
 
+from verifsa.synth.logic import And, Not, Var
 from verifsa.synth.verify import explicit, ltl, spin
 from verifsa.synth.verify.check import CERTAIN, fairness
 from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored
@@ -17,8 +18,8 @@ N_CASES = 40
 
 
 def lit(rng: random.Random, names: list[str]) -> ltl.Ltl:
-    a = ltl.Atom(rng.choice(names))
-    return a if rng.random() < 0.5 else ltl.Un("!", a)
+    a = Var(rng.choice(names))
+    return a if rng.random() < 0.5 else Not(a)
 
 
 @pytest.mark.slow   # 40 Spin ltl runs, about 50 s on 2 idle cores
@@ -41,8 +42,8 @@ def test_spin_ltl_runs_agree_with_the_fair_scc_analysis() -> None:
         full = ltl.Bin("->", fairness(assume), phi)
         mode = "A1" if rng.random() < 0.5 else "noA1"
         p = make_product(m, c, mode, ltl.atoms(full) - {CERTAIN})  # type: ignore[arg-type]
-        cert = ltl.Atom(CERTAIN)
-        conds = [ltl.Bin("&", ltl.gf_body(a), cert) for a in assume] or [cert]  # type: ignore[arg-type]
+        cert = Var(CERTAIN)
+        conds = [And((ltl.gf_body(a), cert)) for a in assume] or [cert]  # type: ignore[arg-type]
         r = spin.check(p, "ltl", formula=full)
         e = explicit.liveness(p, goal, conds, recurrent=recurrent)
         where = f"seed {seed}: {ltl.to_str(full)} ({mode}, {m.kind})"

@@ -8,17 +8,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from verifsa.core.errors import FormulaError
+from verifsa.synth.logic import And, Const, Not, Or, Var
 from verifsa.synth.verify import ltl
 from verifsa.synth.verify.check import fairness
 
-A, B, C = ltl.Atom("a"), ltl.Atom("b"), ltl.Atom("c")
+A, B, C = Var("a"), Var("b"), Var("c")
 
 
 def test_precedence_and_aliases() -> None:
-    assert ltl.parse("G !(a & !b)") == ltl.Un("G", ltl.Un("!", ltl.Bin("&", A, ltl.Un("!", B))))
-    assert ltl.parse("a & b | c") == ltl.Bin("|", ltl.Bin("&", A, B), C)
+    assert ltl.parse("G !(a & !b)") == ltl.Un("G", Not(And((A, Not(B)))))
+    assert ltl.parse("a & b | c") == Or((And((A, B)), C))
     assert ltl.parse("a -> b -> c") == ltl.Bin("->", A, ltl.Bin("->", B, C))
-    assert ltl.parse("a U b & c") == ltl.Bin("&", ltl.Bin("U", A, B), C)
+    assert ltl.parse("a U b & c") == And((ltl.Bin("U", A, B), C))
     assert ltl.parse("[] <> a") == ltl.parse("G F a") == ltl.parse("G (F a)")
     assert ltl.parse("a && b || c") == ltl.parse("a & b | c")
     assert ltl.parse("a V b") == ltl.parse("a R b")
@@ -43,10 +44,13 @@ def test_errors_quote_the_formula(text: str, why: str) -> None:
     assert why in str(e.value) and repr(text) in str(e.value)
 
 
-ATOMS = st.sampled_from([A, B, C, ltl.Bool(True)])
+ATOMS = st.sampled_from([A, B, C, Const(True)])
 FORMULAS = st.recursive(ATOMS, lambda sub: st.one_of(
-    st.builds(ltl.Un, st.sampled_from(["!", "G", "F", "X"]), sub),
-    st.builds(ltl.Bin, st.sampled_from(["&", "|", "->", "<->", "U", "R", "W"]), sub, sub)), max_leaves=8)
+    st.builds(Not, sub),
+    st.builds(ltl.Un, st.sampled_from(["G", "F", "X"]), sub),
+    st.builds(lambda a, b: And((a, b)), sub, sub),
+    st.builds(lambda a, b: Or((a, b)), sub, sub),
+    st.builds(ltl.Bin, st.sampled_from(["->", "<->", "U", "R", "W"]), sub, sub)), max_leaves=8)
 
 
 @settings(max_examples=200, deadline=None)

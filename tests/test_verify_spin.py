@@ -11,6 +11,7 @@ import pytest
 
 from verifsa.core.errors import CheckerError, FormulaError
 from verifsa.synth.fsa import Controller, Edge, State
+from verifsa.synth.logic import Var
 from verifsa.synth.verify import explicit, ltl, promela, spin
 from verifsa.synth.verify.check import check_spec
 from verifsa.synth.verify.examples import cross_road
@@ -41,7 +42,7 @@ def test_depth_limit_truncation_is_a_failure_not_errors_0() -> None:
         spin.check(p, "safety", invariant=psi, max_depth=20)
     assert spin.check(p, "safety", invariant=psi).holds
     f = ltl.parse("F goal", PROPS)
-    full = ltl.Bin("->", ltl.Un("G", ltl.Un("F", ltl.Atom("__certain"))), f)
+    full = ltl.Bin("->", ltl.Un("G", ltl.Un("F", Var("__certain"))), f)
     with pytest.raises(CheckerError, match="depth limit truncated"):
         spin.check(p, "ltl", formula=full, max_depth=20)
     assert spin.check(p, "ltl", formula=full).holds
@@ -139,7 +140,7 @@ def test_ltl_runs_skip_the_state_before_the_first_step() -> None:
     cmds = (Command(((0, 0),), "noop", ((0, (0,)),)), Command(((0, 1),), "noop", ((0, (1,)),)))
     m = System("m", "explicit", ("state",), (2,), labels, (((0, 1),),), cmds, TRUE_DNF, ("s0", "s1"))
     p = make_product(m, idle(), "A1", set())
-    fair = ltl.Un("G", ltl.Un("F", ltl.Atom("__certain")))
+    fair = ltl.Un("G", ltl.Un("F", Var("__certain")))
     for text in ("F goal", "goal", "!bad U goal"):
         r = spin.check(p, "ltl", formula=ltl.Bin("->", fair, ltl.parse(text, PROPS)))
         assert not r.holds, text

@@ -26,6 +26,7 @@ from typing import Sequence
 from verifsa.core.errors import CheckerError, FormulaError
 from verifsa.core.progress import track
 from verifsa.core.task import Task
+from ..logic import And, Var
 from . import explicit, ltl, spin
 from ..fsa import Controller
 from .implicit import Precondition, untracked
@@ -45,11 +46,11 @@ def fairness(assumptions: list[ltl.Ltl]) -> ltl.Ltl:
     for each assumption G F ψ. Written without its redundant conjuncts (G F (ψ ∧ certain)
     implies both G F ψ and G F certain), because Spin's LTL translation time grows fast with
     the formula."""
-    cert = ltl.Atom(CERTAIN)
+    cert = Var(CERTAIN)
     parts: list[ltl.Ltl] = []
     for a in assumptions:
         body = ltl.gf_body(a)
-        parts.append(a if body is None else ltl.Un("G", ltl.Un("F", ltl.Bin("&", body, cert))))
+        parts.append(a if body is None else ltl.Un("G", ltl.Un("F", And((body, cert)))))
     if not any(ltl.gf_body(a) is not None for a in assumptions):
         parts.append(ltl.Un("G", ltl.Un("F", cert)))
     return ltl.conj(*parts)
@@ -149,8 +150,8 @@ def _cross_check_liveness(p: Product, f: ltl.Ltl, assume: list[ltl.Ltl], holds: 
     if shape is None or any(b is None for b in bodies):
         return ""
     goal, recurrent = shape
-    cert = ltl.Atom(CERTAIN)
-    conds: list[ltl.Ltl] = [ltl.Bin("&", b, cert) for b in bodies if b is not None] or [cert]
+    cert = Var(CERTAIN)
+    conds: list[ltl.Ltl] = [And((b, cert)) for b in bodies if b is not None] or [cert]
     try:
         e = explicit.liveness(p, goal, conds, recurrent=recurrent, max_states=EXPLICIT_CAP)
     except CheckerError:

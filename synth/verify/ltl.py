@@ -16,54 +16,61 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence, Union
 
 from verifsa.core.errors import FormulaError
-from ..logic import Cursor
+from ..logic import And, Const, Cursor, Not, Or, Var, tokenize
 
-
-@dataclass(frozen=True)
-class Atom:
-    name: str
-
-
-@dataclass(frozen=True)
-class Bool:
-    value: bool
+# The boolean part is logic's tree (Const, Var, Not, And, Or; the parser builds And and Or
+# binary, left nested, as `&` and `|` read); LTL adds the temporal nodes and -> <->.
 
 
 @dataclass(frozen=True)
 class Un:
-    op: str           # "!", "G", "F", "X"
+    op: str           # "G", "F", "X"
     arg: "Ltl"
 
 
 @dataclass(frozen=True)
 class Bin:
-    op: str           # "&", "|", "->", "<->", "U", "R", "W"
+    op: str           # "->", "<->", "U", "R", "W"
     left: "Ltl"
     right: "Ltl"
 
 
-Ltl = Union[Atom, Bool, Un, Bin]
+Ltl = Union[Const, Var, "Not[Ltl]", "And[Ltl]", "Or[Ltl]", Un, Bin]
 TEMPORAL = frozenset({"G", "F", "X", "U", "R", "W"})
 
-_TOK = re.compile(r"\s*(<->|->|&&|\|\||\[\]|<>|[A-Za-z_][A-Za-z0-9_]*|[()!&|])")
+_OPS = ("<->", "->", "&&", "||", "[]", "<>")
+_PUNCT = frozenset("()!&|")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _ALIASES = {"&&": "&", "||": "|", "[]": "G", "<>": "F", "V": "R"}
 _UNARY = ("!", "G", "F", "X")
 
 
 def _tokens(text: str) -> list[tuple[str, int]]:
     out: list[tuple[str, int]] = []
-    pos = 0
-    while True:
-        while pos < len(text) and text[pos].isspace():
-            pos += 1
-        if pos >= len(text):
-            return out
-        m = _TOK.match(text, pos)
-        if m is None:
-            raise FormulaError(f"unexpected {text[pos]!r} at column {pos + 1} of LTL formula {text!r}")
-        tok = m.group(1)
-        out.append((_ALIASES.get(tok, tok), m.start(1)))
-        pos = m.end()
+    for tok, col in tokenize(text, _OPS):
+        if tok not in _OPS and tok not in _PUNCT and not _NAME.fullmatch(tok):
+            raise FormulaError(f"unexpected {tok!r} at column {col + 1} of LTL formula {text!r}")
+        out.append((_ALIASES.get(tok, tok), col))
+    return out
+
+
+def binary(f: "And[Ltl] | Or[Ltl] | Bin") -> tuple[str, Ltl, Ltl]:
+    """(op, left, right) of a binary node; an And/Or of more than two reads left nested, as
+    conj builds it, and of fewer is not binary (see _flat)."""
+    if isinstance(f, Bin):
+        return f.op, f.left, f.right
+    op = "&" if isinstance(f, And) else "|"
+    if len(f.args) < 2:
+        raise FormulaError(f"{op} of {len(f.args)} arguments is not binary")
+    left: Ltl = f.args[0] if len(f.args) == 2 else type(f)(f.args[:-1])
+    return op, left, f.args[-1]
+
+
+def _flat(f: Ltl) -> Ltl:
+    """And/Or of no or one argument as the constant or the argument."""
+    if isinstance(f, (And, Or)) and len(f.args) < 2:
+        return f.args[0] if f.args else Const(isinstance(f, And))
+    return f
 
 
 class _Parser(Cursor):
@@ -93,14 +100,14 @@ class _Parser(Cursor):
         f = self.conj()
         while self.peek() == "|":
             self.take()
-            f = Bin("|", f, self.conj())
+            f = Or((f, self.conj()))
         return f
 
     def conj(self) -> Ltl:
         f = self.until()
         while self.peek() == "&":
             self.take()
-            f = Bin("&", f, self.until())
+            f = And((f, self.until()))
         return f
 
     def until(self) -> Ltl:
@@ -114,6 +121,9 @@ class _Parser(Cursor):
         tok = self.peek()
         if tok is None:
             raise self.fail("formula ends early")
+        if tok == "!":
+            self.take()
+            return Not(self.unary())
         if tok in _UNARY:
             self.take()
             return Un(tok, self.unary())
@@ -127,11 +137,11 @@ class _Parser(Cursor):
         if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", tok) and tok not in TEMPORAL:
             self.take()
             if tok in ("true", "false"):
-                return Bool(tok == "true")
+                return Const(tok == "true")
             if self.names is not None and tok not in self.names:
                 self.i -= 1
                 raise self.fail(f"unknown name {tok!r} (known: {', '.join(sorted(self.names))})")
-            return Atom(tok)
+            return Var(tok)
         raise self.fail(f"unexpected {tok!r}")
 
 
@@ -142,31 +152,33 @@ def parse(text: str, names: Sequence[str] | None = None) -> Ltl:
 
 # --- queries ---------------------------------------------------------------------------------
 
+def _children(f: Ltl) -> tuple[Ltl, ...]:
+    if isinstance(f, (Const, Var)):
+        return ()
+    if isinstance(f, (Not, Un)):
+        return (f.arg,)
+    if isinstance(f, (And, Or)):
+        return f.args
+    return (f.left, f.right)
+
+
 def atoms(f: Ltl) -> set[str]:
-    if isinstance(f, Atom):
+    if isinstance(f, Var):
         return {f.name}
-    if isinstance(f, Bool):
-        return set()
-    if isinstance(f, Un):
-        return atoms(f.arg)
-    return atoms(f.left) | atoms(f.right)
+    return set().union(*(atoms(a) for a in _children(f)))
 
 
 def uses_next(f: Ltl) -> bool:
     """Whether X occurs in f."""
-    if isinstance(f, (Atom, Bool)):
-        return False
-    if isinstance(f, Un):
-        return f.op == "X" or uses_next(f.arg)
-    return uses_next(f.left) or uses_next(f.right)
+    if isinstance(f, Un) and f.op == "X":
+        return True
+    return any(uses_next(a) for a in _children(f))
 
 
 def is_propositional(f: Ltl) -> bool:
-    if isinstance(f, (Atom, Bool)):
-        return True
-    if isinstance(f, Un):
-        return f.op == "!" and is_propositional(f.arg)
-    return f.op not in TEMPORAL and is_propositional(f.left) and is_propositional(f.right)
+    if isinstance(f, (Un, Bin)) and f.op in TEMPORAL:
+        return False
+    return all(is_propositional(a) for a in _children(f))
 
 
 def invariant_body(f: Ltl) -> Ltl | None:
@@ -187,85 +199,97 @@ def gf_body(f: Ltl) -> Ltl | None:
 
 def holds(f: Ltl, letter: Callable[[str], bool]) -> bool:
     """Truth of a propositional f on one letter (letter(name) gives each atom's value)."""
-    if isinstance(f, Atom):
+    f = _flat(f)
+    if isinstance(f, Var):
         return letter(f.name)
-    if isinstance(f, Bool):
+    if isinstance(f, Const):
         return f.value
-    if isinstance(f, Un):
-        if f.op != "!":
-            raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
+    if isinstance(f, Not):
         return not holds(f.arg, letter)
-    a = holds(f.left, letter)
-    if f.op == "&":
-        return a and holds(f.right, letter)
-    if f.op == "|":
-        return a or holds(f.right, letter)
-    if f.op == "->":
-        return (not a) or holds(f.right, letter)
-    if f.op == "<->":
-        return a == holds(f.right, letter)
+    if isinstance(f, Un):
+        raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
+    op, left, right = binary(f)
+    a = holds(left, letter)
+    if op == "&":
+        return a and holds(right, letter)
+    if op == "|":
+        return a or holds(right, letter)
+    if op == "->":
+        return (not a) or holds(right, letter)
+    if op == "<->":
+        return a == holds(right, letter)
     raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
 
 
-# --- printing --------------------------------------------------------------------------------
+# --- printing (beside the tree: logic.to_str and cubes print guards) -------------------------
 
 def to_str(f: Ltl) -> str:
     """Fully parenthesised text in the task syntax; parse(to_str(f)) == f."""
-    if isinstance(f, Atom):
+    f = _flat(f)
+    if isinstance(f, Var):
         return f.name
-    if isinstance(f, Bool):
+    if isinstance(f, Const):
         return "true" if f.value else "false"
+    if isinstance(f, Not):
+        return f"!{_paren(f.arg)}"
     if isinstance(f, Un):
-        sep = "" if f.op == "!" else " "
-        return f"{f.op}{sep}{_paren(f.arg)}"
-    return f"{_paren(f.left)} {f.op} {_paren(f.right)}"
+        return f"{f.op} {_paren(f.arg)}"
+    op, left, right = binary(f)
+    return f"{_paren(left)} {op} {_paren(right)}"
 
 
 def _paren(f: Ltl) -> str:
-    return to_str(f) if isinstance(f, (Atom, Bool, Un)) else f"({to_str(f)})"
+    f = _flat(f)
+    return to_str(f) if isinstance(f, (Var, Const, Not, Un)) else f"({to_str(f)})"
 
 
 _SPIN_OPS = {"&": "&&", "|": "||", "->": "->", "<->": "<->", "U": "U", "R": "V", "W": "W"}
-_SPIN_UN = {"!": "!", "G": "[]", "F": "<>", "X": "X"}
+_SPIN_UN = {"G": "[]", "F": "<>", "X": "X"}
 
 
 def to_spin(f: Ltl, names: Mapping[str, str]) -> str:
     """Spin `ltl` syntax, every operator parenthesised; names maps atoms to macro names."""
-    if isinstance(f, Atom):
+    f = _flat(f)
+    if isinstance(f, Var):
         return names[f.name]
-    if isinstance(f, Bool):
+    if isinstance(f, Const):
         return "true" if f.value else "false"
+    if isinstance(f, Not):
+        return f"(! {to_spin(f.arg, names)})"
     if isinstance(f, Un):
         return f"({_SPIN_UN[f.op]} {to_spin(f.arg, names)})"
-    return f"({to_spin(f.left, names)} {_SPIN_OPS[f.op]} {to_spin(f.right, names)})"
+    op, left, right = binary(f)
+    return f"({to_spin(left, names)} {_SPIN_OPS[op]} {to_spin(right, names)})"
 
 
 def to_expr(f: Ltl, names: Mapping[str, str]) -> str:
     """A propositional f as a Promela/C boolean expression (for assertions)."""
-    if isinstance(f, Atom):
+    f = _flat(f)
+    if isinstance(f, Var):
         return names[f.name]
-    if isinstance(f, Bool):
+    if isinstance(f, Const):
         return "1" if f.value else "0"
-    if isinstance(f, Un):
-        if f.op != "!":
-            raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
+    if isinstance(f, Not):
         return f"(!{to_expr(f.arg, names)})"
-    a, b = to_expr(f.left, names), to_expr(f.right, names)
-    if f.op == "&":
+    if isinstance(f, Un):
+        raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
+    op, left, right = binary(f)
+    a, b = to_expr(left, names), to_expr(right, names)
+    if op == "&":
         return f"({a} && {b})"
-    if f.op == "|":
+    if op == "|":
         return f"({a} || {b})"
-    if f.op == "->":
+    if op == "->":
         return f"((!{a}) || {b})"
-    if f.op == "<->":
+    if op == "<->":
         return f"({a} == {b})"
     raise FormulaError(f"{to_str(f)!r} is temporal, not a condition on one step")
 
 
 def conj(*fs: Ltl) -> Ltl:
     if not fs:
-        return Bool(True)
+        return Const(True)
     out = fs[0]
     for g in fs[1:]:
-        out = Bin("&", out, g)
+        out = And((out, g))
     return out

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from .. import logic
+from ..logic import Var
 from . import ltl
 from .model import Cube, Dnf
 from .product import Product
@@ -251,7 +252,7 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     if kind in ("ltl", "halt"):
         assert formula is not None
         if kind == "halt":
-            formula = ltl.Bin("->", ltl.Un("F", ltl.Atom(HALTED)), formula)
+            formula = ltl.Bin("->", ltl.Un("F", Var(HALTED)), formula)
         # The never claim also reads the global state before the first step (every variable
         # 0, a letter of no step). `started` is 0 exactly there, so (!started U (started && φ))
         # says φ from position 1, the first step's letter (this Spin has no X operator).
