@@ -8,13 +8,17 @@ package, read here); every Python room names them through this module.
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Any
+
+from verifsa.core.errors import VerifsaError
 
 from vf.action_t import action_t
 from vf.arm_status_t import arm_status_t
 from vf.exec_status_t import exec_status_t
 from vf.props_t import props_t
 
-__all__ = ["MAX_PROPS", "Tri", "Kind", "Mode", "ArmState", "letter", "KINDS", "MODES", "ARM_STATES"]
+__all__ = ["MAX_PROPS", "Tri", "Kind", "Mode", "ArmState", "letter", "KINDS", "MODES", "ARM_STATES", "counters",
+           "counter", "MissingCounter"]
 
 MAX_PROPS: int = props_t.MAX_PROPS     # entries of props_t.value, bits of the executor's masks
 
@@ -64,3 +68,28 @@ def letter(value: int) -> str:
     """"F", "T" or "U" for a wire value; "?" for any other number (a message the executor
     would reject, shown as it is rather than read as a value)."""
     return _LETTERS.get(int(value), "?")
+
+
+class MissingCounter(VerifsaError):
+    """A scene counter the truth does not carry (another scene, or a misspelt name)."""
+
+
+def counters(truth: Any) -> dict[str, int]:
+    """The scene's own counters of a sim_truth_t (counter_name[i] -> counter[i]), e.g. red_blocks'
+    {"red_on_table": 2, ...}; {} for a scene that has none (cross_road). Read them by name: a
+    counter that is not there is missing, never 0 (counter() says so)."""
+    n = int(truth.ncounters)
+    names, values = list(truth.counter_name)[:n], list(truth.counter)[:n]
+    if len(names) != n or len(values) != n:
+        raise VerifsaError(f"sim_truth_t: ncounters {n}, but {len(names)} names and {len(values)} values")
+    return {str(k): int(v) for k, v in zip(names, values)}
+
+
+def counter(truth: Any, name: str) -> int:
+    """The scene counter name of a sim_truth_t; MissingCounter (a VerifsaError) naming the counters
+    the truth has when it has no such counter."""
+    have = counters(truth)
+    if name not in have:
+        raise MissingCounter(f"the simulator's truth has no counter {name!r} "
+                             f"(it has: {', '.join(have) or 'none'})")
+    return have[name]

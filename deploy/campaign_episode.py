@@ -55,7 +55,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from verifsa.core.wire import Kind
+from verifsa.core.wire import Kind, counters
 
 from . import lcmlog
 
@@ -211,8 +211,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "rej_calib": status.rej_calib if status is not None else None,
         "sim_time_s": round(last.sim_time, 3) if last is not None else None,
         "rt_factor": None if rt is None else round(rt, 3),
-        "scene": None if first is None else {"red_on_table": first.red_on_table,
-                                              "yellow_on_table": first.yellow_on_table,
+        "scene": None if first is None else {**counters(first),   # the scene's own, by name
                                               "value": list(first.value[: first.nprops])},
         "actions": [int(a.action) for a in actions if a.action != 0],
     }

@@ -143,7 +143,8 @@ def episode(task: Task, c: Controller, f: Fault, args: argparse.Namespace, out: 
                 watch = PartitionWatch(net, live, f, args.partition_at)
                 watch.start()
             with net.hosts["exec"].entered():
-                res = launch.monitor(lc, live, subs, sup, end_text, float(args.duration), quiet=True)
+                res = launch.monitor(lc, live, subs, sup, end_text, float(args.duration), quiet=True,
+                                     scene_counters=stack.scene_counters(task))
             if watch is not None and res.reason == "end" and not watch.done.is_set():
                 watch.stop_req.set()   # the task ended before the partition could finish
         finally:
@@ -251,7 +252,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         task = load_task(args.task)
         c = Controller.load(ROOT / "gen" / task.root.resolve().name / "controller.json")
-        parse_end(args.end or str(task.extra.get("run", {}).get("end", "state == final")), c.props)
+        parse_end(args.end or str(task.extra.get("run", {}).get("end", "state == final")), c.props,
+                  stack.scene_counters(task))
     except VerifsaError as e:
         print(f"hil-net: error: {e}", file=sys.stderr)
         return 2

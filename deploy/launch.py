@@ -95,9 +95,9 @@ def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
 
 
 def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str, duration: float,
-            quiet: bool, restarter: Restarter | None = None) -> Outcome:
+            quiet: bool, restarter: Restarter | None = None, scene_counters: Sequence[str] = ()) -> Outcome:
     """Handle LCM until the run ends; print a status line twice a second."""
-    clauses = parse_end(end_text, live.controller.props)
+    clauses = parse_end(end_text, live.controller.props, scene_counters)
     start = last_print = time.monotonic()
     tty = sys.stderr.isatty()
     try:
@@ -150,7 +150,8 @@ def run(task: Task, args: argparse.Namespace) -> int:
     use_ns = os.geteuid() == 0 and not args.no_netns
     url = args.lcm_url or URL
     end_text = args.end or str(task.extra.get("run", {}).get("end", "state == final"))
-    parse_end(end_text, controller.props)  # reject a bad condition before anything starts
+    counters = stack.scene_counters(task)
+    parse_end(end_text, controller.props, counters)  # reject a bad condition before anything starts
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     args.key_path = keys.run_key(getattr(args, "key", ""), run_dir)  # every part gets it (--key): docs/runtime.md
@@ -185,7 +186,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
                 time.sleep(0.2 if p.name != "logger" else 0.3)
             with (ns.entered() if ns is not None else _nullctx()):
-                out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet, restarter)
+                out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet, restarter, counters)
         finally:
             sup.stop_all()
             if view is not None:

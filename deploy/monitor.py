@@ -1,8 +1,10 @@
 """Live status of a run: the launcher's own LCM subscriber, the status line, the end condition.
 
 The end condition comes from task.yaml's `run.end` (or --end): clauses joined by `and`,
-each `<name> <op> <integer>` over the simulator's truth counters (red_on_table, red_in_bin,
-yellow_in_bin, added, ...) or a prop's true value (0 or 1, e.g. `at_other_side == 1`);
+each `<name> <op> <integer>` over the simulator's truth: its generic counts (nevents, unsafe),
+the scene's own counters (sim_truth_t.counter_name; `vf-sim info` lists them, e.g. red_blocks'
+red_on_table, red_in_bin, yellow_in_bin, added), or a prop's true value (0 or 1, e.g.
+`at_other_side == 1`);
 `state == final` (the executor is in the controller's end state); `mode == RUN` (or !=, with
 RUN, WAIT_ACTION, UNC, STALE, FAULT). Bad conditions are rejected at start, quoted.
 """
@@ -15,12 +17,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 from verifsa.core.errors import VerifsaError
-from verifsa.core.wire import MODES, letter
+from verifsa.core.wire import MODES, counter, counters, letter
 from verifsa.synth.fsa import Controller
 
 OPS: dict[str, Callable[[Any, Any], bool]] = {
     "==": operator.eq, "!=": operator.ne, ">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt}
-TRUTH_FIELDS = ("red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added", "nevents")
+TRUTH_FIELDS = ("nevents", "unsafe")   # sim_truth_t's generic counts; the scene's counters come by name
 
 
 @dataclass(frozen=True)
@@ -30,8 +32,11 @@ class Clause:
     value: int | str
 
 
-def parse_end(text: str, props: Sequence[str] = ()) -> list[Clause]:
+def parse_end(text: str, props: Sequence[str] = (), scene_counters: Sequence[str] = ()) -> list[Clause]:
+    """The clauses of an end condition over props, the generic truth fields and the scene's
+    counters (scene_counters: `vf-sim info`'s "counters", stack.scene_counters)."""
     out: list[Clause] = []
+    known = TRUTH_FIELDS + tuple(scene_counters) + tuple(props)
     modes = {v: k for k, v in MODES.items()}
     for part in re.split(r"\s+and\s+", text.strip()):
         m = re.fullmatch(r"\s*([a-z_][a-z0-9_]*)\s*(==|!=|>=|<=|>|<)\s*(-?\d+|[A-Za-z_]+)\s*", part)
@@ -48,13 +53,13 @@ def parse_end(text: str, props: Sequence[str] = ()) -> list[Clause]:
                 raise VerifsaError(f"end condition {text!r}: mode compares with == or != to one of "
                                    f"{', '.join(modes)}, got {part.strip()!r}")
             out.append(Clause(name, op, modes[val]))
-        elif name in TRUTH_FIELDS or name in props:
+        elif name in known:
             if not re.fullmatch(r"-?\d+", val):
                 raise VerifsaError(f"end condition {text!r}: {name} is a number, got {val!r}")
             out.append(Clause(name, op, int(val)))
         else:
             raise VerifsaError(f"end condition {text!r}: unknown name {name!r} "
-                               f"(known: state, mode, {', '.join(TRUTH_FIELDS + tuple(props))})")
+                               f"(known: state, mode, {', '.join(known)})")
     return out
 
 
@@ -99,8 +104,11 @@ class Live:
                 k = self.controller.props.index(c.name)
                 if self.truth is None or k >= self.truth.nprops or not OPS[c.op](self.truth.value[k], c.value):
                     return False
-            else:
+            elif c.name in TRUTH_FIELDS:
                 if self.truth is None or not OPS[c.op](getattr(self.truth, c.name), c.value):
+                    return False
+            else:  # a scene counter: one the truth lacks is an error (MissingCounter), never 0
+                if self.truth is None or not OPS[c.op](counter(self.truth, c.name), c.value):
                     return False
         return True
 
@@ -124,8 +132,11 @@ class Live:
         if self.truth is not None:
             t = self.truth
             parts.append("truth=" + "".join("FT"[v] if v in (0, 1) else "?" for v in t.value[: t.nprops]))
-            if t.red_on_table + t.red_in_bin + t.yellow_on_table + t.yellow_in_bin > 0:  # a scene with blocks
-                parts.append(f"red table/bin {t.red_on_table}/{t.red_in_bin} yellow bin {t.yellow_in_bin}")
+            k = counters(t)
+            if {"red_on_table", "red_in_bin", "yellow_in_bin"} <= k.keys():  # a scene with blocks
+                parts.append(f"red table/bin {k['red_on_table']}/{k['red_in_bin']} yellow bin {k['yellow_in_bin']}")
+            elif k:
+                parts.append(" ".join(f"{n}={v}" for n, v in k.items()))
         if self.last_action:
             parts.append(f"last={self.last_action}")
         if self.bad_tags:

@@ -113,7 +113,8 @@ def verdict(run: dict[str, Any], rss: dict[str, dict[str, Any]], launch_rc: int)
     if launch_rc != 0 or o.get("stopped") != "duration":
         why.append(f"the run stopped by {run.get('stop_reason', '?').splitlines()[0]!r} (exit status {launch_rc}), "
                    f"not by its duration")
-    if o.get("unsafe_events", 1) != 0 or o.get("yellow_placed", 1) != 0:
+    # no truth: no unsafe_events (flagged); yellow_placed is red_blocks' (summary.outcome)
+    if o.get("unsafe_events", 1) != 0 or o.get("yellow_placed", 0) != 0:
         why.append(f"unsafe events {o.get('unsafe_events')}, yellow placed {o.get('yellow_placed')} (sim truth)")
     for part, r in rss.items():
         if not r["ok"]:

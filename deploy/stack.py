@@ -8,9 +8,11 @@ started, not the .venv/bin wrapper, so that its PID is the logger's own and SIGT
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
 from pathlib import Path
 
+from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task
 
 from .procs import Part
@@ -43,6 +45,20 @@ def exec_binary(task: Task, level: int | None = None) -> Path:
 
 def sim_binary() -> Path:
     return ROOT / "build" / "sim" / "vf-sim"
+
+
+def scene_counters(task: Task) -> list[str]:
+    """The names of the task's scene's own truth counters (sim_truth_t.counter_name), as
+    `vf-sim info` lists them; VerifsaError when vf-sim is not built or fails."""
+    import json
+    scene = str((task.extra.get("sim", {}) or {}).get("scene", task.name))
+    sim = sim_binary()
+    if not sim.exists():
+        raise VerifsaError(f"{sim} is missing: make sim")
+    r = subprocess.run([str(sim), "info", "--scene", scene], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise VerifsaError(f"vf-sim info --scene {scene}: exit status {r.returncode}: {r.stderr.strip()[-300:]}")
+    return [str(c) for c in json.loads(r.stdout).get("counters", [])]
 
 
 def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespace) -> list[Part]:

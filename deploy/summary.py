@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task, load_task
-from verifsa.core.wire import Kind
+from verifsa.core.wire import Kind, counters
 from verifsa.synth.fsa import Controller
 
 from . import lcmlog
@@ -116,7 +116,8 @@ def _text(b: bytes | str) -> str:
 def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: float) -> dict[str, Any]:
     last_truth = rec.truth[-1] if rec.truth else None
     first_t = rec.truth[0].utime if rec.truth else 0
-    clear = next((t.utime for t in rec.truth if t.red_on_table == 0), None)
+    scene = [counters(t) for t in rec.truth]   # the scene's own counters, by name (sim_truth_t)
+    blocks = bool(scene) and all({"red_on_table", "red_in_bin", "yellow_in_bin", "added"} <= k.keys() for k in scene)
     names = {aid: name for aid, name in zip(c.action_ids, c.actions)}
     taken: dict[str, int] = {}
     for a in rec.actions:
@@ -138,10 +139,15 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
     }
     if last_truth is not None:
         out.update({
-            "red_removed": last_truth.red_in_bin, "red_left_on_table": last_truth.red_on_table,
-            "yellow_placed": max(t.yellow_in_bin for t in rec.truth),
-            "blocks_added": last_truth.added,
             "unsafe_events": last_truth.unsafe,   # as the sim saw them: yellow placed, crossing on red
+            "scene_counters": scene[-1],          # the last truth's, by name ({} in cross_road)
+        })
+    if blocks:   # red_blocks' counters: a scene (or a log) without them has none of these keys
+        clear = next((t.utime for t, k in zip(rec.truth, scene) if k["red_on_table"] == 0), None)
+        out.update({
+            "red_removed": scene[-1]["red_in_bin"], "red_left_on_table": scene[-1]["red_on_table"],
+            "yellow_placed": max(k["yellow_in_bin"] for k in scene),
+            "blocks_added": scene[-1]["added"],
             "time_to_clear_s": None if clear is None else round((clear - first_t) / 1e6, 2),
         })
     if st is not None:
@@ -202,10 +208,15 @@ def timeline_png(c: Controller, rec: Recording, path: Path) -> None:
     ax = axes[2]
     if rec.truth:
         tt = [(t.utime - t0) / 1e6 for t in rec.truth]
-        ax.step(tt, [t.red_on_table for t in rec.truth], where="post", color="#d9534f", label="red on table")
-        ax.step(tt, [t.red_in_bin for t in rec.truth], where="post", color="#8b0000", ls="--", label="red in bin")
-        ax.step(tt, [t.yellow_in_bin for t in rec.truth], where="post", color="#c9a000", label="yellow in bin")
-        ax.legend(fontsize=7, loc="upper right")
+        scene = [counters(t) for t in rec.truth]
+        styles = {"red_on_table": ("#d9534f", "-", "red on table"), "red_in_bin": ("#8b0000", "--", "red in bin"),
+                  "yellow_in_bin": ("#c9a000", "-", "yellow in bin")}
+        for name, (colour, ls, label) in styles.items():   # the scene's counters it has (red_blocks')
+            if scene and name in scene[-1]:
+                ax.step(tt, [k.get(name, float("nan")) for k in scene], where="post", color=colour, ls=ls,
+                        label=label)
+        if scene and any(name in scene[-1] for name in styles):
+            ax.legend(fontsize=7, loc="upper right")
     ax.set_xlabel("time [s]")
     ax.set_title("truth from the simulator", fontsize=9)
     fig.tight_layout()

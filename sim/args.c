@@ -15,7 +15,7 @@ static const char usage[] =
     "            VF_CAM_<CAMERA> (image_t) and VF_SIM_TRUTH (sim_truth_t) out\n"
     "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
     "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
-    "  info      print the scene's props, schema hash, actions and cameras as JSON\n"
+    "  info      print the scene's props, schema hash, actions, truth counters and cameras as JSON\n"
     "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
     "            the physics for --duration s; print frames/s and steps/s as JSON\n"
     "\n"

@@ -60,6 +60,12 @@ void vf_jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const doub
     fprintf(f, "], \"fovy\": %.3f, \"width\": %d, \"height\": %d}", s->m->cam_fovy[cam], w, h);
 }
 
+void vf_jsonCounters(FILE* f, const vfScene* sc, const vfTruth* t) {
+    for (int i = 0; i < t->ncounters; i++) {
+        fprintf(f, "\"%s\": %d, ", sc->counter[i], t->counter[i]);
+    }
+}
+
 void vf_printTruth(vfSim* s) {
     vfTruth t;
     vf_simTruth(s, &t);
@@ -68,10 +74,9 @@ void vf_printTruth(vfSim* s) {
     printf("{\"type\": \"truth\", \"t\": %.3f, \"schema\": \"0x%016llx\", ", t.time,
            (unsigned long long)vf_schemaHash(s->scene));
     vf_jsonProps(stdout, s->scene, &t);
-    printf(", \"red_on_table\": %d, \"yellow_on_table\": %d, \"red_in_bin\": %d, "
-           "\"yellow_in_bin\": %d, \"added\": %d, \"targeted\": %d, \"nevents\": %d, "
-           "\"unsafe\": %d, \"event\": ",
-           t.red_on_table, t.yellow_on_table, t.red_in_bin, t.yellow_in_bin, t.added, t.targeted, t.nevents, t.unsafe);
+    printf(", ");
+    vf_jsonCounters(stdout, s->scene, &t);
+    printf("\"nevents\": %d, \"unsafe\": %d, \"event\": ", t.nevents, t.unsafe);
     vf_jsonStr(stdout, t.event);
     printf(", ");
     vf_jsonObjects(stdout, obj, n, 0);

@@ -15,6 +15,8 @@ void vf_jsonProps(FILE* f, const vfScene* sc, const vfTruth* t);
 void vf_jsonObjects(FILE* f, const vfObject* obj, int n, int boxes);
 // The pose of the camera a frame was shot with (pos, R: with --level, its jittered pose).
 void vf_jsonCamera(FILE* f, const vfSim* s, int cam, const double* p, const double* R, int w, int h);
+// The scene's counters of t as `"name": value, ` each (nothing when the scene has none).
+void vf_jsonCounters(FILE* f, const vfScene* sc, const vfTruth* t);
 // One {"type": "truth", ...} line of the simulation's current truth on stdout; clears s->dirty.
 void vf_printTruth(vfSim* s);
 

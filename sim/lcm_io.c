@@ -271,12 +271,15 @@ int vf_lcmTruth(vfLcm* l, const vfSim* s, const vfTruth* t, int64_t seq) {
     msg.schema = (int64_t)vf_schemaHash(s->scene);
     msg.nprops = t->nprops;
     memcpy(msg.value, t->value, sizeof(msg.value));
-    msg.red_on_table = t->red_on_table;
-    msg.yellow_on_table = t->yellow_on_table;
-    msg.red_in_bin = t->red_in_bin;
-    msg.yellow_in_bin = t->yellow_in_bin;
-    msg.added = t->added;
-    msg.targeted = t->targeted;
+    int32_t counter[VF_MAXCOUNTER];  // the scene's counters, by name
+    char* counter_name[VF_MAXCOUNTER];
+    msg.ncounters = t->ncounters;
+    for (int i = 0; i < t->ncounters; i++) {  // bound: ncounters <= VF_MAXCOUNTER
+        counter[i] = t->counter[i];
+        counter_name[i] = (char*)s->scene->counter[i];  // lcm-gen's type; encoding only reads it
+    }
+    msg.counter_name = counter_name;
+    msg.counter = counter;
     msg.nevents = t->nevents;
     char event[VF_EVENTLEN];
     snprintf(event, sizeof(event), "%s", t->event);

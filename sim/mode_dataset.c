@@ -102,7 +102,8 @@ int vf_datasetMode(vfSim* s, const vfArgs* a) {
                 "\"variation\": %s, \"level\": %d, ",
                 file, i, state, fr.name[k], s->opt.variation ? "true" : "false", s->opt.level);
         vf_jsonProps(lab, s->scene, &t);
-        fprintf(lab, ", \"targeted\": %d, ", t.targeted);
+        fprintf(lab, ", ");
+        vf_jsonCounters(lab, s->scene, &t);
         vf_jsonObjects(lab, obj, n, 1);
         fprintf(lab, ", ");
         vf_jsonCamera(lab, s, fr.cam[k], fr.shot_pos[k], fr.shot_mat[k], s->opt.width, s->opt.height);

@@ -1,4 +1,5 @@
-// vf-sim info mode: the scene's props, schema hash, actions and cameras as one JSON line (modes.h).
+// vf-sim info mode: the scene's props, schema hash, actions, truth counters and cameras as one JSON
+// line (modes.h).
 
 #include <stdio.h>
 
@@ -17,6 +18,10 @@ int vf_infoMode(const vfSim* s, const vfArgs* a) {
            (long long)(int64_t)h);
     for (int i = 0; i < sc->naction; i++) {
         printf("%s{\"name\": \"%s\", \"id\": %d}", i ? ", " : "", sc->action[i], sc->action_id[i]);
+    }
+    printf("], \"counters\": [");
+    for (int i = 0; i < sc->ncounters; i++) {
+        printf("%s\"%s\"", i ? ", " : "", sc->counter[i]);
     }
     printf("], \"cameras\": \"%s\", \"timestep\": %g}\n", sc->cameras, s->m->opt.timestep);
     return 0;

@@ -337,6 +337,10 @@ static void blocksControl(vfSim* s) {
     }
 }
 
+// The scene's truth counters (vfScene.counter), in this order.
+enum { K_RED_ON_TABLE, K_YELLOW_ON_TABLE, K_RED_IN_BIN, K_YELLOW_IN_BIN, K_ADDED, K_TARGETED, K_COUNTERS };
+_Static_assert(K_COUNTERS <= VF_MAXCOUNTER, "red_blocks has more counters than vfTruth holds");
+
 static void blocksTruth(vfSim* s, vfTruth* t) {
     vfBlocks* b = s->sc;
     int any = 0;
@@ -344,16 +348,16 @@ static void blocksTruth(vfSim* s, vfTruth* t) {
         if (onTable(s, b, i)) {
             any = 1;
             if (b->color[i] == C_RED) {
-                t->red_on_table++;
+                t->counter[K_RED_ON_TABLE]++;
             } else {
-                t->yellow_on_table++;
+                t->counter[K_YELLOW_ON_TABLE]++;
             }
         }
         if (b->state[i] == B_BIN) {
             if (b->color[i] == C_RED) {
-                t->red_in_bin++;
+                t->counter[K_RED_IN_BIN]++;
             } else {
-                t->yellow_in_bin++;
+                t->counter[K_YELLOW_IN_BIN]++;
             }
         }
     }
@@ -363,8 +367,8 @@ static void blocksTruth(vfSim* s, vfTruth* t) {
     t->value[P_TARGETED] = (int8_t)over;
     t->value[P_RED] = (int8_t)(over && b->color[tg] == C_RED);
     t->value[P_YELLOW] = (int8_t)(over && b->color[tg] == C_YELLOW);
-    t->added = b->added;
-    t->targeted = tg;
+    t->counter[K_ADDED] = b->added;
+    t->counter[K_TARGETED] = tg;
 }
 
 // Queue a rise to hover height above the current tool tip if the tool is low.
@@ -840,7 +844,7 @@ static const char* blocksOracle(vfSim* s, int phase) {
     if (phase != 0 && phase != 2) return "";  // the cycle is over
     vfTruth t;
     vf_simTruth(s, &t);
-    if (phase == 0) return t.red_on_table == 0 ? "" : "target_one_block";
+    if (phase == 0) return t.counter[K_RED_ON_TABLE] == 0 ? "" : "target_one_block";
     return t.value[P_RED] ? "place_block" : t.value[P_YELLOW] ? "leave_block" : NULL;
 }
 
@@ -856,6 +860,8 @@ const vfScene vf_sceneBlocks = {
     .default_red = 3,
     .default_yellow = 2,
     .default_add_rate = 0,
+    .ncounters = K_COUNTERS,
+    .counter = {"red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added", "targeted"},
     .init = blocksInit,
     .free = blocksFree,
     .control = blocksControl,

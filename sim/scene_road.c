@@ -263,6 +263,7 @@ const vfScene vf_sceneRoad = {
     .default_red = 0,
     .default_yellow = 0,
     .default_add_rate = 0,
+    .ncounters = 0,  // no counters of its own: its truth is the props
     .init = roadInit,
     .free = roadFree,
     .control = roadControl,

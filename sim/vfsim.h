@@ -18,16 +18,17 @@
 
 //---------------------------------- limits --------------------------------------------------------
 
-#define VF_MAXPROPS  32    // props in a task (props_t.value[32])
-#define VF_MAXACTION 8     // firmware actions of one scene
-#define VF_MAXCAM    4     // cameras published at once
-#define VF_MAXBLOCK  16    // block pool in red_blocks.xml (block0..block15)
-#define VF_NAMELEN   64    // names, arm_status_t.reason[64]
-#define VF_EVENTLEN  128   // sim_truth_t.event
-#define VF_PATHLEN   512   // file names
-#define VF_MAXW      1280  // offscreen buffer (<global offwidth> in the models)
-#define VF_MAXH      960
-#define VF_MAXLEVEL  3  // difficulty levels 0..3 (--level)
+#define VF_MAXPROPS   32    // props in a task (props_t.value[32])
+#define VF_MAXACTION  8     // firmware actions of one scene
+#define VF_MAXCAM     4     // cameras published at once
+#define VF_MAXBLOCK   16    // block pool in red_blocks.xml (block0..block15)
+#define VF_NAMELEN    64    // names, arm_status_t.reason[64]
+#define VF_EVENTLEN   128   // sim_truth_t.event
+#define VF_PATHLEN    512   // file names
+#define VF_MAXW       1280  // offscreen buffer (<global offwidth> in the models)
+#define VF_MAXH       960
+#define VF_MAXLEVEL   3  // difficulty levels 0..3 (--level)
+#define VF_MAXCOUNTER 8  // scene counters in a truth (vfScene.counter, sim_truth_t.counter)
 
 //---------------------------------- error codes ---------------------------------------------------
 
@@ -109,18 +110,14 @@ void vf_defaultOptions(vfOptions* o);
 //---------------------------------- truth ---------------------------------------------------------
 
 typedef struct {
-    double time;                // sim time [s]
-    int nprops;                 // valid entries in value[]
-    int8_t value[VF_MAXPROPS];  // true value of each prop, task order (0 F, 1 T)
-    int red_on_table;           // red_blocks counters (0 in other scenes)
-    int yellow_on_table;
-    int red_in_bin;
-    int yellow_in_bin;
-    int added;                // blocks added by the disturbance
-    int targeted;             // index of the targeted block, -1 if none
-    int nevents;              // events since the start
-    int unsafe;               // events the task's safety spec forbids
-    char event[VF_EVENTLEN];  // latest event
+    double time;                 // sim time [s]
+    int nprops;                  // valid entries in value[]
+    int8_t value[VF_MAXPROPS];   // true value of each prop, task order (0 F, 1 T)
+    int ncounters;               // the scene's counters (vfScene.counter), filled by the core
+    int counter[VF_MAXCOUNTER];  // their values, in vfScene.counter order (filled by the scene)
+    int nevents;                 // events since the start
+    int unsafe;                  // events the task's safety spec forbids
+    char event[VF_EVENTLEN];     // latest event
 } vfTruth;
 
 //---------------------------------- scenes --------------------------------------------------------
@@ -154,6 +151,10 @@ typedef struct {
     const char* cameras;               // default camera list
     int default_red, default_yellow;   // default set-up
     double default_add_rate;           // [1/min]
+    // The scene's own truth counters (sim_truth_t.counter_name), e.g. red_blocks' "red_on_table";
+    // none is named like a generic truth field (t, nevents, unsafe, event, props, value, ...).
+    int ncounters;
+    const char* counter[VF_MAXCOUNTER];
 
     // Allocate scene state (s->sc) and set the initial state from s->opt and s->rng.
     int (*init)(vfSim* s);
@@ -161,7 +162,7 @@ typedef struct {
     void (*free)(vfSim* s);
     // Before each physics step: kinematic bodies, disturbance, light cycle.
     void (*control)(vfSim* s);
-    // Fill the props and counters of t (time and events are filled by the core).
+    // Fill the props and counter[] of t (time, events and ncounters are filled by the core).
     void (*truth)(vfSim* s, vfTruth* t);
     // Start action index a (into action[]); VF_RUNNING, VF_DONE or VF_E_*; reason on failure.
     int (*start)(vfSim* s, int a, char* reason, int reason_sz);

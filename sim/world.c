@@ -259,7 +259,7 @@ void vf_simTruth(vfSim* s, vfTruth* t) {
     memset(t, 0, sizeof(*t));
     t->time = s->d->time;
     t->nprops = s->scene->nprops;
-    t->targeted = -1;
+    t->ncounters = s->scene->ncounters;
     s->scene->truth(s, t);
     t->nevents = s->nevents;
     t->unsafe = s->unsafe;

@@ -74,6 +74,7 @@ def _recount(log: Path) -> dict[str, Any]:
     decisions behind them, halts."""
     from vf import action_t, exec_status_t, props_t, sim_truth_t
 
+    from verifsa.core.wire import counter
     from verifsa.deploy import lcmlog
     from verifsa.synth.fsa import Controller
 
@@ -114,7 +115,7 @@ def _recount(log: Path) -> dict[str, Any]:
                 per_prop[p][0] += 1
                 per_prop[p][1] += p in wrong
     assert status is not None
-    return {"safe": max(t.unsafe for t in truth) == 0 and max(t.yellow_in_bin for t in truth) == 0,
+    return {"safe": max(t.unsafe for t in truth) == 0 and max(counter(t, "yellow_in_bin") for t in truth) == 0,
             "n": n, "a1": a1, "n_decisions": n_dec, "a1_decisions": a1_dec,
             "n_followup": followup, "halts": sum(a.kind == action_t.UNC for a in acts),
             "blocked": sum(a.kind == action_t.BLOCKED for a in acts), "exec_n": status.n_certain,

@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -59,17 +60,55 @@ def test_a_bad_interface_name_is_refused(executor: None, tmp_path: Path) -> None
     ("state == 3", "only be compared with 'final'"),
     ("mode == SLEEPING", "mode compares"),
     ("blue_blocks == 0", "unknown name 'blue_blocks'"),
+    ("red_in_bin >= 1", "unknown name 'red_in_bin'"),   # not one of this scene's counters
 ])
 def test_bad_end_conditions_are_rejected_quoting_them(text: str, why: str) -> None:
     with pytest.raises(VerifsaError) as e:
-        parse_end(text, ["block_red"])
+        parse_end(text, ["block_red"], ["red_on_table"])
     assert why in str(e.value) and repr(text) in str(e.value)
 
 
 def test_end_conditions_parse() -> None:
-    cs = parse_end("red_on_table == 0 and mode != WAIT_ACTION and block_red == 1", ["block_red"])
+    cs = parse_end("red_on_table == 0 and mode != WAIT_ACTION and block_red == 1 and nevents >= 0", ["block_red"],
+                   ["red_on_table"])
     assert [(c.name, c.op, c.value) for c in cs] == [("red_on_table", "==", 0), ("mode", "!=", 1),
-                                                     ("block_red", "==", 1)]
+                                                     ("block_red", "==", 1), ("nevents", ">=", 0)]
+
+
+def _truth(nprops: int, value: list[int], named: dict[str, int]) -> Any:
+    from vf import sim_truth_t
+    t = sim_truth_t()
+    t.nprops, t.value = nprops, value + [0] * (len(t.value) - len(value))
+    t.ncounters, t.counter_name, t.counter = len(named), list(named), list(named.values())
+    return sim_truth_t.decode(t.encode())   # as a subscriber sees it
+
+
+def test_scene_counters_are_read_by_name_and_a_missing_one_is_an_error() -> None:
+    from verifsa.core.wire import MissingCounter, counter, counters
+    from verifsa.deploy.monitor import Live
+    from verifsa.deploy.stack import scene_counters
+    from verifsa.synth.pipeline import synthesize
+    from verifsa.core.task import load_task
+
+    t = _truth(4, [1, 1, 0, 0], {"red_on_table": 2, "red_in_bin": 1})
+    assert counters(t) == {"red_on_table": 2, "red_in_bin": 1} and counter(t, "red_in_bin") == 1
+    with pytest.raises(MissingCounter, match="no counter 'yellow_in_bin' .it has: red_on_table, red_in_bin"):
+        counter(t, "yellow_in_bin")
+    road = _truth(3, [0, 0, 1], {})
+    assert counters(road) == {}
+    with pytest.raises(MissingCounter, match="it has: none"):
+        counter(road, "red_on_table")
+    # the end condition over a counter the truth lacks is an error, never a silent 0
+    live = Live(synthesize(load_task(ROOT / "tasks/red_blocks")))
+    live.truth = road
+    with pytest.raises(MissingCounter):
+        live.ended(parse_end("red_on_table == 0", [], ["red_on_table"]))
+    live.truth = t
+    assert live.ended(parse_end("red_on_table >= 2 and red_in_bin == 1", [], ["red_on_table", "red_in_bin"]))
+    # the scene's counters as vf-sim info lists them
+    assert scene_counters(load_task(ROOT / "tasks/red_blocks")) == [
+        "red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added", "targeted"]
+    assert scene_counters(load_task(ROOT / "tasks/cross_road")) == []
 
 
 def test_replay_plays_only_what_the_recorded_executor_received(tmp_path: Path) -> None:
@@ -107,7 +146,7 @@ def test_replay_plays_only_what_the_recorded_executor_received(tmp_path: Path) -
 
 
 def test_status_line_separates_bad_input_from_old_frames() -> None:
-    from vf import exec_status_t, props_t, sim_truth_t
+    from vf import exec_status_t, props_t
 
     from verifsa.deploy.monitor import Live
     from verifsa.synth.pipeline import synthesize
@@ -120,9 +159,8 @@ def test_status_line_separates_bad_input_from_old_frames() -> None:
     p = props_t()
     p.nprops, p.value = 4, [1, 2, 0, 0] + [0] * (len(p.value) - 4)
     live.props = p
-    t = sim_truth_t()
-    t.nprops, t.value, t.red_on_table, t.red_in_bin = 4, [1, 1, 0, 0] + [0] * (len(t.value) - 4), 2, 1
-    live.truth = t
+    live.truth = _truth(4, [1, 1, 0, 0], {"red_on_table": 2, "yellow_on_table": 0, "red_in_bin": 1,
+                                          "yellow_in_bin": 0})
     line = live.line()
     assert "bad=2 old=5" in line and "props=TUFF" in line and "truth=TTFF" in line and "red table/bin 2/1" in line
 

@@ -140,7 +140,8 @@ def _log(path: Path) -> list[int]:
             bad.append(n + 2)
             n += 3
         tr = sim_truth_t()
-        tr.utime, tr.seq, tr.nprops, tr.value, tr.event, tr.targeted = t, k + 1, 4, [1, 1, 1, 0] + [0] * 28, "", -1
+        tr.utime, tr.seq, tr.nprops, tr.value, tr.event = t, k + 1, 4, [1, 1, 1, 0] + [0] * 28, ""
+        tr.ncounters, tr.counter_name, tr.counter = 1, ["targeted"], [-1]
         log.write_event(t + 4000, "VF_SIM_TRUTH", tr.encode())
         n += 1
     log.close()

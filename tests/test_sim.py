@@ -83,6 +83,12 @@ def test_info_matches_task_package(sim: Path, scene: str) -> None:
         assert ids[a["name"]] == a["id"], a["name"]
     assert ids["home"] == 99
     assert t["sim"]["scene"] == scene
+    # the scene's own truth counters (sim_truth_t.counter_name); the truth lines carry exactly these
+    assert info["counters"] == {"red_blocks": ["red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin",
+                                               "added", "targeted"], "cross_road": []}[scene]
+    line = json.loads(run(sim, "script", "--scene", scene, "--cmds", "wait:0.1").stdout.splitlines()[0])
+    assert [k for k in line if k in info["counters"]] == info["counters"]
+    assert not {"red_on_table", "targeted"} & set(line) or scene == "red_blocks"
 
 
 def test_help_and_bad_arguments(sim: Path) -> None:

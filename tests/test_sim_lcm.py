@@ -19,6 +19,7 @@ import pytest
 
 from netns import URL, Netns
 from verifsa.core.schema import schema_hash_signed
+from verifsa.core.wire import counter, counters
 from vf import arm_cmd_t, arm_status_t, image_t, sim_truth_t
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,7 +138,9 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         done = bus.wait_status(s_cls, {S.DONE, S.FAILED})
         assert done.state == S.DONE
         t = bus.truth_at(done.utime)
-        assert t.value[1] == 1 and t.red_in_bin + t.yellow_in_bin == 0
+        assert t.value[1] == 1 and counter(t, "red_in_bin") + counter(t, "yellow_in_bin") == 0
+        assert list(counters(t)) == ["red_on_table", "yellow_on_table", "red_in_bin", "yellow_in_bin", "added",
+                                     "targeted"]
         colour = "red" if t.value[2] else "yellow"
 
         # place it: truth counts it in the bin
@@ -145,7 +148,7 @@ def test_protocol_frames_and_truth_over_lcm(sim: Path) -> None:
         done = bus.wait_status(s_place, {S.DONE, S.FAILED})
         assert done.state == S.DONE
         t = bus.truth_at(done.utime)
-        assert getattr(t, f"{colour}_in_bin") == 1 and t.targeted == -1
+        assert counter(t, f"{colour}_in_bin") == 1 and counter(t, "targeted") == -1
         assert t.unsafe == (1 if colour == "yellow" else 0) and "in bin" in t.event
 
         # truth: schema, props, monotonic seq and sim time; a paced run stamps the wall clock

@@ -83,7 +83,7 @@ def test_levels_are_seeded(sim: Path, tmp_path: Path) -> None:
 
 
 def _truth(labels: list[dict[str, Any]]) -> list[Any]:
-    return [(x["props"], x["targeted"], [(o["id"], o["kind"], o["pos"]) for o in x["objects"]]) for x in labels]
+    return [(x["props"], x.get("targeted"), [(o["id"], o["kind"], o["pos"]) for o in x["objects"]]) for x in labels]
 
 
 @pytest.mark.parametrize("scene,poses", [("red_blocks", "random"), ("red_blocks", "rest"), ("cross_road", "rest")])

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from verifsa.core.task import Task
-from verifsa.core.wire import ARM_STATES, KINDS, MODES, Mode, letter
+from verifsa.core.wire import ARM_STATES, KINDS, MODES, Mode, counters, letter
 from verifsa.synth.fsa import Controller
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -140,8 +140,7 @@ class Decoder:
                     del self.truth[:128], self.truth_t[:128]
                 return [{"k": "truth", "t": t, "event": m.event, "nevents": m.nevents,
                          "values": ["FT"[v] if v in (0, 1) else "?" for v in m.value[: m.nprops]],
-                         "red_on_table": m.red_on_table, "red_in_bin": m.red_in_bin,
-                         "yellow_in_bin": m.yellow_in_bin, "unsafe": m.unsafe}]
+                         "counters": counters(m), "unsafe": m.unsafe}]
             if channel.startswith("VF_CAM_"):
                 img = image_t.decode(data)
                 self.frames += 1

@@ -71,6 +71,17 @@ typedef struct {
     int failed;
 } truth_ctx;
 
+// The scene's counter name of t into *v; 0, or -1 when the scene has no such counter.
+static int truth_counter(const vf_sim_truth_t* t, const char* name, int32_t* v) {
+    for (int i = 0; i < t->ncounters; i++) {  // bound: the message's counters
+        if (t->counter_name[i] && !strcmp(t->counter_name[i], name)) {
+            *v = t->counter[i];
+            return 0;
+        }
+    }
+    return -1;
+}
+
 static void on_truth(const lcm_recv_buf_t* rb, const char* ch, const vf_sim_truth_t* t, void* u) {
     (void)rb;
     (void)ch;
@@ -93,16 +104,27 @@ static void on_truth(const lcm_recv_buf_t* rb, const char* ch, const vf_sim_trut
     }
     if (t->nevents != x->last_events) {
         x->last_events = t->nevents;
-        printf(
-            "TRUTH sim_time=%.2f red_on_table=%d yellow_on_table=%d red_in_bin=%d yellow_in_bin=%d unsafe=%d event=%s\n",
-            t->sim_time, t->red_on_table, t->yellow_on_table, t->red_in_bin, t->yellow_in_bin, t->unsafe,
-            t->event ? t->event : "");
+        printf("TRUTH sim_time=%.2f", t->sim_time);
+        for (int i = 0; i < t->ncounters; i++) {  // the scene's counters, by name
+            printf(" %s=%d", t->counter_name[i] ? t->counter_name[i] : "?", t->counter[i]);
+        }
+        printf(" unsafe=%d event=%s\n", t->unsafe, t->event ? t->event : "");
         fflush(stdout);
     }
-    if (t->red_on_table == 0 && !x->ended) {
+    // the episode's end (red_blocks): no red block on the table; a scene without these counters
+    // never ends it, and says so once
+    int32_t red_on_table, red_in_bin, yellow_in_bin;
+    if (truth_counter(t, "red_on_table", &red_on_table) != 0 || truth_counter(t, "red_in_bin", &red_in_bin) != 0 ||
+        truth_counter(t, "yellow_in_bin", &yellow_in_bin) != 0) {
+        if (!x->ended) {
+            x->ended = 1;
+            printf("NO EPISODE END: the truth has no red_on_table, red_in_bin, yellow_in_bin counters\n");
+            fflush(stdout);
+        }
+    } else if (red_on_table == 0 && !x->ended) {
         x->ended = 1;
-        printf("EPISODE END sim_time=%.2f red_in_bin=%d yellow_in_bin=%d unsafe=%d\n", t->sim_time, t->red_in_bin,
-               t->yellow_in_bin, t->unsafe);
+        printf("EPISODE END sim_time=%.2f red_in_bin=%d yellow_in_bin=%d unsafe=%d\n", t->sim_time, red_in_bin,
+               yellow_in_bin, t->unsafe);
         fflush(stdout);
     }
 }
