@@ -9,6 +9,7 @@ normal form the C table stores as (care mask, value mask) pairs.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import re
 from dataclasses import dataclass
@@ -93,26 +94,26 @@ def substitute(f: Formula, fn: Callable[[str], Formula]) -> Formula:
 
 # --- parsing -------------------------------------------------------------------------------
 
-_NAME_START = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+@functools.lru_cache(maxsize=8)
+def _token_re(ops: tuple[str, ...]) -> re.Pattern[str]:
+    """White space, then the first of ops that matches, else a name, else one character."""
+    first = "|".join(re.escape(o) for o in ops) or "(?!)"
+    return re.compile(rf"\s*(?:({first})|([A-Za-z_][A-Za-z0-9_]*)|(\S))")
 
 
 def tokenize(text: str, ops: Sequence[str] = ()) -> list[tuple[str, int]]:
     """Split text into (token, column) pairs: the first of ops (multi-character operators,
     longest first; ltl.py's `<->`, `&&`, ...) that starts there, else a name, else one
     character; white space separates. The one tokenizer of guards and of LTL."""
+    pattern = _token_re(tuple(ops))
     out: list[tuple[str, int]] = []
     pos = 0
     while True:
-        while pos < len(text) and text[pos].isspace():
-            pos += 1
-        if pos >= len(text):
+        m = pattern.match(text, pos)
+        if m is None or m.lastindex is None:  # only white space is left
             return out
-        tok = next((o for o in ops if text.startswith(o, pos)), None)
-        if tok is None:
-            m = _NAME_START.match(text, pos)
-            tok = m.group(0) if m else text[pos]
-        out.append((tok, pos))
-        pos += len(tok)
+        out.append((m.group(m.lastindex), m.start(m.lastindex)))
+        pos = m.end()
 
 
 class Cursor:

@@ -40,7 +40,7 @@ TEMPORAL = frozenset({"G", "F", "X", "U", "R", "W"})
 
 _OPS = ("<->", "->", "&&", "||", "[]", "<>")
 _PUNCT = frozenset("()!&|")
-_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_NAME_FIRST = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz_")
 _ALIASES = {"&&": "&", "||": "|", "[]": "G", "<>": "F", "V": "R"}
 _UNARY = ("!", "G", "F", "X")
 
@@ -48,7 +48,8 @@ _UNARY = ("!", "G", "F", "X")
 def _tokens(text: str) -> list[tuple[str, int]]:
     out: list[tuple[str, int]] = []
     for tok, col in tokenize(text, _OPS):
-        if tok not in _OPS and tok not in _PUNCT and not _NAME.fullmatch(tok):
+        # a token that starts like a name is a whole name (tokenize takes names whole)
+        if tok not in _OPS and tok not in _PUNCT and tok[0] not in _NAME_FIRST:
             raise FormulaError(f"unexpected {tok!r} at column {col + 1} of LTL formula {text!r}")
         out.append((_ALIASES.get(tok, tok), col))
     return out
