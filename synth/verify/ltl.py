@@ -11,7 +11,6 @@ rejects it: Debian's Spin is built without the next operator.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence, Union
 
@@ -135,7 +134,7 @@ class _Parser(Cursor):
                 raise self.fail("missing ')'")
             self.take()
             return f
-        if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", tok) and tok not in TEMPORAL:
+        if tok[0] in _NAME_FIRST and tok not in TEMPORAL:  # a token that starts like a name is one
             self.take()
             if tok in ("true", "false"):
                 return Const(tok == "true")
@@ -250,6 +249,8 @@ _SPIN_UN = {"G": "[]", "F": "<>", "X": "X"}
 
 def to_spin(f: Ltl, names: Mapping[str, str]) -> str:
     """Spin `ltl` syntax, every operator parenthesised; names maps atoms to macro names."""
+    if isinstance(f, (And, Or)) and len(f.args) == 2:  # what the parser builds: no _flat, no binary()
+        return f"({to_spin(f.args[0], names)} {'&&' if isinstance(f, And) else '||'} {to_spin(f.args[1], names)})"
     f = _flat(f)
     if isinstance(f, Var):
         return names[f.name]
