@@ -177,7 +177,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "format": FORMAT, "id": cid, "task": task.name, "task_dir": a.task, "backend": backend,
         "levels": parse_levels(a.levels), "episodes_per_level": a.episodes, "seed_base": a.seed,
         "jobs": a.jobs, "engine": f"ray:{a.ray}" if a.ray else "local", "duration_s": a.duration,
-        "realtime": a.realtime, "calibrations": tables, "commit": _git_commit(),
+        "realtime": a.realtime, "calibrations": tables, "budget": task.n_max, "commit": _git_commit(),
         "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": " ".join(["python -m verifsa.deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),

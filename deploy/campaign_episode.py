@@ -19,7 +19,12 @@ over them):
               UNC): the executor's own n_certain.
   a1          A1 violations: those evaluations whose certain value the truth at the frame's
               capture time (latest VF_SIM_TRUTH with utime <= props.utime) contradicts;
-              per_prop: per prop, its acted-on certain evaluations and the wrong ones.
+              per_prop: per prop, its acted-on certain evaluations and the wrong ones;
+              per_value: the same per prop and per predicted value ("T", "F"), since
+              calibration bounds p_t and p_f separately.
+  n_unjudged  evaluations in N whose props message or truth the log lacks: they are in N (the
+              executor acted on them) but neither right nor wrong, never counted as correct;
+              the accuracy is over the judged ones, n - n_unjudged (a1_unmatched: their decisions).
   n_decisions the decisions behind N (TAKE or BLOCKED, R(q) not empty); a1_decisions those
               with at least one wrong evaluation.
   n_followup  those decisions whose props message is the one perception published right
@@ -35,6 +40,7 @@ over them):
               when the machine is overloaded, a UDP receive buffer overrun); their evaluations
               are in the executor's n_certain (exec_n_certain) but not in n.
   halts       uncertain halts (kind UNC); blocked (kind BLOCKED).
+  scene       the scene's counters at the end of the episode (scene_start: at its start).
   completed   the launcher stopped at the task's end condition; time: sim time then.
   rt_factor   sim seconds per wall second, from the logger's receive times of VF_SIM_TRUTH.
 """
@@ -158,6 +164,8 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     n = a1 = n_dec = a1_dec = halts = blocked = 0
     missing = 0
     per_prop = {p: [0, 0] for p in c.props}   # certain evaluations of R(q) acted on, wrong among them
+    per_value = {p: {"T": [0, 0], "F": [0, 0]} for p in c.props}
+    unjudged = 0
     followup = 0
     prev_n_seq: int | None = None             # props seq of the previous decision, if one of the N
     for a in actions:
@@ -179,14 +187,18 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         i = bisect.bisect_right(ttimes, m.utime) - 1 if m is not None else -1
         if m is None or i < 0:
             missing += 1
+            unjudged += len(r)
             continue
         tv = truth[i]
         wrong = 0
         for k, p in enumerate(c.props[: m.nprops]):
             if p in r and m.value[k] != 2:
+                pv = per_value[p]["T" if m.value[k] == 1 else "F"]
                 per_prop[p][0] += 1
+                pv[0] += 1
                 if m.value[k] != tv.value[k]:
                     per_prop[p][1] += 1
+                    pv[1] += 1
                     wrong += 1
         a1 += wrong
         a1_dec += wrong > 0
@@ -199,7 +211,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "safe": last is not None and last.unsafe == 0,
         "unsafe_events": last.unsafe if last is not None else None,
         "n": n, "a1": a1, "n_decisions": n_dec, "a1_decisions": a1_dec,
-        "a1_unmatched": missing, "per_prop": per_prop,
+        "a1_unmatched": missing, "n_unjudged": unjudged, "per_prop": per_prop, "per_value": per_value,
         "n_followup": followup, "halts": halts, "blocked": blocked,
         "decisions": len(actions),
         "lost_decisions": max([a.seq for a in actions] + [status.decisions if status is not None else 0, 0])
@@ -211,10 +223,23 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "rej_calib": status.rej_calib if status is not None else None,
         "sim_time_s": round(last.sim_time, 3) if last is not None else None,
         "rt_factor": None if rt is None else round(rt, 3),
-        "scene": None if first is None else {**counters(first),   # the scene's own, by name
-                                              "value": list(first.value[: first.nprops])},
+        "scene": _scene(last),        # at the end; the scene's own counters, by name
+        "scene_start": _scene(first),
         "actions": [int(a.action) for a in actions if a.action != 0],
     }
+
+
+def _scene(t: Any) -> dict[str, Any] | None:
+    return None if t is None else {**counters(t), "value": list(t.value[: t.nprops])}
+
+
+def controller_of(spec: "EpisodeSpec") -> Path:
+    """The controller.json of the table the episode ran: its level's gen/<task>.L<k>/, which
+    deploy/leveltable.py writes from the verified one (the same IR, the level's calibration)."""
+    from verifsa.core.task import load_task
+
+    from .leveltable import name
+    return ROOT / "gen" / name(load_task(spec.task), spec.level) / "controller.json"
 
 
 def _launch_cmd(spec: EpisodeSpec, log_dir: Path) -> list[str]:
@@ -280,8 +305,7 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
             try:
                 prune(run_dir / FULL, run_dir / PRUNED)
                 if rec["status"] != "interrupted" and not rec["reason"]:
-                    gen = ROOT / "gen" / Path(spec.task).resolve().name / "controller.json"
-                    rec["metrics"] = episode_metrics(run_dir / PRUNED, spec.task, gen)
+                    rec["metrics"] = episode_metrics(run_dir / PRUNED, spec.task, controller_of(spec))
                     rec["completed"] = rec["stopped"] == "end"
                     rec["status"] = "ok"
             except (lcmlog.LogError, ValueError, IndexError) as e:

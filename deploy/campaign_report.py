@@ -13,19 +13,32 @@ listed, never dropped, and enter no rate):
   decisions   the decisions behind N and those with at least one wrong evaluation (kept
               beside, never compared with p_min);
   U rate      uncertain halts / decisions;  completion  episodes that reached the end condition.
-A finding is written when the interval's upper end lies below the mean bound (the empirical rate
-is significantly below Theorem 2's bound) or below p_min (accuracy): the calibration does not
-describe deployment.
+Beside them, the tests that can fail (core/boundtest.py; what each assumes is said there):
+  Theorem 2 test  the exact one-sided binomial test of the safe count against the bound fixed
+              before the campaign, p_min^budget (budget: task.yaml's n_max, what `make gen`
+              printed), with its p-value, Holm-adjusted over the campaign's levels, the count at
+              or below which it refutes, and the true P[Φ] it would catch at 80 % power;
+              "not testable at this size" where even all episodes unsafe would not refute it;
+  over budget the episodes whose N exceeded the budget (the printed bound does not cover them);
+  accuracy [bootstrap]  per evaluation with a 95 % cluster bootstrap over episodes (evaluations
+              inside one episode share its lighting draw: they are not independent draws), over
+              the judged evaluations only (n_unjudged: props or truth missing, shown, never
+              counted as correct), per prop and per predicted value against the calibration's
+              one-sided lower bounds p_t_lower / p_f_lower.
+A finding is written when a test refutes the bound, or when the bootstrap interval's upper end
+lies below the calibration's lower bound (accuracy per level, per prop and value): the calibration
+does not describe deployment.
 """
 
 from __future__ import annotations
 
 import statistics
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
-from verifsa.core.calibration import load_calibration
-from verifsa.core.stats import clopper_pearson_lower, clopper_pearson_upper
+from verifsa.core import boundtest
+from verifsa.core.calibration import Calibration, load_calibration
+from verifsa.core.stats import Counts, clopper_pearson_lower, clopper_pearson_upper
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +50,46 @@ def cp95(k: int, n: int) -> tuple[float, float]:
     return clopper_pearson_lower(k, n, 0.975), clopper_pearson_upper(k, n, 0.975)
 
 
+def _judged(m: dict[str, Any]) -> int:
+    """The episode's evaluations with props and truth in the log (older records: all of N)."""
+    return int(m["n"] - m.get("n_unjudged", 0))
+
+
+def _acc(pairs: "Sequence[tuple[int, int]]") -> float | None:
+    """1 - wrong / certain over (wrong, certain) pairs; None without a certain evaluation."""
+    n = sum(p[1] for p in pairs)
+    return 1.0 - sum(p[0] for p in pairs) / n if n else None
+
+
+def _lower(cal: Calibration, prop: str | None, value: str) -> float:
+    """The calibration's one-sided lower bound on p_t ("T") or p_f ("F"), the prop's own where
+    the file has per-prop counts, else the pooled one."""
+    c: Counts = cal.per_prop.get(prop, cal.total) if prop is not None else cal.total
+    lt, lf = c.lower(cal.confidence)
+    return lt if value == "T" else lf
+
+
+def accuracy_rows(ms: list[dict[str, Any]], cal: Calibration) -> list[dict[str, Any]]:
+    """Per prop and predicted value: wrong / certain over the level's episodes, the accuracy with
+    its cluster bootstrap (episodes the unit), and the calibration's lower bound for it."""
+    out = []
+    props = sorted({p for m in ms for p in m.get("per_value", {})})
+    for prop in props:
+        for v in ("T", "F"):
+            pairs = [(m["per_value"][prop][v][1], m["per_value"][prop][v][0]) for m in ms
+                     if prop in m.get("per_value", {})]
+            cnt = sum(p[1] for p in pairs)
+            if not cnt:
+                continue
+            bad = sum(p[0] for p in pairs)
+            lo, hi = boundtest.cluster_bootstrap(pairs, _acc)
+            out.append({"prop": prop, "value": v, "certain": cnt, "wrong": bad, "accuracy": 1 - bad / cnt,
+                        "bootstrap": [lo, hi], "calib_lower": _lower(cal, prop, v)})
+    return out
+
+
 def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    budget = doc.get("budget")
     rows = []
     for k in doc["levels"]:
         eps = [e for e in doc["episodes"] if e["spec"]["level"] == k]
@@ -51,7 +103,10 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
         nd_sum, a1d_sum = sum(m["n_decisions"] for m in ms), sum(m["a1_decisions"] for m in ms)
         dec, halts = sum(m["decisions"] for m in ms), sum(m["halts"] for m in ms)
         lo, hi = cp95(safe, len(ms))
-        alo, ahi = cp95(n_sum - a1_sum, n_sum)
+        judged = sum(_judged(m) for m in ms)
+        alo, ahi = cp95(judged - a1_sum, judged)
+        blo, bhi = boundtest.cluster_bootstrap([(m["a1"], _judged(m)) for m in ms], _acc)
+        p_lower = min(_lower(cal, None, "T"), _lower(cal, None, "F"))
         mean_b = statistics.fmean(bounds) if bounds else None
         rts = [m["rt_factor"] for m in ms if m["rt_factor"] is not None]
         done = [e for e in ok if e.get("completed")]
@@ -67,7 +122,12 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
             "n_followup_sum": sum(m["n_followup"] for m in ms),
             "lost_decisions": sum(m["lost_decisions"] for m in ms),
             "lost_episodes": sum(1 for m in ms if m["lost_decisions"]),
-            "accuracy": (1 - a1_sum / n_sum) if n_sum else None, "accuracy_ci": [alo, ahi],
+            "n_unjudged_sum": n_sum - judged,
+            "accuracy": (1 - a1_sum / judged) if judged else None, "accuracy_ci": [alo, ahi],
+            "accuracy_bootstrap": [blo, bhi], "p_min_lower": p_lower,
+            "accuracy_per_value": accuracy_rows(ms, cal),
+            "budget": budget, "bound_fixed": None if budget is None else p_min ** budget,
+            "over_budget": None if budget is None else sum(1 for m in ms if m["n"] > budget),
             "halts": halts, "decisions": dec, "u_rate": halts / dec if dec else None,
             "blocked": sum(m["blocked"] for m in ms),
             "completion": len(done) / len(ok) if ok else None,
@@ -82,39 +142,87 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
                 acc[1] += bad
         row["per_prop"] = pp
         findings = []
-        if mean_b is not None and hi < mean_b:
-            findings.append(f"level {k}: empirical P[Φ] = {safe}/{len(ms)} (95 % CP upper {hi:.3f}) is significantly "
-                            f"below Theorem 2's mean bound {mean_b:.3f}: the level-{k} calibration does not describe deployment")
-        if n_sum and ahi < p_min:
-            findings.append(f"level {k}: acted-on accuracy per evaluation {1 - a1_sum / n_sum:.4f} (95 % CP upper {ahi:.4f}) "
-                            f"is significantly below p_min {p_min:.4f}: Assumption 1 fails more often than calibrated")
-        row["finding"] = "; ".join(findings)
-        row["bound_held"] = None if mean_b is None else ("violated" if hi < mean_b else
-                                                         ("held" if row["p_phi"] >= mean_b else "not contradicted"))
+        if judged and bhi < p_lower:
+            findings.append(f"level {k}: acted-on accuracy per evaluation {1 - a1_sum / judged:.4f} (95 % cluster "
+                            f"bootstrap upper {bhi:.4f}) is below the calibration's lower bound {p_lower:.4f}: "
+                            f"Assumption 1 fails more often than calibrated")
+        for a in row["accuracy_per_value"]:
+            if a["bootstrap"][1] < a["calib_lower"]:
+                findings.append(f"level {k}: {a['prop']} predicted {a['value']}: accuracy {a['accuracy']:.4f} "
+                                f"(bootstrap upper {a['bootstrap'][1]:.4f}) below the calibration's lower bound "
+                                f"{a['calib_lower']:.4f}")
+        row["findings"] = findings
         rows.append(row)
+    _theorem2_tests(rows)
+    for row in rows:
+        t = row["theorem2_test"]
+        if t is not None and t["word"] == "refuted":
+            row["findings"].insert(0, f"level {row['level']}: {t['text']}: the level-{row['level']} calibration "
+                                      f"does not describe deployment")
+        row["finding"] = "; ".join(row.pop("findings"))
     return rows
+
+
+def _theorem2_tests(rows: list[dict[str, Any]]) -> None:
+    """Each level's safe count against its fixed bound p_min^budget, Holm over the levels."""
+    testable = [r for r in rows if r["bound_fixed"] is not None and r["ran"]]
+    verdicts = boundtest.judge_bounds([(f"level {r['level']}", r["safe"], r["ran"], r["bound_fixed"]) for r in testable])
+    for r in rows:
+        r["theorem2_test"] = None
+    for r, v in zip(testable, verdicts):
+        r["theorem2_test"] = {"word": v.word, "p_value": v.p_value, "p_adjusted": v.p_adjusted,
+                              "k_crit": v.k_crit, "p80": v.p80, "text": v.text()}
 
 
 def _f(x: float | None, fmt: str = ".3f") -> str:
     return "–" if x is None else format(x, fmt)
 
 
+def _test_cell(t: dict[str, Any] | None) -> str:
+    if t is None:
+        return "–"
+    if t["word"] == "not testable at this size":
+        return "not testable at this size"
+    return (f"**{t['word']}** (p = {t['p_adjusted']:.3g} Holm; refuted iff safe ≤ {t['k_crit']}; "
+            f"80 % power at P[Φ] ≤ {_f(t['p80'])})")
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    out = ["| level | episodes (ran / failed) | P[Φ] safe [95 % CP] | bound p_min^N mean (min) | Theorem 2 | "
-           "N mean (evaluations) | accuracy per evaluation [95 % CP] vs p_min | decisions with a wrong prop | "
-           "U rate | completed | rt factor |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    out = ["| level | episodes (ran / failed) | P[Φ] safe [95 % CP] | bound p_min^budget (budget) | Theorem 2 test | "
+           "N > budget | bound p_min^N mean (min) | N mean (evaluations) | "
+           "accuracy per evaluation [95 % bootstrap] vs calibration's lower bound | unjudged | "
+           "decisions with a wrong prop | U rate | completed | rt factor |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["p_phi_ci"]
-        alo, ahi = r["accuracy_ci"]
+        blo, bhi = r["accuracy_bootstrap"]
+        judged = r["n_sum"] - r["n_unjudged_sum"]
         out.append(
             f"| {r['level']} | {r['episodes']} ({r['ran']} / {r['failed']}) | "
             f"{r['safe']}/{r['ran']} = {_f(r['p_phi'])} [{lo:.3f}, {hi:.3f}] | "
-            f"{_f(r['bound_mean'])} ({_f(r['bound_min'])}) | {r['bound_held'] or '–'} | {_f(r['n_mean'], '.1f')} | "
-            f"{_f(r['accuracy'], '.4f')} [{alo:.4f}, {ahi:.4f}] ({r['n_sum'] - r['a1_sum']}/{r['n_sum']}) vs {r['p_min']:.4f} | "
+            f"{_f(r['bound_fixed'], '.4f')} ({r['budget'] if r['budget'] is not None else '–'}) | "
+            f"{_test_cell(r['theorem2_test'])} | {'–' if r['over_budget'] is None else r['over_budget']}/{r['ran']} | "
+            f"{_f(r['bound_mean'])} ({_f(r['bound_min'])}) | {_f(r['n_mean'], '.1f')} | "
+            f"{_f(r['accuracy'], '.4f')} [{_f(blo, '.4f')}, {_f(bhi, '.4f')}] ({judged - r['a1_sum']}/{judged}) "
+            f"vs {r['p_min_lower']:.4f} | {r['n_unjudged_sum']} | "
             f"{r['a1_decisions_sum']}/{r['n_decisions_sum']} | "
             f"{_f(r['u_rate'])} | {_f(r['completion'])} | {_f(r['rt_factor_mean'], '.2f')} |")
     return "\n".join(out)
+
+
+def per_value_table(rows: list[dict[str, Any]]) -> str:
+    """Per level, prop and predicted value: the acted-on accuracy with its cluster bootstrap
+    against the calibration's one-sided lower bound for that value (p_t_lower for T, p_f_lower
+    for F; the prop's own where the calibration has per-prop counts)."""
+    out = ["| level | prop | predicted | wrong / certain | accuracy [95 % bootstrap] | calibration lower bound |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        for a in r["accuracy_per_value"]:
+            lo, hi = a["bootstrap"]
+            flag = " **below**" if hi < a["calib_lower"] else ""
+            out.append(f"| {r['level']} | {a['prop']} | {a['value']} | {a['wrong']} / {a['certain']} | "
+                       f"{a['accuracy']:.4f} [{lo:.4f}, {hi:.4f}]{flag} | {a['calib_lower']:.4f} |")
+    return "\n".join(out) if len(out) > 2 else ""
 
 
 def episodes_table(doc: dict[str, Any]) -> str:
@@ -189,8 +297,10 @@ def plots(out: Path, doc: dict[str, Any], rows: list[dict[str, Any]]) -> list[st
             lo, hi = r["p_phi_ci"]
             ax.errorbar([i - 0.1], [r["p_phi"]], yerr=[[r["p_phi"] - lo], [hi - r["p_phi"]]], fmt="o", color="#1b9e77",
                         capsize=4, label="empirical P[Φ], 95 % CP" if i == 0 else None)
+        if r["bound_fixed"] is not None:
+            ax.plot([i + 0.1], [r["bound_fixed"]], "D", color="#d95f02", label="Theorem 2 bound at the budget" if i == 0 else None)
         if r["bound_mean"] is not None:
-            ax.plot([i + 0.1], [r["bound_mean"]], "s", color="#d95f02", label="Theorem 2 bound, mean" if i == 0 else None)
+            ax.plot([i + 0.1], [r["bound_mean"]], "s", color="#d95f02", alpha=0.6, label="p_min^N, mean" if i == 0 else None)
             ax.plot([i + 0.1], [r["bound_min"]], "v", color="#d95f02", alpha=0.5, label="bound, min" if i == 0 else None)
     ax.set_xticks(x, [f"level {k}" for k in lv])
     ax.set_ylim(-0.02, 1.05)
@@ -202,10 +312,13 @@ def plots(out: Path, doc: dict[str, Any], rows: list[dict[str, Any]]) -> list[st
     fig, ax = plt.subplots(figsize=(6, 3.2))
     for i, r in enumerate(rows):
         if r["accuracy"] is not None:
-            lo, hi = r["accuracy_ci"]
-            ax.errorbar([i - 0.1], [r["accuracy"]], yerr=[[r["accuracy"] - lo], [hi - r["accuracy"]]], fmt="o",
-                        color="#7570b3", capsize=4, label="acted-on accuracy, 95 % CP" if i == 0 else None)
+            lo, hi = r["accuracy_bootstrap"]
+            ax.errorbar([i - 0.1], [r["accuracy"]], yerr=[[max(0.0, r["accuracy"] - lo)], [max(0.0, hi - r["accuracy"])]],
+                        fmt="o", color="#7570b3", capsize=4,
+                        label="acted-on accuracy, 95 % cluster bootstrap" if i == 0 else None)
         ax.plot([i + 0.1], [r["p_min"]], "s", color="#e7298a", label="p_min (calibration)" if i == 0 else None)
+        ax.plot([i + 0.1], [r["p_min_lower"]], "v", color="#e7298a", alpha=0.5,
+                label="calibration's lower bound" if i == 0 else None)
     ax.set_xticks(x, [f"level {k}" for k in lv])
     ax.set_ylabel("per-evaluation accuracy")
     ax.set_title(f"{doc['task']}: A1 per prop evaluation vs calibrated p_min", fontsize=9)
@@ -250,6 +363,13 @@ def write_report(out: Path, doc: dict[str, Any]) -> list[dict[str, Any]]:
     ptab = per_prop_table(rows)
     if ptab:
         lines += ["## Per prop, acted-on evaluations", "", ptab, ""]
+    vtab = per_value_table(rows)
+    if vtab:
+        lines += ["## Per prop and predicted value, against calibration", "", vtab, ""]
+    lines += ["What the tests assume: episodes are independent draws of the campaign's seeds and the bound is "
+              "fixed before the campaign (p_min^budget); evaluations inside an episode may be correlated "
+              "(the bootstrap resamples whole episodes). Holm's correction is over the levels' Theorem 2 "
+              "tests.", ""]
     lines += ["## Decisions", "", decisions_table(rows), ""]
     lines += [f"![{n}]({n}.png)" for n in figs] + ["", "## Episodes", "", episodes_table(doc), ""]
     tmp = out / "report.md.tmp"
@@ -260,12 +380,12 @@ def write_report(out: Path, doc: dict[str, Any]) -> list[dict[str, Any]]:
 
 def recount(out: Path, doc: dict[str, Any]) -> None:
     """Every ok episode's metrics again from its decisions.lcmlog (the campaign's own code)."""
-    from .campaign_episode import PRUNED, episode_metrics
+    from .campaign_episode import PRUNED, EpisodeSpec, controller_of, episode_metrics
 
     for e in doc["episodes"]:
         if e.get("status") == "ok":
-            gen = ROOT / "gen" / Path(e["spec"]["task"]).resolve().name / "controller.json"
-            e["metrics"] = episode_metrics(out / e["dir"] / PRUNED, e["spec"]["task"], gen)
+            e["metrics"] = episode_metrics(out / e["dir"] / PRUNED, e["spec"]["task"],
+                                           controller_of(EpisodeSpec(**e["spec"])))
 
 
 def main(argv: "list[str] | None" = None) -> int:

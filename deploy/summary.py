@@ -126,7 +126,10 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
             taken[n] = taken.get(n, 0) + 1
     st = rec.status[-1] if rec.status else None
     reads = {q: set(c.relevant(q)) for q in range(len(c.states))}
-    a1 = a1_check(rec, c.props, {a.props_seq: reads.get(a.state_from, set()) for a in rec.actions})
+    # the evaluations acted on, as the campaign and the executor's N count them: TAKE and BLOCKED
+    # decisions only (an UNC decision acts on none of its props, certain ones included)
+    a1 = a1_check(rec, c.props, {a.props_seq: reads.get(a.state_from, set()) for a in rec.actions
+                                 if a.kind != Kind.UNC})
     a1_all = a1_check(rec, c.props)
     out: dict[str, Any] = {
         "task": task.name, "stopped": reason.splitlines()[0], "elapsed_s": round(elapsed, 2),

@@ -93,6 +93,7 @@ def _recount(log: Path) -> dict[str, Any]:
         assert not ev.channel.startswith("VF_CAM_"), "the pruned log keeps no camera frames"
     n = a1 = n_dec = a1_dec = followup = 0
     per_prop = {p: [0, 0] for p in c.props}
+    per_value = {p: {"T": [0, 0], "F": [0, 0]} for p in c.props}
     prev: Any = None
     for a in acts:
         reads = c.relevant(a.state_from)
@@ -114,6 +115,9 @@ def _recount(log: Path) -> dict[str, Any]:
             if p in reads and m.value[k] != props_t.U:
                 per_prop[p][0] += 1
                 per_prop[p][1] += p in wrong
+                v = per_value[p]["T" if m.value[k] == props_t.T else "F"]
+                v[0] += 1
+                v[1] += p in wrong
     assert status is not None
     return {"safe": max(t.unsafe for t in truth) == 0 and max(counter(t, "yellow_in_bin") for t in truth) == 0,
             "n": n, "a1": a1, "n_decisions": n_dec, "a1_decisions": a1_dec,
@@ -121,7 +125,8 @@ def _recount(log: Path) -> dict[str, Any]:
             "blocked": sum(a.kind == action_t.BLOCKED for a in acts), "exec_n": status.n_certain,
             "seqs": [a.seq for a in acts], "exec_decisions": max([status.decisions] + [a.seq for a in acts]),
             "exec_p_min": status.p_min, "rej_calib": status.rej_calib,
-            "actions": [a.action for a in acts if a.action != 0], "per_prop": per_prop}
+            "actions": [a.action for a in acts if a.action != 0], "per_prop": per_prop, "per_value": per_value,
+            "red_on_table_end": counter(truth[-1], "red_on_table")}
 
 
 def _binom_tail(k: int, n: int, p: float) -> float:
@@ -142,7 +147,9 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         m = e["metrics"]
         keys = ("safe", "n", "a1", "n_decisions", "a1_decisions", "n_followup", "halts", "blocked")
         assert {x: m[x] for x in keys} == {x: r[x] for x in keys}
-        assert m["per_prop"] == r["per_prop"]
+        assert m["per_prop"] == r["per_prop"] and m["per_value"] == r["per_value"]
+        assert m["n_unjudged"] == 0, "every decision's props and truth are in the log"
+        assert m["scene"]["red_on_table"] == r["red_on_table_end"], "metrics.scene is the final scene"
         # N is the executor's own count of certain prop evaluations acted on, where the log has
         # every decision (lcm-logger can drop messages on an overloaded machine: then they are counted)
         assert m["lost_decisions"] == r["exec_decisions"] - len(r["seqs"]) >= 0
@@ -168,6 +175,10 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         assert row["bound_min"] == pytest.approx(min(c["bounds"]))
         assert row["accuracy"] == pytest.approx(1 - c["a1"] / c["n"])
         assert (row["n_sum"], row["a1_sum"]) == (c["n"], c["a1"])
+        assert row["budget"] == 40 and row["bound_fixed"] == pytest.approx(c["p_min"] ** 40)
+        assert row["theorem2_test"]["word"] in ("held", "refuted", "not testable at this size")
+        blo, bhi = row["accuracy_bootstrap"]
+        assert blo <= row["accuracy"] <= bhi
         alo, ahi = row["accuracy_ci"]
         good = c["n"] - c["a1"]
         if good > 0:  # Clopper-Pearson: P[X >= good | p = lower] = 2.5 % (X ~ Bin(N, p))

@@ -1,0 +1,127 @@
+"""The campaign's statistics on hand-made episode records (no run): the Theorem 2 test against
+the bound fixed before the campaign, with its power; Holm over the levels; accuracy over judged
+evaluations only; the cluster bootstrap per prop and predicted value. And one definition of the
+evaluations acted on: summary.json's a1_acted_on leaves out UNC decisions, as the executor's N
+and the campaign do. The campaign runs themselves are test_campaign.py's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from verifsa.core import boundtest
+from verifsa.core.calibration import load_calibration
+from verifsa.deploy.campaign_report import level_rows, markdown_table, per_value_table
+
+ROOT = Path(__file__).resolve().parents[1]
+CAL = "tasks/red_blocks/calibration.L0.json"
+
+
+def _episode(level: int, safe: bool, n: int, a1: int = 0, unjudged: int = 0,
+             t: tuple[int, int] = (0, 0), f: tuple[int, int] = (0, 0)) -> dict[str, Any]:
+    m = {"safe": safe, "n": n, "a1": a1, "n_unjudged": unjudged, "n_decisions": n, "a1_decisions": a1,
+         "n_followup": 0, "lost_decisions": 0, "decisions": n, "halts": 0, "blocked": 0, "rt_factor": 1.0,
+         "sim_time_s": 1.0, "per_prop": {"p": [t[0] + f[0], t[1] + f[1]]},
+         "per_value": {"p": {"T": list(t), "F": list(f)}}}
+    return {"spec": {"level": level}, "status": "ok", "completed": True, "metrics": m, "name": "e"}
+
+
+def _doc(eps: list[dict[str, Any]], levels: list[int], budget: int = 40) -> dict[str, Any]:
+    return {"levels": levels, "episodes": eps, "calibrations": {str(k): CAL for k in levels}, "budget": budget,
+            "task": "t"}
+
+
+def test_fixed_bound_all_safe_held_with_its_power() -> None:
+    cal = load_calibration(ROOT / CAL)
+    p = min(cal.p_t, cal.p_f)
+    [r] = level_rows(_doc([_episode(0, True, 10) for _ in range(60)], [0], budget=40))
+    assert r["bound_fixed"] == pytest.approx(p ** 40)
+    t = r["theorem2_test"]
+    assert t["word"] == "held" and t["p_value"] == 1.0
+    assert t["k_crit"] == boundtest.k_crit(60, p ** 40)
+    assert r["over_budget"] == 0 and not r["finding"]
+
+
+def test_refuted_bound_is_a_finding() -> None:
+    # 60 episodes, 30 safe, against a bound of about 0.95: refuted
+    eps = [_episode(0, i % 2 == 0, 10) for i in range(60)]
+    [r] = level_rows(_doc(eps, [0], budget=40))
+    assert r["theorem2_test"]["word"] == "refuted"
+    assert r["finding"].startswith("level 0: level 0: 30/60 against bound")
+
+
+def test_small_campaign_is_not_testable_and_budget_overrun_is_counted() -> None:
+    # 2 episodes cannot refute a bound below 1 - 0.05^(1/2) = 0.776: budget 1000 makes it ~0
+    eps = [_episode(3, False, 50), _episode(3, False, 5)]
+    [r] = level_rows(_doc(eps, [3], budget=20))
+    assert r["over_budget"] == 1
+    [r] = level_rows(_doc(eps, [3], budget=1000))
+    assert r["theorem2_test"]["word"] == "not testable at this size"
+    assert "not testable" in markdown_table([r])
+
+
+def test_holm_over_levels() -> None:
+    # level 0 alone would be refuted at 0.05; beside three levels Holm multiplies its p-value
+    cal = load_calibration(ROOT / CAL)
+    b = min(cal.p_t, cal.p_f) ** 40
+    n = 30
+    k = boundtest.k_crit(n, b)
+    assert boundtest.p_value(k, n, b) > 0.05 / 4 or pytest.skip("bound too far from the data for this case")
+    eps = [_episode(0, i < k, 10) for i in range(n)] + [_episode(lv, True, 10) for lv in (1, 2, 3) for _ in range(n)]
+    rows = level_rows(_doc(eps, [0, 1, 2, 3], budget=40))
+    t0 = rows[0]["theorem2_test"]
+    assert t0["p_value"] <= 0.05 < t0["p_adjusted"] and t0["word"] == "held"
+
+
+def test_unjudged_evaluations_are_not_correct() -> None:
+    # 10 evaluations, 4 wrong, 5 unjudged: accuracy 1 - 4/5, not 1 - 4/10
+    [r] = level_rows(_doc([_episode(0, True, 10, a1=4, unjudged=5)], [0]))
+    assert r["accuracy"] == pytest.approx(0.2)
+    assert r["n_unjudged_sum"] == 5
+
+
+def test_accuracy_per_value_against_calibration_lower_bound() -> None:
+    cal = load_calibration(ROOT / CAL)
+    lt, lf = cal.total.lower(cal.confidence)
+    # predicted T: 10 wrong of 20 in every episode (far below p_t_lower); predicted F: all right
+    eps = [_episode(0, True, 40, a1=10, t=(20, 10), f=(20, 0)) for _ in range(8)]
+    [r] = level_rows(_doc(eps, [0]))
+    by = {a["value"]: a for a in r["accuracy_per_value"]}
+    assert by["T"]["accuracy"] == pytest.approx(0.5) and by["T"]["bootstrap"] == [0.5, 0.5]
+    assert by["T"]["calib_lower"] == pytest.approx(cal.per_prop.get("p", cal.total).lower(cal.confidence)[0])
+    assert by["F"]["accuracy"] == 1.0 and by["F"]["calib_lower"] == pytest.approx(lf)
+    assert "p predicted T" in r["finding"] and "p predicted F" not in r["finding"]
+    assert "**below**" in per_value_table([r])
+    assert lt > 0.5
+
+
+def test_summary_a1_acted_on_leaves_out_unc_decisions() -> None:
+    """An UNC decision acts on none of its props: its certain (here wrong) values are not in
+    a1_acted_on, as they are not in the executor's N."""
+    from verifsa.core.task import load_task
+    from verifsa.core.wire import Kind
+    from verifsa.deploy.summary import Recording, outcome
+    from verifsa.synth.verify.examples import red_blocks
+
+    c = red_blocks()
+    q = next(i for i in range(len(c.states)) if len(c.relevant(i)) >= 2)
+    reads = c.relevant(q)
+    n = len(c.props)
+    # one prop of R(q) uncertain (so UNC), the others certain and contradicting the truth
+    value = [1] * n
+    value[c.props.index(reads[0])] = 2
+    from vf import action_t, props_t, sim_truth_t
+
+    props = props_t()
+    props.seq, props.utime, props.nprops = 1, 100, n
+    props.value = value + [0] * (32 - n)
+    truth = sim_truth_t()
+    truth.utime, truth.nprops, truth.value = 50, n, [0] * 32
+    unc = action_t()
+    unc.kind, unc.state_from, unc.state_to, unc.props_seq, unc.utime, unc.seq = Kind.UNC, q, q, 1, 100, 1
+    rec = Recording(props=[props], truth=[truth], actions=[unc])
+    out = outcome(load_task(ROOT / "tasks/red_blocks"), c, rec, "end", 1.0)
+    assert out["a1_acted_on"]["certain"] == 0 and out["a1_acted_on"]["wrong"] == 0
+    assert out["a1_published"]["wrong"] == len(reads) - 1 + (n - len(reads))
