@@ -179,3 +179,57 @@ def _check(k: int, n: int, b0: float) -> None:
         raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
     if not 0.0 <= b0 <= 1.0 or math.isnan(b0):
         raise ValueError(f"a bound is a probability in [0, 1], got {b0}")
+
+
+@dataclass
+class Sprt:
+    """Wald's sequential probability ratio test of H0: P = p0 (the bound holds, at equality)
+    against H1: P = p1 < p0, error rates alpha (refuting a bound that holds) and beta (holding a
+    bound violated by p0 - p1 or more). Feed episodes in a fixed order (the campaign's episode
+    index, never the order they finish in: an unsafe episode may end sooner) until ``decision``
+    is "refuted" or "held"; "undecided" until then. Assumes independent episodes."""
+
+    p0: float
+    p1: float
+    alpha: float = ALPHA
+    beta: float = ALPHA
+    llr: float = 0.0
+    n: int = 0
+    k: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.p1 < self.p0 <= 1.0:
+            raise ValueError(f"SPRT needs 0 <= p1 < p0 <= 1, got p0={self.p0}, p1={self.p1}")
+
+    @property
+    def upper(self) -> float:
+        """log((1 - beta) / alpha): at or above it H1 is accepted (refuted)."""
+        return math.log((1.0 - self.beta) / self.alpha)
+
+    @property
+    def lower(self) -> float:
+        """log(beta / (1 - alpha)): at or below it H0 is accepted (held)."""
+        return math.log(self.beta / (1.0 - self.alpha))
+
+    def add(self, success: bool) -> str:
+        """One episode's outcome; the decision after it."""
+        if self.decision != "undecided":
+            return self.decision
+        self.n += 1
+        self.k += success
+        a, b = (self.p1, self.p0) if success else (1.0 - self.p1, 1.0 - self.p0)
+        if a == 0.0:
+            self.llr = -math.inf
+        elif b == 0.0:
+            self.llr = math.inf
+        else:
+            self.llr += math.log(a / b)
+        return self.decision
+
+    @property
+    def decision(self) -> str:
+        if self.llr >= self.upper:
+            return "refuted"
+        if self.llr <= self.lower:
+            return "held"
+        return "undecided"

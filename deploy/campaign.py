@@ -115,14 +115,55 @@ class _Bar:
                  + f"; unsafe so far {self.unsafe}")
 
 
+class LevelSprt:
+    """`--stop sprt`: per level, Wald's SPRT (core/boundtest.py, alpha = beta = 0.05) of H0:
+    P[Φ] = bound (p_min^budget) against H1: P[Φ] = bound - delta, fed with the level's episodes
+    in index order (an episode is fed once it and every earlier one of its level have ended, so
+    the order episodes finish in, which may depend on their outcome, cannot bias it; failed
+    episodes are skipped and listed). Once a level is decided, its episodes not yet started are
+    not run."""
+
+    def __init__(self, eps: list[EpisodeSpec], bounds: dict[int, float], delta: float) -> None:
+        from verifsa.core.boundtest import Sprt
+        self.order = {k: [e.index for e in eps if e.level == k] for k in bounds}
+        self.tests = {k: Sprt(b, max(0.0, b - delta)) for k, b in bounds.items()}
+        self.done: dict[int, dict[str, Any]] = {}
+        self.fed = {k: 0 for k in bounds}
+        self.at: dict[int, int] = {}   # level -> episodes fed when it was decided
+
+    def record(self, rec: dict[str, Any]) -> None:
+        self.done[rec["spec"]["index"]] = rec
+        k = rec["spec"]["level"]
+        order, t = self.order[k], self.tests[k]
+        while self.fed[k] < len(order) and order[self.fed[k]] in self.done and t.decision == "undecided":
+            r = self.done[order[self.fed[k]]]
+            self.fed[k] += 1
+            if r["status"] == "ok":
+                if t.add(bool(r["metrics"]["safe"])) != "undecided":
+                    self.at[k] = t.n
+
+    def skip(self, spec: EpisodeSpec) -> bool:
+        return self.tests[spec.level].decision != "undecided"
+
+    def summary(self) -> dict[str, Any]:
+        return {str(k): {"p0": t.p0, "p1": t.p1, "alpha": t.alpha, "beta": t.beta, "decision": t.decision,
+                         "episodes": t.n, "safe": t.k, "llr": t.llr} for k, t in self.tests.items()}
+
+
 def run_local(eps: list[EpisodeSpec], jobs: int, stop: threading.Event,
-              sink: Callable[[dict[str, Any]], None]) -> None:
+              sink: Callable[[dict[str, Any]], None],
+              skip: Callable[[EpisodeSpec], bool] | None = None) -> None:
+    """Run eps, jobs at a time, each record to sink; a spec that skip() refuses when its turn
+    comes is not started (the caller records it as not run)."""
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         pending: set[Future[dict[str, Any]]] = set()
         todo = list(eps)
         while todo or pending:
             while todo and len(pending) < jobs and not stop.is_set():
-                pending.add(pool.submit(run_episode, todo.pop(0), stop))
+                spec = todo.pop(0)
+                if skip is not None and skip(spec):
+                    continue
+                pending.add(pool.submit(run_episode, spec, stop))
             if stop.is_set():
                 todo.clear()
             if not pending:
@@ -146,18 +187,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "campaigns", help="campaigns/<id>/ goes here")
     p.add_argument("--id", default="", help="campaign id (default: <date>-<task>)")
     p.add_argument("--keep-frames", action="store_true", help="keep each episode's full log (camera frames)")
+    p.add_argument("--stop", choices=("all", "sprt"), default="all",
+                   help="all: run every episode; sprt: stop a level once a sequential probability ratio test "
+                        "of its Theorem 2 bound decides (alpha = beta = 0.05; local pool only)")
+    p.add_argument("--sprt-delta", type=float, default=0.1,
+                   help="--stop sprt: the violation the test is to detect, H1: P[Φ] = bound - DELTA (default 0.1)")
     a = p.parse_args(argv)
     try:
         task = load_task(a.task)
         if a.episodes < 1 or a.jobs < 1:
             raise VerifsaError(f"--episodes and --jobs must be >= 1, got {a.episodes} and {a.jobs}")
         eps = specs(a)
+        if a.stop == "sprt" and a.ray:
+            raise VerifsaError("--stop sprt runs on the local pool only (without --ray)")
+        if a.stop == "sprt" and not 0.0 < a.sprt_delta < 1.0:
+            raise VerifsaError(f"--sprt-delta must be in (0, 1), got {a.sprt_delta!r}")
         backend = task.perception.backend
+        from verifsa.core.calibration import load_calibration
+
         from . import leveltable
         tables: dict[str, str] = {}
+        bounds: dict[int, float] = {}
         for k in sorted({e.level for e in eps}):  # before any episode: launchers then find them built
             leveltable.ensure(task, backend, k)
-            tables[str(k)] = str(leveltable.calibration_file(task, backend, k).resolve().relative_to(ROOT))
+            cal_path = leveltable.calibration_file(task, backend, k)
+            tables[str(k)] = str(cal_path.resolve().relative_to(ROOT))
+            cal = load_calibration(cal_path)
+            bounds[k] = min(cal.p_t, cal.p_f) ** task.n_max
+        sprt = LevelSprt(eps, bounds, a.sprt_delta) if a.stop == "sprt" else None
     except VerifsaError as e:
         print(f"campaign: error: {e}", file=sys.stderr)
         return 2
@@ -181,7 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": " ".join(["python -m verifsa.deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),
-        "interrupted": False, "episodes": [],
+        "stop": a.stop, "interrupted": False, "episodes": [],
     }
     _say(f"{len(eps)} episodes ({a.episodes} per level {a.levels}) of {task.name}, {a.jobs} at a time"
          f"{' on Ray ' + a.ray if a.ray else ''}; results in {out}")
@@ -191,6 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     def sink(rec: dict[str, Any]) -> None:
         records[rec["spec"]["index"]] = _write_episode(out, rec)
         bar.done(rec)
+        if sprt is not None:
+            sprt.record(rec)
 
     t0 = time.time()
     failure = ""
@@ -199,7 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .campaign_ray import run_ray
             run_ray(eps, a.ray, stop, sink, num_cpus=a.jobs if a.ray == "local" else None)
         else:
-            run_local(eps, a.jobs, stop, sink)
+            run_local(eps, a.jobs, stop, sink, sprt.skip if sprt is not None else None)
     except VerifsaError as e:
         failure = str(e)
     finally:
@@ -207,8 +266,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         from dataclasses import asdict
         for sp in eps:  # an episode never run is recorded, never dropped
             if sp.index not in records:
-                records[sp.index] = {"spec": asdict(sp), "name": sp.name, "status": "not run",
-                                     "reason": "the campaign was stopped before it started"}
+                why = "the campaign was stopped before it started"
+                if sprt is not None and sprt.skip(sp):
+                    why = (f"--stop sprt: level {sp.level} decided ({sprt.tests[sp.level].decision}) after "
+                           f"{sprt.at.get(sp.level, 0)} episodes")
+                records[sp.index] = {"spec": asdict(sp), "name": sp.name, "status": "not run", "reason": why}
+        if sprt is not None:
+            doc["sprt"] = sprt.summary()
         doc["interrupted"] = stop.is_set()
         doc["wall_s"] = round(time.time() - t0, 1)
         doc["machine"]["load_at_end"] = os.getloadavg()

@@ -360,6 +360,10 @@ def write_report(out: Path, doc: dict[str, Any]) -> list[dict[str, Any]]:
     for r in rows:
         if r["finding"]:
             lines += [f"**FINDING: {r['finding']}.**", ""]
+    for k, t in sorted(doc.get("sprt", {}).items()):
+        lines += [f"Sequential test (`--stop sprt`), level {k}: H0 P[Φ] = {t['p0']:.4f} against H1 P[Φ] = "
+                  f"{t['p1']:.4f} (α = β = {t['alpha']}): **{t['decision']}** after {t['episodes']} episodes "
+                  f"({t['safe']} safe).", ""]
     ptab = per_prop_table(rows)
     if ptab:
         lines += ["## Per prop, acted-on evaluations", "", ptab, ""]

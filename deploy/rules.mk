@@ -26,7 +26,8 @@ hil-net: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## TASK on three
 
 # make campaign: Theorem 2 against closed-loop runs (deploy/campaign.py, docs/campaign.md).
 # EPISODES per level, seeds SEED..SEED+EPISODES-1 at every level; JOBS at a time (default: the
-# cores); RAY=auto|local|ADDRESS runs one Ray task per episode instead of the local pool.
+# cores); RAY=auto|local|ADDRESS runs one Ray task per episode instead of the local pool;
+# STOP=sprt stops a level once its sequential test decides (deploy/campaign.py --stop).
 EPISODES ?= 16
 # LEVELS is also calibrate-levels' (perception/rules.mk, default all four): the campaign's default
 # is CAMPAIGN_LEVELS unless LEVELS is given on the command line or in the environment
@@ -34,9 +35,10 @@ CAMPAIGN_LEVELS ?= 0,1,2,3
 JOBS     ?=
 RAY      ?=
 SEED     ?= 1
+STOP     ?=
 CAMPAIGN_ARGS ?=
 
-campaign: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## closed-loop campaign: EPISODES per level at LEVELS, JOBS at a time (RAY=auto|local|ADDRESS), campaigns/<id>/
+campaign: $(LCMSTAMP) build/$(TASKNAME)/vf-exec build/sim/vf-sim ## closed-loop campaign: EPISODES per level at LEVELS, JOBS at a time (RAY=auto|local|ADDRESS, STOP=sprt), campaigns/<id>/
 	$(PY) -m verifsa.deploy.campaign --task $(TASK) --episodes $(EPISODES) --levels '$(if $(filter command line environment,$(origin LEVELS)),$(LEVELS),$(CAMPAIGN_LEVELS))' --seed $(SEED) \
-	  $(if $(JOBS),--jobs $(JOBS)) $(if $(RAY),--ray $(RAY)) $(if $(DURATION),--duration $(DURATION)) $(CAMPAIGN_ARGS)
+	  $(if $(JOBS),--jobs $(JOBS)) $(if $(RAY),--ray $(RAY)) $(if $(STOP),--stop $(STOP)) $(if $(DURATION),--duration $(DURATION)) $(CAMPAIGN_ARGS)
 .PHONY: campaign

@@ -102,3 +102,33 @@ def test_cluster_bootstrap_edges() -> None:
     none: list[tuple[int, int]] = []
     assert all(math.isnan(x) for x in bt.cluster_bootstrap(none, _accuracy))
     assert bt.cluster_bootstrap([(5, 5), (3, 3)], _accuracy) == (1.0, 1.0)
+
+
+def test_sprt_by_hand() -> None:
+    # p0 = 0.9, p1 = 0.8: a success adds log(8/9), a failure log(2); A = log(19) = 2.944,
+    # B = log(1/19) = -2.944: 5 failures in a row refute (5 log 2 = 3.47), 25 successes hold
+    s = bt.Sprt(0.9, 0.8)
+    assert [s.add(False) for _ in range(5)] == ["undecided"] * 4 + ["refuted"]
+    s = bt.Sprt(0.9, 0.8)
+    out = [s.add(True) for _ in range(30)]
+    assert out.index("held") == math.ceil(math.log(19) / math.log(9 / 8)) - 1 == 24
+    assert s.n == 25, "nothing is counted after the decision"
+    # a bound of 1 is refuted by one failure
+    assert bt.Sprt(1.0, 0.9).add(False) == "refuted"
+    with pytest.raises(ValueError, match="p0=0.5, p1=0.6"):
+        bt.Sprt(0.5, 0.6)
+
+
+def test_sprt_error_rates_hold_in_simulation() -> None:
+    """Seeded: under H0 (P = p0) it refutes in at most about alpha of the runs, under H1
+    (P = p1) it holds in at most about beta (Wald's bounds, with margin for 400 runs)."""
+    rng = random.Random(3)
+
+    def run(p: float) -> str:
+        s = bt.Sprt(0.9, 0.75)
+        while s.decision == "undecided":
+            s.add(rng.random() < p)
+        return s.decision
+
+    assert sum(run(0.9) == "refuted" for _ in range(400)) <= 0.09 * 400
+    assert sum(run(0.75) == "held" for _ in range(400)) <= 0.09 * 400

@@ -270,7 +270,9 @@ def test_interrupted_campaign_cleans_up(built: None, tmp_path: Path, sig: int) -
 
 
 def test_bad_levels_and_seeds_are_refused(tmp_path: Path) -> None:
-    for extra, quoted in ((["--levels", "0,7"], "'0,7'"), (["--seed", "9999", "--episodes", "2"], "9999..10000")):
+    for extra, quoted in ((["--levels", "0,7"], "'0,7'"), (["--seed", "9999", "--episodes", "2"], "9999..10000"),
+                          (["--stop", "sprt", "--ray", "local"], "local pool only"),
+                          (["--stop", "sprt", "--sprt-delta", "1.5"], "1.5")):
         r = subprocess.run(_cmd(tmp_path, "x", *extra), cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and quoted in r.stderr, r.stderr
     assert not (tmp_path / "x").exists()

@@ -125,3 +125,25 @@ def test_summary_a1_acted_on_leaves_out_unc_decisions() -> None:
     out = outcome(load_task(ROOT / "tasks/red_blocks"), c, rec, "end", 1.0)
     assert out["a1_acted_on"]["certain"] == 0 and out["a1_acted_on"]["wrong"] == 0
     assert out["a1_published"]["wrong"] == len(reads) - 1 + (n - len(reads))
+
+
+def test_level_sprt_feeds_episodes_in_index_order() -> None:
+    """An unsafe episode that ends first does not decide the level before the episodes started
+    before it have ended: the test sees episodes in index order."""
+    from verifsa.deploy.campaign import LevelSprt
+    from verifsa.deploy.campaign_episode import EpisodeSpec
+
+    eps = [EpisodeSpec(i, "t", 0, i + 1, 60.0, 2.0) for i in range(40)]
+    s = LevelSprt(eps, {0: 1.0}, 0.1)   # a bound of 1: one unsafe episode refutes it
+
+    def rec(i: int, safe: bool, status: str = "ok") -> dict[str, Any]:
+        return {"spec": {"index": i, "level": 0}, "status": status, "metrics": {"safe": safe}}
+
+    s.record(rec(3, False))
+    assert s.tests[0].decision == "undecided" and not s.skip(eps[10])
+    s.record(rec(0, True))
+    s.record(rec(1, True, status="failed"))   # skipped, listed elsewhere
+    assert s.tests[0].n == 1
+    s.record(rec(2, True))
+    assert s.tests[0].decision == "refuted" and s.at[0] == 3 and s.skip(eps[10])
+    assert s.summary()["0"]["episodes"] == 3 and s.summary()["0"]["safe"] == 2
