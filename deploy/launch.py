@@ -32,7 +32,7 @@ from . import calibcheck, stack
 from .monitor import Live, parse_end
 from .netns import URL, Netns
 from .procs import Supervisor
-from .supervise import Restarter
+from .supervise import Restarter, policy_for
 
 ROOT = Path(__file__).resolve().parents[1]
 _stop_requested = False
@@ -177,8 +177,13 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 from .view.launch import start_view
                 view = start_view(task, url, ns.name if ns is not None else "", run_dir)
                 _say(f"view at {view.url} (the browser view; it ends with the run)")
-            restarter = Restarter(sup, lambda: live.status is not None and live.status.mode == Mode.FAULT,
-                                  _world_grace_s(task), say=_say) if args.supervise else None
+            restarter = None
+            if args.supervise:  # the executor's restart only where the proof covers it (issue 25, item 3)
+                policy, refused = policy_for(gen)
+                restarter = Restarter(sup, lambda: live.status is not None and live.status.mode == Mode.FAULT,
+                                      _world_grace_s(task), say=_say, policy=policy, refused=refused)
+                for part, why in refused.items():
+                    _say(f"{part} will not be restarted: {why}")
             for p in parts:
                 sup.start(p)
                 if restarter is not None:

@@ -15,13 +15,22 @@ sessions all gone), which the executor's state knows nothing of. So the sim is n
 when it dies the run goes on only until the executor has said FAULT (its command gets no DONE
 within its timeout) or, if it was commanding nothing, for the longest action timeout; then the
 run ends. Starting again on a new world is a fresh `make run` (docs/run.md).
+
+A restarted executor starts in the controller's initial state while the world goes on; that is
+within the proof only where every state the task's model can reach is one of its initial states
+(synth/verify/restart.py, recorded by make gen as verification.json's "restart"). Where it is not
+(parcel_sort: `initial: "!parcel_scanned"`), or where verification.json records no such check,
+the executor's policy is `no` (policy_for): it is never restarted, the run ends saying why, and
+its systemd unit says Restart=no. Every executor waits for the arm (`--wait-arm`).
 """
 
 from __future__ import annotations
 
+import json
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Callable
 
 from .procs import Part, Supervisor
@@ -47,9 +56,44 @@ POLICY: dict[str, Policy] = {
 }
 
 
-def unit_lines(part: str) -> tuple[str, str]:
-    """([Unit] lines, [Service] lines) of part's policy, as systemd spells them."""
-    p = POLICY[part]
+def restart_refused(gen: Path) -> str:
+    """Why the proof of gen/<task>/ does not cover a restarted executor, or "" when it does:
+    verification.json's "restart" (synth/verify/restart.py) must say "ok": true."""
+    from verifsa.synth.verify.restart import KEY
+    task = gen.name
+    vj = gen / "verification.json"
+    try:
+        doc = json.loads(vj.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        return f"task {task}: {vj} cannot be read ({str(e)[:120]}): no proof covers a restart"
+    rec = doc.get(KEY) if isinstance(doc, dict) else None
+    if not isinstance(rec, dict) or not isinstance(rec.get("ok"), bool):
+        return f"task {task}: {vj} records no {KEY!r} check: run make gen TASK=tasks/{task} again"
+    if rec["ok"] is True:
+        return ""
+    init = str(rec.get("init", "?"))[:120]
+    if rec.get("note"):
+        return f"task {task}: {str(rec['note'])[:200]}"
+    path = " ".join(str(x) for x in rec.get("path", []))[:300]
+    return (f"task {task}: the model's initial states are `initial: {init}`, but it reaches "
+            f"{str(rec.get('uncovered', '?'))[:120]} ({path}); a restarted executor starts there in "
+            "the controller's initial state, which no proof covers")
+
+
+def policy_for(gen: Path) -> tuple[dict[str, Policy], dict[str, str]]:
+    """POLICY for the task of gen/<task>/, and why a part's restart is refused (part -> reason):
+    the executor's Restart= is no where its restart is not covered (restart_refused)."""
+    pol, refused = dict(POLICY), {}
+    why = restart_refused(gen)
+    if why:
+        pol["executor"] = replace(POLICY["executor"], restart="no")
+        refused["executor"] = why
+    return pol, refused
+
+
+def unit_lines(part: str, policy: dict[str, Policy] | None = None) -> tuple[str, str]:
+    """([Unit] lines, [Service] lines) of part's policy (default POLICY), as systemd spells them."""
+    p = (POLICY if policy is None else policy)[part]
     unit = f"StartLimitBurst={p.burst}\nStartLimitIntervalSec={p.interval_s:g}"
     service = f"Restart={p.restart}" + (f"\nRestartSec={p.restart_s:g}" if p.restart != "no" else "")
     return unit, service
@@ -70,6 +114,7 @@ class Restarter:
     world_grace_s: float              # the longest action timeout (+ a margin)
     say: Callable[[str], None] = print
     policy: dict[str, Policy] = field(default_factory=lambda: dict(POLICY))
+    refused: dict[str, str] = field(default_factory=dict)   # part -> why it is never restarted
     starts: dict[str, list[float]] = field(default_factory=dict)
     restarts: dict[str, int] = field(default_factory=dict)
     exits: list[dict[str, object]] = field(default_factory=list)
@@ -96,6 +141,8 @@ class Restarter:
                 self.say(f"sim died (exit status {rc}): not restarted (a new sim is a new world); "
                          f"the run ends when the executor FAULTs, or in {self.world_grace_s:.0f} s")
                 continue
+            if p.name in self.refused and failed(rc):
+                return f"died: {p.name} (exit status {rc}): not restarted: {self.refused[p.name]}\n{p.tail()}"
             if pol.restart != "on-failure" or not failed(rc):
                 return f"died: {p.name} (exit status {rc}; Restart={pol.restart})\n{p.tail()}"
             recent = [t for t in self.starts.get(p.name, []) if now - t < pol.interval_s]
@@ -122,5 +169,5 @@ class Restarter:
 
     def record(self) -> dict[str, object]:
         """What summary.json's "supervise" says: the policy, restarts per part, every exit."""
-        return {"policy": {k: vars(v) for k, v in self.policy.items()},
+        return {"policy": {k: vars(v) for k, v in self.policy.items()}, "refused": dict(self.refused),
                 "restarts": dict(self.restarts), "exits": list(self.exits)}

@@ -47,12 +47,17 @@ def render(task_dir: str, dest: Path, can: str = "") -> list[Path]:
         "@EXECUTOR@": str(exe), "@ACTUATOR@": f"--can {can}" if can else "",
     }
     out = [env]
+    # the restart policy of make run SUPERVISE=1 (one table), with the executor's restart only
+    # where the proof covers it (issue 25, item 3)
+    policy, refused = supervise.policy_for(ROOT / "gen" / task.root.resolve().name)
     for name in UNITS:
         unit = (ROOT / "deploy/systemd" / name).read_text()
         part = name.removeprefix("verifsa-").removesuffix(".service")
-        if part in supervise.POLICY:  # the restart policy of make run SUPERVISE=1, one table
-            unit = unit.replace("@START_LIMIT@", supervise.unit_lines(part)[0])
-            unit = unit.replace("@RESTART@", supervise.unit_lines(part)[1])
+        if part in policy:
+            start_limit, restart = supervise.unit_lines(part, policy)
+            if part in refused:
+                restart = f"# not restarted: {refused[part]}\n{restart}"
+            unit = unit.replace("@START_LIMIT@", start_limit).replace("@RESTART@", restart)
         for k, v in subs.items():
             unit = unit.replace(k, v)
         left = re.findall(r"@[A-Z_]+@", unit)

@@ -201,6 +201,10 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
                                             "see the verdicts and the counterexample of each failed spec below",
                                             unverified=args.allow_unverified)
     (out / "report.md").write_text(head + md + "\n" + report.markdown(), encoding="utf-8")
+    from .verify import restart  # may a restarted executor start at q0? (issue 25, item 3)
+    from .verify.model import load_model
+    restart.record(out, load_model(task.model, task.prop_names, list(syn.controller.actions)),
+                   list(syn.controller.actions))
     progress.stage, progress.verifying, progress.verdict = "writing the C table", False, report.markdown()
     print(report.text())
     if v.findings:

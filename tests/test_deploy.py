@@ -49,6 +49,53 @@ def test_units_render_and_verify(executor: None, tmp_path: Path, can: str) -> No
     assert "--key ${VERIFSA_KEY}" in exe and "VERIFSA_KEY=/" in env
 
 
+def unit_sections(text: str) -> dict[str, dict[str, list[str]]]:
+    """A unit file as systemd reads it: [Section] -> key -> values (comments and blanks skipped)."""
+    out: dict[str, dict[str, list[str]]] = {}
+    sec: dict[str, list[str]] | None = None
+    for line in text.splitlines():
+        line = line.strip()
+        if not line or line[0] in "#;":
+            continue
+        if line.startswith("[") and line.endswith("]"):
+            sec = out.setdefault(line[1:-1], {})
+            continue
+        assert sec is not None and "=" in line, line
+        k, v = line.split("=", 1)
+        sec.setdefault(k.strip(), []).append(v.strip())
+    return out
+
+
+@pytest.mark.parametrize("name, restart", [("red_blocks", "on-failure"), ("parcel_sort", "no")])
+@pytest.mark.parametrize("can", ["", "can0"])
+def test_the_executor_unit_waits_for_the_arm_and_restarts_only_where_proved(tmp_path: Path, name: str,
+                                                                             restart: str, can: str) -> None:
+    """issue 25, item 3: the executor's ExecStart always has --wait-arm (a restarted executor
+    commands nothing until the arm is free), and Restart= is on-failure only where the proof
+    covers a restart in the controller's initial state (verification.json's "restart")."""
+    import shlex
+    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{name}", f"build/{name}/vf-exec"], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.target", "--task", f"tasks/{name}", "--dest",
+                        str(tmp_path), *(["--can", can] if can else [])], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = (tmp_path / "verifsa-executor.service").read_text()
+    svc = unit_sections(text)["Service"]
+    assert len(svc["ExecStart"]) == 1
+    argv = shlex.split(svc["ExecStart"][0])
+    assert argv[0] == str(ROOT / f"build/{name}/vf-exec") and "--wait-arm" in argv, argv
+    assert svc["Restart"] == [restart]
+    if restart == "no":   # the reason is in the unit, for the operator who reads it
+        assert "# not restarted: task parcel_sort: the model's initial states are `initial: !parcel_scanned`" in text
+        assert "RestartSec" not in svc
+    if shutil.which("systemd-analyze") is not None:
+        units = [str(tmp_path / u) for u in ("verifsa-logger.service", "verifsa-perception.service",
+                                             "verifsa-executor.service", "verifsa.target")]
+        v = subprocess.run(["systemd-analyze", "verify", "--man=no", *units], capture_output=True, text=True)
+        assert v.returncode == 0 and not v.stderr.strip(), v.stderr
+
+
 def test_a_bad_interface_name_is_refused(executor: None, tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "verifsa.deploy.target", "--dest", str(tmp_path), "--can", "can0; rm -rf /"],
                        cwd=ROOT, capture_output=True, text=True)

@@ -220,3 +220,106 @@ def test_the_sim_killed_mid_action_faults_the_executor_and_ends_the_run(tmp_path
     fault_at = min(x.utime for x in rec.status if x.mode == exec_status_t.FAULT)
     assert not [a for a in rec.actions if a.utime > fault_at]
     assert s["messages"].get("VF_ARM_CMD", 0) == sum(1 for a in rec.actions if a.action != 0)
+
+
+# --- a restart only where the proof covers it (issue 25, item 3) ------------------------------
+
+def make_gen(name: str) -> Path:
+    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{name}"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return ROOT / "gen" / name
+
+
+@pytest.mark.parametrize("name, covered", [("red_blocks", True), ("cross_road", True), ("parcel_sort", False)])
+def test_gen_records_whether_the_proof_covers_a_restarted_executor(name: str, covered: bool) -> None:
+    rec = json.loads((make_gen(name) / "verification.json").read_text())["restart"]
+    assert rec["ok"] is covered, rec
+    report = (ROOT / "gen" / name / "report.md").read_text()
+    assert "## Restart" in report
+    if covered:
+        assert rec["init"] == "all" and rec["uncovered"] == "" and rec["explored"] >= 5
+        assert "covered: all" in report
+    else:  # scanned one step after an initial state: reachable, not initial
+        assert rec["init"] == "!parcel_scanned" and "parcel_scanned" in rec["uncovered"]
+        assert "--scan_parcel->" in rec["path"] and rec["path"][-1] == rec["uncovered"]
+        assert "not covered: the model's initial states are '!parcel_scanned'" in report
+
+
+@pytest.mark.parametrize("name, covered", [("cup", False), ("charge", True)])
+def test_the_restart_check_is_reach_within_init_for_any_model(name: str, covered: bool) -> None:
+    """The test tasks: cup's `initial: "!cup_full"` (pour_water fills it) is not covered; charge
+    (no `initial`: all) is."""
+    from verifsa.core.task import load_task
+    from verifsa.synth.pipeline import synthesize
+    from verifsa.synth.verify.model import load_model
+    from verifsa.synth.verify.restart import check
+
+    task = load_task(ROOT / "tests/data" / name)
+    c = synthesize(task)
+    r = check(load_model(task.model, task.prop_names, list(c.actions)), list(c.actions))
+    assert r.ok is covered, r.reason()
+    if not covered:
+        assert r.init == "!cup_full" and "cup_full" in r.uncovered and "--pour_water->" in r.path
+
+
+def _restarter(tmp_path: Path, gen: Path) -> tuple[Any, Any, list[str]]:
+    """A real Supervisor with one real 'executor' process that fails (exit status 3), and the
+    Restarter of gen's policy."""
+    from verifsa.deploy.procs import Part, Supervisor
+    from verifsa.deploy.supervise import Restarter, policy_for
+
+    policy, refused = policy_for(gen)
+    said: list[str] = []
+    sup = Supervisor(tmp_path, None)
+    r = Restarter(sup, lambda: False, 30.0, say=said.append, policy=policy, refused=refused)
+    part = sup.start(Part("executor", [sys.executable, "-c", "import sys; print('executor failing'); sys.exit(3)"]))
+    r.started(part)
+    return r, sup, said
+
+
+def poll_until(r: Any, done: Any, timeout: float = 60.0) -> str:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        why = r.poll()
+        if why or done():
+            return str(why)
+        time.sleep(0.05)
+    raise AssertionError(f"the supervisor neither restarted nor ended within {timeout} s: {r.record()}")
+
+
+def test_an_executor_whose_restart_the_proof_does_not_cover_is_not_restarted(tmp_path: Path) -> None:
+    r, sup, said = _restarter(tmp_path, make_gen("parcel_sort"))
+    try:
+        assert r.policy["executor"].restart == "no"
+        why = poll_until(r, lambda: r.restarts)
+        assert r.restarts == {} and len(sup.parts) == 1
+        assert why.startswith("died: executor (exit status 3): not restarted: task parcel_sort: "
+                              "the model's initial states are `initial: !parcel_scanned`"), why
+        assert "--scan_parcel->" in why and "executor failing" in why   # the path, and the part's own words
+        assert r.record()["refused"]["executor"] in why
+    finally:
+        sup.stop_all()
+
+
+def test_an_executor_whose_restart_the_proof_covers_is_restarted(tmp_path: Path) -> None:
+    r, sup, said = _restarter(tmp_path, make_gen("red_blocks"))
+    try:
+        assert r.policy["executor"].restart == "on-failure" and r.refused == {}
+        why = poll_until(r, lambda: r.restarts)
+        assert why == "" and r.restarts == {"executor": 1}, (why, said)
+    finally:
+        sup.stop_all()
+
+
+def test_a_verification_without_a_restart_check_refuses_the_restart(tmp_path: Path) -> None:
+    """A table made before the check existed (or a verification.json without it): not covered."""
+    from verifsa.deploy.supervise import policy_for, restart_refused
+
+    gen = tmp_path / "red_blocks"
+    gen.mkdir()
+    doc = json.loads((make_gen("red_blocks") / "verification.json").read_text())
+    del doc["restart"]
+    (gen / "verification.json").write_text(json.dumps(doc))
+    assert "records no 'restart' check: run make gen TASK=tasks/red_blocks again" in restart_refused(gen)
+    assert policy_for(gen)[0]["executor"].restart == "no"
+    assert "cannot be read" in restart_refused(tmp_path / "nothing")
