@@ -175,7 +175,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
         try:
             if args.view:  # before any part starts, so the page sees the first action too
                 from .view.launch import start_view
-                view = start_view(task, url, ns.name if ns is not None else "", run_dir)
+                view = start_view(task, url, ns.name if ns is not None else "", run_dir, key=args.key_path)
                 _say(f"view at {view.url} (the browser view; it ends with the run)")
             restarter = None
             if args.supervise:  # the executor's restart only where the proof covers it (issue 25, item 3)

@@ -346,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("file", help="a transcript, e.g. tasks/red_blocks/transcript.jsonl")
     t.set_defaults(fn=cmd_transcript_show)
 
-    for name, text in (("view", "serve the browser view of a recorded run: view LOG [--task T] [--port N]"),
+    for name, text in (("view", "serve the browser view of a recorded run: view LOG [--task T] [--port N] [--key FILE]"),
                        ("export", "write a recorded run as MCAP for Foxglove: export LOG --mcap OUT.mcap")):
         s = sub.add_parser(name, help=text, add_help=False, prefix_chars="\0")  # deploy/ parses the rest
         s.add_argument("rest", nargs=argparse.REMAINDER)

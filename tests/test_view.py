@@ -117,7 +117,11 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    args = argparse.Namespace(seed=3, red=3, yellow=1, add_rate=0.0, variation="on", realtime=1.0, backend="")
+    # keyed as make run is (core/authkey.py): every part tags, the view checks (issue 25, item 13)
+    from verifsa.core.authkey import new_key
+    key_path = new_key(run_dir / "key")   # beside the log: the replay below takes it
+    args = argparse.Namespace(seed=3, red=3, yellow=1, add_rate=0.0, variation="on", realtime=1.0, backend="",
+                              key_path=key_path)
     decisions: list[Any] = []
     with Netns("view") as ns:
         sup = Supervisor(run_dir, ns)
@@ -132,7 +136,7 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
                 p.cmd += whatif
             elif p.name == "executor":
                 p.cmd += ["--calib-digest", f"{calib_digest(0.9999, 0.0001, ''):x}"]
-        view = start_view(task, URL, ns.name, run_dir)       # as make run VIEW=1 does
+        view = start_view(task, URL, ns.name, run_dir, key=key_path)       # as make run VIEW=1 does
         try:
             assert view.url.startswith("http://127.0.0.1:")
             with ns.entered():
@@ -140,6 +144,7 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
                 lc.subscribe("VF_ACTION", lambda ch, data: decisions.append(action_t.decode(data)))
             d.get(view.url)
             until(lambda: text(d, "#mode-badge") == "LIVE", 20, "the page")
+            assert text(d, "#auth-badge") == "tags checked"
             for p in parts:
                 sup.start(p)
 
@@ -204,6 +209,7 @@ def test_view_follows_a_live_run_shows_its_halt_and_scrubs_its_replay(tmp_path: 
         assert line.startswith("view: http://127.0.0.1:"), line + (srv.stderr.read() if srv.stderr else "")
         d.get(line.split()[1])
         until(lambda: text(d, "#mode-badge") == "REPLAY" and text(d, "#conn") == "log loaded", 20, "the replay")
+        assert text(d, "#auth-badge") == "tags checked" and not log_rows(d, "spoofed")
 
         def at(t: int) -> None:   # drag the slider to t
             d.execute_script("const s = document.getElementById('slider'); s.value = arguments[0];"

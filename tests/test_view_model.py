@@ -58,3 +58,205 @@ def test_bad_messages_become_events_that_quote_them(tmp_path: Path) -> None:
     frame = next(e for e in hub.events if e["k"] == "frame")
     got = hub.frame_bytes(frame["id"])
     assert got is not None and hub.art.jpeg(got[0], got[1], ["T", "T", "T", "F"])[:2] == b"\xff\xd8"   # a JPEG
+
+
+# --- only the view's own page, and only authentic messages (issue 25, item 13) -----------------
+
+def _props(seq: int, values: list[int], t: int) -> Any:
+    from vf import props_t
+    p = props_t()
+    p.utime, p.seq, p.nprops = t, seq, 4
+    p.value = values + [0] * 28
+    p.score = [0.9] * 4 + [0.0] * 28
+    return p
+
+
+def _keyed_log(path: Path, key: bytes) -> None:
+    """props #1 tagged with the key, #2 untagged (sender 100, no tag), #3 tagged with another
+    key, #4 untagged with sender 0; each of the spoofed ones claims another valuation."""
+    import lcm
+    from verifsa.core.authkey import seal
+    import secrets
+
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    t0 = 1_800_000_000_000_000
+    log.write_event(t0, "VF_PROPS", seal(_props(1, [1, 1, 0, 0], t0), "VF_PROPS", key, 100))
+    log.write_event(t0 + 100_000, "VF_PROPS", seal(_props(2, [0, 0, 1, 1], t0 + 100_000), "VF_PROPS", None, 100))
+    log.write_event(t0 + 200_000, "VF_PROPS",
+                    seal(_props(3, [0, 0, 1, 1], t0 + 200_000), "VF_PROPS", secrets.token_bytes(32), 100))
+    log.write_event(t0 + 300_000, "VF_PROPS", seal(_props(4, [0, 0, 1, 1], t0 + 300_000), "VF_PROPS", None, 0))
+    log.close()
+
+
+def test_with_a_key_an_untagged_or_wrongly_tagged_props_message_is_not_shown_as_real(tmp_path: Path) -> None:
+    from verifsa.core.authkey import load_key, new_key
+    key = load_key(new_key(tmp_path / "key"))
+    log = tmp_path / "run.lcmlog"
+    _keyed_log(log, key)
+    task = load_task(ROOT / "tasks/red_blocks")
+    gen = ROOT / "gen/red_blocks"
+    c = Controller.load(gen / "controller.json")
+    dec = Decoder(c, key=key)
+    hub = Hub(meta(task, c, gen, "replay"), Art(task, c), dec)
+    load_replay(hub, dec, log)
+    props = [e for e in hub.events if e["k"] == "props"]
+    assert [e["seq"] for e in props] == [1]            # only the authentic one is a props event
+    spoofed = [(e["channel"], e["sender"], e["why"]) for e in hub.events if e["k"] == "spoofed"]
+    assert spoofed == [("VF_PROPS", 100, "no tag (or sender 0)"), ("VF_PROPS", 100, "wrong tag"),
+                       ("VF_PROPS", 0, "no tag (or sender 0)")]
+    assert dec.bad_tags == {"VF_PROPS": 3} and hub.counts()["not_authentic"] == {"VF_PROPS": 3}
+    assert hub.values_at(hub.meta["span"][1]) == ["T", "T", "F", "F"]   # the frames' colours: #1's
+    # without a key the same log is shown as it is (and the page says the tags are not checked)
+    plain = Decoder(c)
+    assert [e["k"] for e in plain.decode("VF_PROPS", log_bytes(log)[1], 0)] == ["props"]
+
+
+def log_bytes(path: Path) -> list[bytes]:
+    import lcm
+    return [bytes(ev.data) for ev in lcm.EventLog(str(path), "r")]
+
+
+class ViewProc:
+    """python -m verifsa.deploy.view as a process of its own inside the namespace ns (its
+    HTTP socket too: the test's requests stay in ns), its URL from its first line."""
+
+    def __init__(self, ns: Any, args: list[str]) -> None:
+        import subprocess
+        import sys
+        self.p = ns.popen([sys.executable, "-m", "verifsa.deploy.view", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+        assert self.p.stdout is not None
+        line = self.p.stdout.readline()
+        if not line.startswith("view: http://127.0.0.1:"):
+            self.p.kill()
+            raise AssertionError(line + (self.p.communicate()[1] or ""))
+        self.url = line.split()[1].rstrip("/")
+        self.port = int(self.url.rsplit(":", 1)[1])
+        self.err = ""
+
+    def stop(self) -> str:
+        import signal
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGTERM)
+        _, self.err = self.p.communicate(timeout=30)
+        return self.err
+
+
+def _http(port: int, path: str, headers: dict[str, str]) -> tuple[int, bytes]:
+    import http.client
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=20)
+    try:
+        conn.putrequest("GET", path, skip_host=True)
+        for k, v in headers.items():
+            conn.putheader(k, v)
+        conn.endheaders()
+        r = conn.getresponse()
+        return r.status, r.read() if r.status != 101 else b""
+    finally:
+        conn.close()
+
+
+def _ws_handshake(port: int, origin: str | None, host: str | None = None) -> int:
+    """The status of a real WebSocket opening handshake (101: accepted)."""
+    h = {"Host": host or f"127.0.0.1:{port}", "Connection": "Upgrade", "Upgrade": "websocket",
+         "Sec-WebSocket-Version": "13", "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}
+    if origin is not None:
+        h["Origin"] = origin
+    return _http(port, "/ws", h)[0]
+
+
+def _ws_events(url: str, origin: str, until: Any, timeout: float = 60.0) -> list[dict[str, Any]]:
+    """The events a page of `origin` receives over the view's WebSocket, until until(events)."""
+    import asyncio
+    import json
+    import aiohttp
+
+    async def go() -> list[dict[str, Any]]:
+        got: list[dict[str, Any]] = []
+        async with aiohttp.ClientSession() as s:
+            async with s.ws_connect(url.replace("http://", "ws://") + "/ws", origin=origin) as ws:
+                async with asyncio.timeout(timeout):
+                    while not until(got):
+                        msg = await ws.receive()
+                        assert msg.type == aiohttp.WSMsgType.TEXT, msg
+                        got.extend(json.loads(msg.data)["events"])
+        return got
+
+    return asyncio.run(go())
+
+
+def test_the_view_refuses_other_origins_and_other_host_names(tmp_path: Path) -> None:
+    """A page of another site open in the operator's browser (Origin evil.example), or a name
+    rebound to 127.0.0.1 (Host evil.example): 403, counted, logged; the view's own page (and a
+    client that is not a page, with no Origin) gets the stream."""
+    import json
+    from netns import Netns
+    from verifsa.core.authkey import load_key, new_key
+
+    key = load_key(new_key(tmp_path / "key"))     # beside the log: the replay takes it
+    _keyed_log(tmp_path / "run.lcmlog", key)
+    with Netns("view") as ns:
+        v = ViewProc(ns, ["replay", str(tmp_path / "run.lcmlog"), "--task", "tasks/red_blocks"])
+        try:
+            with ns.entered():
+                port = v.port
+                assert _ws_handshake(port, "http://evil.example") == 403
+                assert _ws_handshake(port, "https://evil.example") == 403
+                assert _ws_handshake(port, "null") == 403                       # a sandboxed frame, file://
+                assert _ws_handshake(port, f"http://evil.example:{port}") == 403
+                assert _ws_handshake(port, f"http://127.0.0.1:{port}", host=f"evil.example:{port}") == 403
+                status, body = _http(port, "/meta.json", {"Host": f"evil.example:{port}"})   # DNS rebinding
+                assert status == 403 and b"Host 'evil.example:" in body, body
+                assert _http(port, "/", {"Host": f"evil.example:{port}"})[0] == 403
+                assert _http(port, "/meta.json", {})[0] == 400   # no Host: aiohttp refuses it itself
+                # the view's own page, by either name, and a client with no Origin
+                assert _ws_handshake(port, f"http://127.0.0.1:{port}") == 101
+                assert _ws_handshake(port, f"http://localhost:{port}", host=f"localhost:{port}") == 101
+                assert _ws_handshake(port, None) == 101
+                events = _ws_events(v.url, v.url, lambda got: bool(got))
+                assert [e["seq"] for e in events if e["k"] == "props"] == [1]
+                assert sum(1 for e in events if e["k"] == "spoofed") == 3
+                status, body = _http(port, "/meta.json", {"Host": f"127.0.0.1:{port}",
+                                                          "Origin": f"http://127.0.0.1:{port}"})
+                m = json.loads(body)
+                assert status == 200 and m["auth"] is True
+                assert m["refused"] == {"origin": 4, "host": 3} and m["not_authentic"] == {"VF_PROPS": 3}
+        finally:
+            err = v.stop()
+    assert "view: refused (origin): GET /ws: Origin 'http://evil.example' is not the view's own" in err, err
+    assert "view: refused (host): GET /meta.json: Host 'evil.example:" in err, err
+
+
+def test_live_the_view_shows_only_props_tagged_with_the_run_key(tmp_path: Path) -> None:
+    """make run VIEW=1 passes the run's key: props over real LCM without its tag are not shown."""
+    import lcm
+    from netns import URL, Netns
+    from verifsa.core.authkey import load_key, new_key, seal
+    import time
+
+    key_path = new_key(tmp_path / "key")
+    key = load_key(key_path)
+    with Netns("viewlive") as ns:
+        v = ViewProc(ns, ["live", "--task", "tasks/red_blocks", "--lcm-url", URL, "--key", str(key_path)])
+        try:
+            with ns.entered():
+                lc = lcm.LCM(URL)
+                seq = [0]
+
+                def publish(got: list[dict[str, Any]]) -> bool:
+                    """Spoofed props, then genuine ones, until the page has seen both kinds."""
+                    if any(e["k"] == "props" for e in got) and any(e["k"] == "spoofed" for e in got):
+                        return True
+                    t = int(time.time() * 1e6)
+                    seq[0] += 2
+                    lc.publish("VF_PROPS", seal(_props(seq[0], [0, 0, 1, 1], t), "VF_PROPS", None, 100))
+                    lc.publish("VF_PROPS", seal(_props(seq[0] + 1, [1, 1, 0, 0], t), "VF_PROPS", key, 100))
+                    return False
+
+                events = _ws_events(v.url, v.url, publish)
+            props = [e for e in events if e["k"] == "props"]
+            assert props and all(e["seq"] % 2 == 1 and e["values"] == ["T", "T", "F", "F"] for e in props), props
+            assert all(e["channel"] == "VF_PROPS" and e["why"] == "no tag (or sender 0)"
+                       for e in events if e["k"] == "spoofed")
+        finally:
+            v.stop()

@@ -36,10 +36,15 @@ class View:
             self.proc.stdout.close()
 
 
-def start_view(task: Task, url: str, netns: str, run_dir: Path, timeout_s: float = 60.0) -> View:
+def start_view(task: Task, url: str, netns: str, run_dir: Path, timeout_s: float = 60.0,
+               key: Path | None = None) -> View:
+    """The view's server, receiving the run's LCM; with key (the run's deployment key) it shows
+    only messages tagged with it as what they claim to be."""
     cmd = [sys.executable, "-m", "verifsa.deploy.view", "live", "--task", str(task.root), "--lcm-url", url]
     if netns:
         cmd += ["--netns", netns]
+    if key is not None:
+        cmd += ["--key", str(key)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     with (run_dir / "view.log").open("wb") as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL, env=env,

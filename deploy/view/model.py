@@ -5,6 +5,12 @@ Events carry `t`, the time the message was received (the log's timestamp, or the
 live) in microseconds, and `k`, their kind. Messages are read by field name, so fields added
 to the messages later (a calibration digest, more rej_* counters) are shown without changes
 here. A message that cannot be decoded becomes a `bad` event that quotes its channel.
+
+With the deployment key (core/authkey.py), every tagged message (one with a `mac` field: props,
+actions, arm commands and reports, executor status) is checked first: one whose tag is missing
+or wrong is never shown as what it claims to be; it becomes a `spoofed` event (channel, sender,
+why) and is counted per channel (`bad_tags`), and nothing else is derived from it (no state, no
+props, no A1 check). Camera frames and the sim's truth carry no tag (docs/runtime.md).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from verifsa.core.authkey import check
 from verifsa.core.task import Task
 from verifsa.core.wire import ARM_STATES, KINDS, MODES, Mode, counters, letter
 from verifsa.synth.fsa import Controller
@@ -96,6 +103,8 @@ class Decoder:
     the simulator's truth at the frame's capture time contradicts)."""
 
     c: Controller
+    key: bytes | None = None      # the deployment key: tagged messages are checked with it
+    bad_tags: dict[str, int] = field(default_factory=dict)     # channel -> messages not authentic
     last_status: dict[str, Any] | None = None
     props: dict[int, Any] = field(default_factory=dict)        # recent props_t by seq
     truth_t: list[int] = field(default_factory=list)            # recent truth capture times
@@ -108,13 +117,32 @@ class Decoder:
     def state_name(self, q: int) -> str:
         return self.c.states[q].name if 0 <= q < len(self.c.states) else f"?{q}"
 
+    def spoofed(self, channel: str, msg: Any, t: int) -> dict[str, Any] | None:
+        """With a key: the `spoofed` event of a tagged msg whose tag is missing or wrong (counted),
+        else None (no key, an untagged type, or authentic)."""
+        if self.key is None or not hasattr(msg, "mac"):
+            return None
+        why = check(msg, channel, self.key)
+        if not why:
+            return None
+        self.bad_tags[channel] = self.bad_tags.get(channel, 0) + 1
+        return {"k": "spoofed", "t": t, "channel": channel, "sender": int(msg.sender),
+                "why": "no tag (or sender 0)" if why == "auth" else "wrong tag", "n": self.bad_tags[channel]}
+
     def decode(self, channel: str, data: bytes, t: int) -> list[dict[str, Any]]:
         from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, image_t, props_t, sim_truth_t
+        types = {"VF_EXEC_STATUS": exec_status_t, "VF_PROPS": props_t, "VF_ACTION": action_t,
+                 "VF_ARM_CMD": arm_cmd_t, "VF_ARM_STATUS": arm_status_t}
         try:
+            if channel in types:   # checked before anything is read from it
+                msg = types[channel].decode(data)
+                bad = self.spoofed(channel, msg, t)
+                if bad is not None:
+                    return [bad]
             if channel == "VF_EXEC_STATUS":
-                return self._status(fields_of(exec_status_t.decode(data)), t)
+                return self._status(fields_of(msg), t)
             if channel == "VF_PROPS":
-                m = props_t.decode(data)
+                m = msg
                 self.props[m.seq] = m
                 for s in [s for s in self.props if s < m.seq - 64]:
                     del self.props[s]
@@ -123,12 +151,12 @@ class Decoder:
                          "values": [letter(v) for v in m.value[:n]],
                          "scores": [round(float(s), 4) for s in m.score[:n]]}]
             if channel == "VF_ACTION":
-                return self._action(action_t.decode(data), t)
+                return self._action(msg, t)
             if channel == "VF_ARM_CMD":
-                m = arm_cmd_t.decode(data)
+                m = msg
                 return [{"k": "cmd", "t": t, "seq": m.seq, "name": m.name, "timeout_ms": m.timeout_ms}]
             if channel == "VF_ARM_STATUS":
-                m = arm_status_t.decode(data)
+                m = msg
                 f = fields_of(m)
                 return [{"k": "arm", "t": t, "seq": m.seq, "state": ARM_STATES.get(m.state, str(m.state)),
                          "error": m.error, "reason": f.get("reason", "")}]

@@ -2,8 +2,17 @@
 that streams the events (deploy/view/model.py), and camera frames as JPEG with perception's
 detections drawn. It listens on 127.0.0.1 only and prints its URL on stdout.
 
-    python -m verifsa.deploy.view live --task tasks/red_blocks [--netns NAME] [--lcm-url URL]
-    python -m verifsa.deploy.view replay logs/<run>/run.lcmlog [--task tasks/red_blocks]   (verifsa view LOG)
+    python -m verifsa.deploy.view live --task tasks/red_blocks [--netns NAME] [--lcm-url URL] [--key FILE]
+    python -m verifsa.deploy.view replay logs/<run>/run.lcmlog [--task tasks/red_blocks] [--key FILE]
+        (verifsa view LOG)
+
+Only the view's own page may talk to it (issue 25, item 13): every request's Host must be the
+view's own address (127.0.0.1:PORT or localhost:PORT: a DNS-rebound name is refused), and a
+request that carries an Origin (a browser always sends one with a WebSocket) must come from
+http://127.0.0.1:PORT or http://localhost:PORT. Any other is answered 403, counted per reason
+and logged on stderr; /meta.json says how many were refused. With --key (make run VIEW=1 passes
+the run's key; a replay takes the `key` beside the log) every tagged message is checked and one
+not tagged with it is shown only as "not authentic" (deploy/view/model.py).
 
 Live, a thread receives every LCM channel (inside the run's network namespace when --netns
 names one: only that thread's socket is made there; the HTTP socket stays on the host's
@@ -24,6 +33,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from verifsa.core import authkey
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task, load_task
 from verifsa.core.wire import Tri
@@ -35,6 +45,19 @@ STATIC = Path(__file__).resolve().parent / "static"
 HOST = "127.0.0.1"
 LIVE_FRAME_HZ = 4.0     # frames offered to the page per camera and second, live (the CPU is shared)
 LIVE_KEEP = 50_000      # events kept live (a new page gets these; minutes of a run), also in the page
+LOG_REFUSED = 20        # refused requests logged one by one; after these, every 1000th
+
+
+def foreign(host: str | None, origin: str | None, port: int) -> tuple[str, str]:
+    """(reason, message) when a request with these Host and Origin headers is not from the
+    view's own page at HOST:port: ("host", …) or ("origin", …); ("", "") when it is. No Origin
+    is a client that is not a web page (a browser always sends one with a WebSocket)."""
+    own = (f"{HOST}:{port}", f"localhost:{port}")
+    if host is None or host.strip().lower() not in own:
+        return "host", f"Host {(host or '')[:100]!r} is not the view's own address ({own[0]})"
+    if origin is not None and origin.strip().lower() not in tuple(f"http://{h}" for h in own):
+        return "origin", f"Origin {origin[:100]!r} is not the view's own (http://{own[0]})"
+    return "", ""
 
 
 class Art:
@@ -80,9 +103,11 @@ class Art:
 class Hub:
     """The events so far, the pages connected, and where each frame's bytes are."""
 
-    def __init__(self, meta_doc: dict[str, Any], art: Art) -> None:
+    def __init__(self, meta_doc: dict[str, Any], art: Art, dec: Decoder | None = None) -> None:
         self.meta = meta_doc
         self.art = art
+        self.dec = dec
+        self.refused: dict[str, int] = {}              # reason (host, origin) -> requests refused
         self.events: list[dict[str, Any]] = []
         self.props_t: list[int] = []                   # times of the props events, for frame colours
         self.props_v: list[list[str]] = []
@@ -97,6 +122,17 @@ class Hub:
                 self.props_t.append(e["t"])
                 self.props_v.append(e["values"])
         self.events.extend(evs)
+
+    def refuse(self, reason: str, what: str) -> None:
+        """Count a refused request, and log it (the first LOG_REFUSED, then every 1000th)."""
+        self.refused[reason] = n = self.refused.get(reason, 0) + 1
+        total = sum(self.refused.values())
+        if total <= LOG_REFUSED or total % 1000 == 0:
+            print(f"view: refused ({reason}): {what} ({n} so far)", file=sys.stderr, flush=True)
+
+    def counts(self) -> dict[str, Any]:
+        """What /meta.json adds: requests refused, messages not shown as not authentic."""
+        return {"refused": dict(self.refused), "not_authentic": dict(self.dec.bad_tags) if self.dec else {}}
 
     def values_at(self, t: int) -> list[str]:
         i = bisect.bisect_right(self.props_t, t) - 1
@@ -132,8 +168,19 @@ def make_app(hub: Hub) -> Any:
     async def index(request: web.Request) -> web.StreamResponse:
         return web.FileResponse(STATIC / "index.html")
 
+    @web.middleware
+    async def own_page_only(request: web.Request, handler: Any) -> web.StreamResponse:
+        sock = request.transport.get_extra_info("sockname") if request.transport is not None else None
+        port = int(sock[1]) if isinstance(sock, tuple) and len(sock) >= 2 else -1
+        reason, why = foreign(request.headers.get("Host"), request.headers.get("Origin"), port)
+        if reason:
+            hub.refuse(reason, f"{request.method} {request.path[:80]}: {why}")
+            raise web.HTTPForbidden(text=f"refused: {why}\n")
+        resp: web.StreamResponse = await handler(request)
+        return resp
+
     async def meta_json(request: web.Request) -> web.Response:
-        return web.json_response(hub.meta)
+        return web.json_response({**hub.meta, **hub.counts()})
 
     async def ws(request: web.Request) -> web.WebSocketResponse:
         sock = web.WebSocketResponse(heartbeat=20)
@@ -167,7 +214,7 @@ def make_app(hub: Hub) -> Any:
             raise web.HTTPUnprocessableEntity(text=str(e)[:200])
         return web.Response(body=body, content_type="image/jpeg", headers={"Cache-Control": "max-age=3600"})
 
-    app = web.Application()
+    app = web.Application(middlewares=[own_page_only])
     app.router.add_get("/", index)
     app.router.add_get("/meta.json", meta_json)
     app.router.add_get("/ws", ws)
@@ -315,6 +362,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     rp.add_argument("--task", default="", help="the run's task package (default: from the run's summary.json)")
     for s in (lv, rp):
         s.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: any free one)")
+    lv.add_argument("--key", default="", help="deployment key file: show only messages tagged with it "
+                    "(make run VIEW=1 passes the run's key)")
+    rp.add_argument("--key", default="", help="deployment key file (default: the `key` beside the log, if any)")
     a = p.parse_args(argv)
     try:
         if a.mode == "replay" and not a.log.is_file():
@@ -324,8 +374,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not (gen / "controller.json").is_file():
             raise VerifsaError(f"{gen}/controller.json is missing: make gen TASK={task.root}")
         c = Controller.load(gen / "controller.json")
-        hub = Hub(meta(task, c, gen, a.mode), Art(task, c))
-        dec = Decoder(c)
+        key_file = a.key or ("" if a.mode == "live" or not (a.log.parent / "key").is_file() else str(a.log.parent / "key"))
+        dec = Decoder(c, key=authkey.key_arg(key_file))
+        hub = Hub({**meta(task, c, gen, a.mode), "auth": dec.key is not None}, Art(task, c), dec)
+        if dec.key is None:
+            print("view: no --key: messages are shown without checking their tags (the page says so)",
+                  file=sys.stderr, flush=True)
         if a.mode == "replay":
             load_replay(hub, dec, a.log)
             asyncio.run(serve(hub, a.port, f"(replay of {a.log}; Ctrl-C ends)"))

@@ -5,7 +5,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "a1", "bad"];
+const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "a1", "bad", "spoofed"];
 let meta = null;
 const by = {};            // kind -> events in time order
 for (const k of KINDS) by[k] = [];
@@ -194,6 +194,8 @@ function logRow(e) {
     case "fault": return ["fault", `FAULT: ${e.reason || "(no reason)"}`];
     case "a1": return ["a1", `A1 violation: ${e.prop} = ${e.value} acted on, truth ${e.truth} (props #${e.props_seq})`];
     case "bad": return ["bad", `undecodable ${e.channel}: ${e.error}`];
+    // a message whose tag the server found missing or wrong: never shown as what it claims
+    case "spoofed": return ["spoofed", `not authentic, not shown: ${e.channel} from sender ${e.sender} (${e.why}), ${e.n} so far`];
     case "arm": return e.state === "FAILED" ? ["fault", `arm FAILED #${e.seq}: ${e.reason}`] : null;
     case "truth": return null;
     default: return null;
@@ -274,6 +276,8 @@ async function start() {
   $("task").textContent = meta.task;
   $("mode-badge").textContent = meta.mode === "live" ? "LIVE" : "REPLAY";
   $("mode-badge").classList.toggle("live", meta.mode === "live");
+  $("auth-badge").textContent = meta.auth ? "tags checked" : "TAGS NOT CHECKED (no key)";
+  $("auth-badge").classList.toggle("unchecked", !meta.auth);
   setupDiagram();
   if (meta.mode === "replay") setupReplay();
   const ws = new WebSocket(`ws://${location.host}/ws`);
