@@ -192,6 +192,7 @@ def test_the_executor_killed_mid_action_is_restarted_as_a_new_session_the_arm_ac
     o, sup = s["outcome"], s["supervise"]
     assert rc == 0 and o["stopped"] == "end", s["stop_reason"]
     assert sup["restarts"] == {"executor": 1} and sup["exits"][0]["exit_status"] == -signal.SIGKILL
+    assert sup["refused"] == {} and sup["policy"]["executor"]["restart"] == "on-failure"  # the proof covers it
     assert o["faults"] == []                         # the new session was never refused
     assert o["unsafe_events"] == 0 and o["yellow_placed"] == 0 and o["red_removed"] >= 2
     sim_log = (run.run_dir() / "sim.log").read_text()
