@@ -1,11 +1,13 @@
-// verifsa CAN protocol v1: encoders and decoders (see can_proto.h, can/verifsa.dbc).
+// verifsa CAN protocol v2: encoders and decoders (see can_proto.h, can/verifsa.dbc).
 // All signals are little-endian ("@1+" in the DBC), byte-aligned, unsigned.
 #include "can_proto.h"
 
 #include <stddef.h>
 #include <string.h>
 
-#if (VF_CAN_ID_ARM_CMD | VF_CAN_ID_ARM_STATUS | VF_CAN_ID_EXEC_HEARTBEAT | VF_CAN_ID_ARM_HEARTBEAT) & ~CAN_SFF_MASK
+#if (VF_CAN_ID_ARM_CANCEL | VF_CAN_ID_ARM_CMD | VF_CAN_ID_ARM_STATUS | VF_CAN_ID_EXEC_HEARTBEAT |                      \
+     VF_CAN_ID_ARM_HEARTBEAT) &                                                                                        \
+    ~CAN_SFF_MASK
 #error "verifsa frame IDs must be 11-bit standard IDs"
 #endif
 
@@ -41,13 +43,14 @@ static int check_frame(const struct can_frame* f, canid_t id, uint8_t dlc) {
 
 int vf_can_encode_arm_cmd(const vf_can_arm_cmd* m, struct can_frame* f) {
     if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
-    if (m->seq < VF_CAN_SEQ_MIN || m->action < VF_CAN_ACTION_MIN || m->timeout_ms < VF_CAN_TIMEOUT_MIN_MS)
+    if (m->seq < VF_CAN_SEQ_MIN || m->action < VF_CAN_ACTION_MIN || m->timeout_ms < VF_CAN_TIMEOUT_MIN_MS ||
+        m->session < VF_CAN_SESSION_MIN)
         return -VF_CAN_E_RANGE;
     frame_init(f, VF_CAN_ID_ARM_CMD, VF_CAN_DLC_ARM_CMD);
     put_u32(&f->data[0], m->seq);
     f->data[4] = m->action;
     put_u16(&f->data[5], m->timeout_ms);
-    f->data[7] = 0;  // reserved
+    f->data[7] = m->session;
     return VF_CAN_OK;
 }
 
@@ -55,8 +58,29 @@ int vf_can_decode_arm_cmd(const struct can_frame* f, vf_can_arm_cmd* m) {
     if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
     int rc = check_frame(f, VF_CAN_ID_ARM_CMD, VF_CAN_DLC_ARM_CMD);
     if (rc < 0) return rc;
-    vf_can_arm_cmd v = {get_u32(&f->data[0]), f->data[4], get_u16(&f->data[5])};
+    vf_can_arm_cmd v = {get_u32(&f->data[0]), f->data[4], get_u16(&f->data[5]), f->data[7]};
     if (v.seq < VF_CAN_SEQ_MIN || v.action < VF_CAN_ACTION_MIN || v.timeout_ms < VF_CAN_TIMEOUT_MIN_MS ||
+        v.session < VF_CAN_SESSION_MIN)
+        return -VF_CAN_E_RANGE;
+    *m = v;
+    return VF_CAN_OK;
+}
+
+int vf_can_encode_arm_cancel(const vf_can_arm_cancel* m, struct can_frame* f) {
+    if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
+    if (m->seq < VF_CAN_SEQ_MIN || m->session < VF_CAN_SESSION_MIN) return -VF_CAN_E_RANGE;
+    frame_init(f, VF_CAN_ID_ARM_CANCEL, VF_CAN_DLC_ARM_CANCEL);
+    put_u32(&f->data[0], m->seq);
+    f->data[4] = m->session;  // 5..7 reserved: 0 (frame_init)
+    return VF_CAN_OK;
+}
+
+int vf_can_decode_arm_cancel(const struct can_frame* f, vf_can_arm_cancel* m) {
+    if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
+    int rc = check_frame(f, VF_CAN_ID_ARM_CANCEL, VF_CAN_DLC_ARM_CANCEL);
+    if (rc < 0) return rc;
+    vf_can_arm_cancel v = {get_u32(&f->data[0]), f->data[4]};
+    if (v.seq < VF_CAN_SEQ_MIN || v.session < VF_CAN_SESSION_MIN || f->data[5] != 0 || f->data[6] != 0 ||
         f->data[7] != 0)
         return -VF_CAN_E_RANGE;
     *m = v;
@@ -70,7 +94,8 @@ int vf_can_encode_arm_status(const vf_can_arm_status* m, struct can_frame* f) {
     put_u32(&f->data[0], m->seq);
     f->data[4] = m->state;
     f->data[5] = m->error;
-    put_u16(&f->data[6], 0);  // reserved
+    f->data[6] = m->session;
+    f->data[7] = 0;  // reserved
     return VF_CAN_OK;
 }
 
@@ -78,45 +103,50 @@ int vf_can_decode_arm_status(const struct can_frame* f, vf_can_arm_status* m) {
     if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
     int rc = check_frame(f, VF_CAN_ID_ARM_STATUS, VF_CAN_DLC_ARM_STATUS);
     if (rc < 0) return rc;
-    vf_can_arm_status v = {get_u32(&f->data[0]), f->data[4], f->data[5]};
-    if (v.state > VF_CAN_ARM_STATE_MAX || v.error > VF_CAN_ERR_MAX || get_u16(&f->data[6]) != 0) return -VF_CAN_E_RANGE;
+    vf_can_arm_status v = {get_u32(&f->data[0]), f->data[4], f->data[5], f->data[6]};
+    if (v.state > VF_CAN_ARM_STATE_MAX || v.error > VF_CAN_ERR_MAX || f->data[7] != 0) return -VF_CAN_E_RANGE;
     *m = v;
     return VF_CAN_OK;
 }
 
-static int encode_heartbeat(const vf_can_heartbeat* m, struct can_frame* f, canid_t id, uint8_t state_max) {
+// Heartbeats: counter, state, and (dlc 3, ARM_HEARTBEAT) the session tag.
+static int encode_heartbeat(const vf_can_heartbeat* m, struct can_frame* f, canid_t id, uint8_t dlc,
+                            uint8_t state_max) {
     if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
     if (m->state > state_max) return -VF_CAN_E_RANGE;
-    frame_init(f, id, VF_CAN_DLC_HEARTBEAT);
+    frame_init(f, id, dlc);
     f->data[0] = m->counter;
     f->data[1] = m->state;
+    if (dlc > 2) f->data[2] = m->session;
     return VF_CAN_OK;
 }
 
-static int decode_heartbeat(const struct can_frame* f, vf_can_heartbeat* m, canid_t id, uint8_t state_max) {
+static int decode_heartbeat(const struct can_frame* f, vf_can_heartbeat* m, canid_t id, uint8_t dlc,
+                            uint8_t state_max) {
     if (m == NULL || f == NULL) return -VF_CAN_E_ARG;
-    int rc = check_frame(f, id, VF_CAN_DLC_HEARTBEAT);
+    int rc = check_frame(f, id, dlc);
     if (rc < 0) return rc;
     if (f->data[1] > state_max) return -VF_CAN_E_RANGE;
     m->counter = f->data[0];
     m->state = f->data[1];
+    m->session = dlc > 2 ? f->data[2] : VF_CAN_SESSION_NONE;
     return VF_CAN_OK;
 }
 
 int vf_can_encode_exec_heartbeat(const vf_can_heartbeat* m, struct can_frame* f) {
-    return encode_heartbeat(m, f, VF_CAN_ID_EXEC_HEARTBEAT, VF_CAN_MODE_MAX);
+    return encode_heartbeat(m, f, VF_CAN_ID_EXEC_HEARTBEAT, VF_CAN_DLC_EXEC_HEARTBEAT, VF_CAN_MODE_MAX);
 }
 
 int vf_can_decode_exec_heartbeat(const struct can_frame* f, vf_can_heartbeat* m) {
-    return decode_heartbeat(f, m, VF_CAN_ID_EXEC_HEARTBEAT, VF_CAN_MODE_MAX);
+    return decode_heartbeat(f, m, VF_CAN_ID_EXEC_HEARTBEAT, VF_CAN_DLC_EXEC_HEARTBEAT, VF_CAN_MODE_MAX);
 }
 
 int vf_can_encode_arm_heartbeat(const vf_can_heartbeat* m, struct can_frame* f) {
-    return encode_heartbeat(m, f, VF_CAN_ID_ARM_HEARTBEAT, VF_CAN_ARM_STATE_MAX);
+    return encode_heartbeat(m, f, VF_CAN_ID_ARM_HEARTBEAT, VF_CAN_DLC_ARM_HEARTBEAT, VF_CAN_ARM_STATE_MAX);
 }
 
 int vf_can_decode_arm_heartbeat(const struct can_frame* f, vf_can_heartbeat* m) {
-    return decode_heartbeat(f, m, VF_CAN_ID_ARM_HEARTBEAT, VF_CAN_ARM_STATE_MAX);
+    return decode_heartbeat(f, m, VF_CAN_ID_ARM_HEARTBEAT, VF_CAN_DLC_ARM_HEARTBEAT, VF_CAN_ARM_STATE_MAX);
 }
 
 const char* vf_can_strerror(int code) {

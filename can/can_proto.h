@@ -1,4 +1,4 @@
-// verifsa CAN protocol, version 1: encoders and decoders for the frames of can/verifsa.dbc.
+// verifsa CAN protocol, version 2: encoders and decoders for the frames of can/verifsa.dbc.
 //
 // Pure functions on struct can_frame: no sockets, no allocation, no global state; every call is
 // O(1) and touches only its arguments. The DBC is the source of truth; tests/test_can_proto.py
@@ -12,20 +12,23 @@
 #include <linux/can.h>
 #include <stdint.h>
 
-#define VF_CAN_PROTO_VERSION 1  // the DBC's VERSION "verifsa-can/1"
+#define VF_CAN_PROTO_VERSION 2  // the DBC's VERSION "verifsa-can/2" (2: sessions, ARM_CANCEL; docs/can.md)
 
 // ---- frame IDs (11-bit standard frames; lower ID wins arbitration) ----
+#define VF_CAN_ID_ARM_CANCEL     0x108u  // executor -> arm   (DBC BO_ 264): stop a command (FAULT)
 #define VF_CAN_ID_ARM_CMD        0x110u  // executor -> arm   (DBC BO_ 272)
 #define VF_CAN_ID_ARM_STATUS     0x111u  // arm -> executor   (DBC BO_ 273)
 #define VF_CAN_ID_EXEC_HEARTBEAT 0x710u  // executor -> arm   (DBC BO_ 1808)
 #define VF_CAN_ID_ARM_HEARTBEAT  0x711u  // arm -> executor   (DBC BO_ 1809)
 
 // ---- frame lengths (the DLC must equal these exactly) ----
-#define VF_CAN_DLC_ARM_CMD    8
-#define VF_CAN_DLC_ARM_STATUS 8
-#define VF_CAN_DLC_HEARTBEAT  2  // both heartbeats
+#define VF_CAN_DLC_ARM_CANCEL     8
+#define VF_CAN_DLC_ARM_CMD        8
+#define VF_CAN_DLC_ARM_STATUS     8
+#define VF_CAN_DLC_EXEC_HEARTBEAT 2
+#define VF_CAN_DLC_ARM_HEARTBEAT  3  // + the session tag the arm serves
 
-#if VF_CAN_DLC_ARM_CMD > CAN_MAX_DLEN || VF_CAN_DLC_ARM_STATUS > CAN_MAX_DLEN
+#if VF_CAN_DLC_ARM_CMD > CAN_MAX_DLEN || VF_CAN_DLC_ARM_STATUS > CAN_MAX_DLEN || VF_CAN_DLC_ARM_CANCEL > CAN_MAX_DLEN
 #error "a verifsa frame does not fit a classic CAN frame"
 #endif
 
@@ -51,6 +54,12 @@
 #define VF_CAN_SEQ_MAX        UINT32_MAX
 #define VF_CAN_TIMEOUT_MIN_MS 1
 #define VF_CAN_TIMEOUT_MAX_MS UINT16_MAX
+// Session tags (docs/can.md "Sessions"): 8 bits naming the executor's session on the bus. A command
+// and a cancel carry 1..255; a status carries its command's tag, or VF_CAN_SESSION_NONE when it
+// answers no command of the session the arm serves now; the arm's heartbeat says which it serves.
+#define VF_CAN_SESSION_NONE 0
+#define VF_CAN_SESSION_MIN  1
+#define VF_CAN_SESSION_MAX  255
 
 // ---- error codes (returned negated) ----
 #define VF_CAN_OK       0
@@ -71,27 +80,39 @@
 
 // ARM_CMD: one command to the arm's firmware (arm_cmd_t without utime and name).
 typedef struct {
-    uint32_t seq;         // 1 .. VF_CAN_SEQ_MAX, strictly increasing
+    uint32_t seq;         // 1 .. VF_CAN_SEQ_MAX, strictly increasing within a session
     uint8_t action;       // VF_CAN_ACTION_MIN .. VF_CAN_ACTION_MAX
     uint16_t timeout_ms;  // VF_CAN_TIMEOUT_MIN_MS .. VF_CAN_TIMEOUT_MAX_MS [ms]
+    uint8_t session;      // the executor's session tag, VF_CAN_SESSION_MIN .. VF_CAN_SESSION_MAX
 } vf_can_arm_cmd;
 
 // ARM_STATUS: the firmware's report on a command (arm_status_t without utime and reason).
 typedef struct {
-    uint32_t seq;   // seq of the command reported on, 0 = none yet
-    uint8_t state;  // VF_CAN_ARM_IDLE .. VF_CAN_ARM_FAILED
-    uint8_t error;  // 0 .. VF_CAN_ERR_MAX
+    uint32_t seq;     // seq of the command reported on, 0 = none yet
+    uint8_t state;    // VF_CAN_ARM_IDLE .. VF_CAN_ARM_FAILED
+    uint8_t error;    // 0 .. VF_CAN_ERR_MAX
+    uint8_t session;  // the tag of the command reported on; VF_CAN_SESSION_NONE: not the session
+                      // the arm serves now (an older one), or none
 } vf_can_arm_status;
+
+// ARM_CANCEL: stop the command (session, seq) if it runs, never start it (the executor's FAULT).
+typedef struct {
+    uint32_t seq;     // VF_CAN_SEQ_MIN .. VF_CAN_SEQ_MAX: the command to stop
+    uint8_t session;  // its session tag, VF_CAN_SESSION_MIN .. VF_CAN_SESSION_MAX
+} vf_can_arm_cancel;
 
 // EXEC_HEARTBEAT and ARM_HEARTBEAT.
 typedef struct {
     uint8_t counter;  // +1 per heartbeat, wraps 255 -> 0
     uint8_t state;    // EXEC: mode 0..VF_CAN_MODE_MAX; ARM: state 0..VF_CAN_ARM_STATE_MAX
+    uint8_t session;  // ARM only: the session tag the arm serves (VF_CAN_SESSION_NONE: none yet);
+                      // not on the bus in EXEC_HEARTBEAT (encoders ignore it, decoders set 0)
 } vf_can_heartbeat;
 
 // Encode m into f (ID, DLC, data; unused data bytes zeroed).
 // Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (a field outside its range; f untouched).
 int vf_can_encode_arm_cmd(const vf_can_arm_cmd* m, struct can_frame* f);
+int vf_can_encode_arm_cancel(const vf_can_arm_cancel* m, struct can_frame* f);
 int vf_can_encode_arm_status(const vf_can_arm_status* m, struct can_frame* f);
 int vf_can_encode_exec_heartbeat(const vf_can_heartbeat* m, struct can_frame* f);
 int vf_can_encode_arm_heartbeat(const vf_can_heartbeat* m, struct can_frame* f);
@@ -101,6 +122,7 @@ int vf_can_encode_arm_heartbeat(const vf_can_heartbeat* m, struct can_frame* f);
 // -VF_CAN_E_LEN (DLC not exactly this message's), -VF_CAN_E_RANGE (signal out of DBC range,
 // reserved field not 0).
 int vf_can_decode_arm_cmd(const struct can_frame* f, vf_can_arm_cmd* m);
+int vf_can_decode_arm_cancel(const struct can_frame* f, vf_can_arm_cancel* m);
 int vf_can_decode_arm_status(const struct can_frame* f, vf_can_arm_status* m);
 int vf_can_decode_exec_heartbeat(const struct can_frame* f, vf_can_heartbeat* m);
 int vf_can_decode_arm_heartbeat(const struct can_frame* f, vf_can_heartbeat* m);

@@ -9,10 +9,10 @@
 #define US_PER_MS  1000
 
 static int is_pdu(const struct can_frame* f) {
-    return f != NULL && (f->can_id & ~CAN_SFF_MASK) == 0 && f->can_dlc == CAN_MAX_DLEN;
+    return f != NULL && (f->can_id & ~CAN_SFF_MASK) == 0 && f->can_dlc >= 1 && f->can_dlc <= CAN_MAX_DLEN;
 }
 
-// The parts the MAC covers: [Data ID (BE32), the PDU's 8 bytes, the full FV (BE64)].
+// The parts the MAC covers: [Data ID (BE32), the PDU's dlc bytes, the full FV (BE64)].
 typedef struct {
     uint8_t id[4], fv[8];
     vfkPart parts[3];
@@ -22,7 +22,7 @@ static void mac_input_of(mac_input* m, const struct can_frame* pdu, uint64_t fv)
     for (int i = 0; i < 4; i++) m->id[i] = (uint8_t)(pdu->can_id >> (8 * (3 - i)));  // 4 bytes
     for (int i = 0; i < 8; i++) m->fv[i] = (uint8_t)(fv >> (8 * (7 - i)));           // 8 bytes
     m->parts[0] = (vfkPart){m->id, sizeof m->id};
-    m->parts[1] = (vfkPart){pdu->data, CAN_MAX_DLEN};
+    m->parts[1] = (vfkPart){pdu->data, pdu->can_dlc};  // its length is in the MAC (vfk_mac)
     m->parts[2] = (vfkPart){m->fv, sizeof m->fv};
 }
 
@@ -104,6 +104,19 @@ int vf_can_secoc_tx(vf_can_secoc* s, const struct can_frame* pdu, int64_t real_u
     return VF_CAN_OK;
 }
 
+static int same_pdu(const struct can_frame* a, const struct can_frame* b) {
+    return a->can_id == b->can_id && a->can_dlc == b->can_dlc && memcmp(a->data, b->data, a->can_dlc) == 0;
+}
+
+// Forget the held PDUs [0, n) (the caller counts them), moving the rest to the front.
+static void drop_pending(vf_can_secoc* s, int n) {
+    for (int i = n; i < s->npending; i++) {  // bound: VF_CAN_SECOC_PENDING
+        s->pending[i - n] = s->pending[i];
+        s->pending_us[i - n] = s->pending_us[i];
+    }
+    s->npending -= n;
+}
+
 int vf_can_secoc_rx(vf_can_secoc* s, const struct can_frame* f, int64_t now_us, int64_t real_us,
                     struct can_frame* out) {
     if (s == NULL || f == NULL || out == NULL) return -VF_CAN_E_ARG;
@@ -112,36 +125,67 @@ int vf_can_secoc_rx(vf_can_secoc* s, const struct can_frame* f, int64_t now_us, 
             *out = *f;
             return 1;
         }
-        if (s->have_pending) s->n.rej_unauth++;  // its authenticator never came: never acted on
-        s->pending = *f;
-        s->pending_us = now_us;
-        s->have_pending = 1;
+        if (s->npending == VF_CAN_SECOC_PENDING) {  // the oldest one's authenticator never came
+            s->n.rej_unauth++;
+            drop_pending(s, 1);
+        }
+        s->pending[s->npending] = *f;
+        s->pending_us[s->npending] = now_us;
+        s->npending++;
         return 0;
     }
     if (s->key == NULL || f->can_id != s->pdu_id + VF_CAN_AUTH_ID_OFFSET) return -VF_CAN_E_ID;
-    if (!s->have_pending) {
+    if (s->npending == 0) {
         s->n.rej_unauth++;  // an authenticator for nothing (its PDU lost, or a forgery)
         return -VF_CAN_E_UNAUTH;
     }
-    s->have_pending = 0;
-    uint64_t fv = 0;
-    int rc = vf_can_auth_check(s->key, &s->pending, f, s->rx_fv, real_us, &fv);
-    switch (rc) {
-        case VF_CAN_OK:
+    if (f->can_dlc != VF_CAN_DLC_AUTH) {
+        s->n.rej_mac++;  // an authenticator of the wrong length verifies for nothing
+        return -VF_CAN_E_MAC;
+    }
+    // Oldest first: a sender's PDUs and authenticators keep their order, so those held before the
+    // one that verifies will get none.
+    for (int i = 0; i < s->npending; i++) {  // bound: VF_CAN_SECOC_PENDING
+        uint64_t fv = 0;
+        int rc = vf_can_auth_check(s->key, &s->pending[i], f, s->rx_fv, real_us, &fv);
+        if (rc == -VF_CAN_E_MAC || rc == -VF_CAN_E_ARG) continue;  // not this one's authenticator
+        if (rc == VF_CAN_OK) {
+            *out = s->pending[i];
             s->rx_fv = fv;
             s->n.auth_ok++;
-            *out = s->pending;
+            s->n.rej_unauth += i;  // older ones: their authenticators did not come first
+            drop_pending(s, i + 1);
             return 1;
-        case -VF_CAN_E_REPLAY: s->n.rej_replay++; return rc;
-        case -VF_CAN_E_FRESH: s->n.rej_fresh++; return rc;
-        case -VF_CAN_E_MAC: s->n.rej_mac++; return rc;
-        default: s->n.rej_unauth++; return -VF_CAN_E_UNAUTH;  // a PDU of the wrong length, say
+        }
+        // A replayed or stale pair: drop the newest held copy of its PDU (the replayed one; a
+        // genuine PDU with the same bytes held before it keeps waiting for its own authenticator).
+        int j = s->npending - 1;
+        while (j > i && !same_pdu(&s->pending[j], &s->pending[i])) j--;  // bound: PENDING
+        for (int k = j + 1; k < s->npending; k++) {                      // bound: VF_CAN_SECOC_PENDING
+            s->pending[k - 1] = s->pending[k];
+            s->pending_us[k - 1] = s->pending_us[k];
+        }
+        s->npending--;
+        if (rc == -VF_CAN_E_REPLAY) {
+            s->n.rej_replay++;
+            return rc;
+        }
+        if (rc == -VF_CAN_E_FRESH) {
+            s->n.rej_fresh++;
+            return rc;
+        }
+        s->n.rej_unauth++;  // -VF_CAN_E_ID/_LEN: checked above, cannot happen
+        return -VF_CAN_E_UNAUTH;
     }
+    s->n.rej_mac++;  // forged, another key, another frame's: the held PDUs wait for their own
+    return -VF_CAN_E_MAC;
 }
 
 int vf_can_secoc_poll(vf_can_secoc* s, int64_t now_us) {
-    if (s == NULL || !s->have_pending || now_us - s->pending_us < VF_CAN_AUTH_WAIT_MS * US_PER_MS) return 0;
-    s->have_pending = 0;
-    s->n.rej_unauth++;
-    return 1;
+    if (s == NULL) return 0;
+    int n = 0;
+    while (n < s->npending && now_us - s->pending_us[n] >= VF_CAN_AUTH_WAIT_MS * US_PER_MS) n++;  // bound: PENDING
+    s->n.rej_unauth += n;
+    drop_pending(s, n);
+    return n;
 }

@@ -64,7 +64,7 @@ $(CAN_BUILD)/rtt: tools/qemu/src/rtt.c $(CAN_PROTO) $(CAN_SOCK) $(CAN_SECOC) $(L
 QEMU_KVER   := $(QEMU_BUILD)/kernel.version
 QEMU_INITRD := $(QEMU_BUILD)/initramfs.cpio
 CAN_MODULES := can can-raw can-dev vcan
-HIL_CAN_TESTS ?= smoke peer episode
+HIL_CAN_TESTS ?= smoke peer episode session
 # Guest time from executed instructions (8 ns each; real time while idle): the heartbeat rules
 # have 500 ms deadlines, and on a loaded host a TCG guest's clock otherwise jumps whenever qemu
 # is descheduled (seen here: 0.5 s gaps in a 100 ms heartbeat at load 8 on 2 cores). The bench
@@ -97,7 +97,7 @@ qemu-can: ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in 
 hil-can: qemu-can ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
 	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil \
-	    --timeout 420 --test-timeout 180 --icount $(HIL_CAN_ICOUNT)
+	    --timeout 600 --test-timeout 180 --icount $(HIL_CAN_ICOUNT)
 
 # `make bench`: bench/bench_can.py boots the guest with tools/qemu/tests/bench.sh.
 BENCH_DEPS += qemu-can

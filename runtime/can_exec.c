@@ -6,6 +6,7 @@
 
 #define US_PER_MS  1000
 #define MODE_STALE 3  // exec_status_t.STALE: the executor's mode before its first props
+#define MODE_FAULT 4  // exec_status_t.FAULT: no further actions
 
 #if VF_CAN_HEARTBEAT_TIMEOUT_MS < 2 * VF_CAN_HEARTBEAT_PERIOD_MS
 #error "the heartbeat timeout must cover at least two periods"
@@ -29,11 +30,13 @@ void vf_can_exec_init(vf_can_exec* x, int64_t now_us) {
     x->hb_next_us = now_us;
     x->mode = MODE_STALE;
     vf_can_secoc_init(&x->sec, NULL, VF_CAN_ID_ARM_STATUS, 0);
+    vf_can_secoc_init(&x->sec_hb, NULL, VF_CAN_ID_ARM_HEARTBEAT, 0);
 }
 
 void vf_can_exec_key(vf_can_exec* x, const vfkKey* key, int64_t now_us, int64_t real_us) {
     x->fv_offset_us = real_us - now_us;
     vf_can_secoc_init(&x->sec, key, VF_CAN_ID_ARM_STATUS, real_us);
+    vf_can_secoc_init(&x->sec_hb, key, VF_CAN_ID_ARM_HEARTBEAT, real_us);
 }
 
 static int to_vft_error(int can_err) {
@@ -55,30 +58,50 @@ static void count_reject(vf_can_exec* x, int rc) {
 
 static int status_rx(vf_can_exec* x, const struct can_frame* f, int64_t real_us, vftStatus* st, int* err);
 
+// A valid ARM_HEARTBEAT frame (authenticated, when a key is set): a sign of life if its counter is new.
+static void heartbeat_rx(vf_can_exec* x, const vf_can_heartbeat* hb, int64_t now_us) {
+    if (x->arm_heard && hb->counter == x->arm_counter) {
+        x->n.hb_repeat++;  // a stuck or duplicated frame is no sign of life
+        return;
+    }
+    if (x->arm_heard) x->n.hb_lost += (uint8_t)(hb->counter - x->arm_counter - 1u);
+    x->arm_heard = 1;
+    x->arm_alive = 1;
+    x->arm_counter = hb->counter;
+    x->arm_state = hb->state;
+    x->arm_session = hb->session;
+    x->arm_last_us = now_us;
+    x->n.rx_heartbeat++;
+}
+
 int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, int64_t real_us, vftStatus* st,
                    int* err) {
     x->n.rx_frames++;
-    if (f->can_id == VF_CAN_ID_ARM_HEARTBEAT) {
+    int keyed = x->sec.key != NULL;
+    if (keyed &&
+        (f->can_id == VF_CAN_ID_ARM_HEARTBEAT_AUTH ||
+         (f->can_id == VF_CAN_ID_ARM_HEARTBEAT && f->can_dlc == VF_CAN_DLC_ARM_HEARTBEAT))) {
+        struct can_frame pdu;
+        vf_can_heartbeat hb;
+        int rc = vf_can_secoc_rx(&x->sec_hb, f, now_us, now_us + x->fv_offset_us, &pdu);
+        if (rc <= 0 || vf_can_decode_arm_heartbeat(&pdu, &hb) < 0) {
+            x->n.rx_secoc++;  // held for its authenticator, or counted under its reason (sec_hb.n)
+            return 0;
+        }
+        heartbeat_rx(x, &hb, now_us);
+        return 0;
+    }
+    if (f->can_id == VF_CAN_ID_ARM_HEARTBEAT) {  // unauthenticated (no key), or malformed
         vf_can_heartbeat hb;
         int rc = vf_can_decode_arm_heartbeat(f, &hb);
         if (rc < 0) {
             count_reject(x, rc);
             return 0;
         }
-        if (x->arm_heard && hb.counter == x->arm_counter) {
-            x->n.hb_repeat++;  // a stuck or duplicated frame is no sign of life
-            return 0;
-        }
-        if (x->arm_heard) x->n.hb_lost += (uint8_t)(hb.counter - x->arm_counter - 1u);
-        x->arm_heard = 1;
-        x->arm_alive = 1;
-        x->arm_counter = hb.counter;
-        x->arm_state = hb.state;
-        x->arm_last_us = now_us;
-        x->n.rx_heartbeat++;
+        heartbeat_rx(x, &hb, now_us);
         return 0;
     }
-    if (x->sec.key != NULL && f->can_id == VF_CAN_ID_ARM_STATUS_AUTH) {
+    if (keyed && f->can_id == VF_CAN_ID_ARM_STATUS_AUTH) {
         struct can_frame pdu;
         int rc = vf_can_secoc_rx(&x->sec, f, now_us, now_us + x->fv_offset_us, &pdu);
         if (rc <= 0) {
@@ -91,7 +114,7 @@ int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, in
         x->n.rej_id++;  // the kernel filter keeps these out; counted if one gets through anyway
         return 0;
     }
-    if (x->sec.key != NULL && f->can_id == VF_CAN_ID_ARM_STATUS && f->can_dlc == VF_CAN_DLC_ARM_STATUS) {
+    if (keyed && f->can_id == VF_CAN_ID_ARM_STATUS && f->can_dlc == VF_CAN_DLC_ARM_STATUS) {
         struct can_frame pdu;
         (void)vf_can_secoc_rx(&x->sec, f, now_us, now_us + x->fv_offset_us, &pdu);  // waits for its auth
         x->n.rx_secoc++;
@@ -111,15 +134,23 @@ static int status_rx(vf_can_exec* x, const struct can_frame* f, int64_t real_us,
         return 1;  // a malformed status: the executor counts it (rej_arm)
     }
     x->n.rx_status++;
+    int ours = x->tag != VF_CAN_SESSION_NONE && s.session == x->tag;  // this session's (see can_exec.h)
+    if (!ours) x->n.rx_other++;
     st->utime = real_us;  // the arm's clock is not on the bus: stamped at reception
     st->seq = s.seq;
+    st->session = ours ? x->session : 0;
     st->state = (int8_t)s.state;
     st->error = s.error;
     copy_reason(st->reason, VFT_REASON_MAX, error_names[s.error]);
-    if (x->cmd_open && (int64_t)s.seq == x->cmd_seq) {
+    int final = s.state == VF_CAN_ARM_DONE || s.state == VF_CAN_ARM_FAILED;
+    if (ours && (int64_t)s.seq == x->cmd_seq) {
         x->cmd_answered = 1;
-        if (s.state == VF_CAN_ARM_DONE || s.state == VF_CAN_ARM_FAILED) x->cmd_open = 0;
+        if (final) {
+            x->cmd_open = 0;
+            x->cmd_final = 1;
+        }
     }
+    if (ours && x->cancel_open && (int64_t)s.seq == x->cancel_seq && s.state != VF_CAN_ARM_BUSY) x->cancel_open = 0;
     *err = 0;
     return 1;
 }
@@ -130,11 +161,19 @@ int vf_can_exec_cmd(vf_can_exec* x, const vftCmd* cmd, int64_t now_us, struct ca
         cmd->action > VF_CAN_ACTION_MAX || cmd->timeout_ms < VF_CAN_TIMEOUT_MIN_MS ||
         cmd->timeout_ms > VF_CAN_TIMEOUT_MAX_MS)
         return -VF_CAN_E_RANGE;
+    if (x->faulted) {
+        x->n.refused++;
+        return -VF_CAN_E_STATE;
+    }
     if (!x->arm_alive) {
         x->n.refused++;
         return -VF_CAN_E_SILENT;
     }
-    vf_can_arm_cmd m = {(uint32_t)cmd->seq, (uint8_t)cmd->action, (uint16_t)cmd->timeout_ms};
+    if (x->tag == VF_CAN_SESSION_NONE) {  // after the arm's, so never the predecessor's (can_exec.h)
+        x->tag = (uint8_t)(x->arm_session % VF_CAN_SESSION_MAX + VF_CAN_SESSION_MIN);
+        x->session = cmd->session;
+    }
+    vf_can_arm_cmd m = {(uint32_t)cmd->seq, (uint8_t)cmd->action, (uint16_t)cmd->timeout_ms, x->tag};
     int rc = vf_can_encode_arm_cmd(&m, f);
     if (rc < 0) return rc;
     int nf = 1;
@@ -145,6 +184,7 @@ int vf_can_exec_cmd(vf_can_exec* x, const vftCmd* cmd, int64_t now_us, struct ca
     }
     x->cmd_frame = *f;
     x->cmd_open = 1;
+    x->cmd_final = 0;
     x->cmd_answered = 0;
     x->cmd_seq = cmd->seq;
     x->cmd_sent_us = now_us;
@@ -153,14 +193,46 @@ int vf_can_exec_cmd(vf_can_exec* x, const vftCmd* cmd, int64_t now_us, struct ca
     return nf;
 }
 
+// Append pdu and, with a key, its authenticator (a new FV from sender s) to tx. 1 when appended.
+static int put_frame(vf_can_exec* x, vf_can_secoc* s, const struct can_frame* pdu, int64_t now_us,
+                     struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx) {
+    if (*ntx + (x->sec.key != NULL ? 2 : 1) > VF_CAN_EXEC_MAX_TX) return 0;
+    if (x->sec.key != NULL && vf_can_secoc_tx(s, pdu, now_us + x->fv_offset_us, &tx[*ntx + 1]) < 0) return 0;
+    tx[*ntx] = *pdu;
+    *ntx += x->sec.key != NULL ? 2 : 1;
+    return 1;
+}
+
+// Send the cancel (again) now into tx.
+static void send_cancel(vf_can_exec* x, int64_t now_us, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx) {
+    if (put_frame(x, &x->sec, &x->cancel_frame, now_us, tx, ntx)) x->n.tx_cancel++;
+    x->cancel_sent_us = now_us;
+}
+
+void vf_can_exec_cancel(vf_can_exec* x, int64_t now_us, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx) {
+    *ntx = 0;
+    if (x->faulted) return;
+    x->faulted = 1;
+    x->cmd_open = 0;                              // never repeated again
+    if (x->cmd_seq == 0 || x->cmd_final) return;  // nothing sent, or it ended: nothing to stop
+    vf_can_arm_cancel m = {(uint32_t)x->cmd_seq, x->tag};
+    if (vf_can_encode_arm_cancel(&m, &x->cancel_frame) < 0) return;  // cmd_seq and tag came from a sent command
+    x->cancel_open = 1;
+    x->cancel_seq = x->cmd_seq;
+    x->cancel_repeats = 0;
+    send_cancel(x, now_us, tx, ntx);
+}
+
 int vf_can_exec_poll(vf_can_exec* x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx) {
     *ntx = 0;
-    (void)vf_can_secoc_poll(&x->sec, now_us);  // a status whose authenticator never came: dropped
+    (void)vf_can_secoc_poll(&x->sec, now_us);     // a status whose authenticator never came: dropped
+    (void)vf_can_secoc_poll(&x->sec_hb, now_us);  // a heartbeat likewise
     if (mode >= 0 && mode <= VF_CAN_MODE_MAX) x->mode = (int8_t)mode;
+    if (x->mode == MODE_FAULT && !x->faulted) vf_can_exec_cancel(x, now_us, tx, ntx);  // before any repeat
     if (now_us >= x->hb_next_us) {
-        vf_can_heartbeat hb = {x->tx_counter, (uint8_t)x->mode};
-        if (vf_can_encode_exec_heartbeat(&hb, &tx[*ntx]) == 0) {
-            (*ntx)++;
+        vf_can_heartbeat hb = {x->tx_counter, (uint8_t)x->mode, VF_CAN_SESSION_NONE};
+        struct can_frame f;
+        if (vf_can_encode_exec_heartbeat(&hb, &f) == 0 && put_frame(x, &x->sec_hb, &f, now_us, tx, ntx)) {
             x->tx_counter++;  // wraps 255 -> 0 (uint8_t)
             x->n.tx_heartbeat++;
         }
@@ -173,16 +245,15 @@ int vf_can_exec_poll(vf_can_exec* x, int64_t now_us, int mode, struct can_frame 
         x->cmd_open = 0;  // the executor faults on the report: nothing is repeated any more
         return 1;
     }
+    if (x->cancel_open && x->cancel_repeats < VF_CAN_CMD_RETRIES &&
+        now_us - x->cancel_sent_us >= VF_CAN_CMD_RETRY_MS * US_PER_MS) {
+        x->cancel_repeats++;  // no report that it stopped yet: the arm may not have heard it
+        send_cancel(x, now_us, tx, ntx);
+    }
     if (x->cmd_open && !x->cmd_answered && x->arm_alive && x->cmd_repeats < VF_CAN_CMD_RETRIES &&
         now_us - x->cmd_sent_us >= VF_CAN_CMD_RETRY_MS * US_PER_MS) {
-        tx[(*ntx)++] = x->cmd_frame;  // same seq: the firmware will not run it twice
-        if (x->sec.key != NULL) {     // a new authenticator: the old one would be a replay
-            if (vf_can_secoc_tx(&x->sec, &x->cmd_frame, now_us + x->fv_offset_us, &tx[*ntx]) == 0)
-                (*ntx)++;
-            else
-                (*ntx)--;
-        }
-        x->cmd_repeats++;
+        (void)put_frame(x, &x->sec, &x->cmd_frame, now_us, tx, ntx);  // same seq: never run twice;
+        x->cmd_repeats++;                                             // a new authenticator
         x->cmd_sent_us = now_us;
         x->n.tx_repeat++;
     }

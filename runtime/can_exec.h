@@ -11,15 +11,25 @@
 //   the backend reports it as -VFT_ESILENT and the executor declares FAULT at once, with or
 //   without a command running. While silent, or before the arm was ever heard, commands are
 //   refused (-VF_CAN_E_SILENT): the executor faults on the failed send.
+// - Sessions: the first command fixes this executor's 8-bit session tag as the tag after the one
+//   the arm's heartbeat says it serves (so it differs from the predecessor's); every command and
+//   cancel carries it. A status is this session's (st->session = the commands' session) only
+//   with this tag; any other tag reports session 0 (another session's, or none) and never
+//   answers, closes or stops repeating a command of ours.
 // - Commands: encoded per the DBC; an open command with no status at all for it after
 //   VF_CAN_CMD_RETRY_MS is sent again unchanged (same seq), at most VF_CAN_CMD_RETRIES times;
 //   the firmware answers a repeated seq with its current status and never runs it twice.
+// - FAULT (vf_can_exec_cancel, or a poll with mode FAULT): the open command is closed, never
+//   repeated again, and an ARM_CANCEL for it goes out at once, repeated like a command until the
+//   arm reports the seq not BUSY (at most VF_CAN_CMD_RETRIES times); from then on every command
+//   is refused (-VF_CAN_E_STATE): FAULT is for good (issue 25, item 1).
 // - Frames with a wrong ID, length or range are reported as malformed (-VFT_E* codes) and
 //   never become a status; valid status frames are reported whatever their seq.
 // - With a key (vf_can_exec_key): every command goes out with its authenticator frame (a repeat
 //   with a new one), and a status is decoded and reported only after its authenticator verified
 //   (can_secoc.h); an unauthenticated, forged, replayed or stale status is counted under its
-//   reason (sec.n) and never reported. Heartbeats are not authenticated (docs/can.md).
+//   reason (sec.n) and never reported. The heartbeats too: ours go out with an authenticator,
+//   and the arm's count as a sign of life only once theirs verified (sec_hb; issue 25, item 14).
 #ifndef VF_CAN_EXEC_H
 #define VF_CAN_EXEC_H
 
@@ -30,7 +40,8 @@
 #include "can_secoc.h"
 #include "transport.h"
 
-#define VF_CAN_EXEC_MAX_TX 3  // frames one vf_can_exec_poll may ask to send (heartbeat, repeat + auth)
+// Frames one vf_can_exec_poll may ask to send: a heartbeat, a repeat or a cancel; each + its auth.
+#define VF_CAN_EXEC_MAX_TX 4
 
 // Counters (monotonic from init).
 typedef struct vf_can_exec_counters_ {
@@ -40,36 +51,50 @@ typedef struct vf_can_exec_counters_ {
     int64_t rej_id;        // frames with an ID (or flags) not for the executor
     int64_t rej_len;       // frames with the wrong DLC
     int64_t rej_range;     // frames with a signal out of range
-    int64_t rx_secoc;      // with a key: status frames held for their authenticator, and
-                           // authenticators rejected (by reason in sec.n); an accepted
-                           // authenticator counts as its status
+    int64_t rx_secoc;      // with a key: status and heartbeat frames held for their authenticator,
+                           // and authenticators rejected (by reason in sec.n, sec_hb.n); an
+                           // accepted authenticator counts as its status or heartbeat
+    int64_t rx_other;      // valid status frames of another session's tag (or none): session 0
     int64_t hb_repeat;     // heartbeats repeating the last counter (not alive)
     int64_t hb_lost;       // heartbeats missing by the counter's gaps
     int64_t tx_cmd;        // commands encoded (first sends)
     int64_t tx_repeat;     // commands sent again (no status within VF_CAN_CMD_RETRY_MS)
     int64_t tx_heartbeat;  // heartbeats encoded
+    int64_t tx_cancel;     // ARM_CANCEL frames encoded (first sends and repeats)
     int64_t silences;      // times the arm went silent
     int64_t refused;       // commands refused because the arm was silent
 } vf_can_exec_counters;
 
 // The state (static storage in the caller). Times are CLOCK_MONOTONIC [us].
 typedef struct vf_can_exec_ {
-    int arm_heard;               // 1 once a heartbeat arrived
-    int arm_alive;               // 1 while heartbeats keep coming
-    uint8_t arm_counter;         // last heartbeat counter
-    uint8_t arm_state;           // state in the last heartbeat
-    int64_t arm_last_us;         // when the last new heartbeat arrived
-    uint8_t tx_counter;          // our next heartbeat counter
-    int64_t hb_next_us;          // when our next heartbeat is due
-    int8_t mode;                 // executor mode to put in our heartbeat
-    int cmd_open;                // 1: a command was sent and no DONE/FAILED for it yet
-    int cmd_answered;            // 1: some status for the open command arrived
-    struct can_frame cmd_frame;  // the open command's frame (for repeats)
-    int64_t cmd_seq;             // seq of the last command (0: none)
-    int64_t cmd_sent_us;         // when the open command was last sent
-    int cmd_repeats;             // repeats of the open command so far
-    vf_can_secoc sec;            // ARM_CMD's freshness (sender), ARM_STATUS's (receiver); sec.n counts
-    int64_t fv_offset_us;        // freshness clock = monotonic + this (wall clock at vf_can_exec_key)
+    int arm_heard;                  // 1 once a heartbeat arrived
+    int arm_alive;                  // 1 while heartbeats keep coming
+    uint8_t arm_counter;            // last heartbeat counter
+    uint8_t arm_state;              // state in the last heartbeat
+    uint8_t arm_session;            // session tag in the last heartbeat (the one the arm serves)
+    uint8_t tag;                    // our session tag, fixed by the first command (0: none yet)
+    int64_t session;                // our session (vftCmd.session of the first command)
+    int64_t arm_last_us;            // when the last new heartbeat arrived
+    uint8_t tx_counter;             // our next heartbeat counter
+    int64_t hb_next_us;             // when our next heartbeat is due
+    int8_t mode;                    // executor mode to put in our heartbeat
+    int cmd_open;                   // 1: a command was sent and no DONE/FAILED for it yet (repeats allowed)
+    int cmd_final;                  // 1: DONE or FAILED for the last command arrived (nothing to cancel)
+    int cmd_answered;               // 1: some status for the open command arrived
+    struct can_frame cmd_frame;     // the open command's frame (for repeats)
+    int64_t cmd_seq;                // seq of the last command (0: none)
+    int64_t cmd_sent_us;            // when the open command was last sent
+    int cmd_repeats;                // repeats of the open command so far
+    int faulted;                    // 1: cancelled (FAULT): every command is refused from now on
+    int cancel_open;                // 1: an ARM_CANCEL awaits the arm's report that seq is not BUSY
+    struct can_frame cancel_frame;  // its frame (for repeats)
+    int64_t cancel_seq;             // the seq it stops
+    int64_t cancel_sent_us;         // when it was last sent
+    int cancel_repeats;             // its repeats so far
+    vf_can_secoc sec;               // ARM_CMD's and ARM_CANCEL's freshness (sender), ARM_STATUS's
+                                    // (receiver); sec.n counts
+    vf_can_secoc sec_hb;            // EXEC_HEARTBEAT's freshness (sender), ARM_HEARTBEAT's (receiver)
+    int64_t fv_offset_us;           // freshness clock = monotonic + this (wall clock at vf_can_exec_key)
     vf_can_exec_counters n;
 } vf_can_exec;
 
@@ -90,14 +115,23 @@ int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, in
 
 // Encode cmd for sending at now_us into *f and make it the open command; with a key, also its
 // authenticator frame into *auth (send it right after f). Returns the number of frames to send
-// (1: f; 2: f then auth). Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
-// -VF_CAN_E_SILENT (the arm is not alive: never heard, or silent; counted in refused).
+// (1: f; 2: f then auth). The first command fixes the session tag (see above).
+// Fails: -VF_CAN_E_ARG (NULL), -VF_CAN_E_RANGE (seq, action or timeout outside the DBC's range),
+// -VF_CAN_E_SILENT (the arm is not alive: never heard, or silent; counted in refused),
+// -VF_CAN_E_STATE (cancelled: the executor is in FAULT; counted in refused).
 int vf_can_exec_cmd(vf_can_exec* x, const vftCmd* cmd, int64_t now_us, struct can_frame* f, struct can_frame* auth);
 
+// FAULT at now_us: close the open command for good (no repeat) and refuse every later command;
+// when a command was open (sent, no DONE or FAILED for it yet), its ARM_CANCEL (and, with a key,
+// its authenticator) goes into tx[0..*ntx-1] to be sent now and is repeated by vf_can_exec_poll
+// until the arm reports that seq not BUSY. Idempotent: a second call sends nothing.
+void vf_can_exec_cancel(vf_can_exec* x, int64_t now_us, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx);
+
 // Time passed (call at least every VF_CAN_HEARTBEAT_PERIOD_MS): writes the frames due now into
-// tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command with a new authenticator;
-// a status waiting too long for its authenticator is dropped) and checks the arm's
-// heartbeat. Returns 1 when the arm just went silent (once per silence; an open command is
+// tx[0..*ntx-1] (our heartbeat with mode, a repeat of the open command or of the cancel, each with
+// a new authenticator; a frame waiting too long for its authenticator is dropped) and checks the
+// arm's heartbeat. mode FAULT (exec_status_t) cancels as vf_can_exec_cancel does, before anything
+// is repeated. Returns 1 when the arm just went silent (once per silence; an open command is
 // closed: no repeats), else 0. mode < 0 keeps the last mode.
 int vf_can_exec_poll(vf_can_exec* x, int64_t now_us, int mode, struct can_frame tx[VF_CAN_EXEC_MAX_TX], int* ntx);
 

@@ -122,7 +122,8 @@ static int can_open(vftLink* link, const vftOptions* opt) {
     S.verbose = opt->verbose;
     take_key(opt->key);
     const canid_t ids_plain[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_HEARTBEAT};
-    const canid_t ids_auth[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_STATUS_AUTH, VF_CAN_ID_ARM_HEARTBEAT};
+    const canid_t ids_auth[] = {VF_CAN_ID_ARM_STATUS, VF_CAN_ID_ARM_STATUS_AUTH, VF_CAN_ID_ARM_HEARTBEAT,
+                                VF_CAN_ID_ARM_HEARTBEAT_AUTH};
     int fd = S.key.loaded ? vf_can_sock_open(S.iface, ids_auth, sizeof ids_auth / sizeof ids_auth[0])
                           : vf_can_sock_open(S.iface, ids_plain, sizeof ids_plain / sizeof ids_plain[0]);
     if (fd < 0) {
@@ -193,6 +194,29 @@ static int can_send(vftLink* link, const vftCmd* cmd) {
     return 0;
 }
 
+// FAULT: the open command is never repeated again, and the arm gets an ARM_CANCEL for it now
+// (repeated by service() until the arm reports it stopped); later commands are refused.
+static int can_cancel(vftLink* link) {
+    if (link == NULL || S.fd < 0) return -VFT_EARG;
+    struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+    int ntx = 0;
+    int64_t now = mono();
+    if (now < 0) return -VFT_EIO;
+    vf_can_exec_cancel(&S.x, now, tx, &ntx);
+    if (ntx > 0 && S.verbose >= 1)
+        fprintf(stderr, "can: %s: FAULT: cancelling cmd %lld\n", S.iface, (long long)S.x.cancel_seq);
+    for (int i = 0; i < ntx; i++) {  // <= VF_CAN_EXEC_MAX_TX
+        int rc = vf_can_sock_send(S.fd, &tx[i]);
+        if (rc == -VF_CAN_E_AGAIN) {
+            S.tx_dropped++;  // queue full: the cancel is repeated after VF_CAN_CMD_RETRY_MS
+            continue;
+        }
+        if (rc < 0) return -VFT_EIO;
+        log_frame("tx", &tx[i]);
+    }
+    return 0;
+}
+
 static int can_fd(const vftLink* link) { return link != NULL && S.fd >= 0 ? S.fd : -1; }
 
 static int can_handle(vftLink* link) {
@@ -236,17 +260,24 @@ static void can_close(vftLink* link) {
     if (S.verbose >= 1)
         fprintf(stderr,
                 "can: %s: rx %lld (status %lld, heartbeats %lld; rejected id %lld len %lld range %lld; "
-                "heartbeat repeats %lld, lost %lld), tx cmd %lld repeat %lld heartbeat %lld dropped %lld, "
-                "silences %lld, refused %lld\n",
+                "heartbeat repeats %lld, lost %lld; other session %lld), tx cmd %lld repeat %lld cancel %lld "
+                "heartbeat %lld dropped %lld, silences %lld, refused %lld\n",
                 S.iface, (long long)n->rx_frames, (long long)n->rx_status, (long long)n->rx_heartbeat,
                 (long long)n->rej_id, (long long)n->rej_len, (long long)n->rej_range, (long long)n->hb_repeat,
-                (long long)n->hb_lost, (long long)n->tx_cmd, (long long)n->tx_repeat, (long long)n->tx_heartbeat,
-                (long long)S.tx_dropped, (long long)n->silences, (long long)n->refused);
+                (long long)n->hb_lost, (long long)n->rx_other, (long long)n->tx_cmd, (long long)n->tx_repeat,
+                (long long)n->tx_cancel, (long long)n->tx_heartbeat, (long long)S.tx_dropped, (long long)n->silences,
+                (long long)n->refused);
     const vf_can_secoc_counters* a = &S.x.sec.n;
-    if (S.verbose >= 1 && S.key.loaded)
+    const vf_can_secoc_counters* h = &S.x.sec_hb.n;
+    if (S.verbose >= 1 && S.key.loaded) {
         fprintf(stderr, "can: %s: auth ok %lld, rejected unauth %lld mac %lld replay %lld fresh %lld, tx auth %lld\n",
                 S.iface, (long long)a->auth_ok, (long long)a->rej_unauth, (long long)a->rej_mac,
                 (long long)a->rej_replay, (long long)a->rej_fresh, (long long)a->tx_auth);
+        fprintf(stderr,
+                "can: %s: heartbeat auth ok %lld, rejected unauth %lld mac %lld replay %lld fresh %lld, tx auth %lld\n",
+                S.iface, (long long)h->auth_ok, (long long)h->rej_unauth, (long long)h->rej_mac,
+                (long long)h->rej_replay, (long long)h->rej_fresh, (long long)h->tx_auth);
+    }
     vfk_wipe(&S.key);
     if (vf_can_sock_close(S.fd) < 0) perror("can: close");
     S.fd = -1;
@@ -261,5 +292,6 @@ const vftBackend vft_can = {
     .fd = can_fd,
     .handle = can_handle,
     .heartbeat = can_heartbeat,
+    .cancel = can_cancel,
     .close = can_close,
 };

@@ -13,6 +13,9 @@
 //   counts them. The executor decides what a valid report means (seq, state); backends do not.
 // - A backend that watches the actuator's heartbeat (can) reports its silence once through
 //   on_status with st == NULL and err == -VFT_ESILENT; the executor declares FAULT.
+// - FAULT is for good: the executor calls cancel() once when it enters FAULT; from then on the
+//   backend resends nothing and the actuator is told to stop the open command where the wire
+//   has a way to say so (CAN: ARM_CANCEL).
 // - Non-negative return = success; negative = one of the VFT_E* codes below. On VFT_EIO, errno
 //   is the syscall's.
 #ifndef VF_TRANSPORT_H
@@ -47,13 +50,14 @@ typedef struct vftCmd_ {
     int32_t timeout_ms;       // the executor declares FAULT without DONE within this [ms]
     char name[VFT_NAME_MAX];  // action name, NUL-terminated
     int64_t session;          // the executor's session (its start time [us]); 0 none. LCM
-                              // sends it (arm_cmd_t.session); CAN keeps its own rules
+                              // sends it (arm_cmd_t.session); CAN an 8-bit tag for it (docs/can.md)
 } vftCmd;
 
 // One status report of the actuator (arm -> executor). Mirrors vf_arm_status_t.
 typedef struct vftStatus_ {
     int64_t utime;                // time of the report [us, UNIX epoch]
     int64_t seq;                  // seq of the command it refers to (0: none yet)
+    int64_t session;              // the session of the command the report answers (0: none)
     int8_t state;                 // VFT_IDLE, VFT_BUSY, VFT_DONE or VFT_FAILED
     int32_t error;                // 0, or an arm_status_t E_* code
     char reason[VFT_REASON_MAX];  // reason for FAILED, NUL-terminated
@@ -113,6 +117,11 @@ typedef struct vftBackend_ {
     // Heartbeat hook, called by the executor at its status rate (>= 5 Hz).
     // Returns 0 or -VFT_EIO. Backends without a heartbeat return 0.
     int (*heartbeat)(vftLink* link, const vftHeartbeat* hb);
+
+    // FAULT: forget the open command (never resend it) and tell the actuator to stop it.
+    // Returns 0 or -VFT_EIO. NULL: the backend resends nothing and its wire has no cancel (lcm:
+    // a command is published once; the arm ends it by its own timeout_ms).
+    int (*cancel)(vftLink* link);
 
     // Close; link is unusable afterwards. Nullable: link (no-op).
     void (*close)(vftLink* link);

@@ -348,7 +348,17 @@ static void io_fail(const char* what) {
 
 // --- events -------------------------------------------------------------------------------
 
+// FAULT is for good (transport.h cancel): once, before the heartbeat that says FAULT, the backend
+// forgets the open command and tells the actuator to stop it (issue 25, item 1).
+static void cancel_on_fault(void) {
+    static int cancelled;
+    if (G.e.mode != VFE_FAULT || cancelled || G.backend->cancel == NULL) return;
+    cancelled = 1;
+    if (G.backend->cancel(&G.link) < 0) io_fail("cancelling the open command (actuator)");
+}
+
 static void publish_status(vfeTime t) {
+    cancel_on_fault();
     if (vfl_publishStatus(t.real_us, &G.e) < 0) io_fail("publishing the status (LCM)");
     vftHeartbeat hb = {t.real_us, G.e.state, G.e.mode, G.e.cmd_seq};
     if (G.backend->heartbeat(&G.link, &hb) < 0) {

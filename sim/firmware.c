@@ -131,6 +131,20 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
     }
 }
 
+int vf_fwCancel(vfFirmware* fw, int64_t seq) {
+    if (!fw->busy || fw->cur_seq != seq) {
+        return 0;
+    }
+    if (fw->sim->wall_stamps) {
+        fw->sim->tick_us = vf_wallUs();  // stamped now, as a command's answers (vf_fwCommand)
+    }
+    fw->sim->scene->abort(fw->sim);
+    fw->busy = 0;
+    fw->cancelled++;
+    report(fw, seq, VF_FW_FAILED, -VF_E_MOTION, "cancelled");
+    return 1;
+}
+
 void vf_fwTick(vfFirmware* fw) {
     if (!fw->busy) {
         return;

@@ -64,6 +64,7 @@ typedef struct {
     void* sink_arg[VF_FW_MAXSINK];
     vfFwStatus last;                          // last status sent
     int64_t accepted, refused, done, failed;  // counters
+    int64_t cancelled;                        // running commands stopped by vf_fwCancel
 } vfFirmware;
 
 // Initialise the firmware of sim.
@@ -74,6 +75,11 @@ int vf_fwAddSink(vfFirmware* fw, vfFwSink sink, void* arg);
 
 // Handle one command (from any transport), answering through the sinks.
 void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd);
+
+// Stop the running command if its seq is seq (a transport's cancel: CAN's ARM_CANCEL after the
+// executor's FAULT): the motion is aborted and FAILED E_MOTION "cancelled" reported for it.
+// Returns 1 when it stopped one, 0 when none with that seq runs (nothing changes).
+int vf_fwCancel(vfFirmware* fw, int64_t seq);
 
 // Advance the running action after each sim tick; reports DONE or FAILED when it ends.
 void vf_fwTick(vfFirmware* fw);

@@ -40,14 +40,15 @@ def test_guest_verdict(hil):
     assert hil["tests"].get("smoke") == "PASS"
     assert hil["tests"].get("peer") == "PASS"
     assert hil["tests"].get("episode") == "PASS"
+    assert hil["tests"].get("session") == "PASS"
 
 
 def test_smoke_capture_decodes_against_dbc(hil):
     recs = capture.decode_file(OUT / "files" / "smoke" / "candump.log")
     valid = [(r.name, r.signals) for r in recs if r.name]
-    assert ("ARM_CMD", {"seq": 1, "action": 3, "timeout": 30000, "reserved": 0}) in valid
-    assert ("ARM_STATUS", {"seq": 1, "state": 2, "error": 0, "reserved": 0}) in valid
-    assert ("ARM_HEARTBEAT", {"counter": 7, "state": 0}) in valid
+    assert ("ARM_CMD", {"seq": 1, "action": 3, "timeout": 30000, "session": 1}) in valid
+    assert ("ARM_STATUS", {"seq": 1, "state": 2, "error": 0, "session": 1, "reserved": 0}) in valid
+    assert ("ARM_HEARTBEAT", {"counter": 7, "state": 0, "session": 0}) in valid
     errors = sorted(r.error for r in recs if not r.name)
     # What can_selftest sent on purpose, and the kernel filter kept from its receiver.
     assert errors == sorted(["ID not in the DBC", "extended ID", "remote frame", "length 7, DBC says 8"])
@@ -85,6 +86,10 @@ def test_peer_capture_decodes_against_dbc(hil):
     assert all(m == 4 for m in modes[first_fault:])  # FAULT until stopped
     last_cmd_t = max(r.time for r in recs if r.name == "ARM_CMD")
     assert last_cmd_t < hbs[first_fault].time
+    # the FAULT cancelled the open command (seq 4, BUSY when the arm fell silent; issue 25, item 1)
+    cancels = [r for r in recs if r.name == "ARM_CANCEL"]
+    assert cancels and all(r.signals == {"seq": 4, "session": 1, "reserved": 0} for r in cancels), cancels
+    assert cancels[0].time >= hbs[first_fault - 1].time
     # The peer's malformed frames are in the capture, and cantools refuses them as the C does.
     bad = sorted((r.error or "").split(":")[0] for r in recs if not r.name)
     assert bad == sorted(["length 6, DBC says 8", "out of range", "reserved field not 0",
@@ -92,6 +97,51 @@ def test_peer_capture_decodes_against_dbc(hil):
     log = (OUT / "files" / "peer" / "exec.log").read_text()
     assert "FAULT in" in log and "arm silent: heartbeat lost" in log
     assert "rejected 4 (" in log and "arm 4)" in log  # length, range, reserved, never-sent seq
+
+
+def test_timeout_fault_sends_no_command_and_a_cancel(hil):
+    """Issue 25, item 1: with a 300 ms action timeout and no status at all, the executor's
+    timeout FAULT ends the repeats of the open command: no ARM_CMD after its first FAULT
+    heartbeat; an ARM_CANCEL of that command instead (peer.sh step 8)."""
+    recs = capture.decode_file(OUT / "files" / "peer" / "cancel.log")
+    order = [(r.name, r.signals) for r in recs if r.name in ("ARM_CMD", "ARM_CANCEL", "EXEC_HEARTBEAT")]
+    fault = next(i for i, (n, s) in enumerate(order) if n == "EXEC_HEARTBEAT" and s["mode"] == 4)
+    assert [s for n, s in order[:fault] if n == "ARM_CMD"], "no command before the FAULT"
+    assert not [s for n, s in order[fault:] if n == "ARM_CMD"], order[fault:]
+    cancels = [s for n, s in order if n == "ARM_CANCEL"]
+    assert 1 <= len(cancels) <= 4 and all(c == {"seq": 1, "session": 1, "reserved": 0} for c in cancels)
+
+
+def test_sessions_and_cancel_with_the_sim(hil):
+    """Issue 25, items 2 and 1 (session.sh): three executors in turn against the sim's firmware
+    over CAN. Each gets the session tag after the one the arm's heartbeat named; each of its
+    commands is answered BUSY then DONE with its own tag, B's seq 1 (A's seq, action and timeout)
+    and C's seq 1 (below B's last) included: the sim neither answered them from the old session
+    nor refused them. Then D's timeout FAULT cancels its running command, which the sim stops."""
+    recs = capture.decode_file(OUT / "files" / "session" / "candump.log")
+    assert all(r.name for r in recs), [r for r in recs if not r.name][:3]
+    key = bytes.fromhex((OUT / "files" / "session" / "can.key").read_text().strip())
+    authentic = authenticated(recs, key)
+    cmds = [(r.signals["session"], r.signals["seq"], r.signals["action"]) for r in recs
+            if r.name == "ARM_CMD" and id(r) in authentic]
+    tags = list(dict.fromkeys(t for t, _, _ in cmds))
+    assert tags == [1, 2, 3], cmds  # the arm served none, then A's 1, then B's 2
+    assert [c for c in cmds if c[0] == 1] == [(1, 1, 1)]
+    assert [c for c in cmds if c[0] == 2][:2] == [(2, 1, 1), (2, 2, 2)]
+    assert [c for c in cmds if c[0] == 3][:1] == [(3, 1, 1)]
+    status = [(r.signals["session"], r.signals["seq"], r.signals["state"]) for r in recs
+              if r.name == "ARM_STATUS" and id(r) in authentic]
+    for tag, seq, _ in [(1, 1, 1), (2, 1, 1), (2, 2, 2), (3, 1, 1)]:
+        assert [st for t, q, st in status if (t, q) == (tag, seq)][:2] == [1, 2], (tag, seq, status)
+    beats = [r.signals["session"] for r in recs if r.name == "ARM_HEARTBEAT"]
+    assert beats[0] == 0 and set(beats) == {0, 1, 2, 3}  # the arm names the session it serves
+    recs = capture.decode_file(OUT / "files" / "session" / "cancel.log")
+    order = [(r.name, r.signals) for r in recs if r.name in ("ARM_CMD", "ARM_CANCEL", "ARM_STATUS")]
+    i = next(k for k, (n, _) in enumerate(order) if n == "ARM_CANCEL")
+    cancel = order[i][1]
+    assert cancel["seq"] == 1 and [n for n, _ in order[i:]].count("ARM_CMD") == 0, order
+    after = [s for n, s in order[i:] if n == "ARM_STATUS" and s["seq"] == 1 and s["session"] == cancel["session"]]
+    assert after and after[0]["state"] == 3 and after[0]["error"] == 5, after  # FAILED E_MOTION "cancelled"
 
 
 def test_episode_same_decisions_and_frames(hil):

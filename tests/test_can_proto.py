@@ -27,10 +27,11 @@ HEADER = ROOT / "can" / "can_proto.h"
 
 E_ARG, E_ID, E_LEN, E_RANGE = 1, 2, 3, 4
 FIELDS = {  # message -> C field order (as can_codec prints and parses them)
-    "ARM_CMD": ["seq", "action", "timeout"],
-    "ARM_STATUS": ["seq", "state", "error"],
+    "ARM_CANCEL": ["seq", "session"],
+    "ARM_CMD": ["seq", "action", "timeout", "session"],
+    "ARM_STATUS": ["seq", "state", "error", "session"],
     "EXEC_HEARTBEAT": ["counter", "mode"],
-    "ARM_HEARTBEAT": ["counter", "state"],
+    "ARM_HEARTBEAT": ["counter", "state", "session"],
 }
 
 
@@ -78,15 +79,19 @@ def random_valid(db: cantools.database.can.Database, name: str, rng: random.Rand
 
 def test_constants_match_dbc(db):
     d = header_defines()
-    ids = {"ARM_CMD": "ARM_CMD", "ARM_STATUS": "ARM_STATUS", "EXEC_HEARTBEAT": "EXEC_HEARTBEAT",
-           "ARM_HEARTBEAT": "ARM_HEARTBEAT"}
-    for name, tag in ids.items():
+    for name in FIELDS:
         m = db.get_message_by_name(name)
-        assert d[f"VF_CAN_ID_{tag}"] == m.frame_id and not m.is_extended_frame
-    assert d["VF_CAN_DLC_ARM_CMD"] == db.get_message_by_name("ARM_CMD").length
-    assert d["VF_CAN_DLC_ARM_STATUS"] == db.get_message_by_name("ARM_STATUS").length
-    assert d["VF_CAN_DLC_HEARTBEAT"] == db.get_message_by_name("ARM_HEARTBEAT").length
-    assert d["VF_CAN_DLC_HEARTBEAT"] == db.get_message_by_name("EXEC_HEARTBEAT").length
+        assert d[f"VF_CAN_ID_{name}"] == m.frame_id and not m.is_extended_frame
+        assert d[f"VF_CAN_DLC_{name}"] == m.length
+    assert f'"verifsa-can/{d["VF_CAN_PROTO_VERSION"]}"' in DBC.read_text()
+    for name in ("ARM_CMD", "ARM_CANCEL"):  # a command's session tag is never "none"
+        sig = db.get_message_by_name(name).get_signal_by_name("session")
+        assert (sig.minimum, sig.maximum) == (d["VF_CAN_SESSION_MIN"], d["VF_CAN_SESSION_MAX"])
+    for name in ("ARM_STATUS", "ARM_HEARTBEAT"):
+        sig = db.get_message_by_name(name).get_signal_by_name("session")
+        assert (sig.minimum, sig.maximum) == (d["VF_CAN_SESSION_NONE"], d["VF_CAN_SESSION_MAX"])
+    # a cancel wins arbitration over a command (lower ID): sent first also by a priority queue
+    assert d["VF_CAN_ID_ARM_CANCEL"] < d["VF_CAN_ID_ARM_CMD"]
     assert d["VF_CAN_HEARTBEAT_PERIOD_MS"] == db.get_message_by_name("ARM_HEARTBEAT").cycle_time
     assert d["VF_CAN_HEARTBEAT_PERIOD_MS"] == db.get_message_by_name("EXEC_HEARTBEAT").cycle_time
     st = db.get_message_by_name("ARM_STATUS")
@@ -143,22 +148,26 @@ def test_c_decode_matches_cantools(db, name):
 
 
 def test_out_of_range_is_refused_both_ways(db):
-    bad_enc = ["E ARM_CMD 0 3 30000", "E ARM_CMD 1 0 30000", "E ARM_CMD 1 3 0",
-               "E ARM_STATUS 1 4 0", "E ARM_STATUS 1 2 6", "E EXEC_HEARTBEAT 0 5",
-               "E ARM_HEARTBEAT 0 4"]
+    bad_enc = ["E ARM_CMD 0 3 30000 1", "E ARM_CMD 1 0 30000 1", "E ARM_CMD 1 3 0 1", "E ARM_CMD 1 3 30000 0",
+               "E ARM_STATUS 1 4 0 1", "E ARM_STATUS 1 2 6 1", "E ARM_CANCEL 0 1", "E ARM_CANCEL 1 0",
+               "E EXEC_HEARTBEAT 0 5", "E ARM_HEARTBEAT 0 4 0"]
     assert [o.split()[:2] for o in codec(bad_enc)] == [["ERR", str(E_RANGE)]] * len(bad_enc)
-    too_wide = ["E ARM_CMD 4294967296 3 1", "E ARM_CMD 1 256 1", "E ARM_CMD 1 1 65536", "E ARM_HEARTBEAT 256 0"]
+    too_wide = ["E ARM_CMD 4294967296 3 1 1", "E ARM_CMD 1 256 1 1", "E ARM_CMD 1 1 65536 1", "E ARM_CMD 1 1 1 256",
+                "E ARM_HEARTBEAT 256 0 0", "E ARM_HEARTBEAT 0 0 256", "E ARM_CANCEL 1 256"]
     assert [o.split()[:2] for o in codec(too_wide)] == [["ERR", str(E_ARG)]] * len(too_wide)
     # Frames that cantools (strict) would refuse to encode, built by hand: C refuses to decode them.
-    bad_dec = ["D ARM_CMD 110 0000000003307500",      # seq 0
-               "D ARM_CMD 110 0100000000307500",      # action 0 (noop is never commanded)
-               "D ARM_CMD 110 0100000003000000",      # timeout 0
-               "D ARM_CMD 110 0100000003307501",      # reserved byte set
-               "D ARM_STATUS 111 0100000004000000",   # state 4
-               "D ARM_STATUS 111 0100000002060000",   # error 6
-               "D ARM_STATUS 111 0100000002000100",   # reserved set
+    bad_dec = ["D ARM_CMD 110 0000000003307501",      # seq 0
+               "D ARM_CMD 110 0100000000307501",      # action 0 (noop is never commanded)
+               "D ARM_CMD 110 0100000003000001",      # timeout 0
+               "D ARM_CMD 110 0100000003307500",      # session 0 (a command always has one)
+               "D ARM_STATUS 111 0100000004000100",   # state 4
+               "D ARM_STATUS 111 0100000002060100",   # error 6
+               "D ARM_STATUS 111 0100000002000101",   # reserved set
+               "D ARM_CANCEL 108 0000000001000000",   # seq 0
+               "D ARM_CANCEL 108 0100000000000000",   # session 0
+               "D ARM_CANCEL 108 0100000001000100",   # reserved set
                "D EXEC_HEARTBEAT 710 0005",           # mode 5
-               "D ARM_HEARTBEAT 711 0004"]            # state 4
+               "D ARM_HEARTBEAT 711 000400"]          # state 4
     assert [o.split()[:2] for o in codec(bad_dec)] == [["ERR", str(E_RANGE)]] * len(bad_dec)
     # The DBC agrees: cantools (strict) refuses to encode the same values, except the reserved
     # fields, whose DBC range [0|0] cantools reads as "no range" (C is stricter there, by rule).
@@ -175,17 +184,19 @@ def test_wrong_length_and_id_are_refused():
     lines = ["D ARM_CMD 110 01000000033075",          # 7 bytes
              "D ARM_CMD 110",                         # 0 bytes
              "D ARM_STATUS 111 01000000020000",
-             "D ARM_HEARTBEAT 711 00",
-             "D ARM_HEARTBEAT 711 000000",
+             "D ARM_HEARTBEAT 711 0000",              # 2 bytes: protocol v1's heartbeat
+             "D ARM_HEARTBEAT 711 00000000",
+             "D ARM_CANCEL 108 01000000010000",
              "D ARM_CMD 111 0100000003307500",       # status ID given to the command decoder
              "D ARM_STATUS 110 0100000002000000",
-             "D ARM_HEARTBEAT 710 0000",
+             "D ARM_CANCEL 110 0100000001000000",
+             "D ARM_HEARTBEAT 710 000000",
              "D EXEC_HEARTBEAT 711 0000",
              "D ARM_STATUS 80000111 0100000002000000",  # extended-frame flag
              "D ARM_STATUS 40000111 0100000002000000",  # remote request flag
              "D ARM_STATUS 20000111 0100000002000000",  # error frame flag
              "D ARM_STATUS 911 0100000002000000"]       # bits above the 11-bit ID
-    want = [E_LEN, E_LEN, E_LEN, E_LEN, E_LEN, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID]
+    want = [E_LEN, E_LEN, E_LEN, E_LEN, E_LEN, E_LEN, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID, E_ID]
     got = codec(lines)
     assert [o.split()[:2] for o in got] == [["ERR", str(w)] for w in want], got
 
@@ -201,6 +212,7 @@ KEY = bytes(range(32))
 REAL0 = 1_700_000_000_000_000  # a wall clock [us]
 
 
+AUTHENTICATED = ["ARM_CANCEL", "ARM_CMD", "ARM_STATUS", "EXEC_HEARTBEAT", "ARM_HEARTBEAT"]  # with a key
 secoc_mac = capture.secoc_mac  # the MAC as docs/can.md writes it, in Python (deploy/can/capture.py)
 
 
@@ -216,7 +228,8 @@ def test_auth_constants_match_dbc(db):
     d = header_defines()
     src = (ROOT / "can" / "can_secoc.h").read_text()
     sec = {m.group(1): int(m.group(2), 0) for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+|\d+)u?\b", src, re.M)}
-    for pdu, auth in [("ARM_CMD", "ARM_CMD_AUTH"), ("ARM_STATUS", "ARM_STATUS_AUTH")]:
+    for pdu in AUTHENTICATED:
+        auth = pdu + "_AUTH"
         m = db.get_message_by_name(auth)
         assert m.frame_id == d[f"VF_CAN_ID_{pdu}"] + sec["VF_CAN_AUTH_ID_OFFSET"] and not m.is_extended_frame
         assert m.length == sec["VF_CAN_DLC_AUTH"] == 8
@@ -226,7 +239,7 @@ def test_auth_constants_match_dbc(db):
         assert m.frame_id > d[f"VF_CAN_ID_{pdu}"]  # sent after its PDU, also by a priority queue
 
 
-@pytest.mark.parametrize("name", ["ARM_CMD", "ARM_STATUS"])
+@pytest.mark.parametrize("name", AUTHENTICATED)
 def test_authenticator_matches_an_independent_hmac(db, name):
     rng = random.Random("auth" + name)
     msg = db.get_message_by_name(name)
@@ -249,7 +262,7 @@ def test_authenticator_matches_an_independent_hmac(db, name):
 
 def test_forged_replayed_stale_frames_are_refused_with_their_reason(db):
     cmd = db.get_message_by_name("ARM_CMD")
-    pdu = cmd.encode({"seq": 5, "action": 3, "timeout": 30000, "reserved": 0}, strict=True)
+    pdu = cmd.encode({"seq": 5, "action": 3, "timeout": 30000, "session": 1}, strict=True)
     fv = REAL0 + 123_456
     a = bytes.fromhex(codec([auth_line(fv, 0x110, pdu)])[0].split()[3])
     flip_pdu = bytes([pdu[0] ^ 1]) + pdu[1:]

@@ -2,8 +2,9 @@
 // decoders with cantools' reading of can/verifsa.dbc (tests/test_can_proto.py).
 //
 // stdin, one request per line (numbers decimal, ID hex, data hex without spaces):
-//   E ARM_CMD <seq> <action> <timeout_ms>      E ARM_STATUS <seq> <state> <error>
-//   E EXEC_HEARTBEAT <counter> <mode>          E ARM_HEARTBEAT <counter> <state>
+//   E ARM_CMD <seq> <action> <timeout_ms> <session>   E ARM_STATUS <seq> <state> <error> <session>
+//   E ARM_CANCEL <seq> <session>
+//   E EXEC_HEARTBEAT <counter> <mode>          E ARM_HEARTBEAT <counter> <state> <session>
 //   D <MESSAGE> <id-hex> <data-hex>            (decode with that message's decoder)
 //   A <key-hex64> <fv> <id-hex> <data-hex>     (the authenticator frame of that PDU, can_secoc.h)
 //   V <key-hex64> <last-fv> <real-us> <id-hex> <data-hex> <auth-id-hex> <auth-hex>
@@ -35,23 +36,34 @@ static int print_frame(int rc, const struct can_frame* f) {
 
 static int fits(long long v, long long max) { return v >= 0 && v <= max; }
 
-static int encode(const char* msg, long long a, long long b, long long c, int n) {
+static int encode(const char* msg, long long a, long long b, long long c, long long d, int n) {
     struct can_frame f;
-    if (strcmp(msg, "ARM_CMD") == 0 && n == 3) {
-        if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT16_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
-        vf_can_arm_cmd m = {(uint32_t)a, (uint8_t)b, (uint16_t)c};
+    if (strcmp(msg, "ARM_CMD") == 0 && n == 4) {
+        if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT16_MAX) || !fits(d, UINT8_MAX))
+            return print_frame(-VF_CAN_E_ARG, &f);
+        vf_can_arm_cmd m = {(uint32_t)a, (uint8_t)b, (uint16_t)c, (uint8_t)d};
         return print_frame(vf_can_encode_arm_cmd(&m, &f), &f);
     }
-    if (strcmp(msg, "ARM_STATUS") == 0 && n == 3) {
-        if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT8_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
-        vf_can_arm_status m = {(uint32_t)a, (uint8_t)b, (uint8_t)c};
+    if (strcmp(msg, "ARM_STATUS") == 0 && n == 4) {
+        if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT8_MAX) || !fits(d, UINT8_MAX))
+            return print_frame(-VF_CAN_E_ARG, &f);
+        vf_can_arm_status m = {(uint32_t)a, (uint8_t)b, (uint8_t)c, (uint8_t)d};
         return print_frame(vf_can_encode_arm_status(&m, &f), &f);
     }
-    if ((strcmp(msg, "EXEC_HEARTBEAT") == 0 || strcmp(msg, "ARM_HEARTBEAT") == 0) && n == 2) {
+    if (strcmp(msg, "ARM_CANCEL") == 0 && n == 2) {
+        if (!fits(a, UINT32_MAX) || !fits(b, UINT8_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
+        vf_can_arm_cancel m = {(uint32_t)a, (uint8_t)b};
+        return print_frame(vf_can_encode_arm_cancel(&m, &f), &f);
+    }
+    if (strcmp(msg, "EXEC_HEARTBEAT") == 0 && n == 2) {
         if (!fits(a, UINT8_MAX) || !fits(b, UINT8_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
-        vf_can_heartbeat m = {(uint8_t)a, (uint8_t)b};
-        int rc = msg[0] == 'E' ? vf_can_encode_exec_heartbeat(&m, &f) : vf_can_encode_arm_heartbeat(&m, &f);
-        return print_frame(rc, &f);
+        vf_can_heartbeat m = {(uint8_t)a, (uint8_t)b, 0};
+        return print_frame(vf_can_encode_exec_heartbeat(&m, &f), &f);
+    }
+    if (strcmp(msg, "ARM_HEARTBEAT") == 0 && n == 3) {
+        if (!fits(a, UINT8_MAX) || !fits(b, UINT8_MAX) || !fits(c, UINT8_MAX)) return print_frame(-VF_CAN_E_ARG, &f);
+        vf_can_heartbeat m = {(uint8_t)a, (uint8_t)b, (uint8_t)c};
+        return print_frame(vf_can_encode_arm_heartbeat(&m, &f), &f);
     }
     return -1;
 }
@@ -119,21 +131,28 @@ static int decode(const char* msg, const char* id, const char* hex) {
         vf_can_arm_cmd m;
         rc = vf_can_decode_arm_cmd(&f, &m);
         if (rc == 0)
-            return printf("OK ARM_CMD seq=%" PRIu32 " action=%u timeout=%u\n", m.seq, (unsigned)m.action,
-                          (unsigned)m.timeout_ms);
+            return printf("OK ARM_CMD seq=%" PRIu32 " action=%u timeout=%u session=%u\n", m.seq, (unsigned)m.action,
+                          (unsigned)m.timeout_ms, (unsigned)m.session);
     } else if (strcmp(msg, "ARM_STATUS") == 0) {
         vf_can_arm_status m;
         rc = vf_can_decode_arm_status(&f, &m);
         if (rc == 0)
-            return printf("OK ARM_STATUS seq=%" PRIu32 " state=%u error=%u\n", m.seq, (unsigned)m.state,
-                          (unsigned)m.error);
-    } else if (strcmp(msg, "EXEC_HEARTBEAT") == 0 || strcmp(msg, "ARM_HEARTBEAT") == 0) {
+            return printf("OK ARM_STATUS seq=%" PRIu32 " state=%u error=%u session=%u\n", m.seq, (unsigned)m.state,
+                          (unsigned)m.error, (unsigned)m.session);
+    } else if (strcmp(msg, "ARM_CANCEL") == 0) {
+        vf_can_arm_cancel m;
+        rc = vf_can_decode_arm_cancel(&f, &m);
+        if (rc == 0) return printf("OK ARM_CANCEL seq=%" PRIu32 " session=%u\n", m.seq, (unsigned)m.session);
+    } else if (strcmp(msg, "EXEC_HEARTBEAT") == 0) {
         vf_can_heartbeat m;
-        int exec = msg[0] == 'E';
-        rc = exec ? vf_can_decode_exec_heartbeat(&f, &m) : vf_can_decode_arm_heartbeat(&f, &m);
+        rc = vf_can_decode_exec_heartbeat(&f, &m);
+        if (rc == 0) return printf("OK %s counter=%u mode=%u\n", msg, (unsigned)m.counter, (unsigned)m.state);
+    } else if (strcmp(msg, "ARM_HEARTBEAT") == 0) {
+        vf_can_heartbeat m;
+        rc = vf_can_decode_arm_heartbeat(&f, &m);
         if (rc == 0)
-            return printf("OK %s counter=%u %s=%u\n", msg, (unsigned)m.counter, exec ? "mode" : "state",
-                          (unsigned)m.state);
+            return printf("OK %s counter=%u state=%u session=%u\n", msg, (unsigned)m.counter, (unsigned)m.state,
+                          (unsigned)m.session);
     } else {
         return -1;
     }
@@ -144,12 +163,12 @@ int main(void) {
     char line[LINE_MAX_LEN];
     while (fgets(line, sizeof line, stdin) != NULL) {
         char op[8], msg[32], x[32], y[32];
-        long long a = 0, b = 0, c = 0;
+        long long a = 0, b = 0, c = 0, d = 0;
         int rc = -1;
         if (sscanf(line, "%7s", op) != 1) continue;
         if (strcmp(op, "E") == 0) {
-            int n = sscanf(line, "%*s %31s %lld %lld %lld", msg, &a, &b, &c);
-            if (n >= 3) rc = encode(msg, a, b, c, n - 1);
+            int n = sscanf(line, "%*s %31s %lld %lld %lld %lld", msg, &a, &b, &c, &d);
+            if (n >= 3) rc = encode(msg, a, b, c, d, n - 1);
         } else if (strcmp(op, "A") == 0) {
             rc = authenticate(line);
         } else if (strcmp(op, "V") == 0) {

@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
     struct can_frame f;
     check(vf_can_sock_recv(arm, &f, NULL) == -VF_CAN_E_AGAIN, "empty socket does not block");
 
-    vf_can_arm_cmd cmd = {.seq = 1, .action = 3, .timeout_ms = 30000};
+    vf_can_arm_cmd cmd = {.seq = 1, .action = 3, .timeout_ms = 30000, .session = 1};
     struct can_frame good, other, eff, rtr, shortf;
     check(vf_can_encode_arm_cmd(&cmd, &good) == 0, "encode ARM_CMD");
     other = good;
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
           "0x123, extended-ID and remote frames filtered out by the kernel");
     check(vf_can_sock_recv(exec, &f, NULL) == -VF_CAN_E_AGAIN, "own frames not looped back");
 
-    vf_can_arm_status st = {.seq = 1, .state = VF_CAN_ARM_DONE, .error = 0}, st2;
+    vf_can_arm_status st = {.seq = 1, .state = VF_CAN_ARM_DONE, .error = 0, .session = 1}, st2;
     check(vf_can_encode_arm_status(&st, &f) == 0 && vf_can_sock_send(arm, &f) == 0, "send ARM_STATUS");
     check(recv_wait(exec, &f) == 0 && vf_can_decode_arm_status(&f, &st2) == 0 && st2.seq == 1 &&
               st2.state == VF_CAN_ARM_DONE,

@@ -6,7 +6,7 @@
 //     output struct is untouched on failure;
 //   - encode: a struct encodes iff its fields are in range; the frame decodes back to the same
 //     struct, unused data bytes are 0, and the frame is untouched on failure.
-//   - authenticator (can_secoc.h), for every ARM_CMD / ARM_STATUS frame that decodes: the
+//   - authenticator (can_secoc.h), for every frame that decodes (all are authenticated): the
 //     authenticator of the frame under a freshness value taken from the record checks (round
 //     trip: the same full FV back) against the previous value; against itself it is a replay;
 //     any flipped bit of the frame, the freshness or the MAC is a wrong MAC; outside the window
@@ -21,12 +21,12 @@
 
 #define REAL0 1700000000000000ull  // a wall clock [us]
 
-enum { ARM_CMD, ARM_STATUS, EXEC_HB, ARM_HB, NMSG };
+enum { ARM_CMD, ARM_STATUS, EXEC_HB, ARM_HB, ARM_CANCEL, NMSG };
 
 static const canid_t IDS[NMSG] = {VF_CAN_ID_ARM_CMD, VF_CAN_ID_ARM_STATUS, VF_CAN_ID_EXEC_HEARTBEAT,
-                                  VF_CAN_ID_ARM_HEARTBEAT};
-static const uint8_t DLCS[NMSG] = {VF_CAN_DLC_ARM_CMD, VF_CAN_DLC_ARM_STATUS, VF_CAN_DLC_HEARTBEAT,
-                                   VF_CAN_DLC_HEARTBEAT};
+                                  VF_CAN_ID_ARM_HEARTBEAT, VF_CAN_ID_ARM_CANCEL};
+static const uint8_t DLCS[NMSG] = {VF_CAN_DLC_ARM_CMD, VF_CAN_DLC_ARM_STATUS, VF_CAN_DLC_EXEC_HEARTBEAT,
+                                   VF_CAN_DLC_ARM_HEARTBEAT, VF_CAN_DLC_ARM_CANCEL};
 
 static uint32_t le32(const uint8_t* p) {
     return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
@@ -39,11 +39,12 @@ static int dbc_verdict(int k, const struct can_frame* f) {
     if (f->can_dlc != DLCS[k]) return -VF_CAN_E_LEN;
     const uint8_t* d = f->data;
     switch (k) {
-        case ARM_CMD:  // seq >= 1, action >= 1, timeout >= 1 ms, reserved byte 7 = 0
-            return le32(d) >= 1 && d[4] >= 1 && le16(d + 5) >= 1 && d[7] == 0 ? 0 : -VF_CAN_E_RANGE;
-        case ARM_STATUS:  // state 0..3, error 0..5, reserved bytes 6..7 = 0
-            return d[4] <= VF_CAN_ARM_STATE_MAX && d[5] <= VF_CAN_ERR_MAX && d[6] == 0 && d[7] == 0 ? 0
-                                                                                                    : -VF_CAN_E_RANGE;
+        case ARM_CMD:  // seq >= 1, action >= 1, timeout >= 1 ms, session tag byte 7 >= 1
+            return le32(d) >= 1 && d[4] >= 1 && le16(d + 5) >= 1 && d[7] >= 1 ? 0 : -VF_CAN_E_RANGE;
+        case ARM_STATUS:  // state 0..3, error 0..5, session tag byte 6 any, reserved byte 7 = 0
+            return d[4] <= VF_CAN_ARM_STATE_MAX && d[5] <= VF_CAN_ERR_MAX && d[7] == 0 ? 0 : -VF_CAN_E_RANGE;
+        case ARM_CANCEL:  // seq >= 1, session tag byte 4 >= 1, reserved bytes 5..7 = 0
+            return le32(d) >= 1 && d[4] >= 1 && d[5] == 0 && d[6] == 0 && d[7] == 0 ? 0 : -VF_CAN_E_RANGE;
         case EXEC_HB: return d[1] <= VF_CAN_MODE_MAX ? 0 : -VF_CAN_E_RANGE;
         default: return d[1] <= VF_CAN_ARM_STATE_MAX ? 0 : -VF_CAN_E_RANGE;
     }
@@ -52,6 +53,7 @@ static int dbc_verdict(int k, const struct can_frame* f) {
 typedef union {
     vf_can_arm_cmd cmd;
     vf_can_arm_status st;
+    vf_can_arm_cancel cl;
     vf_can_heartbeat hb;
 } anyMsg;
 
@@ -59,6 +61,7 @@ static int decode(int k, const struct can_frame* f, anyMsg* m) {
     switch (k) {
         case ARM_CMD: return vf_can_decode_arm_cmd(f, &m->cmd);
         case ARM_STATUS: return vf_can_decode_arm_status(f, &m->st);
+        case ARM_CANCEL: return vf_can_decode_arm_cancel(f, &m->cl);
         case EXEC_HB: return vf_can_decode_exec_heartbeat(f, &m->hb);
         default: return vf_can_decode_arm_heartbeat(f, &m->hb);
     }
@@ -68,6 +71,7 @@ static int encode(int k, const anyMsg* m, struct can_frame* f) {
     switch (k) {
         case ARM_CMD: return vf_can_encode_arm_cmd(&m->cmd, f);
         case ARM_STATUS: return vf_can_encode_arm_status(&m->st, f);
+        case ARM_CANCEL: return vf_can_encode_arm_cancel(&m->cl, f);
         case EXEC_HB: return vf_can_encode_exec_heartbeat(&m->hb, f);
         default: return vf_can_encode_arm_heartbeat(&m->hb, f);
     }
@@ -75,8 +79,9 @@ static int encode(int k, const anyMsg* m, struct can_frame* f) {
 
 static int in_range(int k, const anyMsg* m) {
     switch (k) {
-        case ARM_CMD: return m->cmd.seq >= 1 && m->cmd.action >= 1 && m->cmd.timeout_ms >= 1;
+        case ARM_CMD: return m->cmd.seq >= 1 && m->cmd.action >= 1 && m->cmd.timeout_ms >= 1 && m->cmd.session >= 1;
         case ARM_STATUS: return m->st.state <= VF_CAN_ARM_STATE_MAX && m->st.error <= VF_CAN_ERR_MAX;
+        case ARM_CANCEL: return m->cl.seq >= 1 && m->cl.session >= 1;
         case EXEC_HB: return m->hb.state <= VF_CAN_MODE_MAX;
         default: return m->hb.state <= VF_CAN_ARM_STATE_MAX;
     }
@@ -85,9 +90,14 @@ static int in_range(int k, const anyMsg* m) {
 static int same_msg(int k, const anyMsg* a, const anyMsg* b) {
     switch (k) {
         case ARM_CMD:
-            return a->cmd.seq == b->cmd.seq && a->cmd.action == b->cmd.action && a->cmd.timeout_ms == b->cmd.timeout_ms;
-        case ARM_STATUS: return a->st.seq == b->st.seq && a->st.state == b->st.state && a->st.error == b->st.error;
-        default: return a->hb.counter == b->hb.counter && a->hb.state == b->hb.state;
+            return a->cmd.seq == b->cmd.seq && a->cmd.action == b->cmd.action &&
+                a->cmd.timeout_ms == b->cmd.timeout_ms && a->cmd.session == b->cmd.session;
+        case ARM_STATUS:
+            return a->st.seq == b->st.seq && a->st.state == b->st.state && a->st.error == b->st.error &&
+                a->st.session == b->st.session;
+        case ARM_CANCEL: return a->cl.seq == b->cl.seq && a->cl.session == b->cl.session;
+        case EXEC_HB: return a->hb.counter == b->hb.counter && a->hb.state == b->hb.state;  // no session on the bus
+        default: return a->hb.counter == b->hb.counter && a->hb.state == b->hb.state && a->hb.session == b->hb.session;
     }
 }
 
@@ -115,15 +125,22 @@ static void check_encode(int k, const uint8_t* raw) {
             m.cmd.seq = le32(raw);
             m.cmd.action = raw[4];
             m.cmd.timeout_ms = le16(raw + 5);
+            m.cmd.session = raw[7];
             break;
         case ARM_STATUS:
             m.st.seq = le32(raw);
             m.st.state = raw[4];
             m.st.error = raw[5];
+            m.st.session = raw[6];
+            break;
+        case ARM_CANCEL:
+            m.cl.seq = le32(raw);
+            m.cl.session = raw[4];
             break;
         default:
             m.hb.counter = raw[0];
             m.hb.state = raw[1];
+            m.hb.session = raw[2];
             break;
     }
     struct can_frame f, untouched;
@@ -158,10 +175,14 @@ static void check_auth(const struct can_frame* pdu, const uint8_t* raw) {
     FZ_CHECK(vf_can_auth_check(&key, pdu, &a, fv, (int64_t)fv, &got) == -VF_CAN_E_REPLAY);
     FZ_CHECK(vf_can_auth_check(&key, pdu, &a, last, (int64_t)(fv + 3000000), &got) == -VF_CAN_E_FRESH);
     FZ_CHECK(vf_can_auth_check(&other, pdu, &a, last, (int64_t)fv, &got) == -VF_CAN_E_MAC);
-    int bit = raw[7] % 64;  // one bit of the PDU
+    int bit = raw[7] % (8 * pdu->can_dlc);  // one bit of the PDU
     struct can_frame q = *pdu;
     q.data[bit / 8] ^= (uint8_t)(1u << (bit % 8));
     FZ_CHECK(vf_can_auth_check(&key, &q, &a, last, (int64_t)fv, &got) == -VF_CAN_E_MAC);
+    q = *pdu;  // the DLC is in the MAC too
+    q.can_dlc = (uint8_t)(pdu->can_dlc % CAN_MAX_DLEN + 1);
+    FZ_CHECK(vf_can_auth_check(&key, &q, &a, last, (int64_t)fv, &got) == -VF_CAN_E_MAC);
+    bit = raw[7] % 64;
     b = a;  // one bit of the authenticator: freshness or MAC
     b.data[bit / 8] ^= (uint8_t)(1u << (bit % 8));
     int rc = vf_can_auth_check(&key, pdu, &b, last, (int64_t)fv, &got);
@@ -189,7 +210,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         for (int j = 0; j < NMSG; j++) check_decode(j, &f);
         check_encode(k, raw);
         anyMsg m;
-        if ((k == ARM_CMD || k == ARM_STATUS) && decode(k, &f, &m) == 0) check_auth(&f, raw);
+        if (decode(k, &f, &m) == 0) check_auth(&f, raw);
         FZ_CHECK(vf_can_strerror((int)f.can_id) != NULL);  // any code has a text
     }
     return 0;

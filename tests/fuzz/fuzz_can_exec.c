@@ -10,13 +10,21 @@
 //     is sent whenever VF_CAN_HEARTBEAT_PERIOD_MS passed since the last; a repeat is the open
 //     command's frame unchanged, only with no status for it for VF_CAN_CMD_RETRY_MS, at most
 //     VF_CAN_CMD_RETRIES times; silence is reported once, only when the alive arm's heartbeat is
-//     older than the timeout, and it closes the open command.
+//     older than the timeout, and it closes the open command;
+//   - sessions: the first command fixes the tag (the one after the arm's heartbeat's); only a
+//     status with that tag is this session's (st.session the commands' session, else 0) and
+//     answers or closes the open command;
+//   - FAULT (a poll with mode 4): no command frame from then on, commands refused; one ARM_CANCEL
+//     of the open command at once when one was sent and did not end, repeats only while the arm
+//     reports no end of it.
 // With a key (op 6 turns it on; the arm is then a second party holding the same key):
 //   - a status becomes a report only when followed by its genuine, fresh authenticator: nothing
 //     is reported (acted on) from a status without one, with a flipped MAC bit, under another
 //     key, with a replayed or a stale authenticator, and each is counted under its reason;
 //   - any other frame (random ID, length, data) is never a valid report;
-//   - every command and every repeat goes out with an authenticator the arm's side accepts.
+//   - every command, repeat, cancel and heartbeat goes out with an authenticator the arm's side
+//     accepts; the arm's heartbeat is a sign of life only with its own (unauthenticated ones,
+//     whatever their counter, never are).
 // Input: events until the input ends (tests/fuzz/README.md has the format).
 #include <linux/can.h>
 
@@ -37,13 +45,19 @@ static struct {
     int sent_hb;      // a heartbeat was sent
     int64_t last_hb;  // when
     int mode;
-    int open, answered, repeats;
+    int open, answered, repeats, final;
     int64_t cmd_seq, sent_at;
     struct can_frame cmd;
-    int keyed;            // op 6 ran: authentication on
-    vf_can_secoc arm_tx;  // the arm's sender (ARM_STATUS authenticators)
-    vf_can_secoc arm_rx;  // the arm's receiver (ARM_CMD authenticators)
-    int have_prev;        // a genuine status + authenticator pair sent before (for replays)
+    uint8_t arm_session, tag;  // the arm's heartbeat's session tag; ours (0 until the first command)
+    int64_t session;           // the first command's session
+    int faulted, cancel_open;  // a poll with mode FAULT came; a cancel awaits the arm's end of it
+    int keyed;                 // op 6 ran: authentication on
+    vf_can_secoc arm_tx;       // the arm's sender (ARM_STATUS authenticators)
+    vf_can_secoc arm_rx;       // the arm's receiver (ARM_CMD authenticators)
+    vf_can_secoc arm_hb_tx;    // the arm's heartbeat sender
+    vf_can_secoc arm_hb_rx;    // the arm's receiver of our heartbeats
+    vf_can_secoc arm_cl_rx;    // the arm's receiver of our cancels
+    int have_prev;             // a genuine status + authenticator pair sent before (for replays)
     struct can_frame prev_pdu, prev_auth;
     int64_t prev_at;  // when it was sent
 } S;
@@ -55,17 +69,35 @@ static int64_t counted(const vf_can_exec* x) {
     return n->rx_status + n->rx_heartbeat + n->hb_repeat + n->rej_id + n->rej_len + n->rej_range + n->rx_secoc;
 }
 
-// Keyed: a frame of case 2 (anything) is never a valid report; returns after its checks.
+// A status s just reported: this session's when it carries our tag.
+static void shadow_status(const vf_can_arm_status* s, const vftStatus* st) {
+    int ours = S.tag != 0 && s->session == S.tag;
+    FZ_CHECK(st->session == (ours ? S.session : 0));
+    if (!ours) return;
+    int final = s->state == VF_CAN_ARM_DONE || s->state == VF_CAN_ARM_FAILED;
+    if ((int64_t)s->seq == S.cmd_seq) {
+        S.answered = 1;
+        if (final) S.open = 0, S.final = 1;
+    }
+    if (S.cancel_open && (int64_t)s->seq == S.cmd_seq && s->state != VF_CAN_ARM_BUSY) S.cancel_open = 0;
+}
+
+// A new heartbeat (authenticated with a key) arrived: a sign of life unless it repeats the counter.
+static void shadow_heartbeat(const vf_can_heartbeat* hb) {
+    if (S.heard && hb->counter == S.arm_counter) return;
+    S.heard = S.alive = 1;
+    S.arm_counter = hb->counter;
+    S.arm_session = hb->session;
+    S.arm_last = S.now;
+}
+
+// Keyed: a frame of case 2 (anything) is never a valid report nor a sign of life (no genuine
+// authenticator follows it); returns after its checks.
 static int rx_keyed_any(vf_can_exec* x, const struct can_frame* f, int rc, int err) {
     if (!S.keyed) return 0;
     FZ_CHECK(rc == 0 || (rc == 1 && err < 0));  // only a malformed report (not acted on)
     (void)x;
-    vf_can_heartbeat hb;
-    if (vf_can_decode_arm_heartbeat(f, &hb) == 0 && !(S.heard && hb.counter == S.arm_counter)) {
-        S.heard = S.alive = 1;
-        S.arm_counter = hb.counter;
-        S.arm_last = S.now;
-    }
+    (void)f;
     return 1;
 }
 
@@ -120,19 +152,18 @@ static void rx_status_keyed(vf_can_exec* x, const struct can_frame* f, int how) 
     S.prev_at = S.now;
     vf_can_arm_status s;
     FZ_CHECK(vf_can_decode_arm_status(&pdu, &s) == 0 && err == 0 && st.seq == (int64_t)s.seq && st.state == s.state);
-    if (S.open && (int64_t)s.seq == S.cmd_seq) {
-        S.answered = 1;
-        if (s.state == VF_CAN_ARM_DONE || s.state == VF_CAN_ARM_FAILED) S.open = 0;
-    }
+    shadow_status(&s, &st);
 }
 
-// Keyed: the arm's receiver takes a command frame and its authenticator: accepted, the same frame.
-static void arm_accepts(const struct can_frame* f, const struct can_frame* auth) {
+// Keyed: the arm's receiver r takes a frame and its authenticator: accepted, the same frame.
+static void accepts(vf_can_secoc* r, const struct can_frame* f, const struct can_frame* auth) {
     struct can_frame out;
-    FZ_CHECK(vf_can_secoc_rx(&S.arm_rx, f, S.now, S.now + REAL0, &out) == 0);
-    FZ_CHECK(vf_can_secoc_rx(&S.arm_rx, auth, S.now, S.now + REAL0, &out) == 1);
+    FZ_CHECK(vf_can_secoc_rx(r, f, S.now, S.now + REAL0, &out) == 0);
+    FZ_CHECK(vf_can_secoc_rx(r, auth, S.now, S.now + REAL0, &out) == 1);
     FZ_CHECK(memcmp(&out, f, sizeof out) == 0);
 }
+
+static void arm_accepts(const struct can_frame* f, const struct can_frame* auth) { accepts(&S.arm_rx, f, auth); }
 
 static void rx(vf_can_exec* x, const struct can_frame* f) {
     vftStatus st;
@@ -144,12 +175,7 @@ static void rx(vf_can_exec* x, const struct can_frame* f) {
         (f->can_id & ~(CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
         FZ_CHECK(rc == 0);  // not a status: never a report
         vf_can_heartbeat hb;
-        if (vf_can_decode_arm_heartbeat(f, &hb) == 0) {
-            if (S.heard && hb.counter == S.arm_counter) return;  // a repeat: no sign of life
-            S.heard = S.alive = 1;
-            S.arm_counter = hb.counter;
-            S.arm_last = S.now;
-        }
+        if (vf_can_decode_arm_heartbeat(f, &hb) == 0) shadow_heartbeat(&hb);
         return;
     }
     FZ_CHECK(rc == 1);
@@ -162,10 +188,26 @@ static void rx(vf_can_exec* x, const struct can_frame* f) {
     }
     FZ_CHECK(err == 0 && st.seq == (int64_t)s.seq && st.state == s.state && st.error == s.error && st.utime == real);
     FZ_CHECK(st.state >= VFT_IDLE && st.state <= VFT_FAILED && memchr(st.reason, 0, sizeof st.reason));
-    if (S.open && (int64_t)s.seq == S.cmd_seq) {
-        S.answered = 1;
-        if (s.state == VF_CAN_ARM_DONE || s.state == VF_CAN_ARM_FAILED) S.open = 0;
+    shadow_status(&s, &st);
+}
+
+// The arm's heartbeat: with a key followed by its genuine authenticator (held, then taken).
+static void rx_heartbeat(vf_can_exec* x, const struct can_frame* f) {
+    if (!S.keyed) {
+        rx(x, f);
+        return;
     }
+    struct can_frame a;
+    vftStatus st;
+    int err = 0;
+    FZ_CHECK(vf_can_secoc_tx(&S.arm_hb_tx, f, S.now + REAL0, &a) == 0);
+    FZ_CHECK(rx_raw(x, f, &st, &err) == 0);  // held, no sign of life alone
+    int64_t before = x->n.rx_heartbeat + x->n.hb_repeat;
+    FZ_CHECK(rx_raw(x, &a, &st, &err) == 0);
+    FZ_CHECK(x->n.rx_heartbeat + x->n.hb_repeat == before + 1);
+    vf_can_heartbeat hb;
+    FZ_CHECK(vf_can_decode_arm_heartbeat(f, &hb) == 0);
+    shadow_heartbeat(&hb);
 }
 
 static void cmd(vf_can_exec* x, const vftCmd* c) {
@@ -178,6 +220,10 @@ static void cmd(vf_can_exec* x, const vftCmd* c) {
         FZ_CHECK(rc == -VF_CAN_E_RANGE);
         return;
     }
+    if (S.faulted) {
+        FZ_CHECK(rc == -VF_CAN_E_STATE && x->n.refused == refused + 1);
+        return;
+    }
     if (!S.alive) {
         FZ_CHECK(rc == -VF_CAN_E_SILENT && x->n.refused == refused + 1);
         return;
@@ -186,8 +232,13 @@ static void cmd(vf_can_exec* x, const vftCmd* c) {
     if (S.keyed) arm_accepts(&f, &auth);
     vf_can_arm_cmd m;
     FZ_CHECK(vf_can_decode_arm_cmd(&f, &m) == 0);
-    FZ_CHECK(m.seq == (uint32_t)c->seq && m.action == c->action && m.timeout_ms == c->timeout_ms);
+    if (S.tag == 0) {
+        S.tag = (uint8_t)(S.arm_session % 255 + 1);
+        S.session = c->session;
+    }
+    FZ_CHECK(m.seq == (uint32_t)c->seq && m.action == c->action && m.timeout_ms == c->timeout_ms && m.session == S.tag);
     S.open = 1;
+    S.final = 0;
     S.answered = 0;
     S.repeats = 0;
     S.cmd_seq = c->seq;
@@ -201,15 +252,35 @@ static void poll_(vf_can_exec* x, int mode) {
     int silent = vf_can_exec_poll(x, S.now, mode, tx, &ntx);
     if (mode >= 0 && mode <= VF_CAN_MODE_MAX) S.mode = mode;
     FZ_CHECK(ntx >= 0 && ntx <= VF_CAN_EXEC_MAX_TX);
-    int hbs = 0, repeats = 0;
+    int cancel_now = 0;
+    if (S.mode == 4 && !S.faulted) {  // FAULT: the open command is closed for good
+        S.faulted = 1;
+        S.open = 0;
+        cancel_now = S.cancel_open = S.cmd_seq > 0 && !S.final;
+    }
+    int hbs = 0, repeats = 0, cancels = 0;
     for (int i = 0; i < ntx; i++) {
         vf_can_heartbeat hb;
+        vf_can_arm_cancel cl;
         if (vf_can_decode_exec_heartbeat(&tx[i], &hb) == 0) {
             FZ_CHECK(hb.counter == S.tx_counter && hb.state == S.mode);
             S.tx_counter++;
             S.sent_hb = 1;
             S.last_hb = S.now;
             hbs++;
+            if (S.keyed) {  // followed by its authenticator, which the arm accepts
+                FZ_CHECK(i + 1 < ntx && tx[i + 1].can_id == VF_CAN_ID_EXEC_HEARTBEAT_AUTH);
+                accepts(&S.arm_hb_rx, &tx[i], &tx[i + 1]);
+                i++;
+            }
+        } else if (vf_can_decode_arm_cancel(&tx[i], &cl) == 0) {
+            FZ_CHECK(S.faulted && (int64_t)cl.seq == S.cmd_seq && cl.session == S.tag);
+            cancels++;
+            if (S.keyed) {
+                FZ_CHECK(i + 1 < ntx && tx[i + 1].can_id == VF_CAN_ID_ARM_CANCEL_AUTH);
+                accepts(&S.arm_cl_rx, &tx[i], &tx[i + 1]);
+                i++;
+            }
         } else {
             FZ_CHECK(memcmp(&tx[i], &S.cmd, sizeof tx[i]) == 0);  // a repeat, unchanged
             repeats++;
@@ -220,7 +291,10 @@ static void poll_(vf_can_exec* x, int mode) {
             }
         }
     }
-    FZ_CHECK(hbs <= 1 && repeats <= 1);
+    FZ_CHECK(hbs <= 1 && repeats <= 1 && cancels <= 1);
+    FZ_CHECK(!S.faulted || repeats == 0);    // after FAULT never a command frame
+    if (cancel_now) FZ_CHECK(cancels == 1);  // the cancel goes at once
+    if (cancels) FZ_CHECK(S.cancel_open || cancel_now);
     if (hbs == 0) FZ_CHECK(S.sent_hb && S.now - S.last_hb < VF_CAN_HEARTBEAT_PERIOD_MS * MS);
     int goes_silent = S.alive && S.now - S.arm_last > VF_CAN_HEARTBEAT_TIMEOUT_MS * MS;
     FZ_CHECK(silent == goes_silent);
@@ -256,15 +330,16 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         struct can_frame f;
         memset(&f, 0, sizeof f);
         switch (op & 7) {  // the low 3 bits choose, the high ones are flags
-            case 0: {      // the arm's heartbeat, next counter or a jump
+            case 0: {      // the arm's heartbeat, next counter or a jump, a session tag or none
                 vf_can_heartbeat hb = {(uint8_t)(S.arm_counter + (op & 0x80 ? fz_u8(&in) : 1)),
-                                       (uint8_t)(fz_u8(&in) % 4)};
+                                       (uint8_t)(fz_u8(&in) % 4), (uint8_t)(op & 0x40 ? fz_u8(&in) : 0)};
                 FZ_CHECK(vf_can_encode_arm_heartbeat(&hb, &f) == 0);
-                rx(&x, &f);
+                rx_heartbeat(&x, &f);
                 break;
             }
-            case 1: {  // a status around the last command
-                vf_can_arm_status s = {(uint32_t)(S.cmd_seq + (op >> 6) - 1), (uint8_t)(fz_u8(&in) % 4), 0};
+            case 1: {  // a status around the last command, of our session (mostly) or another's
+                vf_can_arm_status s = {(uint32_t)(S.cmd_seq + (op >> 6) - 1), (uint8_t)(fz_u8(&in) % 4), 0,
+                                       (uint8_t)(op & 0x20 ? fz_u8(&in) : S.tag)};
                 if (s.state == VF_CAN_ARM_FAILED) s.error = (uint8_t)(1 + fz_u8(&in) % 5);
                 FZ_CHECK(vf_can_encode_arm_status(&s, &f) == 0);
                 if (S.keyed)
@@ -299,6 +374,9 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
                 vf_can_exec_key(&x, &KEY, S.now, S.now + REAL0);
                 vf_can_secoc_init(&S.arm_tx, &KEY, VF_CAN_ID_ARM_STATUS, S.now + REAL0);
                 vf_can_secoc_init(&S.arm_rx, &KEY, VF_CAN_ID_ARM_CMD, S.now + REAL0);
+                vf_can_secoc_init(&S.arm_hb_tx, &KEY, VF_CAN_ID_ARM_HEARTBEAT, S.now + REAL0);
+                vf_can_secoc_init(&S.arm_hb_rx, &KEY, VF_CAN_ID_EXEC_HEARTBEAT, S.now + REAL0);
+                vf_can_secoc_init(&S.arm_cl_rx, &KEY, VF_CAN_ID_ARM_CANCEL, S.now + REAL0);
                 S.keyed = 1;
                 S.have_prev = 0;
                 break;

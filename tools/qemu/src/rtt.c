@@ -101,7 +101,7 @@ static int can_echo(const char* iface, double seconds, const char* keyfile) {
         int64_t now = vf_can_mono_us();
         struct can_frame f;
         if (now >= next_hb) {
-            vf_can_heartbeat hb = {counter++, VF_CAN_ARM_IDLE};
+            vf_can_heartbeat hb = {counter++, VF_CAN_ARM_IDLE, VF_CAN_SESSION_NONE};
             if (vf_can_encode_arm_heartbeat(&hb, &f) == 0 && vf_can_sock_send(fd, &f) == -VF_CAN_E_SYS) {
                 perror("rtt: send");
                 return 1;
@@ -118,7 +118,7 @@ static int can_echo(const char* iface, double seconds, const char* keyfile) {
             vf_can_arm_cmd c;
             struct can_frame pdu;
             if (!recv_pdu(&f, &pdu) || vf_can_decode_arm_cmd(&pdu, &c) != 0) continue;
-            vf_can_arm_status s = {c.seq, VF_CAN_ARM_DONE, 0};
+            vf_can_arm_status s = {c.seq, VF_CAN_ARM_DONE, 0, c.session};
             struct can_frame r;
             if (vf_can_encode_arm_status(&s, &r) == 0 && send_pdu(fd, &r) != 0) {
                 perror("rtt: send");
@@ -139,7 +139,7 @@ static int can_time(const char* iface, int total, const char* keyfile) {
     }
     int n = 0, lost = 0;
     for (int i = 0; i < total + WARMUP; i++) {  // bound: N + WARMUP
-        vf_can_arm_cmd c = {(uint32_t)(i + 1), 1, 1000};
+        vf_can_arm_cmd c = {(uint32_t)(i + 1), 1, 1000, VF_CAN_SESSION_MIN};
         struct can_frame f;
         int64_t t0 = vf_can_mono_us(), got = -1;
         if (vf_can_encode_arm_cmd(&c, &f) != 0 || send_pdu(fd, &f) != 0) {
@@ -175,7 +175,7 @@ static int mac_cost(int total) {
     vfkKey k;
     memset(&k, 0x5a, sizeof k);
     k.loaded = 1;
-    vf_can_arm_cmd c = {1, 3, 30000};
+    vf_can_arm_cmd c = {1, 3, 30000, VF_CAN_SESSION_MIN};
     struct can_frame f, a;
     if (vf_can_encode_arm_cmd(&c, &f) != 0) return 1;
     uint64_t fv0 = (uint64_t)vf_can_now_us(), fv = 0;
