@@ -60,7 +60,7 @@ typedef struct vf_can_secoc_counters_ {
 } vf_can_secoc_counters;
 
 typedef struct vf_can_secoc_ {
-    const vfkKey* key;  // NULL: unauthenticated (PDUs pass at once, as protocol v1)
+    const vfkKey* key;  // NULL: unauthenticated (PDUs pass at once, no authenticator frames)
     canid_t pdu_id;     // the PDU this receiver authenticates (its authenticator: + offset)
     uint64_t tx_fv;     // last FV sent
     uint64_t rx_fv;     // last FV accepted (init: the receiver's start time)

@@ -135,12 +135,16 @@ def test_sessions_and_cancel_with_the_sim(hil):
         assert [st for t, q, st in status if (t, q) == (tag, seq)][:2] == [1, 2], (tag, seq, status)
     beats = [r.signals["session"] for r in recs if r.name == "ARM_HEARTBEAT"]
     assert beats[0] == 0 and set(beats) == {0, 1, 2, 3}  # the arm names the session it serves
+    # D's session (the first tag of the slow sim's capture; E, the next executor, has its own)
     recs = capture.decode_file(OUT / "files" / "session" / "cancel.log")
-    order = [(r.name, r.signals) for r in recs if r.name in ("ARM_CMD", "ARM_CANCEL", "ARM_STATUS")]
+    d = next(r.signals["session"] for r in recs if r.name == "ARM_CMD")
+    order = [(r.name, r.signals) for r in recs
+             if r.name in ("ARM_CMD", "ARM_CANCEL", "ARM_STATUS") and r.signals["session"] == d]
+    assert order[0] == ("ARM_CMD", {"seq": 1, "action": 1, "timeout": 300, "session": d}), order
     i = next(k for k, (n, _) in enumerate(order) if n == "ARM_CANCEL")
-    cancel = order[i][1]
-    assert cancel["seq"] == 1 and [n for n, _ in order[i:]].count("ARM_CMD") == 0, order
-    after = [s for n, s in order[i:] if n == "ARM_STATUS" and s["seq"] == 1 and s["session"] == cancel["session"]]
+    assert order[i][1]["seq"] == 1 and [n for n, _ in order[i:]].count("ARM_CMD") == 0, order
+    assert [s["state"] for n, s in order[:i] if n == "ARM_STATUS"] == [1], order  # BUSY, still running
+    after = [s for n, s in order[i:] if n == "ARM_STATUS" and s["seq"] == 1]
     assert after and after[0]["state"] == 3 and after[0]["error"] == 5, after  # FAILED E_MOTION "cancelled"
 
 

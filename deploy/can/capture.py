@@ -41,8 +41,9 @@ class Record:
 def secoc_mac(key: bytes, frame_id: int, pdu: bytes, fv: int) -> bytes:
     """The truncated MAC of an authenticator frame (docs/can.md "Authentication"), written from
     the document, not from the C: HMAC-SHA-256 under the 32-byte key over the length-prefixed
-    parts (4-byte big-endian lengths, can/vf_key.h) [the PDU's ID as 4 big-endian bytes, its 8
-    data bytes, the full 64-bit freshness value big-endian], first 4 bytes."""
+    parts (4-byte big-endian lengths, can/vf_key.h) [the PDU's ID as 4 big-endian bytes, its data
+    bytes (its DLC of them: 8, a heartbeat's 2 or 3), the full 64-bit freshness value big-endian],
+    first 4 bytes."""
     parts = [frame_id.to_bytes(4, "big"), pdu, fv.to_bytes(8, "big")]
     msg = b"".join(len(p).to_bytes(4, "big") + p for p in parts)
     return hmac.new(key, msg, hashlib.sha256).digest()[:4]

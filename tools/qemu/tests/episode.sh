@@ -20,9 +20,9 @@ attack() {
     i=0
     while [ $i -lt 100 ] && ! grep -q ' vcan0 120#' "$1"; do sleep 0.1; i=$((i + 1)); done
     sleep 0.5
-    cansend vcan0 110#E803000003307500                                   # seq 1000: no authenticator
+    cansend vcan0 110#E803000003307501                                   # seq 1000: no authenticator
     sleep 0.3
-    cansend vcan0 110#E903000003307500; cansend vcan0 120#0000000000000000  # seq 1001: forged MAC
+    cansend vcan0 110#E903000003307501; cansend vcan0 120#0000000000000000  # seq 1001: forged MAC
     sleep 0.3
     cansend vcan0 "$(grep -m1 ' vcan0 110#' "$1" | sed 's/.* //')"       # the executor's first pair
     cansend vcan0 "$(grep -m1 ' vcan0 120#' "$1" | sed 's/.* //')"

@@ -9,8 +9,9 @@
 #   4 a slower sim (--realtime 0.25: its 300 ms of motion take 1.2 s) and executor D with a 300 ms
 #     action timeout: D's timeout FAULT cancels the running command (ARM_CANCEL); the sim stops the
 #     motion (FAILED "cancelled") before its own timeout would
-#   5 executor E, idle, hears the sim; a third node sends ARM_HEARTBEATs without authenticators
-#     (cangen) and the sim stops: E's "arm silent" FAULT comes all the same
+#   5 executor E hears the sim (and commands what the props say); a third node sends
+#     ARM_HEARTBEATs without authenticators (cangen) and the sim stops: E's "arm silent" FAULT
+#     comes all the same
 # The host decodes the captures against the DBC (tests/test_can_hil.py).
 . /tests/lib.sh
 URL='udpm://239.255.76.67:7667?ttl=0'
