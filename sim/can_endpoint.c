@@ -286,8 +286,7 @@ static void onCmd(vfCan* c, const vf_can_arm_cmd* m) {
 // its last status when it ended already, else IDLE (it never ran).
 static void onCancel(vfCan* c, const vf_can_arm_cancel* m) {
     c->n.rx_cancel++;
-    if (m->session != c->cur_tag) {
-        c->n.rejected++;  // not the session served now: nothing of it runs
+    if (m->session != c->cur_tag) {  // not the session served now: nothing of it runs
         answer(c, m->seq, VF_CAN_SESSION_NONE, VF_CAN_ARM_IDLE, 0);
         return;
     }
