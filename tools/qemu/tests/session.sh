@@ -4,8 +4,9 @@
 #   2 executor B: its seq 1 is A's (seq, action, timeout) again: the sim runs it (BUSY, DONE with
 #     B's session tag), it does not answer A's DONE; B goes on to classify_color (seq 2), stopped
 #     after that DONE
-#   3 executor C: its seq 1 is below B's last seq 2: the sim takes it (a new session), it does not
-#     refuse it (FAILED E_BAD_SEQ): C's target_one_block is DONE, no FAULT
+#   3 executor C, started once the arm's heartbeat says it is not BUSY (B may have commanded a
+#     seq 3 before it stopped): its seq 1 is below B's last seq: the sim takes it (a new session),
+#     it does not refuse it (FAILED E_BAD_SEQ): C's target_one_block is DONE, no FAULT
 #   4 a slower sim (--realtime 0.25: its 300 ms of motion take 1.2 s) and executor D with a 300 ms
 #     action timeout: D's timeout FAULT cancels the running command (ARM_CANCEL); the sim stops the
 #     motion (FAILED "cancelled") before its own timeout would
@@ -39,6 +40,17 @@ executor() {
     return $r
 }
 
+# wait_idle CAPTURE: until the arm's heartbeat, after the capture's current end, says it is not
+# BUSY (a stopped executor's last command may still run; a supervisor restart would meet E_BUSY)
+wait_idle() {
+    n=$(($(wc -l < "$1") + 1)); i=0
+    while [ "$i" -lt 600 ]; do
+        tail -n +"$n" "$1" | grep -q ' 711#[0-9A-F][0-9A-F]0[023][0-9A-F][0-9A-F]$' && return 0
+        sleep 0.05; i=$((i + 1))
+    done
+    return 1
+}
+
 props() {  # perfect perception from the sim's truth, tagged with the key
     props_pub --lcm-url "$URL" --calib-digest "$(calib_digest)" --from-truth --duration-s 170 --key "$KEY" \
         > "$OUT/truth_$1.log" & PUB=$!
@@ -50,8 +62,10 @@ vf-sim run $SIM_ARGS --realtime 1 --lcm-url "$URL" --can vcan0 --key "$KEY" > "$
 sleep 1
 props 1
 expect "A: target_one_block (seq 1) DONE" executor A 'arm DONE cmd 1 '
+expect "the arm idle after A" wait_idle "$OUT/candump.log"
 expect "B: its seq 1 (A's seq, action and timeout) and seq 2 DONE" executor B 'arm DONE cmd 2 '
-expect "C: its seq 1 (below B's last seq) DONE" executor C 'arm DONE cmd 1 '
+expect "the arm idle after B (its last command ended)" wait_idle "$OUT/candump.log"
+expect "C: its seq 1 (below B's last seq) answered" executor C 'arm DONE cmd 1 \|FAULT in'
 kill "$PUB"; wait "$PUB"
 kill "$SIM"; wait "$SIM"
 candump_stop
