@@ -13,6 +13,9 @@ a Match that says why it was chosen, for report.md.
   them. Extra words never match ("the traffic light is blue" is not "... is green").
 - An event phrase of `wait`/`after` is a condition (is_condition_phrase) when the grammar reads it
   as one (and / or / not) and each of its condition phrases names a prop by the rule above.
+- A PDDL answer's `Action:` name names task action A by the action-phrase rule
+  (action_named); pipeline.py re-asks an answer whose name is another task action than the
+  one its verb phrase names, or, for an event, any task action.
 - A PDDL atom names prop P only exactly: its name equals P's name (`at other_side` ->
   at_other_side), or its words equal those of P's name or one of P's phrases.
 """
@@ -77,6 +80,22 @@ def match_action(task: Task, phrase: str, pddl_name: str = "") -> Match:
     raise MatchError(f"action phrase {phrase!r} names none of the task's actions "
                      f"{', '.join(a.name for a in task.actions)}; closest: {_candidates_msg(scored)}. "
                      "Add the phrase to the action's 'phrases' in task.yaml if it is meant.")
+
+
+def action_named(task: Task, name: str) -> Match | None:
+    """The task action a PDDL answer's `Action:` name names, by the verb-phrase rule: its content
+    words (case, dashes and underscores aside: `Classify-Color` is "classify color") start with a
+    phrase or the name of that action, the longest winning; None when it names no task action.
+    MatchError when it names two equally well."""
+    if not words(name):
+        return None
+    try:
+        m = match_action(task, name)
+    except MatchError as e:
+        if "ambiguous" in str(e):
+            raise
+        return None
+    return Match(name, m.name, m.how)
 
 
 def is_action_phrase(task: Task, phrase: str) -> bool:

@@ -19,7 +19,7 @@ from .fsa import Controller
 from .glm.base import Backend, Exchange, Tag
 from .glm.replay import ReplayBackend
 from .glm.transcript import Recording
-from .matcher import Match, is_action_phrase, is_condition_phrase, match_action
+from .matcher import Match, action_named, is_action_phrase, is_condition_phrase, match_action
 from .pddl import PddlAnswer, parse_answer
 from .prompts import STEPS_REMINDER, clip, pddl_prompt, pddl_reminder, reask_prompt, steps_prompt
 from .steps import split_steps
@@ -136,7 +136,34 @@ def _pddl_info(task: Task, vp: str, is_event: bool, prompt: str, ex: Exchange) -
     if is_event and len(atoms) == n_pre:
         raise PddlError(f"the effect names no predicate in {clip(ex.completion, 120)!r}, but an event's effect is its "
                         f"guard and an empty one would be `true` (answer to {prompt!r})")
+    _check_answer_action(task, vp, is_event, prompt, ans, ex)
     return ans, ActionInfo(vp, prompt, None, pre, eff, tuple(atoms), ans.notes)
+
+
+def _check_answer_action(task: Task, vp: str, is_event: bool, prompt: str, ans: PddlAnswer, ex: Exchange) -> None:
+    """PddlError (so the answer is re-asked) when the answer's `Action:` name is a task action
+    other than the one vp names, or any task action where vp is an event: its precondition
+    would become the guard of an action it was not written for. A name that is no task action
+    (free text) is accepted: the phrase, not the answer, says which action it is."""
+    if not ans.action:
+        return
+    try:
+        named = action_named(task, ans.action)
+    except MatchError as e:
+        raise PddlError(f"the answer defines the action {ans.action!r}, which names several of the task's actions "
+                        f"({e}), in {clip(ex.completion, 120)!r} (answer to {prompt!r})") from None
+    if named is None:
+        return
+    if is_event:
+        raise PddlError(f"the answer defines the task's action {named.name} ({ans.action!r}), but {vp!r} is an event, "
+                        f"not an action, in {clip(ex.completion, 120)!r} (answer to {prompt!r})")
+    try:
+        asked = match_action(task, vp).name
+    except MatchError:
+        return   # the phrase names no action: match_action with the answer's name decides, as before
+    if named.name != asked:
+        raise PddlError(f"the answer defines the action {ans.action!r}, which is the task's {named.name}, not "
+                        f"{asked}, the action asked for, in {clip(ex.completion, 120)!r} (answer to {prompt!r})")
 
 
 def _define_phrases(syn: Synthesis, be: Backend, tag: Tag) -> None:

@@ -101,6 +101,58 @@ def test_unusable_answers_are_reasked_quoting_what_was_wrong(prompt: str, bad: s
     assert syn.controller == c and [ex.attempt for ex in syn.exchanges].count(1) == 1
 
 
+ARM = ROOT / "tasks/red_blocks"
+CLASSIFY = 'Define an action "classify the color of the targeted block" in PDDL'
+WRONG_ACTION = "Action: target-one-block\nParameters: ()\nPrecondition: (block_on_table)\nEffect: (and (block_targeted))"
+
+
+def test_an_answer_that_defines_another_task_action_is_reasked_never_its_guard(tmp_path: Path) -> None:
+    """issue 25, item 15: the answer to "classify the color ..." defines target-one-block; its
+    precondition (block_on_table) must not become classify_color's guard."""
+    arm = {p: ex.completion for p, ex in Transcript.load(ARM / "transcript.jsonl").by_prompt.items()}
+    good = arm[CLASSIFY]
+    answers = {**arm, CLASSIFY: WRONG_ACTION}
+
+    def script(prompt: str) -> str | None:
+        return good if prompt.startswith(CLASSIFY + "\n\nYour previous answer could not be used") else None
+    with ChatServer(answers, model=MODEL, respond=script) as srv:
+        be = OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY")
+        c = synthesize(load_task(ARM), be)
+        prompts = srv.prompts
+    assert c == synthesize(load_task(ARM))               # the paper's controller
+    reask = [p for p in prompts if p.startswith(CLASSIFY + "\n\n")]
+    assert len(reask) == 1
+    assert ("the answer defines the action 'target-one-block', which is the task's target_one_block, not "
+            "classify_color, the action asked for") in reask[0]
+
+
+@pytest.mark.parametrize("name, ok", [("classify-color", True), ("Classify_Color", True), ("CLASSIFY COLOR", True),
+                                      ("classify-the-color-of-the-targeted-block", True), ("sort-by-hue", True), ("", True),
+                                      ("target_one_block", False), ("Place-Block", False), ("LEAVE_block", False)])
+def test_the_answers_action_name_is_compared_with_the_tasks_actions_tolerantly(name: str, ok: bool) -> None:
+    """Case, dashes and underscores aside; a name that is no task action is free text and taken
+    (the phrase says which action it is); one that is another task action is never taken."""
+    arm = {p: ex.completion for p, ex in Transcript.load(ARM / "transcript.jsonl").by_prompt.items()}
+    answer = arm[CLASSIFY].replace("Action: classify-color", f"Action: {name}")
+    pkg_task = load_task(ARM)
+    with ChatServer(arm, model=MODEL, respond=lambda p: answer if p.startswith(CLASSIFY) else None) as srv:
+        be = OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY")
+        if ok:
+            assert synthesize(pkg_task, be) == synthesize(load_task(ARM))
+        else:
+            with pytest.raises(PddlError, match=f"defines the action {name!r}, which is the task's .* not classify_color"):
+                synthesize(pkg_task, be)
+
+
+def test_an_events_answer_that_defines_a_task_action_is_reasked() -> None:
+    answers, script = fixed_on_reask(EVENT, "Action: cross-road\nPrecondition: ()\nEffect: (traffic_light_is_green)",
+                                      n=99)
+    with ChatServer(answers, model=MODEL, respond=script) as srv:
+        with pytest.raises(PddlError, match="defines the task's action cross_road .* is an event, not an action"):
+            synthesize(load_task(CROSS), OpenAIBackend(srv.base_url, MODEL, api_key_env="VERIFSA_TEST_NO_KEY"))
+        assert len([p for p in srv.prompts if p.startswith(EVENT + "\n\n")]) == 2
+
+
 def test_without_retries_the_first_unusable_answer_is_the_error(tmp_path: Path) -> None:
     pkg = tmp_path / "pkg"
     shutil.copytree(CROSS, pkg)
