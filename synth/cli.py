@@ -195,7 +195,7 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
     report = bound(task, syn.controller, v, cal_path)
     (out / "verification.json").write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")
     failed = [f"spec {s.name!r} does not hold {'under A1' if s.assume_a1 else 'without A1'}"
-              for s in v.counted if not s.holds]
+              for s in v.counted if not s.holds] + v.wait_failures()
     from .render import failure_markdown
     head = "" if v.ok else failure_markdown(task.name, "verification: " + "; ".join(failed),
                                             "see the verdicts and the counterexample of each failed spec below",

@@ -123,7 +123,8 @@ def run(first: Synthesis, v: Verification, backend: Backend, k: int,
         on_synthesis: Callable[[Synthesis], None] = lambda s: None) -> list[Round]:
     """Round 0 and at most k repair rounds; the last round is the result."""
     rounds = [Round(0, first, v)]
-    while not rounds[-1].verification.ok and len(rounds) <= k:
+    # a failing spec is what a repair prompt can describe; a waiting dead end is the model's gap
+    while any(not s.holds for s in rounds[-1].verification.counted) and len(rounds) <= k:
         r = rounds[-1]
         n = len(rounds)
         r.prompt = prompt_for(r.syn, r.verification, n)

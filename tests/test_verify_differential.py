@@ -87,7 +87,7 @@ def make_case(seed: int) -> tuple[Product, ltl.Ltl]:
 @pytest.mark.slow   # 240 Spin runs, ~0.35 s of gcc each: about 90 s on 2 idle cores
 def test_spin_and_explicit_checker_agree_on_random_products() -> None:
     outcomes = {True: 0, False: 0}
-    dead_checked = 0
+    dead_checked = waits_found = 0
     for seed in range(N_CASES):
         p, psi = make_case(seed)
         r = spin.check(p, "safety", invariant=psi)
@@ -108,7 +108,21 @@ def test_spin_and_explicit_checker_agree_on_random_products() -> None:
                 assert rd.counterexample is not None and ed.counterexample is not None
                 assert len(rd.counterexample.steps) == len(ed.counterexample.steps), where
                 replay(p, rd.counterexample, None)
+                # waiting dead ends (issue 25, item 7): a noop step where M cannot stay
+                rw = spin.check(p, "wait")
+                ew = explicit.search(p, None, waits=True)
+                assert rw.holds == ew.holds, f"{where}: waiting dead ends Spin={not rw.holds}, explicit={not ew.holds}"
+                if not rw.holds:
+                    assert rw.counterexample is not None and ew.counterexample is not None
+                    assert len(rw.counterexample.steps) == len(ew.counterexample.steps), where
+                    for cex in (rw.counterexample, ew.counterexample):
+                        replay(p, cex, None)
+                        assert cex.steps[-1].action == "noop", where
+                    waits_found += 1
+            else:
+                assert explicit.search(p, None, waits=True).holds, where
             dead_checked += 1
     # the random cases exercise both verdicts, so agreement is not vacuous
     assert outcomes[True] >= N_CASES // 10 and outcomes[False] >= N_CASES // 10, outcomes
     assert dead_checked >= N_CASES // DEAD_EVERY
+    assert waits_found >= 3, waits_found   # the waiting-dead-end runs are exercised, not vacuous

@@ -158,3 +158,64 @@ def test_parcel_sort_verifies_against_its_model() -> None:
     assert not v.dead_ends["noA1"].holds      # misperceived, it scans an empty scanner
     from verifsa.synth.report import bound
     assert "no calibration file" in bound(load_task(ROOT / "tasks/parcel_sort"), parcel_sort(), v, None).text()
+
+
+# --- waiting dead ends (issue 25, item 7) ----------------------------------------------------
+
+CUP = ROOT / "tests/data/cup"
+
+
+def _cup_without_noop(tmp_path: Path) -> Path:
+    import shutil
+    pkg = tmp_path / "cup"
+    shutil.copytree(CUP, pkg)
+    shutil.copy(CUP / "model.no_noop.yaml", pkg / "model.yaml")
+    return pkg
+
+
+def test_a_reachable_wait_where_the_model_cannot_stay_fails_with_its_path(tmp_path: Path) -> None:
+    """The controller waits (noop) in s11, which has no noop transition: the executor neither acts
+    nor faults there, and no proof covers what follows. Every spec holds, yet it is not ok."""
+    from verifsa.synth.pipeline import synthesize
+    from verifsa.synth.verify import verify_task
+    task = load_task(_cup_without_noop(tmp_path))
+    v = verify_task(task, synthesize(task))
+    assert all(s.holds for s in v.counted)           # the specs alone would pass
+    assert not v.ok and [r.mode for r in v.waiting()] == ["A1"]
+    cex = v.waits["A1"].counterexample
+    assert cex is not None and cex.dead_end
+    assert [(s.model_state, s.action) for s in cex.steps] == [("s00", "noop"), ("s10", "noop"),
+                                                             ("s10", "pour_water"), ("s11", "noop")]
+    assert "no noop transition from s11" in cex.steps[-1].note
+    assert v.wait_modes == ("A1",)    # without A1 it counts only with an assume_a1: false spec
+    assert not v.waits["noA1"].holds and v.to_json()["waiting_dead_ends"]["counted"] == ["under_A1"]
+
+
+def test_gen_fails_on_a_waiting_dead_end_and_writes_no_table(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    pkg = _cup_without_noop(tmp_path)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "waiting dead ends (noop where the model cannot stay): under A1 REACHABLE (fails)" in r.stdout
+    assert "path to the waiting dead end under A1:" in r.stdout and "no noop transition from s11" in r.stdout
+    assert not (out / "vf_table.c").exists() and not (out / "vf_table.h").exists()
+    report = (out / "report.md").read_text()
+    assert report.startswith("# cup: generation FAILED")
+    assert "the controller can wait (noop) under A1 in s11, where the model has no noop transition" in report
+    assert "### Counterexample: waiting dead end under A1 (4 steps)" in report
+
+
+def test_the_cup_with_its_noop_transition_passes(tmp_path: Path) -> None:
+    """The same explicit model with s11's noop self-loop has no waiting dead end: the failure
+    above is the missing transition, not the check."""
+    from verifsa.synth.pipeline import synthesize
+    from verifsa.synth.verify import verify_task
+    pkg = _cup_without_noop(tmp_path)
+    m = pkg / "model.yaml"
+    m.write_text(m.read_text() + "  - {from: s11, to: s11, on: noop}\n")
+    task = load_task(pkg)
+    v = verify_task(task, synthesize(task))
+    assert v.ok and v.waits["A1"].holds and v.waits["noA1"].holds

@@ -170,6 +170,46 @@ def check_dead_ends(system: System, controller: Controller, mode: Mode) -> Check
                        "no step takes an action the model cannot take", "dead ends (assertions, BFS)", cex, "")
 
 
+WAIT_NOTE = ("the controller waits here (noop) and the model has no noop transition from {state}: the executor "
+             "neither acts nor faults, and the proof has no step after this one")
+
+
+def check_waits(system: System, controller: Controller, mode: Mode, *, cross_check: bool = True) -> CheckResult:
+    """Whether a step that waits (noop) can reach a model state with no noop transition: a dead
+    end the executor does not halt at (it halts only when a non-noop action times out), so the
+    runs that go on from it are in no proof. Spin, cross-checked by the explicit checker (a
+    disagreement is a CheckerError). Counted by Verification.ok (docs/verification.md, "Dead ends")."""
+    p = make_product(system, controller, mode, set())
+    r = spin.check(p, "wait")
+    note = ""
+    if cross_check:
+        try:
+            e = explicit.search(p, None, waits=True, max_states=EXPLICIT_CAP)
+        except CheckerError:
+            note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+        else:
+            if e.holds != r.holds or (e.counterexample and r.counterexample and
+                                      len(e.counterexample.steps) != len(r.counterexample.steps)):
+                raise CheckerError(f"waiting dead ends ({mode}): Spin says none={r.holds}, the explicit checker "
+                                   f"none={e.holds}; the result is not trusted")
+            note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+    cex = r.counterexample
+    if cex is not None:
+        last = cex.steps[-1]
+        cex = Counterexample(cex.steps[:-1] + [replace(last, note=WAIT_NOTE.format(state=last.model_state))],
+                             dead_end=True)
+    return CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                       "no step waits (noop) where the model has no noop transition",
+                       "waiting dead ends (assertions, BFS)", cex, note)
+
+
+def wait_modes(task: Task) -> tuple[Mode, ...]:
+    """The modes whose waiting dead ends fail gen: under A1 always (the proof's mode), without A1
+    too when a spec that counts is checked without A1 (assume_a1: false)."""
+    modes: tuple[Mode, ...] = ("A1", "noA1") if any(not s.assume_a1 for s in task.specs) else ("A1",)
+    return modes
+
+
 def verify_task(task: Task, controller: Controller, *,
                 preconditions: Sequence[Precondition] = ()) -> Verification:
     """Check every spec of the task under A1 and without A1, and the implicit specs
@@ -196,5 +236,11 @@ def verify_task(task: Task, controller: Controller, *,
                 for p in track([p for p in preconditions if not p.skipped], "Spin", lambda p: p.name)]
     unchecked = [(p.name, p.skipped) for p in preconditions if p.skipped]
     dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
+    # no dead end at all (the shortest-path run above) means no waiting one either
+    waits: dict[str, CheckResult] = {m: check_waits(system, controller, m) if not dead[m].holds else
+                                     replace(dead[m], checked="no step waits (noop) where the model has no noop "
+                                             "transition", note="implied: no dead end is reachable at all")
+                                     for m in MODES}
     return Verification(task.name, controller.digest(), str(task.model), specs, dead,
-                        time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce")
+                        time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce",
+                        waits=waits, wait_modes=wait_modes(task))

@@ -88,13 +88,18 @@ def _letter(p: Product, s: tuple[int, ...], m: _Move) -> Callable[[str], bool]:
     return value
 
 
-def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False,
+def search(p: Product, invariant: ltl.Ltl | None, *, dead_ends: bool = False, waits: bool = False,
            max_states: int = 5_000_000) -> Outcome:
-    """Breadth-first search for a step whose letter breaks `invariant` (ψ of G ψ), or with
-    dead_ends for a step whose action M cannot take. Holds when none is reachable."""
+    """Breadth-first search for a step whose letter breaks `invariant` (ψ of G ψ), with
+    dead_ends for a step whose action M cannot take, with waits for a step that waits (noop)
+    where M has no noop transition. Holds when none is reachable."""
     bad = None if invariant is None else (lambda letter: not ltl.holds(invariant, letter))
-    return _bfs(p, bad_step=bad, stop=None, bad_end=(lambda letter: True) if dead_ends else None,
-                max_states=max_states)
+    end: Callable[[Callable[[str], bool]], bool] | None = None
+    if dead_ends:
+        end = lambda letter: True  # noqa: E731
+    elif waits:
+        end = lambda letter: letter(NOOP)  # noqa: E731
+    return _bfs(p, bad_step=bad, stop=None, bad_end=end, max_states=max_states)
 
 
 def halted(p: Product, goal: ltl.Ltl, *, recurrent: bool, max_states: int = 200_000) -> Outcome:

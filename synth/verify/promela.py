@@ -16,7 +16,8 @@ edge) are printed for the trail and reset to 0 in the record, so they never spli
 Variables are `byte` or `short`, never `unsigned` bit-fields or `hidden` (Spin truncates
 `hidden unsigned x : 12` to 8 bits), and there is no `mtype` (Spin numbers mtypes in reverse).
 
-Check kinds: "safety" asserts ψ in every record (G ψ); "dead" asserts at a dead end; "ltl" adds
+Check kinds: "safety" asserts ψ in every record (G ψ); "dead" asserts at a dead end; "wait"
+asserts at a dead end whose action is noop (the controller waits where M cannot stay); "ltl" adds
 an `ltl` block `(!started U (started && formula))`: the claim reads the initial all-zero state
 before the first step, a letter of no step, and this skips it. At a dead end (M has no successor for the action) the path ends: in assertion
 runs the process terminates normally (a valid end state, so pan does not report a bogus
@@ -40,7 +41,8 @@ from . import ltl
 from .model import Cube, Dnf
 from .product import Product
 
-Kind = Literal["safety", "dead", "ltl", "halt"]
+Kind = Literal["safety", "dead", "wait", "ltl", "halt"]
+ASSERTION_KINDS: tuple[Kind, ...] = ("safety", "dead", "wait")   # pan -DSAFETY -DBFS
 HALTED = "__halted"      # the LTL atom of a halt run: the run has stopped at a dead end
 
 
@@ -239,6 +241,8 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     w('  printf("@@D\\n");')
     if kind == "dead":
         w("  assert(0);")
+    if kind == "wait":
+        w("  assert(a != 0);   /* the step waited (noop) and M has no noop transition here */")
     # the process ends; in ltl runs Spin extends the finite run by stuttering its last state,
     # in which dead and unc are 1, so the fairness antecedent excludes it; a halt run makes
     # that state the halted letter: the same model state, no action

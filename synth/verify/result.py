@@ -86,12 +86,50 @@ class Verification:
     implicit: list[SpecResult] = field(default_factory=list)          # pre:<action>, checked
     unchecked: list[tuple[str, str]] = field(default_factory=list)    # (pre:<action>, why not)
     enforce: bool = False            # task.yaml preconditions: enforce
+    waits: dict[str, CheckResult] = field(default_factory=dict)   # waiting dead ends, per mode
+    wait_modes: tuple[str, ...] = ()  # the modes whose waiting dead ends fail (check.wait_modes)
 
     @property
     def ok(self) -> bool:
-        """Every spec holds in the mode that counts for it (A1 → Φ, or Φ without A1); the
-        implicit pre:<action> specs count only with `preconditions: enforce`."""
-        return all(s.holds for s in self.counted)
+        """Every spec holds in the mode that counts for it (A1 → Φ, or Φ without A1), and no
+        step waits where the model has no noop transition (in wait_modes); the implicit
+        pre:<action> specs count only with `preconditions: enforce`."""
+        return all(s.holds for s in self.counted) and not self.waiting()
+
+    def waiting(self) -> list[CheckResult]:
+        """The waiting dead ends that fail gen: a reachable step that waits (noop) in a model
+        state with no noop transition, in a mode of wait_modes (docs/verification.md, "Dead ends")."""
+        return [r for m, r in self.waits.items() if m in self.wait_modes and not r.holds]
+
+    def wait_failures(self) -> list[str]:
+        """What failed, in words, for each waiting dead end that fails gen (report.md's head)."""
+        return [f"the controller can wait (noop) {MODE_TEXT[r.mode]} in {r.counterexample.steps[-1].model_state}, "
+                f"where the model has no noop transition ({len(r.counterexample.steps)}-step path below)"
+                for r in self.waiting() if r.counterexample is not None]
+
+    def _waits_json(self) -> dict[str, Any]:
+        return {"counted": [MODE_TEXT[m].replace(" ", "_") for m in self.wait_modes],
+                **{MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.waits.items()}}
+
+    def _waits_lines(self, md: bool) -> list[str]:
+        """The waiting dead ends' verdict line and (md) each reachable one's path."""
+        if not self.waits:
+            return []
+        parts = []
+        for m, r in self.waits.items():
+            v = "none" if r.holds else ("REACHABLE (fails)" if m in self.wait_modes else "reachable (a finding)")
+            parts.append(f"{MODE_TEXT[m]} {v}")
+        head = ("Waiting dead ends (the controller waits, noop, where the model has no noop transition): "
+                if md else "  waiting dead ends (noop where the model cannot stay): ") + ", ".join(parts)
+        L = [head]
+        for m, r in self.waits.items():
+            if r.counterexample is not None:
+                if md:
+                    L += ["", f"### Counterexample: waiting dead end {MODE_TEXT[m]} ({len(r.counterexample.steps)} steps)",
+                          "", tables.markdown(r.counterexample)]
+                elif m in self.wait_modes:
+                    L += [f"  path to the waiting dead end {MODE_TEXT[m]}:", tables.text(r.counterexample)]
+        return L
 
     @property
     def counted(self) -> list[SpecResult]:
@@ -103,7 +141,9 @@ class Verification:
         return [] if self.enforce else [s for s in self.implicit if not s.holds]
 
     def _verdict(self) -> str:
-        v = "every spec holds" if self.ok else "a spec FAILS"
+        v = "every spec holds" if all(s.holds for s in self.counted) else "a spec FAILS"
+        if self.waiting():
+            v += "; the controller can wait where the model has no noop transition (FAILS)"
         if self.findings:
             v += f"; {len(self.findings)} precondition finding(s) ({', '.join(s.name for s in self.findings)})"
         return v
@@ -115,7 +155,8 @@ class Verification:
                 "preconditions": "enforce" if self.enforce else "report",
                 "implicit_specs": [s.to_json() for s in self.implicit],
                 "unchecked_preconditions": [{"name": n, "reason": r} for n, r in self.unchecked],
-                "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()}}
+                "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()},
+                **({"waiting_dead_ends": self._waits_json()} if self.waits else {})}
 
     def _halted(self) -> list[str]:
         """The liveness specs that fail because a run halts at a dead end (their counterexample
@@ -159,7 +200,9 @@ class Verification:
                  f"under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
                  f"{'none' if de['noA1'].holds else 'reachable'}. "
                  + (f"A run that halts at one breaks the liveness of {', '.join(hit)}; otherwise they are findings."
-                    if hit else "They are findings, not failures."))
+                    if hit else "Where the action is not noop they are findings, not failures (the executor "
+                    "faults after the action's timeout); where the controller waits they fail (below)."))
+        L += [""] + self._waits_lines(md=True) if self.waits else []
         for title, cex in self._findings():
             kind = "lasso (infinite run)" if cex.lasso else f"{len(cex.steps)} steps"
             L += ["", f"### Counterexample: {title} ({kind})", "", tables.markdown(cex)]
@@ -198,6 +241,7 @@ class Verification:
         L.append(f"  dead ends: under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
                  f"{'none' if de['noA1'].holds else 'reachable'} "
                  + (f"(a run that halts at one breaks {', '.join(hit)})" if hit else "(findings, not failures)"))
+        L += self._waits_lines(md=False)
         for s in self.specs + self.implicit:
             if not s.holds and s.deciding.counterexample is not None:
                 what = "" if s in self.counted else " (a finding: preconditions: report)"

@@ -102,7 +102,7 @@ def run_promela(text: str, kind: promela.Kind, *, max_depth: int = DEFAULT_DEPTH
         version()
         _run(["spin", "-a", "model.pml"], d, "spin -a", timeout)
         flags = ["-O2" if optimize else "-O0", f"-DMEMLIM={MEMLIM_MB}", "-DNOREDUCE", "-w"]
-        flags += ["-DSAFETY", "-DBFS"] if kind in ("safety", "dead") else []
+        flags += ["-DSAFETY", "-DBFS"] if kind in promela.ASSERTION_KINDS else []
         _run(["gcc", *flags, "-o", "pan", "pan.c"], d, "gcc (pan)", timeout)
         args = ["./pan", f"-m{max_depth}", f"-w{hash_bits}"] + (["-a"] if kind in ("ltl", "halt") else [])
         out = _run(args, d, "pan", timeout)
