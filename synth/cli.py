@@ -174,7 +174,7 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
         _say(f"{task.name}: verifying {len(task.specs)} specs and {len([p for p in pres if not p.skipped])} "
              "pre:<action> specs with Spin (under A1 and without)")
         progress.stage, progress.verifying = "verification (model.yaml, LTL specs, Spin)", True
-        return verify_task(task, s.controller, preconditions=pres)
+        return verify_task(task, s.controller, preconditions=pres, assurance=_assurance(args))
 
     def revised(s: Any) -> None:
         _announce(task, s)
@@ -262,9 +262,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
     task = load_task(args.task)
     syn = _synth(args, task)     # also for a loaded controller: the pre:<action> specs need the PDDL answers
     c = Controller.load(args.controller) if args.controller else syn.controller
-    from .report import check
+    from .report import bound
+    from .verify import verify_task
     from .verify.implicit import precondition_specs
-    report = check(task, c, calibration=_calibration(task), preconditions=precondition_specs(task, syn.infos))
+    v = verify_task(task, c, preconditions=precondition_specs(task, syn.infos), assurance=_assurance(args))
+    report = bound(task, c, v, _calibration(task))
     print(report.text())
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")
@@ -287,6 +289,38 @@ def _rounds(text: str) -> int:
     return k
 
 
+def _latency_arg(s: argparse.ArgumentParser) -> None:
+    """--latency K: the assurance mode of the proof (docs/verification.md, "Observation latency
+    and arm faults")."""
+    from .verify.product import MAX_LATENCY
+
+    def steps(text: str) -> int:
+        try:
+            k = int(text)
+        except ValueError:
+            k = -1
+        if not 0 <= k <= MAX_LATENCY:
+            raise argparse.ArgumentTypeError(f"K must be an integer 0..{MAX_LATENCY}, got {text[:200]!r}")
+        return k
+    s.add_argument("--latency", type=steps, metavar="K", default=None,
+                   help="prove in the assurance mode: under A1 an observation may be of the model state up to K "
+                        "steps back, and an arm FAILED or timeout is a FAULT (a halt, judged by the liveness rule); "
+                        "default: the default proof (latency 0, no arm faults)")
+    s.add_argument("--no-fresh-look", action="store_true",
+                   help="with --latency: do not rely on the executor's fresh look after an action (the lag may reach "
+                        "back before the action's DONE)")
+
+
+def _assurance(args: argparse.Namespace) -> Any:
+    """The verify.product.Assurance that --latency / --no-fresh-look ask for."""
+    from .verify.product import DEFAULT, Assurance
+    if args.latency is None:
+        if args.no_fresh_look:
+            raise VerifsaError("--no-fresh-look needs --latency K")
+        return DEFAULT
+    return Assurance(args.latency, faults=True, fresh_look=not args.no_fresh_look)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="verifsa", description=__doc__.splitlines()[0] if __doc__ else None,
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -305,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--repair", type=_rounds, metavar="K",
                    help="when a spec fails, send its counterexample back to the model and rebuild, at most K "
                         "rounds (default: task.yaml's glm.repair, 0; replay: the rounds its transcript records)")
+    _latency_arg(s)
     _backend_args(s)
     s.set_defaults(fn=cmd_gen)
 
@@ -330,6 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--controller", help="controller.json to check (default: synthesize it; the task's PDDL answers are "
                         "read either way, for the pre:<action> specs)")
     s.add_argument("--json", help="also write verification.json here")
+    _latency_arg(s)
     _backend_args(s)
     s.set_defaults(fn=cmd_verify)
 

@@ -31,7 +31,7 @@ from . import explicit, ltl, spin
 from ..fsa import Controller
 from .implicit import Precondition, untracked
 from .model import System, load_model
-from .product import Counterexample, Mode, Product, make_product
+from .product import DEFAULT, Assurance, Counterexample, Mode, Product, make_product
 from .result import CheckResult, SpecResult, Verification
 
 MODES: tuple[Mode, ...] = ("A1", "noA1")
@@ -58,7 +58,10 @@ def fairness(assumptions: list[ltl.Ltl]) -> ltl.Ltl:
 
 def check_spec(system: System, controller: Controller, name: str, text: str, assume_a1: bool,
                assumptions: list[str], *, max_depth: int = spin.DEFAULT_DEPTH,
-               cross_check: bool = True) -> SpecResult:
+               cross_check: bool = True, assurance: Assurance = DEFAULT) -> SpecResult:
+    """One spec in both modes, under `assurance` (the default proof, or the assurance mode:
+    observations up to K steps old under A1, a non-noop action may end in FAULT, judged like a
+    halt at a dead end)."""
     names = list(controller.props) + list(controller.actions)
     f = ltl.parse(text, names)
     psi = ltl.invariant_body(f)
@@ -69,7 +72,7 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
     checks: dict[str, CheckResult] = {}
     for mode in MODES:
         if psi is not None:
-            p = make_product(system, controller, mode, ltl.atoms(psi))
+            p = make_product(system, controller, mode, ltl.atoms(psi), assurance=assurance)
             r = spin.check(p, "safety", invariant=psi, max_depth=max_depth)
             note = ""
             if cross_check:
@@ -88,25 +91,27 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
         else:
             full = ltl.Bin("->", fairness(assume), f)
             atoms = ltl.atoms(full) - {CERTAIN}
-            p = make_product(system, controller, mode, atoms)
+            p = make_product(system, controller, mode, atoms, assurance=assurance)
             r = spin.check(p, "ltl", formula=full, max_depth=max_depth)
             note = _cross_check_liveness(p, f, assume, r.holds, name) if cross_check else ""
             checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
                                        ltl.to_str(full).replace(CERTAIN, "certain"),
                                        "ltl (acceptance cycles, nested DFS)", r.counterexample, note)
             if r.holds:
-                halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check)
+                halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check,
+                                    assurance=assurance)
                 if halt is not None:
                     checks[mode] = replace(halt, seconds=r.seconds + halt.seconds)
     return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
 
 
 def check_halted(system: System, controller: Controller, mode: Mode, f: ltl.Ltl, name: str, *,
-                 max_depth: int = spin.DEFAULT_DEPTH, cross_check: bool = True) -> CheckResult | None:
+                 max_depth: int = spin.DEFAULT_DEPTH, cross_check: bool = True,
+                 assurance: Assurance = DEFAULT) -> CheckResult | None:
     """The failing result when some run stops at a dead end and, halted for ever (the dead
     end's model state, no action), breaks the liveness spec f; None when no run does. The
     fairness antecedent does not excuse such a run (docs/verification.md, "Dead ends")."""
-    p = make_product(system, controller, mode, ltl.atoms(f))
+    p = make_product(system, controller, mode, ltl.atoms(f), assurance=assurance)
     r = spin.check(p, "halt", formula=f, max_depth=max_depth)
     shape = _goal(f)
     note = ""
@@ -162,8 +167,9 @@ def _cross_check_liveness(p: Product, f: ltl.Ltl, assume: list[ltl.Ltl], holds: 
     return f"explicit fair-cycle check agrees ({e.states} states, {e.seconds:.3f} s)"
 
 
-def check_dead_ends(system: System, controller: Controller, mode: Mode) -> CheckResult:
-    p = make_product(system, controller, mode, set())
+def check_dead_ends(system: System, controller: Controller, mode: Mode,
+                    assurance: Assurance = DEFAULT) -> CheckResult:
+    p = make_product(system, controller, mode, set(), assurance=assurance)
     r = spin.check(p, "dead")
     cex: Counterexample | None = r.counterexample
     return CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
@@ -174,12 +180,13 @@ WAIT_NOTE = ("the controller waits here (noop) and the model has no noop transit
              "neither acts nor faults, and the proof has no step after this one")
 
 
-def check_waits(system: System, controller: Controller, mode: Mode, *, cross_check: bool = True) -> CheckResult:
+def check_waits(system: System, controller: Controller, mode: Mode, *, cross_check: bool = True,
+                assurance: Assurance = DEFAULT) -> CheckResult:
     """Whether a step that waits (noop) can reach a model state with no noop transition: a dead
     end the executor does not halt at (it halts only when a non-noop action times out), so the
     runs that go on from it are in no proof. Spin, cross-checked by the explicit checker (a
     disagreement is a CheckerError). Counted by Verification.ok (docs/verification.md, "Dead ends")."""
-    p = make_product(system, controller, mode, set())
+    p = make_product(system, controller, mode, set(), assurance=assurance)
     r = spin.check(p, "wait")
     note = ""
     if cross_check:
@@ -211,9 +218,12 @@ def wait_modes(task: Task) -> tuple[Mode, ...]:
 
 
 def verify_task(task: Task, controller: Controller, *,
-                preconditions: Sequence[Precondition] = ()) -> Verification:
+                preconditions: Sequence[Precondition] = (), assurance: Assurance = DEFAULT) -> Verification:
     """Check every spec of the task under A1 and without A1, and the implicit specs
-    `preconditions` (implicit.precondition_specs of the synthesis)."""
+    `preconditions` (implicit.precondition_specs of the synthesis), under `assurance`: the
+    default proof, or the assurance mode (`verifsa gen --latency K`): observations under A1 up
+    to K steps old, and arm FAILED or timeout as FAULT."""
+    how = assurance
     t0 = time.perf_counter()
     if list(controller.props) != task.prop_names:
         raise CheckerError(f"controller props {list(controller.props)} differ from task props {task.prop_names}")
@@ -229,18 +239,20 @@ def verify_task(task: Task, controller: Controller, *,
             raise FormulaError(f"{where}: {e}") from None
         if ltl.uses_next(f):
             raise FormulaError(f"{where}: {_NO_NEXT.format(f=ltl.to_str(f), spin=spin.version())}")
-    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions))
+    specs = [check_spec(system, controller, s.name, s.ltl, s.assume_a1, list(task.assumptions),
+                        assurance=how)
              for s in track(task.specs, "Spin", lambda s: s.name)]
-    implicit = [replace(check_spec(system, controller, p.name, p.ltl, True, list(task.assumptions)),
+    implicit = [replace(check_spec(system, controller, p.name, p.ltl, True, list(task.assumptions),
+                                   assurance=how),
                         kind="precondition", untracked=untracked(p, system.props, task.prop_names))
                 for p in track([p for p in preconditions if not p.skipped], "Spin", lambda p: p.name)]
     unchecked = [(p.name, p.skipped) for p in preconditions if p.skipped]
-    dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m) for m in MODES}
+    dead: dict[str, CheckResult] = {m: check_dead_ends(system, controller, m, how) for m in MODES}
     # no dead end at all (the shortest-path run above) means no waiting one either
-    waits: dict[str, CheckResult] = {m: check_waits(system, controller, m) if not dead[m].holds else
+    waits: dict[str, CheckResult] = {m: check_waits(system, controller, m, assurance=how) if not dead[m].holds else
                                      replace(dead[m], checked="no step waits (noop) where the model has no noop "
                                              "transition", note="implied: no dead end is reachable at all")
                                      for m in MODES}
     return Verification(task.name, controller.digest(), str(task.model), specs, dead,
                         time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce",
-                        waits=waits, wait_modes=wait_modes(task))
+                        waits=waits, wait_modes=wait_modes(task), assurance=how)

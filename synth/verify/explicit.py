@@ -25,7 +25,9 @@ from .. import logic
 from . import ltl
 from .product import Counterexample, Product, Step
 
-Node = tuple[tuple[int, ...], int]          # (model state, controller state) before a step
+State = tuple[int, ...]
+Past = tuple[tuple[State, tuple[int, ...]], ...]   # (model state, free picks) of the steps before, latest first
+Node = tuple[State, int, Past]     # (model state, controller state, the last `latency` steps) before a step
 
 
 @dataclass
@@ -47,20 +49,20 @@ class _Move:
     q_to: int
 
 
-def _moves(p: Product, s: tuple[int, ...], q: int) -> Iterator[_Move]:
-    """Every way one step can go from (s, q), before M moves."""
+def _moves(p: Product, s: State, q: int, past: Past = ()) -> Iterator[_Move]:
+    """Every way one step can go from (s, q), before M moves; past: the steps before (latency
+    mode: under A1 an observation is the truth now or in one of them, or U)."""
     c = p.controller
-    lab = p.system.label(s)
     rel = p.relevant(q)
     guards = p.guards(q)
     edges = c.out(q)
+    earlier = [_truth(p, s0, f0) for s0, f0 in past]
     for free in itertools.product((0, 1), repeat=len(p.tracked)):
-        truth = dict(lab)
-        truth.update(zip(p.tracked, (bool(v) for v in free)))
+        truth = _truth(p, s, free)
         options: list[tuple[int, ...]] = []
         for x in rel:
             if p.a1 and x in truth:
-                options.append((1 if truth[x] else 0, 2))
+                options.append(tuple(sorted({1 if t[x] else 0 for t in [truth, *earlier]})) + (2,))
             else:
                 options.append((0, 1, 2))
         for obs in itertools.product(*options):
@@ -74,6 +76,20 @@ def _moves(p: Product, s: tuple[int, ...], q: int) -> Iterator[_Move]:
                 yield _Move(free, o, "blocked", None, True, "noop", q)
             for i in enabled:
                 yield _Move(free, o, "take", i, i == enabled[0], edges[i].action, edges[i].dst)
+
+
+def _truth(p: Product, s: State, free: tuple[int, ...]) -> dict[str, bool]:
+    """The model's label of s with the tracked free props' picks."""
+    t = p.system.label(s)
+    t.update(zip(p.tracked, (bool(v) for v in free)))
+    return t
+
+
+def _next_past(p: Product, s: State, m: _Move, past: Past) -> Past:
+    """The steps an observation after this one may see (the fresh look: none after an action)."""
+    if p.fresh_look and m.action != NOOP:
+        return ()
+    return (((s, m.free),) + past)[:p.latency]
 
 
 def _letter(p: Product, s: tuple[int, ...], m: _Move) -> Callable[[str], bool]:
@@ -128,27 +144,33 @@ def _bfs(p: Product, *, bad_step: Callable[[Callable[[str], bool]], bool] | None
     parent: dict[Node, tuple[Node, _Move] | None] = {}
     queue: deque[Node] = deque()
     for s in p.system.initial_states():
-        n = (s, c.initial)
+        n: Node = (s, c.initial, ())
         if n not in parent:
             parent[n] = None
             queue.append(n)
     while queue:
         node = queue.popleft()
-        s, q = node
-        for m in _moves(p, s, q):
+        s, q, past = node
+        for m in _moves(p, s, q, past):
             letter = _letter(p, s, m)
             if bad_step is not None and bad_step(letter):
                 return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, False))
             if stop is not None and stop(letter):
                 continue
             succ = p.system.successors(s, m.action)
+            if halted_letter and p.faults and m.action != NOOP and bad_end is not None:
+                # FAULT (arm FAILED or no DONE in time): halted before the move or after it
+                for s_end in [s] + succ:
+                    if bad_end(_letter(p, s_end, dataclasses.replace(m, action=NOOP))):
+                        return Outcome(False, len(parent), time.perf_counter() - t0,
+                                       _trace(p, parent, node, m, True, fault=s_end))
             if not succ:
                 end = _letter(p, s, dataclasses.replace(m, action=NOOP)) if halted_letter else letter
                 if bad_end is not None and bad_end(end):
                     return Outcome(False, len(parent), time.perf_counter() - t0, _trace(p, parent, node, m, True))
                 continue
             for s2 in succ:
-                n2 = (s2, m.q_to)
+                n2 = (s2, m.q_to, _next_past(p, s, m, past))
                 if n2 not in parent:
                     parent[n2] = (node, m)
                     queue.append(n2)
@@ -158,7 +180,7 @@ def _bfs(p: Product, *, bad_step: Callable[[Callable[[str], bool]], bool] | None
 
 
 def _trace(p: Product, parent: dict[Node, tuple[Node, _Move] | None], last: Node, m: _Move,
-           dead: bool) -> Counterexample:
+           dead: bool, fault: State | None = None) -> Counterexample:
     rows: list[tuple[Node, _Move]] = [(last, m)]
     n = last
     while True:
@@ -170,11 +192,13 @@ def _trace(p: Product, parent: dict[Node, tuple[Node, _Move] | None], last: Node
     rows.reverse()
     c = p.controller
     steps = []
-    for i, ((s, q), mv) in enumerate(rows):
-        label = p.system.label(s)
-        label.update(zip(p.tracked, (bool(v) for v in mv.free)))
+    for i, ((s, q, _), mv) in enumerate(rows):
+        label = _truth(p, s, mv.free)
         note = ""
-        if dead and i == len(rows) - 1:
+        if fault is not None and i == len(rows) - 1:
+            from .spin import fault_note
+            note = fault_note(mv.action, p.system.describe(s), p.system.describe(fault))
+        elif dead and i == len(rows) - 1:
             note = f"the model has no transition for {mv.action} in {p.system.describe(s)}"
         steps.append(Step(i + 1, p.system.describe(s), label, {x: letter(v) for x, v in mv.obs},
                           c.states[q].name, c.states[mv.q_to].name, mv.kind, mv.action, mv.edge,
@@ -198,16 +222,16 @@ def liveness(p: Product, goal: ltl.Ltl, fair: list[ltl.Ltl], *, recurrent: bool,
     init = []
     seen: set[Node] = set()
     for s in p.system.initial_states():
-        n0 = (s, c.initial)
+        n0: Node = (s, c.initial, ())
         if n0 not in seen:
             seen.add(n0)
             init.append(n0)
     todo = list(init)
     while todo:
         node = todo.pop()
-        s, q = node
+        s, q, past = node
         out: list[tuple[Node, bool, list[bool]]] = []
-        for m in _moves(p, s, q):
+        for m in _moves(p, s, q, past):
             base = _letter(p, s, m)
             unc = m.kind == "UNC"
 
@@ -216,7 +240,7 @@ def liveness(p: Product, goal: ltl.Ltl, fair: list[ltl.Ltl], *, recurrent: bool,
             g = ltl.holds(goal, letter)
             fs = [ltl.holds(f, letter) for f in fair]
             for s2 in p.system.successors(s, m.action):
-                n2 = (s2, m.q_to)
+                n2 = (s2, m.q_to, _next_past(p, s, m, past))
                 out.append((n2, g, fs))
                 if n2 not in seen:
                     seen.add(n2)

@@ -10,6 +10,15 @@ One step from model state s and controller state q:
 4. the trace letter of the step is L(s) ∪ free picks ∪ {a};
 5. M moves s → s' on a; if M has no transition for a in s, the path ends there (a dead end).
 
+With latency k > 0 (the assurance mode), under A1 each observed prop is the truth in the model
+state (and free picks) of this step or of one of the k steps before it (each prop its own lag,
+as a props message may combine cameras captured at different times), or U; with fresh_look
+(the executor's rule: after a non-noop action only props captured after its DONE count, and
+perception stamps a message with its oldest camera's capture time) the lag is also at most the
+number of steps since the last non-noop action; with faults, in
+halt runs a step with a non-noop action may end the run (the arm reports FAILED or no DONE
+comes: the executor FAULTs and halts), in the state before the move or after it.
+
 Free props that no checked formula names are not stored (their value reaches the controller
 only through o, and o of an unstored free prop ranges over T, F, U in both modes, which is what
 "o agrees with some pick, or is U" allows).
@@ -26,6 +35,25 @@ from ..fsa import Controller
 from .model import System
 
 Mode = Literal["A1", "noA1"]
+MAX_LATENCY = 8                  # steps of history the product keeps (each multiplies its states)
+
+
+@dataclass(frozen=True)
+class Assurance:
+    """What the proof assumes of observations and of the arm. The default proof: latency 0, no
+    arm faults. The assurance mode (`--latency K`): latency K, faults, and the fresh look unless
+    `--no-fresh-look` (docs/verification.md, "Observation latency and arm faults")."""
+
+    latency: int = 0             # under A1 an observation may be of the state up to this many steps back
+    faults: bool = False         # halt runs: a non-noop action may end in FAULT (arm FAILED or timeout)
+    fresh_look: bool = True      # with latency: the step after a non-noop action observes the state it left
+
+    def __post_init__(self) -> None:
+        if isinstance(self.latency, bool) or not isinstance(self.latency, int) or not 0 <= self.latency <= MAX_LATENCY:
+            raise ModelError(f"observation latency must be 0..{MAX_LATENCY} steps, got {self.latency!r}")
+
+
+DEFAULT = Assurance()
 
 
 @dataclass(frozen=True)
@@ -35,6 +63,19 @@ class Product:
     mode: Mode
     free: tuple[str, ...]        # task props the model does not label
     tracked: tuple[str, ...]     # the free props whose pick is part of the letter
+    assurance: Assurance = DEFAULT
+
+    @property
+    def latency(self) -> int:
+        return self.assurance.latency
+
+    @property
+    def faults(self) -> bool:
+        return self.assurance.faults
+
+    @property
+    def fresh_look(self) -> bool:
+        return self.assurance.fresh_look
 
     @property
     def a1(self) -> bool:
@@ -47,13 +88,14 @@ class Product:
         return [e.formula(self.controller.props) for e in self.controller.out(q)]
 
 
-def make_product(system: System, controller: Controller, mode: Mode, names: set[str]) -> Product:
-    """The product for checking a formula whose atoms are `names`."""
+def make_product(system: System, controller: Controller, mode: Mode, names: set[str], *,
+                 assurance: Assurance = DEFAULT) -> Product:
+    """The product for checking a formula whose atoms are `names`, under `assurance`."""
     missing = set(system.props) - set(controller.props)
     if missing:
         raise ModelError(f"model {system.name!r} labels props the controller does not have: {sorted(missing)}")
     free = tuple(p for p in controller.props if p not in system.props)
-    return Product(system, controller, mode, free, tuple(p for p in free if p in names))
+    return Product(system, controller, mode, free, tuple(p for p in free if p in names), assurance)
 
 
 @dataclass(frozen=True)
@@ -84,5 +126,6 @@ class Step:
 @dataclass
 class Counterexample:
     steps: list[Step] = field(default_factory=list)
-    dead_end: bool = False           # the last step's action is impossible in its model state
+    dead_end: bool = False           # the run stops after the last step: its action is impossible in its
+                                     # model state, or (fault) the arm FAILED / timed out and the executor halted
     lasso: bool = False              # an infinite run: steps from the loop_start row repeat

@@ -63,12 +63,14 @@ def atom_names(p: Product) -> dict[str, str]:
     return out
 
 
-def _dnf(d: Dnf) -> str:
+def _dnf(d: Dnf, var: str = "v") -> str:
+    """d as a Promela condition over the variables var<i> (v<i>: the model state; h<j>v<i>: the
+    state j steps back, in latency mode)."""
     if not d:
         return "0"
     if any(not c for c in d):
         return "1"
-    return "(" + " || ".join("(" + " && ".join(f"v{i} == {v}" for i, v in c) + ")" for c in d) + ")"
+    return "(" + " || ".join("(" + " && ".join(f"{var}{i} == {v}" for i, v in c) + ")" for c in d) + ")"
 
 
 def _after(d: Dnf, assigned: dict[int, int]) -> Dnf:
@@ -131,6 +133,14 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     obs_decl = [f"ob{pidx[x]}" for x in obs_props]
     if obs_decl:
         w(f"byte {', '.join(obs_decl)};   /* observations 0 F, 1 T, 2 U (scratch) */")
+    K = p.latency
+    for j in range(1, K + 1):
+        for i, (n, t) in enumerate(zip(sysm.var_names, vtype)):
+            w(f"{t} h{j}v{i};   /* model variable {n}, {j} step(s) back */")
+        for x in p.tracked:
+            w(f"byte h{j}fr{pidx[x]};   /* free prop {x}, {j} step(s) back */")
+    if K:
+        w(f"byte age;   /* steps of history held (0..{K}): an observation may be of a state up to age steps back */")
     w("bit unc;   /* the step was UNC */")
     w("bit started;  /* the first step has been taken */")
     w("bit dead;  /* the path has ended (dead end) */")
@@ -191,15 +201,20 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     for x in obs_props:
         i = pidx[x]
         where = "(" + " || ".join(f"q == {q}" for q in range(len(c.states)) if x in c.relevant(q)) + ")"
+        back: list[tuple[str, str]] = []     # (extra guard, value): the truth j steps back
         if p.a1 and x in sysm.props:
             seen = [f"(L_{i} -> 1 : 0)", "2"]
+            back = [(f" && age >= {j}", f"({_dnf(sysm.label_dnf(x), f'h{j}v')} -> 1 : 0)") for j in range(1, K + 1)]
         elif p.a1 and x in p.tracked:
             seen = [f"fr{i}", "2"]
+            back = [(f" && age >= {j}", f"h{j}fr{i}") for j in range(1, K + 1)]
         else:
             seen = ["0", "1", "2"]
         w(f"  if   /* observation of {x} */")
         for v in seen:
             w(f"  :: d_step {{ {where}; ob{i} = {v} }}")
+        for extra, v in back:
+            w(f"  :: d_step {{ {where}{extra}; ob{i} = {v} }}")
         w(f"  :: d_step {{ !{where}; skip }}")
         w("  fi;")
     w("  if")
@@ -233,9 +248,24 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     # one inline site of step() (pan's code grows with each): the first step chooses the
     # initial state, the others move M; every path has exactly one first step, so BFS depth
     # stays the same function of the step count on every path
+    later = "move()"
+    if K:
+        # the history shifts before M moves: h1 is the state of the step just taken
+        sh = [f"h{j}v{i} = h{j - 1}v{i}" for j in range(K, 1, -1) for i in range(len(sysm.var_sizes))]
+        sh += [f"h{j}fr{pidx[x]} = h{j - 1}fr{pidx[x]}" for j in range(K, 1, -1) for x in p.tracked]
+        sh += [f"h1v{i} = v{i}" for i in range(len(sysm.var_sizes))] + [f"h1fr{pidx[x]} = fr{pidx[x]}" for x in p.tracked]
+        grow = f"(age < {K} -> age + 1 : age)"
+        # the fresh look: after a non-noop action only props captured after its DONE count
+        sh.append(f"age = (a != 0 -> 0 : {grow})" if p.fresh_look else f"age = {grow}")
+        later = "d_step { " + "; ".join(sh) + " }; " + later
+    if kind == "halt" and p.faults:
+        # a non-noop action may end in FAULT (FAILED, or no DONE within its timeout): the
+        # executor halts, the world where the action left it: not moved, or moved
+        fault = "if :: a != 0 -> goto fault :: skip fi"
+        later = f"{fault}; {later}; {fault}"
     w("active proctype product() {")
     w("  do")
-    w("  :: atomic { if :: started -> move() :: else -> started = 1; init_state() fi; step() }")
+    w(f"  :: atomic {{ if :: started -> {later} :: else -> started = 1; init_state() fi; step() }}")
     w("  od;")
     w("dead_end:")
     w('  printf("@@D\\n");')
@@ -248,6 +278,12 @@ def generate(p: Product, kind: Kind, *, invariant: ltl.Ltl | None = None,
     # that state the halted letter: the same model state, no action
     w("  atomic { dead = 1; unc = 1; a = 0; halt = 1 };" if kind == "halt" else "  atomic { dead = 1; unc = 1 };")
     w("  goto done;")
+    if kind == "halt" and p.faults:
+        w("fault:")
+        vs = [f"v{i}" for i in range(len(sysm.var_sizes))]
+        w(f'  printf("@@F{" %d" * len(vs)}\\n", {", ".join(vs)});')
+        w("  atomic { dead = 1; unc = 1; a = 0; halt = 1 };")
+        w("  goto done;")
     w("pruned:")
     w("  atomic { dead = 1; unc = 1 };")
     w("done:")

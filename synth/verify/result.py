@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import tables
-from .product import Counterexample
+from .product import DEFAULT, Assurance, Counterexample
 
 FORMAT = "verifsa.verification/1"
 MODE_TEXT = {"A1": "under A1", "noA1": "without A1"}
@@ -88,6 +88,7 @@ class Verification:
     enforce: bool = False            # task.yaml preconditions: enforce
     waits: dict[str, CheckResult] = field(default_factory=dict)   # waiting dead ends, per mode
     wait_modes: tuple[str, ...] = ()  # the modes whose waiting dead ends fail (check.wait_modes)
+    assurance: Assurance = DEFAULT   # the default proof, or the assurance mode (`--latency K`)
 
     @property
     def ok(self) -> bool:
@@ -156,7 +157,38 @@ class Verification:
                 "implicit_specs": [s.to_json() for s in self.implicit],
                 "unchecked_preconditions": [{"name": n, "reason": r} for n, r in self.unchecked],
                 "dead_ends": {MODE_TEXT[m].replace(" ", "_"): r.to_json() for m, r in self.dead_ends.items()},
-                **({"waiting_dead_ends": self._waits_json()} if self.waits else {})}
+                **({"waiting_dead_ends": self._waits_json()} if self.waits else {}),
+                "observation": self._observation_json()}
+
+    def _observation_json(self) -> dict[str, Any]:
+        """What the proof assumes of the observation's age and of the arm (docs/verification.md,
+        "Observation latency and arm faults")."""
+        a = self.assurance
+        return {"latency_steps": a.latency, "arm_faults": a.faults, "fresh_look": a.fresh_look,
+                "assumption": self.latency_assumption()}
+
+    def latency_assumption(self) -> str:
+        """The latency assumption of this proof, in words (report.md and verification.json)."""
+        a = self.assurance
+        if a == DEFAULT:
+            return ("Latency 0, the default proof: under A1 the observation the controller acts on is the truth "
+                    "of the model state of that very step (no frame is older than the step, no props message mixes "
+                    "captures of different steps), and the arm never reports FAILED or times out (only a dead end "
+                    "halts a run). The executor acts on props up to --stale-ms old (plus clock skew), a props message "
+                    "may combine cameras captured up to 0.5 s apart, and the fresh look after an action does not "
+                    "apply after noop steps: where the world can move within that time, this proof does not cover "
+                    "it. `verifsa gen --latency K` checks the assurance mode (docs/verification.md).")
+        fresh = (" since the last non-noop action (the fresh look: after an action only props captured after "
+                 "its DONE count)" if a.fresh_look else " (the fresh look after an action not relied on)")
+        flag = f"--latency {a.latency}" + ("" if a.fresh_look else " --no-fresh-look")
+        return (f"Latency {a.latency} (the assurance mode, `{flag}`): under A1 each observed prop is the truth in "
+                f"the model state of this step or of one of the {a.latency} step(s) before it{fresh}, each prop its "
+                "own lag, or U" + ("; and every non-noop action may end in FAULT (arm FAILED, or no DONE within its "
+                "timeout): the executor halts there, judged like a halt at a dead end (a liveness spec the halted "
+                "run breaks fails)." if a.faults else "; the arm never fails."))
+
+    def _latency_markdown(self) -> list[str]:
+        return ["### Observation latency and arm faults (what this proof assumes)", "", self.latency_assumption(), ""]
 
     def _halted(self) -> list[str]:
         """The liveness specs that fail because a run halts at a dead end (their counterexample
@@ -199,10 +231,12 @@ class Verification:
         L.append(f"Dead ends (an action the model has no transition for; the path ends, see docs/verification.md): "
                  f"under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
                  f"{'none' if de['noA1'].holds else 'reachable'}. "
-                 + (f"A run that halts at one breaks the liveness of {', '.join(hit)}; otherwise they are findings."
+                 + (f"A run that halts at one{' or at an arm FAULT' if self.assurance.faults else ''} breaks the "
+                    f"liveness of {', '.join(hit)}; otherwise they are findings."
                     if hit else "Where the action is not noop they are findings, not failures (the executor "
                     "faults after the action's timeout); where the controller waits they fail (below)."))
         L += [""] + self._waits_lines(md=True) if self.waits else []
+        L += [""] + self._latency_markdown()
         for title, cex in self._findings():
             kind = "lasso (infinite run)" if cex.lasso else f"{len(cex.steps)} steps"
             L += ["", f"### Counterexample: {title} ({kind})", "", tables.markdown(cex)]
@@ -227,7 +261,10 @@ class Verification:
         return L + [""]
 
     def text(self) -> str:
-        L = [f"verification of {self.task}: {self._verdict()}"]
+        a = self.assurance
+        mode = "" if a == DEFAULT else (f" (assurance mode: latency {a.latency}{'' if a.fresh_look else ', no fresh look'}"
+                                        f"{', arm faults' if a.faults else ''})")
+        L = [f"verification of {self.task}{mode}: {self._verdict()}"]
         for s in self.specs + self.implicit:
             mark = "ok  " if s.holds else ("FAIL" if s in self.counted else "FIND")
             L.append(f"  {mark} {s.name}: {s.formula}   under A1: {_yn(s.under_a1.holds)}, without A1: "
@@ -240,7 +277,8 @@ class Verification:
         hit = self._halted()
         L.append(f"  dead ends: under A1 {'none' if de['A1'].holds else 'reachable'}, without A1 "
                  f"{'none' if de['noA1'].holds else 'reachable'} "
-                 + (f"(a run that halts at one breaks {', '.join(hit)})" if hit else "(findings, not failures)"))
+                 + (f"(a run that halts at one{' or at an arm FAULT' if self.assurance.faults else ''} breaks "
+                    f"{', '.join(hit)})" if hit else "(findings, not failures)"))
         L += self._waits_lines(md=False)
         for s in self.specs + self.implicit:
             if not s.holds and s.deciding.counterexample is not None:

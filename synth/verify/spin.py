@@ -149,6 +149,7 @@ def parse_trail(replay: str, layout: promela.Layout, p: Product) -> Counterexamp
     vals: list[int] | None = None
     loop_next = False
     dead = False
+    fault: str | None = None     # the model state a FAULT halted in (latency mode's halt runs)
     lasso = False
     for line in replay.splitlines():
         s = line.strip()
@@ -165,14 +166,22 @@ def parse_trail(replay: str, layout: promela.Layout, p: Product) -> Counterexamp
             loop_next, vals = False, None
         elif s == "@@D":
             dead = True
+        elif s.startswith("@@F"):
+            fault = p.system.describe(tuple(int(x) for x in s[3:].split()))
     if not steps:
         raise CheckerError(f"the trail replay printed no steps:\n{replay[-2000:]}")
-    if dead:
+    if dead or fault is not None:
         last = steps[-1]
-        steps[-1] = Step(last.index, last.model_state, last.label, last.obs, last.q_from, last.q_to,
-                         last.kind, last.action, last.edge, last.first_enabled, last.loop_start,
-                         f"the model has no transition for {last.action} in {last.model_state}")
-    return Counterexample(steps, dead_end=dead, lasso=lasso)
+        note = (f"the model has no transition for {last.action} in {last.model_state}" if dead else
+                fault_note(last.action, last.model_state, fault or ""))
+        steps[-1] = dataclasses.replace(last, note=note)
+    return Counterexample(steps, dead_end=dead or fault is not None, lasso=lasso)
+
+
+def fault_note(action: str, before: str, halted_in: str) -> str:
+    """The last row's note of a run that ends in FAULT (both checkers write it)."""
+    where = "before it moved the world" if halted_in == before else f"after the world moved to {halted_in}"
+    return f"the arm reports FAILED for {action} or no DONE comes in time: FAULT, {where}"
 
 
 def _step(r: dict[str, int], index: int, loop: bool, p: Product, layout: promela.Layout) -> Step:
