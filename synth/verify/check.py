@@ -251,7 +251,8 @@ def verify_task(task: Task, controller: Controller, *,
     # no dead end at all (the shortest-path run above) means no waiting one either
     waits: dict[str, CheckResult] = {m: check_waits(system, controller, m, assurance=how) if not dead[m].holds else
                                      replace(dead[m], checked="no step waits (noop) where the model has no noop "
-                                             "transition", note="implied: no dead end is reachable at all")
+                                             "transition", method="waiting dead ends (implied by the dead-end run)",
+                                             note="implied: no dead end is reachable at all")
                                      for m in MODES}
     return Verification(task.name, controller.digest(), str(task.model), specs, dead,
                         time.perf_counter() - t0, implicit, unchecked, task.preconditions == "enforce",
