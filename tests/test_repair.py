@@ -129,3 +129,20 @@ def test_a_model_that_never_repairs_exhausts_k_and_keeps_the_old_transcript(tmp_
     assert (pkg / "transcript.jsonl").read_bytes() == old
     partial = Transcript.load(pkg / "transcript.partial.jsonl")
     assert partial.rounds == 2 and "transcript.partial.jsonl" in r.stderr
+
+
+def test_a_waiting_dead_end_alone_sends_no_repair_prompt(tmp_path: Path) -> None:
+    """issue 25, item 7: a wait where the model cannot stay fails gen, but it is the model's gap,
+    not the steps': with every spec holding there is nothing for a repair prompt to describe, so
+    `--repair 2` asks the model nothing more."""
+    pkg = tmp_path / "cup"
+    shutil.copytree(ROOT / "tests/data/cup", pkg)
+    shutil.copy(pkg / "model.no_noop.yaml", pkg / "model.yaml")
+    answers = {ex.prompt: ex.completion for ex in Transcript.load(pkg / "transcript.jsonl").by_prompt.values()}
+    with ChatServer(answers, model=MODEL) as srv:
+        r = verifsa("gen", str(pkg), "--out", str(tmp_path / "out"), "--repair", "2", "--backend", "openai",
+                    "--base-url", srv.base_url, "--model", MODEL, env={"OPENAI_API_KEY": "sk-unused"})
+        prompts = srv.prompts
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "REACHABLE (fails)" in r.stdout and "repair round 1 of 2" not in r.stderr
+    assert prompts == list(answers)          # the steps and the PDDL answers, no repair prompt
