@@ -147,13 +147,14 @@ def _random_case(seed: int, a1_only: bool = True):  # type: ignore[no-untyped-de
     return rng, props, actions, m, c, how, random_safety(rng, props, actions)
 
 
-@pytest.mark.slow   # about 80 Spin runs: two minutes on 2 idle cores
+@pytest.mark.slow   # 80 Spin runs: about a minute on 2 idle cores
 def test_spin_and_the_explicit_checker_agree_in_the_assurance_mode() -> None:
-    """Safety (verdict and shortest length) and the halted runs with arm faults (verdict) on
-    random products with latency 1 or 2, with and without the fresh look, under A1."""
+    """Safety (verdict and shortest length), the halted runs with arm faults and the fair
+    infinite runs (verdicts) on random products with latency 1 or 2, with and without the fresh look, under A1."""
     from verifsa.synth.logic import Not, Var
     safety = {True: 0, False: 0}
     halted = {True: 0, False: 0}
+    live = {True: 0, False: 0}
     for seed in range(N_RANDOM):
         rng, props, actions, m, c, how, text = _random_case(seed)
         psi = ltl.invariant_body(ltl.parse(text, props + actions))
@@ -177,4 +178,17 @@ def test_spin_and_the_explicit_checker_agree_in_the_assurance_mode() -> None:
             eh = explicit.halted(ph, goal, recurrent=recurrent)
             assert rh.holds == eh.holds, f"{where}, halted {ltl.to_str(phi)}"
             halted[rh.holds] += 1
+        else:   # the fair infinite runs: Spin's ltl run against the explicit fair-cycle analysis
+            from verifsa.synth.verify.check import CERTAIN, fairness
+            x = Var(rng.choice(props + actions[1:]))
+            goal = x if rng.random() < 0.5 else Not(x)
+            recurrent = rng.random() < 0.5
+            phi = ltl.Un("G", ltl.Un("F", goal)) if recurrent else ltl.Un("F", goal)
+            full = ltl.Bin("->", fairness([]), phi)
+            pl = make_product(m, c, "A1", ltl.atoms(full) - {CERTAIN}, assurance=how)
+            rl = spin.check(pl, "ltl", formula=full)
+            el = explicit.liveness(pl, goal, [Var(CERTAIN)], recurrent=recurrent)
+            assert rl.holds == el.holds, f"{where}, fair runs {ltl.to_str(full)}"
+            live[rl.holds] += 1
     assert min(safety.values()) >= N_RANDOM // 10 and min(halted.values()) >= 2, (safety, halted)
+    assert min(live.values()) >= 2, live
