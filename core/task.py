@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 from .errors import TaskError, is_file
 from .names import NAME_RE
-from .wire import MAX_PROPS
+from .wire import MAX_PROPS, TIMEOUT_MAX_MS, TIMEOUT_MIN_MS
 from . import keys
 from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 
@@ -156,6 +156,16 @@ def _number(src: SourceFile, d: Any, key: str, default: float | None = None) -> 
     return float(v)
 
 
+def _timeout(src: SourceFile, item: LineDict) -> int:
+    """An action's `timeout_ms` (default 20000): a whole number of ms in the range every transport
+    carries (lcmtypes/arm_cmd_t.lcm TIMEOUT_MIN_MS..TIMEOUT_MAX_MS, 1..65535: CAN's 16 bits)."""
+    v = _number(src, item, "timeout_ms", 20000)
+    if not (math.isfinite(v) and v == int(v) and TIMEOUT_MIN_MS <= v <= TIMEOUT_MAX_MS):
+        raise src.fail(line_of(item, "timeout_ms"), f"timeout_ms must be a whole number of ms in "
+                       f"{TIMEOUT_MIN_MS}..{TIMEOUT_MAX_MS} (what CAN carries), got {item.get('timeout_ms')!r}")
+    return int(v)
+
+
 def _count(src: SourceFile, d: Any, key: str, default: int) -> int:
     """A non-negative integer setting (absent: default)."""
     if not isinstance(d, dict) or key not in d:
@@ -224,11 +234,7 @@ def load_task(path: str | Path) -> Task:
             raise src.fail(line_of(item, "name"), f"action name {aname!r} is used twice, reserved, or a prop name")
         if any(a.id == aid for a in actions):
             raise src.fail(line_of(item, "id"), f"action id {aid} is used twice")
-        timeout_f = _number(src, item, "timeout_ms", 20000)
-        timeout = int(timeout_f) if math.isfinite(timeout_f) else 0  # .inf / .nan: refused below
-        if timeout <= 0:
-            raise src.fail(line_of(item, "timeout_ms"), f"timeout_ms must be positive, got {item.get('timeout_ms')!r}")
-        actions.append(Action(aname, aid, _phrases(src, item), timeout))
+        actions.append(Action(aname, aid, _phrases(src, item), _timeout(src, item)))
 
     model = root / _str(src, d, "model")
     if not is_file(model):

@@ -13,14 +13,17 @@ from typing import Any
 from verifsa.core.errors import VerifsaError
 
 from vf.action_t import action_t
+from vf.arm_cmd_t import arm_cmd_t
 from vf.arm_status_t import arm_status_t
 from vf.exec_status_t import exec_status_t
 from vf.props_t import props_t
 
-__all__ = ["MAX_PROPS", "Tri", "Kind", "Mode", "ArmState", "letter", "KINDS", "MODES", "ARM_STATES", "counters",
+__all__ = ["MAX_PROPS", "TIMEOUT_MIN_MS", "TIMEOUT_MAX_MS", "Tri", "Kind", "Mode", "ArmState", "letter", "KINDS", "MODES", "ARM_STATES", "counters",
            "counter", "MissingCounter"]
 
 MAX_PROPS: int = props_t.MAX_PROPS     # entries of props_t.value, bits of the executor's masks
+TIMEOUT_MIN_MS: int = arm_cmd_t.TIMEOUT_MIN_MS   # an action's timeout_ms: what every transport carries
+TIMEOUT_MAX_MS: int = arm_cmd_t.TIMEOUT_MAX_MS   # (CAN: 16 bits)
 
 
 class Tri(IntEnum):

@@ -52,6 +52,8 @@ static int hex64_or_empty(const char* s) {
     return n == 0 || n == 64;
 }
 
+#define NAME_BOUND 4096  // bytes of an action name compared (codegen: at most VFT_NAME_MAX - 1)
+
 #define FAIL(code, ...)                                                                                                \
     do {                                                                                                               \
         if (err) snprintf(err, (size_t)errsz, __VA_ARGS__);                                                            \
@@ -82,10 +84,18 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
     uint32_t all = t->nprops == 32 ? 0xFFFFFFFFu : ((1u << t->nprops) - 1u);
     if (t->actions[0].id != 0 || !t->actions[0].name || strcmp(t->actions[0].name, "noop") != 0)
         FAIL(VF_EINDEX, "action 0 is not noop");
-    for (int a = 1; a < t->nactions; a++)  // bound: nactions <= VF_MAX_ACTIONS
-        if (t->actions[a].id < 1 || t->actions[a].id > 255 || t->actions[a].timeout_ms <= 0 || !t->actions[a].name)
-            FAIL(VF_EINDEX, "action %d: id %d (1..255), timeout %d ms (> 0)", a, (int)t->actions[a].id,
-                 (int)t->actions[a].timeout_ms);
+    for (int a = 1; a < t->nactions; a++) {  // bound: nactions <= VF_MAX_ACTIONS
+        const vfAction* x = &t->actions[a];
+        if (x->id < 1 || x->id > 255 || x->timeout_ms < VF_TIMEOUT_MIN_MS || x->timeout_ms > VF_TIMEOUT_MAX_MS ||
+            !x->name || !x->name[0])
+            FAIL(VF_EINDEX, "action %d: id %d (1..255), timeout %d ms (%d..%d), a name", a, (int)x->id,
+                 (int)x->timeout_ms, VF_TIMEOUT_MIN_MS, VF_TIMEOUT_MAX_MS);
+        for (int b = 0; b < a; b++) {  // bound: a < VF_MAX_ACTIONS (noop included: its id 0, its name)
+            if (t->actions[b].id == x->id) FAIL(VF_EDUP, "actions %d and %d share wire id %d", b, a, (int)x->id);
+            if (strncmp(t->actions[b].name, x->name, NAME_BOUND) == 0)
+                FAIL(VF_EDUP, "actions %d and %d share the name \"%.64s\"", b, a, x->name);
+        }
+    }
     int32_t next_edge = 0;
     for (int q = 0; q < t->nstates; q++) {  // bound: nstates <= VF_MAX_STATES
         const vfState* s = &t->states[q];
@@ -116,8 +126,11 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         }
     }
     if (next_edge != t->nedges) FAIL(VF_EINDEX, "%d edges belong to no state", (int)(t->nedges - next_edge));
-    if (t->has_calibration && !(t->p_t >= 0.0 && t->p_t <= 1.0 && t->p_f >= 0.0 && t->p_f <= 1.0))
+    // every comparison with NaN is false: NaN is refused with the out-of-range values
+    if (!(t->p_t >= 0.0 && t->p_t <= 1.0 && t->p_f >= 0.0 && t->p_f <= 1.0))
         FAIL(VF_ELIMIT, "calibration p_t %g, p_f %g not in [0, 1]", t->p_t, t->p_f);
+    if (!(t->t >= 0.0 && t->t <= 1.0 && t->f >= 0.0 && t->f <= 1.0))
+        FAIL(VF_ELIMIT, "thresholds t %g, f %g not in [0, 1]", t->t, t->f);
     if (!t->calib_file || !t->calib_sha256 || !hex64_or_empty(t->calib_sha256))
         FAIL(VF_ECALIB, "calibration file sha256 is not 64 lowercase hex characters");
     uint64_t cd = vf_calibDigest(t->t, t->f, t->calib_sha256);

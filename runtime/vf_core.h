@@ -18,6 +18,10 @@
 #define VF_MAX_EDGES   256                   // outgoing edges of one state
 #define VF_MAX_CUBES   4096                  // cubes of one guard (DNF terms)
 #define VF_MAX_ACTIONS 256                   // actions of a table, noop included (ids 0..255)
+// An action's timeout_ms: what every transport carries (arm_cmd_t.TIMEOUT_MIN_MS..TIMEOUT_MAX_MS,
+// CAN's 16 bits).
+#define VF_TIMEOUT_MIN_MS VF_ARM_CMD_T_TIMEOUT_MIN_MS
+#define VF_TIMEOUT_MAX_MS VF_ARM_CMD_T_TIMEOUT_MAX_MS
 
 #if VF_MAX_PROPS != 32
 #error "VF_MAX_PROPS must equal props_t.MAX_PROPS (32): masks are uint32_t"
@@ -40,6 +44,7 @@
 #define VF_ESCHEMA 4  // the schema hash does not match the prop names
 #define VF_EMASK   5  // a mask names a bit >= nprops, or a cube's value is not within its care
 #define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
+#define VF_EDUP    7  // two actions share a wire id or a name
 
 // One conjunction of literals: a guard cube holds iff (bits & care) == value.
 typedef struct vfCube_ {
@@ -121,7 +126,9 @@ uint64_t vf_schemaHash(const char* const* names, int n);
 // Nullable: sha256 (= ""). Reads at most 64 bytes of it.
 uint64_t vf_calibDigest(double t, double f, const char* sha256);
 
-// Check a table once at start-up: format, limits, indices, masks, schema hash, calibration digest.
+// Check a table once at start-up: format, limits, indices, masks, schema hash, calibration digest;
+// action ids 1..255 and timeouts VF_TIMEOUT_MIN_MS..VF_TIMEOUT_MAX_MS, ids and names unique;
+// thresholds and accuracies numbers in [0, 1] (never NaN). O(nactions^2 + states + edges + cubes).
 // Returns 0 or a negated VF_E* code, with a message in err[errsz]. Nullable: err.
 int vf_checkTable(const vfTable* t, char* err, int errsz);
 

@@ -193,15 +193,19 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         raise CodegenError(f"controller of {name!r}: {len(c.states)} states, the table holds at most {MAX_STATES}")
     if len(c.actions) > MAX_ACTIONS:
         raise CodegenError(f"controller of {name!r}: {len(c.actions)} actions, at most {MAX_ACTIONS}")
-    for a, aid in zip(c.actions, c.action_ids):
+    for i, (a, aid) in enumerate(zip(c.actions, c.action_ids)):
+        if a in c.actions[:i] or aid in c.action_ids[:i]:
+            raise CodegenError(f"action {a!r} (wire id {aid}): another action of {name!r} has its name or id")
         if a == NOOP:
             continue
         if len(a.encode("utf-8")) > MAX_NAME:
             raise CodegenError(f"action name {a!r} is longer than {MAX_NAME} bytes (the command's name field)")
         if not 1 <= aid <= 255:
             raise CodegenError(f"action {a!r} has wire id {aid}, expected 1..255")
-        if a not in timeouts or timeouts[a] <= 0:
-            raise CodegenError(f"action {a!r} has no positive timeout_ms (got {timeouts.get(a)!r})")
+        to = timeouts.get(a)
+        if isinstance(to, bool) or not isinstance(to, int) or not wire.TIMEOUT_MIN_MS <= to <= wire.TIMEOUT_MAX_MS:
+            raise CodegenError(f"action {a!r} needs a timeout_ms in {wire.TIMEOUT_MIN_MS}..{wire.TIMEOUT_MAX_MS} "
+                               f"(what CAN carries), got {to!r}")
 
     props = list(c.props)
     schema = schema_hash(props)

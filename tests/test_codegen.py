@@ -179,6 +179,59 @@ def test_table_with_a_tampered_calibration_is_refused(tmp_path: Path) -> None:
     assert chk.p.returncode == 1 and "calibration digest" in out, out
 
 
+def _nan_t(src: str) -> str:
+    """.t = NAN with the digest of NaN's bits (so that only the NaN check can refuse it)."""
+    m = re.search(r'    \.f = (\S+),\n[\s\S]*    \.calib_sha256 = "([0-9a-f]*)",', src)
+    assert m
+    d = calib_digest(float("nan"), float(m.group(1)), m.group(2))
+    src = re.sub(r"    \.t = \S+,\n", "    .t = (double)NAN,\n", src)
+    src = re.sub(r"    \.calib_digest = 0x[0-9a-f]+ULL,", f"    .calib_digest = 0x{d:016x}ULL,", src)
+    return '#include <math.h>\n' + src
+
+
+# issue 25 item 11: what vf_checkTable refuses that it accepted before (the table's text edited
+# after codegen, as a corrupted or hand-made table would be); (task, edit, the message's words)
+BAD_TABLES = [
+    ("red_blocks", lambda s: s.replace('{2, 20000, "classify_color"}', '{1, 20000, "classify_color"}'),
+     "share wire id 1"),
+    ("red_blocks", lambda s: s.replace('{4, 20000, "leave_block"}', '{4, 20000, "place_block"}'),
+     'share the name "place_block"'),
+    ("red_blocks", lambda s: s.replace('{4, 20000, "leave_block"}', '{4, 20000, "noop"}'), 'share the name "noop"'),
+    ("red_blocks", lambda s: s.replace('{3, 30000, "place_block"}', '{3, 65536, "place_block"}'),
+     "timeout 65536 ms (1..65535)"),
+    ("red_blocks", _nan_t, "thresholds t nan"),
+    ("parcel_sort", _nan_t, "thresholds t nan"),
+    ("parcel_sort", lambda s: s.replace("    .p_t = 0.0,\n", "    .p_t = (double)NAN,\n").replace(
+        '#include "vf_table.h"', '#include <math.h>\n#include "vf_table.h"'), "p_t nan"),
+]
+
+
+@pytest.mark.parametrize("name,edit,why", BAD_TABLES, ids=["dup-id", "dup-name", "noop-name", "timeout", "nan-t",
+                                                           "nan-t-uncal", "nan-p_t-uncal"])
+def test_check_table_refuses_duplicates_nan_and_timeouts_beyond_can(tmp_path: Path, name: str, edit: object,
+                                                                    why: str) -> None:
+    task, c = task_case(name)
+    write_table(task, c, tmp_path, verified=True)
+    src = (tmp_path / "vf_table.c").read_text()
+    bad = edit(src)  # type: ignore[operator]
+    assert bad != src
+    (tmp_path / "vf_table.c").write_text(bad)
+    chk = Check(build_check(tmp_path))
+    out, _ = chk.p.communicate("H\n", timeout=30)
+    assert chk.p.returncode == 1 and out.startswith("x ") and why in out, out
+
+
+def test_codegen_refuses_timeouts_beyond_can_and_duplicate_actions() -> None:
+    c = paper_cross_road()
+    with pytest.raises(CodegenError, match=r"timeout_ms in 1\.\.65535.*got 65536"):
+        codegen.render(c, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 65536}, verified=True,
+                       calibration=None)
+    dup = replace(c, action_ids=(0, 1, 1))
+    with pytest.raises(CodegenError, match="has its name or id"):
+        codegen.render(dup, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1}, verified=True,
+                       calibration=None)
+
+
 def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:
     task, c = task_case("cross_road")
     write_table(task, c, tmp_path, verified=False)
@@ -281,7 +334,7 @@ def test_limits_are_enforced() -> None:
     with pytest.raises(CodegenError, match=f"{codegen.MAX_EDGES + 1} edges"):
         codegen.render(big, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1}, verified=True,
                        calibration=None)
-    with pytest.raises(CodegenError, match="'cross_road' has no positive timeout_ms"):
+    with pytest.raises(CodegenError, match=r"'cross_road' needs a timeout_ms in 1\.\.65535 \(what CAN carries\), got None"):
         codegen.render(c, timeouts={"approach_pedestrian_crossing": 1}, verified=True, calibration=None)
 
 

@@ -238,3 +238,32 @@ def test_real_files_still_load(task: str) -> None:
     t = load_task(ROOT / "tasks" / task)
     load_model(t.model, t.prop_names, t.action_names)
     assert Transcript.load(t.glm.transcript).by_prompt
+
+
+# --- bounds the loader enforces (issue 25, item 11) -------------------------------------------
+
+@pytest.mark.parametrize("value", [0, -1, 65536, 2**31, 2**63, 1.5, 20000.5, float("nan"), float("inf")])
+def test_timeout_ms_beyond_what_can_carries_is_refused(tmp_path: Path, value: Any) -> None:
+    """An action's timeout_ms must fit every transport (1..65535: CAN's 16 bits): above it CAN
+    would carry another timeout than the proof's and the executor's; the error names the file,
+    the line and the value."""
+    pkg = tmp_path / "pkg"
+    shutil.copytree(ROOT / "tasks" / "cross_road", pkg)
+    y = pkg / "task.yaml"
+    text = y.read_text()
+    assert "    timeout_ms: 30000\n" in text
+    y.write_text(text.replace("    timeout_ms: 30000\n", f"    timeout_ms: {yaml.safe_dump(value).split(chr(10))[0]}\n", 1))
+    with pytest.raises(TaskError) as e:
+        load_task(pkg)
+    msg = str(e.value)
+    assert str(y) in msg and "timeout_ms" in msg and "1..65535" in msg, msg
+    assert "timeout_ms:" in msg.splitlines()[-1]    # the line quoted
+
+
+@pytest.mark.parametrize("value", [1, 65535])
+def test_timeout_ms_at_the_bounds_is_accepted(tmp_path: Path, value: int) -> None:
+    pkg = tmp_path / "pkg"
+    shutil.copytree(ROOT / "tasks" / "cross_road", pkg)
+    y = pkg / "task.yaml"
+    y.write_text(y.read_text().replace("    timeout_ms: 30000\n", f"    timeout_ms: {value}\n", 1))
+    assert value in [a.timeout_ms for a in load_task(pkg).actions]

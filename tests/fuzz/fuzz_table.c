@@ -87,7 +87,10 @@ static int well_formed(const vfTable* t) {
     if (t->actions[0].id != 0 || !t->actions[0].name || strcmp(t->actions[0].name, "noop") != 0) return 0;
     for (int a = 1; a < t->nactions; a++) {
         const vfAction* ac = &t->actions[a];
-        if (ac->id < 1 || ac->id > 255 || ac->timeout_ms <= 0 || !ac->name) return 0;
+        if (ac->id < 1 || ac->id > 255 || ac->timeout_ms < 1 || ac->timeout_ms > 65535 || !ac->name || !ac->name[0])
+            return 0;
+        for (int b = 0; b < a; b++)
+            if (t->actions[b].id == ac->id || strcmp(t->actions[b].name, ac->name) == 0) return 0;
     }
     int64_t sum = 0;
     for (int q = 0; q < t->nstates; q++) {
@@ -107,7 +110,8 @@ static int well_formed(const vfTable* t) {
         }
     }
     if (sum != t->nedges) return 0;
-    if (t->has_calibration && !(t->p_t >= 0 && t->p_t <= 1 && t->p_f >= 0 && t->p_f <= 1)) return 0;
+    if (!(t->p_t >= 0 && t->p_t <= 1 && t->p_f >= 0 && t->p_f <= 1)) return 0;  // NaN too
+    if (!(t->t >= 0 && t->t <= 1 && t->f >= 0 && t->f <= 1)) return 0;
     return 1;
 }
 
@@ -338,7 +342,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     char err[256];
     memset(err, 0x55, sizeof err);
     int rc = vf_checkTable(&T, err, sizeof err);
-    FZ_CHECK(rc <= 0 && rc >= -VF_ECALIB && memchr(err, 0, sizeof err) != NULL);
+    FZ_CHECK(rc <= 0 && rc >= -VF_EDUP && memchr(err, 0, sizeof err) != NULL);
     int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
     if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
     if (wf != (rc == 0))
