@@ -156,7 +156,7 @@ def _number(src: SourceFile, d: Any, key: str, default: float | None = None) -> 
     return float(v)
 
 
-def _timeout(src: SourceFile, item: LineDict) -> int:
+def _timeout(src: SourceFile, item: dict[str, Any]) -> int:
     """An action's `timeout_ms` (default 20000): a whole number of ms in the range every transport
     carries (lcmtypes/arm_cmd_t.lcm TIMEOUT_MIN_MS..TIMEOUT_MAX_MS, 1..65535: CAN's 16 bits)."""
     v = _number(src, item, "timeout_ms", 20000)
