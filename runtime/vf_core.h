@@ -27,6 +27,11 @@
 #error "VF_MAX_PROPS must equal props_t.MAX_PROPS (32): masks are uint32_t"
 #endif
 
+// The clocks the proof covers (Frama-C EVA, runtime/target/eva_driver.c): wall and monotonic
+// times handed to the core lie in [0, VF_CLOCK_MAX_US] us (146 000 years); vf-exec refuses a
+// --clock-offset-us that puts its clock outside, and stops if a clock leaves it (vf_main.c).
+#define VF_CLOCK_MAX_US (INT64_C(1) << 62)
+
 // Proposition values as perception reports them (props_t.F/T/U).
 #define VF_F VF_PROPS_T_F
 #define VF_T VF_PROPS_T_T

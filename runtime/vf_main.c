@@ -78,8 +78,19 @@ static int64_t clock_us(clockid_t id) {
     return (int64_t)ts.tv_sec * 1000000 + ts.tv_nsec / 1000;
 }
 
+static void io_fail(const char* what);
+
+// issue 25 item 6: the core is proved for clocks in [0, VF_CLOCK_MAX_US] only (vf_core.h); a clock
+// outside (a wall clock stepped back before 1970 + |--clock-offset-us|) ends the run as an I/O
+// error, and the core sees the nearest bound meanwhile.
+static int64_t proved_clock(int64_t us) {
+    if (us >= 0 && us <= VF_CLOCK_MAX_US) return us;
+    io_fail("clock outside [0, 2^62] us");  // the proof's range
+    return us < 0 ? 0 : VF_CLOCK_MAX_US;
+}
+
 static vfeTime now(void) {
-    vfeTime t = {clock_us(CLOCK_REALTIME) + G.o.clock_offset_us, clock_us(CLOCK_MONOTONIC)};
+    vfeTime t = {proved_clock(clock_us(CLOCK_REALTIME) + G.o.clock_offset_us), proved_clock(clock_us(CLOCK_MONOTONIC))};
     return t;
 }
 
@@ -147,7 +158,8 @@ static void usage(FILE* f) {
             "      --duration-s S            stop after S seconds (default 0: until SIGINT/SIGTERM)\n"
             "      --clock-offset-us US      add US to the wall clock the executor compares capture times\n"
             "                                with and stamps its messages with (replay of a log: its age,\n"
-            "                                negative; default 0)\n"
+            "                                negative; default 0); refused where the clock would be\n"
+            "                                negative or beyond 2^62 us, outside what the proof covers\n"
             "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
             "  -q, --quiet                   log errors only\n"
             "      --print-table             print the table and exit\n"
@@ -306,6 +318,11 @@ static int parse_args(int argc, char** argv, Options* o) {
         } else if (!strcmp(a, "--clock-offset-us")) {
             NEEDS_VALUE();
             rc = parse_int(a, v, -4000000000000000LL, 4000000000000000LL, &o->clock_offset_us);
+            int64_t wall = clock_us(CLOCK_REALTIME);
+            if (!rc && (wall + o->clock_offset_us < 0 || wall + o->clock_offset_us > VF_CLOCK_MAX_US))
+                rc = bad(a, v,
+                         "puts the executor's clock outside [0, 2^62] us, the clocks the proof covers "
+                         "(a negative clock: the offset is older than the wall clock)");
         } else if (!strcmp(a, "-v") || !strcmp(a, "--verbose")) {
             o->verbose++;
         } else if (!strcmp(a, "-vv")) {

@@ -40,12 +40,14 @@ def _backend_args(p: argparse.ArgumentParser) -> None:
 class _Progress:
     """How far `verifsa gen` got, for the report.md a failure leaves behind."""
 
-    out: Path | None = None          # gen/<task>/, once cleared
+    out: Path | None = None          # gen/<task>.new/: where this run writes (see cmd_gen)
     task: str = ""
     stage: str = "loading the task package"
     syn: Any = None                  # the Synthesis so far
     verifying: bool = False          # verification started and has no verdict yet
     verdict: str = ""                # its section of report.md, once it has one
+    install: bool = False            # the result replaces gen/<task>/ (every check passed, or --allow-unverified)
+    why: str = ""                    # a check after the table failed (Frama-C, translation validation)
 
 
 def _backend(args: argparse.Namespace, task: Task) -> Any:
@@ -105,23 +107,81 @@ def _task_yaml(args: argparse.Namespace) -> Path:
     return p if p.name == "task.yaml" else p / "task.yaml"
 
 
-def _write_failure(p: _Progress, e: VerifsaError) -> None:
-    """report.md (and verification.json when verification ran) saying what failed; the C
-    table is never written on a failure."""
+def _error_text(e: BaseException) -> str:
+    if isinstance(e, KeyboardInterrupt):
+        return "KeyboardInterrupt: interrupted (Ctrl-C or SIGINT)"
+    return f"{type(e).__name__}: {e}"
+
+
+def _write_failure(p: _Progress, e: BaseException) -> None:
+    """report.md (and verification.json when verification ran) saying what failed, in p.out (the
+    run's own folder, which cmd_gen then moves to gen/<task>.failed/)."""
     from .render import failure_markdown, synthesis_markdown
     assert p.out is not None
-    md = failure_markdown(p.task, p.stage, f"{type(e).__name__}: {e}")
+    md = failure_markdown(p.task, p.stage, _error_text(e))
     if p.syn is not None:
         md += synthesis_markdown(p.syn)
     (p.out / "report.md").write_text(md + (("\n" + p.verdict) if p.verdict else ""), encoding="utf-8")
-    for table in p.out.glob("vf_table.*"):       # a table half written when the failure came
-        table.unlink()
     if p.verifying:
         from .verify.result import FORMAT
         (p.out / "verification.json").write_text(json.dumps(
-            {"format": FORMAT, "task": p.task, "ok": False, "error": f"{type(e).__name__}: {e}", "specs": []},
+            {"format": FORMAT, "task": p.task, "ok": False, "error": _error_text(e), "specs": []},
             indent=2) + "\n", encoding="utf-8")
-    _say(f"{p.task}: failed in {p.stage}; see {p.out / 'report.md'} (no C table written)")
+
+
+# --- where gen writes (issue 25, item 6) ------------------------------------------------------
+#
+# A run writes into gen/<task>.new/ and analyses the table there. Only when every check passed
+# (or --allow-unverified asked for an UNVERIFIED table) does that folder replace gen/<task>/;
+# otherwise (a spec fails, a Frama-C alarm or error, a translation difference, any exception,
+# Ctrl-C) it becomes gen/<task>.failed/, its table files renamed *.rejected and its
+# verification.json "ok": false, and gen/<task>/ stays as it was.
+
+NEW, FAILED, REJECTED = ".new", ".failed", ".rejected"
+
+
+def _beside(out: Path, suffix: str) -> Path:
+    return out.with_name(out.name + suffix)
+
+
+def _check_ours(d: Path) -> None:
+    if d.exists() and not (d / GEN_MARK).exists() and (not d.is_dir() or any(d.iterdir())):
+        raise VerifsaError(f"{d} exists and was not written by verifsa gen; choose another --out")
+
+
+def _reject(work: Path, why: str) -> None:
+    """Make work a failed run's folder: no file named vf_table.* (the rules of runtime/rules.mk and
+    deploy/leveltable.py read those), verification.json "ok": false saying why."""
+    for table in work.glob("vf_table.*"):
+        if table.suffix != REJECTED:
+            table.replace(table.with_name(table.name + REJECTED))
+    vj = work / "verification.json"
+    if vj.is_file():
+        try:
+            data = json.loads(vj.read_text(encoding="utf-8"))
+        except ValueError:
+            data = None
+        if not isinstance(data, dict) or data.get("ok") is not False or "error" not in data:
+            data = data if isinstance(data, dict) else {}
+            data["ok"], data["error"] = False, data.get("error") or why
+            vj.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def _finish(work: Path, out: Path, install: bool) -> Path:
+    """Move work to out (install) or to out.failed; returns where it went."""
+    dest = out if install else _beside(out, FAILED)
+    old = _beside(out, ".old")
+    for d in (old, *([] if install else [dest])):
+        if d.exists():
+            shutil.rmtree(d)
+    if install and out.exists():
+        out.replace(old)
+    work.replace(dest)
+    if install:
+        for d in (old, _beside(out, FAILED)):
+            if d.exists():
+                shutil.rmtree(d)
+    return dest
 
 
 def _calibration(task: Task) -> Path | None:
@@ -138,29 +198,43 @@ def _repair_rounds(args: argparse.Namespace, task: Task, be: Any) -> int:
 
 
 def cmd_gen(args: argparse.Namespace) -> int:
-    """gen with a report of any failure: gen/<task>/ is cleared before the task is loaded, so no
-    older table outlives a failed run, and on a failure it holds report.md saying why."""
+    """gen into gen/<task>.new/, moved into place only when everything passed (see _finish); on a
+    failure the run's folder is gen/<task>.failed/ with report.md saying why."""
     progress = _Progress(task=Path(args.task).name)
-    if is_file(_task_yaml(args)):
-        out = Path(args.out) if args.out else Path("gen") / _task_yaml(args).parent.resolve().name
-        progress.task = _task_yaml(args).parent.resolve().name
-        _prepare_out(out)
-        progress.out = out
+    if not is_file(_task_yaml(args)):
+        return _gen(args, progress)     # load_task says what is missing; nothing to report into
+    root = _task_yaml(args).parent.resolve()
+    out = Path(args.out) if args.out else Path("gen") / root.name
+    progress.task = root.name
+    for d in (out, _beside(out, NEW), _beside(out, FAILED)):
+        _check_ours(d)
+    _prepare_out(_beside(out, NEW))
+    progress.out = work = _beside(out, NEW)
     try:
-        return _gen(args, progress)
-    except VerifsaError as e:
-        if progress.out is not None:
-            _write_failure(progress, e)
+        rc = _gen(args, progress, out)
+    except BaseException as e:
+        _write_failure(progress, e)
+        _reject(work, _error_text(e))
+        dest = _finish(work, out, install=False)
+        _say(f"{progress.task}: failed in {progress.stage}; see {dest / 'report.md'} ({out} left as it was)")
         raise
+    if progress.install:
+        _finish(work, out, install=True)
+    else:
+        _reject(work, progress.why or "a spec does not hold")
+        dest = _finish(work, out, install=False)
+        _say(f"{progress.task}: report in {dest / 'report.md'}; {out} left as it was")
+    return rc
 
 
-def _gen(args: argparse.Namespace, progress: _Progress) -> int:
+def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = None) -> int:
+    """The stages of gen, writing into progress.out; sets progress.install when the result may
+    replace final (gen/<task>/)."""
     task = load_task(args.task)
     progress.task = task.name
-    out = _out_dir(args, task)
-    if progress.out != out:
-        _prepare_out(out)
-        progress.out = out
+    assert progress.out is not None
+    out = progress.out
+    final = final or out
     be = _backend(args, task)
     syn = _synth(args, task, be, progress)
     progress.stage = "writing the controller and its diagram"
@@ -209,24 +283,28 @@ def _gen(args: argparse.Namespace, progress: _Progress) -> int:
              "makes it count, `grammar: {guard_preconditions: true}` builds edges that respect it)")
     from .codegen import write_table
     if v.ok:
-        files = write_table(task, syn.controller, out, verified=True)
-        _say(f"{task.name}: every spec holds; wrote {', '.join(str(f) for f in files)}")
+        write_table(task, syn.controller, out, verified=True)
+        _say(f"{task.name}: every spec holds; wrote the table into {out}, checking it there")
         from .verify import framac  # the core with this table free of runtime errors (issue 16)
-        eva = framac.record(out)
+        progress.stage = "the runtime-error analysis (Frama-C EVA)"
+        eva = framac.record(out, label=task.name)
         if eva is not None and not eva.ok:
-            _say(f"{task.name}: Frama-C EVA: {eva.verdict}: see {out / 'report.md'}")
+            progress.why = f"Frama-C EVA: {eva.verdict}" + (f": {eva.error}" if eva.error else "")
+            _say(f"{task.name}: {progress.why}: the table is not installed")
             return 1
-        _say(f"{task.name}: report in {out / 'report.md'}, diagram in {out / 'controller.svg'}")
+        progress.install = True
+        _say(f"{task.name}: wrote {final / 'vf_table.c'}, {final / 'vf_table.h'}; report in {final / 'report.md'}, "
+             f"diagram in {final / 'controller.svg'}")
         return 0
     if args.allow_unverified:
-        files = write_table(task, syn.controller, out, verified=False)
-        _say(f"{task.name}: SPECS FAIL; wrote an UNVERIFIED table as asked ({', '.join(str(f) for f in files)}); "
+        write_table(task, syn.controller, out, verified=False)
+        progress.install = True
+        _say(f"{task.name}: SPECS FAIL; wrote an UNVERIFIED table as asked ({final / 'vf_table.c'}); "
              "the executor refuses it unless started with --allow-unverified")
         return 1
     if k > 0:
         _say(f"{task.name}: a spec still does not hold after {k} repair round{'s' if k != 1 else ''}")
-    _say(f"{task.name}: a spec does not hold; no C table written (see the counterexample above, "
-         f"and {out / 'report.md'})")
+    _say(f"{task.name}: a spec does not hold; no C table written (see the counterexample above)")
     return 1
 
 

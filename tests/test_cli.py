@@ -92,9 +92,10 @@ def test_gen_fails_when_the_model_makes_crossing_impossible(tmp_path: Path) -> N
     out = tmp_path / "out"
     r = verifsa("gen", str(pkg), "--out", str(out))
     assert r.returncode == 1, r.stdout + r.stderr
-    assert not (out / "vf_table.c").exists() and not (out / "vf_table.h").exists()
+    failed = tmp_path / "out.failed"     # a failed run's folder; out/ (none before) is not made
+    assert not out.exists() and not list(failed.glob("vf_table.*"))
     assert "FAIL reach_other_side_from_the_kerb" in r.stdout
-    v = json.loads((out / "verification.json").read_text())
+    v = json.loads((failed / "verification.json").read_text())
     assert v["ok"] is False
     live = next(s for s in v["specs"] if s["name"] == "reach_other_side_from_the_kerb")
     assert live["holds"] is False
@@ -109,7 +110,7 @@ def test_gen_fails_when_the_model_makes_crossing_impossible(tmp_path: Path) -> N
     assert "counterexample for reach_other_side_from_the_kerb under A1:" in r.stdout
     assert "the model has no transition for cross_road in s110" in r.stdout
     assert "(a run that halts at one breaks reach_other_side_from_the_kerb)" in r.stdout
-    assert "### Counterexample: reach_other_side_from_the_kerb under A1" in (out / "report.md").read_text()
+    assert "### Counterexample: reach_other_side_from_the_kerb under A1" in (failed / "report.md").read_text()
 
 
 @pytest.mark.parametrize("name", ["task.yaml", "model.yaml", "transcript.jsonl", "calibration.json"])
@@ -173,18 +174,26 @@ def _edit(path: Path, old: str, new: str) -> None:
     path.write_text(text.replace(old, new))
 
 
+def _snapshot(d: Path) -> dict[str, bytes]:
+    return {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
 def test_a_failed_gen_leaves_a_report_saying_why_and_no_table(tmp_path: Path) -> None:
-    """issue 11 item 9: a failure (here task.yaml's parse error) used to leave gen/<task>/ with
-    only its marker file, or, when task.yaml did not load, the older run's C table."""
+    """issue 11 item 9: a failure (here task.yaml's parse error) says why in report.md; issue 25
+    item 6: in gen/<task>.failed/, with gen/<task>/ left as the last good run wrote it (whose
+    table records the inputs it came from, so nothing runs it for the edited task)."""
     pkg = _copy(tmp_path)
     out = tmp_path / "out"
     assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 0
     assert (out / "vf_table.c").exists()
+    before = _snapshot(out)
     _edit(pkg / "task.yaml", "id: 2", "id: two")
     r = verifsa("gen", str(pkg), "--out", str(out))
     assert r.returncode == 2 and "verifsa: error:" in r.stderr
-    assert sorted(p.name for p in out.iterdir()) == [".verifsa-gen", "report.md"]
-    report = (out / "report.md").read_text()
+    assert _snapshot(out) == before and not (tmp_path / "out.new").exists()
+    failed = tmp_path / "out.failed"
+    assert sorted(p.name for p in failed.iterdir()) == [".verifsa-gen", "report.md"]
+    report = (failed / "report.md").read_text()
     assert report.startswith("# cross_road: generation FAILED")
     assert "**What failed:** loading the task package." in report
     assert "TaskError:" in report and "action id must be an integer 1..255 (0 is noop), got 'two'" in report
@@ -201,8 +210,9 @@ def test_an_unmatched_phrase_is_reported_with_the_answers_so_far(tmp_path: Path)
     out = tmp_path / "out"
     r = verifsa("gen", str(pkg), "--out", str(out))
     assert r.returncode == 2
-    assert sorted(p.name for p in out.iterdir()) == [".verifsa-gen", "report.md"]
-    report = (out / "report.md").read_text()
+    failed = tmp_path / "out.failed"
+    assert not out.exists() and sorted(p.name for p in failed.iterdir()) == [".verifsa-gen", "report.md"]
+    report = (failed / "report.md").read_text()
     assert "**What failed:** synthesis (language model, grammar, PDDL, phrase matching)." in report
     assert "MatchError:" in report and "traffic_light_is_blue" in report
     assert 'Steps for "cross the road at a traffic light"' in report          # the answers so far
@@ -215,8 +225,9 @@ def test_a_failed_spec_heads_the_report_with_what_failed(tmp_path: Path) -> None
     _edit(pkg / "model.yaml", MUTATION, "")
     out = tmp_path / "out"
     assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 1
-    assert not list(out.glob("vf_table.*")) and (out / "verification.json").exists()
-    report = (out / "report.md").read_text()
+    failed = tmp_path / "out.failed"
+    assert not out.exists() and not list(failed.glob("vf_table.*")) and (failed / "verification.json").exists()
+    report = (failed / "report.md").read_text()
     assert report.startswith("# cross_road: generation FAILED")
     assert "**What failed:** verification: spec 'reach_other_side_from_the_kerb' does not hold under A1." in report
     assert "### Counterexample: reach_other_side_from_the_kerb under A1" in report
@@ -236,9 +247,108 @@ def test_a_checker_error_is_reported_with_verification_json(tmp_path: Path) -> N
     r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT, env=env,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "spin is not installed" in r.stderr, r.stderr
-    assert not list(out.glob("vf_table.*"))
-    v = json.loads((out / "verification.json").read_text())
+    failed = tmp_path / "out.failed"
+    assert not out.exists() and not list(failed.glob("vf_table.*"))
+    v = json.loads((failed / "verification.json").read_text())
     assert v["ok"] is False and v["error"].startswith("CheckerError: spin is not installed")
-    report = (out / "report.md").read_text()
+    report = (failed / "report.md").read_text()
     assert "**What failed:** verification (model.yaml, LTL specs, Spin)." in report
     assert "| q3 |" in report                            # the controller that was to be checked
+
+
+# --- issue 25, item 6: the table is analysed beside gen/<task>/ and moved in only when all passed --
+
+FAKE_FRAMA_C = {
+    # Frama-C that fails (a broken installation): EVA's verdict is "error"
+    "error": 'if [ "$1" = -version ]; then echo "27.1 (fake)"; exit 0; fi\necho "[kernel] fake failure" >&2; exit 1\n',
+    # Ctrl-C while EVA runs, the moment the table is written and verification.json says "ok": true
+    "interrupt": 'if [ "$1" = -version ]; then echo "27.1 (fake)"; exit 0; fi\nkill -INT $PPID; sleep 30\n',
+}
+
+
+def _gen_with_fake_frama_c(tmp_path: Path, kind: str, pkg: Path, out: Path) -> subprocess.CompletedProcess[str]:
+    import os
+    fake = tmp_path / f"bin-{kind}"
+    fake.mkdir()
+    (fake / "frama-c").write_text("#!/bin/sh\n" + FAKE_FRAMA_C[kind])
+    (fake / "frama-c").chmod(0o755)
+    env = {**os.environ, "PATH": f"{fake}:{os.environ['PATH']}", "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    return subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=300)
+
+
+def _no_verified_table_with_ok_true_unless_all_passed(d: Path) -> None:
+    """The contract: a folder with a VERIFIED table and verification.json "ok": true holds a
+    table every check passed (no Frama-C verdict but "no alarm")."""
+    h = d / "vf_table.h"
+    if not h.is_file() or "#define VF_TABLE_VERIFIED 1" not in h.read_text():
+        return
+    v = json.loads((d / "verification.json").read_text())
+    if v["ok"] is True:
+        assert v.get("runtime_errors", {"verdict": "no alarm"})["verdict"] == "no alarm", (d, v.get("runtime_errors"))
+
+
+@pytest.mark.parametrize("kind", ["error", "interrupt"])
+def test_a_frama_c_failure_or_ctrl_c_leaves_the_previous_gen_as_it_was(tmp_path: Path, kind: str) -> None:
+    """A Frama-C error, or Ctrl-C while it runs, used to leave the new VERIFIED table in
+    gen/<task>/ with "ok": true (the folder was cleared first and the table written into it):
+    now gen/<task>/ stays as the last good run wrote it, and the failed run's folder,
+    gen/<task>.failed/, has no vf_table.* and "ok": false with the reason."""
+    pkg = _copy(tmp_path)
+    out = tmp_path / "out"
+    first = verifsa("gen", str(pkg), "--out", str(out))    # no frama-c on this PATH, or the real one
+    assert first.returncode == 0, first.stderr
+    _edit(pkg / "task.yaml", "timeout_ms: 30000", "timeout_ms: 31000")   # another table
+    before = _snapshot(out)
+    r = _gen_with_fake_frama_c(tmp_path, kind, pkg, out)
+    assert r.returncode == (130 if kind == "interrupt" else 1), r.stderr
+    assert _snapshot(out) == before, "gen/<task>/ changed"
+    _no_verified_table_with_ok_true_unless_all_passed(out)
+    failed = tmp_path / "out.failed"
+    _no_verified_table_with_ok_true_unless_all_passed(failed)
+    assert not list(failed.glob("vf_table.[ch]")) and (failed / "vf_table.c.rejected").is_file()
+    v = json.loads((failed / "verification.json").read_text())
+    assert v["ok"] is False and v["error"], v
+    assert not (tmp_path / "out.new").exists()
+    if kind == "interrupt":
+        assert "KeyboardInterrupt" in (failed / "report.md").read_text()
+        assert "**What failed:** the runtime-error analysis (Frama-C EVA)." in (failed / "report.md").read_text()
+
+
+def test_without_a_previous_gen_a_frama_c_failure_leaves_no_table(tmp_path: Path) -> None:
+    pkg = _copy(tmp_path)
+    out = tmp_path / "out"
+    r = _gen_with_fake_frama_c(tmp_path, "error", pkg, out)
+    assert r.returncode == 1 and "Frama-C EVA: error" in r.stderr, r.stderr
+    assert not out.exists()
+    _no_verified_table_with_ok_true_unless_all_passed(tmp_path / "out.failed")
+
+
+def test_a_good_run_replaces_the_previous_and_clears_a_failed_one(tmp_path: Path) -> None:
+    pkg = _copy(tmp_path)
+    out = tmp_path / "out"
+    _edit(pkg / "model.yaml", MUTATION, "")
+    assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 1
+    assert (tmp_path / "out.failed").is_dir() and not out.exists()
+    shutil.copy(ROOT / "tasks/cross_road/model.yaml", pkg / "model.yaml")
+    assert verifsa("gen", str(pkg), "--out", str(out)).returncode == 0
+    assert (out / "vf_table.c").is_file() and json.loads((out / "verification.json").read_text())["ok"] is True
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("out")) == ["out"]
+
+
+def test_eva_cache_key_covers_every_header_the_analysis_reads(tmp_path: Path) -> None:
+    """The cached EVA verdict is keyed on every file the analysis reads: the preprocessor's own
+    list (gcc -MM with EVA's include path) must be in framac.cache_inputs. vf_wire.h (made from
+    lcmtypes/ by make lcmgen) was left out, so an edited wire constant reused an old verdict."""
+    from verifsa.synth.verify import framac
+    from runtime_support import task_case, write
+    task, c = task_case("cross_road")
+    d = write(c, tmp_path / "t", task=task)
+    srcs = [*(str(ROOT / s) for s in framac.CORE), str(d / "vf_table.c"), str(ROOT / framac.DRIVER)]
+    r = subprocess.run(["gcc", "-MM", "-MG", *framac.include_args(d), *srcs], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    read = {Path(w).resolve() for w in r.stdout.replace("\\\n", " ").split() if w.endswith(".h")
+            and w != "__fc_builtin.h"}    # Frama-C's own header: its version is in the key
+    assert ROOT / "gen/lcmtypes/c/vf_wire.h" in read
+    keyed = {p.resolve() for p in framac.cache_inputs(d)}
+    assert read <= keyed, sorted(map(str, read - keyed))

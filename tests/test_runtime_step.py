@@ -108,3 +108,23 @@ def test_blocked_when_no_guard_holds(tmp_path: Path) -> None:
     assert chk.ask("S 1 0 0 0") == ["s", "1", "-1", "0", "2"]
     chk.close()
     compare(c2, build_check(write(c2, tmp_path / "x", timeouts=PAPER_TIMEOUTS)))
+
+
+def test_a_clock_offset_outside_the_proved_clocks_is_refused(tmp_path: Path) -> None:
+    """issue 25 item 6: Frama-C's proof of the core covers clocks in [0, 2^62] us
+    (runtime/target/eva_driver.c, VF_CLOCK_MAX_US); --clock-offset-us used to accept an offset
+    that makes the executor's clock negative. A replay's offset (the log's age) that keeps it
+    positive still runs. memq:// keeps LCM inside the process."""
+    import subprocess
+    import time
+    from runtime_support import build_exec
+    task, c = task_case("cross_road")
+    exe = build_exec(write(c, tmp_path, task=task))
+    now_us = int(time.time() * 1e6)
+    for off in (-(now_us + 3_600_000_000), -4_000_000_000_000_000):
+        r = subprocess.run([str(exe), "--clock-offset-us", str(off), "--lcm-url", "memq://", "--duration-s", "0.2"],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and "--clock-offset-us" in r.stderr and "[0, 2^62] us" in r.stderr, (off, r.stderr)
+    r = subprocess.run([str(exe), "--clock-offset-us", str(-3_600_000_000), "--lcm-url", "memq://", "--duration-s",
+                        "0.2"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr

@@ -6,14 +6,15 @@
 //     line accepts (vf_main.c's ranges), in any controller state, with a command running or not,
 //     after any accepted props seq and capture times; and a props message of arbitrary bytes
 //     (every field, NaN scores and nprops out of range included);
-//   - the clocks: any time in [0, 2^62] us (146 000 years), the one assumption on the platform.
+//   - the clocks: any time in [0, VF_CLOCK_MAX_US = 2^62] us (146 000 years), the one assumption on
+//     the platform, which vf-exec enforces (vf_main.c: --clock-offset-us and every clock reading).
 // No alarm from EVA means no runtime error (out-of-bounds access, overflow, invalid pointer,
 // uninitialised read, NaN where not allowed) is possible in these functions for this table.
 #include "__fc_builtin.h"
 #include "vf_exec.h"
 #include "vf_table.h"
 
-#define CLOCK_MAX (1LL << 62)
+#define CLOCK_MAX VF_CLOCK_MAX_US
 
 static vfeExec E;
 

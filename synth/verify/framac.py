@@ -78,10 +78,25 @@ def _version() -> str:
     return r.stdout.strip()
 
 
+# The folders of the analysis's include path (-I, in this order, then the table's folder): every
+# header EVA reads is in one of them, so the cache key hashes every header in them (eva_headers).
+INCLUDE = ("runtime", "gen/lcmtypes/c")
+
+
+def include_args(table_dir: Path) -> list[str]:
+    return [*(f"-I{ROOT / d}" for d in INCLUDE), f"-I{table_dir.resolve()}"]
+
+
+def eva_headers(table_dir: Path) -> list[Path]:
+    """Every header the analysis can read: those of its include path (vf_wire.h, made from
+    lcmtypes/ by make lcmgen, among them) and the table's."""
+    return [*(h for d in INCLUDE for h in sorted((ROOT / d).glob("*.h"))), table_dir / "vf_table.h"]
+
+
 def run_eva(table_dir: Path, core: Sequence[Path] | None = None, timeout_s: int = TIMEOUT_S) -> EvaResult:
     """EVA on the core (core: other copies of CORE, for tests) with table_dir/vf_table.{c,h}."""
     srcs = [str(p) for p in (core or [ROOT / s for s in CORE])]
-    cmd = ["frama-c", *OPTIONS, f"-cpp-extra-args=-I{ROOT / 'runtime'} -I{ROOT / 'gen' / 'lcmtypes' / 'c'} -I{table_dir.resolve()}", *srcs,
+    cmd = ["frama-c", *OPTIONS, "-cpp-extra-args=" + " ".join(include_args(table_dir)), *srcs,
            str((table_dir / "vf_table.c").resolve()), str(ROOT / DRIVER)]
     t0 = time.perf_counter()
     try:
@@ -101,9 +116,10 @@ def run_eva(table_dir: Path, core: Sequence[Path] | None = None, timeout_s: int 
     return res
 
 
-def record(out: Path) -> EvaResult | None:
+def record(out: Path, label: str = "") -> EvaResult | None:
     """gen's hook: run_eva on out/ and add the verdict to out/verification.json ("runtime_errors")
-    and out/report.md; None (files untouched) when frama-c is not installed."""
+    and out/report.md; None (files untouched) when frama-c is not installed. label: the task's
+    name in the message (default out's name)."""
     if not available():
         print("verifsa: frama-c not installed: no runtime-error analysis (make target-deps installs it)",
               file=sys.stderr)
@@ -119,7 +135,7 @@ def record(out: Path) -> EvaResult | None:
     tmp = rep.with_name(rep.name + ".tmp")
     tmp.write_text(rep.read_text(encoding="utf-8") + "\n" + res.markdown(), encoding="utf-8")
     tmp.replace(rep)
-    print(f"verifsa: {out.name}: Frama-C EVA on {', '.join(FUNCTIONS)}: {res.verdict}"
+    print(f"verifsa: {label or out.name}: Frama-C EVA on {', '.join(FUNCTIONS)}: {res.verdict}"
           + (f" ({len(res.alarms)}: {'; '.join(res.alarms)[:200]})" if res.alarms else "")
           + (f" ({res.error})" if res.error else "") + (" [same sources as before: cached]" if cached
                                                         else f" [{res.seconds:.1f} s]"), file=sys.stderr)
@@ -129,16 +145,26 @@ def record(out: Path) -> EvaResult | None:
 CACHE = ROOT / "build" / "framac"
 
 
-def _cached_eva(out: Path) -> tuple[EvaResult, bool]:
-    """run_eva(out), or its verdict from build/framac/ when the analysed bytes are the same (the
-    core, its headers, the driver, the table, the options, the Frama-C version): EVA is
-    deterministic, and the tests run gen on the same tables several times."""
+def cache_inputs(out: Path) -> list[Path]:
+    """What the cached verdict of out's table depends on: the core, the driver, the table and
+    every header the analysis can read (issue 25 item 6: vf_wire.h was left out)."""
+    return [*(ROOT / c for c in CORE), ROOT / DRIVER, out / "vf_table.c", *eva_headers(out)]
+
+
+def cache_key(out: Path, version: str) -> str:
     import hashlib
-    h = hashlib.sha256("\0".join([*OPTIONS, _version()]).encode())
-    for f in [*(ROOT / c for c in CORE), ROOT / DRIVER, *sorted((ROOT / "runtime").glob("*.h")),
-              out / "vf_table.c", out / "vf_table.h"]:
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
-    path = CACHE / f"{h.hexdigest()[:32]}.json"
+    h = hashlib.sha256("\0".join([*OPTIONS, version]).encode())
+    for f in cache_inputs(out):
+        rel = f.relative_to(ROOT) if f.is_relative_to(ROOT) and not f.is_relative_to(out.resolve()) else Path(f.name)
+        h.update(rel.as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:32]
+
+
+def _cached_eva(out: Path) -> tuple[EvaResult, bool]:
+    """run_eva(out), or its verdict from build/framac/ when the analysed bytes are the same
+    (cache_inputs, the options, the Frama-C version): EVA is deterministic, and the tests run gen
+    on the same tables several times."""
+    path = CACHE / f"{cache_key(out.resolve(), _version())}.json"
     if path.is_file():
         d = json.loads(path.read_text(encoding="utf-8"))
         return EvaResult(d["verdict"], d["alarms"], d.get("error", ""), d["version"]), True
