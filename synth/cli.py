@@ -285,6 +285,14 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
     if v.ok:
         write_table(task, syn.controller, out, verified=True)
         _say(f"{task.name}: every spec holds; wrote the table into {out}, checking it there")
+        from .verify import translation  # the C table steps as the verified IR does (issue 25, item 16)
+        progress.stage = "the translation validation (C table vs the verified IR)"
+        tv = translation.validate(syn.controller, out)
+        translation.record(out, tv)
+        _say(f"{task.name}: {tv.summary()}")
+        if not tv.ok:
+            progress.why = tv.summary()
+            return 1
         from .verify import framac  # the core with this table free of runtime errors (issue 16)
         progress.stage = "the runtime-error analysis (Frama-C EVA)"
         eva = framac.record(out, label=task.name)

@@ -128,3 +128,71 @@ def test_a_clock_offset_outside_the_proved_clocks_is_refused(tmp_path: Path) -> 
     r = subprocess.run([str(exe), "--clock-offset-us", str(-3_600_000_000), "--lcm-url", "memq://", "--duration-s",
                         "0.2"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+
+
+# --- issue 25, item 16: translation validation, part of `make gen` (synth/verify/translation.py) --
+
+WRONG_CUBE = ("    {0x00000002u, 0x00000002u},  // [2] q2 e0 cube 0: block_targeted",
+              "    {0x00000002u, 0x00000000u},  // [2] q2 e0 cube 0: block_targeted")
+
+
+@pytest.mark.parametrize("name", [d.name for d in task_dirs()])
+def test_translation_validation_of_every_task_package(tmp_path: Path, name: str) -> None:
+    from verifsa.synth.verify import translation
+    task, c = task_case(name)
+    res = translation.validate(c, write(c, tmp_path, task=task))
+    assert res.verdict == "validated" and res.differ == 0, res
+    assert res.cases == sum(3 ** len(c.relevant(s.id)) for s in c.states) == translation.count(c)
+    assert res.summary() == f"translation validated: {res.cases} cases, 0 differ"
+
+
+def test_a_wrong_cube_fails_translation_validation(tmp_path: Path) -> None:
+    """A table that vf_checkTable accepts but whose guard differs from the IR's (one cube's
+    value bit cleared: q2's `block_targeted` edge now taken on !block_targeted)."""
+    from verifsa.synth.verify import translation
+    task, c = task_case("red_blocks")
+    d = write(c, tmp_path, task=task)
+    src = (d / "vf_table.c").read_text()
+    assert WRONG_CUBE[0] in src
+    (d / "vf_table.c").write_text(src.replace(*WRONG_CUBE))
+    res = translation.validate(c, d)
+    assert res.verdict == "differ" and not res.ok and res.differ > 0, res
+    assert res.first.startswith("state q2 with ") and "block_targeted=F" in res.first, res.first
+    assert "NOT validated" in res.summary() and f"{res.differ} differ" in res.summary()
+
+
+def test_translation_validation_fails_closed_above_its_cap(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from verifsa.synth.verify import translation
+    task, c = task_case("red_blocks")
+    monkeypatch.setattr(translation, "MAX_CASES", translation.count(c) - 1)
+    res = translation.validate(c, write(c, tmp_path, task=task))
+    assert res.verdict == "too large" and not res.ok and "fails closed" in res.summary()
+
+
+def test_gen_fails_closed_on_a_table_that_differs_from_the_ir(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """`verifsa gen` (make gen) validates the table it wrote: a generator that emitted a wrong cube
+    used to have its table installed as VERIFIED; now gen exits 1, gen/<task>/ is not made, and
+    the failed run's verification.json and report.md say where C and the IR differ."""
+    import json
+    from verifsa.synth import cli, codegen
+    real = codegen.render
+
+    def corrupt(*a: object, **k: object) -> dict[str, str]:
+        files = real(*a, **k)  # type: ignore[arg-type]
+        assert WRONG_CUBE[0] in files[codegen.SOURCE]
+        return {**files, codegen.SOURCE: files[codegen.SOURCE].replace(*WRONG_CUBE)}
+
+    monkeypatch.setattr(codegen, "render", corrupt)
+    out = tmp_path / "red_blocks"
+    assert cli.main(["gen", str(Path(__file__).resolve().parents[1] / "tasks" / "red_blocks"), "--out", str(out)]) == 1
+    assert not out.exists()
+    failed = tmp_path / "red_blocks.failed"
+    v = json.loads((failed / "verification.json").read_text())
+    assert v["ok"] is False and v["translation"]["verdict"] == "differ" and v["translation"]["differ"] > 0
+    assert "translation NOT validated" in v["error"]
+    assert "translation NOT validated" in (failed / "report.md").read_text()
+    monkeypatch.setattr(codegen, "render", real)
+    assert cli.main(["gen", str(Path(__file__).resolve().parents[1] / "tasks" / "red_blocks"), "--out", str(out)]) == 0
+    v = json.loads((out / "verification.json").read_text())
+    assert v["ok"] is True and v["translation"]["verdict"] == "validated" and v["translation"]["differ"] == 0
+    assert f"translation validated: {v['translation']['cases']} cases, 0 differ" in (out / "report.md").read_text()
