@@ -144,6 +144,9 @@ def run(task: Task, args: argparse.Namespace) -> int:
             leveltable.ensure(task, backend, args.level)
     # the table's calibration must be the one perception runs with: refuse before anything starts
     calibcheck.check(task, backend, stack.exec_binary(task, args.level), calibration)
+    # and it must come from the task package and the generator as they are now (issue 25, item 5)
+    from verifsa.synth.codegen import check_table_dir
+    check_table_dir(task, ROOT / "gen" / stack.exec_binary(task, args.level).parent.name)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.log_dir) / f"{stamp}-{task.root.resolve().name}"
     run_dir.mkdir(parents=True, exist_ok=False)

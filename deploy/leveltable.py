@@ -20,7 +20,7 @@ from pathlib import Path
 from verifsa.core.calibration import load_calibration
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task
-from verifsa.synth.codegen import table_calibration, write_table
+from verifsa.synth.codegen import check_table_dir, table_calibration, write_table
 from verifsa.synth.fsa import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,6 +62,7 @@ def _ensure(task: Task, backend: str, level: int, make: str) -> Path:
     if "#define VF_TABLE_VERIFIED 1" not in (src / "vf_table.h").read_text(encoding="utf-8"):
         raise VerifsaError(f"{src}/vf_table.h is not a verified table: a level's table is made only "
                            f"from a controller make gen proved")
+    check_table_dir(task, src)   # the controller of gen/<task>/ is for the inputs as they are now
     path = calibration_file(task, backend, level)
     out = ROOT / "gen" / name(task, level)
     controller = Controller.load(src / "controller.json")

@@ -86,7 +86,8 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     if level is not None:
         from .leveltable import calibration_file
         perception += ["--calibration", str(calibration_file(task, args.backend or task.perception.backend, level))]
-    executor = [str(exec_binary(task, level)), "--lcm-url", url] + (["--wait-arm"] if supervised else [])
+    executor = [str(exec_binary(task, level)), "--lcm-url", url, "--task-dir", str(task.root)] + \
+        (["--wait-arm"] if supervised else [])   # --task-dir: refuse a table whose inputs changed
     key_path = getattr(args, "key_path", None)  # the deployment key: every part tags and checks (docs/runtime.md)
     if key_path is not None:
         sim, perception, executor = (c + ["--key", str(key_path)] for c in (sim, perception, executor))

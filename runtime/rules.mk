@@ -9,7 +9,7 @@
 #                                         (runtime/target/aarch64.mk: compiler, liblcm, glib, qemu)
 #
 # The table comes from `make gen` (synth/codegen.py writes gen/<task>/vf_table.{c,h}); it is
-# remade when the task's calibration.json or task.yaml is newer.
+# remade when any file of its task package or of the generator is newer (below).
 
 # TARGET empty: this machine, into build/<task>/; else runtime/target/$(TARGET).mk sets VF_CC,
 # VF_ARCH, VF_LCM_INC, VF_LCM_LIB, VF_GLIB, VF_SAN, VF_RUN (how to run a binary here) and VF_DEPS,
@@ -40,7 +40,7 @@ VF_LDLIBS   = $(VF_LCM_LIB) $(VF_GLIB) $(VF_SODIUM) -lpthread -lm
 VF_SAN     ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
 VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
-VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c can/vf_key.c
+VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c runtime/vf_inputs.c can/vf_key.c
 VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h $(CAN_HDR)
 VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)
 # SocketCAN backend (runtime/can_*.c over the can/ room's library, CAN_SRC of can/rules.mk): the file that
@@ -49,21 +49,34 @@ VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)
 # can/can_secoc.c: the SecOC-style frame authentication (--key; it uses can/vf_key.c of VF_LCM_SRC, libsodium).
 VF_CAN_SRC  ?= $(if $(wildcard runtime/can_transport.c),runtime/can_transport.c runtime/can_exec.c $(filter-out can/vf_key.c,$(CAN_SRC)))
 
-.PHONY: exec runtime-flags
+.PHONY: exec runtime-flags gen-inputs
 
 exec: $(VF_OUT)/$(TASKNAME)/vf-exec ## build the C executor for TASK (build/<task>/vf-exec; TARGET=aarch64: build/aarch64/<task>/)
 
-# A table is remade (verifsa gen) when what its calibration digest is made of changed: the task's
-# calibration.json (recalibration) and task.yaml (thresholds, the calibration's name); the
-# executor and make run refuse props and runs of another calibration (docs/runtime.md). touch:
-# gen leaves an unchanged file alone, and make must not remake it again.
-VF_REGEN = $(VENV)/bin/verifsa gen tasks/$* && touch gen/$*/vf_table.c gen/$*/vf_table.h
-gen/%/vf_table.c gen/%/vf_table.h: tasks/%/task.yaml tasks/%/calibration.json
-	$(VF_REGEN)
-gen/%/vf_table.c gen/%/vf_table.h: tasks/%/task.yaml
-	$(VF_REGEN)
+# A table is remade (verifsa gen) when any of its inputs is newer (issue 25, item 5): any file of
+# its task package (task.yaml, the model, the transcript, the calibration, ...) or of the generator
+# (VF_GEN_SRC = synth/codegen.py's GENERATOR_SOURCES; tests/test_codegen.py compares the lists).
+# One rule per task package under tasks/, and one for TASK wherever it is (a TASK outside tasks/
+# whose folder name is not one of theirs). The table records the SHA-256 of each input, and
+# vf-exec --task-dir (make run) refuses it when one differs. touch: gen leaves an unchanged file's
+# time as it was, and make must not remake it again.
+VF_GEN_SRC  := $(sort $(wildcard synth/*.py synth/*/*.py synth/*/*/*.py core/*.py core/*/*.py) \
+                 runtime/vf_core.h runtime/transport.h $(wildcard lcmtypes/*.lcm))
+VF_TASKDIRS := $(patsubst %/task.yaml,%,$(wildcard tasks/*/task.yaml))
+VF_TASKDIRS += $(if $(filter $(TASKNAME),$(notdir $(VF_TASKDIRS))),,$(patsubst %/,%,$(TASK)))
+# (A pattern rule whose stem is the '.' of the file names: a pattern rule's targets are made
+# together by one run of the recipe, in make -n too, where 4.3's `&:` is not.)
+define VF_GEN_RULE
+gen/$(notdir $(1))/vf_table%c gen/$(notdir $(1))/vf_table%h: $(wildcard $(1)/*) $(VF_GEN_SRC) | $(LCMSTAMP)
+	$(VENV)/bin/verifsa gen $(1) && touch gen/$(notdir $(1))/vf_table.c gen/$(notdir $(1))/vf_table.h
+endef
+$(foreach d,$(VF_TASKDIRS),$(eval $(call VF_GEN_RULE,$(d))))
+# other tables (gen/<task>.L<k>/ of deploy/leveltable.py): made by their writer
 gen/%/vf_table.c gen/%/vf_table.h:
 	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
+
+gen-inputs: ## print the generator's sources a table depends on (VF_GEN_SRC; tests compare it with synth/codegen.py)
+	@echo $(VF_GEN_SRC)
 
 $(VF_OUT)/%/msgs.a: $(LCMSTAMP) runtime/rules.mk | $(VF_DEPS)
 	@mkdir -p $(@D)/msgs

@@ -17,8 +17,16 @@
 
 #include "transport.h"
 #include "vf_exec.h"
+#include "vf_inputs.h"
 #include "vf_lcm.h"
 #include "vf_table.h"
+
+#ifndef VF_TABLE_INPUTS
+#error "Regenerate this table (make gen): it records no inputs (issue 25, item 5)"
+#endif
+
+// What make gen read for this table (vf_table.h): --task-dir checks them (vf_inputs.h).
+static const vfiInput k_inputs[VF_TABLE_NINPUTS > 0 ? VF_TABLE_NINPUTS : 1] = VF_TABLE_INPUTS;
 
 #define VF_EXEC_VERSION "1"
 #define MAX_POLL_FDS    2    // the LCM fd and the actuator backend's own fd
@@ -54,6 +62,7 @@ typedef struct {
     const char* key_path;  // --key: authenticate every message and CAN frame (NULL: UNAUTHENTICATED)
     int64_t sender_id;     // --sender-id: this executor's id in its messages
     int64_t fresh_ms;      // --fresh-ms: with a key, older messages are replays (0: off)
+    const char* task_dir;  // --task-dir: refuse to start unless the table's inputs there are unchanged
 } Options;
 
 static struct {
@@ -162,6 +171,10 @@ static void usage(FILE* f) {
             "                                negative or beyond 2^62 us, outside what the proof covers\n"
             "  -v, --verbose                 log every decision (twice: every message and rejection)\n"
             "  -q, --quiet                   log errors only\n"
+            "      --task-dir DIR            the task package the table was generated from: refuse to start\n"
+            "                                unless each input make gen read there (task.yaml, model,\n"
+            "                                transcript, calibration) has the SHA-256 the table records\n"
+            "                                (make run passes it; without it the inputs are not checked)\n"
             "      --print-table             print the table and exit\n"
             "      --version                 print the executor and table identity and exit\n"
             "  -h, --help                    this text\n"
@@ -241,6 +254,9 @@ static int parse_args(int argc, char** argv, Options* o) {
             printf("calibration digest 0x%016llx; file %s; sha256 %s; t %.17g; f %.17g\n",
                    (unsigned long long)vf_table.calib_digest, vf_table.calib_file[0] ? vf_table.calib_file : "none",
                    vf_table.calib_sha256[0] ? vf_table.calib_sha256 : "none", vf_table.t, vf_table.f);
+            printf("generator sources sha256 %s\n", VF_TABLE_GENERATOR_SHA256[0] ? VF_TABLE_GENERATOR_SHA256 : "none");
+            for (int k = 0; k < VF_TABLE_NINPUTS; k++)  // bound: the table's inputs
+                printf("input %s sha256 %s\n", k_inputs[k].file, k_inputs[k].sha256[0] ? k_inputs[k].sha256 : "absent");
             return 1;
         } else if (!strcmp(a, "-u") || !strcmp(a, "--lcm-url")) {
             NEEDS_VALUE();
@@ -315,6 +331,10 @@ static int parse_args(int argc, char** argv, Options* o) {
         } else if (!strcmp(a, "--duration-s")) {
             NEEDS_VALUE();
             rc = parse_real(a, v, 0.0, 1e7, &o->duration_s);
+        } else if (!strcmp(a, "--task-dir")) {
+            NEEDS_VALUE();
+            if (!*v) return bad(a, v, "is not a folder");
+            o->task_dir = v;
         } else if (!strcmp(a, "--clock-offset-us")) {
             NEEDS_VALUE();
             rc = parse_int(a, v, -4000000000000000LL, 4000000000000000LL, &o->clock_offset_us);
@@ -469,6 +489,19 @@ int main(int argc, char** argv) {
         return 0;
     }
 
+    if (G.o.task_dir) {  // issue 25 item 5: what runs is what was proved, for these inputs
+        char ierr[VFI_PATH_MAX + 256];
+        if (vfk_init() < 0) {
+            fprintf(stderr, "vf-exec: libsodium cannot start: the table's inputs cannot be checked\n");
+            return 1;
+        }
+        if (vfi_check(G.o.task_dir, k_inputs, VF_TABLE_NINPUTS, ierr, (int)sizeof ierr) < 0) {
+            fprintf(stderr, "vf-exec: the table was generated from other inputs: %s: run make gen TASK=%s\n", ierr,
+                    G.o.task_dir);
+            return 2;
+        }
+    }
+
     vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000,   (int32_t)G.o.action_timeout_ms,
                      G.o.p_min,           G.o.allow_unverified, G.o.calib_override,
                      G.o.calib_digest,    now().real_us,        G.o.wait_arm};
@@ -513,6 +546,10 @@ int main(int argc, char** argv) {
     const vfTable* t = &vf_table;
     logf_(1, "task %s, table IR %.16s, %s, %d states, %d props, schema 0x%016" PRIx64, t->task, t->ir_hash,
           t->verified ? "verified" : "UNVERIFIED (--allow-unverified)", (int)t->nstates, (int)t->nprops, t->schema);
+    if (G.o.task_dir)
+        logf_(1, "inputs: the %d files make gen read are unchanged in %s", VF_TABLE_NINPUTS, G.o.task_dir);
+    else
+        logf_(1, "inputs: not checked (no --task-dir): the table is trusted to be the one its build installed");
     logf_(1, "LCM %s; props on %s; transport %s%s%s; stale %" PRId64 " ms; p_min %.6g%s", G.o.url, G.o.ch.props,
           G.backend->name, G.o.transport_arg ? " " : "", G.o.transport_arg ? G.o.transport_arg : "", G.o.stale_ms,
           G.e.cfg.p_min, G.o.p_min >= 0 ? " (--p-min)" : (t->has_calibration ? " (calibration)" : " (uncalibrated)"));

@@ -171,6 +171,13 @@ def _finish(work: Path, out: Path, install: bool) -> Path:
     """Move work to out (install) or to out.failed; returns where it went."""
     dest = out if install else _beside(out, FAILED)
     old = _beside(out, ".old")
+    if install and out.is_dir():   # an unchanged file keeps its time: make does not rebuild for it
+        import os
+        for f in work.iterdir():
+            prev = out / f.name
+            if f.is_file() and prev.is_file() and prev.read_bytes() == f.read_bytes():
+                st = prev.stat()
+                os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
     for d in (old, *([] if install else [dest])):
         if d.exists():
             shutil.rmtree(d)
@@ -267,7 +274,11 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
     from .report import bound
     progress.stage = "the guarantee (calibration, Theorem 2, stormpy)"
     report = bound(task, syn.controller, v, cal_path)
-    (out / "verification.json").write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")
+    from . import codegen  # the table's inputs, as the table records them (issue 25, item 5)
+    inputs = {"inputs": {f: h or None for f, h in codegen.task_inputs(task, codegen.task_calibration(task))},
+              "generator_sha256": codegen.generator_sha256()}
+    (out / "verification.json").write_text(json.dumps({**report.to_json(), **inputs}, indent=2) + "\n",
+                                           encoding="utf-8")
     failed = [f"spec {s.name!r} does not hold {'under A1' if s.assume_a1 else 'without A1'}"
               for s in v.counted if not s.holds]
     from .render import failure_markdown
