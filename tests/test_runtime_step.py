@@ -195,4 +195,8 @@ def test_gen_fails_closed_on_a_table_that_differs_from_the_ir(monkeypatch: pytes
     assert cli.main(["gen", str(Path(__file__).resolve().parents[1] / "tasks" / "red_blocks"), "--out", str(out)]) == 0
     v = json.loads((out / "verification.json").read_text())
     assert v["ok"] is True and v["translation"]["verdict"] == "validated" and v["translation"]["differ"] == 0
+    task, c = task_case("red_blocks")     # and the inputs the table records (issue 25, item 5)
+    assert v["inputs"] == {f: h for f, h in codegen.recorded_inputs((out / "vf_table.h").read_text())[0]}
+    assert v["inputs"]["model.yaml"] == codegen.file_sha256(task.model)
+    assert v["generator_sha256"] == codegen.generator_sha256()
     assert f"translation validated: {v['translation']['cases']} cases, 0 differ" in (out / "report.md").read_text()
