@@ -516,3 +516,27 @@ def test_make_remakes_the_table_when_any_input_is_newer_also_outside_tasks(tmp_p
         shutil.rmtree(ROOT / "gen" / name, ignore_errors=True)
         for suffix in (".new", ".failed"):
             shutil.rmtree(ROOT / "gen" / f"{name}{suffix}", ignore_errors=True)
+
+
+def test_make_run_refuses_a_table_whose_inputs_changed(tmp_path: Path) -> None:
+    """The launcher behind `make run` refuses, before anything starts, a table whose task package
+    changed after make gen (here model.yaml: the calibration is unchanged, so the calibration
+    check passes), naming the file; it used to start the run with the old table as verified."""
+    import os
+    import sys
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    r = subprocess.run(["make", "-s", "build/red_blocks/vf-exec"], cwd=ROOT, capture_output=True, text=True, env=env,
+                       timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    pkg = tmp_path / "red_blocks"  # gen/red_blocks and build/red_blocks/vf-exec are this task's
+    shutil.copytree(ROOT / "tasks" / "red_blocks", pkg)
+    codegen.check_table_dir(load_task(pkg), ROOT / "gen" / "red_blocks")   # as make gen read it
+    with (pkg / "model.yaml").open("a") as f:
+        f.write("# edited after make gen\n")
+    logs = tmp_path / "logs"
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.launch", "--task", str(pkg), "--no-netns", "--quiet",
+                        "--log-dir", str(logs), "--duration", "1"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{pkg / 'model.yaml'} changed after make gen" in r.stderr and "make gen TASK=" in r.stderr, r.stderr
+    assert not logs.exists()  # nothing started, nothing written
