@@ -167,6 +167,17 @@ def _reject(work: Path, why: str) -> None:
             vj.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
+def _head_failure(out: Path, task: str, stage: str, why: str) -> None:
+    """Put the failure head on out/report.md for a check after the table (the report so far
+    follows it, the check's own section at its end)."""
+    from .render import failure_markdown
+    rep = out / "report.md"
+    head = failure_markdown(task, stage, why).replace(
+        "No C table was written:", f"The C table written was refused (kept as vf_table.c{REJECTED} and "
+                                   f"vf_table.h{REJECTED}):", 1)
+    rep.write_text(head + rep.read_text(encoding="utf-8"), encoding="utf-8")
+
+
 def _finish(work: Path, out: Path, install: bool) -> Path:
     """Move work to out (install) or to out.failed; returns where it went."""
     dest = out if install else _beside(out, FAILED)
@@ -303,12 +314,14 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
         _say(f"{task.name}: {tv.summary()}")
         if not tv.ok:
             progress.why = tv.summary()
+            _head_failure(out, task.name, progress.stage, progress.why)
             return 1
         from .verify import framac  # the core with this table free of runtime errors (issue 16)
         progress.stage = "the runtime-error analysis (Frama-C EVA)"
         eva = framac.record(out, label=task.name)
         if eva is not None and not eva.ok:
             progress.why = f"Frama-C EVA: {eva.verdict}" + (f": {eva.error}" if eva.error else "")
+            _head_failure(out, task.name, progress.stage, progress.why)
             _say(f"{task.name}: {progress.why}: the table is not installed")
             return 1
         progress.install = True

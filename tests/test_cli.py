@@ -321,7 +321,11 @@ def test_without_a_previous_gen_a_frama_c_failure_leaves_no_table(tmp_path: Path
     r = _gen_with_fake_frama_c(tmp_path, "error", pkg, out)
     assert r.returncode == 1 and "Frama-C EVA: error" in r.stderr, r.stderr
     assert not out.exists()
-    _no_verified_table_with_ok_true_unless_all_passed(tmp_path / "out.failed")
+    failed = tmp_path / "out.failed"
+    _no_verified_table_with_ok_true_unless_all_passed(failed)
+    report = (failed / "report.md").read_text()
+    assert report.startswith("# cross_road: generation FAILED")
+    assert "**What failed:** the runtime-error analysis (Frama-C EVA)." in report and "vf_table.c.rejected" in report
 
 
 def test_a_good_run_replaces_the_previous_and_clears_a_failed_one(tmp_path: Path) -> None:

@@ -190,7 +190,9 @@ def test_gen_fails_closed_on_a_table_that_differs_from_the_ir(monkeypatch: pytes
     v = json.loads((failed / "verification.json").read_text())
     assert v["ok"] is False and v["translation"]["verdict"] == "differ" and v["translation"]["differ"] > 0
     assert "translation NOT validated" in v["error"]
-    assert "translation NOT validated" in (failed / "report.md").read_text()
+    report = (failed / "report.md").read_text()
+    assert report.startswith("# red_blocks: generation FAILED") and "translation NOT validated" in report
+    assert "**What failed:** the translation validation (C table vs the verified IR)." in report
     monkeypatch.setattr(codegen, "render", real)
     assert cli.main(["gen", str(Path(__file__).resolve().parents[1] / "tasks" / "red_blocks"), "--out", str(out)]) == 0
     v = json.loads((out / "verification.json").read_text())
