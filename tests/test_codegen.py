@@ -179,6 +179,59 @@ def test_table_with_a_tampered_calibration_is_refused(tmp_path: Path) -> None:
     assert chk.p.returncode == 1 and "calibration digest" in out, out
 
 
+def _nan_t(src: str) -> str:
+    """.t = NAN with the digest of NaN's bits (so that only the NaN check can refuse it)."""
+    m = re.search(r'    \.f = (\S+),\n[\s\S]*    \.calib_sha256 = "([0-9a-f]*)",', src)
+    assert m
+    d = calib_digest(float("nan"), float(m.group(1)), m.group(2))
+    src = re.sub(r"    \.t = \S+,\n", "    .t = (double)NAN,\n", src)
+    src = re.sub(r"    \.calib_digest = 0x[0-9a-f]+ULL,", f"    .calib_digest = 0x{d:016x}ULL,", src)
+    return '#include <math.h>\n' + src
+
+
+# issue 25 item 11: what vf_checkTable refuses that it accepted before (the table's text edited
+# after codegen, as a corrupted or hand-made table would be); (task, edit, the message's words)
+BAD_TABLES = [
+    ("red_blocks", lambda s: s.replace('{2, 20000, "classify_color"}', '{1, 20000, "classify_color"}'),
+     "share wire id 1"),
+    ("red_blocks", lambda s: s.replace('{4, 20000, "leave_block"}', '{4, 20000, "place_block"}'),
+     'share the name "place_block"'),
+    ("red_blocks", lambda s: s.replace('{4, 20000, "leave_block"}', '{4, 20000, "noop"}'), 'share the name "noop"'),
+    ("red_blocks", lambda s: s.replace('{3, 30000, "place_block"}', '{3, 65536, "place_block"}'),
+     "timeout 65536 ms (1..65535)"),
+    ("red_blocks", _nan_t, "thresholds t nan"),
+    ("parcel_sort", _nan_t, "thresholds t nan"),
+    ("parcel_sort", lambda s: s.replace("    .p_t = 0.0,\n", "    .p_t = (double)NAN,\n").replace(
+        '#include "vf_table.h"', '#include <math.h>\n#include "vf_table.h"'), "p_t nan"),
+]
+
+
+@pytest.mark.parametrize("name,edit,why", BAD_TABLES, ids=["dup-id", "dup-name", "noop-name", "timeout", "nan-t",
+                                                           "nan-t-uncal", "nan-p_t-uncal"])
+def test_check_table_refuses_duplicates_nan_and_timeouts_beyond_can(tmp_path: Path, name: str, edit: object,
+                                                                    why: str) -> None:
+    task, c = task_case(name)
+    write_table(task, c, tmp_path, verified=True)
+    src = (tmp_path / "vf_table.c").read_text()
+    bad = edit(src)  # type: ignore[operator]
+    assert bad != src
+    (tmp_path / "vf_table.c").write_text(bad)
+    chk = Check(build_check(tmp_path))
+    out, _ = chk.p.communicate("H\n", timeout=30)
+    assert chk.p.returncode == 1 and out.startswith("x ") and why in out, out
+
+
+def test_codegen_refuses_timeouts_beyond_can_and_duplicate_actions() -> None:
+    c = paper_cross_road()
+    with pytest.raises(CodegenError, match=r"timeout_ms in 1\.\.65535.*got 65536"):
+        codegen.render(c, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 65536}, verified=True,
+                       calibration=None)
+    dup = replace(c, action_ids=(0, 1, 1))
+    with pytest.raises(CodegenError, match="has its name or id"):
+        codegen.render(dup, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1}, verified=True,
+                       calibration=None)
+
+
 def test_unverified_table_is_marked_and_refused(tmp_path: Path) -> None:
     task, c = task_case("cross_road")
     write_table(task, c, tmp_path, verified=False)
@@ -281,7 +334,7 @@ def test_limits_are_enforced() -> None:
     with pytest.raises(CodegenError, match=f"{codegen.MAX_EDGES + 1} edges"):
         codegen.render(big, timeouts={"approach_pedestrian_crossing": 1, "cross_road": 1}, verified=True,
                        calibration=None)
-    with pytest.raises(CodegenError, match="'cross_road' has no positive timeout_ms"):
+    with pytest.raises(CodegenError, match=r"'cross_road' needs a timeout_ms in 1\.\.65535 \(what CAN carries\), got None"):
         codegen.render(c, timeouts={"approach_pedestrian_crossing": 1}, verified=True, calibration=None)
 
 
@@ -328,3 +381,162 @@ def test_codegen_is_mypy_strict_clean() -> None:
     r = subprocess.run([str(mypy), "--strict", "--follow-imports=silent", "synth/codegen.py"], cwd=ROOT,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout
+
+
+# --- issue 25, item 5: the table is tied to every input ---------------------------------------
+
+def test_table_records_the_sha256_of_every_input(tmp_path: Path) -> None:
+    task, c = task_case("red_blocks")
+    write_table(task, c, tmp_path, verified=True)
+    recorded, generator = codegen.recorded_inputs((tmp_path / "vf_table.h").read_text())
+    want = {"task.yaml": task.root / "task.yaml", "model.yaml": task.model, "transcript.jsonl": task.glm.transcript,
+            "calibration.json": task.root / "calibration.json"}
+    assert dict(recorded) == {k: file_sha256(p) for k, p in want.items()}
+    assert generator == codegen.generator_sha256()
+    codegen.check_table_dir(task, tmp_path)           # unchanged: accepted
+    # no absolute path: the same package elsewhere gives the same bytes
+    other = tmp_path / "elsewhere" / "red_blocks"
+    shutil.copytree(task.root, other)
+    write_table(load_task(other), c, tmp_path / "b", verified=True)
+    for f in (codegen.HEADER, codegen.SOURCE):
+        assert (tmp_path / "b" / f).read_bytes() == (tmp_path / f).read_bytes()
+
+
+@pytest.mark.parametrize("name", ["task.yaml", "model.yaml", "transcript.jsonl", "calibration.json"])
+def test_an_edited_input_is_named_when_the_table_is_checked(tmp_path: Path, name: str) -> None:
+    """make run used to run a table made before model.yaml or the transcript was edited."""
+    pkg = tmp_path / "red_blocks"
+    shutil.copytree(ROOT / "tasks" / "red_blocks", pkg)
+    task = load_task(pkg)
+    _, c = task_case("red_blocks")
+    write_table(task, c, tmp_path / "t", verified=True)
+    with (pkg / name).open("a") as f:
+        f.write("\n")
+    with pytest.raises(CodegenError, match=rf"generated from other inputs: {re.escape(str(pkg / name))} changed"):
+        codegen.check_table_dir(task, tmp_path / "t")
+    (pkg / name).unlink()
+    with pytest.raises(CodegenError, match=rf"{re.escape(str(pkg / name))} is gone"):
+        codegen.check_table_dir(task, tmp_path / "t")
+
+
+def test_a_calibration_that_appears_after_gen_is_named(tmp_path: Path) -> None:
+    pkg = tmp_path / "parcel_sort"
+    shutil.copytree(ROOT / "tasks" / "parcel_sort", pkg)
+    text = (pkg / "task.yaml").read_text()
+    if "calibration:" not in text:        # name a calibration file that does not exist (yet)
+        text = text.replace("perception:\n", "perception:\n  calibration: calibration.json\n", 1)
+        (pkg / "task.yaml").write_text(text)
+    task = load_task(pkg)
+    _, c = task_case("parcel_sort")
+    write_table(task, c, tmp_path / "t", verified=True)
+    shutil.copy(ROOT / "tasks" / "red_blocks" / "calibration.json", pkg / "calibration.json")
+    with pytest.raises(CodegenError, match=rf"{re.escape(str(pkg / 'calibration.json'))} appeared"):
+        codegen.check_table_dir(task, tmp_path / "t")
+
+
+def test_the_generator_hash_covers_its_sources(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Any change of the generator's sources (synth/, core/, the runtime limits, lcmtypes/) gives
+    another generator SHA-256, and the tables it made are refused; make's VF_GEN_SRC is the same
+    list (one fact: the table depends on exactly what codegen hashes)."""
+    make = subprocess.run(["make", "-s", "--no-print-directory", "gen-inputs"], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.split()
+    assert sorted(make) == [p.relative_to(ROOT).as_posix() for p in codegen.generator_files()]
+    assert {"synth/codegen.py", "synth/semantics.py", "core/task.py", "runtime/vf_core.h"} <= set(make)
+    copy = tmp_path / "root"
+    for rel in make:
+        (copy / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / rel, copy / rel)
+    monkeypatch.setattr(codegen, "ROOT", copy)
+    same = codegen.generator_sha256()
+    assert same == codegen.generator_sha256()
+    with (copy / "synth" / "semantics.py").open("a") as f:
+        f.write("# edited\n")
+    assert codegen.generator_sha256() != same
+    task, c = task_case("cross_road")
+    monkeypatch.setattr(codegen, "ROOT", ROOT)
+    write_table(task, c, tmp_path / "t", verified=True)
+    monkeypatch.setattr(codegen, "ROOT", copy)
+    with pytest.raises(CodegenError, match="generated by other generator sources"):
+        codegen.check_table_dir(task, tmp_path / "t")
+
+
+def test_vf_exec_refuses_a_table_whose_inputs_changed(tmp_path: Path) -> None:
+    """vf-exec --task-dir DIR (make run passes it) checks every input the table records with
+    libsodium's SHA-256 and refuses to start, naming the file; without the option (a robot
+    without the task package) it says the inputs were not checked. memq:// keeps LCM in-process."""
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks" / "cross_road", pkg)
+    _, c = task_case("cross_road")
+    exe = build_exec(write(c, tmp_path / "t", task=load_task(pkg)))
+
+    def run(*extra: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([str(exe), "--lcm-url", "memq://", "--duration-s", "0.2", *extra], capture_output=True,
+                              text=True, timeout=60)
+    ok = run("--task-dir", str(pkg))
+    assert ok.returncode == 0 and "inputs: the 4 files make gen read are unchanged" in ok.stderr, ok.stderr
+    assert "inputs: not checked (no --task-dir)" in run().stderr
+    version = subprocess.run([str(exe), "--version"], capture_output=True, text=True).stdout
+    assert f"input model.yaml sha256 {file_sha256(pkg / 'model.yaml')}" in version
+    with (pkg / "model.yaml").open("a") as f:
+        f.write("# edited after make gen\n")
+    r = run("--task-dir", str(pkg))
+    assert r.returncode == 2 and f"{pkg}/model.yaml changed after make gen" in r.stderr, r.stderr
+    assert "run make gen" in r.stderr
+    shutil.copy(ROOT / "tasks" / "cross_road" / "model.yaml", pkg / "model.yaml")
+    (pkg / "transcript.jsonl").unlink()
+    r = run("--task-dir", str(pkg))
+    assert r.returncode == 2 and f"{pkg}/transcript.jsonl is gone" in r.stderr, r.stderr
+    # a table that records no inputs (rendered by hand) is refused with --task-dir
+    bare = build_exec(write(c, tmp_path / "bare", timeouts={a.name: a.timeout_ms for a in load_task(pkg).actions}))
+    r = subprocess.run([str(bare), "--lcm-url", "memq://", "--duration-s", "0.2", "--task-dir", str(pkg)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "records no inputs" in r.stderr, r.stderr
+
+
+def test_make_remakes_the_table_when_any_input_is_newer_also_outside_tasks(tmp_path: Path) -> None:
+    """runtime/rules.mk remade a table only for a newer task.yaml or calibration.json of a task
+    under tasks/: an edited model.yaml, transcript or synth/ ran the old table, and a TASK
+    outside tasks/ had no rule. make -q: 0 up to date, 1 would remake."""
+    import os
+    name = f"ext_inputs_{os.getpid()}"
+    pkg = tmp_path / name
+    shutil.copytree(ROOT / "tasks" / "cross_road", pkg)
+    target = f"gen/{name}/vf_table.c"
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    try:
+        r = subprocess.run(["make", "-s", target, f"TASK={pkg}"], cwd=ROOT, capture_output=True, text=True, env=env,
+                           timeout=600)
+        assert r.returncode == 0 and (ROOT / target).is_file(), r.stdout + r.stderr
+        assert subprocess.run(["make", "-q", target, f"TASK={pkg}"], cwd=ROOT).returncode == 0
+        for newer in (pkg / "model.yaml", pkg / "transcript.jsonl", pkg / "task.yaml", pkg / "calibration.json",
+                      "synth/codegen.py", "synth/semantics.py", "core/task.py"):
+            q = subprocess.run(["make", "-q", "-W", str(newer), target, f"TASK={pkg}"], cwd=ROOT)
+            assert q.returncode == 1, f"{newer} newer: make would not remake {target}"
+    finally:
+        shutil.rmtree(ROOT / "gen" / name, ignore_errors=True)
+        for suffix in (".new", ".failed"):
+            shutil.rmtree(ROOT / "gen" / f"{name}{suffix}", ignore_errors=True)
+
+
+def test_make_run_refuses_a_table_whose_inputs_changed(tmp_path: Path) -> None:
+    """The launcher behind `make run` refuses, before anything starts, a table whose task package
+    changed after make gen (here model.yaml: the calibration is unchanged, so the calibration
+    check passes), naming the file; it used to start the run with the old table as verified."""
+    import os
+    import sys
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    r = subprocess.run(["make", "-s", "build/red_blocks/vf-exec"], cwd=ROOT, capture_output=True, text=True, env=env,
+                       timeout=900)
+    assert r.returncode == 0, r.stdout + r.stderr
+    pkg = tmp_path / "red_blocks"  # gen/red_blocks and build/red_blocks/vf-exec are this task's
+    shutil.copytree(ROOT / "tasks" / "red_blocks", pkg)
+    codegen.check_table_dir(load_task(pkg), ROOT / "gen" / "red_blocks")   # as make gen read it
+    with (pkg / "model.yaml").open("a") as f:
+        f.write("# edited after make gen\n")
+    logs = tmp_path / "logs"
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.launch", "--task", str(pkg), "--no-netns", "--quiet",
+                        "--log-dir", str(logs), "--duration", "1"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120, env=env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{pkg / 'model.yaml'} changed after make gen" in r.stderr and "make gen TASK=" in r.stderr, r.stderr
+    assert not logs.exists()  # nothing started, nothing written
