@@ -57,6 +57,8 @@ typedef struct vftStatus_ {
     int8_t state;                 // VFT_IDLE, VFT_BUSY, VFT_DONE or VFT_FAILED
     int32_t error;                // 0, or an arm_status_t E_* code
     char reason[VFT_REASON_MAX];  // reason for FAILED, NUL-terminated
+    int64_t session;              // session of the command the report answers (vftCmd.session; 0: none):
+                                  // the executor takes it as its command's only for (its session, its seq)
 } vftStatus;
 
 // What the executor tells the actuator side with each heartbeat (>= 5 Hz).
@@ -69,7 +71,9 @@ typedef struct vftHeartbeat_ {
 
 // Called by handle() for every status report the backend read.
 // st is NULL when err < 0 (malformed report, err a VFT_E* code); err is 0 otherwise.
-typedef void (*vftStatusFn)(void* user, const vftStatus* st, int err);
+// Returns 1 when the executor accepted the report, 0 when it rejected it: a backend that follows
+// a sender or keeps a replay mark moves them only on an accepted report (judge first, then admit).
+typedef int (*vftStatusFn)(void* user, const vftStatus* st, int err);
 
 // How to open a backend.
 typedef struct vftOptions_ {

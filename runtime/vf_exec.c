@@ -18,7 +18,11 @@ static int64_t popcount32(uint32_t x) {
 static int8_t mode_now(const vfeExec* e, vfeTime now) {
     if (e->fault[0]) return VFE_FAULT;
     if (running(e) || e->arm_wait) return VFE_WAIT_ACTION;
-    if (e->last_utime == 0 || now.real_us - e->last_utime > e->cfg.stale_us) return VFE_STALE;
+    // STALE: nothing captured within stale_us, or nothing accepted within stale_us of the monotonic
+    // clock (a wall clock stepped back, props from the future under max_skew 0: all rejected)
+    if (e->last_utime == 0 || now.real_us - e->last_utime > e->cfg.stale_us ||
+        now.mono_us - e->last_mono_us > e->cfg.stale_us)
+        return VFE_STALE;
     return e->last_kind == VF_UNC ? VFE_UNC : VFE_RUN;
 }
 
@@ -89,6 +93,7 @@ static int reject(vfeExec* e, int reason, vfeOut* out, vfeTime now) {
 int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     const vfTable* t = e->table;
     clear_out(e, out);
+    e->undo.valid = 0;
     e->n.received++;
     // sense: validate
     if ((uint64_t)p->schema != t->schema || p->nprops != t->nprops) return reject(e, VFE_RSCHEMA, out, now);
@@ -112,11 +117,18 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     if (e->fault[0] || running(e) || e->arm_wait) {  // only after DONE (the arm free) are props accepted again
         e->n.ignored++;
         if (p->utime > e->last_utime) e->last_utime = p->utime;
+        e->last_mono_us = now.mono_us;
         update_mode(e, now, out);
         return VFE_IGNORED;
     }
     if (p->utime <= e->done_utime) return reject(e, VFE_ROLD, out, now);  // captured before DONE
     if (p->utime > e->last_utime) e->last_utime = p->utime;
+    e->last_mono_us = now.mono_us;
+    e->undo.state = e->state;  // what a failed send restores (vfe_sendFailed)
+    e->undo.dec_seq = e->dec_seq;
+    e->undo.n_certain = e->n.n_certain;
+    e->undo.bound = e->bound;
+    e->undo.last_kind = e->last_kind;
 
     // decide
     uint32_t bits, unc;
@@ -158,6 +170,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
         e->cmd_rejected = 0;
         e->deadline_mono_us = now.mono_us + (int64_t)c->timeout_ms * 1000;
         e->n.actions++;
+        e->undo.valid = 1;
     }
     update_mode(e, now, out);
     return VFE_DECIDED;
@@ -179,8 +192,32 @@ static void fault(vfeExec* e, vfeTime now, vfeOut* out, const char* why) {
 
 void vfe_fault(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
     int8_t before = e->mode;
+    e->undo.valid = 0;
     fault(e, now, out, why);
     out->mode_before = before;
+}
+
+int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
+    int8_t before = out->mode_before;
+    int ok = e->undo.valid && out->command && out->decided && out->cmd.seq == e->cmd_seq;
+    if (ok) {  // as if the props had come while nothing could act: ignored, the state unchanged
+        e->state = e->undo.state;
+        e->dec_seq = e->undo.dec_seq;
+        e->n.n_certain = e->undo.n_certain;
+        e->bound = e->undo.bound;
+        e->last_kind = e->undo.last_kind;
+        e->n.decisions--;
+        e->n.actions--;
+        e->n.ignored++;
+        e->cmd_seq--;
+        e->cmd_utime = 0;
+    }
+    e->undo.valid = 0;
+    out->decided = 0;
+    out->command = 0;
+    fault(e, now, out, why);
+    out->mode_before = before;
+    return ok ? 0 : -1;
 }
 
 // Why a well-formed report cannot be trusted (VFE_A*), or 0. Its utime is the actuator's clock,
@@ -209,22 +246,27 @@ static void arm_wait_report(vfeExec* e, const vftStatus* st, vfeTime now, vfeOut
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out) {
     clear_out(e, out);
     e->n.arm_received++;
+    e->undo.valid = 0;
     int why = 0;
     if (e->cfg.wait_arm && e->cmd_seq == 0 && err == 0 && st && st->state >= VFT_IDLE && st->state <= VFT_FAILED &&
         st->seq >= 0) {
         arm_wait_report(e, st, now, out);
+        e->n.arm_accepted++;
         return 0;
     }
     if (err < 0 || !st || st->state < VFT_IDLE || st->state > VFT_FAILED || st->seq < 0 || st->seq > e->cmd_seq)
         why = VFE_ABAD;  // malformed, or a report on a command never sent
     else
         why = arm_distrust(e, st, now);
+    if (!why && st->seq > 0 && st->session != e->cfg.session)
+        why = VFE_ASESSION;  // a report on another session's command (a predecessor's, repeated): never ours
     if (why) {
         e->n.rej_arm++;
         if (st && running(e) && st->seq == e->cmd_seq && (st->state == VFT_DONE || st->state == VFT_FAILED))
             e->cmd_rejected = (int8_t)why;  // named in the timeout's FAULT reason
         return -why;
     }
+    e->n.arm_accepted++;
     if (!running(e) || st->seq != e->cmd_seq) return 0;  // idle, late or repeated report
     if (st->state == VFT_DONE) {
         // props must be captured after the action: after its DONE and after its command was sent
@@ -244,13 +286,16 @@ int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOu
 
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
     clear_out(e, out);
+    e->undo.valid = 0;
     if (running(e) && now.mono_us > e->deadline_mono_us) {
         // truncated to VFE_FAULT_MAX by fault(): the cause first, the action's name (up to 31
         // bytes) last, so that a long name cannot cut off why
         char why[256];
         snprintf(why, sizeof why, "not DONE %s: cmd %lld %s",
-                 e->cmd_rejected ? "in time, its report had a bad time" : "within its timeout", (long long)e->cmd_seq,
-                 e->table->actions[e->cmd_action].name);
+                 e->cmd_rejected == VFE_ASESSION ? "in time, its report: another session"
+                     : e->cmd_rejected           ? "in time, its report had a bad time"
+                                                 : "within its timeout",
+                 (long long)e->cmd_seq, e->table->actions[e->cmd_action].name);
         fault(e, now, out, why);
         return;
     }
@@ -264,8 +309,9 @@ int64_t vfe_rejected(const vfeExec* e) {
 
 const char* vfe_armReasonName(int reason) {
     static const char* const names[] = {"ok", "malformed or seq of no command sent", "DONE/FAILED with seq 0",
-                                        "utime <= 0, before its command was sent, or beyond max skew ahead"};
-    return reason >= 0 && reason <= VFE_ATIME ? names[reason] : "?";
+                                        "utime <= 0, before its command was sent, or beyond max skew ahead",
+                                        "another session's command"};
+    return reason >= 0 && reason <= VFE_ASESSION ? names[reason] : "?";
 }
 
 const char* vfe_modeName(int mode) {

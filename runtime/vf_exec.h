@@ -14,8 +14,10 @@
 // Modes (exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT; vf_wire.h).
 // RUN: props fresh, last decision certain. WAIT_ACTION: a command was sent; waiting for its DONE
 // (or, with wait_arm, for the arm to be free). UNC: last decision was UNC (a relevant prop
-// uncertain). STALE: no props captured within stale_ms (or none yet). FAULT: action timeout or
-// FAILED: no further actions until restart.
+// uncertain). STALE: no props captured within stale_ms (or none yet), or none accepted within
+// stale_ms of the executor's monotonic clock (every message rejected: a wall clock stepped back,
+// props stamped in the future with max_skew 0). FAULT: action timeout, FAILED, or a command that
+// could not be sent: no further actions until restart.
 #define VFE_RUN         VF_EXEC_STATUS_T_RUN
 #define VFE_WAIT_ACTION VF_EXEC_STATUS_T_WAIT_ACTION
 #define VFE_UNC         VF_EXEC_STATUS_T_UNC
@@ -33,9 +35,10 @@
 #define VFE_RCALIB  6  // calibration digest not the expected one       (rej_calib)
 
 // Rejection reasons of vfe_onArmStatus (negated; all counted in rej_arm).
-#define VFE_ABAD   1  // malformed, state not IDLE..FAILED, or seq of no command sent
-#define VFE_ANOSEQ 2  // DONE or FAILED with seq 0 (a report on no command)
-#define VFE_ATIME  3  // utime <= 0, before its command was sent, or beyond max_skew ahead
+#define VFE_ABAD     1  // malformed, state not IDLE..FAILED, or seq of no command sent
+#define VFE_ANOSEQ   2  // DONE or FAILED with seq 0 (a report on no command)
+#define VFE_ATIME    3  // utime <= 0, before its command was sent, or beyond max_skew ahead
+#define VFE_ASESSION 4  // on a command (seq > 0) of another session than this executor's
 
 #define VFE_FAULT_MAX 64  // bytes of the fault reason (= exec_status_t.fault)
 
@@ -75,9 +78,10 @@ typedef struct vfeCounters_ {
     int64_t received;                                             // props messages arrived (valid or not)
     int64_t rej_schema, rej_decode, rej_value, rej_seq, rej_old;  // props dropped, per reason
     int64_t rej_calib;     // props dropped: calibration digest not the expected one
-    int64_t rej_arm;       // arm status reports dropped (undecodable, bad state, unknown seq, bad time)
+    int64_t rej_arm;       // arm status reports dropped (undecodable, bad state, unknown seq, bad time, session)
     int64_t arm_received;  // arm status reports arrived (valid or not)
-    int64_t ignored;       // valid props not acted on (action running, FAULT)
+    int64_t arm_accepted;  // arm status reports not rejected (arm_received = arm_accepted + rej_arm)
+    int64_t ignored;       // valid props not acted on (action running, FAULT, its command not sent)
     int64_t decisions;     // steps taken (one action_t each)
     int64_t unc_steps;     // decisions that were UNC
     int64_t blocked;       // decisions where no guard was true
@@ -102,24 +106,32 @@ typedef struct vfeOut_ {
 
 // The executor's whole state (static storage in the caller).
 typedef struct vfeExec_ {
-    const vfTable* table;       // the checked table
-    vfeConfig cfg;              // configuration (p_min resolved)
-    uint64_t calib;             // calibration digest props must carry (the table's, or the override)
-    int32_t state;              // current controller state
-    int8_t mode;                // VFE_* mode
-    int have_seq;               // 1 once a props seq was accepted
-    int64_t last_seq;           // last accepted props seq
-    int64_t last_utime;         // capture time of the last accepted props (0: none)
-    int64_t start_mono_us;      // start time (STALE until the first fresh props)
-    int64_t start_real_us;      // start time, wall clock (arm reports from before it say nothing of now)
-    int8_t arm_wait;            // with cfg.wait_arm: 1 until the arm is seen free (WAIT_ACTION meanwhile)
-    int64_t done_utime;         // props must be captured after this: max(DONE utime, its command's send time)
-    int64_t dec_seq;            // decisions so far
-    int64_t cmd_seq;            // last command seq (0: none)
-    int32_t cmd_action;         // action index of the running command
-    int64_t cmd_utime;          // wall time the last command was sent
-    int8_t cmd_rejected;        // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
-    int64_t deadline_mono_us;   // FAULT if no DONE by then
+    const vfTable* table;      // the checked table
+    vfeConfig cfg;             // configuration (p_min resolved)
+    uint64_t calib;            // calibration digest props must carry (the table's, or the override)
+    int32_t state;             // current controller state
+    int8_t mode;               // VFE_* mode
+    int have_seq;              // 1 once a props seq was accepted
+    int64_t last_seq;          // last accepted props seq
+    int64_t last_utime;        // capture time of the last accepted props (0: none)
+    int64_t last_mono_us;      // when the last props were accepted [us, monotonic] (STALE after stale_us)
+    int64_t start_mono_us;     // start time (STALE until the first fresh props)
+    int64_t start_real_us;     // start time, wall clock (arm reports from before it say nothing of now)
+    int8_t arm_wait;           // with cfg.wait_arm: 1 until the arm is seen free (WAIT_ACTION meanwhile)
+    int64_t done_utime;        // props must be captured after this: max(DONE utime, its command's send time)
+    int64_t dec_seq;           // decisions so far
+    int64_t cmd_seq;           // last command seq (0: none)
+    int32_t cmd_action;        // action index of the running command
+    int64_t cmd_utime;         // wall time the last command was sent
+    int8_t cmd_rejected;       // a DONE/FAILED for the running command was rejected (VFE_A* reason), 0 none
+    int64_t deadline_mono_us;  // FAULT if no DONE by then
+    struct {                   // the decision that made the last command, before it (vfe_sendFailed)
+        int valid;             // 1 from a command until the next event
+        int32_t state;
+        int64_t dec_seq, n_certain;
+        double bound;
+        int8_t last_kind;
+    } undo;
     int8_t last_kind;           // kind of the last decision (-1: none)
     double bound;               // p_min^N
     vfeCounters n;              // counters
@@ -143,11 +155,18 @@ void vfe_onPropsError(vfeExec* e, int reason);
 // finished the running command (DONE), 0 when accepted otherwise, or a negated VFE_A* reason
 // when rejected (counted in rej_arm, never acted on): malformed or seq of no command sent; DONE
 // or FAILED with seq 0; utime <= 0, before the send time of the command it reports on, or more
-// than max_skew_us ahead of now.real_us (when max_skew_us > 0).
+// than max_skew_us ahead of now.real_us (when max_skew_us > 0); a report on a command (seq > 0)
+// whose session is not cfg.session (a predecessor's, repeated: never DONE of this one's command).
 int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOut* out);
 
 // FAULT now, for a reason found outside the core (e.g. the transport could not send the command).
 void vfe_fault(vfeExec* e, vfeTime now, const char* why, vfeOut* out);
+
+// The command out->cmd of the last vfe_onProps could not be sent: undo that decision (state,
+// decision and command counters, N and the bound as before it; the props count as ignored),
+// clear out->decided and out->command (no action_t: nothing was done) and FAULT with why.
+// Returns 0, or -1 when out holds no command of the last event (then it only FAULTs).
+int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out);
 
 // Time passed: action deadline -> FAULT, props too old -> STALE. out->mode_changed says.
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out);

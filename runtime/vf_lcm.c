@@ -68,9 +68,17 @@ void vfl_setAuth(const vflAuth* a) {
 
 const vflCounters* vfl_counters(void) { return &K.n; }
 
-static int drop(int64_t* counter) {
-    (*counter)++;
-    return 1;
+int64_t vfl_propsDropped(void) { return K.n.rej_auth + K.n.rej_mac + K.n.rej_replay + K.n.rej_sender; }
+
+int64_t vfl_armDropped(void) { return K.n.arm_rej_auth + K.n.arm_rej_mac + K.n.arm_rej_replay + K.n.arm_rej_sender; }
+
+// Why the transport drops a message (ADMIT_OK: it goes on to the executor); counted per channel.
+enum { ADMIT_OK = 0, ADMIT_AUTH, ADMIT_MAC, ADMIT_SENDER, ADMIT_REPLAY };
+
+static const char* admit_name(int why) {
+    static const char* const names[] = {"ok", "no tag or sender 0 (rej_auth)", "wrong tag (rej_mac)",
+                                        "not the sender followed (rej_sender)", "replayed (rej_replay)"};
+    return why >= 0 && why <= ADMIT_REPLAY ? names[why] : "?";
 }
 
 // The tag of the message enc[0..n) (encoded with a zero tag) on channel into out: the MAC under
@@ -80,30 +88,44 @@ static void make_tag(const char* channel, const uint8_t* enc, int n, uint8_t out
     if (K.a.key && n >= 0) (void)vfk_lcmTag(K.a.key, channel, enc, (size_t)n, out);
 }
 
-// Whether a received message may go on to the executor: 0 yes, 1 dropped (counted). zeroed[0..n): the message re-encoded with its tag zeroed; tag: the tag it came with.
-// Order: authentication (key set), then the publisher followed, then freshness (key set).
-static int admit(vflFollow* f, const char* channel, const uint8_t* zeroed, int n, int32_t sender,
+// Whether a received message may go on to the executor: ADMIT_OK, or why it is dropped (the
+// caller counts it under its channel). zeroed[0..n): the message re-encoded with its tag zeroed;
+// tag: the tag it came with. Order: authentication (key set), then the publisher followed, then
+// freshness (key set). ordered (props): a message stamped before the last accepted one is a
+// replay. Not ordered (arm status): only the same tag again or a stamp older than the freshness
+// window is; a report stamped before the last accepted one is judged by the executor on its own
+// (its (session, seq) binds it to one command, the command's send time bounds its stamp), since
+// an arm's clock may step back (NTP) and a report stamped ahead within max skew must not hide the
+// reports after it (docs/runtime.md "Security model").
+static int admit(const vflFollow* f, int ordered, const char* channel, const uint8_t* zeroed, int n, int32_t sender,
                  const uint8_t tag[VFK_MAC_BYTES], int64_t utime, int64_t seq) {
     K.a.now(&K.real_us, &K.mono_us);
     if (K.a.key) {
         int why = vfk_lcmCheck(K.a.key, channel, zeroed, n, sender, tag);
-        if (why == VFK_UNTAGGED) return drop(&K.n.rej_auth);
-        if (why != VFK_TAG_OK) return drop(&K.n.rej_mac);
+        if (why == VFK_UNTAGGED) return ADMIT_AUTH;
+        if (why != VFK_TAG_OK) return ADMIT_MAC;
     }
-    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us) return drop(&K.n.rej_sender);
+    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us) return ADMIT_SENDER;
     if (K.a.key) {
-        if (utime < K.real_us - K.a.fresh_us) return drop(&K.n.rej_replay);
-        if (f->seen &&
-            (utime < f->utime || (utime == f->utime && (seq < f->seq || !memcmp(tag, f->tag, VFK_MAC_BYTES)))))
-            return drop(&K.n.rej_replay);
+        if (utime < K.real_us - K.a.fresh_us) return ADMIT_REPLAY;
+        if (f->seen && !memcmp(tag, f->tag, VFK_MAC_BYTES)) return ADMIT_REPLAY;
+        if (ordered && f->seen && (utime < f->utime || (utime == f->utime && seq < f->seq))) return ADMIT_REPLAY;
     }
-    return 0;
+    return ADMIT_OK;
 }
 
-// A message that passed the transport (authenticated, from the publisher followed, fresh),
-// whatever the executor then made of it (accepted: 1): count the seq numbers that never arrived
-// (lost inside LCM or on the network). A message the executor refuses (rej_old, rej_calib, ...)
-// arrived, so it is no gap; an accepted seq that went back (a publisher restart) restarts the count.
+static int count_drop(int why, int64_t* auth, int64_t* mac, int64_t* sender, int64_t* replay) {
+    int64_t* c = why == ADMIT_AUTH ? auth : why == ADMIT_MAC ? mac : why == ADMIT_SENDER ? sender : replay;
+    (*c)++;
+    return why;
+}
+
+// An authentic message from the publisher followed (it passed the tag and the sender check),
+// whatever was then made of it (accepted: 1 when the executor accepted it): count the seq numbers
+// that never reached the handler (lost on the network or in liblcm's full queue: props_gap). A
+// message dropped as a replay or refused by the executor (rej_old, rej_calib, ...) arrived, so it
+// is no gap; an accepted seq that went back (a publisher restart) restarts the count. Forged
+// messages (rej_auth, rej_mac, rej_sender) never move it: their seq says nothing.
 static void count_gap(vflFollow* f, int32_t sender, int64_t seq, int accepted, int64_t* gap) {
     if (f->rx_seen && sender == f->rx_sender && f->rx_seq >= 0 && seq > f->rx_seq + 1) {
         int64_t d = seq - f->rx_seq - 1;                             // no overflow: 0 <= rx_seq < seq
@@ -172,7 +194,12 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
     memcpy(tag, m.mac, sizeof tag);
     memset(m.mac, 0, sizeof m.mac);
     int zn = K.a.key ? vf_props_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
-    if (admit(&K.props, L.ch.props, K.scratch, zn, m.sender, tag, m.utime, m.seq)) return;
+    int why = admit(&K.props, 1, L.ch.props, K.scratch, zn, m.sender, tag, m.utime, m.seq);
+    if (why) {
+        count_drop(why, &K.n.rej_auth, &K.n.rej_mac, &K.n.rej_sender, &K.n.rej_replay);
+        if (why == ADMIT_REPLAY) count_gap(&K.props, m.sender, m.seq, 0, &K.n.props_gap);  // authentic: it arrived
+        return;
+    }
     vfeProps p;
     p.utime = m.utime;
     p.seq = m.seq;
@@ -216,6 +243,7 @@ int vfl_open(const char* url, const vflChannels* ch, vflPropsFn fn, void* user) 
         fprintf(stderr, "vf-exec: lcm_subscribe(\"%s\") failed\n", L.ch.props);
         return -VFT_EIO;
     }
+    (void)lcm_subscription_set_queue_capacity(L.props_sub, VFL_QUEUE_PROPS);
     for (int i = 0; i < 5; i++) warm(L.lcm, L.names[i]);  // bound: the five channels above
     warm(L.lcm, "VF_SIM_TRUTH");
     return 0;
@@ -268,8 +296,8 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.utime = utime;
     m.state = e->state;
     m.mode = e->mode;
-    m.received = e->n.received;
-    m.rejected = vfe_rejected(e) + K.n.rej_auth + K.n.rej_mac + K.n.rej_replay + K.n.rej_sender;
+    m.received = e->n.received + vfl_propsDropped();
+    m.rejected = vfe_rejected(e) + vfl_propsDropped() + vfl_armDropped();
     m.auth = (int8_t)(K.a.key ? 1 : 0);
     m.rej_auth = K.n.rej_auth;
     m.rej_mac = K.n.rej_mac;
@@ -285,7 +313,12 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.rej_seq = e->n.rej_seq;
     m.rej_old = e->n.rej_old;
     m.rej_arm = e->n.rej_arm;
-    m.arm_received = e->n.arm_received;
+    m.arm_received = e->n.arm_received + vfl_armDropped();
+    m.arm_accepted = e->n.arm_accepted;
+    m.arm_rej_auth = K.n.arm_rej_auth;
+    m.arm_rej_mac = K.n.arm_rej_mac;
+    m.arm_rej_replay = K.n.arm_rej_replay;
+    m.arm_rej_sender = K.n.arm_rej_sender;
     m.ignored = e->n.ignored;
     m.decisions = e->n.decisions;
     m.unc_steps = e->n.unc_steps;
@@ -328,38 +361,60 @@ static struct {
     int verbose;
 } A;
 
+// A DONE or FAILED the transport dropped: said, with why (the timeout's FAULT that may follow
+// would hide it); the first 10, then every 1000th (a flood does not flood the log).
+static void log_dropped(const vf_arm_status_t* m, int why) {
+    if (m->state != VFT_DONE && m->state != VFT_FAILED) return;
+    int64_t n = ++K.n.arm_dropped_final;
+    if (A.verbose >= 1 && (n <= 10 || n % 1000 == 0))
+        fprintf(stderr, "vf-exec: arm %s seq %lld (session %lld, sender %d, utime %lld) dropped: %s (%lld so far)\n",
+                m->state == VFT_DONE ? "DONE" : "FAILED", (long long)m->seq, (long long)m->session, (int)m->sender,
+                (long long)m->utime, admit_name(why), (long long)n);
+}
+
+// Decode, authenticate (tag, sender, freshness), then let the executor judge it (time window,
+// session and seq): only a report the executor accepted moves the followed sender and the
+// replay mark, so a report it refuses (stamped +10 s ahead) cannot hide the genuine ones after it.
+// Range (state, seq) is the executor's check, after the tag: a forged report is rej_auth/rej_mac.
 static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* user) {
     (void)channel;
     (void)user;
     if ((int)rb->data_size != A.status_size) {
-        A.fn(A.user, NULL, -VFT_ESIZE);
+        (void)A.fn(A.user, NULL, -VFT_ESIZE);
         return;
     }
     vf_arm_status_t m;
     if (rd64((const uint8_t*)rb->data) != __vf_arm_status_t_get_hash() ||
         vf_arm_status_t_decode(rb->data, 0, (int)rb->data_size, &m) != A.status_size) {
-        A.fn(A.user, NULL, -VFT_EDECODE);
-        return;
-    }
-    if (m.state < VFT_IDLE || m.state > VFT_FAILED || m.seq < 0) {
-        A.fn(A.user, NULL, -VFT_ERANGE);
+        (void)A.fn(A.user, NULL, -VFT_EDECODE);
         return;
     }
     uint8_t tag[VFK_MAC_BYTES];
     memcpy(tag, m.mac, sizeof tag);
     memset(m.mac, 0, sizeof m.mac);
     int zn = K.a.key ? vf_arm_status_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
-    if (admit(&K.arm, A.status_channel, K.scratch, zn, m.sender, tag, m.utime, m.seq)) return;
-    follow(&K.arm, m.sender, m.utime, m.seq, tag);
-    K.n.arm_sender = m.sender;
+    int why = admit(&K.arm, 0, A.status_channel, K.scratch, zn, m.sender, tag, m.utime, m.seq);
+    if (why) {
+        count_drop(why, &K.n.arm_rej_auth, &K.n.arm_rej_mac, &K.n.arm_rej_sender, &K.n.arm_rej_replay);
+        log_dropped(&m, why);
+        return;
+    }
+    if (m.state < VFT_IDLE || m.state > VFT_FAILED || m.seq < 0) {
+        (void)A.fn(A.user, NULL, -VFT_ERANGE);
+        return;
+    }
     vftStatus st;
     st.utime = m.utime;
     st.seq = m.seq;
     st.state = m.state;
     st.error = m.error;
+    st.session = m.session;
     memcpy(st.reason, m.reason, VFT_REASON_MAX - 1);
     st.reason[VFT_REASON_MAX - 1] = 0;
-    A.fn(A.user, &st, 0);
+    if (A.fn(A.user, &st, 0) == 1) {  // judged and accepted: now it is the sender followed
+        follow(&K.arm, m.sender, m.utime, m.seq, tag);
+        K.n.arm_sender = m.sender;
+    }
 }
 
 static int bk_open(vftLink* link, const vftOptions* opt) {
@@ -385,6 +440,7 @@ static int bk_open(vftLink* link, const vftOptions* opt) {
     }
     A.sub = lcm_subscribe(A.lcm, A.status_channel, on_arm_status, NULL);
     if (!A.sub) return -VFT_EIO;
+    (void)lcm_subscription_set_queue_capacity(A.sub, VFL_QUEUE_ARM);
     warm(A.lcm, A.status_channel);  // after subscribing: the cache must include this subscription
     warm(A.lcm, A.cmd_channel);
     if (A.own) {  // its own instance on a shared bus also sees the executor's default channels

@@ -12,6 +12,15 @@
 #define VFL_URL_DEFAULT "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 #define VFL_CHANNEL_MAX 64  // bytes of a channel name, NUL included
 
+// liblcm's queue of each subscription (its default is 30): messages received by liblcm's thread
+// and not yet handled. A message arriving while the queue is full is dropped by liblcm without a
+// trace (lcm.c lcm_try_enqueue_message); props lost so show as props_gap (the publisher's seq).
+// Both queues full take at most 200 x 288 + 64 x 192 bytes (about 70 KB) of liblcm's 200 KB
+// receive ring, which leaves two 64 KB receive slots free: the ring never grows (no allocation
+// after start-up). docs/runtime.md "Counters".
+#define VFL_QUEUE_PROPS 200
+#define VFL_QUEUE_ARM   64
+
 // Called for every message on the props channel: p valid when err == 0; else p is NULL and
 // err is a negated VFE_R* reason (VFE_RDECODE: size/truncation/type hash). Returns 1 when the
 // executor accepted p (acted on or ignored, not rejected), else 0: only accepted props move the
@@ -29,15 +38,20 @@ typedef struct vflAuth_ {
     void (*now)(int64_t* real_us, int64_t* mono_us);  // the executor's clocks
 } vflAuth;
 
-// What the transport layer dropped (all in exec_status_t.rejected) and saw.
+// What the transport layer dropped (all in exec_status_t.rejected) and saw, per channel.
 typedef struct vflCounters_ {
-    int64_t rej_auth;      // key set: no tag or sender 0
-    int64_t rej_mac;       // key set: wrong tag
-    int64_t rej_replay;    // key set: authentic, not newer than the last accepted, or too old
-    int64_t rej_sender;    // from another publisher than the one followed
-    int64_t props_gap;     // seq numbers missing between accepted props of the followed publisher
-    int32_t props_sender;  // the props publisher followed (0: none yet)
-    int32_t arm_sender;    // the arm status publisher followed (0: none yet)
+    int64_t rej_auth;      // props, key set: no tag or sender 0
+    int64_t rej_mac;       // props, key set: wrong tag
+    int64_t rej_replay;    // props, key set: authentic, not newer than the last accepted, or too old
+    int64_t rej_sender;    // props from another publisher than the one followed
+    int64_t arm_rej_auth;  // arm status, likewise (replay: the same tag again, or too old)
+    int64_t arm_rej_mac;
+    int64_t arm_rej_replay;
+    int64_t arm_rej_sender;
+    int64_t arm_dropped_final;  // of those, DONE or FAILED reports (each logged with why)
+    int64_t props_gap;          // props lost: seq numbers of the followed publisher that never reached the handler
+    int32_t props_sender;       // the props publisher followed (0: none yet)
+    int32_t arm_sender;         // the arm status publisher followed (0: none yet)
 } vflCounters;
 
 // Set before vfl_open (copied; a->key must stay valid until vfl_close).
@@ -45,6 +59,10 @@ void vfl_setAuth(const vflAuth* a);
 
 // The transport layer's counters.
 const vflCounters* vfl_counters(void);
+
+// Props, arm status dropped by the transport (the sums of their rej_* counters above).
+int64_t vfl_propsDropped(void);
+int64_t vfl_armDropped(void);
 
 // Channel names (each [A-Za-z0-9_-], 1..VFL_CHANNEL_MAX-1 bytes; LCM subscribes by regex).
 typedef struct vflChannels_ {

@@ -365,6 +365,19 @@ static void log_mode(const vfeOut* out) {
         logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
 }
 
+// Send the command of out; 1 sent. A failed send is no action: the executor undoes the decision
+// (the state stays, actions and cmd_seq do not count it, no action_t is published) and FAULTs.
+static int send_command(vfeTime t, vfeOut* out) {
+    int src = G.backend->send(&G.link, &out->cmd);
+    if (src >= 0) return 1;
+    char why[256];  // truncated to VFE_FAULT_MAX
+    snprintf(why, sizeof why, "sending %s (cmd %" PRId64 ") failed (%d)", out->cmd.name, out->cmd.seq, src);
+    logf_(0, "ERROR: %s: %s; the decision is undone, state %s", why, src == -VFT_EIO ? strerror(errno) : "bad command",
+          G.e.table->states[out->decision.state_from].name);
+    (void)vfe_sendFailed(&G.e, t, why, out);
+    return 0;
+}
+
 static int on_props(void* user, const vfeProps* p, int err) {
     (void)user;
     vfeTime t = now();
@@ -383,15 +396,10 @@ static int on_props(void* user, const vfeProps* p, int err) {
     if (out.decided) {
         const vfTable* tb = G.e.table;
         const vfDecision* d = &out.decision;
-        if (out.command) {  // act first: the command, then the decision record
-            int src = G.backend->send(&G.link, &out.cmd);
-            if (src < 0) {
-                char why[256];  // truncated to VFE_FAULT_MAX
-                snprintf(why, sizeof why, "sending %s (cmd %" PRId64 ") failed (%d)", out.cmd.name, out.cmd.seq, src);
-                int8_t before = out.mode_before;
-                vfe_fault(&G.e, t, why, &out);
-                out.mode_before = before;
-            }
+        if (out.command && !send_command(t, &out)) {  // act first: the command, then the decision record
+            log_mode(&out);
+            publish_status(t);
+            return 1;  // accepted, not acted on: no decision to record
         }
         if (vfl_publishAction(t.real_us, &out) < 0) io_fail("publishing the decision (LCM)");
         const vfState* s = &tb->states[d->state_from];
@@ -410,7 +418,18 @@ static int on_props(void* user, const vfeProps* p, int err) {
     return rc >= 0 ? 1 : 0;
 }
 
-static void on_arm_status(void* user, const vftStatus* st, int err) {
+// A rejected report: said at the normal level when it is a DONE or FAILED of the open command
+// (dropping it may end in the timeout's FAULT) or has a bad time, else only with -vv.
+static void log_arm_rejected(const vftStatus* st, int rc, vfeTime t) {
+    int final = st->seq == G.e.cmd_seq && st->seq > 0 && (st->state == VFT_DONE || st->state == VFT_FAILED);
+    logf_(final || rc == -VFE_ATIME ? 1 : 2,
+          "arm status rejected (%s): seq %" PRId64 " session %" PRId64 " state %d utime %" PRId64 " (now %" PRId64
+          ", last command %" PRId64 " of session %" PRId64 " sent at %" PRId64 ")",
+          vfe_armReasonName(-rc), st->seq, st->session, (int)st->state, st->utime, t.real_us, G.e.cmd_seq,
+          G.e.cfg.session, G.e.cmd_utime);
+}
+
+static int on_arm_status(void* user, const vftStatus* st, int err) {
     (void)user;
     vfeTime t = now();
     vfeOut out;
@@ -421,19 +440,17 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
         vfe_fault(&G.e, t, "arm silent: heartbeat lost", &out);
         log_mode(&out);
         if (out.mode_changed) publish_status(t);
-        return;
+        return 0;
     }
     int rc = vfe_onArmStatus(&G.e, st, err, t, &out);
     if (rc < 0 && (err < 0 || !st))
         logf_(2, "arm status rejected: malformed (transport error %d)", err);
     else if (rc < 0)
-        logf_(rc == -VFE_ATIME ? 1 : 2,
-              "arm status rejected (%s): seq %" PRId64 " state %d utime %" PRId64 " (now %" PRId64
-              ", last command %" PRId64 " sent at %" PRId64 ")",
-              vfe_armReasonName(-rc), st->seq, (int)st->state, st->utime, t.real_us, G.e.cmd_seq, G.e.cmd_utime);
+        log_arm_rejected(st, rc, t);
     if (rc == 1) logf_(1, "arm DONE cmd %" PRId64 " after %.3f s", st->seq, (double)(t.real_us - started) / 1e6);
     log_mode(&out);
     if (out.mode_changed) publish_status(t);
+    return rc >= 0 ? 1 : 0;
 }
 
 // --- main ---------------------------------------------------------------------------------
@@ -582,17 +599,20 @@ int main(int argc, char** argv) {
     const vfeCounters* c = &G.e.n;
     const vflCounters* k = vfl_counters();
     logf_(1,
-          "transport: %s; dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
+          "transport: %s; props dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
+          "; arm status dropped auth %" PRId64 ", mac %" PRId64 ", replay %" PRId64 ", sender %" PRId64
           "; props gap %" PRId64 "; following props sender %d, arm sender %d",
           G.o.key_path ? "authenticated" : "UNAUTHENTICATED", k->rej_auth, k->rej_mac, k->rej_replay, k->rej_sender,
-          k->props_gap, (int)k->props_sender, (int)k->arm_sender);
+          k->arm_rej_auth, k->arm_rej_mac, k->arm_rej_replay, k->arm_rej_sender, k->props_gap, (int)k->props_sender,
+          (int)k->arm_sender);
     logf_(1,
           "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
           ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", calib %" PRId64 ", arm %" PRId64 "), ignored %" PRId64
           ", decisions %" PRId64 ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64
           ", N %" PRId64 ", bound %.6g",
           g_stop ? "signal" : (G.io_error ? "I/O error" : "duration"), G.e.table->states[G.e.state].name,
-          vfe_modeName(G.e.mode), c->received, vfe_rejected(&G.e), c->rej_schema, c->rej_decode, c->rej_value,
+          vfe_modeName(G.e.mode), c->received + vfl_propsDropped(),
+          vfe_rejected(&G.e) + vfl_propsDropped() + vfl_armDropped(), c->rej_schema, c->rej_decode, c->rej_value,
           c->rej_seq, c->rej_old, c->rej_calib, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked,
           c->stale, c->actions, c->n_certain, G.e.bound);
     if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);

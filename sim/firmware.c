@@ -32,11 +32,12 @@ const char* vf_fwStateName(int state) {
 }
 
 // Send a status to every sink.
-static void report(vfFirmware* fw, int64_t seq, int state, int error, const char* reason) {
+static void report(vfFirmware* fw, int64_t session, int64_t seq, int state, int error, const char* reason) {
     vfFwStatus st;
     memset(&st, 0, sizeof(st));
     st.utime = vf_simUtime(fw->sim);
     st.time = fw->sim->d->time;
+    st.session = session;
     st.seq = seq;
     st.state = (int8_t)state;
     st.error = error;
@@ -70,7 +71,7 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
                  (long long)fw->session);
         fw->refused++;
         fw->refused_session++;
-        report(fw, cmd->seq, VF_FW_FAILED, -VF_E_BADSEQ, reason);
+        report(fw, cmd->session, cmd->seq, VF_FW_FAILED, -VF_E_BADSEQ, reason);
         return;
     }
     if (cmd->session > fw->session) {
@@ -85,13 +86,13 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
     if (cmd->seq <= fw->last_seq) {
         snprintf(reason, sizeof(reason), "seq %lld not after %lld", (long long)cmd->seq, (long long)fw->last_seq);
         fw->refused++;
-        report(fw, cmd->seq, VF_FW_FAILED, -VF_E_BADSEQ, reason);
+        report(fw, cmd->session, cmd->seq, VF_FW_FAILED, -VF_E_BADSEQ, reason);
         return;
     }
     if (fw->busy) {
         snprintf(reason, sizeof(reason), "busy with seq %lld", (long long)fw->cur_seq);
         fw->refused++;
-        report(fw, cmd->seq, VF_FW_FAILED, -VF_E_BUSY, reason);
+        report(fw, cmd->session, cmd->seq, VF_FW_FAILED, -VF_E_BUSY, reason);
         return;
     }
     int a = -1;
@@ -107,7 +108,7 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
             snprintf(reason, sizeof(reason), "id %d is not %s (%d)", cmd->action, sc->action[a], sc->action_id[a]);
         }
         fw->refused++;
-        report(fw, cmd->seq, VF_FW_FAILED, -VF_E_UNKNOWN, reason);
+        report(fw, cmd->session, cmd->seq, VF_FW_FAILED, -VF_E_UNKNOWN, reason);
         return;
     }
 
@@ -116,18 +117,19 @@ void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
     fw->last_seq = cmd->seq;
     fw->busy = 1;
     fw->cur_seq = cmd->seq;
+    fw->cur_session = cmd->session;
     fw->cur_action = a;
     fw->t_start = fw->sim->d->time;
     fw->timeout_ms = cmd->timeout_ms;
-    report(fw, cmd->seq, VF_FW_BUSY, 0, NULL);
+    report(fw, cmd->session, cmd->seq, VF_FW_BUSY, 0, NULL);
     reason[0] = 0;
     int r = sc->start(fw->sim, a, reason, sizeof(reason));
     if (r < 0) {
         fw->busy = 0;
-        report(fw, cmd->seq, VF_FW_FAILED, -r, reason);
+        report(fw, cmd->session, cmd->seq, VF_FW_FAILED, -r, reason);
     } else if (r == VF_DONE) {
         fw->busy = 0;
-        report(fw, cmd->seq, VF_FW_DONE, 0, NULL);
+        report(fw, cmd->session, cmd->seq, VF_FW_DONE, 0, NULL);
     }
 }
 
@@ -147,8 +149,8 @@ void vf_fwTick(vfFirmware* fw) {
     }
     fw->busy = 0;
     if (r == VF_DONE) {
-        report(fw, fw->cur_seq, VF_FW_DONE, 0, NULL);
+        report(fw, fw->cur_session, fw->cur_seq, VF_FW_DONE, 0, NULL);
     } else {
-        report(fw, fw->cur_seq, VF_FW_FAILED, -r, reason);
+        report(fw, fw->cur_session, fw->cur_seq, VF_FW_FAILED, -r, reason);
     }
 }

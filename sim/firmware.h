@@ -13,6 +13,9 @@
 //   - name unknown to the scene, or action id not the scene's id for that name: FAILED
 //     E_UNKNOWN_ACTION
 //   - refused commands are never executed and do not advance the accepted seq
+//   - every status names the (session, seq) of the command it answers: a refusal the refused
+//     command's, BUSY/DONE/FAILED the accepted one's (a repeat of the last status keeps them, so
+//     a restarted executor never reads a predecessor's DONE as its own: docs/design.md section 9)
 //   - an accepted command: BUSY, then DONE or FAILED (E_PRECONDITION, E_MOTION) for its seq;
 //     no DONE within timeout_ms of sim time (when > 0): FAILED E_MOTION "timeout"
 
@@ -44,6 +47,7 @@ typedef struct {
     int8_t state;             // VF_FW_*
     int32_t error;            // arm_status_t E_* (0 none)
     char reason[VF_NAMELEN];  // for FAILED, NUL-terminated
+    int64_t session;          // session of the command it answers (vfFwCmd.session; 0: none)
 } vfFwStatus;
 
 typedef void (*vfFwSink)(const vfFwStatus* st, void* arg);
@@ -56,6 +60,7 @@ typedef struct {
     int64_t refused_session;  // commands refused for an older session
     int busy;                 // a command runs
     int64_t cur_seq;          // its seq
+    int64_t cur_session;      // and the session it came in
     int cur_action;           // its index in the scene's actions
     double t_start;           // its start [s of sim time]
     int32_t timeout_ms;       // its timeout

@@ -116,7 +116,7 @@ static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_
             fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd.seq,
                     (long long)l->repeats);
         }
-        if (l->fw->last.seq == cmd.seq) {
+        if (l->fw->last.seq == cmd.seq && l->fw->last.session == cmd.session) {
             onStatus(&l->fw->last, l);
         }
         return;
@@ -135,6 +135,7 @@ static void onStatus(const vfFwStatus* st, void* arg) {
     msg.seq = st->seq;
     msg.state = st->state;
     msg.error = st->error;
+    msg.session = st->session;
     memcpy(msg.reason, st->reason, strnlen(st->reason, sizeof(msg.reason) - 1));
     msg.sender = l->sender;
     if (l->key.loaded) {
@@ -157,6 +158,7 @@ void vf_lcmStatusRepeat(vfLcm* l, int64_t utime) {
     if (l->fw->busy) {
         memset(&st, 0, sizeof(st));
         st.time = l->fw->sim->d->time;
+        st.session = l->fw->cur_session;  // the (session, seq) it answers, never another's
         st.seq = l->fw->cur_seq;
         st.state = VF_FW_BUSY;
     }

@@ -37,6 +37,8 @@ int vf_lcmImage(vfLcm* l, const char* camera, int64_t utime, int64_t seq, int wi
 
 // Repeat the firmware's latest status on VF_ARM_STATUS, stamped utime (now): what the arm is
 // doing as of now, for an executor that started after the report was first sent (--status-ms).
+// It keeps the (session, seq) of the command it answers: a restarted executor's command with the
+// same seq is another command (firmware.h).
 void vf_lcmStatusRepeat(vfLcm* l, int64_t utime);
 
 // Publish the truth on VF_SIM_TRUTH. VF_OK or VF_ELCM.

@@ -225,7 +225,7 @@ class Check:
 
 RUN, WAIT_ACTION, UNC, STALE, FAULT = range(5)
 R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD, R_CALIB = 1, 2, 3, 4, 5, 6
-A_BAD, A_NOSEQ, A_TIME = 1, 2, 3   # arm report rejections (vf_exec.h VFE_A*)
+A_BAD, A_NOSEQ, A_TIME, A_SESSION = 1, 2, 3, 4   # arm report rejections (vf_exec.h VFE_A*)
 IGNORED = 1
 
 
@@ -256,6 +256,9 @@ class RefExec:
     have_seq: bool = False
     last_seq: int = 0
     last_utime: int = 0
+    last_mono: int = 0             # monotonic time the last props were accepted
+    now_mono: int = 0              # monotonic time of the event being handled
+    session: int = 0               # the executor's session (vfeConfig.session)
     done_utime: int = 0
     dec_seq: int = 0
     cmd_seq: int = 0
@@ -267,7 +270,8 @@ class RefExec:
     fault: str = ""
     n: dict[str, int] = field(default_factory=lambda: {k: 0 for k in (
         "received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm", "arm_received",
-        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts", "rej_calib")})
+        "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts", "rej_calib",
+        "arm_accepted")})
 
     def __post_init__(self) -> None:
         self.state = self.c.initial
@@ -279,7 +283,8 @@ class RefExec:
             return FAULT
         if self.cmd_action:
             return WAIT_ACTION
-        if self.last_utime == 0 or real - self.last_utime > self.stale_us:
+        if (self.last_utime == 0 or real - self.last_utime > self.stale_us
+                or self.now_mono - self.last_mono > self.stale_us):  # nothing accepted for stale_us
             return STALE
         return UNC if self.last_kind == Kind.UNC else RUN
 
@@ -299,6 +304,7 @@ class RefExec:
 
     def on_props(self, p: Props, real: int, mono: int) -> tuple[int, Any]:
         """(rc, None) or (0, (decision, command-or-None, stale))."""
+        self.now_mono = mono
         self.n["received"] += 1
         np_ = len(self.c.props)
         schema = self.schema if p.schema is None else p.schema
@@ -321,11 +327,13 @@ class RefExec:
         if self.fault or self.cmd_action:
             self.n["ignored"] += 1
             self.last_utime = max(self.last_utime, p.utime)
+            self.last_mono = mono
             self._update(real)
             return IGNORED, None
         if p.utime <= self.done_utime:
             return self._reject(R_OLD, real)
         self.last_utime = max(self.last_utime, p.utime)
+        self.last_mono = mono
         stale = real - p.utime > self.stale_us
         if stale:
             self.n["stale"] += 1
@@ -352,8 +360,11 @@ class RefExec:
         self._update(real)
         return 0, (d, cmd, stale)
 
-    def on_arm(self, seq: int, utime: int, state: int, real: int, valid: bool = True) -> int:
+    def on_arm(self, seq: int, utime: int, state: int, real: int, valid: bool = True, *, mono: int | None = None,
+               session: int = 0) -> int:
         """1 DONE of the running command, 0 accepted, -A_* rejected (rej_arm)."""
+        if mono is not None:
+            self.now_mono = mono
         self.n["arm_received"] += 1
         why = 0
         if not valid or not 0 <= state <= 3 or seq < 0 or seq > self.cmd_seq:
@@ -363,9 +374,12 @@ class RefExec:
         elif (utime <= 0 or (self.skew_us > 0 and utime > real + self.skew_us)
               or (seq > 0 and seq == self.cmd_seq and utime < self.cmd_utime)):
             why = A_TIME
+        elif seq > 0 and session != self.session:
+            why = A_SESSION
         if why:
             self.n["rej_arm"] += 1
             return -why
+        self.n["arm_accepted"] += 1
         if not self.cmd_action or seq != self.cmd_seq:
             return 0
         if state == 2:
@@ -380,6 +394,7 @@ class RefExec:
         return 0
 
     def tick(self, real: int, mono: int) -> None:
+        self.now_mono = mono
         if self.cmd_action and mono > self.deadline:
             self.fault = "timeout"
             self.cmd_action = ""

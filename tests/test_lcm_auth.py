@@ -70,7 +70,8 @@ def test_keyed_executor_drops_unauthenticated_wrong_key_and_replayed_messages(re
         peer.key = None
         peer.arm(cmd.seq, arm_status_t.FAILED)                           # untagged arm status: rej_auth
         peer.key = key
-        st = peer.last_status(5.0, lambda s: s.rej_auth == 3 and s.rej_mac == 3 and s.rej_replay == 3)
+        st = peer.last_status(5.0, lambda s: s.rej_auth == 2 and s.arm_rej_auth == 1 and s.rej_mac == 3
+                              and s.rej_replay == 3)  # per channel: props 2 untagged, the arm FAILED 1
         assert st.decisions == 1 and st.actions == 1 and st.mode != exec_status_t.FAULT
         assert st.rejected >= 9 and peer.actions.empty() and peer.cmds.empty(), "a forged message was acted on"
         assert bad and st.rej_sender == 0

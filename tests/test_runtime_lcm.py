@@ -56,6 +56,7 @@ class Peer:
     key: bytes | None = None       # tag what it sends with it (core/authkey.py seal)
     sender: int = 100              # its props publisher id
     arm_sender: int = 2            # its arm responder id
+    session: int = 0               # the session of the last command (its reports answer it)
 
     def start(self) -> None:
         self.lc.subscribe("VF_ACTION", lambda ch, data: self.actions.put(action_t.decode(data)))
@@ -70,14 +71,17 @@ class Peer:
 
     def _on_cmd(self, ch: str, data: bytes) -> None:
         cmd = arm_cmd_t.decode(data)
+        self.session = cmd.session
         self.cmds.put(cmd)
         for rep in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
             st, utime, seq = rep if isinstance(rep, tuple) else (rep, None, None)
             self.arm(cmd.seq if seq is None else seq, st, utime)
 
-    def arm(self, seq: int, state: int, utime: int | None = None) -> None:
+    def arm(self, seq: int, state: int, utime: int | None = None, session: int | None = None) -> None:
+        """Publish an arm_status_t on (session, seq): session None is the last command's."""
         m = arm_status_t()
         m.utime, m.seq, m.state, m.error = now_us() if utime is None else utime, seq, state, 0
+        m.session = self.session if session is None else session
         m.reason = b"\0" * 64
         if state == arm_status_t.DONE:
             self.done_utime[seq] = m.utime

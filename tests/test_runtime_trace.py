@@ -69,7 +69,7 @@ class Runner:
 
     def arm(self, real: int, mono: int, seq: int, utime: int, state: int, valid: bool = True) -> None:
         got = self.chk.ask(f"A {real} {mono} {0 if valid else -3} {seq} {utime} {state} 0")
-        rc = self.ref.on_arm(seq, utime, state, real, valid)
+        rc = self.ref.on_arm(seq, utime, state, real, valid, mono=mono)
         assert got == ["a", str(rc), str(self.ref.mode)], f"arm {seq} {state}: C {got}, Python {rc} {self.ref.mode}"
 
     def decode_error(self, reason: int) -> None:
@@ -312,4 +312,89 @@ def test_max_skew_zero_still_rejects_a_done_before_its_command(tmp_path: Path) -
     assert chk.ask(f"P {T0 + 10} 10 1 {T0 + 5} {sch:#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")[10] == "1"
     assert chk.ask(f"A {T0 + 20} 20 0 1 {T0 + 9} 2 0") == ["a", "-3", "1"]  # before the send at T0+10
     assert chk.ask(f"A {T0 + 30} 30 0 1 {T0 + 3_600_000_000} 2 0") == ["a", "1", "0"]  # ahead: not checked
+    chk.close()
+
+
+def test_a_failed_send_is_fault_and_no_action(tmp_path: Path) -> None:
+    """Issue 25 item 4: the command of a decision could not be sent (vf_main.c: the transport's
+    send failed): FAULT, and nothing of it counts: the state stays, actions, cmd_seq and decisions
+    do not count it (the props are ignored instead), N and the bound are as before, and a later
+    command gets the seq the failed one would have had... never, since FAULT acts no more."""
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    before = r.chk.ask("C")
+    got = r.chk.ask(f"P {T0 + 100} 100 1 {T0} {schema_hash(c.props):#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")
+    assert got[1:3] == ["0", "1"] and got[10] == "1" and got[11] == "1"  # target_one_block, cmd 1
+    # f rc mode state decisions actions cmd_seq ignored
+    assert r.chk.ask(f"F {T0 + 110} 110") == ["f", "0", str(FAULT), str(c.initial), "0", "0", "0", "1"]
+    after = r.chk.ask("C")
+    assert after[10] == before[10] == "0" and after[14] == "0"  # decisions, actions
+    assert after[15] == before[15] and after[17] == before[17]  # N, bound
+    assert after[9] == "1" and after[18] == str(c.initial)  # ignored; state
+    # FAULT: no further action, whatever comes
+    got = r.chk.ask(f"P {T0 + 200} 200 2 {T0 + 150} {schema_hash(c.props):#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")
+    assert got[1] == "1" and got[-1] == str(FAULT)
+    # an F with no command of the last event only FAULTs
+    assert r.chk.ask(f"F {T0 + 210} 210")[1:3] == ["-1", str(FAULT)]
+    r.chk.close()
+
+
+def test_a_report_of_another_session_never_finishes_the_command(tmp_path: Path) -> None:
+    """Issue 25 item 2, at the core: the executor of session S sent cmd 1; a DONE for seq 1 of
+    session S' (a predecessor's, repeated by the arm stamped now) is rejected (rej_arm, reason 4)
+    and the command runs on; the DONE of (S, 1) finishes it; a report on no command (seq 0, IDLE)
+    says nothing of a session."""
+    c = paper_red_blocks()
+    exe = build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS))
+    chk = Check(exe)
+    S, OLD = T0 - 5, T0 - 60_000_000
+    assert chk.ask(f"I {T0} 0 {STALE_MS} {SKEW_MS} 0 0.9 0 {S}") == ["i", "0"]
+    sch = schema_hash(c.props)
+    assert chk.ask(f"P {T0 + 10} 10 1 {T0 + 5} {sch:#x} 4 1 0 0 0 0.9 0.1 0.1 0.1")[10] == "1"
+    assert chk.ask(f"A {T0 + 20} 20 0 1 {T0 + 20} 2 0 {OLD}") == ["a", "-4", str(WAIT_ACTION)]
+    assert chk.ask(f"A {T0 + 21} 21 0 1 {T0 + 21} 3 0 {OLD}") == ["a", "-4", str(WAIT_ACTION)]  # no FAULT either
+    assert chk.ask(f"A {T0 + 22} 22 0 1 {T0 + 22} 2 0 0") == ["a", "-4", str(WAIT_ACTION)]  # session 0: none
+    assert chk.ask(f"A {T0 + 25} 25 0 0 {T0 + 25} 0 0 {OLD}") == ["a", "0", str(WAIT_ACTION)]
+    assert chk.ask(f"A {T0 + 30} 30 0 1 {T0 + 30} 2 0 {S}") == ["a", "1", "0"]
+    counters = chk.ask("C")
+    assert counters[7:9] == ["3", "5"]  # rej_arm 3 of arm_received 5
+    chk.close()
+
+
+def test_status_is_stale_while_every_props_message_is_rejected(tmp_path: Path) -> None:
+    """Issue 25 item 12 (first half). (a) The wall clock steps back an hour after an action: every
+    props message is now captured "before DONE" (rej_old); (b) with max skew 0, props stamped a
+    minute ahead were accepted, then the restarted publisher's are all rej_seq. In both the status
+    must not say RUN/UNC: once nothing was accepted for stale_ms (monotonic), STALE."""
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS)))
+    ms, hour = 1000, 3_600_000_000
+    got = r.props(T0 + 100 * ms, 100 * ms, Props(T0 + 90 * ms, 1, [1, 0, 0, 0], [0.9] * 4))
+    assert got[10] == "1"
+    r.arm(T0 + 200 * ms, 200 * ms, 1, T0 + 200 * ms, 2)  # DONE
+    r.props(T0 + 300 * ms, 300 * ms, Props(T0 + 250 * ms, 2, [1, 0, 0, 0], [0.9] * 4))  # q2: classify needs targeted
+    assert r.ref.mode in (0, 2)  # RUN or UNC: fresh
+    back = T0 - hour  # the wall clock stepped back an hour
+    for k in range(3, 40):  # 100 ms apart for 3.7 s: each is rej_old (captured "before" the DONE)
+        mono = (300 + (k - 2) * 100) * ms
+        got = r.props(back + mono, mono, Props(back + mono - 10 * ms, k, [1, 1, 0, 0], [0.9] * 4))
+        assert got[1] == "-5", got
+    assert r.ref.mode == STALE and got[-1] == str(STALE)
+    r.tick(back + 4_000 * ms, 4_000 * ms)
+    r.counters()
+    r.chk.close()
+
+    exe = build_check(write(c, tmp_path / "skew0", timeouts=PAPER_TIMEOUTS))
+    chk = Check(exe)
+    assert chk.ask(f"I {T0} 0 {STALE_MS} 0 0 0.9 0") == ["i", "0"]
+    sch = schema_hash(c.props)
+    ahead = T0 + 60_000_000
+    got = chk.ask(f"P {T0 + 10 * ms} {10 * ms} 5 {ahead} {sch:#x} 4 0 0 0 0 0.1 0.1 0.1 0.1")  # no block: q1 stays
+    assert got[1:3] == ["0", "1"] and got[-1] == "0"  # RUN
+    for k in range(1, 30):  # the publisher restarted: seq 1, 2, ... stamped now, 100 ms apart
+        real, mono = T0 + k * 100 * ms, k * 100 * ms
+        got = chk.ask(f"P {real} {mono} {k % 5 + 1} {real - ms} {sch:#x} 4 0 0 0 0 0.1 0.1 0.1 0.1")
+        assert got[1] == "-4", got  # rej_seq: not newer, and not after the capture a minute ahead
+    assert got[-1] == str(STALE)
+    assert chk.ask(f"T {T0 + 3_100 * ms} {3_100 * ms}")[1] == str(STALE)
     chk.close()

@@ -3,12 +3,14 @@
 // it with the Python reference). Built with ASan/UBSan (runtime/rules.mk: build/<task>/vf-check).
 //
 //   S q v0..vn-1                         -> s to edge action_id kind
-//   I real mono stale_ms skew_ms timeout_ms p_min allow_unverified -> i rc
+//   I real mono stale_ms skew_ms timeout_ms p_min allow_unverified [session: 0] -> i rc
 //   P real mono seq utime schema nprops v0..v31 s0..s31 (nprops of each) [calib_digest: the table's]
 //                                        -> p rc decided from to edge action_id kind dec_seq stale
 //                                             command cmd_seq cmd_action cmd_timeout mode
 //   E reason                             -> e mode   (props that did not decode)
-//   A real mono err seq utime state error -> a rc mode
+//   A real mono err seq utime state error [session: 0] -> a rc mode
+//   F real mono                          -> f rc mode state decisions actions cmd_seq ignored
+//                                           (the last P's command could not be sent: vfe_sendFailed)
 //   T real mono                          -> t mode fault
 //   C                                    -> c <counters> bound state mode restarts rej_calib
 //   H                                    -> h nprops nstates initial schema verified p_min calib_digest
@@ -25,6 +27,7 @@
 #define LINE_MAX_BYTES 4096  // bytes of one input line
 
 static vfeExec E;
+static vfeOut LAST;  // what the last P produced (F undoes its command)
 
 static long long num(char** p) {
     char* end;
@@ -35,6 +38,12 @@ static long long num(char** p) {
     }
     *p = end;
     return v;
+}
+
+// An optional trailing number (absent: dflt).
+static long long opt_num(char** p, long long dflt) {
+    while (**p == ' ' || **p == '\t') (*p)++;
+    return **p && **p != '\n' ? num(p) : dflt;
 }
 
 static double real(char** p) {
@@ -94,7 +103,7 @@ int main(void) {
                 c.allow_unverified = (int)num(&p);
                 c.calib_override = 0;
                 c.calib_digest = 0;
-                c.session = 0;
+                c.session = (int64_t)opt_num(&p, 0);
                 c.wait_arm = 0;
                 int rc = vfe_init(&E, &vf_table, &c, t, err, sizeof err);
                 printf("i %d%s%s\n", rc, rc ? " " : "", rc ? err : "");
@@ -114,6 +123,7 @@ int main(void) {
                 while (*p == ' ' || *p == '\t') p++;
                 m.calib = *p && *p != '\n' ? (int64_t)strtoull(p, &p, 0) : (int64_t)vf_table.calib_digest;
                 int rc = vfe_onProps(&E, &m, t, &o);
+                LAST = o;
                 printf("p %d %d %d %d %d %d %d %lld %d %d %lld %d %d %d\n", rc, o.decided, (int)o.decision.state_from,
                        (int)o.decision.state_to, (int)o.decision.edge, o.decided ? wire(o.decision.action) : 0,
                        (int)o.decision.kind, (long long)o.dec_seq, o.stale, o.command, (long long)o.cmd.seq,
@@ -133,8 +143,16 @@ int main(void) {
                 s.utime = (int64_t)num(&p);
                 s.state = (int8_t)num(&p);
                 s.error = (int32_t)num(&p);
+                s.session = (int64_t)opt_num(&p, 0);
                 int rc = vfe_onArmStatus(&E, e < 0 ? NULL : &s, e, t, &o);
                 printf("a %d %d\n", rc, (int)E.mode);
+                break;
+            }
+            case 'F': {
+                vfeTime t = times(&p);
+                int rc = vfe_sendFailed(&E, t, "send failed (vf_check)", &LAST);
+                printf("f %d %d %d %lld %lld %lld %lld\n", rc, (int)E.mode, (int)E.state, (long long)E.n.decisions,
+                       (long long)E.n.actions, (long long)E.cmd_seq, (long long)E.n.ignored);
                 break;
             }
             case 'T': {

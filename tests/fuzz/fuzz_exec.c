@@ -158,6 +158,7 @@ static int ex_armVerdict(const vftStatus* st, int err, int64_t cmd_seq, int64_t 
     if (st->utime <= 0) return VFE_ATIME;
     if (E.cfg.max_skew_us > 0 && st->utime > NOW.real_us + E.cfg.max_skew_us) return VFE_ATIME;
     if (st->seq > 0 && st->seq == cmd_seq && st->utime < cmd_utime) return VFE_ATIME;
+    if (st->seq > 0 && st->session != E.cfg.session) return VFE_ASESSION;
     return 0;
 }
 
@@ -329,7 +330,7 @@ static int on_props(void* user, const vfeProps* p, int err) {  // vflPropsFn: 1 
     return err == 0 && S.last_rc >= 0;
 }
 
-static void on_arm_status(void* user, const vftStatus* st, int err) {
+static int on_arm_status(void* user, const vftStatus* st, int err) {  // vftStatusFn: 1 when accepted
     (void)user;
     S.delivered++;
     if (S.keyed && err == 0) FZ_CHECK(S.authentic);
@@ -348,7 +349,7 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
         if (r && S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
             S.rejected_done = 1;
         check_always();
-        return;
+        return 0;
     }
     FZ_CHECK(rc >= 0 && err == 0 && st && a.rej_arm == b.rej_arm);
     int for_running = S.running && st->seq == S.cmd_seq;
@@ -362,6 +363,7 @@ static void on_arm_status(void* user, const vftStatus* st, int err) {
         if (!(for_running && st->state == VFT_FAILED)) FZ_CHECK(a.mode == b.mode);
     }
     check_always();
+    return 1;
 }
 
 // ===== Events ==================================================================================
@@ -378,7 +380,7 @@ static void fz_now(int64_t* real_us, int64_t* mono_us) {
 
 static int64_t tr_dropped(void) {
     const vflCounters* k = vfl_counters();
-    return k->rej_auth + k->rej_mac + k->rej_replay + k->rej_sender;
+    return k->rej_auth + k->rej_mac + k->rej_replay + k->rej_sender + vfl_armDropped();
 }
 
 static void setup(void) {
