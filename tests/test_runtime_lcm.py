@@ -48,8 +48,8 @@ class Peer:
     actions: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     cmds: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     status: list[Any] = field(default_factory=list)
-    # cmd -> arm reports to send (default BUSY, DONE): a state, or (state, utime, seq) with None for
-    # "now" / "the command's seq"
+    # cmd -> arm reports to send (default BUSY, DONE): a state, or (state, utime, seq[, session])
+    # with None for "now" / "the command's seq" / "the command's session"
     answer: Callable[[Any], list[Any]] | None = None
     stop: threading.Event = field(default_factory=threading.Event)
     done_utime: dict[int, int] = field(default_factory=dict)
@@ -74,8 +74,8 @@ class Peer:
         self.session = cmd.session
         self.cmds.put(cmd)
         for rep in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
-            st, utime, seq = rep if isinstance(rep, tuple) else (rep, None, None)
-            self.arm(cmd.seq if seq is None else seq, st, utime)
+            st, utime, seq, session = (rep + (None,))[:4] if isinstance(rep, tuple) else (rep, None, None, None)
+            self.arm(cmd.seq if seq is None else seq, st, utime, session)
 
     def arm(self, seq: int, state: int, utime: int | None = None, session: int | None = None) -> None:
         """Publish an arm_status_t on (session, seq): session None is the last command's."""
@@ -479,3 +479,35 @@ def test_clock_offset_for_replay(red_exe: Path) -> None:
         assert (a.kind, a.action) == (action_t.TAKE, 1)
     rc, err = run.rc, run.err
     assert rc == 0, err
+
+
+def test_a_predecessors_repeated_done_never_finishes_the_new_command(red_exe: Path) -> None:
+    """Issue 25 item 2: a supervised restart. The previous executor's last command had seq 1 too,
+    and the arm repeats its last status, DONE of (old session, seq 1), stamped now: it arrives
+    after the new executor sent its own seq 1. It must not finish the new command (else frames
+    captured mid-motion are decided on): rejected (rej_arm), logged, the command runs on; props
+    meanwhile are ignored; the DONE of (this session, 1) finishes it."""
+    require_root()
+    _, c = task_case("red_blocks")
+    old = now_us() - 60_000_000
+    with executor(red_exe, answer=lambda cmd: [(arm_status_t.DONE, None, None, old), arm_status_t.BUSY]) as run:
+        peer = run.peer
+        peer.last_status()
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        cmd = take(peer.cmds)
+        assert cmd.seq == 1 and cmd.session > old
+        st = peer.last_status(where=lambda s: s.arm_received == 2)
+        assert (st.mode, st.rej_arm, st.cmd_seq, st.arm_accepted) == (exec_status_t.WAIT_ACTION, 1, 1, 1)
+        time.sleep(0.01)
+        peer.props(2, [1, 1, 0, 0], props=c.props)  # mid-motion: not decided on
+        st = peer.last_status(where=lambda s: s.ignored == 1)
+        assert st.mode == exec_status_t.WAIT_ACTION and st.decisions == 1
+        peer.arm(cmd.seq, arm_status_t.DONE)  # this session's DONE
+        peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION)
+        time.sleep(0.01)
+        peer.props(3, [1, 1, 0, 0], props=c.props)
+        take(peer.actions)
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_from, a.state_to, a.action) == (3, 1, 2, 2)
+    assert run.rc == 0, run.err
+    assert f"arm status rejected (another session's command): seq 1 session {old}" in run.err, run.err

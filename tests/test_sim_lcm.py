@@ -73,7 +73,7 @@ class Bus:
             f"no truth stamped at or after {utime} within {timeout} s"
         return next(t for t in self.truth if t.utime >= utime)
 
-    def send(self, name: str, action: int, seq: int | None = None, copy: bool = False) -> int:
+    def send(self, name: str, action: int, seq: int | None = None, copy: bool = False, session: int = 0) -> int:
         """Send a command; copy: the very datagram sent last under seq again (as a network
         duplicates it: the same bytes, its send time included)."""
         m = arm_cmd_t()
@@ -82,6 +82,7 @@ class Bus:
             seq = self.seq
         utime = self.sent[seq] if copy else int(time.time() * 1e6)
         m.utime, m.seq, m.action, m.name, m.timeout_ms = utime, seq, action, name, 20000
+        m.session = session
         m.sender, m.mac = 1, bytes(32)  # untagged: the sim runs without --key here (tests/test_lcm_auth.py with)
         self.sent[seq] = m.utime
         self.lc.publish("VF_ARM_CMD", m.encode())
@@ -242,3 +243,48 @@ def test_a_copy_of_a_command_is_answered_never_refused_nor_run_twice(sim: Path) 
         summary = json.loads(out.strip().splitlines()[-1])
         assert summary["accepted"] == 1 and summary["refused"] == 1 and summary["done"] == 1, summary
         assert "repeated" in err
+
+
+def test_every_status_names_the_session_of_the_command_it_answers(sim: Path) -> None:
+    """Issue 25 item 2: the sim's reports, its repeated status (--status-ms) included, carry the
+    (session, seq) of the command they answer. A restarted executor (a newer session, seq 1 again)
+    never sees its predecessor's DONE of seq 1 under its own session; a refusal names the refused
+    command's session."""
+    S = arm_status_t
+    with Netns("sess2") as ns:
+        bus = Bus(ns)
+        bus.log = []
+        proc = ns.popen([str(sim), "--scene", "cross_road", "--seed", "1", "--realtime", "4", "--fps", "5",
+                         "--status-ms", "20", "--lcm-url", URL], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                        text=True)
+        wait_ready(bus)
+        old = int(time.time() * 1e6)
+        new = old + 1000
+        done = bus.wait_status(bus.send("approach_pedestrian_crossing", 1, seq=1, session=old), {S.DONE, S.FAILED},
+                               timeout=30)
+        assert done.state == S.DONE and done.session == old
+        # the repeats after it: DONE of (old, 1), stamped later
+        assert bus.pump(30, lambda: any(s.utime > done.utime for s in list(bus.status.queue)))
+        first_new = len(bus.log)
+        busy = bus.wait_status(bus.send("approach_pedestrian_crossing", 1, seq=1, session=new), {S.BUSY, S.FAILED})
+        assert busy.state == S.BUSY and busy.session == new
+        done2 = bus.wait_status(1, {S.DONE, S.FAILED}, timeout=30)
+        while done2.session != new:  # a repeat of the old DONE still queued before the new BUSY
+            done2 = bus.wait_status(1, {S.DONE, S.FAILED}, timeout=30)
+        assert done2.state == S.DONE
+        refused = bus.wait_status(bus.send("cross_road", 2, seq=2, session=old), {S.FAILED})
+        assert refused.session == old and refused.error == S.E_BAD_SEQ
+        # repeated as the latest status: still the refused command's (session, seq), never the new one's
+        assert bus.pump(30, lambda: any(s.utime > refused.utime for s in list(bus.status.queue)))
+        while not bus.status.empty():
+            bus.log.append(bus.status.get())
+        assert ns.stop(proc) == 0
+    seen = bus.log
+    assert all(s.session == old for s in seen[:first_new] if s.seq == 1), [(s.seq, s.state, s.session) for s in seen]
+    i_busy = next(i for i, s in enumerate(seen) if s.session == new)
+    # from the new command on: every report of seq 1 is the new session's, the repeats included
+    after = [s for s in seen[i_busy:] if s.seq == 1]
+    assert after and all(s.session == new for s in after), [(s.seq, s.state, s.session) for s in after]
+    assert [s for s in after if s.state == S.DONE], "no repeat of the new DONE"
+    late = [s for s in seen if s.utime > refused.utime]
+    assert late and all((s.session, s.seq, s.state) == (old, 2, S.FAILED) for s in late), late
