@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import select
 import subprocess
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -254,3 +256,131 @@ def test_without_a_key_sim_and_perception_say_unauthenticated_and_a_bad_key_is_r
         r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
         assert r.returncode == 2 and str(bad) in r.stderr and "mode 0640" in r.stderr, r.stderr
         assert "00" * 32 not in r.stdout + r.stderr
+
+
+def test_arm_reports_are_judged_before_they_are_followed(red_exe: Path, key_file: Path, tmp_path: Path) -> None:
+    """Issue 25 item 9, over keyed LCM. A genuine BUSY stamped +0.8 s (inside --max-skew-ms 1000),
+    then DONE stamped now: the DONE finishes the command (it used to be rej_replay, and the run
+    FAULTed "not DONE within its timeout"). A BUSY stamped +10 s is rejected by the executor
+    (rej_arm) and poisons nothing: the DONE after it finishes the command; so does an IDLE +10 s
+    before any command. A DONE the transport drops (another key) is logged with its reason."""
+    require_root()
+    _, c = task_case("red_blocks")
+    P = c.props
+    key = load_key(key_file)
+    other = load_key(new_key(tmp_path / "other"))
+    plan: list[list[Any]] = [
+        [(arm_status_t.BUSY, now_us() + 800_000, None), arm_status_t.DONE],
+        [(arm_status_t.BUSY, now_us() + 10_000_000, None), arm_status_t.DONE],
+    ]
+    answers = iter(plan)
+
+    def answer(cmd: Any) -> list[Any]:
+        reps = next(answers)
+        return [(r[0], now_us() + (r[1] - now0), r[2]) if isinstance(r, tuple) else r for r in reps]
+
+    now0 = now_us()
+    with executor(red_exe, "--key", str(key_file), "--action-timeout-ms", "5000", key=key, answer=answer) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        peer.arm(0, arm_status_t.IDLE, utime=now_us() + 10_000_000)       # before any command, +10 s
+        st = peer.last_status(10.0, lambda s: s.arm_received == 1)
+        assert (st.rej_arm, st.arm_rej_replay, st.arm_sender) == (1, 0, 0)  # judged first: not followed
+        now0 = now_us()
+        peer.props(1, [1, 0, 0, 0], props=P)                                # target_one_block
+        cmd = take(peer.cmds)
+        st = peer.last_status(10.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+        assert st.mode != exec_status_t.FAULT and (st.arm_rej_replay, st.rej_arm) == (0, 1), st.fault
+        time.sleep(0.01)
+        now0 = now_us()
+        peer.props(2, [1, 1, 0, 0], props=P)                                # classify_color
+        cmd = take(peer.cmds)
+        st = peer.last_status(10.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+        assert st.mode != exec_status_t.FAULT and (st.arm_rej_replay, st.rej_arm) == (0, 2), st.fault
+        assert st.arm_sender == 2
+        # a forged DONE (another key) for a command still running: dropped, and said why
+        peer.answer = lambda cmd: [arm_status_t.BUSY]
+        time.sleep(0.01)
+        peer.props(3, [1, 1, 1, 0], props=P)                                # place_block
+        cmd = take(peer.cmds)
+        peer.key = other
+        peer.arm(cmd.seq, arm_status_t.DONE)
+        peer.key = key
+        st = peer.last_status(10.0, lambda s: s.arm_rej_mac == 1)
+        assert st.mode == exec_status_t.WAIT_ACTION
+        peer.arm(cmd.seq, arm_status_t.DONE)
+        st = peer.last_status(10.0, lambda s: s.mode != exec_status_t.WAIT_ACTION and s.cmd_seq == cmd.seq)
+        assert st.mode != exec_status_t.FAULT and st.actions == 3
+    assert run.rc == 0, run.err
+    assert f"arm DONE seq {cmd.seq} " in run.err and "dropped: wrong tag (rej_mac)" in run.err, run.err
+
+
+def test_every_message_that_arrived_is_counted_once_under_a_burst(red_exe: Path, key_file: Path,
+                                                                 tmp_path: Path) -> None:
+    """Issue 25 item 10, over keyed LCM: forged and malformed messages of each kind on both
+    channels, then a burst of 1000 props. Per channel, every message that arrived is received (and
+    then accepted or rejected under one reason) or counted lost (props_gap: a seq of the followed
+    publisher that never reached the handler); rejected is the sum of its parts; nothing allocated."""
+    require_root()
+    _, c = task_case("red_blocks")
+    P = c.props
+    key = load_key(key_file)
+    other = load_key(new_key(tmp_path / "other"))
+    with executor(red_exe, "--key", str(key_file), key=key) as run:
+        peer = run.peer
+        peer.last_status(5.0)
+        first = peer.props(1, [2, 0, 0, 0], props=P)                       # UNC: decided, no command
+        take(peer.actions)
+        junk = 0                                                           # props that are no valid props
+        for send in (lambda: peer.props(2, [2, 0, 0, 0], props=P, key=None),        # rej_auth
+                     lambda: peer.props(2, [2, 0, 0, 0], props=P, key=other),       # rej_mac
+                     lambda: peer.raw("VF_PROPS", first),                           # rej_replay
+                     lambda: peer.props(2, [2, 0, 0, 0], props=P, sender=101),      # rej_sender
+                     lambda: peer.props(2, [2, 0, 0, 0], props=P, calib=peer.calib ^ 1),  # rej_calib
+                     lambda: peer.raw("VF_PROPS", b"\0" * 9)):                      # rej_decode
+            send()
+            junk += 1
+            peer.last_status(10.0, lambda s, n=junk: s.received == 1 + n)
+        bad_state = arm_status_t()
+        bad_state.utime, bad_state.seq, bad_state.state, bad_state.reason = now_us(), 0, 9, b"\0" * 64
+        arm_junk = [seal(bad_state, "VF_ARM_STATUS", None, 2),             # state 9, untagged: arm_rej_auth
+                    seal(bad_state, "VF_ARM_STATUS", key, 2),              # state 9, signed: rej_arm
+                    b"\0" * 10]                                            # undecodable: rej_arm
+        for k, data in enumerate(arm_junk, 1):
+            peer.raw("VF_ARM_STATUS", data)
+            peer.last_status(10.0, lambda s, n=k: s.arm_received == n)
+        peer.key = other
+        peer.arm(0, arm_status_t.IDLE)                                    # another key: arm_rej_mac
+        peer.key = key
+        peer.arm(0, arm_status_t.IDLE)                                    # genuine: accepted
+        st = peer.last_status(10.0, lambda s: s.arm_received == 5)
+        assert (st.rej_arm, st.arm_rej_auth, st.arm_rej_mac, st.arm_accepted) == (2, 1, 1, 1)
+        assert (st.rej_auth, st.rej_mac, st.rej_replay, st.rej_sender) == (1, 1, 1, 1)
+        for seq in range(2, 1002):                                        # the burst
+            peer.props(seq, [2, 0, 0, 0], props=P)
+        last = 1001
+        while True:  # the tail: until the executor decided on a marker, every earlier message was handled
+            last += 1
+            peer.props(last, [2, 0, 0, 0], props=P)
+            deadline = time.monotonic() + 5
+            marker = None
+            while time.monotonic() < deadline and marker is None:
+                try:
+                    a = peer.actions.get(timeout=0.2)
+                    marker = a if a.props_seq >= last else None
+                except queue.Empty:
+                    pass
+            if marker is not None:
+                break
+            assert last < 1100, "no marker got through"
+        st = peer.last_status(30.0, lambda s: s.utime > marker.utime and s.decisions >= marker.seq)
+        props_rej = (st.rej_schema + st.rej_decode + st.rej_value + st.rej_seq + st.rej_old + st.rej_calib
+                     + st.rej_auth + st.rej_mac + st.rej_replay + st.rej_sender)
+        arm_rej = st.rej_arm + st.arm_rej_auth + st.arm_rej_mac + st.arm_rej_replay + st.arm_rej_sender
+        assert st.received == st.decisions + st.ignored + props_rej, st
+        assert st.arm_received == st.arm_accepted + arm_rej
+        assert st.rejected == props_rej + arm_rej
+        # the valid props that arrived and those lost add up to every seq sent, 1..last
+        assert st.received - junk + st.props_gap == last, (st.received, junk, st.props_gap, last)
+    assert run.rc == 0, run.err
+    assert "allocations after start-up: 0 (main thread 0)" in run.err, run.err
