@@ -175,7 +175,7 @@ static struct {
     int config;             // CONFIGS index of this input
     int64_t cmd_seq;        // the last command's seq (0: none)
     int64_t cmd_utime;      // its send time (the executor's wall clock)
-    int rejected_done;      // a DONE/FAILED of the running command was rejected
+    int rejected_done;      // a DONE/FAILED of the running command was rejected: its VFE_A* reason (0 none)
     int32_t cmd_action;     // its action index
     int64_t deadline_mono;  // FAULT after this without DONE
     int faulted;            // FAULT seen (never left)
@@ -347,7 +347,7 @@ static int on_arm_status(void* user, const vftStatus* st, int err) {  // vftStat
     if (want) {  // rejected, for the reason the rules give: nothing changed but its counter
         FZ_CHECK(rc == -want && a.rej_arm == b.rej_arm + 1 && a.mode == b.mode);
         if (r && S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
-            S.rejected_done = 1;
+            S.rejected_done = want;
         check_always();
         return 0;
     }
@@ -549,7 +549,9 @@ static void ev_tick(fzIn* in, int64_t scale) {
     FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.decisions == b.decisions);
     if (late) {  // no DONE by the deadline: FAULT, saying so when its DONE/FAILED had a bad time
         FZ_CHECK(a.mode == VFE_FAULT);
-        if (!b.faulted) FZ_CHECK((strstr(a.fault, "bad time") != NULL) == S.rejected_done);
+        if (!b.faulted)  // the reason of the rejected report: its time, or another session's
+            FZ_CHECK((strstr(a.fault, S.rejected_done == VFE_ASESSION ? "another session" : "bad time") != NULL) ==
+                     (S.rejected_done != 0));
     }
     check_always();
 }
