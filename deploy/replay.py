@@ -156,6 +156,9 @@ def run(args: argparse.Namespace) -> int:
                         _pump(lc, sup)
             exec_cmd = [str(stack.exec_binary(task)), "--action-channel", "VF_ACTION_REPLAY", "--status-channel",
                         "VF_EXEC_STATUS_REPLAY", "--arm-cmd-channel", "VF_ARM_CMD_REPLAY", "--lcm-url", URL, *with_key]
+            session = _recorded_session(checked)
+            if session:  # the recorded arm reports name the recorded executor's session (docs/runtime.md)
+                exec_cmd += ["--session", str(session)]
             if args.perception and (args.t is not None or args.f is not None):
                 exec_cmd += ["--calib-digest", f"{_what_if_digest(task, args.t, args.f):x}"]
             lead = 1.0
@@ -260,6 +263,20 @@ def _log_span(log: "Path | lcmlog.Check") -> tuple[int, int]:
     if first is None:
         raise VerifsaError(f"{log} is empty")
     return first.timestamp, last_exec
+
+
+def _recorded_session(log: "Path | lcmlog.Check") -> int:
+    """The session of the recorded executor's first command (0: it sent none): the replayed
+    executor runs as it, since the recorded arm reports answer (that session, seq) and an
+    executor takes a report as its command's only for its own session."""
+    from vf import arm_cmd_t
+
+    for ev in lcmlog.events(lcmlog.verified(log), lambda ch: ch == "VF_ARM_CMD"):
+        try:
+            return int(arm_cmd_t.decode(ev.data).session)
+        except ValueError:
+            continue
+    return 0
 
 
 def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tuple[int, int]:

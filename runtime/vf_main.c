@@ -54,6 +54,7 @@ typedef struct {
     const char* key_path;  // --key: authenticate every message and CAN frame (NULL: UNAUTHENTICATED)
     int64_t sender_id;     // --sender-id: this executor's id in its messages
     int64_t fresh_ms;      // --fresh-ms: with a key, older messages are replays (0: off)
+    int64_t session;       // --session: the session to run as (0: this process's start time)
 } Options;
 
 static struct {
@@ -140,6 +141,8 @@ static void usage(FILE* f) {
             "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
             "      --wait-arm                command nothing until an arm report stamped after start says\n"
             "                                the arm is not BUSY (a restarted executor: docs/run.md)\n"
+            "      --session US              the session in every command, the one arm reports must name\n"
+            "                                (default: the start time [us]; a replay: the recorded one's)\n"
             "      --calib-digest HEX        accept props of this calibration digest instead of the table's\n"
             "                                (0x%016llx: thresholds and calibration file of make gen): a\n"
             "                                what-if replay with other thresholds; p_min is then 0 unless\n"
@@ -292,6 +295,9 @@ static int parse_args(int argc, char** argv, Options* o) {
             o->allow_unverified = 1;
         } else if (!strcmp(a, "--wait-arm")) {
             o->wait_arm = 1;
+        } else if (!strcmp(a, "--session")) {
+            NEEDS_VALUE();
+            rc = parse_int(a, v, 1, INT64_MAX, &o->session);
         } else if (!strcmp(a, "--calib-digest")) {
             NEEDS_VALUE();
             char* end = NULL;
@@ -455,6 +461,10 @@ static int on_arm_status(void* user, const vftStatus* st, int err) {
 
 // --- main ---------------------------------------------------------------------------------
 
+// The session this executor commands in, and arm reports must name (vftCmd.session,
+// vftStatus.session): --session (a replay runs as the recorded executor), else the start time.
+static int64_t session_of(const Options* o) { return o->session > 0 ? o->session : now().real_us; }
+
 int main(int argc, char** argv) {
     G.t0_mono = clock_us(CLOCK_MONOTONIC);
     int rc = parse_args(argc, argv, &G.o);
@@ -471,7 +481,7 @@ int main(int argc, char** argv) {
 
     vfeConfig cfg = {G.o.stale_ms * 1000, G.o.skew_ms * 1000,   (int32_t)G.o.action_timeout_ms,
                      G.o.p_min,           G.o.allow_unverified, G.o.calib_override,
-                     G.o.calib_digest,    now().real_us,        G.o.wait_arm};
+                     G.o.calib_digest,    session_of(&G.o),     G.o.wait_arm};
     char err[256];
     if (vfe_init(&G.e, &vf_table, &cfg, now(), err, sizeof err) < 0) {
         fprintf(stderr, "vf-exec: %s\n", err);
