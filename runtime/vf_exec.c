@@ -129,6 +129,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->undo.n_certain = e->n.n_certain;
     e->undo.bound = e->bound;
     e->undo.last_kind = e->last_kind;
+    e->undo.cmd_utime = e->cmd_utime;
 
     // decide
     uint32_t bits, unc;
@@ -210,7 +211,7 @@ int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
         e->n.actions--;
         e->n.ignored++;
         e->cmd_seq--;
-        e->cmd_utime = 0;
+        e->cmd_utime = e->undo.cmd_utime;
     }
     e->undo.valid = 0;
     out->decided = 0;

@@ -128,7 +128,7 @@ typedef struct vfeExec_ {
     struct {                   // the decision that made the last command, before it (vfe_sendFailed)
         int valid;             // 1 from a command until the next event
         int32_t state;
-        int64_t dec_seq, n_certain;
+        int64_t dec_seq, n_certain, cmd_utime;
         double bound;
         int8_t last_kind;
     } undo;
