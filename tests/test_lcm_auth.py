@@ -356,8 +356,9 @@ def test_every_message_that_arrived_is_counted_once_under_a_burst(red_exe: Path,
         st = peer.last_status(10.0, lambda s: s.arm_received == 5)
         assert (st.rej_arm, st.arm_rej_auth, st.arm_rej_mac, st.arm_accepted) == (2, 1, 1, 1)
         assert (st.rej_auth, st.rej_mac, st.rej_replay, st.rej_sender) == (1, 1, 1, 1)
-        for seq in range(2, 1002):                                        # the burst
-            peer.props(seq, [2, 0, 0, 0], props=P)
+        burst = [peer.props(seq, [2, 0, 0, 0], props=P, publish=False) for seq in range(2, 1002)]
+        for data in burst:                                                # the burst, back to back
+            peer.raw("VF_PROPS", data)
         last = 1001
         while True:  # the tail: until the executor decided on a marker, every earlier message was handled
             last += 1

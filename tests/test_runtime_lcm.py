@@ -89,8 +89,10 @@ class Peer:
 
     def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
               schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = (),
-              calib: int | None = None, sender: int | None = None, key: bytes | None | bool = True) -> bytes:
-        """Publish a props_t (sender, key: the Peer's unless given; key=None: untagged); the bytes sent."""
+              calib: int | None = None, sender: int | None = None, key: bytes | None | bool = True,
+              publish: bool = True) -> bytes:
+        """Publish a props_t (sender, key: the Peer's unless given; key=None: untagged); the bytes sent
+        (publish=False: only made, for a burst sent later)."""
         m = props_t()
         m.utime = now_us() if utime is None else utime
         m.seq = seq
@@ -101,7 +103,8 @@ class Peer:
         m.value = (values + [0] * 32)[:32]
         m.score = ((scores or [0.9 if v == 1 else (0.1 if v == 0 else 0.3) for v in values]) + [0.0] * 32)[:32]
         data = seal(m, "VF_PROPS", self.key if key is True else (key or None), self.sender if sender is None else sender)
-        self.lc.publish("VF_PROPS", data)
+        if publish:
+            self.lc.publish("VF_PROPS", data)
         return data
 
     def raw(self, channel: str, data: bytes) -> None:
