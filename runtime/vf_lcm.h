@@ -17,7 +17,7 @@
 // trace (lcm.c lcm_try_enqueue_message); props lost so show as props_gap (the publisher's seq).
 // Both queues full take at most 200 x 288 + 64 x 192 bytes (about 70 KB) of liblcm's 200 KB
 // receive ring, which leaves two 64 KB receive slots free: the ring never grows (no allocation
-// after start-up). docs/runtime.md "Counters".
+// after start-up). docs/runtime.md "Counters add up".
 #define VFL_QUEUE_PROPS 200
 #define VFL_QUEUE_ARM   64
 
