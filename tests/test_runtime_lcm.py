@@ -48,14 +48,15 @@ class Peer:
     actions: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     cmds: "queue.Queue[Any]" = field(default_factory=queue.Queue)
     status: list[Any] = field(default_factory=list)
-    # cmd -> arm reports to send (default BUSY, DONE): a state, or (state, utime, seq) with None for
-    # "now" / "the command's seq"
+    # cmd -> arm reports to send (default BUSY, DONE): a state, or (state, utime, seq[, session])
+    # with None for "now" / "the command's seq" / "the command's session"
     answer: Callable[[Any], list[Any]] | None = None
     stop: threading.Event = field(default_factory=threading.Event)
     done_utime: dict[int, int] = field(default_factory=dict)
     key: bytes | None = None       # tag what it sends with it (core/authkey.py seal)
     sender: int = 100              # its props publisher id
     arm_sender: int = 2            # its arm responder id
+    session: int = 0               # the session of the last command (its reports answer it)
 
     def start(self) -> None:
         self.lc.subscribe("VF_ACTION", lambda ch, data: self.actions.put(action_t.decode(data)))
@@ -70,14 +71,17 @@ class Peer:
 
     def _on_cmd(self, ch: str, data: bytes) -> None:
         cmd = arm_cmd_t.decode(data)
+        self.session = cmd.session
         self.cmds.put(cmd)
         for rep in (self.answer(cmd) if self.answer else [arm_status_t.BUSY, arm_status_t.DONE]):
-            st, utime, seq = rep if isinstance(rep, tuple) else (rep, None, None)
-            self.arm(cmd.seq if seq is None else seq, st, utime)
+            st, utime, seq, session = (rep + (None,))[:4] if isinstance(rep, tuple) else (rep, None, None, None)
+            self.arm(cmd.seq if seq is None else seq, st, utime, session)
 
-    def arm(self, seq: int, state: int, utime: int | None = None) -> None:
+    def arm(self, seq: int, state: int, utime: int | None = None, session: int | None = None) -> None:
+        """Publish an arm_status_t on (session, seq): session None is the last command's."""
         m = arm_status_t()
         m.utime, m.seq, m.state, m.error = now_us() if utime is None else utime, seq, state, 0
+        m.session = self.session if session is None else session
         m.reason = b"\0" * 64
         if state == arm_status_t.DONE:
             self.done_utime[seq] = m.utime
@@ -85,8 +89,10 @@ class Peer:
 
     def props(self, seq: int, values: list[int], *, utime: int | None = None, scores: list[float] | None = None,
               schema: int | None = None, nprops: int | None = None, props: tuple[str, ...] = (),
-              calib: int | None = None, sender: int | None = None, key: bytes | None | bool = True) -> bytes:
-        """Publish a props_t (sender, key: the Peer's unless given; key=None: untagged); the bytes sent."""
+              calib: int | None = None, sender: int | None = None, key: bytes | None | bool = True,
+              publish: bool = True) -> bytes:
+        """Publish a props_t (sender, key: the Peer's unless given; key=None: untagged); the bytes sent
+        (publish=False: only made, for a burst sent later)."""
         m = props_t()
         m.utime = now_us() if utime is None else utime
         m.seq = seq
@@ -97,7 +103,8 @@ class Peer:
         m.value = (values + [0] * 32)[:32]
         m.score = ((scores or [0.9 if v == 1 else (0.1 if v == 0 else 0.3) for v in values]) + [0.0] * 32)[:32]
         data = seal(m, "VF_PROPS", self.key if key is True else (key or None), self.sender if sender is None else sender)
-        self.lc.publish("VF_PROPS", data)
+        if publish:
+            self.lc.publish("VF_PROPS", data)
         return data
 
     def raw(self, channel: str, data: bytes) -> None:
@@ -475,3 +482,35 @@ def test_clock_offset_for_replay(red_exe: Path) -> None:
         assert (a.kind, a.action) == (action_t.TAKE, 1)
     rc, err = run.rc, run.err
     assert rc == 0, err
+
+
+def test_a_predecessors_repeated_done_never_finishes_the_new_command(red_exe: Path) -> None:
+    """Issue 25 item 2: a supervised restart. The previous executor's last command had seq 1 too,
+    and the arm repeats its last status, DONE of (old session, seq 1), stamped now: it arrives
+    after the new executor sent its own seq 1. It must not finish the new command (else frames
+    captured mid-motion are decided on): rejected (rej_arm), logged, the command runs on; props
+    meanwhile are ignored; the DONE of (this session, 1) finishes it."""
+    require_root()
+    _, c = task_case("red_blocks")
+    old = now_us() - 60_000_000
+    with executor(red_exe, answer=lambda cmd: [(arm_status_t.DONE, None, None, old), arm_status_t.BUSY]) as run:
+        peer = run.peer
+        peer.last_status()
+        peer.props(1, [1, 0, 0, 0], props=c.props)
+        cmd = take(peer.cmds)
+        assert cmd.seq == 1 and cmd.session > old
+        st = peer.last_status(where=lambda s: s.arm_received == 2)
+        assert (st.mode, st.rej_arm, st.cmd_seq, st.arm_accepted) == (exec_status_t.WAIT_ACTION, 1, 1, 1)
+        time.sleep(0.01)
+        peer.props(2, [1, 1, 0, 0], props=c.props)  # mid-motion: not decided on
+        st = peer.last_status(where=lambda s: s.ignored == 1)
+        assert st.mode == exec_status_t.WAIT_ACTION and st.decisions == 1
+        peer.arm(cmd.seq, arm_status_t.DONE)  # this session's DONE
+        peer.last_status(where=lambda s: s.mode != exec_status_t.WAIT_ACTION)
+        time.sleep(0.01)
+        peer.props(3, [1, 1, 0, 0], props=c.props)
+        take(peer.actions)
+        a = take(peer.actions)
+        assert (a.props_seq, a.state_from, a.state_to, a.action) == (3, 1, 2, 2)
+    assert run.rc == 0, run.err
+    assert f"arm status rejected (another session's command): seq 1 session {old}" in run.err, run.err
