@@ -117,16 +117,16 @@ def test_a_clock_offset_outside_the_proved_clocks_is_refused(tmp_path: Path) -> 
     positive still runs. memq:// keeps LCM inside the process."""
     import subprocess
     import time
-    from runtime_support import build_exec
+    from runtime_support import build_exec, run_cmd
     task, c = task_case("cross_road")
-    exe = build_exec(write(c, tmp_path, task=task))
+    exe = build_exec(write(c, tmp_path, task=task))   # for VF_TARGET, run under its qemu (run_cmd)
     now_us = int(time.time() * 1e6)
     for off in (-(now_us + 3_600_000_000), -4_000_000_000_000_000):
-        r = subprocess.run([str(exe), "--clock-offset-us", str(off), "--lcm-url", "memq://", "--duration-s", "0.2"],
+        r = subprocess.run(run_cmd(exe, "--clock-offset-us", str(off), "--lcm-url", "memq://", "--duration-s", "0.2"),
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2 and "--clock-offset-us" in r.stderr and "[0, 2^62] us" in r.stderr, (off, r.stderr)
-    r = subprocess.run([str(exe), "--clock-offset-us", str(-3_600_000_000), "--lcm-url", "memq://", "--duration-s",
-                        "0.2"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(run_cmd(exe, "--clock-offset-us", str(-3_600_000_000), "--lcm-url", "memq://", "--duration-s",
+                               "0.2"), capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
 
 
