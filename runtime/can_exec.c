@@ -58,11 +58,15 @@ static void count_reject(vf_can_exec* x, int rc) {
 
 static int status_rx(vf_can_exec* x, const struct can_frame* f, int64_t real_us, vftStatus* st, int* err);
 
-// A valid ARM_HEARTBEAT frame (authenticated, when a key is set): a sign of life if its counter is new.
-static void heartbeat_rx(vf_can_exec* x, const vf_can_heartbeat* hb, int64_t now_us) {
+// A valid ARM_HEARTBEAT frame (authenticated, when a key is set): a sign of life if its counter
+// is new. Before our first command a new one is also reported as the arm's status (seq 0, IDLE
+// or BUSY, session 0: no command of ours): the only report an arm sends unasked, which
+// --wait-arm waits for (can_exec.h). Returns 1 when *st holds that report.
+static int heartbeat_rx(vf_can_exec* x, const vf_can_heartbeat* hb, int64_t now_us, int64_t real_us, vftStatus* st,
+                        int* err) {
     if (x->arm_heard && hb->counter == x->arm_counter) {
         x->n.hb_repeat++;  // a stuck or duplicated frame is no sign of life
-        return;
+        return 0;
     }
     if (x->arm_heard) x->n.hb_lost += (uint8_t)(hb->counter - x->arm_counter - 1u);
     x->arm_heard = 1;
@@ -72,6 +76,13 @@ static void heartbeat_rx(vf_can_exec* x, const vf_can_heartbeat* hb, int64_t now
     x->arm_session = hb->session;
     x->arm_last_us = now_us;
     x->n.rx_heartbeat++;
+    if (x->cmd_seq != 0) return 0;  // from our first command on, ARM_STATUS reports on it
+    memset(st, 0, sizeof *st);
+    st->utime = real_us;  // the state now: stamped at reception, as a status
+    st->state = hb->state == VF_CAN_ARM_BUSY ? (int8_t)VFT_BUSY : (int8_t)VFT_IDLE;  // DONE, FAILED: not moving
+    *err = 0;
+    x->n.rx_hb_status++;
+    return 1;
 }
 
 int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, int64_t real_us, vftStatus* st,
@@ -88,8 +99,7 @@ int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, in
             x->n.rx_secoc++;  // held for its authenticator, or counted under its reason (sec_hb.n)
             return 0;
         }
-        heartbeat_rx(x, &hb, now_us);
-        return 0;
+        return heartbeat_rx(x, &hb, now_us, real_us, st, err);
     }
     if (f->can_id == VF_CAN_ID_ARM_HEARTBEAT) {  // unauthenticated (no key), or malformed
         vf_can_heartbeat hb;
@@ -98,8 +108,7 @@ int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, in
             count_reject(x, rc);
             return 0;
         }
-        heartbeat_rx(x, &hb, now_us);
-        return 0;
+        return heartbeat_rx(x, &hb, now_us, real_us, st, err);  // without a key: a forger's choice too
     }
     if (keyed && f->can_id == VF_CAN_ID_ARM_STATUS_AUTH) {
         struct can_frame pdu;

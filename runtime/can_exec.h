@@ -30,6 +30,15 @@
 //   (can_secoc.h); an unauthenticated, forged, replayed or stale status is counted under its
 //   reason (sec.n) and never reported. The heartbeats too: ours go out with an authenticator,
 //   and the arm's count as a sign of life only once theirs verified (sec_hb; issue 25, item 14).
+// - The arm's state before our first command: ARM_STATUS frames answer commands only, so until
+//   this executor's first command each new arm heartbeat (authenticated, with a key) is also
+//   reported as a status: seq 0, session 0 (no command of ours), IDLE or BUSY (BUSY while the
+//   heartbeat says BUSY, a predecessor's command running; IDLE, DONE, FAILED: the arm is not
+//   moving), stamped at reception. That is what `vf-exec --wait-arm` waits for (vf_exec.c).
+//   A forged, replayed or unauthenticated heartbeat (with a key) reports nothing. Without a key
+//   the heartbeat is reported too, as every unauthenticated status is: a forger on the bus could
+//   as well send an ARM_STATUS or a command (docs/can.md "Authentication"); can_transport.c logs
+//   that the state came from an unauthenticated heartbeat.
 #ifndef VF_CAN_EXEC_H
 #define VF_CAN_EXEC_H
 
@@ -48,6 +57,7 @@ typedef struct vf_can_exec_counters_ {
     int64_t rx_frames;     // frames handed to vf_can_exec_rx
     int64_t rx_status;     // valid ARM_STATUS frames
     int64_t rx_heartbeat;  // valid ARM_HEARTBEAT frames with a new counter
+    int64_t rx_hb_status;  // of these, reported as the arm's status (before our first command)
     int64_t rej_id;        // frames with an ID (or flags) not for the executor
     int64_t rej_len;       // frames with the wrong DLC
     int64_t rej_range;     // frames with a signal out of range
@@ -108,9 +118,10 @@ void vf_can_exec_init(vf_can_exec* x, int64_t now_us);
 void vf_can_exec_key(vf_can_exec* x, const vfkKey* key, int64_t now_us, int64_t real_us);
 
 // A frame arrived at now_us (monotonic) / real_us (wall clock, the report's utime).
-// Returns 1 when *st / *err hold a report for the executor: a valid status (err 0) or a
-// malformed status (err a negated VFT_E* code, st zeroed); 0 when the frame was consumed
-// (heartbeat, or counted and dropped: a frame not meant for the executor).
+// Returns 1 when *st / *err hold a report for the executor: a valid status (err 0), a new arm
+// heartbeat before our first command (err 0, seq 0, see above) or a malformed status (err a
+// negated VFT_E* code, st zeroed); 0 when the frame was consumed (a heartbeat after our first
+// command, or counted and dropped: a frame not meant for the executor).
 int vf_can_exec_rx(vf_can_exec* x, const struct can_frame* f, int64_t now_us, int64_t real_us, vftStatus* st, int* err);
 
 // Encode cmd for sending at now_us into *f and make it the open command; with a key, also its

@@ -30,7 +30,8 @@ static struct {
     const char* iface;
     int64_t tx_dropped;  // heartbeats or repeats not sent: transmit queue full
     vfkKey key;          // --key: the deployment key (loaded: frames are authenticated)
-} S = {.fd = -1};
+    int8_t hb_said;      // the arm state last logged from its heartbeat (-1: none yet)
+} S = {.fd = -1, .hb_said = -1};
 
 static int64_t mono(void) { return vf_can_mono_us(); }
 
@@ -145,6 +146,7 @@ static int can_open(vftLink* link, const vftOptions* opt) {
     S.on_status = opt->on_status;
     S.user = opt->user;
     S.tx_dropped = 0;
+    S.hb_said = -1;
     vf_can_exec_init(&S.x, now);
     if (S.key.loaded) {
         int64_t real = vf_can_now_us();
@@ -217,6 +219,16 @@ static int can_cancel(vftLink* link) {
     return 0;
 }
 
+// Before the first command the arm's state comes from its heartbeat (can_exec.h): say so when it
+// changes, and whether the heartbeat was authenticated.
+static void say_heartbeat_state(const vftStatus* st) {
+    if (S.verbose < 1 || st->state == S.hb_said) return;
+    S.hb_said = st->state;
+    fprintf(stderr, "can: %s: arm %s (no command sent yet): from its %s\n", S.iface,
+            st->state == VFT_BUSY ? "BUSY" : "IDLE",
+            S.key.loaded ? "authenticated heartbeat" : "heartbeat, UNAUTHENTICATED (no --key: a forger's choice)");
+}
+
 static int can_fd(const vftLink* link) { return link != NULL && S.fd >= 0 ? S.fd : -1; }
 
 static int can_handle(vftLink* link) {
@@ -238,7 +250,9 @@ static int can_handle(vftLink* link) {
         log_frame("rx", &f);
         vftStatus st;
         int err = 0;
+        int64_t from_hb = S.x.n.rx_hb_status;
         if (vf_can_exec_rx(&S.x, &f, now, real, &st, &err)) {
+            if (S.x.n.rx_hb_status != from_hb) say_heartbeat_state(&st);
             S.on_status(S.user, err < 0 ? NULL : &st, err);
             reports++;
         }
@@ -258,15 +272,16 @@ static void can_close(vftLink* link) {
     if (link == NULL || S.fd < 0) return;
     const vf_can_exec_counters* n = &S.x.n;
     if (S.verbose >= 1)
-        fprintf(stderr,
-                "can: %s: rx %lld (status %lld, heartbeats %lld; rejected id %lld len %lld range %lld; "
-                "heartbeat repeats %lld, lost %lld; other session %lld), tx cmd %lld repeat %lld cancel %lld "
-                "heartbeat %lld dropped %lld, silences %lld, refused %lld\n",
-                S.iface, (long long)n->rx_frames, (long long)n->rx_status, (long long)n->rx_heartbeat,
-                (long long)n->rej_id, (long long)n->rej_len, (long long)n->rej_range, (long long)n->hb_repeat,
-                (long long)n->hb_lost, (long long)n->rx_other, (long long)n->tx_cmd, (long long)n->tx_repeat,
-                (long long)n->tx_cancel, (long long)n->tx_heartbeat, (long long)S.tx_dropped, (long long)n->silences,
-                (long long)n->refused);
+        fprintf(
+            stderr,
+            "can: %s: rx %lld (status %lld, heartbeats %lld, %lld of them reported as status; rejected id %lld len %lld range %lld; "
+            "heartbeat repeats %lld, lost %lld; other session %lld), tx cmd %lld repeat %lld cancel %lld "
+            "heartbeat %lld dropped %lld, silences %lld, refused %lld\n",
+            S.iface, (long long)n->rx_frames, (long long)n->rx_status, (long long)n->rx_heartbeat,
+            (long long)n->rx_hb_status, (long long)n->rej_id, (long long)n->rej_len, (long long)n->rej_range,
+            (long long)n->hb_repeat, (long long)n->hb_lost, (long long)n->rx_other, (long long)n->tx_cmd,
+            (long long)n->tx_repeat, (long long)n->tx_cancel, (long long)n->tx_heartbeat, (long long)S.tx_dropped,
+            (long long)n->silences, (long long)n->refused);
     const vf_can_secoc_counters* a = &S.x.sec.n;
     const vf_can_secoc_counters* h = &S.x.sec_hb.n;
     if (S.verbose >= 1 && S.key.loaded) {

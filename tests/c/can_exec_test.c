@@ -62,7 +62,7 @@ static void test_refused_until_heard_then_repeats(void) {
     int err = 0, rep = 0;
     CHECK(vf_can_exec_cmd(&x, &cmd, 0, &f, NULL) == -VF_CAN_E_SILENT);  // never heard
     CHECK(x.n.refused == 1);
-    CHECK(rx(&x, arm_hb(7), 10 * MS, &st, &err) == 0 && x.arm_alive);
+    CHECK(rx(&x, arm_hb(7), 10 * MS, &st, &err) == 1 && x.arm_alive && st.seq == 0);  // the arm's state
     CHECK(vf_can_exec_cmd(&x, &cmd, 20 * MS, &f, NULL) == 1);
     CHECK(f.can_id == VF_CAN_ID_ARM_CMD && f.can_dlc == 8);
     CHECK(memcmp(f.data, "\x01\x00\x00\x00\x03\x30\x75\x01", 8) == 0);  // session tag 1 (the arm's 0 + 1)
@@ -467,7 +467,7 @@ static void test_cancel_is_authenticated(void) {
     int err = 0, ntx = 0;
     struct can_frame hb = arm_hb(0), hba, f, a, out, tx[VF_CAN_EXEC_MAX_TX];
     CHECK(vf_can_secoc_tx(&arm_hb_tx, &hb, REAL0 + 1 * MS, &hba) == 0);
-    CHECK(rx_pair(&x, hb, &hba, 1 * MS, &st, &err) == 0 && x.arm_alive);
+    CHECK(rx_pair(&x, hb, &hba, 1 * MS, &st, &err) == 1 && x.arm_alive);
     vftCmd cmd = {.seq = 1, .action = 2, .timeout_ms = 500, .session = 5};
     CHECK(vf_can_exec_cmd(&x, &cmd, 2 * MS, &f, &a) == 2);
     vf_can_exec_cancel(&x, 3 * MS, tx, &ntx);
@@ -544,7 +544,7 @@ static void test_heartbeats_authenticated(void) {
     for (; t < 1200 * MS; t += 100 * MS, c++) {  // 6 genuine heartbeats
         f = arm_hb(c);
         CHECK(vf_can_secoc_tx(&arm_hb_tx, &f, REAL0 + t, &a) == 0);
-        CHECK(rx_pair(&x, f, &a, t, &st, &err) == 0);
+        CHECK(rx_pair(&x, f, &a, t, &st, &err) == 1);  // no command yet: the arm's state (IDLE)
         (void)poll_at(&x, t, 1, tx, &st, &rep);
     }
     CHECK(x.arm_alive && x.n.rx_heartbeat == 6);
@@ -571,6 +571,75 @@ static void test_heartbeats_authenticated(void) {
     CHECK(vf_can_secoc_rx(&arm_hb_rx, &tx[1], 10 * MS, REAL0 + 10 * MS, &out) == 1);
 }
 
+// The arm's authenticated heartbeat with counter c, state and session tag at t: its PDU and
+// authenticator into *f, *a.
+static void hb_keyed(vf_can_secoc* hb, uint8_t c, uint8_t state, uint8_t session, int64_t t, struct can_frame* f,
+                     struct can_frame* a) {
+    vf_can_heartbeat m = {c, state, session};
+    CHECK(vf_can_encode_arm_heartbeat(&m, f) == 0);
+    CHECK(vf_can_secoc_tx(hb, f, REAL0 + t, a) == 0);
+}
+
+// Issue 25 follow-up (items 2, 3, 14): `vf-exec --can --wait-arm` waits for an arm report that
+// says the arm is free, and over CAN the arm sends ARM_STATUS only in answer to a command. Before
+// our first command, each new authenticated heartbeat is reported as the arm's status: seq 0,
+// session 0 (no command of ours), BUSY while it says BUSY (a predecessor's command runs), else
+// IDLE, stamped at reception. A forged, replayed or unauthenticated one reports nothing; from
+// the first command on, heartbeats report nothing (ARM_STATUS does).
+static void test_arm_state_from_heartbeat(void) {
+    vfkKey key = test_key(8), other = test_key(9);
+    vf_can_exec x;
+    vf_can_secoc arm, arm_hb_tx;
+    keyed(&x, &arm, &key);
+    vf_can_secoc_init(&arm_hb_tx, &key, VF_CAN_ID_ARM_HEARTBEAT, REAL0);
+    vftStatus st;
+    int err = 0;
+    struct can_frame f, a, forged;
+    // The predecessor's command runs (tag 7): BUSY, no command of ours.
+    hb_keyed(&arm_hb_tx, 1, VF_CAN_ARM_BUSY, 7, 100 * MS, &f, &a);
+    CHECK(rx(&x, f, 100 * MS, &st, &err) == 0);  // held for its authenticator
+    memset(&st, 0x55, sizeof st);
+    err = 99;
+    CHECK(rx(&x, a, 100 * MS, &st, &err) == 1 && err == 0);
+    CHECK(st.seq == 0 && st.session == 0 && st.state == VFT_BUSY && st.error == 0 && st.reason[0] == '\0');
+    CHECK(st.utime == 100 * MS + 1000000);  // at reception (rx(): real = t + 1 s)
+    // A forger says IDLE: no authenticator, another key's, a replay of a genuine one. Nothing.
+    vf_can_heartbeat idle = {2, VF_CAN_ARM_IDLE, 7};
+    CHECK(vf_can_encode_arm_heartbeat(&idle, &forged) == 0);
+    CHECK(rx(&x, forged, 200 * MS, &st, &err) == 0);
+    struct can_frame fa;
+    CHECK(vf_can_auth_encode(&other, &forged, (uint64_t)(REAL0 + 210 * MS), &fa) == 0);
+    CHECK(rx(&x, fa, 210 * MS, &st, &err) == 0);
+    CHECK(rx_pair(&x, forged, &fa, 220 * MS, &st, &err) == 0);
+    CHECK(rx_pair(&x, f, &a, 230 * MS, &st, &err) == 0);  // the BUSY one replayed
+    struct can_frame tx[VF_CAN_EXEC_MAX_TX];
+    int rep = 0;
+    (void)poll_at(&x, 240 * MS + VF_CAN_AUTH_WAIT_MS * MS, -1, tx, &st, &rep);  // drop what waits
+    CHECK(x.sec_hb.n.rej_mac >= 2 && x.sec_hb.n.rej_replay == 1);
+    // The predecessor's command ends: its DONE in the heartbeat is IDLE here (seq 0: DONE of no
+    // command of ours would be refused by the executor as ANOSEQ, and the arm is not moving).
+    int64_t t = 300 * MS;
+    hb_keyed(&arm_hb_tx, 3, VF_CAN_ARM_DONE, 7, t, &f, &a);
+    CHECK(rx_pair(&x, f, &a, t, &st, &err) == 1 && err == 0);
+    CHECK(st.seq == 0 && st.session == 0 && st.state == VFT_IDLE && st.utime == t + 1000000);
+    hb_keyed(&arm_hb_tx, 4, VF_CAN_ARM_FAILED, 7, t + 100 * MS, &f, &a);
+    CHECK(rx_pair(&x, f, &a, t + 100 * MS, &st, &err) == 1 && st.state == VFT_IDLE);
+    hb_keyed(&arm_hb_tx, 5, VF_CAN_ARM_IDLE, 7, t + 200 * MS, &f, &a);
+    CHECK(rx_pair(&x, f, &a, t + 200 * MS, &st, &err) == 1 && st.state == VFT_IDLE);
+    // Our first command: from now on ARM_STATUS reports on it and heartbeats report nothing.
+    vftCmd cmd = {.seq = 1, .action = 1, .timeout_ms = 20000, .session = 42};
+    struct can_frame cf, ca;
+    CHECK(vf_can_exec_cmd(&x, &cmd, t + 250 * MS, &cf, &ca) == 2);
+    hb_keyed(&arm_hb_tx, 6, VF_CAN_ARM_BUSY, 8, t + 300 * MS, &f, &a);
+    CHECK(rx_pair(&x, f, &a, t + 300 * MS, &st, &err) == 0 && x.arm_counter == 6);
+    CHECK(x.n.rx_heartbeat == 5);
+    // Without a key a heartbeat is reported too (as every status is then: unauthenticated).
+    vf_can_exec y;
+    vf_can_exec_init(&y, 0);
+    CHECK(rx(&y, arm_hb_of(1, 7), 10 * MS, &st, &err) == 1 && st.seq == 0 && st.state == VFT_IDLE);
+    CHECK(rx(&y, arm_hb_of(1, 7), 20 * MS, &st, &err) == 0 && y.n.hb_repeat == 1);  // a repeated counter: none
+}
+
 int main(void) {
     if (vfk_init() != 0) return 1;
     test_authenticated_status();
@@ -579,6 +648,7 @@ int main(void) {
     test_cancel_is_authenticated();
     test_sessions();
     test_heartbeats_authenticated();
+    test_arm_state_from_heartbeat();
     test_authenticated_commands();
     test_restart();
     test_refused_until_heard_then_repeats();
