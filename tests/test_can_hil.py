@@ -117,7 +117,8 @@ def test_sessions_and_cancel_with_the_sim(hil):
     over CAN. Each gets the session tag after the one the arm's heartbeat named; each of its
     commands is answered BUSY then DONE with its own tag, B's seq 1 (A's seq, action and timeout)
     and C's seq 1 (below B's last) included: the sim neither answered them from the old session
-    nor refused them. Then D's timeout FAULT cancels its running command, which the sim stops."""
+    nor refused them. C runs with --wait-arm and commands once the arm's authenticated heartbeat
+    says it is free (over CAN the arm's status answers commands only). Then D's timeout FAULT cancels its running command, which the sim stops."""
     recs = capture.decode_file(OUT / "files" / "session" / "candump.log")
     assert all(r.name for r in recs), [r for r in recs if not r.name][:3]
     key = bytes.fromhex((OUT / "files" / "session" / "can.key").read_text().strip())
@@ -135,6 +136,14 @@ def test_sessions_and_cancel_with_the_sim(hil):
         assert [st for t, q, st in status if (t, q) == (tag, seq)][:2] == [1, 2], (tag, seq, status)
     beats = [r.signals["session"] for r in recs if r.name == "ARM_HEARTBEAT"]
     assert beats[0] == 0 and set(beats) == {0, 1, 2, 3}  # the arm names the session it serves
+    # C ran with --wait-arm, started at once after B: its first command came only after the arm's
+    # heartbeat said it was not BUSY (nothing else commands the arm meanwhile, so the last
+    # heartbeat before that command says so too), and never met the arm BUSY (no E_BUSY, 3).
+    first_c = next(i for i, r in enumerate(recs) if r.name == "ARM_CMD" and r.signals["session"] == 3
+                   and id(r) in authentic)
+    before = [r.signals for r in recs[:first_c] if r.name == "ARM_HEARTBEAT"]
+    assert before and before[-1]["state"] != 1, before[-3:]
+    assert not [r for r in recs if r.name == "ARM_STATUS" and r.signals["session"] == 3 and r.signals["error"] == 3]
     # D's session (the first tag of the slow sim's capture; E, the next executor, has its own)
     recs = capture.decode_file(OUT / "files" / "session" / "cancel.log")
     d = next(r.signals["session"] for r in recs if r.name == "ARM_CMD")

@@ -4,9 +4,11 @@
 #   2 executor B: its seq 1 is A's (seq, action, timeout) again: the sim runs it (BUSY, DONE with
 #     B's session tag), it does not answer A's DONE; B goes on to classify_color (seq 2), stopped
 #     after that DONE
-#   3 executor C, started once the arm's heartbeat says it is not BUSY (B may have commanded a
-#     seq 3 before it stopped): its seq 1 is below B's last seq: the sim takes it (a new session),
-#     it does not refuse it (FAILED E_BAD_SEQ): C's target_one_block is DONE, no FAULT
+#   3 executor C with --wait-arm, started at once (B may have commanded a seq 3 before it
+#     stopped, which may still run): C commands nothing until the arm's authenticated heartbeat
+#     says it is not BUSY (over CAN the arm's status answers commands only), then its seq 1,
+#     below B's last seq: the sim takes it (a new session), it does not refuse it (FAILED
+#     E_BAD_SEQ) nor meet it BUSY (E_BUSY): C's target_one_block is DONE, no FAULT
 #   4 a slower sim (--realtime 0.25: its 300 ms of motion take 1.2 s) and executor D with a 300 ms
 #     action timeout: D's timeout FAULT cancels the running command (ARM_CANCEL); the sim stops the
 #     motion (FAILED "cancelled") before its own timeout would
@@ -64,8 +66,7 @@ props 1
 expect "A: target_one_block (seq 1) DONE" executor A 'arm DONE cmd 1 '
 expect "the arm idle after A" wait_idle "$OUT/candump.log"
 expect "B: its seq 1 (A's seq, action and timeout) and seq 2 DONE" executor B 'arm DONE cmd 2 '
-expect "the arm idle after B (its last command ended)" wait_idle "$OUT/candump.log"
-expect "C: its seq 1 (below B's last seq) answered" executor C 'arm DONE cmd 1 \|FAULT in'
+expect "C (--wait-arm): its seq 1 (below B's last seq) answered" executor C 'arm DONE cmd 1 \|FAULT in' --wait-arm
 kill "$PUB"; wait "$PUB"
 kill "$SIM"; wait "$SIM"
 candump_stop
@@ -74,6 +75,8 @@ for x in A B C; do
     expect "$x: status frames all authentic" grep -q 'can: vcan0: auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
     expect "$x: the arm's heartbeats authentic" grep -q 'heartbeat auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
 done
+expect "C waited for the arm's state from its authenticated heartbeat" \
+    grep -q 'can: vcan0: arm IDLE (no command sent yet): from its authenticated heartbeat' "$OUT/exec_C.log"
 expect "the sim saw three sessions" grep -q 'sessions 3)' "$OUT/sim.err"
 expect "the sim answered no command from an old session's status" grep -q 'repeats 0,' "$OUT/sim.err"
 expect "the sim refused nothing (no E_BAD_SEQ)" sh -c "! grep -q 'not after\|older than' '$OUT/sim.err'"
