@@ -3,7 +3,8 @@
 //   - every frame is counted once: status, new heartbeat, repeated heartbeat, or a rejection;
 //   - a frame with the ARM_STATUS ID (flags ignored) becomes exactly one report: the decoded
 //     status stamped with the reception time, or a malformed report (-VFT_E*, zeroed status);
-//     nothing else ever becomes a report;
+//     before the first command, a new arm heartbeat (authenticated, with a key) becomes the
+//     arm's status (seq 0, session 0, BUSY or IDLE); nothing else ever becomes a report;
 //   - a command is encoded iff it is in the DBC's range and the arm is alive (heard, a new
 //     heartbeat counter within VF_CAN_HEARTBEAT_TIMEOUT_MS); the frame decodes to it;
 //   - poll sends at most one heartbeat, with the next counter and the last mode given, and one
@@ -82,13 +83,22 @@ static void shadow_status(const vf_can_arm_status* s, const vftStatus* st) {
     if (S.cancel_open && (int64_t)s->seq == S.cmd_seq && s->state != VF_CAN_ARM_BUSY) S.cancel_open = 0;
 }
 
-// A new heartbeat (authenticated with a key) arrived: a sign of life unless it repeats the counter.
-static void shadow_heartbeat(const vf_can_heartbeat* hb) {
-    if (S.heard && hb->counter == S.arm_counter) return;
+// A heartbeat (authenticated with a key) arrived, rc and *st what vf_can_exec_rx said: a sign of
+// life unless it repeats the counter; before the first command a new one is also the arm's
+// status (seq 0, session 0, BUSY or IDLE, stamped at reception), else never a report.
+static void shadow_heartbeat(const vf_can_heartbeat* hb, int rc, const vftStatus* st, int err) {
+    if (S.heard && hb->counter == S.arm_counter) {
+        FZ_CHECK(rc == 0);
+        return;
+    }
     S.heard = S.alive = 1;
     S.arm_counter = hb->counter;
     S.arm_session = hb->session;
     S.arm_last = S.now;
+    FZ_CHECK(rc == (S.cmd_seq == 0));
+    if (rc != 1) return;
+    FZ_CHECK(err == 0 && st->seq == 0 && st->session == 0 && st->error == 0 && st->utime == S.now + REAL0);
+    FZ_CHECK(st->state == (hb->state == VF_CAN_ARM_BUSY ? VFT_BUSY : VFT_IDLE) && st->reason[0] == '\0');
 }
 
 // Keyed: a frame of case 2 (anything) is never a valid report nor a sign of life (no genuine
@@ -173,9 +183,11 @@ static void rx(vf_can_exec* x, const struct can_frame* f) {
     if (rx_keyed_any(x, f, rc, err)) return;
     if ((f->can_id & CAN_SFF_MASK) != VF_CAN_ID_ARM_STATUS ||
         (f->can_id & ~(CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))) {
-        FZ_CHECK(rc == 0);  // not a status: never a report
         vf_can_heartbeat hb;
-        if (vf_can_decode_arm_heartbeat(f, &hb) == 0) shadow_heartbeat(&hb);
+        if (vf_can_decode_arm_heartbeat(f, &hb) == 0)
+            shadow_heartbeat(&hb, rc, &st, err);
+        else
+            FZ_CHECK(rc == 0);  // neither a status nor a heartbeat: never a report
         return;
     }
     FZ_CHECK(rc == 1);
@@ -203,11 +215,11 @@ static void rx_heartbeat(vf_can_exec* x, const struct can_frame* f) {
     FZ_CHECK(vf_can_secoc_tx(&S.arm_hb_tx, f, S.now + REAL0, &a) == 0);
     FZ_CHECK(rx_raw(x, f, &st, &err) == 0);  // held, no sign of life alone
     int64_t before = x->n.rx_heartbeat + x->n.hb_repeat;
-    FZ_CHECK(rx_raw(x, &a, &st, &err) == 0);
+    int rc = rx_raw(x, &a, &st, &err);
     FZ_CHECK(x->n.rx_heartbeat + x->n.hb_repeat == before + 1);
     vf_can_heartbeat hb;
     FZ_CHECK(vf_can_decode_arm_heartbeat(f, &hb) == 0);
-    shadow_heartbeat(&hb);
+    shadow_heartbeat(&hb, rc, &st, err);
 }
 
 static void cmd(vf_can_exec* x, const vftCmd* c) {
