@@ -333,6 +333,7 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.p_min = e->cfg.p_min;
     m.bound = e->bound;
     m.verified = (int8_t)(e->table->verified ? 1 : 0);
+    _Static_assert(sizeof m.fault == VFE_FAULT_MAX, "exec_status_t.fault and VFE_FAULT_MAX differ");
     vft_copyString((char*)m.fault, (int)sizeof m.fault, e->fault);
     if (K.a.key) make_tag(L.ch.status, L.buf, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
@@ -409,6 +410,7 @@ static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* u
     st.state = m.state;
     st.error = m.error;
     st.session = m.session;
+    _Static_assert(sizeof m.reason == VFT_REASON_MAX, "arm_status_t.reason and VFT_REASON_MAX differ");
     memcpy(st.reason, m.reason, VFT_REASON_MAX - 1);
     st.reason[VFT_REASON_MAX - 1] = 0;
     if (A.fn(A.user, &st, 0) == 1) {  // judged and accepted: now it is the sender followed

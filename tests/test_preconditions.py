@@ -96,7 +96,10 @@ def test_enforce_makes_a_violated_precondition_fail_closed(tmp_path: Path) -> No
     assert r.returncode == 1, r.stderr
     assert "FAIL pre:pour_water" in r.stdout and "counterexample for pre:pour_water under A1:" in r.stdout
     assert not (tmp_path / "out" / "vf_table.c").exists()
-    assert json.loads((tmp_path / "out" / "verification.json").read_text())["ok"] is False
+    # a failed gen leaves out/ as it was (here: never made) and its run in out.failed/ (issue 25, item 6)
+    assert not (tmp_path / "out").exists()
+    assert not (tmp_path / "out.failed" / "vf_table.c").exists()
+    assert json.loads((tmp_path / "out.failed" / "verification.json").read_text())["ok"] is False
 
 
 def test_report_mode_prints_the_finding_and_keeps_the_exit_status(tmp_path: Path) -> None:
