@@ -62,6 +62,16 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
     """One spec in both modes, under `assurance` (the default proof, or the assurance mode:
     observations up to K steps old under A1, a non-noop action may end in FAULT, judged like a
     halt at a dead end)."""
+    checks = {mode: check_mode(system, controller, name, text, assumptions, mode, max_depth=max_depth,
+                               cross_check=cross_check, assurance=assurance) for mode in MODES}
+    return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
+
+
+def check_mode(system: System, controller: Controller, name: str, text: str, assumptions: list[str],
+               mode: Mode, *, max_depth: int = spin.DEFAULT_DEPTH, cross_check: bool = True,
+               assurance: Assurance = DEFAULT, critical: frozenset[tuple[int, str]] | None = None) -> CheckResult:
+    """One spec in one mode; with `critical` (mode A1), under the weakened A1 that holds only at
+    those (state, prop) pairs (synth/verify/critical.py)."""
     names = list(controller.props) + list(controller.actions)
     f = ltl.parse(text, names)
     psi = ltl.invariant_body(f)
@@ -69,49 +79,48 @@ def check_spec(system: System, controller: Controller, name: str, text: str, ass
     for g in [f] + assume:
         if ltl.uses_next(g):
             raise FormulaError(_NO_NEXT.format(f=ltl.to_str(g), spin=spin.version()))
-    checks: dict[str, CheckResult] = {}
-    for mode in MODES:
-        if psi is not None:
-            p = make_product(system, controller, mode, ltl.atoms(psi), assurance=assurance)
-            r = spin.check(p, "safety", invariant=psi, max_depth=max_depth)
-            note = ""
-            if cross_check:
-                try:
-                    e = explicit.search(p, psi, max_states=EXPLICIT_CAP)
-                except CheckerError:
-                    note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
-                else:
-                    if e.holds != r.holds or (e.counterexample and r.counterexample and
-                                              len(e.counterexample.steps) != len(r.counterexample.steps)):
-                        raise CheckerError(f"spec {name!r} ({mode}): Spin says holds={r.holds}, the explicit "
-                                           f"checker holds={e.holds}; the result is not trusted")
-                    note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
-            checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
-                                       ltl.to_str(f), "safety (assertions, BFS)", r.counterexample, note)
-        else:
-            full = ltl.Bin("->", fairness(assume), f)
-            atoms = ltl.atoms(full) - {CERTAIN}
-            p = make_product(system, controller, mode, atoms, assurance=assurance)
-            r = spin.check(p, "ltl", formula=full, max_depth=max_depth)
-            note = _cross_check_liveness(p, f, assume, r.holds, name) if cross_check else ""
-            checks[mode] = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
-                                       ltl.to_str(full).replace(CERTAIN, "certain"),
-                                       "ltl (acceptance cycles, nested DFS)", r.counterexample, note)
-            if r.holds:
-                halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check,
-                                    assurance=assurance)
-                if halt is not None:
-                    checks[mode] = replace(halt, seconds=r.seconds + halt.seconds)
-    return SpecResult(name, text, assume_a1, checks["A1"], checks["noA1"])
+    what = mode if critical is None else f"{mode}, weakened to {len(critical)} critical pairs"
+    if psi is not None:
+        p = make_product(system, controller, mode, ltl.atoms(psi), assurance=assurance, critical=critical)
+        r = spin.check(p, "safety", invariant=psi, max_depth=max_depth)
+        note = ""
+        if cross_check:
+            try:
+                e = explicit.search(p, psi, max_states=EXPLICIT_CAP)
+            except CheckerError:
+                note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+            else:
+                if e.holds != r.holds or (e.counterexample and r.counterexample and
+                                          len(e.counterexample.steps) != len(r.counterexample.steps)):
+                    raise CheckerError(f"spec {name!r} ({what}): Spin says holds={r.holds}, the explicit "
+                                       f"checker holds={e.holds}; the result is not trusted")
+                note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+        return CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                           ltl.to_str(f), "safety (assertions, BFS)", r.counterexample, note)
+    full = ltl.Bin("->", fairness(assume), f)
+    atoms = ltl.atoms(full) - {CERTAIN}
+    p = make_product(system, controller, mode, atoms, assurance=assurance, critical=critical)
+    r = spin.check(p, "ltl", formula=full, max_depth=max_depth)
+    note = _cross_check_liveness(p, f, assume, r.holds, name) if cross_check else ""
+    res = CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
+                      ltl.to_str(full).replace(CERTAIN, "certain"),
+                      "ltl (acceptance cycles, nested DFS)", r.counterexample, note)
+    if r.holds:
+        halt = check_halted(system, controller, mode, f, name, max_depth=max_depth, cross_check=cross_check,
+                            assurance=assurance, critical=critical)
+        if halt is not None:
+            res = replace(halt, seconds=r.seconds + halt.seconds)
+    return res
 
 
 def check_halted(system: System, controller: Controller, mode: Mode, f: ltl.Ltl, name: str, *,
                  max_depth: int = spin.DEFAULT_DEPTH, cross_check: bool = True,
-                 assurance: Assurance = DEFAULT) -> CheckResult | None:
+                 assurance: Assurance = DEFAULT,
+                 critical: frozenset[tuple[int, str]] | None = None) -> CheckResult | None:
     """The failing result when some run stops at a dead end and, halted for ever (the dead
     end's model state, no action), breaks the liveness spec f; None when no run does. The
     fairness antecedent does not excuse such a run (docs/verification.md, "Dead ends")."""
-    p = make_product(system, controller, mode, ltl.atoms(f), assurance=assurance)
+    p = make_product(system, controller, mode, ltl.atoms(f), assurance=assurance, critical=critical)
     r = spin.check(p, "halt", formula=f, max_depth=max_depth)
     shape = _goal(f)
     note = ""
@@ -181,7 +190,8 @@ WAIT_NOTE = ("the controller waits here (noop) and the model has no noop transit
 
 
 def check_waits(system: System, controller: Controller, mode: Mode, *, cross_check: bool = True,
-                assurance: Assurance = DEFAULT) -> CheckResult:
+                assurance: Assurance = DEFAULT,
+                critical: frozenset[tuple[int, str]] | None = None) -> CheckResult:
     """Whether a step that waits (noop) can reach a model state with no noop transition: a dead
     end the executor does not halt at (it halts only when a non-noop action times out), so the
     runs that go on from it are in no proof. Spin, cross-checked by the explicit checker (a

@@ -51,7 +51,8 @@ class _Move:
 
 def _moves(p: Product, s: State, q: int, past: Past = ()) -> Iterator[_Move]:
     """Every way one step can go from (s, q), before M moves; past: the steps before (latency
-    mode: under A1 an observation is the truth now or in one of them, or U)."""
+    mode: under A1 an observation is the truth now or in one of them, or U). Under the weakened
+    A1 (p.critical) only the critical pairs (q, x) are held to A1."""
     c = p.controller
     rel = p.relevant(q)
     guards = p.guards(q)
@@ -61,7 +62,7 @@ def _moves(p: Product, s: State, q: int, past: Past = ()) -> Iterator[_Move]:
         truth = _truth(p, s, free)
         options: list[tuple[int, ...]] = []
         for x in rel:
-            if p.a1 and x in truth:
+            if p.assumes(q, x) and x in truth:
                 options.append(tuple(sorted({1 if t[x] else 0 for t in [truth, *earlier]})) + (2,))
             else:
                 options.append((0, 1, 2))

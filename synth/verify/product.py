@@ -64,6 +64,14 @@ class Product:
     free: tuple[str, ...]        # task props the model does not label
     tracked: tuple[str, ...]     # the free props whose pick is part of the letter
     assurance: Assurance = DEFAULT
+    # the weakened A1 (synth/verify/critical.py): under A1 it holds only at these (state, prop)
+    # pairs, and elsewhere an observation is any of T, F, U as without A1; None: at every pair
+    critical: frozenset[tuple[int, str]] | None = None
+
+    def assumes(self, q: int, x: str) -> bool:
+        """Whether A1 holds for prop x observed in controller state q: under A1 at every pair, or
+        under the weakened A1 only at the critical ones; never without A1."""
+        return self.a1 and (self.critical is None or (q, x) in self.critical)
 
     @property
     def latency(self) -> int:
@@ -89,13 +97,23 @@ class Product:
 
 
 def make_product(system: System, controller: Controller, mode: Mode, names: set[str], *,
-                 assurance: Assurance = DEFAULT) -> Product:
-    """The product for checking a formula whose atoms are `names`, under `assurance`."""
+                 assurance: Assurance = DEFAULT,
+                 critical: frozenset[tuple[int, str]] | None = None) -> Product:
+    """The product for checking a formula whose atoms are `names`, under `assurance`; with
+    `critical` (mode A1 only), under the weakened A1 that holds only at those (state, prop) pairs."""
     missing = set(system.props) - set(controller.props)
     if missing:
         raise ModelError(f"model {system.name!r} labels props the controller does not have: {sorted(missing)}")
+    if critical is not None:
+        if mode != "A1":
+            raise ModelError(f"a critical set weakens A1; mode {mode!r} has no A1 to weaken")
+        bad = sorted((q, x) for q, x in critical if not 0 <= q < len(controller.states)
+                     or x not in controller.relevant(q))
+        if bad:
+            raise ModelError(f"critical pairs {bad} are not (state, prop in R(state)) pairs of controller "
+                             f"{controller.task!r}")
     free = tuple(p for p in controller.props if p not in system.props)
-    return Product(system, controller, mode, free, tuple(p for p in free if p in names), assurance)
+    return Product(system, controller, mode, free, tuple(p for p in free if p in names), assurance, critical)
 
 
 @dataclass(frozen=True)
