@@ -107,6 +107,9 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         if (next_edge > t->nedges) FAIL(VF_EINDEX, "state %s: edges beyond the table", s->name);
         if (s->relevant & ~all)
             FAIL(VF_EMASK, "state %s: relevant mask 0x%x beyond nprops", s->name, (unsigned)s->relevant);
+        if (s->critical & ~s->relevant)
+            FAIL(VF_EMASK, "state %s: critical mask 0x%x outside R(q) 0x%x", s->name, (unsigned)s->critical,
+                 (unsigned)s->relevant);
         for (int k = 0; k < s->nedges; k++) {  // bound: nedges <= VF_MAX_EDGES
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates)

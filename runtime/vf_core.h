@@ -10,7 +10,7 @@
 
 #include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
 
-#define VF_TABLE_FORMAT 2  // layout of vfTable; bump on any change, codegen must match
+#define VF_TABLE_FORMAT 3  // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
 #define VF_MAX_PROPS   VF_PROPS_T_MAX_PROPS  // bits of a proposition mask (props_t.MAX_PROPS)
@@ -47,7 +47,8 @@
 #define VF_ELIMIT  2  // a count exceeds a VF_MAX_* limit or is zero where it may not be
 #define VF_EINDEX  3  // an index (state, edge, cube, action) is out of range
 #define VF_ESCHEMA 4  // the schema hash does not match the prop names
-#define VF_EMASK   5  // a mask names a bit >= nprops, or a cube's value is not within its care
+#define VF_EMASK   5  // a mask names a bit >= nprops, a cube's value is not within its care, or
+                      // a state's critical mask is not within its relevant one
 #define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
 #define VF_EDUP    7  // two actions share a wire id or a name
 
@@ -73,6 +74,7 @@ typedef struct vfState_ {
     int32_t step;       // step number it came from, 0 for the end state
     const char* text;   // the step's text, for logs
     uint32_t relevant;  // R(q): props in the guards of its edges
+    uint32_t critical;  // props of R(q) whose certain evaluation the proof needs (subset of relevant)
     int32_t edge0;      // first edge in edges (nedges of them)
     int32_t nedges;     // number of outgoing edges
 } vfState;
@@ -131,7 +133,8 @@ uint64_t vf_schemaHash(const char* const* names, int n);
 // Nullable: sha256 (= ""). Reads at most 64 bytes of it.
 uint64_t vf_calibDigest(double t, double f, const char* sha256);
 
-// Check a table once at start-up: format, limits, indices, masks, schema hash, calibration digest;
+// Check a table once at start-up: format, limits, indices, masks (critical within relevant within
+// nprops, cubes within R(q)), schema hash, calibration digest;
 // action ids 1..255 and timeouts VF_TIMEOUT_MIN_MS..VF_TIMEOUT_MAX_MS, ids and names unique;
 // thresholds and accuracies numbers in [0, 1] (never NaN). O(nactions^2 + states + edges + cubes).
 // Returns 0 or a negated VF_E* code, with a message in err[errsz]. Nullable: err.

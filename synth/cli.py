@@ -283,8 +283,14 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
         syn, v = rounds[-1].syn, rounds[-1].verification
         md = synthesis_markdown(syn) + "\n" + repair.markdown(rounds, k)
     from .report import bound
+    from .verify import critical  # which evaluations the proof needs A1 for (issue 23, item 1)
+    crit = None
+    if v.ok:
+        progress.stage = "the critical evaluations (Spin under the weakened A1)"
+        crit = critical.find(task, syn.controller, v)
+        _say(f"{task.name}: {crit.summary()}")
     progress.stage = "the guarantee (calibration, Theorem 2, stormpy)"
-    report = bound(task, syn.controller, v, cal_path)
+    report = bound(task, syn.controller, v, cal_path, crit)
     from . import codegen  # the table's inputs, as the table records them (issue 25, item 5)
     inputs = {"inputs": {f: h or None for f, h in codegen.task_inputs(task, codegen.task_calibration(task))},
               "generator_sha256": codegen.generator_sha256()}
@@ -309,7 +315,8 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
              "makes it count, `grammar: {guard_preconditions: true}` builds edges that respect it)")
     from .codegen import write_table
     if v.ok:
-        write_table(task, syn.controller, out, verified=True)
+        write_table(task, syn.controller, out, verified=True,
+                    critical=None if crit is None else crit.sets(len(syn.controller.states)))
         _say(f"{task.name}: every spec holds; wrote the table into {out}, checking it there")
         from .verify import translation  # the C table steps as the verified IR does (issue 25, item 16)
         progress.stage = "the translation validation (C table vs the verified IR)"
@@ -380,7 +387,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .verify import verify_task
     from .verify.implicit import precondition_specs
     v = verify_task(task, c, preconditions=precondition_specs(task, syn.infos), assurance=_assurance(args))
-    report = bound(task, c, v, _calibration(task))
+    from .verify import critical
+    report = bound(task, c, v, _calibration(task), critical.find(task, c, v) if v.ok else None)
     print(report.text())
     if args.json:
         Path(args.json).write_text(json.dumps(report.to_json(), indent=2) + "\n", encoding="utf-8")

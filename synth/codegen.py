@@ -291,12 +291,15 @@ def _mask(m: int) -> str:
 
 def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
            calibration: TableCalibration | None, thresholds: tuple[float, float] | None = None,
-           inputs: Sequence[tuple[str, str]] = (), generator: str = "") -> dict[str, str]:
+           inputs: Sequence[tuple[str, str]] = (), generator: str = "",
+           critical: Sequence[Sequence[str]] | None = None) -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
     non-noop action. thresholds: (t, f) perception runs with when there is no calibration
     (task.yaml's; None: 0, 0). inputs, generator: what the table records of its inputs
-    (task_inputs, generator_sha256; none: the executor's --task-dir refuses the table). Raises
-    CodegenError when the controller exceeds the executor's limits."""
+    (task_inputs, generator_sha256; none: the executor's --task-dir refuses the table).
+    critical: the critical props of each state (synth/verify/critical.py), each within R(q);
+    None: every relevant prop is critical. Raises CodegenError when the controller exceeds the
+    executor's limits."""
     for ifile, isha in inputs:
         if not ifile or not re.fullmatch(r"(?:[0-9a-f]{64})?", isha):
             raise CodegenError(f"input {ifile!r}: sha256 must be 64 lowercase hex characters or empty, got {isha[:80]!r}")
@@ -346,6 +349,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     state_rows: list[str] = []
     ncubes = 0
     nedges = 0
+    if critical is not None and len(critical) != len(c.states):
+        raise CodegenError(f"controller of {name!r}: {len(critical)} critical sets for {len(c.states)} states")
     for s in c.states:
         out = c.out(s.id)
         if len(out) > MAX_EDGES:
@@ -353,8 +358,16 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         rel = 0
         for p in c.relevant(s.id):
             rel |= 1 << props.index(p)
+        crit = rel
+        if critical is not None:
+            beyond = [p for p in critical[s.id] if p not in c.relevant(s.id)]
+            if beyond:
+                raise CodegenError(f"state {s.name!r} of {name!r}: critical props {beyond} are not in R(q) "
+                                   f"{c.relevant(s.id)}")
+            crit = sum(1 << props.index(p) for p in set(critical[s.id]))
         where = f"step {s.step}" if s.step is not None else "end state"
-        state_rows.append(f"    {{{c_string(s.name)}, {s.step or 0}, {c_string(s.text)}, {_mask(rel)}, {nedges}, {len(out)}}},"
+        state_rows.append(f"    {{{c_string(s.name)}, {s.step or 0}, {c_string(s.text)}, {_mask(rel)}, {_mask(crit)}, "
+                          f"{nedges}, {len(out)}}},"
                           f"  // [{s.id}] {s.name} ({where}): {c_comment(s.text)}")
         for k, e in enumerate(out):
             cubes = logic.cubes(e.formula(c.props), props)
@@ -446,7 +459,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         *(edge_rows or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
         "};",
         "",
-        "// States {name, step, text, relevant R(q), edge0, nedges}.",
+        "// States {name, step, text, relevant R(q), critical (the props of R(q) the proof needs A1 for), edge0, nedges}.",
         f"static const vfState vf_states[{len(c.states)}] = {{",
         *state_rows,
         "};",
@@ -509,10 +522,12 @@ def check_against_task(task: Task, controller: Controller) -> dict[str, int]:
 
 
 def write_table(task: Task, controller: Controller, outdir: Path, *, verified: bool,
-                calibration: TableCalibration | None = None) -> list[Path]:
+                calibration: TableCalibration | None = None,
+                critical: Sequence[Sequence[str]] | None = None) -> list[Path]:
     """Write vf_table.h and vf_table.c for controller into outdir (gen/<task>/); returns their
     paths. verified=False marks the table unverified (only on the user's explicit request).
     calibration: what to record; None reads the task's calibration.json when present.
+    critical: the proved critical props of each state (None: every relevant prop).
     Files whose text is unchanged are left alone (same bytes, same mtime)."""
     if controller.task != task.name:
         raise CodegenError(f"controller is for task {controller.task!r}, not {task.name!r}")
@@ -520,7 +535,7 @@ def write_table(task: Task, controller: Controller, outdir: Path, *, verified: b
     cal = calibration if calibration is not None else task_calibration(task)
     files = render(controller, timeouts=timeouts, verified=verified, calibration=cal,
                    thresholds=(task.perception.t, task.perception.f), inputs=task_inputs(task, cal),
-                   generator=generator_sha256())
+                   generator=generator_sha256(), critical=critical)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Sequence
 
 from verifsa.core.calibration import Calibration, CalibrationError, load_calibration
 from verifsa.core.stats import clopper_pearson_lower
@@ -49,6 +49,8 @@ class ExactRow:
     states: int
     seconds: float
     version: str
+    critical_evaluations: int | None = None   # at most this many critical ones in `horizon` steps
+    critical_bound: float | None = None       # Theorem 2 with N_crit = critical_evaluations (worst critical prop)
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,14 @@ class Guarantee:
     exact: list[ExactRow]
     note: str = ""
     sha256: str = ""                   # of the calibration file read (core/schema.py calib_digest)
+    critical: tuple[tuple[str, str], ...] | None = None   # the proved critical (state, prop) pairs; None: not computed
+    pairs: int = 0                     # every (state, prop in R(state)) pair
+
+    @property
+    def n_crit_max(self) -> int:
+        """The budget of the critical form of Theorem 2: task.yaml's n_max, counted on critical
+        certain evaluations only (docs/verification.md, "Critical evaluations")."""
+        return self.n_max
 
     @property
     def p_a1(self) -> float:
@@ -85,6 +95,16 @@ class Guarantee:
     def p_phi_lower(self) -> float:
         return theorem2(self.p_t_lower, self.p_f_lower, self.n_max)
 
+    def _critical_json(self) -> dict[str, Any]:
+        if self.critical is None:
+            return {}
+        ok = self.proved
+        return {"theorem2_critical": {
+            "counts": "certain evaluations of the critical (state, prop) pairs only (N_crit <= N)",
+            "critical_pairs": [{"state": q, "prop": x} for q, x in self.critical], "pairs": self.pairs,
+            "n_crit_max": self.n_crit_max, "p_phi": self.p_phi if ok else None,
+            "p_phi_lower": self.p_phi_lower if ok else None}}
+
     def to_json(self) -> dict[str, Any]:
         return {"calibration": self.calibration, "backend": self.backend, "t": self.t, "f": self.f,
                 "p_t": self.p_t, "p_f": self.p_f, "n_max": self.n_max, "proved": self.proved,
@@ -92,8 +112,12 @@ class Guarantee:
                 "confidence": self.confidence, "p_t_lower": self.p_t_lower, "p_f_lower": self.p_f_lower,
                 "p_a1_lower": self.p_a1_lower, "p_phi_lower": self.p_phi_lower if self.proved else None,
                 "per_prop": {k: {"p_t": a, "p_f": b, "min": min(a, b)} for k, (a, b) in self.per_prop.items()},
+                **self._critical_json(),
                 "exact": [{"spec": r.spec, "horizon_steps": r.horizon, "evaluations": r.evaluations,
-                           "theorem2_bound": r.bound, "probability": r.probability, "mdp_states": r.states,
+                           "theorem2_bound": r.bound,
+                           **({"critical_evaluations": r.critical_evaluations, "theorem2_critical_bound": r.critical_bound}
+                              if r.critical_evaluations is not None else {}),
+                           "probability": r.probability, "mdp_states": r.states,
                            "seconds": round(r.seconds, 4), "checker": r.version} for r in self.exact],
                 **({"note": self.note} if self.note else {}),
                 **({"sha256": self.sha256, "calib_digest": f"0x{self.digest:016x}"} if self.sha256 else {})}
@@ -112,6 +136,7 @@ class Guarantee:
              f"Theorem 1: P[A1] >= min(p_t, p_f) = {self.p_a1:.4f} per certain evaluation.",
              (f"Theorem 2: P[Phi] >= min(p_t, p_f)^N_max = {self.p_a1:.4f}^{self.n_max} = {self.p_phi:.4g}."
               if ok else "Theorem 2: does not apply (A1 -> Phi is not proved for every spec)."),
+             *self._critical_lines(),
              f"Clopper-Pearson (one-sided, {self.confidence:.0%} confidence): p_t >= {self.p_t_lower:.4f}, "
              f"p_f >= {self.p_f_lower:.4f}, so P[A1] >= {self.p_a1_lower:.4f}"
              + (f" and P[Phi] >= {self.p_phi_lower:.4g}." if ok else ".")]
@@ -123,24 +148,53 @@ class Guarantee:
             L.append(self.note)
         return L
 
+    def _critical_lines(self) -> list[str]:
+        if self.critical is None or not self.proved:
+            return []
+        names = ", ".join(f"{q} {x}" for q, x in self.critical) or "none"
+        return [f"Theorem 2, critical evaluations only (Phi proved under the weakened A1 that holds at "
+                f"{len(self.critical)} of {self.pairs} (state, prop) pairs: {names}): P[Phi] >= min(p_t, p_f)^N_crit_max "
+                f"= {self.p_a1:.4f}^{self.n_crit_max} = {self.p_phi:.4g}, for a run with at most N_crit_max = "
+                f"{self.n_crit_max} certain evaluations at critical pairs, whatever its N (N_crit <= N)."]
+
+    def _side_by_side(self) -> list[str]:
+        """Theorem 2 both ways, as a table (report.md)."""
+        if self.critical is None or not self.proved:
+            return []
+        names = ", ".join(f"{q} {x}" for q, x in self.critical) or "none"
+        return ["", "Theorem 2 both ways (the same calibrated rate; what the budget counts differs):", "",
+                "| Theorem 2 | the budget counts | budget | P[Φ] ≥ | Clopper-Pearson |", "|---|---|---|---|---|",
+                f"| all evaluations | every certain evaluation, N | N_max = {self.n_max} | {self.p_phi:.4g} | "
+                f"{self.p_phi_lower:.4g} |",
+                f"| critical evaluations | certain evaluations at the {len(self.critical)} of {self.pairs} critical "
+                f"pairs ({names}), N_crit ≤ N | N_crit_max = {self.n_crit_max} | {self.p_phi:.4g} | "
+                f"{self.p_phi_lower:.4g} |"]
+
     def markdown(self) -> str:
-        L = ["### Probabilistic guarantee", ""] + [f"- {x}" for x in self._lines()]
+        L = ["### Probabilistic guarantee", ""] + [f"- {x}" for x in self._lines()] + self._side_by_side()
         if self.exact:
             L += ["", "Exact probability by stormpy (perception errs at the calibrated rates, everything else "
                   "adversarial), beside Theorem 2's bound for the same number of evaluations:", "",
-                  "| spec | horizon (steps) | evaluations N | Theorem 2 bound (worst per-prop rate) | exact P (stormpy) | MDP states |",
-                  "|---|---|---|---|---|---|"]
+                  "| spec | horizon (steps) | evaluations N | Theorem 2 bound (worst per-prop rate) | critical "
+                  "evaluations N_crit | Theorem 2 bound over N_crit (worst critical prop) | exact P (stormpy) | MDP states |",
+                  "|---|---|---|---|---|---|---|---|"]
             for r in self.exact:
                 b = "n/a" if r.bound is None else f"{r.bound:.4g}"
-                L.append(f"| {r.spec} | {r.horizon} | {r.evaluations} | {b} | {r.probability:.6g} | {r.states} |")
+                nc = "-" if r.critical_evaluations is None else str(r.critical_evaluations)
+                cb = "n/a" if r.critical_bound is None else f"{r.critical_bound:.4g}"
+                L.append(f"| {r.spec} | {r.horizon} | {r.evaluations} | {b} | {nc} | {cb} | {r.probability:.6g} | "
+                         f"{r.states} |")
         return "\n".join(L)
 
     def text(self) -> str:
         L = ["  guarantee:"] + [f"    {x}" for x in self._lines()]
         for r in self.exact:
             b = "n/a" if r.bound is None else f"{r.bound:.4g}"
+            crit = ("" if r.critical_evaluations is None else
+                    f"; N_crit = {r.critical_evaluations} critical: "
+                    + ("n/a" if r.critical_bound is None else f"{r.critical_bound:.4g}"))
             L.append(f"    exact (stormpy) {r.spec}: P = {r.probability:.6g} over {r.horizon} steps "
-                     f"(Theorem 2 with the worst per-prop rate, N = {r.evaluations} prop evaluations: {b})")
+                     f"(Theorem 2 with the worst per-prop rate, N = {r.evaluations} prop evaluations: {b}{crit})")
         return "\n".join(L)
 
 
@@ -152,9 +206,12 @@ def rates(cal: Calibration, props: list[str]) -> tuple[dict[str, float], dict[st
 
 
 def compute(task: "Task", controller: "Controller", system: "System", cal: Calibration,
-            specs: "list[SpecResult]", *, horizon: int | None = None) -> Guarantee:
+            specs: "list[SpecResult]", *, horizon: int | None = None,
+            critical: "Sequence[Sequence[str]] | None" = None) -> Guarantee:
     """The guarantee for a checked controller. The exact probability is computed for every
-    safety spec over `horizon` steps (default: as many as N_max evaluations allow)."""
+    safety spec over `horizon` steps (default: as many as N_max evaluations allow). critical:
+    the proved critical props of each state (synth/verify/critical.py); None: not computed, no
+    critical form of Theorem 2."""
     from .verify import ltl, storm
     lo_t, lo_f = cal.total.lower(cal.confidence)
     note = ""
@@ -175,7 +232,18 @@ def compute(task: "Task", controller: "Controller", system: "System", cal: Calib
         n_eval = h * width
         worst = min([min(pt[x], pf[x]) for x in controller.props] + [1.0])
         bound = worst ** n_eval if s.under_a1.holds else None
-        exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version))
+        n_crit: int | None = None
+        crit_bound: float | None = None
+        if critical is not None:
+            n_crit = h * max([len(x) for x in critical] + [0])
+            crit_props = {x for xs in critical for x in xs}
+            worst_crit = min([min(pt[x], pf[x]) for x in crit_props] + [1.0])
+            crit_bound = worst_crit ** n_crit if s.under_a1.holds else None
+        exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version,
+                              n_crit, crit_bound))
     per = {k: (v.p_t, v.p_f) for k, v in cal.per_prop.items()}
+    pairs = tuple((controller.states[q].name, x) for q, xs in enumerate(critical) for x in xs) \
+        if critical is not None else None
     return Guarantee(str(cal.path), cal.backend, cal.t, cal.f, cal.p_t, cal.p_f, cal.confidence, lo_t, lo_f,
-                     task.n_max, proved, per, exact, note, cal.sha256)
+                     task.n_max, proved, per, exact, note, cal.sha256, pairs,
+                     sum(len(controller.relevant(q)) for q in range(len(controller.states))))

@@ -18,6 +18,7 @@ from verifsa.core.task import Task
 from .fsa import Controller
 from .guarantee import Guarantee, compute
 from .verify import Verification, verify_task
+from .verify.critical import Critical
 from .verify.implicit import Precondition
 from .verify.model import load_model
 
@@ -29,6 +30,7 @@ NO_CALIBRATION = ("no calibration file, so no probability is stated (Theorems 1 
 class Report:
     verification: Verification
     guarantee: Guarantee | None      # None: the task has no calibration file
+    critical: Critical | None = None  # the proved critical evaluations (None: not computed)
 
     @property
     def ok(self) -> bool:
@@ -36,24 +38,31 @@ class Report:
 
     def to_json(self) -> dict[str, Any]:
         return {**self.verification.to_json(),
+                "critical": None if self.critical is None else self.critical.to_json(),
                 "guarantee": None if self.guarantee is None else self.guarantee.to_json()}
 
     def markdown(self) -> str:
         return (self.verification.markdown() + "\n"
+                + ("" if self.critical is None else self.critical.markdown() + "\n\n")
                 + (NO_CALIBRATION if self.guarantee is None else self.guarantee.markdown()) + "\n")
 
     def text(self) -> str:
         return (self.verification.text()
+                + ("" if self.critical is None else f"  {self.critical.summary()}\n")
                 + (f"  guarantee: {NO_CALIBRATION}" if self.guarantee is None else self.guarantee.text()) + "\n")
 
 
-def bound(task: Task, controller: Controller, v: Verification, calibration: Path | None) -> Report:
+def bound(task: Task, controller: Controller, v: Verification, calibration: Path | None,
+          critical: Critical | None = None) -> Report:
     """The guarantee of a verified controller from v's results and the calibration file (None:
-    no file, no guarantee), with v, as one report."""
+    no file, no guarantee), with v and the critical evaluations (critical.find; None: not
+    computed), as one report."""
     if calibration is None or not Path(calibration).is_file():
-        return Report(v, None)
+        return Report(v, None, critical)
     system = load_model(task.model, task.prop_names, list(controller.actions))
-    return Report(v, compute(task, controller, system, load_calibration(Path(calibration)), v.specs))
+    sets = None if critical is None else critical.sets(len(controller.states))
+    return Report(v, compute(task, controller, system, load_calibration(Path(calibration)), v.specs, critical=sets),
+                  critical)
 
 
 def check(task: Task, controller: Controller, *, calibration: Path | None,

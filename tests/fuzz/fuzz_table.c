@@ -97,7 +97,7 @@ static int well_formed(const vfTable* t) {
         const vfState* s = &t->states[q];
         if (s->nedges < 0 || s->nedges > VF_MAX_EDGES || s->edge0 != sum) return 0;
         sum += s->nedges;
-        if (sum > t->nedges || (s->relevant & ~all)) return 0;
+        if (sum > t->nedges || (s->relevant & ~all) || (s->critical & ~s->relevant)) return 0;
         for (int k = 0; k < s->nedges; k++) {
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates || e->action < 0 || e->action >= t->nactions) return 0;
@@ -194,10 +194,11 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
         case 0:  // a state's fields
             if (LEN_ST > 0) {
                 vfState* s = &ST[at % LEN_ST];
-                switch (how % 4) {
+                switch (how % 5) {
                     case 0: s->edge0 = new_index(in, s->edge0, how); break;
                     case 1: s->nedges = new_index(in, s->nedges, how); break;
                     case 2: s->relevant ^= how & 0x40 ? fz_u32(in) : 1u << (fz_u8(in) % 32); break;
+                    case 3: s->critical ^= how & 0x40 ? fz_u32(in) : 1u << (fz_u8(in) % 32); break;
                     default: s->step = (int32_t)fz_u32(in); break;
                 }
             }
