@@ -47,8 +47,7 @@
 #define VF_ELIMIT  2  // a count exceeds a VF_MAX_* limit or is zero where it may not be
 #define VF_EINDEX  3  // an index (state, edge, cube, action) is out of range
 #define VF_ESCHEMA 4  // the schema hash does not match the prop names
-#define VF_EMASK   5  // a mask names a bit >= nprops, a cube's value is not within its care, or
-                      // a state's critical mask is not within its relevant one
+#define VF_EMASK   5  // a mask names a bit >= nprops, a cube's value exceeds its care, critical exceeds relevant
 #define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
 #define VF_EDUP    7  // two actions share a wire id or a name
 
