@@ -21,6 +21,7 @@ from verifsa.core.calibration import load_calibration
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import Task
 from verifsa.synth.codegen import check_table_dir, table_calibration, write_table
+from verifsa.synth.verify import critical
 from verifsa.synth.fsa import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,7 +68,8 @@ def _ensure(task: Task, backend: str, level: int, make: str) -> Path:
     out = ROOT / "gen" / name(task, level)
     controller = Controller.load(src / "controller.json")
     write_table(task, controller, out, verified=True,
-                calibration=table_calibration(task, load_calibration(path)))
+                calibration=table_calibration(task, load_calibration(path)),
+                critical=critical.recorded(src, controller))   # the mask make gen proved (issue 23, item 1)
     cj = out / "controller.json"
     text = (src / "controller.json").read_text(encoding="utf-8")
     if not cj.is_file() or cj.read_text(encoding="utf-8") != text:

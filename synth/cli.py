@@ -287,8 +287,7 @@ def _gen(args: argparse.Namespace, progress: _Progress, final: Path | None = Non
     crit = None
     if v.ok:
         progress.stage = "the critical evaluations (Spin under the weakened A1)"
-        crit = critical.find(task, syn.controller, v)
-        _say(f"{task.name}: {crit.summary()}")
+        crit = critical.find(task, syn.controller, v)   # its summary is a line of report.text()
     progress.stage = "the guarantee (calibration, Theorem 2, stormpy)"
     report = bound(task, syn.controller, v, cal_path, crit)
     from . import codegen  # the table's inputs, as the table records them (issue 25, item 5)

@@ -191,3 +191,23 @@ def test_an_unverified_controller_has_no_critical_set(
     broken = replace(v, specs=[replace(v.specs[0], under_a1=replace(v.specs[0].under_a1, holds=False))] + v.specs[1:])
     with pytest.raises(CheckerError, match="only for a verified controller"):
         critical.find(task, c, broken)
+
+
+def test_a_table_made_later_reads_the_recorded_mask(tmp_path: Path, red_blocks: RB) -> None:
+    """deploy/leveltable.py re-renders gen/<task>/'s controller with a level's calibration: the
+    mask comes from gen/<task>/verification.json, for that controller only."""
+    import json
+    task, c, v, res = red_blocks
+    data = bound(task, c, v, None, res).to_json()
+    (tmp_path / "verification.json").write_text(json.dumps(data))
+    assert critical.recorded(tmp_path, c) == res.sets(len(c.states)) == [[], [], ["block_red"], []]
+    (tmp_path / "verification.json").write_text(json.dumps({**data, "critical": None}))
+    assert critical.recorded(tmp_path, c) is None
+    (tmp_path / "verification.json").write_text(json.dumps({**data, "controller_sha256": "0" * 64}))
+    with pytest.raises(CheckerError, match="not .* run make gen again"):
+        critical.recorded(tmp_path, c)
+    bad = json.loads(json.dumps(data))
+    bad["critical"]["states"]["q1"]["critical"] = ["block_red"]
+    (tmp_path / "verification.json").write_text(json.dumps(bad))
+    with pytest.raises(CheckerError, match=r"critical prop 'block_red' of q1 is not in R\(q1\)"):
+        critical.recorded(tmp_path, c)

@@ -25,8 +25,10 @@ order in which pairs are tried (a smaller set may exist in another order; every 
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Sequence
 
 from verifsa.core.errors import CheckerError
@@ -181,4 +183,33 @@ def search(system: System, controller: Controller, specs: Sequence[tuple[str, st
     if not out.proved:   # the last kept drop was proved with this very set: Spin contradicts itself
         raise CheckerError(f"{controller.task}: the critical set {sorted(crit)} failed its final proof: "
                            + "; ".join(n for n, r in final if not r.holds))
+    return out
+
+
+def recorded(gen_dir: Path, controller: Controller) -> list[list[str]] | None:
+    """The critical props of each state as make gen recorded them in gen_dir/verification.json
+    for this controller (a table made later from the same controller, e.g. a level's, carries
+    the same proved mask); None when the file records none (every relevant prop counts).
+    CheckerError when the file is for another controller or names a pair it does not have."""
+    path = Path(gen_dir) / "verification.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise CheckerError(f"{path}: cannot read the critical evaluations: {e}") from None
+    if data.get("controller_sha256") != controller.digest():
+        raise CheckerError(f"{path}: recorded for controller sha256 {str(data.get('controller_sha256'))[:16]!r}…, "
+                           f"not {controller.digest()[:16]!r}…: run make gen again")
+    crit = data.get("critical")
+    if crit is None:
+        return None
+    names = {s.name: s.id for s in controller.states}
+    out: list[list[str]] = [[] for _ in controller.states]
+    for state, d in (crit.get("states") or {}).items():
+        if state not in names or not isinstance(d, dict):
+            raise CheckerError(f"{path}: critical evaluations of an unknown state {state!r}")
+        q = names[state]
+        for x in d.get("critical", []):
+            if x not in controller.relevant(q):
+                raise CheckerError(f"{path}: critical prop {x!r} of {state} is not in R({state}) {controller.relevant(q)}")
+            out[q].append(x)
     return out
