@@ -162,13 +162,20 @@ class Guarantee:
         if self.critical is None or not self.proved:
             return []
         names = ", ".join(f"{q} {x}" for q, x in self.critical) or "none"
-        return ["", "Theorem 2 both ways (the same calibrated rate; what the budget counts differs):", "",
-                "| Theorem 2 | the budget counts | budget | P[Φ] ≥ | Clopper-Pearson |", "|---|---|---|---|---|",
+        row = next((r for r in self.exact if r.critical_evaluations is not None), None)
+        head, sep, all_h, crit_h = "", "", "", ""
+        if row is not None and row.critical_evaluations is not None:   # the same run length, counted both ways
+            head, sep = f" over {row.horizon} steps (the exact rows' horizon) |", "---|"
+            all_h = f" N ≤ {row.evaluations}: {self.p_a1 ** row.evaluations:.4g} |"
+            crit_h = f" N_crit ≤ {row.critical_evaluations}: {self.p_a1 ** row.critical_evaluations:.4g} |"
+        return ["", "Theorem 2 both ways (the same calibrated rate min(p_t, p_f); what the budget counts differs):", "",
+                f"| Theorem 2 | the budget counts | budget | P[Φ] ≥ | Clopper-Pearson |{head}",
+                f"|---|---|---|---|---|{sep}",
                 f"| all evaluations | every certain evaluation, N | N_max = {self.n_max} | {self.p_phi:.4g} | "
-                f"{self.p_phi_lower:.4g} |",
+                f"{self.p_phi_lower:.4g} |{all_h}",
                 f"| critical evaluations | certain evaluations at the {len(self.critical)} of {self.pairs} critical "
                 f"pairs ({names}), N_crit ≤ N | N_crit_max = {self.n_crit_max} | {self.p_phi:.4g} | "
-                f"{self.p_phi_lower:.4g} |"]
+                f"{self.p_phi_lower:.4g} |{crit_h}"]
 
     def markdown(self) -> str:
         L = ["### Probabilistic guarantee", ""] + [f"- {x}" for x in self._lines()] + self._side_by_side()
