@@ -10,6 +10,7 @@ ways. Spin runs are kept few (a 2-core machine is shared).
 from __future__ import annotations
 
 import itertools
+import re
 from pathlib import Path
 
 import pytest
@@ -211,3 +212,29 @@ def test_a_table_made_later_reads_the_recorded_mask(tmp_path: Path, red_blocks: 
     (tmp_path / "verification.json").write_text(json.dumps(bad))
     with pytest.raises(CheckerError, match=r"critical prop 'block_red' of q1 is not in R\(q1\)"):
         critical.recorded(tmp_path, c)
+
+
+def test_gen_records_the_critical_set_in_verification_json_report_md_and_the_table(tmp_path: Path) -> None:
+    """The gen command end to end (parcel_sort: no calibration, so no Theorem 2, but the set)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    pkg = tmp_path / "parcel_sort"
+    shutil.copytree(ROOT / "tasks" / "parcel_sort", pkg)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "critical evaluations: 2 of 5 (state, prop) pairs (q2 label_readable, q2 parcel_sealed)" in r.stdout
+    j = json.loads((out / "verification.json").read_text())["critical"]
+    assert j["proved"] and {q: d["critical"] for q, d in j["states"].items()} == {
+        "q1": [], "q2": ["label_readable", "parcel_sealed"], "q3": []}
+    assert "| q2 | parcel_scanned | no | dropped" in (out / "report.md").read_text()
+    task, c = task_case("parcel_sort")
+    assert critical.recorded(out, c) == [[], ["label_readable", "parcel_sealed"], [], []]   # q4 reads no prop
+    rows = [ln for ln in (out / "vf_table.c").read_text().splitlines() if ln.startswith('    {"q')]
+    masks = [re.findall(r"0x[0-9a-f]{8}u", ln)[:2] for ln in rows]
+    bit = {x: 1 << i for i, x in enumerate(c.props)}
+    assert masks[1] == [f"0x{sum(bit[x] for x in c.relevant(1)):08x}u",
+                        f"0x{bit['label_readable'] | bit['parcel_sealed']:08x}u"]
