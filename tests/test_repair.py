@@ -118,8 +118,8 @@ def test_a_model_that_never_repairs_exhausts_k_and_keeps_the_old_transcript(tmp_
     assert r.returncode == 1, r.stderr
     assert "a spec still does not hold after 2 repair rounds" in r.stderr
     assert len([p for p in prompts if "repair round" in p]) == 2
-    out = tmp_path / "out"
-    assert not (out / "vf_table.c").exists()
+    out = tmp_path / "out.failed"   # a failed gen's run, beside the out/ it leaves alone (issue 25, item 6)
+    assert not (tmp_path / "out").exists() and not (out / "vf_table.c").exists()
     report = (out / "report.md").read_text()
     assert "a spec still FAILS after 2 repair rounds (at most 2)" in report
     for n in (0, 1, 2):

@@ -238,3 +238,15 @@ def test_gen_records_the_critical_set_in_verification_json_report_md_and_the_tab
     bit = {x: 1 << i for i, x in enumerate(c.props)}
     assert masks[1] == [f"0x{sum(bit[x] for x in c.relevant(1)):08x}u",
                         f"0x{bit['label_readable'] | bit['parcel_sealed']:08x}u"]
+
+
+def test_a_pair_that_only_keeps_runs_out_of_a_waiting_dead_end_is_critical() -> None:
+    """The jammed door (tests/data/critical/model.jam.yaml): no safety spec needs door_open, but a
+    wrong T at a closed door jams it, and the closer then waits where the model cannot. The
+    waiting-dead-end check runs under the same weakened A1 as the specs, so the pair stays
+    critical, for WAITS. (It used to run under A1 at every pair and dropped the pair.)"""
+    system = load_model(DATA / "model.jam.yaml", list(DOOR_PROPS), list(DOOR_ACTIONS))
+    res = critical.search(system, door(), [("no_crush", NO_CRUSH)], [])
+    assert [(v.prop, v.critical, v.why) for v in res.pairs] == [("door_open", True, critical.WAITS),
+                                                               ("person_near", True, "no_crush")]
+    assert res.proved

@@ -202,7 +202,7 @@ def test_gen_fails_on_a_waiting_dead_end_and_writes_no_table(tmp_path: Path) -> 
     assert "waiting dead ends (noop where the model cannot stay): under A1 REACHABLE (fails)" in r.stdout
     assert "path to the waiting dead end under A1:" in r.stdout and "no noop transition from s11" in r.stdout
     assert not (out / "vf_table.c").exists() and not (out / "vf_table.h").exists()
-    report = (out / "report.md").read_text()
+    report = (tmp_path / "out.failed" / "report.md").read_text()   # the failed run, beside out/ (issue 25, item 6)
     assert report.startswith("# cup: generation FAILED")
     assert "the controller can wait (noop) under A1 in s11, where the model has no noop transition" in report
     assert "### Counterexample: waiting dead end under A1 (4 steps)" in report

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 from verifsa.core.errors import CheckerError, FormulaError
 from verifsa.core.progress import track
@@ -83,18 +83,8 @@ def check_mode(system: System, controller: Controller, name: str, text: str, ass
     if psi is not None:
         p = make_product(system, controller, mode, ltl.atoms(psi), assurance=assurance, critical=critical)
         r = spin.check(p, "safety", invariant=psi, max_depth=max_depth)
-        note = ""
-        if cross_check:
-            try:
-                e = explicit.search(p, psi, max_states=EXPLICIT_CAP)
-            except CheckerError:
-                note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
-            else:
-                if e.holds != r.holds or (e.counterexample and r.counterexample and
-                                          len(e.counterexample.steps) != len(r.counterexample.steps)):
-                    raise CheckerError(f"spec {name!r} ({what}): Spin says holds={r.holds}, the explicit "
-                                       f"checker holds={e.holds}; the result is not trusted")
-                note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+        note = _explicit_agrees(r, lambda: explicit.search(p, psi, max_states=EXPLICIT_CAP),
+                                f"spec {name!r} ({what})", "holds") if cross_check else ""
         return CheckResult(mode, r.holds, "spin", spin.version(), r.states, r.seconds,
                            ltl.to_str(f), "safety (assertions, BFS)", r.counterexample, note)
     full = ltl.Bin("->", fairness(assume), f)
@@ -144,6 +134,21 @@ def check_halted(system: System, controller: Controller, mode: Mode, f: ltl.Ltl,
     return CheckResult(mode, False, "spin", spin.version(), r.states, r.seconds,
                        f"(F halted) -> ({ltl.to_str(f)})", "a run that halts at a dead end (acceptance cycles, nested DFS)",
                        cex, note)
+
+
+def _explicit_agrees(r: Any, search: Callable[[], Any], what: str, verdict: str) -> str:
+    """The explicit checker's cross-check of Spin's safety-shaped verdict r (the same verdict and,
+    with a counterexample, one of the same length, BFS both); CheckerError when they disagree;
+    a note that says which, or that the product was too large for the explicit checker."""
+    try:
+        e = search()
+    except CheckerError:
+        return f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
+    if e.holds != r.holds or (e.counterexample and r.counterexample and
+                              len(e.counterexample.steps) != len(r.counterexample.steps)):
+        raise CheckerError(f"{what}: Spin says {verdict}={r.holds}, the explicit checker {verdict}={e.holds}; "
+                           f"the result is not trusted")
+    return f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
 
 
 def _goal(f: ltl.Ltl) -> tuple[ltl.Ltl, bool] | None:
@@ -196,20 +201,11 @@ def check_waits(system: System, controller: Controller, mode: Mode, *, cross_che
     end the executor does not halt at (it halts only when a non-noop action times out), so the
     runs that go on from it are in no proof. Spin, cross-checked by the explicit checker (a
     disagreement is a CheckerError). Counted by Verification.ok (docs/verification.md, "Dead ends")."""
-    p = make_product(system, controller, mode, set(), assurance=assurance)
+    p = make_product(system, controller, mode, set(), assurance=assurance, critical=critical)
     r = spin.check(p, "wait")
-    note = ""
-    if cross_check:
-        try:
-            e = explicit.search(p, None, waits=True, max_states=EXPLICIT_CAP)
-        except CheckerError:
-            note = f"explicit cross-check skipped (over {EXPLICIT_CAP} states)"
-        else:
-            if e.holds != r.holds or (e.counterexample and r.counterexample and
-                                      len(e.counterexample.steps) != len(r.counterexample.steps)):
-                raise CheckerError(f"waiting dead ends ({mode}): Spin says none={r.holds}, the explicit checker "
-                                   f"none={e.holds}; the result is not trusted")
-            note = f"explicit checker agrees ({e.states} states, {e.seconds:.3f} s)"
+    what = mode if critical is None else f"{mode}, weakened to {len(critical)} critical pairs"
+    note = _explicit_agrees(r, lambda: explicit.search(p, None, waits=True, max_states=EXPLICIT_CAP),
+                            f"waiting dead ends ({what})", "none") if cross_check else ""
     cex = r.counterexample
     if cex is not None:
         last = cex.steps[-1]
