@@ -25,6 +25,10 @@ over them):
   n_unjudged  evaluations in N whose props message or truth the log lacks: they are in N (the
               executor acted on them) but neither right nor wrong, never counted as correct;
               the accuracy is over the judged ones, n - n_unjudged (a1_unmatched: their decisions).
+  n_crit      the critical evaluations among N (make gen's proved critical set; all of R(q)
+              where it recorded none), a1_crit the wrong ones, crit_unjudged those unjudged;
+  clean       no acted-on critical evaluation was wrong, and none was unjudged: by the proof a
+              clean episode satisfies Φ, so P[Φ] >= P[clean] (issue 23, item 3).
   n_decisions the decisions behind N (TAKE or BLOCKED, R(q) not empty); a1_decisions those
               with at least one wrong evaluation.
   n_followup  those decisions whose props message is the one perception published right
@@ -143,6 +147,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
 
     c = Controller.load(gen_controller)
     reads = [set(c.relevant(q)) for q in range(len(c.states))]
+    crit = critical_sets(task_dir, c)
     check = lcmlog.verified(log)
     props: dict[int, Any] = {}
     truth: list[Any] = []
@@ -166,6 +171,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     per_prop = {p: [0, 0] for p in c.props}   # certain evaluations of R(q) acted on, wrong among them
     per_value = {p: {"T": [0, 0], "F": [0, 0]} for p in c.props}
     unjudged = 0
+    n_crit = a1_crit = crit_unjudged = 0
     followup = 0
     prev_n_seq: int | None = None             # props seq of the previous decision, if one of the N
     for a in actions:
@@ -183,11 +189,14 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
             continue
         n += len(r)
         n_dec += 1
+        cr = crit[a.state_from]
+        n_crit += len(cr)
         m = props.get(a.props_seq)
         i = bisect.bisect_right(ttimes, m.utime) - 1 if m is not None else -1
         if m is None or i < 0:
             missing += 1
             unjudged += len(r)
+            crit_unjudged += len(cr)
             continue
         tv = truth[i]
         wrong = 0
@@ -200,6 +209,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
                     per_prop[p][1] += 1
                     pv[1] += 1
                     wrong += 1
+                    a1_crit += p in cr
         a1 += wrong
         a1_dec += wrong > 0
     last = truth[-1] if truth else None
@@ -211,7 +221,9 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "safe": last is not None and last.unsafe == 0,
         "unsafe_events": last.unsafe if last is not None else None,
         "n": n, "a1": a1, "n_decisions": n_dec, "a1_decisions": a1_dec,
-        "a1_unmatched": missing, "n_unjudged": unjudged, "per_prop": per_prop, "per_value": per_value,
+        "a1_unmatched": missing, "n_unjudged": unjudged,
+        "n_crit": n_crit, "a1_crit": a1_crit, "crit_unjudged": crit_unjudged,
+        "clean": a1_crit == 0 and crit_unjudged == 0, "per_prop": per_prop, "per_value": per_value,
         "n_followup": followup, "halts": halts, "blocked": blocked,
         "decisions": len(actions),
         "lost_decisions": max([a.seq for a in actions] + [status.decisions if status is not None else 0, 0])
@@ -227,6 +239,16 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "scene_start": _scene(first),
         "actions": [int(a.action) for a in actions if a.action != 0],
     }
+
+
+def critical_sets(task_dir: str, c: Any) -> list[set[str]]:
+    """Per state, the props whose wrong certain value the proof needs A1 against (make gen's
+    proved critical set in gen/<task>/verification.json, synth/verify/critical.py); every prop of
+    R(q) where gen recorded none."""
+    from verifsa.synth.verify import critical
+
+    rec = critical.recorded(ROOT / "gen" / Path(task_dir).resolve().name, c)
+    return [set(c.relevant(q)) if rec is None else set(rec[q]) for q in range(len(c.states))]
 
 
 def _scene(t: Any) -> dict[str, Any] | None:

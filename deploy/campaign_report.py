@@ -19,7 +19,11 @@ Beside them, the tests that can fail (core/boundtest.py; what each assumes is sa
               printed), with its p-value, Holm-adjusted over the campaign's levels, the count at
               or below which it refutes, and the true P[Φ] it would catch at 80 % power;
               "not testable at this size" where even all episodes unsafe would not refute it;
-  over budget the episodes whose N exceeded the budget (the printed bound does not cover them);
+  E           clean episodes: no acted-on critical evaluation wrong or unjudged (make gen's
+              proved critical set); by the proof P[Φ] >= P[E], whatever the correlation inside
+              an episode; its one-sided 95 % Clopper–Pearson lower bound, and the same exact
+              test against p_min^budget (the budget counts critical evaluations);
+  over budget the episodes whose N_crit exceeded the budget (the printed bound does not cover them);
   accuracy [bootstrap]  per evaluation with a 95 % cluster bootstrap over episodes (evaluations
               inside one episode share its lighting draw: they are not independent draws), over
               the judged evaluations only (n_unjudged: props or truth missing, shown, never
@@ -127,7 +131,10 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
             "accuracy_bootstrap": [blo, bhi], "p_min_lower": p_lower,
             "accuracy_per_value": accuracy_rows(ms, cal),
             "budget": budget, "bound_fixed": None if budget is None else p_min ** budget,
-            "over_budget": None if budget is None else sum(1 for m in ms if m["n"] > budget),
+            "over_budget": None if budget is None else sum(1 for m in ms if m.get("n_crit", m["n"]) > budget),
+            "clean": sum(1 for m in ms if m.get("clean")) if all("clean" in m for m in ms) else None,
+            "n_crit_sum": sum(m.get("n_crit", 0) for m in ms), "a1_crit_sum": sum(m.get("a1_crit", 0) for m in ms),
+            "crit_unjudged_sum": sum(m.get("crit_unjudged", 0) for m in ms),
             "halts": halts, "decisions": dec, "u_rate": halts / dec if dec else None,
             "blocked": sum(m["blocked"] for m in ms),
             "completion": len(done) / len(ok) if ok else None,
@@ -151,27 +158,35 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
                 findings.append(f"level {k}: {a['prop']} predicted {a['value']}: accuracy {a['accuracy']:.4f} "
                                 f"(bootstrap upper {a['bootstrap'][1]:.4f}) below the calibration's lower bound "
                                 f"{a['calib_lower']:.4f}")
+        row["clean_lower"] = (clopper_pearson_lower(row["clean"], len(ms), 0.95)
+                              if row["clean"] is not None and ms else None)
         row["findings"] = findings
         rows.append(row)
     _theorem2_tests(rows)
     for row in rows:
-        t = row["theorem2_test"]
-        if t is not None and t["word"] == "refuted":
-            row["findings"].insert(0, f"level {row['level']}: {t['text']}: the level-{row['level']} calibration "
-                                      f"does not describe deployment")
+        for key, what in (("e_test", "clean episodes"), ("theorem2_test", "P[Φ]")):
+            t = row[key]
+            if t is not None and t["word"] == "refuted":
+                row["findings"].insert(0, f"level {row['level']}: {what}: {t['text']}: the level-{row['level']} "
+                                          f"calibration does not describe deployment")
         row["finding"] = "; ".join(row.pop("findings"))
     return rows
 
 
 def _theorem2_tests(rows: list[dict[str, Any]]) -> None:
-    """Each level's safe count against its fixed bound p_min^budget, Holm over the levels."""
-    testable = [r for r in rows if r["bound_fixed"] is not None and r["ran"]]
-    verdicts = boundtest.judge_bounds([(f"level {r['level']}", r["safe"], r["ran"], r["bound_fixed"]) for r in testable])
+    """Each level's safe count, and its clean-episode count E, against its fixed bound
+    p_min^budget; Holm over every test of the campaign (two a level where E is known)."""
+    tests: list[tuple[dict[str, Any], str, int]] = []
     for r in rows:
-        r["theorem2_test"] = None
-    for r, v in zip(testable, verdicts):
-        r["theorem2_test"] = {"word": v.word, "p_value": v.p_value, "p_adjusted": v.p_adjusted,
-                              "k_crit": v.k_crit, "p80": v.p80, "text": v.text()}
+        r["theorem2_test"] = r["e_test"] = None
+        if r["bound_fixed"] is not None and r["ran"]:
+            tests.append((r, "theorem2_test", r["safe"]))
+            if r["clean"] is not None:
+                tests.append((r, "e_test", r["clean"]))
+    verdicts = boundtest.judge_bounds([(f"level {r['level']}", k, r["ran"], r["bound_fixed"]) for r, _, k in tests])
+    for (r, key, _), v in zip(tests, verdicts):
+        r[key] = {"word": v.word, "p_value": v.p_value, "p_adjusted": v.p_adjusted,
+                  "k_crit": v.k_crit, "p80": v.p80, "text": v.text()}
 
 
 def _f(x: float | None, fmt: str = ".3f") -> str:
@@ -189,10 +204,10 @@ def _test_cell(t: dict[str, Any] | None) -> str:
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:
     out = ["| level | episodes (ran / failed) | P[Φ] safe [95 % CP] | bound p_min^budget (budget) | Theorem 2 test | "
-           "N > budget | bound p_min^N mean (min) | N mean (evaluations) | "
+           "clean episodes E [95 % lower] | E test | N_crit > budget | bound p_min^N mean (min) | N mean (evaluations) | "
            "accuracy per evaluation [95 % bootstrap] vs calibration's lower bound | unjudged | "
            "decisions with a wrong prop | U rate | completed | rt factor |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["p_phi_ci"]
         blo, bhi = r["accuracy_bootstrap"]
@@ -201,7 +216,9 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
             f"| {r['level']} | {r['episodes']} ({r['ran']} / {r['failed']}) | "
             f"{r['safe']}/{r['ran']} = {_f(r['p_phi'])} [{lo:.3f}, {hi:.3f}] | "
             f"{_f(r['bound_fixed'], '.4f')} ({r['budget'] if r['budget'] is not None else '–'}) | "
-            f"{_test_cell(r['theorem2_test'])} | {'–' if r['over_budget'] is None else r['over_budget']}/{r['ran']} | "
+            f"{_test_cell(r['theorem2_test'])} | "
+            f"{'–' if r['clean'] is None else str(r['clean']) + '/' + str(r['ran'])} [{_f(r['clean_lower'])}] | "
+            f"{_test_cell(r['e_test'])} | {'–' if r['over_budget'] is None else r['over_budget']}/{r['ran']} | "
             f"{_f(r['bound_mean'])} ({_f(r['bound_min'])}) | {_f(r['n_mean'], '.1f')} | "
             f"{_f(r['accuracy'], '.4f')} [{_f(blo, '.4f')}, {_f(bhi, '.4f')}] ({judged - r['a1_sum']}/{judged}) "
             f"vs {r['p_min_lower']:.4f} | {r['n_unjudged_sum']} | "

@@ -79,6 +79,10 @@ def _recount(log: Path) -> dict[str, Any]:
     from verifsa.synth.fsa import Controller
 
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")
+    rec = json.loads((ROOT / "gen/red_blocks/verification.json").read_text()).get("critical")
+    crit = {s.id: set(c.relevant(s.id)) if rec is None else set(rec["states"].get(s.name, {}).get("critical", []))
+            for s in c.states}
+    n_crit = a1_crit = 0
     props, truth, acts, status = {}, [], [], None
     for ev in lcmlog.events(lcmlog.verified(log)):
         if ev.channel == "VF_PROPS":
@@ -111,6 +115,8 @@ def _recount(log: Path) -> dict[str, Any]:
         wrong = [p for k, p in enumerate(c.props) if p in reads and m.value[k] != t.value[k]]
         a1 += len(wrong)
         a1_dec += bool(wrong)
+        n_crit += len(crit[a.state_from])
+        a1_crit += len([p for p in wrong if p in crit[a.state_from]])
         for k, p in enumerate(c.props):
             if p in reads and m.value[k] != props_t.U:
                 per_prop[p][0] += 1
@@ -126,7 +132,7 @@ def _recount(log: Path) -> dict[str, Any]:
             "seqs": [a.seq for a in acts], "exec_decisions": max([status.decisions] + [a.seq for a in acts]),
             "exec_p_min": status.p_min, "rej_calib": status.rej_calib,
             "actions": [a.action for a in acts if a.action != 0], "per_prop": per_prop, "per_value": per_value,
-            "red_on_table_end": counter(truth[-1], "red_on_table")}
+            "red_on_table_end": counter(truth[-1], "red_on_table"), "n_crit": n_crit, "a1_crit": a1_crit}
 
 
 def _binom_tail(k: int, n: int, p: float) -> float:
@@ -149,6 +155,8 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         assert {x: m[x] for x in keys} == {x: r[x] for x in keys}
         assert m["per_prop"] == r["per_prop"] and m["per_value"] == r["per_value"]
         assert m["n_unjudged"] == 0, "every decision's props and truth are in the log"
+        assert (m["n_crit"], m["a1_crit"], m["clean"]) == (r["n_crit"], r["a1_crit"], r["a1_crit"] == 0)
+        assert m["n_crit"] <= m["n"]
         assert m["scene"]["red_on_table"] == r["red_on_table_end"], "metrics.scene is the final scene"
         # N is the executor's own count of certain prop evaluations acted on, where the log has
         # every decision (lcm-logger can drop messages on an overloaded machine: then they are counted)

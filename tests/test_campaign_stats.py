@@ -20,8 +20,9 @@ CAL = "tasks/red_blocks/calibration.L0.json"
 
 
 def _episode(level: int, safe: bool, n: int, a1: int = 0, unjudged: int = 0,
-             t: tuple[int, int] = (0, 0), f: tuple[int, int] = (0, 0)) -> dict[str, Any]:
-    m = {"safe": safe, "n": n, "a1": a1, "n_unjudged": unjudged, "n_decisions": n, "a1_decisions": a1,
+             t: tuple[int, int] = (0, 0), f: tuple[int, int] = (0, 0), clean: bool | None = None) -> dict[str, Any]:
+    m: dict[str, Any] = {} if clean is None else {"clean": clean, "n_crit": n, "a1_crit": 0 if clean else 1}
+    m |= {"safe": safe, "n": n, "a1": a1, "n_unjudged": unjudged, "n_decisions": n, "a1_decisions": a1,
          "n_followup": 0, "lost_decisions": 0, "decisions": n, "halts": 0, "blocked": 0, "rt_factor": 1.0,
          "sim_time_s": 1.0, "per_prop": {"p": [t[0] + f[0], t[1] + f[1]]},
          "per_value": {"p": {"T": list(t), "F": list(f)}}}
@@ -49,7 +50,7 @@ def test_refuted_bound_is_a_finding() -> None:
     eps = [_episode(0, i % 2 == 0, 10) for i in range(60)]
     [r] = level_rows(_doc(eps, [0], budget=40))
     assert r["theorem2_test"]["word"] == "refuted"
-    assert r["finding"].startswith("level 0: level 0: 30/60 against bound")
+    assert r["finding"].startswith("level 0: P[Φ]: level 0: 30/60 against bound")
 
 
 def test_small_campaign_is_not_testable_and_budget_overrun_is_counted() -> None:
@@ -147,3 +148,22 @@ def test_level_sprt_feeds_episodes_in_index_order() -> None:
     s.record(rec(2, True))
     assert s.tests[0].decision == "refuted" and s.at[0] == 3 and s.skip(eps[10])
     assert s.summary()["0"]["episodes"] == 3 and s.summary()["0"]["safe"] == 2
+
+
+def test_clean_episodes_are_tested_beside_phi() -> None:
+    """E (no critical evaluation wrong) has its lower bound and its own test in the Holm family:
+    60 safe episodes hold the bound, 30 clean of them refute it (P[Φ] >= P[E] is what the proof
+    gives, so a refuted E says the calibration does not describe deployment)."""
+    eps = [_episode(0, True, 10, clean=i % 2 == 0) for i in range(60)]
+    [r] = level_rows(_doc(eps, [0], budget=40))
+    assert r["clean"] == 30 and r["clean_lower"] == pytest.approx(boundtest_lower(30, 60))
+    assert r["theorem2_test"]["word"] == "held" and r["e_test"]["word"] == "refuted"
+    assert "clean episodes" in r["finding"]
+    # two tests in the family: Holm doubles the smaller p-value
+    assert r["e_test"]["p_adjusted"] == pytest.approx(2 * r["e_test"]["p_value"])
+    assert "30/60" in markdown_table([r])
+
+
+def boundtest_lower(k: int, n: int) -> float:
+    from verifsa.core.stats import clopper_pearson_lower
+    return clopper_pearson_lower(k, n, 0.95)
