@@ -137,11 +137,13 @@ def test_sessions_and_cancel_with_the_sim(hil):
     beats = [r.signals["session"] for r in recs if r.name == "ARM_HEARTBEAT"]
     assert beats[0] == 0 and set(beats) == {0, 1, 2, 3}  # the arm names the session it serves
     # C ran with --wait-arm, started at once after B: its first command came only after the arm's
-    # heartbeat said it was not BUSY (nothing else commands the arm meanwhile, so the last
-    # heartbeat before that command says so too), and never met the arm BUSY (no E_BUSY, 3).
+    # latest word said it was not BUSY — its heartbeat, or the DONE of B's last command, whichever
+    # came last (either may, by the time the bus is busy: no interleaving is assumed) — and it
+    # never met the arm BUSY (no E_BUSY, 3).
     first_c = next(i for i, r in enumerate(recs) if r.name == "ARM_CMD" and r.signals["session"] == 3
                    and id(r) in authentic)
-    before = [r.signals for r in recs[:first_c] if r.name == "ARM_HEARTBEAT"]
+    before = [r.signals for r in recs[:first_c]
+              if r.name == "ARM_HEARTBEAT" or (r.name == "ARM_STATUS" and id(r) in authentic)]
     assert before and before[-1]["state"] != 1, before[-3:]
     assert not [r for r in recs if r.name == "ARM_STATUS" and r.signals["session"] == 3 and r.signals["error"] == 3]
     # D's session (the first tag of the slow sim's capture; E, the next executor, has its own)

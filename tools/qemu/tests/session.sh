@@ -75,8 +75,11 @@ for x in A B C; do
     expect "$x: status frames all authentic" grep -q 'can: vcan0: auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
     expect "$x: the arm's heartbeats authentic" grep -q 'heartbeat auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
 done
+# C heard the arm's state from its authenticated heartbeat before its first command: IDLE, or
+# BUSY while B's last command still ran (then B's DONE or the next heartbeat, whichever came
+# first, ended the wait: the capture's check in tests/test_can_hil.py says it was not BUSY)
 expect "C waited for the arm's state from its authenticated heartbeat" \
-    grep -q 'can: vcan0: arm IDLE (no command sent yet): from its authenticated heartbeat' "$OUT/exec_C.log"
+    grep -q 'can: vcan0: arm \(IDLE\|BUSY\) (no command sent yet): from its authenticated heartbeat' "$OUT/exec_C.log"
 expect "the sim saw three sessions" grep -q 'sessions 3)' "$OUT/sim.err"
 expect "the sim answered no command from an old session's status" grep -q 'repeats 0,' "$OUT/sim.err"
 expect "the sim refused nothing (no E_BAD_SEQ)" sh -c "! grep -q 'not after\|older than' '$OUT/sim.err'"
