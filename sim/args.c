@@ -16,11 +16,16 @@ static const char usage[] =
     "  script    run --cmds through the firmware without LCM; JSON lines on stdout\n"
     "  dataset   render --n labelled frames into --out (PNG + labels.jsonl + meta.json)\n"
     "  info      print the scene's props, schema hash, actions, truth counters and cameras as JSON\n"
+    "  states    --n random states of a declarative scene (--scene-file) with the props and\n"
+    "            counters it computes, as JSON lines (the check against core/scene.py)\n"
     "  bench     render --n frames of the start state (cameras in turn, no files) and step\n"
     "            the physics for --duration s; print frames/s and steps/s as JSON\n"
     "\n"
     "options:\n"
     "  --scene red_blocks|cross_road   scene (default red_blocks)\n"
+    "  --scene-file FILE     a declarative scene: gen/<task>/scene.vfs, written from the task's\n"
+    "                        scene.yaml by python -m verifsa.core.scene compile (docs/sim.md);\n"
+    "                        its model scene.xml is read from FILE's folder\n"
     "  --seed N              seed of set-up, disturbance and variation (default 1)\n"
     "  --red N --yellow N    blocks at the start (red_blocks; default 3 and 2)\n"
     "  --add-rate PER_MIN    disturbance: blocks added per minute of sim time (default 0)\n"
@@ -94,13 +99,15 @@ int vf_copyStr(char* dst, size_t n, const char* v) {
 int vf_parseArgs(int argc, char** argv, vfArgs* a) {
     memset(a, 0, sizeof(*a));
     vf_defaultOptions(&a->opt);
+    char decl_dir[VF_PATHLEN] = "";  // --scene-file: its folder holds its model
+    int models_given = 0;
     snprintf(a->mode, sizeof(a->mode), "run");
     a->n = 100;
     int i = 1;
     if (argc > 1 && argv[1][0] != '-') {
         if (vf_copyStr(a->mode, sizeof(a->mode), argv[1]) ||
             (strcmp(a->mode, "run") && strcmp(a->mode, "script") && strcmp(a->mode, "dataset") &&
-             strcmp(a->mode, "info") && strcmp(a->mode, "bench"))) {
+             strcmp(a->mode, "info") && strcmp(a->mode, "bench") && strcmp(a->mode, "states"))) {
             fprintf(stderr, "vf-sim: unknown mode '%s'\n%s", argv[1], usage);
             return -1;
         }
@@ -121,7 +128,14 @@ int vf_parseArgs(int argc, char** argv, vfArgs* a) {
         int bad = 0;
         vfOptions* o = &a->opt;
         if (!strcmp(k, "--scene")) {
-            bad = vf_copyStr(o->scene, sizeof(o->scene), v) || !vf_findScene(v);
+            bad = vf_copyStr(o->scene, sizeof(o->scene), v) || (!vf_findScene(v) && !vf_declScene(v));
+        } else if (!strcmp(k, "--scene-file")) {
+            char err[512];
+            if (vf_declLoad(v, decl_dir, sizeof(decl_dir), err, sizeof(err)) != VF_OK) {
+                fprintf(stderr, "vf-sim: %s\n", err);
+                return -1;
+            }
+            bad = vf_copyStr(o->scene, sizeof(o->scene), vf_sceneDecl.name);
         } else if (!strcmp(k, "--seed")) {
             bad = vf_parseNum(v, 0, 9007199254740992.0, &x);
             o->seed = (uint64_t)x;
@@ -167,6 +181,7 @@ int vf_parseArgs(int argc, char** argv, vfArgs* a) {
             o->gl = !strcmp(v, "egl") ? VF_GL_EGL : VF_GL_OSMESA;
         } else if (!strcmp(k, "--models")) {
             bad = vf_copyStr(o->models, sizeof(o->models), v);
+            models_given = 1;
         } else if (!strcmp(k, "--cmds")) {
             bad = vf_copyStr(a->cmds, sizeof(a->cmds), v);
         } else if (!strcmp(k, "--truth-every")) {
@@ -201,6 +216,10 @@ int vf_parseArgs(int argc, char** argv, vfArgs* a) {
             return -1;
         }
         a->opt.variation = 1;
+    }
+    if (decl_dir[0] && !models_given && vf_copyStr(a->opt.models, sizeof(a->opt.models), decl_dir)) {
+        fprintf(stderr, "vf-sim: --scene-file folder too long\n");
+        return -1;
     }
     return 0;
 }

@@ -44,6 +44,9 @@ int main(int argc, char** argv) {
         return 1;
     }
     const vfScene* scene = vf_findScene(a.opt.scene);
+    if (!scene) {
+        scene = vf_declScene(a.opt.scene);  // --scene-file (scene_decl.c)
+    }
     vfSim s;
     char err[512];
     int r = vf_simMake(&s, scene, &a.opt, err, sizeof(err));
@@ -59,6 +62,8 @@ int main(int argc, char** argv) {
         rc = vf_scriptMode(&s, &a);
     } else if (!strcmp(a.mode, "dataset")) {
         rc = vf_datasetMode(&s, &a);
+    } else if (!strcmp(a.mode, "states")) {
+        rc = vf_statesMode(&s, &a);
     } else if (!strcmp(a.mode, "bench")) {
         rc = vf_benchMode(&s, &a);
     } else {

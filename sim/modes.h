@@ -46,5 +46,6 @@ int vf_scriptMode(vfSim* s, const vfArgs* a);      // script (mode_script.c)
 int vf_datasetMode(vfSim* s, const vfArgs* a);     // dataset (mode_dataset.c)
 int vf_benchMode(vfSim* s, const vfArgs* a);       // bench (mode_bench.c)
 int vf_infoMode(const vfSim* s, const vfArgs* a);  // info (mode_info.c)
+int vf_statesMode(vfSim* s, const vfArgs* a);      // states (scene_decl.c): a declarative scene's random states
 
 #endif

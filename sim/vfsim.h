@@ -191,6 +191,14 @@ typedef struct {
 
 extern const vfScene vf_sceneBlocks;  // scene_blocks.c
 extern const vfScene vf_sceneRoad;    // scene_road.c
+extern vfScene vf_sceneDecl;          // scene_decl.c: the declarative scene read by vf_declLoad
+
+// Read a declarative scene file (gen/<task>/scene.vfs, issue 26) into vf_sceneDecl; its folder
+// (where its model is) into dir. VF_OK, or VF_EARG with file:line in err.
+int vf_declLoad(const char* path, char* dir, int dir_sz, char* err, int err_sz);
+
+// The declarative scene if one was loaded under this name; NULL otherwise.
+const vfScene* vf_declScene(const char* name);
 
 // Scene by name; NULL if unknown.
 const vfScene* vf_findScene(const char* name);
