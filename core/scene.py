@@ -77,7 +77,7 @@ SCENE: dict[str, Schema] = {
     "poses": {ANY: None},
     "cameras": {ANY: {"pos": None, "lookat": None, "up": None, "fovy": None}},
     "props": {ANY: None},
-    "actions": {ANY: {"do": None, "object": None, "region": None, "attribute": None, "value": None,
+    "actions": {ANY: {"do": None, "object": None, "region": None, "attribute": None, "value": None, "by": None,
                       "duration": None, "pose": None, "optional": None}},
     "disturbances": [{"appear": None, "region": None, "rate_per_min": None, "when": None, "total": None, "idle_s": None,
                       "attributes": None, "drift": None, "of": None, "rate_per_s": None, "min": None,
@@ -398,6 +398,7 @@ class ActionDecl:
     duration: float = 0.0        # ramp, wait [s]
     pose: str = ""               # move
     optional: bool = False       # no object to work on: DONE after `duration` instead of FAILED
+    relative: bool = False       # set, ramp: `by` (added, the result clipped to [0, 1]), not `value`
 
 
 @dataclass(frozen=True)
@@ -775,8 +776,8 @@ def load_scene(task: Task) -> Scene:
         if do not in PRIMITIVES:
             raise r.fail(v, "do", f"primitive {do!r} is not one of {', '.join(PRIMITIVES)}")
         allowed = {"place": {"object", "region", "optional", "duration"}, "push": {"object", "region", "optional", "duration"},
-                   "set": {"object", "attribute", "value", "optional", "duration"},
-                   "ramp": {"object", "attribute", "value", "duration", "optional"},
+                   "set": {"object", "attribute", "value", "by", "optional"},
+                   "ramp": {"object", "attribute", "value", "by", "duration", "optional"},
                    "move": {"pose"}, "wait": {"duration"}}[do] | {"do"}
         for k in v:
             if k not in allowed:
@@ -809,9 +810,12 @@ def load_scene(task: Task) -> Scene:
         if not isinstance(opt, bool):
             raise r.fail(v, "optional", f"'optional' must be true or false, got {opt!r}")
         dur_default = 1.0 if do in ("ramp", "wait") else 0.0
-        actions.append(ActionDecl(ta.name, ta.id, do, select, region, attribute,
-                                  r.num(v, "value", 1.0, 0.0, 1.0), r.num(v, "duration", dur_default, 0.0, 600.0),
-                                  pose, opt))
+        if "value" in v and "by" in v:
+            raise r.fail(v, "by", f"action {ta.name!r}: value or by, not both")
+        relative = "by" in v
+        value = r.num(v, "by", lo=-1.0, hi=1.0) if relative else r.num(v, "value", 1.0, 0.0, 1.0)
+        actions.append(ActionDecl(ta.name, ta.id, do, select, region, attribute, value,
+                                  r.num(v, "duration", dur_default, 0.0, 600.0), pose, opt, relative))
 
     disturbances: list[Disturbance] = []
     dd = d.get("disturbances", [])
@@ -1022,7 +1026,7 @@ def mjcf(scene: Scene) -> str:
                    f'fovy="{cam.fovy:.6g}"/>')
     a = scene.arm
     out += [f'    <body name="tool" mocap="true" pos="{_v(a.home)}">',
-            f'      <geom name="tool_column" type="capsule" fromto="0 0 0.05 0 0 0.6" size="0.018" rgba="{_v(a.colour)} 1"/>',
+            f'      <geom name="tool_column" type="capsule" fromto="0 0 0.05 0 0 0.3" size="0.018" rgba="{_v(a.colour)} 1"/>',
             f'      <geom name="tool_hand" type="box" size="0.04 0.012 0.008" pos="0 0 0.04" rgba="{_v(a.colour)} 1"/>',
             '      <geom type="box" size="0.004 0.010 0.02" pos=" 0.036 0 0.02" rgba="0.2 0.2 0.22 1"/>',
             '      <geom type="box" size="0.004 0.010 0.02" pos="-0.036 0 0.02" rgba="0.2 0.2 0.22 1"/>',
@@ -1120,7 +1124,7 @@ def vfs(scene: Scene) -> str:
         if ad.select is not None and ad.attribute:
             attr = scene.classes[_class_of(scene, ad.select)].attr_index(ad.attribute)
         out.append(f"action {ad.name} {ad.id} {ad.do} {regions.index(ad.region) if ad.region else -1} {attr} "
-                   f"{_f(ad.value)} {_f(ad.duration)} {poses.index(ad.pose) if ad.pose else -1} {int(ad.optional)} "
+                   f"{_f(ad.value)} {_f(ad.duration)} {poses.index(ad.pose) if ad.pose else -1} {int(ad.optional)} {int(ad.relative)} "
                    f"{' '.join(_sel(scene, ad.select))}")
     for dist in scene.disturbances:
         if dist.kind == "appear":

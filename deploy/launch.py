@@ -149,7 +149,7 @@ def run(task: Task, args: argparse.Namespace) -> int:
     run_dir.mkdir(parents=True, exist_ok=False)
     use_ns = os.geteuid() == 0 and not args.no_netns
     url = args.lcm_url or URL
-    end_text = args.end or str(task.extra.get("run", {}).get("end", "state == final"))
+    end_text = args.end or str(task.extra.get("run", {}).get("end", "") or _scene_end(task) or "state == final")
     counters = stack.scene_counters(task)
     parse_end(end_text, controller.props, counters)  # reject a bad condition before anything starts
     signal.signal(signal.SIGINT, _on_signal)
@@ -200,6 +200,12 @@ def run(task: Task, args: argparse.Namespace) -> int:
     print(json.dumps(summary["outcome"], indent=2))
     _say(f"wrote {run_dir}/summary.json, timeline.png" + ("" if args.no_video else ", camera.mp4"))
     return 0 if out.ok or (out.reason == "duration" and args.duration_ok) else 1
+
+
+def _scene_end(task: Task) -> str:
+    """The end condition of the task's declarative scene (scene.yaml `end`), "" none."""
+    from verifsa.core import scene as declarative
+    return declarative.load_scene(task).end if declarative.has_scene(task) else ""
 
 
 def _world_grace_s(task: Task) -> float:

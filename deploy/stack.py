@@ -47,27 +47,35 @@ def sim_binary() -> Path:
     return ROOT / "build" / "sim" / "vf-sim"
 
 
+def scene_args(task: Task) -> list[str]:
+    """How vf-sim is told the task's scene: `--scene-file gen/<task>/scene.vfs` for a task with
+    its own scene.yaml (issue 26; written here, when its text changed), else `--scene NAME`."""
+    from verifsa.core import scene as declarative
+    if declarative.has_scene(task):
+        return ["--scene-file", str(declarative.compile_scene(task))]
+    return ["--scene", str((task.extra.get("sim", {}) or {}).get("scene", task.name))]
+
+
 def scene_counters(task: Task) -> list[str]:
     """The names of the task's scene's own truth counters (sim_truth_t.counter_name), as
     `vf-sim info` lists them; VerifsaError when vf-sim is not built or fails."""
     import json
-    scene = str((task.extra.get("sim", {}) or {}).get("scene", task.name))
+    scene = scene_args(task)
     sim = sim_binary()
     if not sim.exists():
         raise VerifsaError(f"{sim} is missing: make sim")
-    r = subprocess.run([str(sim), "info", "--scene", scene], capture_output=True, text=True)
+    r = subprocess.run([str(sim), "info", *scene], capture_output=True, text=True)
     if r.returncode != 0:
-        raise VerifsaError(f"vf-sim info --scene {scene}: exit status {r.returncode}: {r.stderr.strip()[-300:]}")
+        raise VerifsaError(f"vf-sim info {' '.join(scene)}: exit status {r.returncode}: {r.stderr.strip()[-300:]}")
     return [str(c) for c in json.loads(r.stdout).get("counters", [])]
 
 
 def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespace) -> list[Part]:
     sim_cfg = task.extra.get("sim", {}) or {}
-    scene = str(sim_cfg.get("scene", task.name))
     py = str(ROOT / ".venv" / "bin" / "python")
     env = python_env()
     logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
-    sim = [str(sim_binary()), "--scene", scene, "--seed", str(args.seed), "--lcm-url", url,
+    sim = [str(sim_binary()), *scene_args(task), "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]
     level = getattr(args, "level", None)   # --level K: the sim's difficulty, that level's calibration
     if level is not None:

@@ -71,6 +71,9 @@ def make_backend(name: str, scene: Scene, props: Sequence[str], weights: Path | 
     """Build a backend by name. weights: cnn's ONNX folder (default perception/weights),
     owlvit's local model folder (required). queries: prop -> text (task.yaml), for owlvit."""
     if name == "color":
+        from .declarative import DeclScene, DeclarativeBackend
+        if isinstance(scene, DeclScene):   # a task's scene.yaml: its rules come from the file
+            return DeclarativeBackend(scene, props)
         from .color import ColorBackend
         return ColorBackend(scene, props)
     if name == "cnn":

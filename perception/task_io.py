@@ -34,7 +34,13 @@ class Thresholds:
 
 
 def load(task_dir: str | Path) -> tuple[Task, Scene]:
+    """The task and its perception scene: the task's scene.yaml where it has one (issue 26,
+    perception/declarative.py), else the built-in scene its sim.scene names."""
     task = load_task(task_dir)
+    from verifsa.core import scene as declarative_scene
+    if declarative_scene.has_scene(task):
+        from .declarative import perception_scene
+        return task, perception_scene(declarative_scene.load_scene(task))
     return task, scene_for(task.name, task.extra)
 
 

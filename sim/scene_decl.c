@@ -85,7 +85,7 @@ typedef struct {
 
 typedef struct {
     char name[D_NAME];
-    int id, kind, region, attr, pose, optional;
+    int id, kind, region, attr, pose, optional, relative;
     double value, duration;
     dSel sel;
 } dAction;
@@ -109,7 +109,9 @@ typedef struct {
     dSegKind kind;
     double goal[3], T;
     int obj, attr;
-    double to;
+    double to;     // S_RAMP: the value at the end (relative: set when the segment starts)
+    int relative;  // S_RAMP: to = the value at the start + by
+    double by;
 } dSeg;
 
 typedef struct {
@@ -414,7 +416,7 @@ static int readRecord(char** tok, int n, char* err, int err_sz) {
         }
         F.ncounter++;
     } else if (!strcmp(k, "action")) {
-        NEED(16);
+        NEED(17);
         if (F.naction == VF_MAXACTION - 1) {
             snprintf(err, err_sz, "more than %d actions", VF_MAXACTION - 1);
             return -1;
@@ -434,7 +436,8 @@ static int readRecord(char** tok, int n, char* err, int err_sz) {
         a->duration = strtod(tok[7], NULL);
         a->pose = atoi(tok[8]);
         a->optional = atoi(tok[9]);
-        int i = 10;
+        a->relative = atoi(tok[10]);
+        int i = 11;
         if (a->kind < 0 || readSel(tok, n, &i, &a->sel) != 0 || !selOk(&a->sel) || a->region < -1 ||
             a->region >= F.nreg || a->pose < -1 || a->pose >= F.npose ||
             ((a->kind == P_PLACE || a->kind == P_PUSH) && (a->region < 0 || a->sel.kind == 'n')) ||
@@ -1024,6 +1027,8 @@ static int declStart(vfSim* s, int a, char* reason, int reason_sz) {
         addMove(st, at, F.home);
     } else if (kind == P_SET || kind == P_RAMP) {
         addSeg(st, S_RAMP, NULL, kind == P_SET ? 0 : ac->duration, o, ac->attr, ac->value);
+        st->seg[st->nseg - 1].relative = ac->relative;
+        st->seg[st->nseg - 1].by = ac->value;
     } else if (kind == P_MOVE || kind == P_HOME) {
         const double* goal = kind == P_HOME ? F.home : F.pose[ac->pose];
         double up[3] = {at[0], at[1], fmax(at[2], zt)};
@@ -1057,6 +1062,10 @@ static int declStep(vfSim* s, char* reason, int reason_sz) {
             memcpy(st->p0, mocapPos(s, st->tool), sizeof(st->p0));
             if (g->kind == S_RAMP) {
                 st->a0 = F.obj[g->obj].attr[g->attr];
+                if (g->relative) {
+                    double to = st->a0 + g->by;
+                    g->to = to < 0 ? 0 : to > 1 ? 1 : to;
+                }
             }
         }
         double u = g->T > 0 ? (t - st->t0) / g->T : 1.0;

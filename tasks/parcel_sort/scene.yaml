@@ -1,6 +1,6 @@
 # The parcel-sorting station's world for vf-sim and perception (issue 26; docs/sim.md,
 # "Declarative scenes"): no C of its own. Parcels arrive one at a time at the scanner on the
-# table; each has a shipping label (white) or not, is sealed (a blue tape) or not, and shows a
+# table; each has a shipping label (a magenta sticker) or not, is sealed (a blue tape) or not, and shows a
 # green mark once scanned. The arm scans in place, rejects a parcel onto the reject area, or
 # pushes it to the shipping bin; run_belt moves a parcel on past the scanner.
 format: verifsa.scene/1
@@ -18,7 +18,7 @@ classes:
     attributes:
       label:
         initial: {p_true: 0.75}
-        show: {shape: box, size: [0.016, 0.026, 0.001], pos: [-0.027, 0.0, 0.0305], colour: [0.97, 0.97, 0.97]}
+        show: {shape: box, size: [0.016, 0.026, 0.001], pos: [-0.027, 0.0, 0.0305], colour: [0.85, 0.12, 0.70]}
       sealed:
         initial: {p_true: 0.75}
         show: {shape: box, size: [0.007, 0.039, 0.001], pos: [0.004, 0.0, 0.0305], colour: [0.12, 0.30, 0.90]}
