@@ -232,11 +232,17 @@ class DeclarativeBackend(Backend):
         cls = self._class(p)
         region = p.region if isinstance(p, ds.In) else ""
         rmask = self.region_mask(camera, region, w, h) if region else None
+        cmp = p.cond if isinstance(p, ds.In) else p.cmp
         n, m = self._count(hsv, masks, cls.name, rmask)
+        if cmp is not None:   # a level or a geom in front of the object shows the object too
+            vis = cls.attributes[cls.attr_index(cmp.attr)].visual
+            if vis is not None and vis.kind == "level":
+                _, mv = self._count(hsv, masks, f"{cls.name}.{cmp.attr}", rmask)
+                m = cv2.bitwise_or(m, mv)
+                n = float(cv2.countNonZero(m))
         obj_px = OBJ_FRACTION * self._area(camera, region, cls, "", w, h)
         s_obj = min(1.0, n / obj_px)
         self._detect(m, prop, cls.name, s_obj, dets)
-        cmp = p.cond if isinstance(p, ds.In) else p.cmp
         if cmp is None:
             return self._unhide(s_obj, hsv, masks, rmask, obj_px)
         at = cls.attributes[cls.attr_index(cmp.attr)]

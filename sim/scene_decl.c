@@ -824,6 +824,9 @@ static int declInit(vfSim* s) {
             if (c->attr[a].vis == V_SHOW || c->attr[a].vis == V_LEVEL) {
                 snprintf(name, sizeof(name), "o_%s__%s", o->name, c->attr[a].name);
                 o->ageom[a] = mj_name2id(s->m, mjOBJ_GEOM, name);
+                if (o->ageom[a] >= 0 && c->attr[a].vis == V_LEVEL) {
+                    s->m->geom_sameframe[o->ageom[a]] = 0;  // its pos moves with the level: never the body's frame
+                }
                 if (o->ageom[a] < 0) {
                     snprintf(s->event, sizeof(s->event), "model lacks the geom o_%.40s__%.40s", o->name,
                              c->attr[a].name);
