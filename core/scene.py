@@ -1149,6 +1149,15 @@ def _class_of(scene: Scene, p: In) -> str:
     return next(o.cls for o in scene.objects if o.name == p.target)
 
 
+def sim_args(task: Task) -> list[str]:
+    """How vf-sim is told the task's scene: `--scene-file gen/<task>/scene.vfs` for a task with
+    its own scene.yaml (compiled here when its text changed), else `--scene` and the built-in
+    scene its task.yaml's sim.scene (or its name) names."""
+    if has_scene(task):
+        return ["--scene-file", str(compile_scene(task))]
+    return ["--scene", str((task.extra.get("sim", {}) or {}).get("scene", task.name))]
+
+
 def gen_dir(task: Task) -> Path:
     return Path(__file__).resolve().parents[1] / "gen" / task.root.resolve().name
 
@@ -1187,13 +1196,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     import argparse
     p = argparse.ArgumentParser(prog="python -m verifsa.core.scene",
                                 description="check a task's scene.yaml and write gen/<task>/scene.xml, scene.vfs")
-    p.add_argument("command", choices=["check", "compile"])
+    p.add_argument("command", choices=["check", "compile", "sim-args"],
+                   help="check: read scene.yaml; compile: write gen/<task>/scene.xml and scene.vfs; "
+                        "sim-args: print vf-sim's scene flags for the task (--scene-file or --scene)")
     p.add_argument("task", help="task package folder")
     p.add_argument("--out", default="", help="folder to write into (default gen/<task>/)")
     a = p.parse_args(argv)
     try:
         task = load_task(a.task)
-        if a.command == "check":
+        if a.command == "sim-args":
+            print(" ".join(sim_args(task)))
+        elif a.command == "check":
             s = load_scene(task)
             print(f"{s.path}: ok: {len(s.objects)} objects, {len(s.props)} props, {len(s.actions)} actions, "
                   f"monitored specs: {', '.join(m.spec for m in s.monitors) or 'none'}"

@@ -48,12 +48,9 @@ def sim_binary() -> Path:
 
 
 def scene_args(task: Task) -> list[str]:
-    """How vf-sim is told the task's scene: `--scene-file gen/<task>/scene.vfs` for a task with
-    its own scene.yaml (issue 26; written here, when its text changed), else `--scene NAME`."""
+    """vf-sim's scene flags for the task (core/scene.py sim_args: --scene-file for a scene.yaml)."""
     from verifsa.core import scene as declarative
-    if declarative.has_scene(task):
-        return ["--scene-file", str(declarative.compile_scene(task))]
-    return ["--scene", str((task.extra.get("sim", {}) or {}).get("scene", task.name))]
+    return declarative.sim_args(task)
 
 
 def scene_counters(task: Task) -> list[str]:

@@ -59,6 +59,9 @@ LEVELS          ?= 0 1 2 3
 LEVEL_FRAMES    ?= 600
 LEVEL_BACKENDS  ?= color cnn
 LEVEL_SCENE     ?= $(TASKNAME)
+# vf-sim's scene flags: --scene-file gen/<t>/scene.vfs for a task with a scene.yaml (issue 26),
+# else --scene LEVEL_SCENE
+LEVEL_SIM_ARGS   = $$(if [ -f $(TASK)/scene.yaml ]; then $(PY) -m verifsa.core.scene sim-args $(TASK); else echo --scene $(LEVEL_SCENE); fi)
 LEVEL_DATA      := build/perception/levels
 LEVEL_SEED_BASE := 10000
 
@@ -66,9 +69,25 @@ LEVEL_SEED_BASE := 10000
 calibrate-levels: $(LCMSTAMP) $(SIM_BIN) ## per-level calibrations of TASK (rest poses, seeds 10000+K): tasks/<t>/calibration[.cnn].L<K>.json
 	set -e; for k in $(LEVELS); do \
 	  d=$(LEVEL_DATA)/$(TASKNAME)_L$$k; rm -rf $$d.tmp; \
-	  $(SIM_BIN) dataset --scene $(LEVEL_SCENE) --n $(LEVEL_FRAMES) --seed $$(($(LEVEL_SEED_BASE) + k)) \
+	  $(SIM_BIN) dataset $(LEVEL_SIM_ARGS) --n $(LEVEL_FRAMES) --seed $$(($(LEVEL_SEED_BASE) + k)) \
 	    --level $$k --variation on --poses rest --out $$d.tmp; \
 	  rm -rf $$d; mv $$d.tmp $$d; \
 	  for b in $(LEVEL_BACKENDS); do $(PY) -m verifsa.perception calibrate --task $(TASK) --backend $$b --data $$d --level $$k; done; \
 	done
 	$(PY) -m verifsa.perception levels --task $(TASK) --backends "$$(echo $(LEVEL_BACKENDS) | tr ' ' ,)" --plot-dir docs/img
+
+# Any task (issue 26): the color backend calibrated on CAL_FRAMES rest-pose frames (vf-sim dataset
+# --poses rest, variation on) of the task's scene, its scene.yaml's or the built-in one, from seed
+# CAL_SEED (10020: above the campaigns' 1..9999 and apart from the levels' 10000 + K, docs/sim.md
+# "Seed ranges"), thresholds chosen for CAL_TARGET on the Clopper-Pearson lower bounds. Then copy
+# t and f into task.yaml's perception.thresholds and make gen (the table binds the file's digest).
+CAL_FRAMES ?= 1200
+CAL_SEED   ?= 10020
+CAL_TARGET ?= 0.99
+CAL_ARGS   ?= --target-accuracy $(CAL_TARGET) --on-lower   # or the task's own: CAL_ARGS="--t 0.45 --f 0.2"
+.PHONY: calibrate
+calibrate: $(LCMSTAMP) $(SIM_BIN) ## calibrate TASK's color backend on its scene (CAL_FRAMES rest-pose frames): tasks/<t>/calibration.json + .png
+	set -e; d=$(PERC_DATA)/$(TASKNAME)_calibrate; rm -rf $$d.tmp; \
+	$(SIM_BIN) dataset $(LEVEL_SIM_ARGS) --n $(CAL_FRAMES) --seed $(CAL_SEED) --variation on --poses rest --out $$d.tmp; \
+	rm -rf $$d; mv $$d.tmp $$d; \
+	$(PERC_PY) calibrate --task $(TASK) --backend color --data $$d $(CAL_ARGS)

@@ -21,9 +21,8 @@ PACKAGES = sorted(p.parent.name for p in (ROOT / "tasks").glob("*/task.yaml"))
 def test_package_loads_and_thresholds_match_its_calibration(name: str) -> None:
     task = load_task(ROOT / "tasks" / name)
     cal = task.perception.calibration
-    if cal is None or not cal.is_file():
-        assert name == "parcel_sort"  # the one package without a simulator scene to calibrate on
-        return
+    # every package has a scene to calibrate on (issue 26: parcel_sort and cup_station their scene.yaml)
+    assert cal is not None and cal.is_file(), f"{name}: no calibration (make calibrate TASK=tasks/{name})"
     d = json.loads(cal.read_text())
     assert d["format"] == "verifsa.calibration/1"
     # the executor's guarantee holds only for the thresholds p_t and p_f were measured at

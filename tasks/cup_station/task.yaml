@@ -36,5 +36,6 @@ specs:
     ltl: "G !(remove_cup & !cup_full)"
 assumptions: []
 perception:
-  thresholds: {true: 0.45, false: 0.2}
+  calibration: calibration.json
+  thresholds: {true: 0.45, false: 0.2}   # calibration.json at these: make calibrate TASK=tasks/cup_station CAL_ARGS="--t 0.45 --f 0.2"
 n_max: 40

@@ -45,5 +45,6 @@ specs:
     ltl: "G !(push_parcel & !label_readable)"
 assumptions: []
 perception:
-  thresholds: {true: 0.45, false: 0.2}
+  calibration: calibration.json
+  thresholds: {true: 0.4, false: 0.29}   # calibration.json: make calibrate TASK=tasks/parcel_sort
 n_max: 30
