@@ -19,8 +19,9 @@ term, with the scene's own colours and the camera's geometry:
   frame.
 - `not` 1 - s, `and` the smallest, `or` the largest.
 
-A colour is an HSV box around the scene's RGB: hue within 14 degrees, saturation at least
-40 % of the colour's (renders are lighter than the RGB), value at least 30 % of it. Colours too
+A colour is an HSV box around the scene's RGB: hue within 20 degrees, saturation at least
+60 % of the colour's (renders are lighter than the RGB; at 40 % a level-1 white balance made
+the table a parcel), value at least 30 % of it. Colours too
 grey to tell from the table and the regions (saturation below 0.3) are refused when the backend
 is built, as are attributes shown by a tint (perception of a tint is not implemented): the
 scene must be seeable, or perception says why not.
@@ -48,6 +49,7 @@ Mask = npt.NDArray[Any]
 HUE_TOL = 10           # OpenCV hue units (2 degrees each): the lights' tint and the variation move hues
 HIDDEN_SCORE = 0.3     # the most a glare spot over a region scores: uncertain with the task's thresholds
 SAT_MIN = 0.3          # the least saturation of a colour perception can find
+SAT_FLOOR = 0.6        # a pixel's saturation must be at least this share of its colour's
 OBJ_FRACTION = 0.5     # of an object's top face that must show its colour for a score of 1
 GEOM_FRACTION = 0.6    # of an attribute geom's area, the same
 LEVEL_SLOPE = 0.4      # a level estimate this far above the threshold scores 1 (0.5 at it)
@@ -72,7 +74,7 @@ def hsv_box(rgb: Sequence[float], what: str) -> tuple[tuple[int, int, int], tupl
         raise SceneError(f"{what}: colour {list(rgb)} is too grey or dark for perception to find "
                          f"(saturation {s:.2f} < {SAT_MIN} or value {v:.2f} < 0.15); give it a stronger colour")
     hue = int(round(h * 180)) % 180
-    return (hue, int(s * 255 * 0.4), int(v * 255 * 0.3)), (hue, 255, 255)
+    return (hue, int(s * 255 * SAT_FLOOR), int(v * 255 * 0.3)), (hue, 255, 255)
 
 
 def hue_mask(hsv: Image, box: tuple[tuple[int, int, int], tuple[int, int, int]]) -> Mask:

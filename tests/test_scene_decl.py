@@ -381,3 +381,26 @@ def test_perception_reads_pixels_not_the_truth(sim: Path, tmp_path: Path) -> Non
     # and the module has no way to it: it never names the truth channel or its message
     src = (ROOT / "perception" / "declarative.py").read_text()
     assert "VF_SIM_TRUTH" not in src and "sim_truth_t" not in src
+
+
+def test_a_brighter_table_at_level_1_is_not_taken_for_a_parcel(sim: Path, tmp_path: Path) -> None:
+    """Level 1's white balance and exposure lift the table's saturation; with the colour box's
+    saturation floor at 40 % of the parcel's, 15 of 700 level-1 frames said a parcel was at the
+    empty scanner (a campaign episode scanned nothing, was FAILED and stopped); at 60 % none."""
+    from verifsa.perception import task_io
+    from verifsa.perception.backend import make_backend
+    task, scene = task_io.load(ROOT / "tasks" / "parcel_sort")
+    backend = make_backend("color", scene, [p.name for p in task.props])
+    vfs = ds.compile_scene(task, tmp_path / "gen")
+    r = subprocess.run([str(sim), "dataset", "--scene-file", str(vfs), "--n", "400", "--seed", "78", "--out",
+                        str(tmp_path / "d"), "--level", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    false_pos = total_false = 0
+    for line in (tmp_path / "d" / "labels.jsonl").read_text().splitlines():
+        lab = json.loads(line)
+        if lab["props"]["parcel_at_scanner"]:
+            continue
+        total_false += 1
+        rgb = cv2.cvtColor(cv2.imread(str(tmp_path / "d" / lab["file"])), cv2.COLOR_BGR2RGB)
+        false_pos += backend.score("overhead", rgb).scores["parcel_at_scanner"] >= task.perception.t
+    assert total_false >= 100 and false_pos == 0, (false_pos, total_false)

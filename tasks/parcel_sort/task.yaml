@@ -46,5 +46,5 @@ specs:
 assumptions: []
 perception:
   calibration: calibration.json
-  thresholds: {true: 0.4, false: 0.29}   # calibration.json: make calibrate TASK=tasks/parcel_sort
+  thresholds: {true: 0.4, false: 0.28}   # calibration.json: make calibrate TASK=tasks/parcel_sort
 n_max: 30
