@@ -13,10 +13,12 @@ term, with the scene's own colours and the camera's geometry:
 - `... with ATTR >= v` (or >) where ATTR is shown as a geom (`show`): the smaller of the object's
   score and that of the geom's colour inside R (its pixels over 60 % of its projected area);
   with <= or <, the object's score with one minus the geom's (the geom must be absent).
-- `... with ATTR OP v` where ATTR is a level (`level`): the level is estimated as the geom's
-  colour pixels over its projected area at full level, and scored 0.5 at v, rising 1 per 0.4
-  above it (for >=, >; falling for <=, <), clipped; `OBJECT.ATTR OP v` the same over the whole
-  frame.
+- `... with ATTR OP v` where ATTR is a level (`level`): the level is estimated as the height of
+  the geom colour's tallest blob over the geom's projected height at full (a camera that sees it
+  from the side; from above, where that height is under 4 px, its pixels over its projected
+  area), and scored 0.5 at v, rising 1 per 0.4 above it (for >=, >; falling for <=, <),
+  clipped; `OBJECT.ATTR OP v` the same over the whole frame. (The area over the hull of the
+  geom's projected bounding box read a full cylinder as 0.75 full from the side.)
 - `not` 1 - s, `and` the smallest, `or` the largest.
 
 A colour is an HSV box around the scene's RGB: hue within 20 degrees, saturation at least
@@ -256,10 +258,30 @@ class DeclarativeBackend(Backend):
             s_geom = min(1.0, nf / (GEOM_FRACTION * full))
             s = s_geom if up else 1.0 - s_geom
         else:  # level
-            est = nf / full
+            est = self._level(mf, camera, region, cls, at.name, w, h, nf / full)
             s = 0.5 + ((est - cmp.value) if up else (cmp.value - est)) / LEVEL_SLOPE
         self._detect(mf, prop, f"{cls.name}.{at.name}", s, dets)
         return self._unhide(min(s_obj, s), hsv, masks, rmask, obj_px)
+
+    def _level(self, m: Mask, camera: str, region: str, cls: ds.ObjClass, attr: str, w: int, h: int,
+               by_area: float) -> float:
+        """A level's estimate: the height of its largest blob over the projected height of the
+        geom at full (a camera that sees it from the side), else by_area (from above)."""
+        cam = self.decl.cameras[camera]
+        vis = cls.attributes[cls.attr_index(attr)].visual
+        assert vis is not None
+        reg = self.decl.regions[region] if region else next(iter(self.decl.regions.values()))
+        cx, cy = (reg.box[0] + reg.box[2]) / 2 + vis.pos[0], (reg.box[1] + reg.box[3]) / 2 + vis.pos[1]
+        zc = reg.z + cls.half[2] + vis.pos[2]
+        hz = vis.size[2] if vis.shape == "box" else vis.size[1]
+        lo, hi = cam.project((cx, cy, zc - hz), w, h), cam.project((cx, cy, zc + hz), w, h)
+        if lo is None or hi is None or abs(lo[1] - hi[1]) < 4.0:
+            return by_area
+        n, _, stats, _ = cv2.connectedComponentsWithStats(m)
+        if n <= 1:
+            return 0.0
+        tallest = max(int(stats[i, cv2.CC_STAT_HEIGHT]) for i in range(1, n))
+        return float(tallest) / abs(lo[1] - hi[1])
 
     @staticmethod
     def _unhide(s: float, hsv: Image, masks: dict[str, Mask], rmask: Mask | None, obj_px: float) -> float:
