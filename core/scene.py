@@ -38,6 +38,7 @@ centre lies in the region's box (x0 <= x <= x1 and y0 <= y <= y1).
 from __future__ import annotations
 
 import math
+import os
 import re
 import sys
 from dataclasses import dataclass, field
@@ -1170,7 +1171,7 @@ def compile_scene(task: Task, out: Path | None = None) -> Path:
     for name, text in (("scene.xml", mjcf(scene)), ("scene.vfs", vfs(scene))):
         p = folder / name
         if not p.is_file() or p.read_text() != text:
-            tmp = p.with_suffix(p.suffix + ".tmp")
+            tmp = p.with_suffix(f"{p.suffix}.{os.getpid()}.tmp")   # parallel episodes: one each
             tmp.write_text(text)
             tmp.replace(p)
     return folder / "scene.vfs"

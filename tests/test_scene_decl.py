@@ -404,3 +404,47 @@ def test_a_brighter_table_at_level_1_is_not_taken_for_a_parcel(sim: Path, tmp_pa
         rgb = cv2.cvtColor(cv2.imread(str(tmp_path / "d" / lab["file"])), cv2.COLOR_BGR2RGB)
         false_pos += backend.score("overhead", rgb).scores["parcel_at_scanner"] >= task.perception.t
     assert total_false >= 100 and false_pos == 0, (false_pos, total_false)
+
+
+def _paths(d: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    out = [prefix] if prefix else []
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out += _paths(v, prefix + (k,))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            out += _paths(v, prefix + (i,))
+    return out
+
+
+def test_any_value_anywhere_is_a_scene_error_or_a_scene(tmp_path: Path) -> None:
+    """Hypothesis puts arbitrary values at arbitrary places of cup_station's scene.yaml: loading
+    ends in a Scene or a TaskError, never in another exception (as the task loaders,
+    tests/test_fuzz_loaders.py)."""
+    import yaml
+    from hypothesis import HealthCheck, given, settings, strategies as st
+    t = copy_task(tmp_path, "cup_station")
+    base = yaml.safe_load((t / "scene.yaml").read_text())
+    paths = _paths(base)
+    task = load_task(t)
+    leaf = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
+                     st.text(max_size=30), st.just("any cup in region shelf"), st.just("cup0.fill >= "))
+    value = st.recursive(leaf, lambda c: st.one_of(st.lists(c, max_size=4), st.dictionaries(st.text(max_size=8), c, max_size=3)),
+                         max_leaves=8)
+
+    @settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.sampled_from(paths), value)
+    def check(path: tuple[Any, ...], v: Any) -> None:
+        import copy
+        d = copy.deepcopy(base)
+        node = d
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = v
+        (t / "scene.yaml").write_text(yaml.safe_dump(d))
+        try:
+            ds.load_scene(task)
+        except TaskError:
+            pass
+
+    check()
