@@ -448,3 +448,17 @@ def test_any_value_anywhere_is_a_scene_error_or_a_scene(tmp_path: Path) -> None:
             pass
 
     check()
+
+
+def test_push_slides_the_parcel_into_the_bin(sim: Path, tmp_path: Path) -> None:
+    vfs = compiled(ROOT / "tasks" / "parcel_sort", tmp_path)
+    lines = script(sim, vfs, "wait:4,push_parcel", "--seed", "3")
+    st = of(lines, "status")
+    assert [x["state"] for x in st] == ["BUSY", "DONE"]
+    ev = [e["event"] for e in of(lines, "event")]
+    assert ev[0] == "parcel0 appeared in scanner" and "parcel0 pushed to bin" in ev
+    last = of(lines, "truth")[-1]
+    assert last["shipped"] == 1 and last["held"] == -1 and not last["props"]["parcel_at_scanner"]
+    # at least the way from the scanner (y = 0) to the bin's near edge at the arm's speed
+    scene = ds.load_scene(load_task(ROOT / "tasks" / "parcel_sort"))
+    assert st[1]["t"] - st[0]["t"] >= (scene.regions["bin"].box[1] - 0.0) / scene.arm.speed
