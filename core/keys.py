@@ -61,6 +61,9 @@ TASK: dict[str, Schema] = {
         "guard_preconditions": None,
     },
     "preconditions": None,         # report | enforce: how pre:<action> specs count
+    "guarantee": {                 # core/task.py: what the executor does beyond the budget n_max
+        "on_budget": None,         # halt (default) | warn
+    },
     "sim": {                       # read by deploy/stack.py and perception/scenes.py (docs/sim.md)
         "scene": None,
         "red": None,

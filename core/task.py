@@ -21,6 +21,9 @@ from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 NOOP = "noop"
 Backend = Literal["replay", "openai"]
 Preconditions = Literal["report", "enforce"]
+OnBudget = Literal["halt", "warn"]
+N_MAX_DEFAULT = 20          # task.yaml n_max when absent: the budget of N_crit (docs/tasks.md)
+ON_BUDGET: tuple[OnBudget, ...] = ("halt", "warn")   # index = the table's on_budget (VF_ON_BUDGET_*)
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,7 @@ class Task:
     grammar: GrammarConfig = GrammarConfig()
     preconditions: Preconditions = "report"   # enforce: a failing pre:<action> spec fails gen
     assumption_lines: tuple[int | None, ...] = ()        # the line of each assumption, for errors
+    on_budget: OnBudget = "halt"  # guarantee.on_budget: what the executor does beyond n_max (docs/run.md)
 
     @property
     def prop_names(self) -> list[str]:
@@ -269,18 +273,31 @@ def load_task(path: str | Path) -> Task:
     perception = PerceptionConfig(root / cal if cal else None, t, f,
                                   _str(src, pc, "backend", required=False, default="color"))
 
-    n_max = d.get("n_max", 20)
+    n_max = d.get("n_max", N_MAX_DEFAULT)
     if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
         raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
 
     grammar, preconditions = _grammar(src, d)
+    on_budget = _guarantee(src, d)
 
     read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
-            "assumptions", "perception", "n_max", "grammar", "preconditions"}
+            "assumptions", "perception", "n_max", "grammar", "preconditions", "guarantee"}
     extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
                 tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions,
-                tuple(line_of(alist, i) for i in range(len(alist))))
+                tuple(line_of(alist, i) for i in range(len(alist))), on_budget)
+
+
+def _guarantee(src: SourceFile, d: LineDict) -> OnBudget:
+    """`guarantee: {on_budget: halt|warn}` (default halt): what the executor does when a decision
+    would take N_crit beyond n_max, the budget the printed guarantee was computed for."""
+    g = d.get("guarantee", {})
+    if g is None or not isinstance(g, dict):
+        raise src.fail(line_of(d, "guarantee"), f"'guarantee' must be a mapping, got {g!r}")
+    ob = g.get("on_budget", "halt")
+    if ob not in ON_BUDGET:
+        raise src.fail(line_of(g, "on_budget"), f"on_budget must be halt or warn, got {ob!r}")
+    return "warn" if ob == "warn" else "halt"
 
 
 def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions]:

@@ -50,6 +50,7 @@ class Mode(IntEnum):
     UNC = exec_status_t.UNC
     STALE = exec_status_t.STALE
     FAULT = exec_status_t.FAULT
+    BUDGET = exec_status_t.BUDGET     # N_crit would exceed the table's budget: halted (docs/run.md)
 
 
 class ArmState(IntEnum):

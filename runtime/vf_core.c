@@ -107,6 +107,9 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         if (next_edge > t->nedges) FAIL(VF_EINDEX, "state %s: edges beyond the table", s->name);
         if (s->relevant & ~all)
             FAIL(VF_EMASK, "state %s: relevant mask 0x%x beyond nprops", s->name, (unsigned)s->relevant);
+        if (s->critical & ~s->relevant)
+            FAIL(VF_EMASK, "state %s: critical mask 0x%x outside R(q) 0x%x", s->name, (unsigned)s->critical,
+                 (unsigned)s->relevant);
         for (int k = 0; k < s->nedges; k++) {  // bound: nedges <= VF_MAX_EDGES
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates)
@@ -129,6 +132,9 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
     // every comparison with NaN is false: NaN is refused with the out-of-range values
     if (!(t->p_t >= 0.0 && t->p_t <= 1.0 && t->p_f >= 0.0 && t->p_f <= 1.0))
         FAIL(VF_ELIMIT, "calibration p_t %g, p_f %g not in [0, 1]", t->p_t, t->p_f);
+    if (!(t->p_eval >= 0.0 && t->p_eval <= 1.0)) FAIL(VF_ELIMIT, "p_eval %g not in [0, 1]", t->p_eval);
+    if (t->budget < 1 || (t->on_budget != VF_ON_BUDGET_HALT && t->on_budget != VF_ON_BUDGET_WARN))
+        FAIL(VF_EBUDGET, "budget %d (>= 1), on_budget %d (0 halt, 1 warn)", (int)t->budget, (int)t->on_budget);
     if (!(t->t >= 0.0 && t->t <= 1.0 && t->f >= 0.0 && t->f <= 1.0))
         FAIL(VF_ELIMIT, "thresholds t %g, f %g not in [0, 1]", t->t, t->f);
     if (!t->calib_file || !t->calib_sha256 || !hex64_or_empty(t->calib_sha256))

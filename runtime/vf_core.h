@@ -10,7 +10,7 @@
 
 #include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
 
-#define VF_TABLE_FORMAT 2  // layout of vfTable; bump on any change, codegen must match
+#define VF_TABLE_FORMAT 3  // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
 #define VF_MAX_PROPS   VF_PROPS_T_MAX_PROPS  // bits of a proposition mask (props_t.MAX_PROPS)
@@ -50,6 +50,12 @@
 #define VF_EMASK   5  // a mask names a bit >= nprops, or a cube's value is not within its care
 #define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
 #define VF_EDUP    7  // two actions share a wire id or a name
+#define VF_EBUDGET 8  // budget < 1 or on_budget not VF_ON_BUDGET_HALT/WARN
+
+// What the executor does when a decision would take N_crit beyond the table's budget (task.yaml
+// guarantee.on_budget; index into core/task.py ON_BUDGET).
+#define VF_ON_BUDGET_HALT 0  // mode BUDGET: the decision is not taken, nothing acts any more
+#define VF_ON_BUDGET_WARN 1  // go on, with beyond_guarantee set in every status from then on
 
 // One conjunction of literals: a guard cube holds iff (bits & care) == value.
 typedef struct vfCube_ {
@@ -73,6 +79,7 @@ typedef struct vfState_ {
     int32_t step;       // step number it came from, 0 for the end state
     const char* text;   // the step's text, for logs
     uint32_t relevant;  // R(q): props in the guards of its edges
+    uint32_t critical;  // the props of R(q) whose certain evaluations the budget counts (subset of relevant)
     int32_t edge0;      // first edge in edges (nedges of them)
     int32_t nedges;     // number of outgoing edges
 } vfState;
@@ -109,6 +116,10 @@ typedef struct vfTable_ {
     const char* calib_file;    // calibration file, relative to the task folder ("": none)
     const char* calib_sha256;  // SHA-256 of its bytes, 64 lowercase hex ("": none)
     uint64_t calib_digest;     // vf_calibDigest(t, f, calib_sha256): props_t.calib_digest must equal it
+    int32_t budget;            // N_crit the printed guarantee was computed for (task.yaml n_max, >= 1)
+    int32_t on_budget;         // VF_ON_BUDGET_HALT or VF_ON_BUDGET_WARN (task.yaml guarantee.on_budget)
+    double p_eval;             // per-evaluation rate of the bound: the worst prop's min(p_t, p_f), the
+                               // report's; 0 when uncalibrated
 } vfTable;
 
 // One decision of vf_step.
@@ -133,7 +144,8 @@ uint64_t vf_calibDigest(double t, double f, const char* sha256);
 
 // Check a table once at start-up: format, limits, indices, masks, schema hash, calibration digest;
 // action ids 1..255 and timeouts VF_TIMEOUT_MIN_MS..VF_TIMEOUT_MAX_MS, ids and names unique;
-// thresholds and accuracies numbers in [0, 1] (never NaN). O(nactions^2 + states + edges + cubes).
+// thresholds and accuracies numbers in [0, 1] (never NaN); every critical mask within relevant;
+// budget >= 1 and on_budget HALT or WARN. O(nactions^2 + states + edges + cubes).
 // Returns 0 or a negated VF_E* code, with a message in err[errsz]. Nullable: err.
 int vf_checkTable(const vfTable* t, char* err, int errsz);
 

@@ -17,6 +17,7 @@ static int64_t popcount32(uint32_t x) {
 
 static int8_t mode_now(const vfeExec* e, vfeTime now) {
     if (e->fault[0]) return VFE_FAULT;
+    if (e->halted) return VFE_BUDGET;
     if (running(e) || e->arm_wait) return VFE_WAIT_ACTION;
     // STALE: nothing captured within stale_us, or nothing accepted within stale_us of the monotonic
     // clock (a wall clock stepped back, props from the future under max_skew 0: all rejected)
@@ -66,7 +67,7 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
     e->calib = cfg->calib_override ? cfg->calib_digest : t->calib_digest;
     // another calibration's props: the table's p_t, p_f do not describe them (0 unless --p-min)
     int other = cfg->calib_override && cfg->calib_digest != t->calib_digest;
-    if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration && !other ? fmin(t->p_t, t->p_f) : 0.0;
+    if (e->cfg.p_min < 0.0) e->cfg.p_min = t->has_calibration && !other ? t->p_eval : 0.0;
     e->state = t->initial;
     e->mode = cfg->wait_arm ? VFE_WAIT_ACTION : VFE_STALE;
     e->start_mono_us = now.mono_us;
@@ -114,7 +115,8 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     }
     e->have_seq = 1;
     e->last_seq = p->seq;
-    if (e->fault[0] || running(e) || e->arm_wait) {  // only after DONE (the arm free) are props accepted again
+    if (e->fault[0] || e->halted || running(e) ||
+        e->arm_wait) {  // only after DONE (the arm free) are props accepted again
         e->n.ignored++;
         if (p->utime > e->last_utime) e->last_utime = p->utime;
         e->last_mono_us = now.mono_us;
@@ -127,8 +129,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->undo.state = e->state;  // what a failed send restores (vfe_sendFailed)
     e->undo.dec_seq = e->dec_seq;
     e->undo.n_certain = e->n.n_certain;
+    e->undo.n_crit = e->n.n_crit;
     e->undo.bound = e->bound;
     e->undo.last_kind = e->last_kind;
+    e->undo.beyond = e->beyond;
     e->undo.cmd_utime = e->cmd_utime;
 
     // decide
@@ -141,6 +145,21 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     }
     vf_step(t, e->state, bits, unc, &out->decision);
     const vfDecision* d = &out->decision;
+    const vfState* s = &t->states[e->state];
+    // the budget: a decision on certain evaluations adds those of the critical props to N_crit
+    int64_t crit = d->kind != VF_UNC ? popcount32(s->critical & s->relevant) : 0;
+    if (e->n.n_crit + crit > t->budget) {
+        if (t->on_budget == VF_ON_BUDGET_HALT) {  // not taken: as if the props had come while nothing acts
+            e->halted = 1;
+            e->halt_state = e->state;
+            e->halt_n_crit = e->n.n_crit + crit;
+            memset(&out->decision, 0, sizeof out->decision);
+            e->n.ignored++;
+            update_mode(e, now, out);
+            return VFE_HALTED;
+        }
+        e->beyond = 1;  // warn: on, flagged in every status from now on
+    }
     out->decided = 1;
     out->props_seq = p->seq;
     out->dec_seq = ++e->dec_seq;
@@ -148,10 +167,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->last_kind = d->kind;
     if (d->kind == VF_UNC) e->n.unc_steps++;
     if (d->kind == VF_BLOCKED) e->n.blocked++;
-    uint32_t rel = t->states[e->state].relevant;
-    if (d->kind != VF_UNC && rel != 0) {  // a decision on certain evaluations: one per prop of R(q)
-        e->n.n_certain += popcount32(rel);
-        e->bound = pow(e->cfg.p_min, (double)e->n.n_certain);
+    if (d->kind != VF_UNC && s->relevant != 0) {  // a decision on certain evaluations: one per prop of R(q)
+        e->n.n_certain += popcount32(s->relevant);
+        e->n.n_crit += crit;
+        e->bound = pow(e->cfg.p_min, (double)e->n.n_crit);
     }
     e->state = d->state_to;
 
@@ -205,8 +224,10 @@ int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out) {
         e->state = e->undo.state;
         e->dec_seq = e->undo.dec_seq;
         e->n.n_certain = e->undo.n_certain;
+        e->n.n_crit = e->undo.n_crit;
         e->bound = e->undo.bound;
         e->last_kind = e->undo.last_kind;
+        e->beyond = e->undo.beyond;
         e->n.decisions--;
         e->n.actions--;
         e->n.ignored++;
@@ -303,6 +324,17 @@ void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out) {
     update_mode(e, now, out);
 }
 
+void vfe_why(const vfeExec* e, char* buf, int n) {
+    if (n <= 0) return;
+    if (e->fault[0])
+        vft_copyString(buf, n, e->fault);
+    else if (e->halted)
+        snprintf(buf, (size_t)n, "budget %d: %s would make N_crit %lld", (int)e->table->budget,
+                 e->table->states[e->halt_state].name, (long long)e->halt_n_crit);
+    else
+        buf[0] = 0;
+}
+
 int64_t vfe_rejected(const vfeExec* e) {
     return e->n.rej_schema + e->n.rej_decode + e->n.rej_value + e->n.rej_seq + e->n.rej_old + e->n.rej_calib +
         e->n.rej_arm;
@@ -316,8 +348,8 @@ const char* vfe_armReasonName(int reason) {
 }
 
 const char* vfe_modeName(int mode) {
-    static const char* const names[] = {"RUN", "WAIT_ACTION", "UNC", "STALE", "FAULT"};
-    return mode >= 0 && mode <= VFE_FAULT ? names[mode] : "?";
+    static const char* const names[] = {"RUN", "WAIT_ACTION", "UNC", "STALE", "FAULT", "BUDGET"};
+    return mode >= 0 && mode <= VFE_BUDGET ? names[mode] : "?";
 }
 
 const char* vfe_kindName(int kind) {

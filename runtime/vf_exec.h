@@ -11,22 +11,26 @@
 #include "transport.h"
 #include "vf_core.h"
 
-// Modes (exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT; vf_wire.h).
+// Modes (exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT, BUDGET; vf_wire.h).
 // RUN: props fresh, last decision certain. WAIT_ACTION: a command was sent; waiting for its DONE
 // (or, with wait_arm, for the arm to be free). UNC: last decision was UNC (a relevant prop
 // uncertain). STALE: no props captured within stale_ms (or none yet), or none accepted within
 // stale_ms of the executor's monotonic clock (every message rejected: a wall clock stepped back,
 // props stamped in the future with max_skew 0). FAULT: action timeout, FAILED, or a command that
-// could not be sent: no further actions until restart.
+// could not be sent: no further actions until restart. BUDGET: a decision on certain evaluations
+// would have taken N_crit beyond the table's budget (on_budget halt): it was not taken, no further
+// actions until restart. Priority: FAULT, BUDGET, WAIT_ACTION, STALE, UNC/RUN.
 #define VFE_RUN         VF_EXEC_STATUS_T_RUN
 #define VFE_WAIT_ACTION VF_EXEC_STATUS_T_WAIT_ACTION
 #define VFE_UNC         VF_EXEC_STATUS_T_UNC
 #define VFE_STALE       VF_EXEC_STATUS_T_STALE
 #define VFE_FAULT       VF_EXEC_STATUS_T_FAULT
+#define VFE_BUDGET      VF_EXEC_STATUS_T_BUDGET
 
 // Results of vfe_onProps (>= 0) and rejection reasons (negated; each has its counter).
 #define VFE_DECIDED 0  // a decision was made (out->decision valid)
-#define VFE_IGNORED 1  // valid, but not acted on: an action is running, or FAULT
+#define VFE_IGNORED 1  // valid, but not acted on: an action is running, FAULT, or BUDGET
+#define VFE_HALTED  2  // valid, its decision would exceed the budget: not taken, now BUDGET (ignored++)
 #define VFE_RSCHEMA 1  // schema hash or nprops differ from the table   (rej_schema)
 #define VFE_RDECODE 2  // undecodable: size, truncation, LCM type hash   (rej_decode)
 #define VFE_RVALUE  3  // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
@@ -53,7 +57,7 @@ typedef struct vfeConfig_ {
     int64_t stale_us;           // props older than this count as U (> 0)
     int64_t max_skew_us;        // props / arm reports stamped further than this in the future: rejected; 0 off
     int32_t action_timeout_ms;  // > 0: overrides every action's table timeout; 0: the table's
-    double p_min;               // min(p_t, p_f) for the running bound; < 0: the table's
+    double p_min;               // per-evaluation rate of the running bound; < 0: the table's p_eval
     int allow_unverified;       // 1: accept a table marked unverified (reported in status)
     int calib_override;         // 1: expect calib_digest instead of the table's (what-if replays)
     uint64_t calib_digest;      // with calib_override: the props' calibration digest to accept
@@ -88,6 +92,7 @@ typedef struct vfeCounters_ {
     int64_t stale;         // stale props messages, plus entries into STALE mode
     int64_t actions;       // non-noop actions commanded
     int64_t n_certain;     // N: certain prop evaluations acted on (|R(q)| per TAKE or BLOCKED)
+    int64_t n_crit;        // N_crit: those of critical props (|critical(q)| per TAKE or BLOCKED) <= n_certain
     int64_t restarts;      // publisher restarts accepted (seq went back after STALE)
 } vfeCounters;
 
@@ -128,14 +133,18 @@ typedef struct vfeExec_ {
     struct {                   // the decision that made the last command, before it (vfe_sendFailed)
         int valid;             // 1 from a command until the next event
         int32_t state;
-        int64_t dec_seq, n_certain, cmd_utime;
+        int64_t dec_seq, n_certain, n_crit, cmd_utime;
         double bound;
-        int8_t last_kind;
+        int8_t last_kind, beyond;
     } undo;
     int8_t last_kind;           // kind of the last decision (-1: none)
-    double bound;               // p_min^N
+    double bound;               // p_min^N_crit
+    int8_t beyond;              // 1 once n_crit > the table's budget (on_budget warn): beyond_guarantee
     vfeCounters n;              // counters
     char fault[VFE_FAULT_MAX];  // reason for FAULT, NUL-terminated
+    int8_t halted;              // 1: BUDGET (on_budget halt), until restart
+    int32_t halt_state;         // with halted: the state whose decision was not taken
+    int64_t halt_n_crit;        // with halted: the N_crit that decision would have made (> budget)
 } vfeExec;
 
 // Check the table and initialise e. Refuses an unverified table unless cfg->allow_unverified.
@@ -145,6 +154,10 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
 
 // A props message arrived: validate, step, maybe command. Returns VFE_DECIDED, VFE_IGNORED, or a
 // negated VFE_R* reason (counted). out is always filled. O(edges + cubes of the state).
+// The budget (docs/runtime.md "Budget"): a decision that is not UNC adds |critical(q)| to n_crit;
+// one that would take n_crit beyond the table's budget is, with on_budget halt, not taken
+// (VFE_HALTED: no decision, no command, the state and every counter but ignored as before; mode
+// BUDGET from then on, e->halt_state and e->halt_n_crit say which), with on_budget warn taken with e->beyond set.
 int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out);
 
 // A props message arrived that the transport could not decode: count it (reason VFE_RDECODE or
@@ -170,6 +183,10 @@ int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out);
 
 // Time passed: action deadline -> FAULT, props too old -> STALE. out->mode_changed says.
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out);
+
+// Why nothing acts any more, for status and log (truncated to n bytes, NUL-terminated): the FAULT
+// reason, in BUDGET "budget B: q would make N_crit K", else "".
+void vfe_why(const vfeExec* e, char* buf, int n);
 
 // Total rejected messages (sum of the rej_* counters).
 int64_t vfe_rejected(const vfeExec* e);

@@ -333,7 +333,10 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.p_min = e->cfg.p_min;
     m.bound = e->bound;
     m.verified = (int8_t)(e->table->verified ? 1 : 0);
-    vft_copyString((char*)m.fault, (int)sizeof m.fault, e->fault);
+    vfe_why(e, (char*)m.fault, (int)sizeof m.fault);
+    m.n_crit = e->n.n_crit;
+    m.budget = e->table->budget;
+    m.beyond_guarantee = e->beyond;
     if (K.a.key) make_tag(L.ch.status, L.buf, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
 }

@@ -145,7 +145,7 @@ static void usage(FILE* f) {
             "                                in real time). An arm report stamped before its command was\n"
             "                                sent is rejected whatever MS is\n"
             "      --status-ms MS            status period, 1..%d (default 100)\n"
-            "      --p-min P                 min(p_t, p_f) for the bound p_min^N, in [0, 1] (default: the\n"
+            "      --p-min P                 per-evaluation rate of the bound p^N_crit, in [0, 1] (default: the\n"
             "                                table's calibration, %s)\n"
             "      --transport NAME          actuator backend: lcm (default) or can (if built in)\n"
             "      --transport-arg ARG       the backend's argument (lcm: its own LCM URL; can: interface)\n"
@@ -412,9 +412,16 @@ static void publish_status(vfeTime t) {
 
 static void log_mode(const vfeOut* out) {
     if (!out->mode_changed) return;
-    if (G.e.mode == VFE_FAULT)
+    if (G.e.mode == VFE_FAULT) {
         logf_(0, "FAULT in %s: %s (no further actions until restart)", G.e.table->states[G.e.state].name, G.e.fault);
-    else
+    } else if (G.e.mode == VFE_BUDGET) {
+        char why[VFE_FAULT_MAX];
+        vfe_why(&G.e, why, (int)sizeof why);
+        logf_(0,
+              "BUDGET in %s: %s > the budget the guarantee was computed for: the decision is not taken "
+              "(no further actions until restart; task.yaml guarantee.on_budget)",
+              G.e.table->states[G.e.state].name, why);
+    } else
         logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
 }
 
@@ -445,6 +452,16 @@ static int on_props(void* user, const vfeProps* p, int err) {
         logf_(3, "props #%" PRId64 " rejected: %s", p->seq, vfe_reasonName(-rc));
     } else if (rc == VFE_IGNORED) {
         logf_(3, "props #%" PRId64 " ignored (%s)", p->seq, vfe_modeName(G.e.mode));
+    } else if (rc == VFE_HALTED) {
+        logf_(1, "props #%" PRId64 " not decided on: BUDGET", p->seq);
+    }
+    static int warned;  // on_budget warn: said once, flagged in every status
+    if (G.e.beyond && !warned) {
+        warned = 1;
+        logf_(0,
+              "WARNING: N_crit %" PRId64 " exceeds the budget %d: beyond the printed guarantee, going on "
+              "(task.yaml guarantee.on_budget: warn; beyond_guarantee in every status)",
+              G.e.n.n_crit, (int)G.e.table->budget);
     }
     if (out.decided) {
         const vfTable* tb = G.e.table;
@@ -458,9 +475,11 @@ static int on_props(void* user, const vfeProps* p, int err) {
         const vfState* s = &tb->states[d->state_from];
         if (d->kind == VF_TAKE && (d->state_to != d->state_from || d->action != 0)) {
             const vfEdge* e = &tb->edges[s->edge0 + d->edge];
-            logf_(1, "%s -> %s [%s / %s] props #%" PRId64 " N=%" PRId64 " bound=%.4g; step %d: \"%.60s\"%s", s->name,
-                  tb->states[d->state_to].name, e->guard, tb->actions[d->action].name, out.props_seq, G.e.n.n_certain,
-                  G.e.bound, (int)s->step, s->text, out.command ? " (commanded)" : "");
+            logf_(1,
+                  "%s -> %s [%s / %s] props #%" PRId64 " N=%" PRId64 " N_crit=%" PRId64
+                  " bound=%.4g; step %d: \"%.60s\"%s",
+                  s->name, tb->states[d->state_to].name, e->guard, tb->actions[d->action].name, out.props_seq,
+                  G.e.n.n_certain, G.e.n.n_crit, G.e.bound, (int)s->step, s->text, out.command ? " (commanded)" : "");
         } else {
             logf_(2, "%s %s props #%" PRId64 "%s", s->name, vfe_kindName(d->kind), out.props_seq,
                   out.stale ? " (stale: all U)" : "");
@@ -683,12 +702,13 @@ int main(int argc, char** argv) {
           "stop (%s) in %s, mode %s: received %" PRId64 ", rejected %" PRId64 " (schema %" PRId64 ", decode %" PRId64
           ", value %" PRId64 ", seq %" PRId64 ", old %" PRId64 ", calib %" PRId64 ", arm %" PRId64 "), ignored %" PRId64
           ", decisions %" PRId64 ", unc %" PRId64 ", blocked %" PRId64 ", stale %" PRId64 ", actions %" PRId64
-          ", N %" PRId64 ", bound %.6g",
+          ", N %" PRId64 ", N_crit %" PRId64 " of budget %d%s, bound %.6g",
           g_stop ? "signal" : (G.io_error ? "I/O error" : "duration"), G.e.table->states[G.e.state].name,
           vfe_modeName(G.e.mode), c->received + vfl_propsDropped(),
           vfe_rejected(&G.e) + vfl_propsDropped() + vfl_armDropped(), c->rej_schema, c->rej_decode, c->rej_value,
           c->rej_seq, c->rej_old, c->rej_calib, c->rej_arm, c->ignored, c->decisions, c->unc_steps, c->blocked,
-          c->stale, c->actions, c->n_certain, G.e.bound);
+          c->stale, c->actions, c->n_certain, c->n_crit, (int)G.e.table->budget,
+          G.e.beyond ? " (BEYOND the guarantee)" : "", G.e.bound);
     if (allocs >= 0) logf_(0, "allocations after start-up: %ld (main thread %ld)", allocs, allocs_main);
     G.backend->close(&G.link);
     vfl_close();

@@ -39,11 +39,11 @@ from verifsa.core.calibration import Calibration, load_calibration
 from verifsa.core.errors import VerifsaError
 from verifsa.core import wire
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash
-from verifsa.core.task import NOOP, Task
+from verifsa.core.task import N_MAX_DEFAULT, NOOP, ON_BUDGET, OnBudget, Task
 from . import __version__, logic
 from .fsa import Controller
 
-GENERATOR_VERSION = "2"          # bump whenever the generated text changes for the same inputs
+GENERATOR_VERSION = "3"          # bump whenever the generated text changes for the same inputs
 
 
 class CodegenError(VerifsaError):
@@ -96,10 +96,13 @@ class TableCalibration:
     p_f: float
     sha256: str = ""
     file: str = ""
+    p_eval: float | None = None    # the bound's per-evaluation rate (guarantee.worst_rate); None: p_min
 
     def __post_init__(self) -> None:
-        for k in ("t", "f", "p_t", "p_f"):
+        for k in ("t", "f", "p_t", "p_f", "p_eval"):
             v = getattr(self, k)
+            if k == "p_eval" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 <= v <= 1.0:
                 raise CodegenError(f"calibration: {k} must be a number in [0, 1], got {v!r}")
         if not re.fullmatch(r"(?:[0-9a-f]{64})?", self.sha256):
@@ -108,6 +111,11 @@ class TableCalibration:
     @property
     def p_min(self) -> float:
         return min(self.p_t, self.p_f)
+
+    @property
+    def p_bound(self) -> float:
+        """What the table records as p_eval: the rate the executor's running bound uses."""
+        return self.p_min if self.p_eval is None else self.p_eval
 
 
 def task_calibration(task: Task) -> TableCalibration | None:
@@ -124,7 +132,9 @@ def task_calibration(task: Task) -> TableCalibration | None:
 
 def table_calibration(task: Task, cal: Calibration) -> TableCalibration:
     """What the table of task records of the calibration file cal."""
-    return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path))
+    from .guarantee import worst_rate
+    return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path),
+                            worst_rate(cal, task.prop_names))
 
 
 def calibration_name(task: Task, path: Path) -> str:
@@ -291,12 +301,18 @@ def _mask(m: int) -> str:
 
 def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
            calibration: TableCalibration | None, thresholds: tuple[float, float] | None = None,
-           inputs: Sequence[tuple[str, str]] = (), generator: str = "") -> dict[str, str]:
+           inputs: Sequence[tuple[str, str]] = (), generator: str = "", budget: int = N_MAX_DEFAULT,
+           on_budget: OnBudget = "halt") -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
     non-noop action. thresholds: (t, f) perception runs with when there is no calibration
     (task.yaml's; None: 0, 0). inputs, generator: what the table records of its inputs
-    (task_inputs, generator_sha256; none: the executor's --task-dir refuses the table). Raises
-    CodegenError when the controller exceeds the executor's limits."""
+    (task_inputs, generator_sha256; none: the executor's --task-dir refuses the table). budget,
+    on_budget: task.yaml's n_max and guarantee.on_budget (the executor's budget of N_crit and what
+    it does beyond it). Raises CodegenError when the controller exceeds the executor's limits."""
+    if isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= 2**31 - 1:
+        raise CodegenError(f"budget (n_max) must be an integer in 1..{2**31 - 1}, got {budget!r}")
+    if on_budget not in ON_BUDGET:
+        raise CodegenError(f"on_budget must be one of {', '.join(ON_BUDGET)}, got {on_budget!r}")
     for ifile, isha in inputs:
         if not ifile or not re.fullmatch(r"(?:[0-9a-f]{64})?", isha):
             raise CodegenError(f"input {ifile!r}: sha256 must be 64 lowercase hex characters or empty, got {isha[:80]!r}")
@@ -354,7 +370,9 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         for p in c.relevant(s.id):
             rel |= 1 << props.index(p)
         where = f"step {s.step}" if s.step is not None else "end state"
-        state_rows.append(f"    {{{c_string(s.name)}, {s.step or 0}, {c_string(s.text)}, {_mask(rel)}, {nedges}, {len(out)}}},"
+        crit = rel  # critical(q) = R(q) until synth proves a smaller set (issue 23, item 1)
+        state_rows.append(f"    {{{c_string(s.name)}, {s.step or 0}, {c_string(s.text)}, {_mask(rel)}, {_mask(crit)}, "
+                          f"{nedges}, {len(out)}}},"
                           f"  // [{s.id}] {s.name} ({where}): {c_comment(s.text)}")
         for k, e in enumerate(out):
             cubes = logic.cubes(e.formula(c.props), props)
@@ -383,7 +401,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     cfile = cal.file if cal else ""
     cdigest = calib_digest(t, f, sha)
     cal_comment = "\n".join([
-        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}); "
+        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_bound!r}: the worst prop's, for the running bound); "
          "perception evaluates with these thresholds."
          if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
         f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
@@ -411,6 +429,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"#define VF_TABLE_CALIB_DIGEST 0x{cdigest:016x}ULL",
         f"#define VF_TABLE_CALIB_FILE {c_string(cfile)}",
         f"#define VF_TABLE_CALIB_SHA256 {c_string(sha)}",
+        f"#define VF_TABLE_BUDGET {budget}  // N_crit the printed guarantee was computed for (task.yaml n_max)",
+        f"#define VF_TABLE_ON_BUDGET VF_ON_BUDGET_{on_budget.upper()}  // task.yaml guarantee.on_budget",
         "",
         "// Inputs {file relative to the task folder, sha256; \"\" = absent} and the generator's sources:",
         "// vf-exec --task-dir DIR and make run refuse this table when one differs (docs/runtime.md).",
@@ -446,7 +466,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         *(edge_rows or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
         "};",
         "",
-        "// States {name, step, text, relevant R(q), edge0, nedges}.",
+        "// States {name, step, text, relevant R(q), critical (the budget counts them), edge0, nedges}.",
         f"static const vfState vf_states[{len(c.states)}] = {{",
         *state_rows,
         "};",
@@ -482,6 +502,9 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .calib_file = {c_string(cfile)},",
         f"    .calib_sha256 = {c_string(sha)},",
         f"    .calib_digest = 0x{cdigest:016x}ULL,",
+        f"    .budget = {budget},",
+        f"    .on_budget = VF_ON_BUDGET_{on_budget.upper()},",
+        f"    .p_eval = {c_double(cal.p_bound if cal else 0.0)},",
         "};",
         "",
     ])
@@ -520,7 +543,7 @@ def write_table(task: Task, controller: Controller, outdir: Path, *, verified: b
     cal = calibration if calibration is not None else task_calibration(task)
     files = render(controller, timeouts=timeouts, verified=verified, calibration=cal,
                    thresholds=(task.perception.t, task.perception.f), inputs=task_inputs(task, cal),
-                   generator=generator_sha256())
+                   generator=generator_sha256(), budget=task.n_max, on_budget=task.on_budget)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

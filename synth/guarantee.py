@@ -151,6 +151,13 @@ def rates(cal: Calibration, props: list[str]) -> tuple[dict[str, float], dict[st
     return pt, pf
 
 
+def worst_rate(cal: Calibration, props: list[str]) -> float:
+    """The per-evaluation rate of Theorem 2's bound as the report's exact rows and the executor's
+    running bound use it (the table's p_eval): the worst prop's min(p_t, p_f) (rates())."""
+    pt, pf = rates(cal, props)
+    return min([min(pt[x], pf[x]) for x in props] + [1.0])
+
+
 def compute(task: "Task", controller: "Controller", system: "System", cal: Calibration,
             specs: "list[SpecResult]", *, horizon: int | None = None) -> Guarantee:
     """The guarantee for a checked controller. The exact probability is computed for every
@@ -173,7 +180,7 @@ def compute(task: "Task", controller: "Controller", system: "System", cal: Calib
             continue
         r = storm.exact_safety(system, controller, psi, h, pt, pf)
         n_eval = h * width
-        worst = min([min(pt[x], pf[x]) for x in controller.props] + [1.0])
+        worst = worst_rate(cal, list(controller.props))
         bound = worst ** n_eval if s.under_a1.holds else None
         exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version))
     per = {k: (v.p_t, v.p_f) for k, v in cal.per_prop.items()}

@@ -113,14 +113,20 @@ def run_cmd(exe: Path, *args: str, name: str | None = None) -> list[str]:
     return [*flags(name)["RUN"], str(exe), *args]
 
 
+BIG_BUDGET = 2**31 - 1   # a table's budget of N_crit that no test that is not about the budget reaches
+
+
 def write(controller: Controller, outdir: Path, *, verified: bool = True, timeouts: dict[str, int] | None = None,
-          calibration: codegen.TableCalibration | None = None, task: Task | None = None) -> Path:
-    """Generate the table for controller into outdir (through write_table when task is given)."""
+          calibration: codegen.TableCalibration | None = None, task: Task | None = None,
+          budget: int = BIG_BUDGET, on_budget: str = "halt") -> Path:
+    """Generate the table for controller into outdir (through write_table when task is given: the
+    task's n_max and on_budget; else budget, on_budget: by default one no test reaches)."""
     outdir.mkdir(parents=True, exist_ok=True)
     if task is not None:
         codegen.write_table(task, controller, outdir, verified=verified, calibration=calibration)
         return outdir
-    files = codegen.render(controller, timeouts=timeouts or {}, verified=verified, calibration=calibration)
+    files = codegen.render(controller, timeouts=timeouts or {}, verified=verified, calibration=calibration,
+                           budget=budget, on_budget="warn" if on_budget == "warn" else "halt")
     for name, text in files.items():
         (outdir / name).write_text(text, encoding="utf-8")
     return outdir
@@ -223,10 +229,11 @@ class Check:
 
 # --- the executor-level reference ---------------------------------------------------------
 
-RUN, WAIT_ACTION, UNC, STALE, FAULT = range(5)
+RUN, WAIT_ACTION, UNC, STALE, FAULT, BUDGET = range(6)
 R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD, R_CALIB = 1, 2, 3, 4, 5, 6
 A_BAD, A_NOSEQ, A_TIME, A_SESSION = 1, 2, 3, 4   # arm report rejections (vf_exec.h VFE_A*)
 IGNORED = 1
+HALTED = 2       # the decision would exceed the budget: not taken (vf_exec.h VFE_HALTED)
 
 
 @dataclass
@@ -250,6 +257,10 @@ class RefExec:
     timeouts: dict[str, int]
     p_min: float
     calib: int = 0                 # the table's calibration digest (unsigned)
+    budget: int = BIG_BUDGET       # the table's budget of N_crit
+    on_budget: str = "halt"        # halt | warn
+    halted: bool = False           # BUDGET
+    beyond: bool = False           # beyond_guarantee (warn)
     action_ids: dict[str, int] = field(default_factory=dict)
     state: int = 0
     mode: int = STALE
@@ -271,7 +282,7 @@ class RefExec:
     n: dict[str, int] = field(default_factory=lambda: {k: 0 for k in (
         "received", "rej_schema", "rej_decode", "rej_value", "rej_seq", "rej_old", "rej_arm", "arm_received",
         "ignored", "decisions", "unc_steps", "blocked", "stale", "actions", "n_certain", "restarts", "rej_calib",
-        "arm_accepted")})
+        "arm_accepted", "n_crit")})
 
     def __post_init__(self) -> None:
         self.state = self.c.initial
@@ -281,6 +292,8 @@ class RefExec:
     def _mode_now(self, real: int) -> int:
         if self.fault:
             return FAULT
+        if self.halted:
+            return BUDGET
         if self.cmd_action:
             return WAIT_ACTION
         if (self.last_utime == 0 or real - self.last_utime > self.stale_us
@@ -324,7 +337,7 @@ class RefExec:
                 return self._reject(R_SEQ, real)
             self.n["restarts"] += 1
         self.have_seq, self.last_seq = True, p.seq
-        if self.fault or self.cmd_action:
+        if self.fault or self.halted or self.cmd_action:
             self.n["ignored"] += 1
             self.last_utime = max(self.last_utime, p.utime)
             self.last_mono = mono
@@ -339,6 +352,14 @@ class RefExec:
             self.n["stale"] += 1
         obs = {name: (Tri.U if stale else Tri(v)) for name, v in zip(self.c.props, p.values)}
         d = step(self.c, self.state, obs)
+        crit = len(self.c.relevant(self.state)) if d.kind != Kind.UNC else 0   # critical = R(q) (codegen)
+        if self.n["n_crit"] + crit > self.budget:
+            if self.on_budget == "halt":   # not taken: ignored, BUDGET for good
+                self.halted = True
+                self.n["ignored"] += 1
+                self._update(real)
+                return HALTED, None
+            self.beyond = True
         self.dec_seq += 1
         self.n["decisions"] += 1
         self.last_kind = int(d.kind)
@@ -348,7 +369,8 @@ class RefExec:
             self.n["blocked"] += 1
         if d.kind != Kind.UNC and self.c.relevant(self.state):  # N: one per prop of R(q)
             self.n["n_certain"] += len(self.c.relevant(self.state))
-            self.bound = math.pow(self.p_min, self.n["n_certain"])
+            self.n["n_crit"] += crit
+            self.bound = math.pow(self.p_min, self.n["n_crit"])
         self.state = d.state_to
         cmd = None
         if d.kind == Kind.TAKE and d.action != "noop":

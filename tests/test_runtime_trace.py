@@ -15,7 +15,7 @@ import pytest
 
 from verifsa.core.schema import schema_hash
 from verifsa.synth.fsa import Controller
-from runtime_support import (FAULT, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
+from runtime_support import (BUDGET, FAULT, HALTED, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
                                   paper_red_blocks, task_case, task_dirs, write)
 from test_runtime_step import PAPER_TIMEOUTS
 
@@ -38,7 +38,9 @@ class Runner:
     def start(c: Controller, exe: Path, *, timeout_ms: int = 0, p_min: float = 0.975) -> "Runner":
         timeouts = {a: (timeout_ms or PAPER_TIMEOUTS.get(a, 5000)) for a in c.actions if a != "noop"}
         chk = Check(exe)
-        ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min, calib=int(chk.ask("H")[7], 16))
+        h = chk.ask("H")
+        ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min, calib=int(h[7], 16), budget=int(h[8]),
+                      on_budget="warn" if h[9] == "1" else "halt")
         assert chk.ask(f"I {T0} 0 {STALE_MS} {SKEW_MS} {timeout_ms} {p_min!r} 0") == ["i", "0"]
         return Runner(c, chk, ref)
 
@@ -92,7 +94,8 @@ class Runner:
         assert got[1:17] == want, f"counters: C {got[1:17]}, Python {want}"
         assert float(got[17]) == pytest.approx(self.ref.bound, rel=1e-12, abs=0)
         assert got[18:20] == [str(self.ref.state), str(self.ref.mode)]
-        assert got[20:] == [str(self.ref.n["restarts"]), str(self.ref.n["rej_calib"])]
+        assert got[20:] == [str(self.ref.n["restarts"]), str(self.ref.n["rej_calib"]), str(self.ref.n["n_crit"]),
+                            str(int(self.ref.beyond))]
         return got
 
 
@@ -179,6 +182,47 @@ def test_task_package_traces_agree(tmp_path: Path, name: str) -> None:
     r = Runner.start(c, exe, timeout_ms=0)
     r.ref.timeouts = timeouts
     random_trace(r, 7, steps=300)
+    r.chk.close()
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("on_budget", ["halt", "warn"])
+def test_budget_traces_agree(tmp_path: Path, name: str, on_budget: str) -> None:
+    """A table with a small budget: the C core and the reference agree on every answer, N_crit
+    and the flag, while the budget is spent and after (halt: BUDGET for good; warn: on)."""
+    c = CONTROLLERS[name]()
+    exe = build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS, budget=3, on_budget=on_budget))
+    r = Runner.start(c, exe)
+    assert r.chk.ask("H")[8:10] == ["3", "0" if on_budget == "halt" else "1"]
+    random_trace(r, 11)
+    got = r.counters()
+    if on_budget == "halt":
+        assert r.ref.halted and int(got[22]) <= 3 and got[19] in (str(BUDGET), str(FAULT))
+    else:
+        assert int(got[22]) > 3 and got[23] == "1"
+    r.chk.close()
+
+
+def test_budget_is_entered_exactly_at_the_budget(tmp_path: Path) -> None:
+    """red_blocks' q1 reads 1 prop, q2 1, q3 3, q4 none: with budget 5 the decisions at q1
+    (N_crit 1), q2 (2), q3 (5) and q4 (5) are taken; the next at q1 would make 6: not taken (no
+    decision, no command), mode BUDGET, the state, N_crit and the bound as before; every later
+    props message is ignored."""
+    c = paper_red_blocks()
+    r = Runner.start(c, build_check(write(c, tmp_path, timeouts=PAPER_TIMEOUTS, budget=5)))
+    real, mono, seq = T0, 0, 0
+    seen = []
+    for vals in ([1, 0, 0, 0], [1, 1, 1, 0], [1, 1, 1, 0], [1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]):
+        real, mono, seq = real + 100_000, mono + 100_000, seq + 1
+        got = r.props(real, mono, Props(real - 10_000, seq, vals, [0.9] * 4))
+        seen.append(got[1])
+        if got[1] == "0" and got[10] == "1":
+            real, mono = real + 50_000, mono + 50_000
+            r.arm(real, mono, int(got[11]), real, 2)
+    assert seen == ["0", "0", "0", "0", str(HALTED), "1"]
+    got = r.counters()
+    assert got[22] == "5" and got[15] == "5" and got[10] == "4" and got[14] == "3"  # N_crit, N, decisions, actions
+    assert got[19] == str(BUDGET) and got[18] == "0" and float(got[17]) == pytest.approx(0.975 ** 5, rel=1e-12)
     r.chk.close()
 
 

@@ -51,7 +51,7 @@ TYPOS = [  # (task.yaml text, replaced by, the line's mark, the error names afte
      "unknown key 'phrase' in actions[2]; did you mean 'phrases'?"),
     ("    timeout_ms: 30000\n", "    timeout_ms: 30000\n    speed: 3\n", "speed:",
      "unknown key 'speed' in actions[2] (known: id, name, phrases, timeout_ms)"),
-    ("n_max: 20\n", "n_max: 20\nfrobnicate: 1\n", "frobnicate:", "unknown key 'frobnicate' at the top level (known: actions,"),
+    ("n_max: 250\n", "n_max: 250\nfrobnicate: 1\n", "frobnicate:", "unknown key 'frobnicate' at the top level (known: actions,"),
     ("  thresholds: {true: 0.71", "  thresholds: {ture: 0.71", "ture:",
      "unknown key 'ture' in perception.thresholds; did you mean 'true'?"),
     ("  scene: cross_road", "  scnee: cross_road", "scnee:", "unknown key 'scnee' in sim; did you mean 'scene'?"),
@@ -131,3 +131,24 @@ def test_a_model_path_too_long_to_look_up_is_the_loaders_error(tmp_path: Path) -
     (pkg / "task.yaml").write_text(text.replace(line, "model: " + "x" * 5000))
     with pytest.raises(TaskError, match="does not exist"):
         load_task(pkg)
+
+
+@pytest.mark.parametrize("edit, where, msg", [
+    ("guarantee: {on_budget: stop}\n", "guarantee:", "on_budget must be halt or warn, got 'stop'"),
+    ("guarantee: 3\n", "guarantee:", "'guarantee' must be a mapping, got 3"),
+    ("guarantee: {on_budgt: warn}\n", "on_budgt", "unknown key 'on_budgt'"),
+])
+def test_guarantee_on_budget_is_checked_with_its_line(tmp_path: Path, edit: str, where: str, msg: str) -> None:
+    """guarantee.on_budget: halt (the default) or warn; anything else names its line (issue 23, item 2)."""
+    from verifsa.core.errors import TaskError
+    pkg = tmp_path / "cross_road"
+    shutil.copytree(ROOT / "tasks/cross_road", pkg)
+    assert load_task(pkg).on_budget == "halt"
+    text = (pkg / "task.yaml").read_text() + edit
+    (pkg / "task.yaml").write_text(text)
+    line = text.splitlines().index(next(x for x in text.splitlines() if where in x)) + 1
+    with pytest.raises(TaskError) as e:
+        load_task(pkg)
+    assert msg in str(e.value) and f":{line}" in str(e.value)
+    (pkg / "task.yaml").write_text(text.replace(edit, "guarantee: {on_budget: warn}\n"))
+    assert load_task(pkg).on_budget == "warn"

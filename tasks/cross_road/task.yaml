@@ -44,7 +44,11 @@ perception:
   # calibrated on the simulator's dataset (calibration.json; the paper's were 0.45 / 0.2)
   thresholds: {true: 0.71, false: 0.29}
   backend: color
-n_max: 20
+# the budget of N_crit the executor keeps (guarantee.on_budget, default halt): a closed-loop run
+# waits at the light reading it once per frame, and level 0 needed up to ~220 (docs/campaign.md's
+# minimum bound 0.267 at p_min 0.9940; issue 23 re-measured 27..118), so 20 stopped every run in
+# BUDGET; 250 covers them, and the printed bound is the lower 0.9945^250 (docs/verification.md)
+n_max: 250
 sim:
   scene: cross_road
 run:

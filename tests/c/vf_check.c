@@ -12,8 +12,9 @@
 //   F real mono                          -> f rc mode state decisions actions cmd_seq ignored
 //                                           (the last P's command could not be sent: vfe_sendFailed)
 //   T real mono                          -> t mode fault
-//   C                                    -> c <counters> bound state mode restarts rej_calib
+//   C                                    -> c <counters> bound state mode restarts rej_calib n_crit beyond
 //   H                                    -> h nprops nstates initial schema verified p_min calib_digest
+//                                             budget on_budget p_eval
 //   D t f sha256|-                       -> d vf_calibDigest(t, f, sha256 or "")
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -164,19 +165,22 @@ int main(void) {
             case 'C': {
                 const vfeCounters* c = &E.n;
                 printf(
-                    "c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld %lld\n",
+                    "c %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %lld %.17g %d %d %lld %lld %lld "
+                    "%d\n",
                     (long long)c->received, (long long)c->rej_schema, (long long)c->rej_decode, (long long)c->rej_value,
                     (long long)c->rej_seq, (long long)c->rej_old, (long long)c->rej_arm, (long long)c->arm_received,
                     (long long)c->ignored, (long long)c->decisions, (long long)c->unc_steps, (long long)c->blocked,
                     (long long)c->stale, (long long)c->actions, (long long)c->n_certain, (long long)vfe_rejected(&E),
-                    E.bound, (int)E.state, (int)E.mode, (long long)c->restarts, (long long)c->rej_calib);
+                    E.bound, (int)E.state, (int)E.mode, (long long)c->restarts, (long long)c->rej_calib,
+                    (long long)c->n_crit, (int)E.beyond);
                 break;
             }
             case 'H':
-                printf("h %d %d %d 0x%016llx %d %.17g 0x%016llx\n", (int)vf_table.nprops, (int)vf_table.nstates,
-                       (int)vf_table.initial, (unsigned long long)vf_table.schema, (int)vf_table.verified,
-                       vf_table.has_calibration ? fmin(vf_table.p_t, vf_table.p_f) : 0.0,
-                       (unsigned long long)vf_table.calib_digest);
+                printf("h %d %d %d 0x%016llx %d %.17g 0x%016llx %d %d %.17g\n", (int)vf_table.nprops,
+                       (int)vf_table.nstates, (int)vf_table.initial, (unsigned long long)vf_table.schema,
+                       (int)vf_table.verified, vf_table.has_calibration ? fmin(vf_table.p_t, vf_table.p_f) : 0.0,
+                       (unsigned long long)vf_table.calib_digest, (int)vf_table.budget, (int)vf_table.on_budget,
+                       vf_table.p_eval);
                 break;
             case 'D': {
                 double t = real(&p), f = real(&p);

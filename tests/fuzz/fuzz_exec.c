@@ -188,6 +188,9 @@ static struct {
     int keyed;           // this input runs with a key (vfl_setAuth)
     int authentic;       // the message being delivered is signed right and undamaged
     int last_rc;         // vfe_onProps's answer to the last props delivered
+    int64_t n_crit;      // N_crit: the critical certain evaluations of the decisions taken
+    int halted;          // a decision was refused for the budget (BUDGET, never left but for FAULT)
+    int beyond;          // a decision took N_crit beyond the budget (on_budget warn)
 } S;
 
 static vfkKey KEY, OTHER_KEY;  // the deployment's key, and one of another deployment
@@ -213,8 +216,11 @@ static void fz_sign_mode(fzIn* in, int* mode) {
 static void check_always(void) {
     exView v = ex_view();
     FZ_CHECK(v.state >= 0 && v.state < vf_table.nstates);
-    FZ_CHECK(v.mode >= VFE_RUN && v.mode <= VFE_FAULT);
+    FZ_CHECK(v.mode >= VFE_RUN && v.mode <= VFE_BUDGET);
     FZ_CHECK((v.mode == VFE_FAULT) == v.faulted);
+    FZ_CHECK((v.mode == VFE_BUDGET) == (S.halted && !v.faulted));  // BUDGET is left only for FAULT
+    FZ_CHECK(E.n.n_crit == S.n_crit && E.n.n_crit <= E.n.n_certain && E.beyond == S.beyond);
+    FZ_CHECK(S.n_crit <= vf_table.budget || vf_table.on_budget == VF_ON_BUDGET_WARN);
     if (S.faulted) FZ_CHECK(v.mode == VFE_FAULT);  // FAULT is never left
     S.faulted = v.mode == VFE_FAULT;
     if (S.faulted)
@@ -284,15 +290,35 @@ static void on_props_checked(void* user, const vfeProps* p, int err) {
     FZ_CHECK(a.rejected == b.rejected);
     if (p->utime > S.max_utime) S.max_utime = p->utime;
     if (rc == VFE_IGNORED) {
-        FZ_CHECK(S.running || S.faulted);
+        FZ_CHECK(S.running || S.faulted || S.halted);
         FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.ignored == b.ignored + 1);
         FZ_CHECK(a.decisions == b.decisions && a.actions == b.actions);
         check_always();
         return;
     }
+    // the budget: a decision that is not UNC spends the critical props of R(q)
+    int all_u0 = NOW.real_us - p->utime > E.cfg.stale_us;
+    vfDecision pre;
+    ref_step(&vf_table, q, p->value, all_u0, &pre);
+    int64_t crit = 0;
+    for (int i = 0; pre.kind != VF_UNC && i < vf_table.nprops; i++)
+        crit += (vf_table.states[q].critical & vf_table.states[q].relevant) >> i & 1u;
+    int over = S.n_crit + crit > vf_table.budget;
+    if (rc == VFE_HALTED) {  // refused: nothing decided, nothing sent, only ignored counts it
+        FZ_CHECK(over && vf_table.on_budget == VF_ON_BUDGET_HALT && !S.running && !S.faulted && !S.halted);
+        FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.ignored == b.ignored + 1);
+        FZ_CHECK(a.decisions == b.decisions && a.actions == b.actions && a.cmd_seq == b.cmd_seq);
+        FZ_CHECK(a.mode == VFE_BUDGET);
+        S.halted = 1;
+        check_always();
+        return;
+    }
     FZ_CHECK(rc == VFE_DECIDED && out.decided);
-    FZ_CHECK(!S.running && !S.faulted);  // no decision while an action runs or in FAULT
-    FZ_CHECK(p->utime > S.done_bound);   // captured after the last DONE and after its command was sent
+    FZ_CHECK(!S.running && !S.faulted && !S.halted);  // no decision while an action runs, in FAULT or BUDGET
+    FZ_CHECK(!over || vf_table.on_budget == VF_ON_BUDGET_WARN);
+    S.n_crit += crit;
+    if (over) S.beyond = 1;
+    FZ_CHECK(p->utime > S.done_bound);  // captured after the last DONE and after its command was sent
     FZ_CHECK(a.decisions == b.decisions + 1 && out.props_seq == p->seq && out.dec_seq == a.decisions);
     // the decision is the reference step from the state the executor was in
     int all_u = NOW.real_us - p->utime > E.cfg.stale_us;

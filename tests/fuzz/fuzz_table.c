@@ -97,7 +97,7 @@ static int well_formed(const vfTable* t) {
         const vfState* s = &t->states[q];
         if (s->nedges < 0 || s->nedges > VF_MAX_EDGES || s->edge0 != sum) return 0;
         sum += s->nedges;
-        if (sum > t->nedges || (s->relevant & ~all)) return 0;
+        if (sum > t->nedges || (s->relevant & ~all) || (s->critical & ~s->relevant)) return 0;
         for (int k = 0; k < s->nedges; k++) {
             const vfEdge* e = &t->edges[s->edge0 + k];
             if (e->dst < 0 || e->dst >= t->nstates || e->action < 0 || e->action >= t->nactions) return 0;
@@ -111,6 +111,8 @@ static int well_formed(const vfTable* t) {
     }
     if (sum != t->nedges) return 0;
     if (!(t->p_t >= 0 && t->p_t <= 1 && t->p_f >= 0 && t->p_f <= 1)) return 0;  // NaN too
+    if (!(t->p_eval >= 0 && t->p_eval <= 1)) return 0;
+    if (t->budget < 1 || (t->on_budget != VF_ON_BUDGET_HALT && t->on_budget != VF_ON_BUDGET_WARN)) return 0;
     if (!(t->t >= 0 && t->t <= 1 && t->f >= 0 && t->f <= 1)) return 0;
     return 1;
 }
@@ -198,7 +200,12 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                     case 0: s->edge0 = new_index(in, s->edge0, how); break;
                     case 1: s->nedges = new_index(in, s->nedges, how); break;
                     case 2: s->relevant ^= how & 0x40 ? fz_u32(in) : 1u << (fz_u8(in) % 32); break;
-                    default: s->step = (int32_t)fz_u32(in); break;
+                    default:
+                        if (how & 0x20)
+                            s->critical ^= how & 0x40 ? fz_u32(in) : 1u << (fz_u8(in) % 32);
+                        else
+                            s->step = (int32_t)fz_u32(in);
+                        break;
                 }
             }
             break;
@@ -313,6 +320,9 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                     T.has_calibration = how & 1;
                     if (how & 2) T.p_t = odd[fz_u8(in) % 8];
                     if (how & 4) T.p_f = odd[fz_u8(in) % 8];
+                    if (how & 8) T.p_eval = odd[fz_u8(in) % 8];
+                    if (how & 16) T.budget = (int32_t)fz_u32(in) % 4 - 1 + (how & 32 ? 0 : (int32_t)fz_u8(in));
+                    if (how & 64) T.on_budget = (int32_t)(fz_u8(in) % 3) - (how & 128 ? 1 : 0);
                     break;
             }
             break;
@@ -342,7 +352,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     char err[256];
     memset(err, 0x55, sizeof err);
     int rc = vf_checkTable(&T, err, sizeof err);
-    FZ_CHECK(rc <= 0 && rc >= -VF_EDUP && memchr(err, 0, sizeof err) != NULL);
+    FZ_CHECK(rc <= 0 && rc >= -VF_EBUDGET && memchr(err, 0, sizeof err) != NULL);
     int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
     if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
     if (wf != (rc == 0))
