@@ -121,7 +121,9 @@ class Live:
             parts.append(f"{name} {MODES.get(s.mode, s.mode)}")
             # rej_old (props captured before the last action finished) is the protocol working;
             # the rest of `rejected` is bad input, which the operator should notice.
-            parts.append(f"N={s.n_certain} bound={s.bound:.3f} unc={s.unc_steps} "
+            parts.append(f"N={s.n_certain} N_crit={s.n_crit}/{s.budget}"
+                         + (" BEYOND-GUARANTEE" if s.beyond_guarantee else "")
+                         + f" bound={s.bound:.3f} unc={s.unc_steps} "
                          f"bad={s.rejected - s.rej_old} old={s.rej_old}"
                          + (f" gap={s.props_gap}" if s.props_gap else "") + ("" if s.auth else " UNAUTHENTICATED"))
         else:

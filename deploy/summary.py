@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
+from verifsa.core import wire
 from verifsa.core.task import Task, load_task
 from verifsa.core.wire import Kind, counters
 from verifsa.synth.fsa import Controller
@@ -155,7 +156,11 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
         })
     if st is not None:
         out.update({"final_state": c.states[st.state].name if 0 <= st.state < len(c.states) else st.state,
-                    "mode": st.mode, "n_certain": st.n_certain, "p_min": st.p_min,
+                    "mode": st.mode, "n_certain": st.n_certain, "n_crit": st.n_crit, "budget": st.budget,
+                    # any status of the run said N_crit went beyond the budget (on_budget: warn)
+                    "beyond_guarantee": any(bool(x.beyond_guarantee) for x in rec.status),
+                    "ended_in_budget": st.mode == wire.Mode.BUDGET,
+                    "p_min": st.p_min,
                     "guarantee_bound": st.bound, "rejected": st.rejected,
                     "authenticated": bool(st.auth), "props_gap": st.props_gap,
                     "rejected_by_transport": {"auth": st.rej_auth, "mac": st.rej_mac, "replay": st.rej_replay,
