@@ -72,12 +72,10 @@ static void ex_init(int config) {
     int rc = vfe_init(&E, &vf_table, &CONFIGS[config], NOW, err, sizeof err);
     if (rc != 0) fprintf(stderr, "fuzz_exec: vfe_init: %s\n", err);
     FZ_CHECK(rc == 0);
-    // p_min: --p-min, else the table's calibration, but 0 for props of another calibration
+    // p_min: --p-min, else the table's p_eval (the worst prop's rate), but 0 for props of another calibration
     const vfeConfig* c = &CONFIGS[config];
     int other = c->calib_override && c->calib_digest != vf_table.calib_digest;
-    double want = c->p_min >= 0.0            ? c->p_min
-        : vf_table.has_calibration && !other ? fmin(vf_table.p_t, vf_table.p_f)
-                                             : 0.0;
+    double want = c->p_min >= 0.0 ? c->p_min : vf_table.has_calibration && !other ? vf_table.p_eval : 0.0;
     FZ_CHECK(E.cfg.p_min == want);
 }
 
