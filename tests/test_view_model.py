@@ -260,3 +260,29 @@ def test_live_the_view_shows_only_props_tagged_with_the_run_key(tmp_path: Path) 
                        for e in events if e["k"] == "spoofed")
         finally:
             v.stop()
+
+
+def test_budget_and_beyond_the_guarantee_become_events() -> None:
+    """A status entering BUDGET, and one whose N_crit went beyond the budget (on_budget: warn),
+    each become one event the view lists, with N_crit of the budget (issue 23, item 2)."""
+    from vf import exec_status_t
+    c = Controller.load(ROOT / "gen/red_blocks/controller.json")
+    dec = Decoder(c)
+
+    def status(mode: int, n_crit: int, beyond: int, why: bytes = b"") -> list[dict[str, object]]:
+        s = exec_status_t()
+        s.utime, s.mode, s.n_crit, s.budget, s.beyond_guarantee = 1_000 + n_crit, mode, n_crit, 5, beyond
+        s.fault = why.ljust(64, b"\0")
+        return dec.decode("VF_EXEC_STATUS", s.encode(), s.utime)
+
+    assert [e["k"] for e in status(exec_status_t.RUN, 5, 0)] == ["status"]
+    ev = status(exec_status_t.BUDGET, 5, 0, b"budget 5: q1 would make N_crit 6")
+    assert [e["k"] for e in ev] == ["status", "budget"] and ev[0]["mode_name"] == "BUDGET"
+    assert ev[1]["reason"] == "budget 5: q1 would make N_crit 6" and ev[0]["n_crit"] == 5 and ev[0]["budget"] == 5
+    assert [e["k"] for e in status(exec_status_t.BUDGET, 5, 0)] == ["status"]        # once, on entering
+    dec2 = Decoder(c)
+    dec = dec2
+    assert [e["k"] for e in status(exec_status_t.RUN, 5, 0)] == ["status"]
+    ev = status(exec_status_t.RUN, 6, 1)
+    assert [e["k"] for e in ev] == ["status", "beyond"] and (ev[1]["n_crit"], ev[1]["budget"]) == (6, 5)
+    assert [e["k"] for e in status(exec_status_t.RUN, 7, 1)] == ["status"]

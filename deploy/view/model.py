@@ -192,8 +192,14 @@ class Decoder:
                                 "total": v})
             if s.get("mode") == Mode.FAULT and prev.get("mode") != Mode.FAULT:
                 out.append({"k": "fault", "t": t, "reason": s.get("fault", "")})
-        elif s.get("mode") == 4:
+            if s.get("mode") == Mode.BUDGET and prev.get("mode") != Mode.BUDGET:
+                out.append({"k": "budget", "t": t, "reason": s.get("fault", "")})
+            if s.get("beyond_guarantee") and not prev.get("beyond_guarantee"):
+                out.append({"k": "beyond", "t": t, "n_crit": s.get("n_crit"), "budget": s.get("budget")})
+        elif s.get("mode") == Mode.FAULT:
             out.append({"k": "fault", "t": t, "reason": s.get("fault", "")})
+        elif s.get("mode") == Mode.BUDGET:
+            out.append({"k": "budget", "t": t, "reason": s.get("fault", "")})
         return out
 
     def _action(self, a: Any, t: int) -> list[dict[str, Any]]:

@@ -5,7 +5,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "a1", "bad", "spoofed"];
+const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "budget", "beyond", "a1", "bad", "spoofed"];
 let meta = null;
 const by = {};            // kind -> events in time order
 for (const k of KINDS) by[k] = [];
@@ -89,6 +89,9 @@ function renderDiagram(st, act) {
   if (st && st.mode_name === "FAULT") {
     halt.hidden = false; halt.classList.add("fault");
     halt.textContent = `FAULT: ${st.fault || "(no reason)"}`;
+  } else if (st && st.mode_name === "BUDGET") {
+    halt.hidden = false; halt.classList.add("fault");
+    halt.textContent = `BUDGET: ${st.fault || "N_crit at the budget"}; the guarantee's budget is spent, does nothing`;
   } else if (act && act.kind === "UNC") {
     halt.hidden = false;
     halt.textContent = `HALT (uncertain) at ${act.from_name}: ${uncertainText(act)}; stays, does nothing`;
@@ -139,7 +142,10 @@ function renderBound(st) {
   if (!st) { $("bound").innerHTML = "no executor status yet"; return; }
   const rej = Object.keys(st).filter((k) => k.startsWith("rej_")).map((k) => `${k.slice(4)} ${st[k]}`).join(", ");
   $("bound").innerHTML = dl([
-    ["N (certain evaluations)", st.n_certain], ["running bound p_min^N", Number(st.bound).toFixed(4)],
+    ["N (certain evaluations)", st.n_certain],
+    ["N_crit (critical ones) of the budget", `${st.n_crit} of ${st.budget}`
+      + (st.beyond_guarantee ? " BEYOND THE GUARANTEE (on_budget: warn)" : "")],
+    ["running bound p^N_crit", Number(st.bound).toFixed(4)],
     ["p_min", Number(st.p_min).toFixed(4)], ["verified table", st.verified ? "yes" : "NO"],
     ["decisions", `${st.decisions} (uncertain ${st.unc_steps}, blocked ${st.blocked})`],
     ["actions", st.actions], ["props received", st.received],
@@ -192,6 +198,8 @@ function logRow(e) {
       return e.reason === "old" ? ["old", `dropped ${e.n} captured before the action finished, ${e.total} so far`]
         : ["reject", `rejected ${e.n} (${e.reason}), ${e.total} so far`];
     case "fault": return ["fault", `FAULT: ${e.reason || "(no reason)"}`];
+    case "budget": return ["fault", `BUDGET: ${e.reason || "N_crit at the budget"} (not taken; nothing acts any more)`];
+    case "beyond": return ["fault", `beyond the guarantee: N_crit ${e.n_crit} > budget ${e.budget} (on_budget: warn, goes on)`];
     case "a1": return ["a1", `A1 violation: ${e.prop} = ${e.value} acted on, truth ${e.truth} (props #${e.props_seq})`];
     case "bad": return ["bad", `undecodable ${e.channel}: ${e.error}`];
     // a message whose tag the server found missing or wrong: never shown as what it claims
