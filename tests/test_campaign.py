@@ -155,7 +155,12 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         assert m["lost_decisions"] == r["exec_decisions"] - len(r["seqs"]) >= 0
         assert (r["n"] == r["exec_n"]) if m["lost_decisions"] == 0 else (r["n"] < r["exec_n"])
         assert sum(v[0] for v in r["per_prop"].values()) == r["n"] and sum(v[1] for v in r["per_prop"].values()) == r["a1"]
-        assert r["exec_p_min"] == pytest.approx(p_min), "the level's table records the level's calibration"
+        # the executor's rate is the level table's p_eval: the worst prop's of the level's calibration
+        from verifsa.core.calibration import load_calibration
+        from verifsa.core.task import load_task
+        from verifsa.synth.guarantee import worst_rate
+        p_eval = worst_rate(load_calibration(ROOT / TASK / f"calibration.L{k}.json"), load_task(ROOT / TASK).prop_names)
+        assert r["exec_p_min"] == pytest.approx(p_eval), "the level's table records the level's calibration"
         assert r["rej_calib"] == 0, "perception ran with the calibration the level's table records"
         c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "a1": 0, "p_min": p_min})
         c["eps"] += 1
