@@ -57,6 +57,10 @@ int main(void) {
     E.cmd_seq = Frama_C_long_long_interval(0, CLOCK_MAX);
     E.dec_seq = Frama_C_long_long_interval(0, CLOCK_MAX);
     E.n.n_certain = Frama_C_long_long_interval(0, CLOCK_MAX);
+    // N_crit: at most the budget with halt (the executor never goes beyond it), any with warn
+    E.n.n_crit = Frama_C_long_long_interval(0, vf_table.on_budget == VF_ON_BUDGET_WARN ? CLOCK_MAX : vf_table.budget);
+    E.halted = (int8_t)Frama_C_int_interval(0, 1);
+    E.beyond = (int8_t)Frama_C_int_interval(0, 1);
     if (Frama_C_nondet(0, 1)) E.fault[0] = 'x';
 
     vfeProps p;
