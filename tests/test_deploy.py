@@ -210,6 +210,9 @@ def test_status_line_separates_bad_input_from_old_frames() -> None:
                                           "yellow_in_bin": 0})
     line = live.line()
     assert "bad=2 old=5" in line and "props=TUFF" in line and "truth=TTFF" in line and "red table/bin 2/1" in line
+    assert "N=3 N_crit=0/0 bound" in line and "BEYOND" not in line
+    s.n_crit, s.budget, s.beyond_guarantee = 41, 40, 1   # on_budget: warn, past the budget
+    assert "N_crit=41/40 BEYOND-GUARANTEE bound=0.990" in live.line()
 
 
 def test_make_run_refuses_a_calibration_changed_after_gen(executor: None, tmp_path: Path) -> None:
@@ -269,3 +272,35 @@ def test_python_parts_decode_with_this_checkouts_messages(tmp_path: Path) -> Non
                        timeout=60)
     assert r.returncode == 0, r.stderr
     assert Path(r.stdout.strip()).resolve() == (ROOT / "gen/lcmtypes/python/vf/props_t.py").resolve(), r.stdout
+
+
+@pytest.mark.parametrize("modes, flags, beyond, in_budget", [
+    ((0, 0, 0), (0, 0, 0), False, False),
+    ((0, 0, 5), (0, 0, 0), False, True),    # halt: the run ended in BUDGET
+    ((0, 0, 0), (0, 1, 1), True, False),    # warn: a status said beyond the guarantee
+    ((0, 0, 4), (0, 1, 0), True, False),    # a later status without the flag does not hide it
+])
+def test_summary_says_when_a_run_left_its_guarantee(tmp_path: Path, modes: tuple[int, ...], flags: tuple[int, ...],
+                                                    beyond: bool, in_budget: bool) -> None:
+    """summary.json's beyond_guarantee (any status had it) and ended_in_budget (the last status was
+    BUDGET), with N_crit and the budget (issue 23, item 2)."""
+    import lcm
+    from vf import exec_status_t
+
+    from verifsa.core.authkey import seal
+    from verifsa.deploy.summary import outcome, read_log
+    from verifsa.synth.fsa import Controller
+    from verifsa.core.task import load_task
+
+    log = tmp_path / "run.lcmlog"
+    w = lcm.EventLog(str(log), "w", overwrite=True)
+    for k, (m, f) in enumerate(zip(modes, flags)):
+        s = exec_status_t()
+        s.utime, s.mode, s.n_certain, s.n_crit, s.budget, s.beyond_guarantee = 1_000 + k, m, 40 + k, 40 + k, 40, f
+        s.fault = b"\0" * 64
+        w.write_event(1_000 + k, "VF_EXEC_STATUS", seal(s, "VF_EXEC_STATUS", None, 1))
+    w.close()
+    o = outcome(load_task(ROOT / "tasks/red_blocks"), Controller.load(ROOT / "gen/red_blocks/controller.json"),
+                read_log(log, frames=False), "end", 1.0)
+    assert (o["beyond_guarantee"], o["ended_in_budget"]) == (beyond, in_budget)
+    assert (o["n_crit"], o["budget"]) == (42, 40)
