@@ -96,13 +96,11 @@ class TableCalibration:
     p_f: float
     sha256: str = ""
     file: str = ""
-    p_eval: float | None = None    # the bound's per-evaluation rate (guarantee.worst_rate); None: p_min
+    per_prop: tuple[tuple[str, float], ...] = ()   # min(p_t, p_f) per prop (guarantee.prop_rates); (): none
 
     def __post_init__(self) -> None:
-        for k in ("t", "f", "p_t", "p_f", "p_eval"):
-            v = getattr(self, k)
-            if k == "p_eval" and v is None:
-                continue
+        for k, v in [("t", self.t), ("f", self.f), ("p_t", self.p_t), ("p_f", self.p_f),
+                     *((f"per_prop {x!r}", r) for x, r in self.per_prop)]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 <= v <= 1.0:
                 raise CodegenError(f"calibration: {k} must be a number in [0, 1], got {v!r}")
         if not re.fullmatch(r"(?:[0-9a-f]{64})?", self.sha256):
@@ -112,10 +110,12 @@ class TableCalibration:
     def p_min(self) -> float:
         return min(self.p_t, self.p_f)
 
-    @property
-    def p_bound(self) -> float:
-        """What the table records as p_eval: the rate the executor's running bound uses."""
-        return self.p_min if self.p_eval is None else self.p_eval
+    def p_eval(self, controller: Controller) -> float:
+        """What the table records as p_eval, the rate the executor's running bound uses: the
+        report's (guarantee.bound_rate over the per-prop rates; without them p_min)."""
+        from .guarantee import bound_rate
+        rates = dict(self.per_prop)
+        return bound_rate({x: rates.get(x, self.p_min) for x in controller.props}, controller)
 
 
 def task_calibration(task: Task) -> TableCalibration | None:
@@ -132,9 +132,9 @@ def task_calibration(task: Task) -> TableCalibration | None:
 
 def table_calibration(task: Task, cal: Calibration) -> TableCalibration:
     """What the table of task records of the calibration file cal."""
-    from .guarantee import worst_rate
+    from .guarantee import prop_rates
     return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path),
-                            worst_rate(cal, task.prop_names))
+                            tuple(prop_rates(cal, task.prop_names).items()))
 
 
 def calibration_name(task: Task, path: Path) -> str:
@@ -401,7 +401,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     cfile = cal.file if cal else ""
     cdigest = calib_digest(t, f, sha)
     cal_comment = "\n".join([
-        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_bound!r}: the worst prop's, for the running bound); "
+        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_eval(c)!r}: the worst read prop's, for the running bound); "
          "perception evaluates with these thresholds."
          if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
         f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
@@ -504,7 +504,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .calib_digest = 0x{cdigest:016x}ULL,",
         f"    .budget = {budget},",
         f"    .on_budget = VF_ON_BUDGET_{on_budget.upper()},",
-        f"    .p_eval = {c_double(cal.p_bound if cal else 0.0)},",
+        f"    .p_eval = {c_double(cal.p_eval(c) if cal else 0.0)},",
         "};",
         "",
     ])

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 from verifsa.core.calibration import Calibration, CalibrationError, load_calibration
 from verifsa.core.stats import clopper_pearson_lower
@@ -68,6 +68,8 @@ class Guarantee:
     exact: list[ExactRow]
     note: str = ""
     sha256: str = ""                   # of the calibration file read (core/schema.py calib_digest)
+    p_eval: float | None = None        # the executor's per-evaluation rate (bound_rate; the table's p_eval)
+    on_budget: str = "halt"            # task.yaml guarantee.on_budget: what the executor does at n_max
 
     @property
     def p_a1(self) -> float:
@@ -95,6 +97,9 @@ class Guarantee:
                 "exact": [{"spec": r.spec, "horizon_steps": r.horizon, "evaluations": r.evaluations,
                            "theorem2_bound": r.bound, "probability": r.probability, "mdp_states": r.states,
                            "seconds": round(r.seconds, 4), "checker": r.version} for r in self.exact],
+                **({"budget": {"n_max": self.n_max, "on_budget": self.on_budget, "p_eval": self.p_eval,
+                               "running_bound_at_budget": self.p_eval ** self.n_max}}
+                   if self.p_eval is not None else {}),
                 **({"note": self.note} if self.note else {}),
                 **({"sha256": self.sha256, "calib_digest": f"0x{self.digest:016x}"} if self.sha256 else {})}
 
@@ -119,6 +124,12 @@ class Guarantee:
             worst = min(self.per_prop.items(), key=lambda kv: min(kv[1]))
             L.append("Per proposition min(p_t, p_f): " + ", ".join(f"{k} {min(v):.4f}" for k, v in self.per_prop.items())
                      + f" (worst: {worst[0]}).")
+        if self.p_eval is not None:
+            L.append(f"Budget: the table carries N_max = {self.n_max}; the executor counts N_crit and "
+                     + ("halts in BUDGET before a decision would exceed it" if self.on_budget == "halt"
+                        else "goes on beyond it with beyond_guarantee set (on_budget: warn)")
+                     + f"; its running bound uses the worst rate of the props it reads, {self.p_eval:.4f}: "
+                     f"{self.p_eval:.4f}^{self.n_max} = {self.p_eval ** self.n_max:.4g} at the budget.")
         if self.note:
             L.append(self.note)
         return L
@@ -151,11 +162,19 @@ def rates(cal: Calibration, props: list[str]) -> tuple[dict[str, float], dict[st
     return pt, pf
 
 
-def worst_rate(cal: Calibration, props: list[str]) -> float:
-    """The per-evaluation rate of Theorem 2's bound as the report's exact rows and the executor's
-    running bound use it (the table's p_eval): the worst prop's min(p_t, p_f) (rates())."""
+def prop_rates(cal: Calibration, props: list[str]) -> dict[str, float]:
+    """min(p_t, p_f) per prop (rates()): each certain evaluation of the prop is right with at
+    least this probability (Theorem 1, per prop)."""
     pt, pf = rates(cal, props)
-    return min([min(pt[x], pf[x]) for x in props] + [1.0])
+    return {x: min(pt[x], pf[x]) for x in props}
+
+
+def bound_rate(per_prop: Mapping[str, float], controller: "Controller") -> float:
+    """The per-evaluation rate of Theorem 2's bound as the report's exact rows and the executor's
+    running bound use it (the table's p_eval): the worst rate of the props the controller reads
+    (some R(q)); a prop no guard reads is never evaluated. 1.0 when it reads none."""
+    read = {p for q in range(len(controller.states)) for p in controller.relevant(q)}
+    return min([per_prop[x] for x in controller.props if x in read] + [1.0])
 
 
 def compute(task: "Task", controller: "Controller", system: "System", cal: Calibration,
@@ -180,9 +199,11 @@ def compute(task: "Task", controller: "Controller", system: "System", cal: Calib
             continue
         r = storm.exact_safety(system, controller, psi, h, pt, pf)
         n_eval = h * width
-        worst = worst_rate(cal, list(controller.props))
+        worst = bound_rate(prop_rates(cal, list(controller.props)), controller)
         bound = worst ** n_eval if s.under_a1.holds else None
         exact.append(ExactRow(s.name, h, n_eval, bound, r.probability, r.states, r.seconds, r.version))
     per = {k: (v.p_t, v.p_f) for k, v in cal.per_prop.items()}
     return Guarantee(str(cal.path), cal.backend, cal.t, cal.f, cal.p_t, cal.p_f, cal.confidence, lo_t, lo_f,
-                     task.n_max, proved, per, exact, note, cal.sha256)
+                     task.n_max, proved, per, exact, note, cal.sha256,
+                     bound_rate(prop_rates(cal, list(controller.props)), controller),
+                     task.on_budget)

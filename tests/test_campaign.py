@@ -158,8 +158,11 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         # the executor's rate is the level table's p_eval: the worst prop's of the level's calibration
         from verifsa.core.calibration import load_calibration
         from verifsa.core.task import load_task
-        from verifsa.synth.guarantee import worst_rate
-        p_eval = worst_rate(load_calibration(ROOT / TASK / f"calibration.L{k}.json"), load_task(ROOT / TASK).prop_names)
+        from verifsa.synth.fsa import Controller
+        from verifsa.synth.guarantee import bound_rate, prop_rates
+        p_eval = bound_rate(prop_rates(load_calibration(ROOT / TASK / f"calibration.L{k}.json"),
+                                       load_task(ROOT / TASK).prop_names),
+                            Controller.load(ROOT / "gen/red_blocks/controller.json"))
         assert r["exec_p_min"] == pytest.approx(p_eval), "the level's table records the level's calibration"
         assert r["rej_calib"] == 0, "perception ran with the calibration the level's table records"
         c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "a1": 0, "p_min": p_min})

@@ -164,3 +164,30 @@ def test_perfect_perception_gives_probability_one_and_a_broken_controller_less(t
     edges[5] = Edge(2, 2, "!at_pedestrian_crossing", "noop", "VP")
     broken = Controller(c.task, c.props, c.actions, 0, c.states, tuple(edges))
     assert exact_safety(m, broken, psi, 8, ones, ones).probability == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("name", ["cross_road", "red_blocks"])
+def test_the_report_and_the_executor_use_the_same_rate_and_budget(tmp_path: Path, name: str) -> None:
+    """Issue 23, item 2: the report's Budget line and verification.json name the budget n_max and
+    the worst per-prop rate, and the table (what vf-exec's running bound uses) records the same
+    two numbers: the executor and the report agree."""
+    import re as _re
+    from verifsa.synth import codegen
+    from verifsa.synth.pipeline import synthesize
+    from verifsa.core.calibration import load_calibration
+    task = load_task(ROOT / "tasks" / name)
+    assert task.perception.calibration is not None
+    cal = load_calibration(task.perception.calibration)
+    c = synthesize(task)
+    v = check(task, c, calibration=task.perception.calibration)
+    d = v.to_json()["guarantee"]["budget"]
+    read = {p for q in range(len(c.states)) for p in c.relevant(q)}   # a prop no guard reads is never evaluated
+    worst = min(min(cal.per_prop[p].p_t, cal.per_prop[p].p_f) if p in cal.per_prop else min(cal.p_t, cal.p_f)
+                for p in c.props if p in read)
+    assert d == {"n_max": task.n_max, "on_budget": "halt", "p_eval": worst, "running_bound_at_budget": worst ** task.n_max}
+    assert f"Budget: the table carries N_max = {task.n_max}" in v.text()
+    codegen.write_table(task, c, tmp_path, verified=True)
+    src = (tmp_path / "vf_table.c").read_text()
+    assert f"    .budget = {task.n_max},\n" in src and "    .on_budget = VF_ON_BUDGET_HALT,\n" in src
+    m = _re.search(r"^    \.p_eval = (\S+),$", src, _re.M)
+    assert m is not None and float(m.group(1)) == worst

@@ -26,7 +26,7 @@ import pytest
 from netns import URL, Netns, require_root
 from verifsa.synth.codegen import TableCalibration
 from verifsa.core.calibration import load_calibration
-from verifsa.synth.guarantee import worst_rate
+from verifsa.synth.guarantee import bound_rate, prop_rates
 from verifsa.core.authkey import seal
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash_signed
 from runtime_support import build_exec, run_cmd, table_calib_digest, task_case, write
@@ -396,8 +396,8 @@ def test_props_of_another_calibration_are_refused(tmp_path: Path) -> None:
         peer = run.peer
         st = peer.last_status(5.0)
         assert st.calib_digest & 0xFFFFFFFFFFFFFFFF == want == peer.calib
-        # the running bound's rate is the worst prop's, the report's (synth.guarantee.worst_rate)
-        assert st.p_min == pytest.approx(worst_rate(cal, list(c.props))) and st.p_min <= min(cal.p_t, cal.p_f)
+        # the running bound's rate is the worst read prop's, the report's (synth.guarantee.bound_rate)
+        assert st.p_min == pytest.approx(bound_rate(prop_rates(cal, list(c.props)), c)) and st.p_min <= min(cal.p_t, cal.p_f)
         peer.props(1, [1, 0, 0, 0], props=c.props, calib=other)
         peer.props(2, [1, 0, 0, 0], props=c.props, calib=want ^ 1)
         st = peer.last_status(3.0, lambda s: s.received == 2)
