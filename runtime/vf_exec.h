@@ -85,7 +85,7 @@ typedef struct vfeCounters_ {
     int64_t rej_arm;       // arm status reports dropped (undecodable, bad state, unknown seq, bad time, session)
     int64_t arm_received;  // arm status reports arrived (valid or not)
     int64_t arm_accepted;  // arm status reports not rejected (arm_received = arm_accepted + rej_arm)
-    int64_t ignored;       // valid props not acted on (action running, FAULT, its command not sent)
+    int64_t ignored;       // valid props not acted on (action running, FAULT, BUDGET, its command not sent)
     int64_t decisions;     // steps taken (one action_t each)
     int64_t unc_steps;     // decisions that were UNC
     int64_t blocked;       // decisions where no guard was true
