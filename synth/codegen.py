@@ -39,11 +39,11 @@ from verifsa.core.calibration import Calibration, load_calibration
 from verifsa.core.errors import VerifsaError
 from verifsa.core import wire
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash
-from verifsa.core.task import NOOP, Task
+from verifsa.core.task import N_MAX_DEFAULT, NOOP, ON_BUDGET, OnBudget, Task
 from . import __version__, logic
 from .fsa import Controller
 
-GENERATOR_VERSION = "2"          # bump whenever the generated text changes for the same inputs
+GENERATOR_VERSION = "3"          # bump whenever the generated text changes for the same inputs
 
 
 class CodegenError(VerifsaError):
@@ -96,10 +96,11 @@ class TableCalibration:
     p_f: float
     sha256: str = ""
     file: str = ""
+    per_prop: tuple[tuple[str, float], ...] = ()   # min(p_t, p_f) per prop (guarantee.prop_rates); (): none
 
     def __post_init__(self) -> None:
-        for k in ("t", "f", "p_t", "p_f"):
-            v = getattr(self, k)
+        for k, v in [("t", self.t), ("f", self.f), ("p_t", self.p_t), ("p_f", self.p_f),
+                     *((f"per_prop {x!r}", r) for x, r in self.per_prop)]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 <= v <= 1.0:
                 raise CodegenError(f"calibration: {k} must be a number in [0, 1], got {v!r}")
         if not re.fullmatch(r"(?:[0-9a-f]{64})?", self.sha256):
@@ -108,6 +109,13 @@ class TableCalibration:
     @property
     def p_min(self) -> float:
         return min(self.p_t, self.p_f)
+
+    def p_eval(self, controller: Controller) -> float:
+        """What the table records as p_eval, the rate the executor's running bound uses: the
+        report's (guarantee.bound_rate over the per-prop rates; without them p_min)."""
+        from .guarantee import bound_rate
+        rates = dict(self.per_prop)
+        return bound_rate({x: rates.get(x, self.p_min) for x in controller.props}, controller)
 
 
 def task_calibration(task: Task) -> TableCalibration | None:
@@ -124,7 +132,9 @@ def task_calibration(task: Task) -> TableCalibration | None:
 
 def table_calibration(task: Task, cal: Calibration) -> TableCalibration:
     """What the table of task records of the calibration file cal."""
-    return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path))
+    from .guarantee import prop_rates
+    return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path),
+                            tuple(prop_rates(cal, task.prop_names).items()))
 
 
 def calibration_name(task: Task, path: Path) -> str:
@@ -292,14 +302,20 @@ def _mask(m: int) -> str:
 def render(controller: Controller, *, timeouts: Mapping[str, int], verified: bool,
            calibration: TableCalibration | None, thresholds: tuple[float, float] | None = None,
            inputs: Sequence[tuple[str, str]] = (), generator: str = "",
-           critical: Sequence[Sequence[str]] | None = None) -> dict[str, str]:
+           critical: Sequence[Sequence[str]] | None = None, budget: int = N_MAX_DEFAULT,
+           on_budget: OnBudget = "halt") -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
     non-noop action. thresholds: (t, f) perception runs with when there is no calibration
     (task.yaml's; None: 0, 0). inputs, generator: what the table records of its inputs
     (task_inputs, generator_sha256; none: the executor's --task-dir refuses the table).
     critical: the critical props of each state (synth/verify/critical.py), each within R(q);
-    None: every relevant prop is critical. Raises CodegenError when the controller exceeds the
-    executor's limits."""
+    None: every relevant prop is critical. budget, on_budget: task.yaml's n_max and
+    guarantee.on_budget (the executor's budget of N_crit, the critical evaluations, and what it
+    does beyond it). Raises CodegenError when the controller exceeds the executor's limits."""
+    if isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= 2**31 - 1:
+        raise CodegenError(f"budget (n_max) must be an integer in 1..{2**31 - 1}, got {budget!r}")
+    if on_budget not in ON_BUDGET:
+        raise CodegenError(f"on_budget must be one of {', '.join(ON_BUDGET)}, got {on_budget!r}")
     for ifile, isha in inputs:
         if not ifile or not re.fullmatch(r"(?:[0-9a-f]{64})?", isha):
             raise CodegenError(f"input {ifile!r}: sha256 must be 64 lowercase hex characters or empty, got {isha[:80]!r}")
@@ -396,7 +412,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     cfile = cal.file if cal else ""
     cdigest = calib_digest(t, f, sha)
     cal_comment = "\n".join([
-        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}); "
+        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_eval(c)!r}: the worst read prop's, for the running bound); "
          "perception evaluates with these thresholds."
          if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
         f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
@@ -424,6 +440,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"#define VF_TABLE_CALIB_DIGEST 0x{cdigest:016x}ULL",
         f"#define VF_TABLE_CALIB_FILE {c_string(cfile)}",
         f"#define VF_TABLE_CALIB_SHA256 {c_string(sha)}",
+        f"#define VF_TABLE_BUDGET {budget}  // N_crit the printed guarantee was computed for (task.yaml n_max)",
+        f"#define VF_TABLE_ON_BUDGET VF_ON_BUDGET_{on_budget.upper()}  // task.yaml guarantee.on_budget",
         "",
         "// Inputs {file relative to the task folder, sha256; \"\" = absent} and the generator's sources:",
         "// vf-exec --task-dir DIR and make run refuse this table when one differs (docs/runtime.md).",
@@ -459,7 +477,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         *(edge_rows or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
         "};",
         "",
-        "// States {name, step, text, relevant R(q), critical (the props of R(q) the proof needs A1 for), edge0, nedges}.",
+        "// States {name, step, text, relevant R(q), critical (the props of R(q) the proof needs A1 for; the budget counts them), edge0, nedges}.",
         f"static const vfState vf_states[{len(c.states)}] = {{",
         *state_rows,
         "};",
@@ -495,6 +513,9 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .calib_file = {c_string(cfile)},",
         f"    .calib_sha256 = {c_string(sha)},",
         f"    .calib_digest = 0x{cdigest:016x}ULL,",
+        f"    .budget = {budget},",
+        f"    .on_budget = VF_ON_BUDGET_{on_budget.upper()},",
+        f"    .p_eval = {c_double(cal.p_eval(c) if cal else 0.0)},",
         "};",
         "",
     ])
@@ -535,7 +556,7 @@ def write_table(task: Task, controller: Controller, outdir: Path, *, verified: b
     cal = calibration if calibration is not None else task_calibration(task)
     files = render(controller, timeouts=timeouts, verified=verified, calibration=cal,
                    thresholds=(task.perception.t, task.perception.f), inputs=task_inputs(task, cal),
-                   generator=generator_sha256(), critical=critical)
+                   generator=generator_sha256(), critical=critical, budget=task.n_max, on_budget=task.on_budget)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

@@ -111,6 +111,8 @@ static int well_formed(const vfTable* t) {
     }
     if (sum != t->nedges) return 0;
     if (!(t->p_t >= 0 && t->p_t <= 1 && t->p_f >= 0 && t->p_f <= 1)) return 0;  // NaN too
+    if (!(t->p_eval >= 0 && t->p_eval <= 1)) return 0;
+    if (t->budget < 1 || (t->on_budget != VF_ON_BUDGET_HALT && t->on_budget != VF_ON_BUDGET_WARN)) return 0;
     if (!(t->t >= 0 && t->t <= 1 && t->f >= 0 && t->f <= 1)) return 0;
     return 1;
 }
@@ -314,6 +316,9 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                     T.has_calibration = how & 1;
                     if (how & 2) T.p_t = odd[fz_u8(in) % 8];
                     if (how & 4) T.p_f = odd[fz_u8(in) % 8];
+                    if (how & 8) T.p_eval = odd[fz_u8(in) % 8];
+                    if (how & 16) T.budget = (int32_t)fz_u32(in) % 4 - 1 + (how & 32 ? 0 : (int32_t)fz_u8(in));
+                    if (how & 64) T.on_budget = (int32_t)(fz_u8(in) % 3) - (how & 128 ? 1 : 0);
                     break;
             }
             break;
@@ -343,7 +348,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     char err[256];
     memset(err, 0x55, sizeof err);
     int rc = vf_checkTable(&T, err, sizeof err);
-    FZ_CHECK(rc <= 0 && rc >= -VF_EDUP && memchr(err, 0, sizeof err) != NULL);
+    FZ_CHECK(rc <= 0 && rc >= -VF_EBUDGET && memchr(err, 0, sizeof err) != NULL);
     int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
     if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
     if (wf != (rc == 0))
