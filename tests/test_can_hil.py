@@ -127,7 +127,9 @@ def test_sessions_and_cancel_with_the_sim(hil):
             if r.name == "ARM_CMD" and id(r) in authentic]
     tags = list(dict.fromkeys(t for t, _, _ in cmds))
     assert tags == [1, 2, 3], cmds  # the arm served none, then A's 1, then B's 2
-    assert [c for c in cmds if c[0] == 1] == [(1, 1, 1)]
+    # A is stopped once its DONE of seq 1 is in its log; it may have sent seq 2 by then (how soon
+    # the stop comes is the machine's load, not a contract): only its first command is fixed
+    assert [c for c in cmds if c[0] == 1][:1] == [(1, 1, 1)]
     assert [c for c in cmds if c[0] == 2][:2] == [(2, 1, 1), (2, 2, 2)]
     assert [c for c in cmds if c[0] == 3][:1] == [(3, 1, 1)]
     status = [(r.signals["session"], r.signals["seq"], r.signals["state"]) for r in recs
