@@ -115,6 +115,17 @@ class _Bar:
                  + f"; unsafe so far {self.unsafe}")
 
 
+def bound_rate_of(task: Any, cal: Any) -> float:
+    """The per-evaluation rate of the bound the campaign tests, the one the executor's running
+    bound and make gen's Budget line use (synth/guarantee.py bound_rate: the worst min(p_t, p_f)
+    of the props the controller reads, with the level's calibration)."""
+    from verifsa.synth.fsa import Controller
+    from verifsa.synth.guarantee import bound_rate, prop_rates
+
+    c = Controller.load(ROOT / "gen" / task.root.resolve().name / "controller.json")
+    return bound_rate(prop_rates(cal, list(c.props)), c)
+
+
 class LevelSprt:
     """`--stop sprt`: per level, Wald's SPRT (core/boundtest.py, alpha = beta = 0.05) of H0:
     P[Φ] = bound (p_min^budget) against H1: P[Φ] = bound - delta, fed with the level's episodes
@@ -208,12 +219,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         from . import leveltable
         tables: dict[str, str] = {}
         bounds: dict[int, float] = {}
+        rates: dict[str, float] = {}
         for k in sorted({e.level for e in eps}):  # before any episode: launchers then find them built
             leveltable.ensure(task, backend, k)
             cal_path = leveltable.calibration_file(task, backend, k)
             tables[str(k)] = str(cal_path.resolve().relative_to(ROOT))
-            cal = load_calibration(cal_path)
-            bounds[k] = min(cal.p_t, cal.p_f) ** task.n_max
+            rates[str(k)] = bound_rate_of(task, load_calibration(cal_path))
+            bounds[k] = rates[str(k)] ** task.n_max
         sprt = LevelSprt(eps, bounds, a.sprt_delta) if a.stop == "sprt" else None
     except VerifsaError as e:
         print(f"campaign: error: {e}", file=sys.stderr)
@@ -234,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "format": FORMAT, "id": cid, "task": task.name, "task_dir": a.task, "backend": backend,
         "levels": parse_levels(a.levels), "episodes_per_level": a.episodes, "seed_base": a.seed,
         "jobs": a.jobs, "engine": f"ray:{a.ray}" if a.ray else "local", "duration_s": a.duration,
-        "realtime": a.realtime, "calibrations": tables, "budget": task.n_max, "commit": _git_commit(),
+        "realtime": a.realtime, "calibrations": tables, "budget": task.n_max, "bound_rates": rates, "commit": _git_commit(),
         "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": " ".join(["python -m verifsa.deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),

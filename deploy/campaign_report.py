@@ -15,8 +15,9 @@ listed, never dropped, and enter no rate):
   U rate      uncertain halts / decisions;  completion  episodes that reached the end condition.
 Beside them, the tests that can fail (core/boundtest.py; what each assumes is said there):
   Theorem 2 test  the exact one-sided binomial test of the safe count against the bound fixed
-              before the campaign, p_min^budget (budget: task.yaml's n_max, what `make gen`
-              printed), with its p-value, Holm-adjusted over the campaign's levels, the count at
+              before the campaign, p^budget (budget: task.yaml's n_max; p the rate the executor's
+              running bound and make gen's Budget line use, the worst min(p_t, p_f) of the props
+              the controller reads at the level's calibration: results.json's bound_rates), with its p-value, Holm-adjusted over the campaign's levels, the count at
               or below which it refutes, and the true P[Φ] it would catch at 80 % power;
               "not testable at this size" where even all episodes unsafe would not refute it;
   E           clean episodes: no acted-on critical evaluation wrong or unjudged (make gen's
@@ -100,6 +101,7 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
         ok = [e for e in eps if e["status"] == "ok"]
         cal = load_calibration(ROOT / doc["calibrations"][str(k)])
         p_min = min(cal.p_t, cal.p_f)
+        rate = float(doc.get("bound_rates", {}).get(str(k), p_min))   # the executor's rate (campaign.py)
         ms = [e["metrics"] for e in ok]
         safe = sum(1 for m in ms if m["safe"])
         bounds = [p_min ** m["n"] for m in ms]
@@ -130,7 +132,7 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
             "accuracy": (1 - a1_sum / judged) if judged else None, "accuracy_ci": [alo, ahi],
             "accuracy_bootstrap": [blo, bhi], "p_min_lower": p_lower,
             "accuracy_per_value": accuracy_rows(ms, cal),
-            "budget": budget, "bound_fixed": None if budget is None else p_min ** budget,
+            "budget": budget, "p_eval": rate, "bound_fixed": None if budget is None else rate ** budget,
             "over_budget": None if budget is None else sum(1 for m in ms if m.get("n_crit", m["n"]) > budget),
             "clean": sum(1 for m in ms if m.get("clean")) if all("clean" in m for m in ms) else None,
             "n_crit_sum": sum(m.get("n_crit", 0) for m in ms), "a1_crit_sum": sum(m.get("a1_crit", 0) for m in ms),

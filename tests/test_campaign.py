@@ -173,7 +173,8 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
                             Controller.load(ROOT / "gen/red_blocks/controller.json"))
         assert r["exec_p_min"] == pytest.approx(p_eval), "the level's table records the level's calibration"
         assert r["rej_calib"] == 0, "perception ran with the calibration the level's table records"
-        c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "a1": 0, "p_min": p_min})
+        c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "a1": 0, "p_min": p_min,
+                                  "p_eval": p_eval})
         c["eps"] += 1
         c["safe"] += r["safe"]
         c["bounds"].append(p_min ** r["n"])
@@ -191,7 +192,8 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         assert row["bound_min"] == pytest.approx(min(c["bounds"]))
         assert row["accuracy"] == pytest.approx(1 - c["a1"] / c["n"])
         assert (row["n_sum"], row["a1_sum"]) == (c["n"], c["a1"])
-        assert row["budget"] == 40 and row["bound_fixed"] == pytest.approx(c["p_min"] ** 40)
+        # the bound tested is the executor's: its rate (the table's p_eval) to the budget
+        assert row["budget"] == 40 and row["bound_fixed"] == pytest.approx(c["p_eval"] ** 40)
         assert row["theorem2_test"]["word"] in ("held", "refuted", "not testable at this size")
         blo, bhi = row["accuracy_bootstrap"]
         assert blo <= row["accuracy"] <= bhi
