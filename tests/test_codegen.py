@@ -19,7 +19,7 @@ import pytest
 
 from verifsa.core.calibration import CalibrationError
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash
-from verifsa.core.task import load_task
+from verifsa.core.task import Task, load_task
 from verifsa.synth import codegen
 from verifsa.synth.codegen import CodegenError, write_table
 from verifsa.synth.fsa import Controller, Edge
@@ -159,8 +159,11 @@ def test_calibration_digest_in_c_equals_python(tmp_path: Path) -> None:
     cal.write_bytes(cal.read_bytes() + b"\n")
     write_table(load_task(root), c, tmp_path / "edited", verified=True)
     assert f"0x{want:016x}" not in (tmp_path / "edited" / "vf_table.h").read_text()
-    # an uncalibrated task: task.yaml's thresholds and no file
-    task2, c2 = task_case("parcel_sort")
+    # an uncalibrated task (tests/data/cup: no calibration file): task.yaml's thresholds and no file
+    from verifsa.synth.pipeline import synthesize
+    task2 = load_task(ROOT / "tests" / "data" / "cup")
+    assert task2.perception.calibration is None
+    c2 = synthesize(task2)
     write_table(task2, c2, tmp_path / "uncal", verified=True)
     want2 = calib_digest(task2.perception.t, task2.perception.f, "")
     assert f"0x{want2:016x}" in (tmp_path / "uncal" / "vf_table.h").read_text()
@@ -200,8 +203,8 @@ BAD_TABLES = [
     ("red_blocks", lambda s: s.replace('{3, 30000, "place_block"}', '{3, 65536, "place_block"}'),
      "timeout 65536 ms (1..65535)"),
     ("red_blocks", _nan_t, "thresholds t nan"),
-    ("parcel_sort", _nan_t, "thresholds t nan"),
-    ("parcel_sort", lambda s: s.replace("    .p_t = 0.0,\n", "    .p_t = (double)NAN,\n").replace(
+    ("parcel_sort:uncal", _nan_t, "thresholds t nan"),
+    ("parcel_sort:uncal", lambda s: s.replace("    .p_t = 0.0,\n", "    .p_t = (double)NAN,\n").replace(
         '#include "vf_table.h"', '#include <math.h>\n#include "vf_table.h"'), "p_t nan"),
 ]
 
@@ -210,7 +213,7 @@ BAD_TABLES = [
                                                            "nan-t-uncal", "nan-p_t-uncal"])
 def test_check_table_refuses_duplicates_nan_and_timeouts_beyond_can(tmp_path: Path, name: str, edit: object,
                                                                     why: str) -> None:
-    task, c = task_case(name)
+    task, c = uncalibrated(tmp_path / "pkg", name.split(":")[0]) if name.endswith(":uncal") else task_case(name)
     write_table(task, c, tmp_path, verified=True)
     src = (tmp_path / "vf_table.c").read_text()
     bad = edit(src)  # type: ignore[operator]
@@ -419,13 +422,23 @@ def test_an_edited_input_is_named_when_the_table_is_checked(tmp_path: Path, name
         codegen.check_table_dir(task, tmp_path / "t")
 
 
+def uncalibrated(pkg: Path, name: str) -> tuple[Task, Controller]:
+    """A copy of tasks/<name> at pkg without its calibration: task.yaml names none, no file."""
+    shutil.copytree(ROOT / "tasks" / name, pkg)
+    text = (pkg / "task.yaml").read_text()
+    (pkg / "task.yaml").write_text("".join(ln for ln in text.splitlines(True) if not ln.strip().startswith("calibration:")))
+    for f in pkg.glob("calibration*.json"):
+        f.unlink()
+    task = load_task(pkg)
+    assert task.perception.calibration is None
+    return task, task_case(name)[1]
+
+
 def test_a_calibration_that_appears_after_gen_is_named(tmp_path: Path) -> None:
     pkg = tmp_path / "parcel_sort"
-    shutil.copytree(ROOT / "tasks" / "parcel_sort", pkg)
-    text = (pkg / "task.yaml").read_text()
-    if "calibration:" not in text:        # name a calibration file that does not exist (yet)
-        text = text.replace("perception:\n", "perception:\n  calibration: calibration.json\n", 1)
-        (pkg / "task.yaml").write_text(text)
+    uncalibrated(pkg, "parcel_sort")
+    text = (pkg / "task.yaml").read_text()   # name a calibration file that does not exist (yet)
+    (pkg / "task.yaml").write_text(text.replace("perception:\n", "perception:\n  calibration: calibration.json\n", 1))
     task = load_task(pkg)
     _, c = task_case("parcel_sort")
     write_table(task, c, tmp_path / "t", verified=True)
