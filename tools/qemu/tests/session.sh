@@ -73,7 +73,9 @@ candump_stop
 for x in A B C; do
     expect "$x never in FAULT" sh -c "! grep -q 'FAULT in' '$OUT/exec_$x.log'"
     expect "$x: status frames all authentic" grep -q 'can: vcan0: auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
-    expect "$x: the arm's heartbeats authentic" grep -q 'heartbeat auth ok [1-9][0-9]*, rejected unauth 0 mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
+    # the arm's heartbeats run all the time: an executor that starts (or is stopped) between a
+    # heartbeat and its authenticator sees one half of that pair, counted unauth; no more
+    expect "$x: the arm's heartbeats authentic" grep -q 'heartbeat auth ok [1-9][0-9]*, rejected unauth [01] mac 0 replay 0 fresh 0' "$OUT/exec_$x.log"
 done
 # C heard the arm's state from its authenticated heartbeat before its first command: IDLE, or
 # BUSY while B's last command still ran (then B's DONE or the next heartbeat, whichever came
