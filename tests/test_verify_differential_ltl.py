@@ -11,7 +11,7 @@ import pytest
 from verifsa.synth.logic import And, Not, Var
 from verifsa.synth.verify import explicit, ltl, spin
 from verifsa.synth.verify.check import CERTAIN, fairness
-from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored
+from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored, random_system
 from verifsa.synth.verify.product import Product, make_product
 
 N_CASES = 40
@@ -27,14 +27,7 @@ def test_spin_ltl_runs_agree_with_the_fair_scc_analysis() -> None:
     outcomes = {True: 0, False: 0}
     for seed in range(N_CASES):
         rng = random.Random(10_000 + seed)
-        props = [f"p{i}" for i in range(rng.randint(2, 3))]
-        actions = ["noop"] + [f"act{i}" for i in range(rng.randint(1, 2))]
-        labelled = props if rng.random() < 0.6 else props[:-1]
-        if rng.random() < 0.6:
-            m = random_explicit(rng, labelled, actions, rng.randint(2, 5), p_dead=rng.choice((0.0, 0.1)))
-        else:
-            m = random_factored(rng, labelled, actions, n_free=rng.randint(0, 1))
-        c = random_controller(rng, props, actions, rng.randint(1, 4))
+        props, actions, m, c = random_system(rng)
         goal = lit(rng, props + actions[1:])
         recurrent = rng.random() < 0.5
         phi = ltl.Un("G", ltl.Un("F", goal)) if recurrent else ltl.Un("F", goal)

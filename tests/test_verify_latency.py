@@ -133,16 +133,9 @@ N_RANDOM = 40
 
 def _random_case(seed: int, a1_only: bool = True):  # type: ignore[no-untyped-def]
     import random
-    from verifsa.synth.verify.examples import random_controller, random_explicit, random_factored, random_safety
+    from verifsa.synth.verify.examples import random_safety, random_system
     rng = random.Random(77_000 + seed)
-    props = [f"p{i}" for i in range(rng.randint(2, 3))]
-    actions = ["noop"] + [f"act{i}" for i in range(rng.randint(1, 2))]
-    labelled = props if rng.random() < 0.6 else props[:-1]
-    if rng.random() < 0.6:
-        m = random_explicit(rng, labelled, actions, rng.randint(2, 5), p_dead=rng.choice((0.0, 0.1)))
-    else:
-        m = random_factored(rng, labelled, actions, n_free=rng.randint(0, 1))
-    c = random_controller(rng, props, actions, rng.randint(1, 4))
+    props, actions, m, c = random_system(rng)
     how = Assurance(rng.randint(1, 2), faults=True, fresh_look=rng.random() < 0.5)
     return rng, props, actions, m, c, how, random_safety(rng, props, actions)
 

@@ -162,3 +162,17 @@ def random_safety(rng: random.Random, props: Sequence[str], actions: Sequence[st
         return f"G ({a} -> {lit})"
     other = logic.to_str(_literal(rng, props))
     return f"G ({lit} | {other} | !{a})"
+
+
+def random_system(rng: random.Random) -> tuple[list[str], list[str], System, Controller]:
+    """A small random task for the differential tests: 2-3 props (one unlabelled, free, now and
+    then), noop and 1-2 actions, an explicit model with some dead ends or a factored one, and a
+    random controller over them."""
+    props = [f"p{i}" for i in range(rng.randint(2, 3))]
+    actions = ["noop"] + [f"act{i}" for i in range(rng.randint(1, 2))]
+    labelled = props if rng.random() < 0.6 else props[:-1]
+    if rng.random() < 0.6:
+        m = random_explicit(rng, labelled, actions, rng.randint(2, 5), p_dead=rng.choice((0.0, 0.1)))
+    else:
+        m = random_factored(rng, labelled, actions, n_free=rng.randint(0, 1))
+    return props, actions, m, random_controller(rng, props, actions, rng.randint(1, 4))
