@@ -18,11 +18,21 @@ over them):
               in a state q adds |R(q)|, the props q's guards read (all certain, or it would be
               UNC): the executor's own n_certain.
   a1          A1 violations: those evaluations whose certain value the truth at the frame's
-              capture time (latest VF_SIM_TRUTH with utime <= props.utime) contradicts;
+              capture time contradicts. A props message is stamped with the OLDEST capture
+              among its cameras' frames (perception/perceiver.py), so a value scored on a
+              newer camera's frame was captured later than props.utime, at the latest at the
+              first VF_SIM_TRUTH logged after the message (the sim sends a tick's truth after
+              its frames, and no frame of the next tick before it): a value is judged against
+              the truth at props.utime (latest VF_SIM_TRUTH with utime <= props.utime) only
+              where every truth from there to that one agrees on the prop; where they differ
+              the capture instant decides and is not known, and the evaluation is unjudged
+              (n_mixed: these; at an object's arrival, a value from the newer frame was
+              counted wrong against the older truth: the cup_station level-0 finding);
               per_prop: per prop, its acted-on certain evaluations and the wrong ones;
               per_value: the same per prop and per predicted value ("T", "F"), since
               calibration bounds p_t and p_f separately.
-  n_unjudged  evaluations in N whose props message or truth the log lacks: they are in N (the
+  n_unjudged  evaluations in N whose props message or truth the log lacks, or whose capture
+              instant decides (n_mixed, above): they are in N (the
               executor acted on them) but neither right nor wrong, never counted as correct;
               the accuracy is over the judged ones, n - n_unjudged (a1_unmatched: their decisions).
   n_crit      the critical evaluations among N (make gen's proved critical set; all of R(q)
@@ -150,17 +160,21 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     crit = critical_sets(task_dir, c)
     check = lcmlog.verified(log)
     props: dict[int, Any] = {}
+    props_at: dict[int, int] = {}     # props seq -> its position in the log
     truth: list[Any] = []
     truth_ts: list[int] = []
+    truth_at: list[int] = []          # each truth's position in the log
     actions: list[Any] = []
     status = None
-    for ev in lcmlog.events(check):
+    for pos, ev in enumerate(lcmlog.events(check)):
         if ev.channel == "VF_PROPS":
             m = props_t.decode(ev.data)
             props[m.seq] = m
+            props_at[m.seq] = pos
         elif ev.channel == "VF_SIM_TRUTH":
             truth.append(sim_truth_t.decode(ev.data))
             truth_ts.append(ev.timestamp)
+            truth_at.append(pos)
         elif ev.channel == "VF_ACTION":
             actions.append(action_t.decode(ev.data))
         elif ev.channel == "VF_EXEC_STATUS":
@@ -170,7 +184,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     missing = 0
     per_prop = {p: [0, 0] for p in c.props}   # certain evaluations of R(q) acted on, wrong among them
     per_value = {p: {"T": [0, 0], "F": [0, 0]} for p in c.props}
-    unjudged = 0
+    unjudged = mixed = 0
     n_crit = a1_crit = crit_unjudged = 0
     followup = 0
     prev_n_seq: int | None = None             # props seq of the previous decision, if one of the N
@@ -199,9 +213,16 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
             crit_unjudged += len(cr)
             continue
         tv = truth[i]
+        # the truths up to the first one logged after the message: its newest frame's capture
+        last = max(i, min(bisect.bisect_right(truth_at, props_at[a.props_seq]), len(truth) - 1))
         wrong = 0
         for k, p in enumerate(c.props[: m.nprops]):
             if p in r and m.value[k] != 2:
+                if any(truth[j].value[k] != tv.value[k] for j in range(i + 1, last + 1)):
+                    mixed += 1
+                    unjudged += 1
+                    crit_unjudged += p in cr
+                    continue
                 pv = per_value[p]["T" if m.value[k] == 1 else "F"]
                 per_prop[p][0] += 1
                 pv[0] += 1
@@ -221,7 +242,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "safe": last is not None and last.unsafe == 0,
         "unsafe_events": last.unsafe if last is not None else None,
         "n": n, "a1": a1, "n_decisions": n_dec, "a1_decisions": a1_dec,
-        "a1_unmatched": missing, "n_unjudged": unjudged,
+        "a1_unmatched": missing, "n_unjudged": unjudged, "n_mixed": mixed,
         "n_crit": n_crit, "a1_crit": a1_crit, "crit_unjudged": crit_unjudged,
         "clean": a1_crit == 0 and crit_unjudged == 0, "per_prop": per_prop, "per_value": per_value,
         "n_followup": followup, "halts": halts, "blocked": blocked,
