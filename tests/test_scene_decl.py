@@ -462,3 +462,35 @@ def test_push_slides_the_parcel_into_the_bin(sim: Path, tmp_path: Path) -> None:
     # at least the way from the scanner (y = 0) to the bin's near edge at the arm's speed
     scene = ds.load_scene(load_task(ROOT / "tasks" / "parcel_sort"))
     assert st[1]["t"] - st[0]["t"] >= (scene.regions["bin"].box[1] - 0.0) / scene.arm.speed
+
+
+def test_set_sets_the_attribute_at_once(sim: Path, tmp_path: Path) -> None:
+    t = copy_task(tmp_path, "cup_station")
+    s = (t / "scene.yaml").read_text()
+    s = s.replace("  pour_water: {do: ramp, object: any cup in region station, attribute: fill, by: 0.5, duration: 1.5}",
+                  "  pour_water: {do: set, object: any cup in region station, attribute: fill, value: 1}")
+    (t / "scene.yaml").write_text(s)
+    lines = script(sim, compiled(t, tmp_path / "gen"), "place_cup,pour_water")
+    st = of(lines, "status")
+    assert [x["state"] for x in st] == ["BUSY", "DONE"] * 2
+    assert st[3]["t"] - st[2]["t"] == pytest.approx(0.0, abs=0.021)   # one control tick to report
+    assert "cup0.fill = 1" in [e["event"] for e in of(lines, "event")]
+    assert of(lines, "truth")[-1]["props"]["cup_full"]
+
+
+def test_a_place_into_a_full_region_fails_with_no_room(sim: Path, tmp_path: Path) -> None:
+    # five cups on the shelf, a station of one slot a layer (sim/scene_decl.c freeSlot): the
+    # places fill it, and the first one with no free slot fails at once, naming the cup
+    t = copy_task(tmp_path, "cup_station")
+    s = (t / "scene.yaml").read_text()
+    s = s.replace("  - {class: cup, count: 1, at: shelf}\n  - {class: cup, count: 3}\n", "  - {class: cup, count: 5, at: shelf}\n")
+    (t / "scene.yaml").write_text(s)
+    lines = script(sim, compiled(t, tmp_path / "gen"), ",".join(["place_cup"] * 5))
+    st = of(lines, "status")
+    done = [x for x in st if x["state"] == "DONE"]
+    k = len(done)
+    assert 1 <= k < 5 and [(x["state"], x["error"]) for x in st] == (
+        [("BUSY", 0), ("DONE", 0)] * k + [("BUSY", 0), ("FAILED", E_MOTION)] * (5 - k)), st
+    assert st[2 * k + 1]["reason"] == f"no room for cup{k} in station" and st[2 * k + 1]["t"] == st[2 * k]["t"]
+    assert [e["event"] for e in of(lines, "event")].count("cup0 placed in station") == 1
+    assert sum(1 for e in of(lines, "event") if e["event"].endswith("placed in station")) == k
