@@ -114,6 +114,17 @@ BAD = [
      "up [0.0, 0.0, 1.0] is along the line of sight"),
     ("camera: side}", "camera: back}", "unknown camera 'back'"),
     ("fill:\n        initial: 0\n", "fill:\n        initial: 0\n        tint: [0, 0, 1]\n", "one of show, level, tint"),
+    ("format: verifsa.scene/1", "format: verifsa.scene/2", "is not 'verifsa.scene/1'"),
+    ("size: [0.70, 0.90], height", "size: [-0.70, 0.90], height", "'size' must be a list of 2 numbers"),
+    ("shelf: {box: [0.30, -0.42, 0.50, -0.22]", "shelf: {box: [0.50, -0.42, 0.30, -0.22]", "needs x0 < x1"),
+    ("speed: 0.6", "speed: 0", "'speed' must be a number in [0.01, 5.0]"),
+    ("    shape: cylinder\n", "    shape: torus\n", "shape 'torus' is not one of box"),
+    ("colour: [0.80, 0.16, 0.12]", "colour: [1.80, 0.16, 0.12]", "'colour' must be a list of 3 numbers"),
+    ("fovy: 30}", "fovy: 300}", "'fovy' must be a number in [5.0, 150.0]"),
+    ("end: served == 3", "end: served == 3\nweather: rain", "unknown key 'weather' at the top level"),
+    # an end over a counter the scene does not have was read, and refused only by make run
+    ("end: served == 3", "end: poured == 3", "unknown name 'poured'"),
+    ("end: served == 3", "end: served == three", "served is a number"),
 ]
 
 
