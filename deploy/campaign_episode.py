@@ -214,11 +214,11 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
             continue
         tv = truth[i]
         # the truths up to the first one logged after the message: its newest frame's capture
-        last = max(i, min(bisect.bisect_right(truth_at, props_at[a.props_seq]), len(truth) - 1))
+        newest = max(i, min(bisect.bisect_right(truth_at, props_at[a.props_seq]), len(truth) - 1))
         wrong = 0
         for k, p in enumerate(c.props[: m.nprops]):
             if p in r and m.value[k] != 2:
-                if any(truth[j].value[k] != tv.value[k] for j in range(i + 1, last + 1)):
+                if any(truth[j].value[k] != tv.value[k] for j in range(i + 1, newest + 1)):
                     mixed += 1
                     unjudged += 1
                     crit_unjudged += p in cr
