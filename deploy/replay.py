@@ -16,7 +16,9 @@ logged after its last message (it was stopped before the logger).
 With --perception, the recorded camera frames are played instead of the recorded
 propositions, and a fresh perception process (optionally with other thresholds: --t, --f)
 grounds them: the comparison of the controller's moves (TAKE decisions) then shows how the
-decisions would change. This is open loop: the recorded world does not react to a different
+decisions would change. The frames are cut as the props are: from the capture of the one the
+recorded executor's first decision was made on, to its last message (replay/frames.lcmlog);
+decisions after the recording's last are said, not compared. This is open loop: the recorded world does not react to a different
 decision (the recorded arm reports answer whatever command has their seq), so read the
 comparison up to the first difference.
 
@@ -117,11 +119,17 @@ def run(args: argparse.Namespace) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     n_inputs = (0, 0)  # (VF_PROPS, VF_ARM_STATUS) played, without --perception
     if args.perception:  # the frames, as logged (no copy: they are most of the log)
-        first_event, last_exec = _log_span(checked)
-        # liblcm (lcm-logplayer) would play a broken log's first part, minus the event before
-        # a corrupt header: a truncated log is played from a copy of its intact part
-        played = log if checked.whole else lcmlog.write_intact(checked, out_dir / "intact.lcmlog")
-        play = ["-e", "^(VF_ARM_STATUS|VF_CAM_.*)$", str(played)]
+        # the frames from the one the recorded executor's first decision was made on: those
+        # before it gave props the recorded executor never received (it was not listening yet),
+        # and a fresh executor would decide on each (a noop per frame in a waiting state); a
+        # copy, so a truncated log is played from its intact part as well
+        first = next((m for m in recording.props if m.seq == recorded[0].props_seq), None)
+        if first is None:
+            raise VerifsaError(f"{log} lacks the props message #{recorded[0].props_seq} of the recorded "
+                               f"executor's first decision: replay --perception cannot tell which frames it saw")
+        inputs = out_dir / "frames.lcmlog"
+        first_event, last_exec = _write_frames(checked, inputs, first.utime)
+        play = [str(inputs)]
     else:
         inputs = out_dir / "inputs.lcmlog"
         first_event, last_exec = _write_inputs(checked, inputs, recorded[0].props_seq)
@@ -216,9 +224,16 @@ def run(args: argparse.Namespace) -> int:
         # compare what the controller did, the TAKE decisions, and count the halts
         def takes(ds: list[Decision]) -> list[Decision]:
             return [Decision(0, d.state_from, d.state_to, d.action, d.kind) for d in ds if d.kind == 0]
-        # got's utime is the replayed executor's clock, CLOCK_LAG_US behind the log's
-        live = [d for d in got if d.utime + CLOCK_LAG_US <= last_exec]
-        same, report = compare(c, takes(recorded), takes(live))
+        # only frames logged before the recorded executor's last message were played; of those
+        # the last ones may have come after its last decision (it was stopped before their
+        # props reached it): decisions beyond the recording's are said, not compared (a
+        # cut by the replayed executor's clock made the last one depend on perception's latency)
+        rec_t, got_t = takes(recorded), takes(got)
+        extra = len(got_t) - len(rec_t)
+        same, report = compare(c, rec_t, got_t[: len(rec_t)] if extra > 0 else got_t)
+        if extra > 0:
+            report += (f"\nreplay: {extra} decision(s) after the recording's last, on frames logged before the "
+                       f"recorded executor stopped: not compared")
         unc = (sum(d.kind == 1 for d in recorded), sum(d.kind == 1 for d in got))
         report += f"\nreplay: uncertain halts recorded {unc[0]}, with fresh perception {unc[1]}"
     else:
@@ -251,18 +266,6 @@ def _count_inputs(inputs: Path) -> tuple[int, int]:
     """(VF_PROPS, VF_ARM_STATUS) messages in the inputs copy: what the executor is to receive."""
     chans = [ev.channel for ev in lcmlog.events(lcmlog.verified(inputs))]
     return chans.count("VF_PROPS"), chans.count("VF_ARM_STATUS")
-
-
-def _log_span(log: "Path | lcmlog.Check") -> tuple[int, int]:
-    """(the log's first timestamp, the time of the recorded executor's last message)."""
-    checked = lcmlog.verified(log)
-    first = next(lcmlog.events(checked), None)  # a checked log has at least one event
-    last_exec = 0
-    for ev in lcmlog.events(checked, lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS")):
-        last_exec = ev.timestamp
-    if first is None:
-        raise VerifsaError(f"{log} is empty")
-    return first.timestamp, last_exec
 
 
 def _recorded_session(log: "Path | lcmlog.Check") -> int:
@@ -306,6 +309,37 @@ def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tup
     kept = [(t, ch, data) for t, ch, data, is_props in inputs if not is_props or t <= last_exec]
     if not kept:
         raise VerifsaError(f"{log} holds none of the executor's inputs to play")
+    out = lcm.EventLog(str(dest), "w", overwrite=True)
+    try:
+        for t, ch, data in kept:
+            out.write_event(t, ch, data)
+    finally:
+        out.close()
+    return kept[0][0], last_exec
+
+
+def _write_frames(log: "Path | lcmlog.Check", dest: Path, first_utime: int) -> tuple[int, int]:
+    """Copy into dest what fresh perception and the executor are to receive for --perception:
+    VF_ARM_STATUS, and the camera frames captured at first_utime or later (utime, the first
+    field after the fingerprint) up to the recorded executor's last message. Returns (the
+    copy's first timestamp, the time of the recorded executor's last message)."""
+    import struct
+
+    import lcm
+
+    kept: list[tuple[int, str, bytes]] = []
+    last_exec = 0
+    for ev in lcmlog.events(lcmlog.verified(log), lambda ch: ch in ("VF_ACTION", "VF_EXEC_STATUS", "VF_ARM_STATUS")
+                            or ch.startswith("VF_CAM_")):
+        if ev.channel in ("VF_ACTION", "VF_EXEC_STATUS"):
+            last_exec = ev.timestamp
+        elif ev.channel == "VF_ARM_STATUS":
+            kept.append((ev.timestamp, ev.channel, ev.data))
+        elif len(ev.data) < 16 or struct.unpack_from(">q", ev.data, 8)[0] >= first_utime:
+            kept.append((ev.timestamp, ev.channel, ev.data))  # a broken frame is played: perception counts it
+    kept = [k for k in kept if k[0] <= last_exec]
+    if not kept:
+        raise VerifsaError(f"{log} holds no frames or arm reports to play")
     out = lcm.EventLog(str(dest), "w", overwrite=True)
     try:
         for t, ch, data in kept:
