@@ -5,7 +5,7 @@
 # protocol (CAN_SRC, CAN_HDR) comes from the can/ room (can/rules.mk), shared with runtime/.
 
 SIM_BIN     := build/sim/vf-sim
-SIM_SRC     := $(addprefix sim/,main.c mode_run.c mode_script.c mode_dataset.c mode_bench.c mode_info.c frames.c args.c json.c world.c arm.c render.c png.c firmware.c lcm_io.c \
+SIM_SRC     := $(addprefix sim/,main.c mode_run.c mode_script.c mode_dataset.c mode_bench.c mode_info.c frames.c args.c json.c world.c arm.c render.c image.c png.c firmware.c lcm_io.c \
                  scene_blocks.c scene_road.c scene_decl.c can_endpoint.c) $(CAN_SRC)
 SIM_HDR     := $(wildcard sim/*.h) $(CAN_HDR)
 SIM_LCMC    := $(addprefix gen/lcmtypes/c/,vf_arm_cmd_t.c vf_arm_status_t.c vf_image_t.c vf_sim_truth_t.c)
