@@ -640,24 +640,36 @@ static int armAt(vfSim* s, vfBlocks* b, const double tip[3]) {
     return VF_OK;
 }
 
+// The tool tip off block i's centre by off [m] at angle ang, at the block's height (the caller
+// adds the height above it: the additions' order is part of what a seed gives).
+static void tipOver(const vfSim* s, const vfBlocks* b, int i, double off, double ang, double tip[3]) {
+    const mjtNum* p = blockPos(s, b, i);
+    tip[0] = p[0] + off * cos(ang);
+    tip[1] = p[1] + off * sin(ang);
+    tip[2] = p[2];
+}
+
+// Random blocks, nothing targeted; the blocks resting on the table into on[], their number.
+static int randomState(vfSim* s, vfBlocks* b, vfRng* r, int on[VF_MAXBLOCK]) {
+    randomBlocks(s, b, r);
+    b->targeted = -1;
+    return blocksOnTable(s, b, on);
+}
+
 static int blocksRandomize(vfSim* s, vfRng* r) {
     vfBlocks* b = s->sc;
-    randomBlocks(s, b, r);
+    int on[VF_MAXBLOCK], non = randomState(s, b, r, on);
 
     // the arm: over a block (as target_one_block / classify_color leave it, or a little off),
     // or anywhere above the table, or home
-    int on[VF_MAXBLOCK], non = blocksOnTable(s, b, on);
     double tip[3];
     double u = vf_rngUniform(r);
-    b->targeted = -1;
     if (non > 0 && u < 0.65) {
         int i = on[vf_rngInt(r, non)];
-        const mjtNum* p = blockPos(s, b, i);
         double off = vf_rngUniform(r) < 0.75 ? vf_rngRange(r, 0, 0.012) : vf_rngRange(r, 0.03, 0.10);
         double ang = vf_rngRange(r, 0, 2 * M_PI);
-        tip[0] = p[0] + off * cos(ang);
-        tip[1] = p[1] + off * sin(ang);
-        tip[2] = p[2] + vf_rngRange(r, CLOSE - 0.01, HOVER + 0.03);
+        tipOver(s, b, i, off, ang, tip);
+        tip[2] += vf_rngRange(r, CLOSE - 0.01, HOVER + 0.03);
         b->targeted = i;
     } else if (u < 0.9) {
         tip[0] = vf_rngRange(r, AREA_X0, AREA_X1);
@@ -675,18 +687,14 @@ static int blocksRandomize(vfSim* s, vfRng* r) {
 // start (home); blocks as in blocksRandomize. The arm settles within a few mm of its goal.
 static int blocksRest(vfSim* s, vfRng* r) {
     vfBlocks* b = s->sc;
-    randomBlocks(s, b, r);
-    int on[VF_MAXBLOCK], non = blocksOnTable(s, b, on);
+    int on[VF_MAXBLOCK], non = randomState(s, b, r, on);
     double tip[3];
     double u = vf_rngUniform(r);
-    b->targeted = -1;
     if (non > 0 && u < 0.65) {  // after target_one_block / classify_color
         int i = on[vf_rngInt(r, non)];
-        const mjtNum* p = blockPos(s, b, i);
         double ang = vf_rngRange(r, 0, 2 * M_PI), off = vf_rngRange(r, 0, 0.003);
-        tip[0] = p[0] + off * cos(ang);
-        tip[1] = p[1] + off * sin(ang);
-        tip[2] = p[2] + (u < 0.35 ? HOVER : CLOSE) + vf_rngRange(r, -0.003, 0.003);
+        tipOver(s, b, i, off, ang, tip);
+        tip[2] = tip[2] + (u < 0.35 ? HOVER : CLOSE) + vf_rngRange(r, -0.003, 0.003);
         b->targeted = i;
     } else if (u < 0.8) {  // after place_block: above a bin cell
         int cell = vf_rngInt(r, 9);
