@@ -195,14 +195,39 @@ def load_task(path: str | Path) -> Task:
     name = _name(src, d, "name", "task") if "name" in d else root.resolve().name
     description = _str(src, d, "description")
     environment = _str(src, d, "environment", required=False)
+    glm = _glm(src, d, root)
+    props = _props(src, d)
+    actions = _actions(src, d, props)
+    model = root / _str(src, d, "model")
+    if not is_file(model):
+        raise src.fail(line_of(d, "model"), f"model file {model} does not exist")
+    specs = _specs(src, d)
+    alist = _list(src, d, "assumptions", required=False)
+    assumptions = tuple(str(a) for a in alist)
+    perception = _perception(src, d, root)
+    n_max = d.get("n_max", N_MAX_DEFAULT)
+    if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
+        raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
+    grammar, preconditions = _grammar(src, d)
+    on_budget = _guarantee(src, d)
 
+    read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
+            "assumptions", "perception", "n_max", "grammar", "preconditions", "guarantee"}
+    extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
+    return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
+                tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions,
+                tuple(line_of(alist, i) for i in range(len(alist))), on_budget)
+
+
+def _glm(src: SourceFile, d: LineDict, root: Path) -> GlmConfig:
+    """`glm:`: which language model answers (replayed or live) and how often it may be re-asked."""
     g = d.get("glm", {})
     if not isinstance(g, dict):
         raise src.fail(line_of(d, "glm"), "'glm' must be a mapping")
     backend = _str(src, g, "backend", required=False, default="replay")
     if backend not in ("replay", "openai"):
         raise src.fail(line_of(g, "backend"), f"glm backend {backend!r} is not one of replay, openai")
-    glm = GlmConfig(
+    return GlmConfig(
         backend=backend,  # type: ignore[arg-type]
         transcript=root / _str(src, g, "transcript", required=False, default="transcript.jsonl"),
         base_url=_str(src, g, "base_url", required=False),
@@ -212,6 +237,9 @@ def load_task(path: str | Path) -> Task:
         retries=_count(src, g, "retries", 2),
     )
 
+
+def _props(src: SourceFile, d: LineDict) -> list[Prop]:
+    """`props:`: unique names, not the reserved noop, at most MAX_PROPS (the executor's mask)."""
     props: list[Prop] = []
     plist = _list(src, d, "props")
     for i, item in enumerate(plist):
@@ -224,7 +252,11 @@ def load_task(path: str | Path) -> Task:
                           _phrases(src, item)))
     if len(props) > MAX_PROPS:
         raise src.fail(line_of(d, "props"), f"at most {MAX_PROPS} props fit the executor's mask, got {len(props)}")
+    return props
 
+
+def _actions(src: SourceFile, d: LineDict, props: list[Prop]) -> list[Action]:
+    """`actions:`: unique names (no prop's, not noop) and unique ids 1..255, each with its timeout."""
     actions: list[Action] = []
     alist = _list(src, d, "actions")
     for i, item in enumerate(alist):
@@ -239,11 +271,11 @@ def load_task(path: str | Path) -> Task:
         if any(a.id == aid for a in actions):
             raise src.fail(line_of(item, "id"), f"action id {aid} is used twice")
         actions.append(Action(aname, aid, _phrases(src, item), _timeout(src, item)))
+    return actions
 
-    model = root / _str(src, d, "model")
-    if not is_file(model):
-        raise src.fail(line_of(d, "model"), f"model file {model} does not exist")
 
+def _specs(src: SourceFile, d: LineDict) -> list[Spec]:
+    """`specs:`: named LTL formulas (parsed later, by their line), each with its assume_a1."""
     specs: list[Spec] = []
     slist = _list(src, d, "specs")
     for i, item in enumerate(slist):
@@ -257,10 +289,11 @@ def load_task(path: str | Path) -> Task:
             raise src.fail(line_of(item, "assume_a1"), f"assume_a1 must be true or false, got {a1!r}")
         specs.append(Spec(sname, _str(src, item, "ltl"), a1, _str(src, item, "note", required=False),
                           line_of(item, "ltl")))
+    return specs
 
-    alist = _list(src, d, "assumptions", required=False)
-    assumptions = tuple(str(a) for a in alist)
 
+def _perception(src: SourceFile, d: LineDict, root: Path) -> PerceptionConfig:
+    """`perception:`: calibration file, thresholds (0 <= false < true <= 1) and backend."""
     pc = d.get("perception", {})
     if not isinstance(pc, dict):
         raise src.fail(line_of(d, "perception"), "'perception' must be a mapping")
@@ -270,22 +303,8 @@ def load_task(path: str | Path) -> Task:
     f = _number(src, th, "false", 0.2)
     if not 0.0 <= f < t <= 1.0:
         raise src.fail(line_of(pc, "thresholds"), f"thresholds need 0 <= false < true <= 1, got false={f}, true={t}")
-    perception = PerceptionConfig(root / cal if cal else None, t, f,
-                                  _str(src, pc, "backend", required=False, default="color"))
-
-    n_max = d.get("n_max", N_MAX_DEFAULT)
-    if isinstance(n_max, bool) or not isinstance(n_max, int) or n_max < 1:
-        raise src.fail(line_of(d, "n_max"), f"n_max must be a positive integer, got {n_max!r}")
-
-    grammar, preconditions = _grammar(src, d)
-    on_budget = _guarantee(src, d)
-
-    read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
-            "assumptions", "perception", "n_max", "grammar", "preconditions", "guarantee"}
-    extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
-    return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
-                tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions,
-                tuple(line_of(alist, i) for i in range(len(alist))), on_budget)
+    return PerceptionConfig(root / cal if cal else None, t, f,
+                            _str(src, pc, "backend", required=False, default="color"))
 
 
 def _guarantee(src: SourceFile, d: LineDict) -> OnBudget:
