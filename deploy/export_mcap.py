@@ -102,13 +102,111 @@ class _Out:
                            publish_time=max(0, pub_us) * 1000, sequence=self.seq[topic])
 
 
+class _Exporter:
+    """One log's messages as MCAP topics: one method per LCM channel, each taking the receive
+    time t [us] and the message bytes. The cameras' boxes are coloured by the latest props."""
+
+    def __init__(self, out: _Out, c: Controller, th: dict[str, float], backend: Any) -> None:
+        self.o, self.c, self.th, self.backend = out, c, th, backend
+        self.names = dict(zip(c.action_ids, c.actions))
+        self.last_values: list[int] = [2] * len(c.props)
+
+    def state(self, q: int) -> str:
+        return self.c.states[q].name if 0 <= q < len(self.c.states) else f"?{q}"
+
+    def camera(self, cam: str, t: int, data: bytes) -> None:
+        import cv2
+        import numpy as np
+        from vf import image_t
+        img = image_t.decode(data)
+        if not (img.format == 0 and img.size == img.width * img.height * 3):
+            return
+        rgb = np.frombuffer(bytes(img.data), np.uint8).reshape(img.height, img.width, 3)
+        ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        if not ok:
+            return
+        self.o.put(f"/camera/{cam}/image", COMPRESSED_IMAGE,
+                   {"timestamp": _time(img.utime), "frame_id": cam, "format": "jpeg",
+                    "data": base64.b64encode(bytes(jpg)).decode()}, t, img.utime)
+        if cam in self.backend.cameras:
+            self.detections(cam, t, img.utime, self.backend.score(cam, rgb))
+
+    def detections(self, cam: str, t: int, utime: int, res: Any) -> None:
+        pts, labels = [], []
+        for d in res.detections:
+            k = self.c.props.index(d.prop) if d.prop in self.c.props else -1
+            r, g, b, al = VALUE_RGBA[self.last_values[k] if k >= 0 else 2]
+            x0, y0, x1, y1 = d.box
+            pts.append({"timestamp": _time(utime), "type": 2, "thickness": 1.0,
+                        "points": [{"x": x0, "y": y0}, {"x": x1, "y": y0},
+                                   {"x": x1, "y": y1}, {"x": x0, "y": y1}],
+                        "outline_color": {"r": r, "g": g, "b": b, "a": al},
+                        "outline_colors": [], "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0}})
+            labels.append({"timestamp": _time(utime), "position": {"x": x0, "y": max(0, y0 - 3)},
+                           "text": f"{d.label} {d.score:.2f}", "font_size": 10.0,
+                           "text_color": {"r": r, "g": g, "b": b, "a": al},
+                           "background_color": {"r": 1, "g": 1, "b": 1, "a": 0.6}})
+        self.o.put(f"/camera/{cam}/detections", IMAGE_ANNOTATIONS,
+                   {"circles": [], "points": pts, "labels": labels}, t, utime)
+
+    def props(self, t: int, data: bytes) -> None:
+        from vf import props_t
+        c, m = self.c, props_t.decode(data)
+        n = max(0, min(m.nprops, len(c.props)))
+        self.last_values = [int(v) for v in m.value[:n]] + [2] * (len(c.props) - n)
+        msg = {"seq": m.seq, "utime": m.utime, "t": self.th["t"], "f": self.th["f"],
+               "values": {p: letter(v) for p, v in zip(c.props, m.value[:n])},
+               "scores": {p: float(s) for p, s in zip(c.props, m.score[:n])}}
+        self.o.put("/props", _schema_of("verifsa.Props", msg), msg, t, m.utime)
+
+    def exec_status(self, t: int, data: bytes) -> None:
+        from vf import exec_status_t
+        s = fields_of(exec_status_t.decode(data))
+        s["mode_name"] = MODES.get(s.get("mode", -1), str(s.get("mode")))
+        s["state_name"] = self.state(int(s.get("state", -1)))
+        self.o.put("/executor/status", _schema_of("verifsa.ExecStatus", s), s, t, int(s.get("utime", 0)))
+        cs = {"state": s["state_name"], "state_id": s.get("state"), "mode": s["mode_name"]}
+        self.o.put("/controller/state", _schema_of("verifsa.ControllerState", cs), cs, t, int(s.get("utime", 0)))
+
+    def action(self, t: int, data: bytes) -> None:
+        from vf import action_t
+        a = fields_of(action_t.decode(data))
+        a.update({"kind_name": KINDS.get(a["kind"], str(a["kind"])), "from": self.state(a["state_from"]),
+                  "to": self.state(a["state_to"]), "action_name": self.names.get(a["action"], f"#{a['action']}")})
+        self.o.put("/executor/decision", _schema_of("verifsa.Decision", a), a, t, a["utime"])
+
+    def arm_cmd(self, t: int, data: bytes) -> None:
+        from vf import arm_cmd_t
+        m = fields_of(arm_cmd_t.decode(data))
+        self.o.put("/arm/command", _schema_of("verifsa.ArmCommand", m), m, t, m["utime"])
+
+    def arm_status(self, t: int, data: bytes) -> None:
+        from vf import arm_status_t
+        m = fields_of(arm_status_t.decode(data))
+        m["state_name"] = ARM_STATES.get(m["state"], str(m["state"]))
+        self.o.put("/arm/status", _schema_of("verifsa.ArmStatus", m), m, t, m["utime"])
+
+    def truth(self, t: int, data: bytes) -> None:
+        from vf import sim_truth_t
+        tr = sim_truth_t.decode(data)
+        m = fields_of(tr)
+        m["values"] = {p: int(v) for p, v in zip(self.c.props, tr.value[: tr.nprops])}
+        self.o.put("/sim/truth", _schema_of("verifsa.SimTruth", m), m, t, m["utime"])
+
+    def message(self, ch: str, t: int, data: bytes) -> None:
+        if ch.startswith("VF_CAM_"):
+            self.camera(ch[len("VF_CAM_"):].lower(), t, data)
+            return
+        handler = {"VF_PROPS": self.props, "VF_EXEC_STATUS": self.exec_status, "VF_ACTION": self.action,
+                   "VF_ARM_CMD": self.arm_cmd, "VF_ARM_STATUS": self.arm_status, "VF_SIM_TRUTH": self.truth}.get(ch)
+        if handler is not None:
+            handler(t, data)
+
+
 def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]:
     """Write out_path; return the messages written per topic."""
-    import cv2
     import lcm
-    import numpy as np
     from mcap.writer import Writer
-    from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, image_t, props_t, sim_truth_t
 
     from verifsa.perception import task_io
     from verifsa.perception.backend import make_backend
@@ -120,15 +218,8 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
     if not (gen / "controller.json").is_file():
         raise VerifsaError(f"{gen}/controller.json is missing: make gen TASK={task.root}")
     c = Controller.load(gen / "controller.json")
-    th = thresholds(task)
     _, scene = task_io.load(str(task.root))
     backend = make_backend(task.perception.backend, scene, list(c.props))
-    names = dict(zip(c.action_ids, c.actions))
-
-    def state(q: int) -> str:
-        return c.states[q].name if 0 <= q < len(c.states) else f"?{q}"
-
-    last_values: list[int] = [2] * len(c.props)
     tmp = out_path.with_name(out_path.name + ".part")
     log = lcm.EventLog(str(log_path), "r")
     try:
@@ -136,76 +227,12 @@ def export(log_path: Path, out_path: Path, task_arg: str = "") -> dict[str, int]
             w = Writer(f)
             w.start(profile="", library="verifsa export")
             o = _Out(w)
+            ex = _Exporter(o, c, thresholds(task), backend)
             for ev in log:
-                t = int(ev.timestamp)
-                ch = ev.channel
                 try:
-                    if ch.startswith("VF_CAM_"):
-                        cam = ch[len("VF_CAM_"):].lower()
-                        img = image_t.decode(ev.data)
-                        if not (img.format == 0 and img.size == img.width * img.height * 3):
-                            continue
-                        rgb = np.frombuffer(bytes(img.data), np.uint8).reshape(img.height, img.width, 3)
-                        ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-                        if not ok:
-                            continue
-                        o.put(f"/camera/{cam}/image", COMPRESSED_IMAGE,
-                              {"timestamp": _time(img.utime), "frame_id": cam, "format": "jpeg",
-                               "data": base64.b64encode(bytes(jpg)).decode()}, t, img.utime)
-                        if cam in backend.cameras:
-                            res = backend.score(cam, rgb)
-                            pts, labels = [], []
-                            for d in res.detections:
-                                k = c.props.index(d.prop) if d.prop in c.props else -1
-                                r, g, b, al = VALUE_RGBA[last_values[k] if k >= 0 else 2]
-                                x0, y0, x1, y1 = d.box
-                                pts.append({"timestamp": _time(img.utime), "type": 2, "thickness": 1.0,
-                                            "points": [{"x": x0, "y": y0}, {"x": x1, "y": y0},
-                                                       {"x": x1, "y": y1}, {"x": x0, "y": y1}],
-                                            "outline_color": {"r": r, "g": g, "b": b, "a": al},
-                                            "outline_colors": [], "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0}})
-                                labels.append({"timestamp": _time(img.utime), "position": {"x": x0, "y": max(0, y0 - 3)},
-                                               "text": f"{d.label} {d.score:.2f}", "font_size": 10.0,
-                                               "text_color": {"r": r, "g": g, "b": b, "a": al},
-                                               "background_color": {"r": 1, "g": 1, "b": 1, "a": 0.6}})
-                            o.put(f"/camera/{cam}/detections", IMAGE_ANNOTATIONS,
-                                  {"circles": [], "points": pts, "labels": labels}, t, img.utime)
-                    elif ch == "VF_PROPS":
-                        m = props_t.decode(ev.data)
-                        n = max(0, min(m.nprops, len(c.props)))
-                        last_values = [int(v) for v in m.value[:n]] + [2] * (len(c.props) - n)
-                        msg = {"seq": m.seq, "utime": m.utime, "t": th["t"], "f": th["f"],
-                               "values": {p: letter(v) for p, v in zip(c.props, m.value[:n])},
-                               "scores": {p: float(s) for p, s in zip(c.props, m.score[:n])}}
-                        o.put("/props", _schema_of("verifsa.Props", msg), msg, t, m.utime)
-                    elif ch == "VF_EXEC_STATUS":
-                        s = fields_of(exec_status_t.decode(ev.data))
-                        s["mode_name"] = MODES.get(s.get("mode", -1), str(s.get("mode")))
-                        s["state_name"] = state(int(s.get("state", -1)))
-                        o.put("/executor/status", _schema_of("verifsa.ExecStatus", s), s, t, int(s.get("utime", 0)))
-                        cs = {"state": s["state_name"], "state_id": s.get("state"), "mode": s["mode_name"]}
-                        o.put("/controller/state", _schema_of("verifsa.ControllerState", cs), cs, t,
-                              int(s.get("utime", 0)))
-                    elif ch == "VF_ACTION":
-                        a = fields_of(action_t.decode(ev.data))
-                        a.update({"kind_name": KINDS.get(a["kind"], str(a["kind"])), "from": state(a["state_from"]),
-                                  "to": state(a["state_to"]),
-                                  "action_name": names.get(a["action"], f"#{a['action']}")})
-                        o.put("/executor/decision", _schema_of("verifsa.Decision", a), a, t, a["utime"])
-                    elif ch == "VF_ARM_CMD":
-                        m2 = fields_of(arm_cmd_t.decode(ev.data))
-                        o.put("/arm/command", _schema_of("verifsa.ArmCommand", m2), m2, t, m2["utime"])
-                    elif ch == "VF_ARM_STATUS":
-                        m3 = fields_of(arm_status_t.decode(ev.data))
-                        m3["state_name"] = ARM_STATES.get(m3["state"], str(m3["state"]))
-                        o.put("/arm/status", _schema_of("verifsa.ArmStatus", m3), m3, t, m3["utime"])
-                    elif ch == "VF_SIM_TRUTH":
-                        m4 = fields_of(sim_truth_t.decode(ev.data))
-                        tr = sim_truth_t.decode(ev.data)
-                        m4["values"] = {p: int(v) for p, v in zip(c.props, tr.value[: tr.nprops])}
-                        o.put("/sim/truth", _schema_of("verifsa.SimTruth", m4), m4, t, m4["utime"])
+                    ex.message(ev.channel, int(ev.timestamp), ev.data)
                 except (ValueError, IndexError, struct.error) as e:
-                    print(f"export: skipped an undecodable {ch[:80]} message: {str(e)[:200]}", file=sys.stderr)
+                    print(f"export: skipped an undecodable {ev.channel[:80]} message: {str(e)[:200]}", file=sys.stderr)
             w.finish()  # type: ignore[no-untyped-call]
         os.replace(tmp, out_path)
     finally:
