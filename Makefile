@@ -19,6 +19,7 @@ export PYTHONPATH := $(CURDIR):$(CURDIR)/gen/lcmtypes/python
 help: ## list the targets
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  make %-25s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
 	@echo "  variables: TASK=$(TASK)  DURATION=<s> (make run)  LOG=<file> (make replay)  FUZZ_S=<s> (make fuzz)"
+	@echo "  TEST_WORKERS=auto|N (make test: pytest-xdist workers, auto one per CPU; 0: one process)"
 	@echo "  TARGET=aarch64|cortex-m3|cortex-m4 (make exec, runtime rules)"
 	@echo "  make run VIEW=1: also the browser view; verifsa view LOG, verifsa export LOG --mcap OUT.mcap"
 
@@ -66,8 +67,14 @@ format-check: | $(STAMP) ## fail if a hand-written C file is not in the style of
 gen: $(LCMSTAMP) ## synthesize and verify TASK, write gen/<task>/ (exit 0 only if every spec holds)
 	$(VENV)/bin/verifsa gen $(TASK)
 
-test: $(LCMSTAMP) $(TEST_DEPS) ## every test: Python, generated-code C tests, integration
-	$(PY) -m pytest -q --durations=15 tests
+# pytest-xdist: TEST_WORKERS processes (auto: one per CPU), tests spread one by one except those
+# marked with one xdist_group, which run in one worker (tests/README.md "Tests in parallel").
+# TEST_DEPS are built first, so that no two workers build the same file.
+TEST_WORKERS ?= auto
+PYTEST_PAR   := -n $(TEST_WORKERS) --dist loadgroup
+
+test: $(LCMSTAMP) $(TEST_DEPS) ## every test: Python, generated-code C tests, integration (TEST_WORKERS=auto|N, 15 slowest printed)
+	$(PY) -m pytest -q $(PYTEST_PAR) --durations=15 tests
 
 bench: $(LCMSTAMP) $(BENCH_DEPS) ## benchmarks: prints a table, writes bench/results.json (not part of test)
 	$(PY) -m bench.run

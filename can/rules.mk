@@ -94,6 +94,9 @@ qemu-can: ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in 
 	@test -f gen/$(TASKNAME)/vf_table.c || $(MAKE) --no-print-directory gen TASK=$(TASK)
 	@$(MAKE) --no-print-directory $(QEMU_INITRD)
 
+# tests/test_can_hil.py boots the guest; make test builds it first (the tests build nothing).
+TEST_DEPS += qemu-can
+
 hil-can: qemu-can ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
 	    --tests $(subst $(CAN_SPACE),$(CAN_COMMA),$(strip $(HIL_CAN_TESTS))) --out $(QEMU_BUILD)/hil \

@@ -75,6 +75,15 @@ $(foreach d,$(VF_TASKDIRS),$(eval $(call VF_GEN_RULE,$(d))))
 gen/%/vf_table.c gen/%/vf_table.h:
 	@echo "runtime: no table in gen/$*/: run 'make gen TASK=tasks/$*' first" >&2; exit 1
 
+# What the tests use, built once before pytest (make test; tests/README.md "Tests in parallel"):
+# every shipped task's table and executor, the counting executor the CAN guest runs, and the
+# message library of the generated-code tests (tests/runtime_support.py). Tests bring them up to
+# date under a lock (tests/conftest.py make()), so a file run alone builds what it needs, and
+# parallel workers never build the same file at once.
+VF_TEST_TASKS := $(notdir $(patsubst %/task.yaml,%,$(wildcard tasks/*/task.yaml)))
+TEST_DEPS += $(foreach t,$(VF_TEST_TASKS),gen/$(t)/vf_table.c $(VF_OUT)/$(t)/vf-exec) \
+             $(VF_OUT)/red_blocks/vf-exec-count $(VF_OUT)/_test/msgs.a
+
 gen-inputs: ## print the generator's sources a table depends on (VF_GEN_SRC; tests compare it with synth/codegen.py)
 	@echo $(VF_GEN_SRC)
 

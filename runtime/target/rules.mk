@@ -18,7 +18,7 @@ target-deps: ## install the target toolchains: aarch64 cross gcc + arm64 glib, a
 # qemu-aarch64-static (tests/runtime_support.py: VF_TARGET). Part of `make test`.
 target-test-aarch64: $(LCMSTAMP)
 	@$(MAKE) -s --no-print-directory TARGET=aarch64 runtime-flags >/dev/null
-	VF_TARGET=aarch64 $(PY) -m pytest -q $(TARGET_TESTS_AARCH64)
+	VF_TARGET=aarch64 $(PY) -m pytest -q $(PYTEST_PAR) $(TARGET_TESTS_AARCH64)
 
 target-test: target-test-aarch64 ## runtime tests on aarch64 (qemu-user) and Cortex-M3/M4 bare metal (qemu-system-arm)
 	$(PY) -m pytest -q tests/test_target.py
