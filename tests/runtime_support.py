@@ -30,7 +30,7 @@ from verifsa.synth.semantics import Kind, Tri, step
 from verifsa.synth.verify.examples import cross_road as paper_cross_road
 from verifsa.synth.verify.examples import red_blocks as paper_red_blocks
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
 
 # --- controllers --------------------------------------------------------------------------
 
@@ -103,8 +103,7 @@ def flags(name: str | None = None) -> dict[str, list[str]]:
 def msgs_lib() -> Path:
     """The lcm-gen C message code as a static library (make build/_test/msgs.a)."""
     lib = f"{flags()['OUT'][0]}/_test/msgs.a"
-    subprocess.run(["make", "-s", "--no-print-directory", lib, *target()], cwd=ROOT, check=True,
-                   capture_output=True, text=True)
+    make(lib, *target())   # under the test lock: a TEST_DEPS of make test, built here when run alone
     return ROOT / lib
 
 

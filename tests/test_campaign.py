@@ -23,7 +23,10 @@ import pytest
 
 from tests.netns import Netns, require_root
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
+
+# tests/README.md "Tests in parallel": the module's campaigns (local, on_ray: a private Ray cluster) run once, in one worker
+pytestmark = pytest.mark.xdist_group("campaign")
 TASK = "tasks/red_blocks"
 ENV = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}", "VERIFSA_PROGRESS": "0",
        "RAY_USAGE_STATS_ENABLED": "0"}
@@ -47,9 +50,7 @@ def _campaign(out: Path, cid: str, *extra: str, ns: str = "") -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def built() -> None:
     require_root()
-    r = subprocess.run(["make", "-s", "build/red_blocks/vf-exec", "build/sim/vf-sim"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-2000:]
+    make("build/red_blocks/vf-exec", "build/sim/vf-sim")
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from verifsa.core import boundtest
 from verifsa.core.calibration import load_calibration
 from verifsa.deploy.campaign_report import level_rows, markdown_table, per_value_table
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 CAL = "tasks/red_blocks/calibration.L0.json"
 
 

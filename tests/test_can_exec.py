@@ -17,21 +17,19 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
 EXE = ROOT / "build" / "can" / "can_exec_test"
 
 
 def test_can_exec_rules():
     # `make test` builds can-host first; this makes the file runnable alone too (idempotent).
-    b = subprocess.run(["make", "-s", "--no-print-directory", "can-host"], cwd=ROOT, capture_output=True, text=True)
-    assert b.returncode == 0, b.stdout + b.stderr
+    make("can-host")
     r = subprocess.run([str(EXE)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "PASS" in r.stdout, r.stdout + r.stderr
 
 
 def _build(*targets: str) -> None:
-    b = subprocess.run(["make", "-s", "--no-print-directory", *targets], cwd=ROOT, capture_output=True, text=True)
-    assert b.returncode == 0, b.stdout + b.stderr
+    make(*targets)
 
 
 def test_key_file_is_checked_before_the_bus_and_unauthenticated_is_said(tmp_path: Path) -> None:

@@ -14,18 +14,20 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
 OUT = ROOT / "build" / "qemu" / "hil"
 sys.path.insert(0, str(ROOT / "deploy" / "can"))
 import capture  # noqa: E402  (deploy/can/capture.py)
 
-pytestmark = pytest.mark.slow
+# tests/README.md "Tests in parallel": one guest at a time, and its verdict (build/qemu/hil) is the module's
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("qemu_guest")]
 
 
 @pytest.fixture(scope="module")
 def hil() -> dict:
     if shutil.which("qemu-system-x86_64") is None:
         pytest.fail("qemu-system-x86_64 missing: `make bootstrap` installs it (tools/apt-packages.txt)")
+    make("qemu-can")   # the guest, under the test lock (a TEST_DEPS of make test); then boot it
     r = subprocess.run(["make", "-s", "--no-print-directory", "hil-can"], cwd=ROOT,
                        capture_output=True, text=True, timeout=900,
                        env={**os.environ, "MAKEFLAGS": ""})

@@ -20,7 +20,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "deploy" / "can"))
 import capture  # noqa: E402  (deploy/can/capture.py)
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
 DBC = ROOT / "can" / "verifsa.dbc"
 CODEC = ROOT / "build" / "can" / "can_codec"
 HEADER = ROOT / "can" / "can_proto.h"
@@ -43,8 +43,7 @@ def db() -> cantools.database.can.Database:
 @pytest.fixture(scope="module", autouse=True)
 def built() -> None:
     """`make test` builds can-host first; this makes the file runnable alone too (idempotent)."""
-    r = subprocess.run(["make", "-s", "--no-print-directory", "can-host"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make("can-host")
 
 
 def codec(lines: list[str]) -> list[str]:

@@ -23,6 +23,7 @@ from verifsa.core.task import Task, load_task
 from verifsa.synth import codegen
 from verifsa.synth.codegen import CodegenError, write_table
 from verifsa.synth.fsa import Controller, Edge
+from conftest import make
 from runtime_support import (ROOT, SYNTH_TIMEOUTS, Check, build_check, build_exec, flags, paper_cross_road,
                                   paper_red_blocks, synthetic, task_case, write)
 
@@ -538,9 +539,7 @@ def test_make_run_refuses_a_table_whose_inputs_changed(tmp_path: Path) -> None:
     import os
     import sys
     env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
-    r = subprocess.run(["make", "-s", "build/red_blocks/vf-exec"], cwd=ROOT, capture_output=True, text=True, env=env,
-                       timeout=900)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make("build/red_blocks/vf-exec", env=env)
     pkg = tmp_path / "red_blocks"  # gen/red_blocks and build/red_blocks/vf-exec are this task's
     shutil.copytree(ROOT / "tasks" / "red_blocks", pkg)
     codegen.check_table_dir(load_task(pkg), ROOT / "gen" / "red_blocks")   # as make gen read it

@@ -14,14 +14,12 @@ import pytest
 from verifsa.core.errors import VerifsaError
 from verifsa.deploy.monitor import parse_end
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 
 
 @pytest.fixture(scope="module")
 def executor() -> None:
-    r = subprocess.run(["make", "-s", "gen", "TASK=tasks/red_blocks", "build/red_blocks/vf-exec"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table("red_blocks"), "build/red_blocks/vf-exec")
 
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
@@ -74,9 +72,7 @@ def test_the_executor_unit_waits_for_the_arm_and_restarts_only_where_proved(tmp_
     commands nothing until the arm is free), and Restart= is on-failure only where the proof
     covers a restart in the controller's initial state (verification.json's "restart")."""
     import shlex
-    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{name}", f"build/{name}/vf-exec"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table(name), f"build/{name}/vf-exec")
     r = subprocess.run([sys.executable, "-m", "verifsa.deploy.target", "--task", f"tasks/{name}", "--dest",
                         str(tmp_path), *(["--can", can] if can else [])], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

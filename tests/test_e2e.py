@@ -19,14 +19,12 @@ import pytest
 
 from netns import URL, Netns, require_root
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 pytestmark = pytest.mark.slow
 
 
 def build(task: str) -> None:
-    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{task}", f"build/{task}/vf-exec", "build/sim/vf-sim"],
-                       cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table(task), f"build/{task}/vf-exec", "build/sim/vf-sim")
 
 
 def launch(tmp: Path, task: str, *extra: str, timeout: float = 900) -> tuple[int, dict[str, Any], Path]:

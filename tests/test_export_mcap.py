@@ -15,7 +15,7 @@ import numpy as np
 
 from verifsa.core.authkey import seal
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 TOPIC = {"VF_PROPS": ["/props"], "VF_EXEC_STATUS": ["/executor/status", "/controller/state"],
          "VF_ACTION": ["/executor/decision"], "VF_ARM_CMD": ["/arm/command"], "VF_ARM_STATUS": ["/arm/status"],
          "VF_SIM_TRUTH": ["/sim/truth"]}

@@ -14,6 +14,9 @@ import pytest
 from verifsa.synth.verify import framac
 from runtime_support import ROOT, task_case, write
 
+# tests/README.md "Tests in parallel": one worker installs Frama-C where it is missing (apt holds one lock)
+pytestmark = pytest.mark.xdist_group("framac")
+
 
 @pytest.fixture(scope="module", autouse=True)
 def installed() -> None:

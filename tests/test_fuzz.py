@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make
 HARNESSES = ["exec_red_blocks", "exec_cross_road", "can_codec", "can_exec", "table"]
 SECONDS = int(os.environ.get("FUZZ_TEST_S", "3"))
 
@@ -23,9 +23,7 @@ SECONDS = int(os.environ.get("FUZZ_TEST_S", "3"))
 @pytest.fixture(scope="module")
 def built() -> None:
     # `make test` builds them first (TEST_DEPS); this makes the file runnable alone (idempotent).
-    r = subprocess.run(["make", "-s", "--no-print-directory", "fuzz-build"], cwd=ROOT, capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.fail(f"make fuzz-build failed:\n{r.stdout[-3000:]}{r.stderr[-3000:]}")
+    make("fuzz-build")
 
 
 @pytest.mark.parametrize("harness", HARNESSES)

@@ -27,7 +27,7 @@ from verifsa.core.yamlio import SourceFile
 from verifsa.synth.glm.transcript import Transcript
 from verifsa.synth.verify.model import load_model
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 TASKS = ["red_blocks", "cross_road", "parcel_sort"]
 SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 DEEP = settings(SETTINGS, max_examples=300)  # one subtree of a real file replaced: many places to reach

@@ -20,7 +20,7 @@ from verifsa.synth.glm.transcript import Recording, Transcript
 from verifsa.synth.pipeline import synthesize
 from verifsa.core.task import load_task
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def paper_answers(task: str) -> dict[str, str]:

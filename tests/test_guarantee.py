@@ -20,7 +20,7 @@ from verifsa.synth.verify.examples import cross_road, red_blocks
 from verifsa.synth.verify.model import TRUE_DNF, Command, System, load_model
 from verifsa.synth.verify.storm import exact_safety
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def paper_calibration(tmp_path: Path, **over: Any) -> Path:

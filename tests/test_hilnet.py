@@ -18,7 +18,7 @@ import pytest
 
 from netns import require_root
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 STALE_MS = 1000   # vf-exec's default --stale-ms
 
 
@@ -43,9 +43,7 @@ def test_perception_uses_this_checkouts_messages(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_faults_on_the_network_never_make_the_run_unsafe(tmp_path: Path) -> None:
     require_root()
-    r = subprocess.run(["make", "-s", "gen", "TASK=tasks/cross_road", "build/cross_road/vf-exec", "build/sim/vf-sim"],
-                       cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table("cross_road"), "build/cross_road/vf-exec", "build/sim/vf-sim")
     out = tmp_path / "rows.json"
     r = subprocess.run([sys.executable, "-m", "verifsa.deploy.hilnet", "--task", "tasks/cross_road", "--faults",
                         "none,loss,partition", "--duration", "45", "--log-dir", str(tmp_path), "--json", str(out)],

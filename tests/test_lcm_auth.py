@@ -29,8 +29,7 @@ from runtime_support import run_cmd, task_case
 lcm = pytest.importorskip("lcm")
 from vf import action_t, arm_cmd_t, arm_status_t, exec_status_t, props_t  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-SIM = ROOT / "build" / "sim" / "vf-sim"
+from conftest import ROOT, SIM, make
 
 
 @pytest.fixture()
@@ -140,9 +139,7 @@ def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_
     """vf-sim --key: an untagged, a wrongly keyed and a replayed command are refused (the arm
     never moves: no BUSY/DONE for them), a signed one runs; its status is tagged; counted in the summary."""
     require_root()
-    if not SIM.exists():
-        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
-        assert r.returncode == 0, r.stdout + r.stderr
+    make(str(SIM.relative_to(ROOT)))
     key = load_key(key_file)
     other = load_key(new_key(tmp_path / "other"))
     S = arm_status_t
@@ -235,9 +232,7 @@ def test_without_a_key_the_executor_says_unauthenticated(red_exe: Path) -> None:
 
 
 def test_without_a_key_sim_and_perception_say_unauthenticated_and_a_bad_key_is_refused(tmp_path: Path) -> None:
-    if not SIM.exists():
-        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
-        assert r.returncode == 0, r.stdout + r.stderr
+    make(str(SIM.relative_to(ROOT)))
     sim = subprocess.run([str(SIM), "--cameras", "none", "--duration", "0.2", "--realtime", "0", "--lcm-url", "memq://"],
                          capture_output=True, text=True, timeout=60)
     assert sim.returncode == 0, sim.stderr

@@ -10,7 +10,7 @@ from verifsa.core.errors import MatchError
 from verifsa.core.task import load_task
 from verifsa.synth.matcher import match_action, match_atom, match_prop, words
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 ARM = load_task(ROOT / "tasks/red_blocks")
 CROSS = load_task(ROOT / "tasks/cross_road")
 

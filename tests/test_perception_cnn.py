@@ -16,6 +16,9 @@ from verifsa.perception.scenes import CROSS_ROAD, RED_BLOCKS
 torch = pytest.importorskip("torch")
 from verifsa.perception.train_cnn import predict_torch, tensors, train, train_camera  # noqa: E402
 
+# tests/README.md "Tests in parallel": the training run (module fixture) is made once, in one worker
+pytestmark = pytest.mark.xdist_group("perception_cnn")
+
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 
 

@@ -21,7 +21,7 @@ from verifsa.perception import synthetic as S
 from verifsa.perception.frames import image_t_bytes
 from verifsa.core.schema import schema_hash_signed
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 pytestmark = pytest.mark.netns
 

@@ -15,9 +15,9 @@ import pytest
 
 from verifsa.core.calibration import load_calibration
 from verifsa.perception import levels, task_io
-from tests.test_sim import run, sim  # noqa: F401  (the session fixture that builds vf-sim)
+from tests.test_sim import run
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def perception(*args: str) -> subprocess.CompletedProcess[str]:

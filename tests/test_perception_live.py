@@ -20,7 +20,7 @@ import pytest
 from netns import URL, Netns
 from verifsa.core.schema import schema_hash_signed
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 SIM = ROOT / "build" / "sim" / "vf-sim"
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
 pytestmark = pytest.mark.netns

@@ -14,6 +14,9 @@ from verifsa.perception.backend import make_backend
 from verifsa.perception.errors import BackendError
 from verifsa.perception.scenes import RED_BLOCKS
 
+# tests/README.md "Tests in parallel": the tiny OWL-ViT (module fixture) is built once, in one worker
+pytestmark = pytest.mark.xdist_group("perception_openvocab")
+
 transformers = pytest.importorskip("transformers")
 torch = pytest.importorskip("torch")
 

@@ -15,7 +15,7 @@ from verifsa.perception.backend import make_backend
 from verifsa.perception.evalprop import eval_scores
 from verifsa.perception.evaluate import score_samples
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 SIM = ROOT / "build" / "sim" / "vf-sim"
 
 

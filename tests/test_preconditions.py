@@ -33,7 +33,10 @@ from verifsa.synth.verify.implicit import precondition_specs
 from verifsa.synth.verify.model import load_model
 from verifsa.synth.verify.product import make_product
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
+# tests/README.md "Tests in parallel": the generated task (module fixture) is made once, in one worker
+pytestmark = pytest.mark.xdist_group("preconditions")
 DATA = ROOT / "tests" / "data"
 
 

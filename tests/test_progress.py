@@ -16,7 +16,7 @@ import pytest
 
 from verifsa.core.progress import Progress, track
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def test_counted_steps_with_eta_on_a_terminal_and_silence_elsewhere(monkeypatch: pytest.MonkeyPatch) -> None:

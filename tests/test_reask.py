@@ -20,7 +20,7 @@ from verifsa.synth.glm.transcript import Recording, Transcript
 from verifsa.synth.pipeline import revise, synthesize, synthesize_full
 from verifsa.core.task import load_task
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 MODEL = "tiny-test-model"
 CROSS = ROOT / "tasks/cross_road"
 STEPS = 'Steps for "cross the road at a traffic light"'

@@ -17,7 +17,7 @@ from verifsa.synth.glm.transcript import Transcript
 
 pytestmark = pytest.mark.slow  # Spin verifies every round
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 MODEL = "tiny-test-model"
 STEPS = ("Task: place all the red blocks off the table.\nEnvironment: there are unknown numbers of red blocks and "
          "yellow blocks on the table initially. Someone may randomly add a red block or yellow block to the table.\n"

@@ -22,7 +22,10 @@ import pytest
 from verifsa.deploy import lcmlog, replay, stack, summary
 from netns import URL, Netns, require_root
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
+
+# tests/README.md "Tests in parallel": the recorded run (module fixture) is made once, in one worker
+pytestmark = pytest.mark.xdist_group("replay")
 lcm = pytest.importorskip("lcm")
 
 
@@ -51,9 +54,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Recorded:
 
     from verifsa.core.task import load_task
 
-    r = subprocess.run(["make", "-s", "gen", "TASK=tasks/red_blocks", "build/red_blocks/vf-exec"], cwd=ROOT,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table("red_blocks"), "build/red_blocks/vf-exec")
     task = load_task(ROOT / "tasks/red_blocks")
     from verifsa.synth.fsa import Controller
     c = Controller.load(ROOT / "gen/red_blocks/controller.json")

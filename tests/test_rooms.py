@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 ROOMS = ("core", "synth", "perception", "deploy")
 MAY_IMPORT = {
     "core": set(),

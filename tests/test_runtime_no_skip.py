@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 TESTS = ["tests/test_runtime_step.py::test_task_package_step_equals_reference",
          "tests/test_runtime_trace.py::test_task_package_traces_agree"]
 

@@ -24,17 +24,9 @@ from verifsa.core import scene as ds
 from verifsa.core.errors import TaskError
 from verifsa.core.task import load_task
 
-ROOT = Path(__file__).resolve().parents[1]
-SIM = ROOT / "build" / "sim" / "vf-sim"
+from conftest import ROOT  # the `sim` fixture (build/sim/vf-sim) is conftest's
 E_UNKNOWN_ACTION, E_PRECONDITION, E_MOTION = 1, 4, 5
 TASKS = ("parcel_sort", "cup_station")
-
-
-@pytest.fixture(scope="session")
-def sim() -> Path:
-    r = subprocess.run(["make", "-s", str(SIM.relative_to(ROOT))], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return SIM
 
 
 def copy_task(tmp: Path, name: str) -> Path:

@@ -15,7 +15,7 @@ import pytest
 
 from test_e2e import build, launch
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 pytestmark = pytest.mark.slow
 
 

@@ -22,20 +22,12 @@ import yaml
 
 from verifsa.core.schema import schema_hash
 
-ROOT = Path(__file__).resolve().parents[1]
-SIM = ROOT / "build" / "sim" / "vf-sim"
+from conftest import ROOT  # the `sim` fixture (build/sim/vf-sim) is conftest's
 
 # firmware error codes (lcmtypes/arm_status_t.lcm)
 E_UNKNOWN_ACTION, E_BAD_SEQ, E_BUSY, E_PRECONDITION = 1, 2, 3, 4
 # bin B's inner box in red_blocks.xml
 BIN = (0.25, -0.75, 0.11)
-
-
-@pytest.fixture(scope="session")
-def sim() -> Path:
-    r = subprocess.run(["make", "-s", str(SIM.relative_to(ROOT))], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return SIM
 
 
 def run(sim: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess[str]:

@@ -22,16 +22,8 @@ from verifsa.core.schema import schema_hash_signed
 from verifsa.core.wire import counter, counters
 from vf import arm_cmd_t, arm_status_t, image_t, sim_truth_t
 
-ROOT = Path(__file__).resolve().parents[1]
-SIM = ROOT / "build" / "sim" / "vf-sim"
+from conftest import ROOT  # the `sim` fixture (build/sim/vf-sim) is conftest's
 PROPS = ["block_on_table", "block_targeted", "block_red", "block_yellow"]
-
-
-@pytest.fixture(scope="module")
-def sim() -> Path:
-    r = subprocess.run(["make", "-s", str(SIM.relative_to(ROOT))], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return SIM
 
 
 class Bus:

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.test_sim import run, script, sim  # noqa: F401  (the session fixture that builds vf-sim)
+from tests.test_sim import run, script
 
 
 def load(folder: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:

@@ -15,7 +15,7 @@ from verifsa.deploy import soak
 from netns import require_root
 from test_e2e import build
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def rows(part: str, mib: list[float], dt: float = 5.0) -> list[tuple[float, str, int, int]]:

@@ -26,12 +26,12 @@ import pytest
 from netns import URL, Netns, require_root
 from test_e2e import build
 from test_runtime_lcm import executor, red_exe, take  # noqa: F401 (red_exe: the fixture)
-from test_sim_lcm import Bus, sim, wait_ready  # noqa: F401 (sim: the fixture)
+from test_sim_lcm import Bus, wait_ready
 
 lcm = pytest.importorskip("lcm")
 from vf import arm_cmd_t, arm_status_t, exec_status_t  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 
 
 def now_us() -> int:
@@ -226,8 +226,7 @@ def test_the_sim_killed_mid_action_faults_the_executor_and_ends_the_run(tmp_path
 # --- a restart only where the proof covers it (issue 25, item 3) ------------------------------
 
 def make_gen(name: str) -> Path:
-    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{name}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table(name))   # what make gen TASK=tasks/<name> writes, proved again only when an input changed
     return ROOT / "gen" / name
 
 

@@ -16,7 +16,7 @@ from verifsa.synth.glm.base import Exchange
 from verifsa.synth.glm.transcript import Transcript
 from verifsa.synth.pipeline import synthesize, synthesize_full
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def edges(c: Controller) -> list[tuple[str, str, str, str]]:

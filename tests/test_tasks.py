@@ -13,7 +13,7 @@ import pytest
 
 from verifsa.core.task import load_task
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 PACKAGES = sorted(p.parent.name for p in (ROOT / "tasks").glob("*/task.yaml"))
 
 

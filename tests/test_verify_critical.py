@@ -27,6 +27,9 @@ from verifsa.synth.verify.model import System, load_model
 from verifsa.synth.verify.product import Assurance, make_product
 from runtime_support import ROOT, Check, build_check, task_case
 
+# tests/README.md "Tests in parallel": the Spin verification (module fixture) runs once, in one worker
+pytestmark = pytest.mark.xdist_group("verify_critical")
+
 RB = tuple[Task, Controller, Verification, critical.Critical]
 DATA = ROOT / "tests" / "data" / "critical"
 DOOR_PROPS = ("door_open", "person_near")

@@ -16,7 +16,7 @@ from verifsa.synth.verify.check import check_spec
 from verifsa.synth.verify.model import Command, System
 from verifsa.synth.verify.product import Assurance, make_product
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 PROPS = ("green",)
 ACTIONS = ("noop", "go")
 

@@ -13,7 +13,7 @@ from verifsa.synth.verify.check import check_spec
 from verifsa.synth.verify.examples import ARM_ACTIONS, ARM_PROPS, CROSS_ACTIONS, CROSS_PROPS, cross_road, red_blocks
 from verifsa.synth.verify.model import System, load_model
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 CROSS_FACTORED = """\
 format: verifsa.model/1

@@ -13,7 +13,10 @@ from verifsa.synth.fsa import Controller, Edge
 from verifsa.synth.verify import Verification, verify_task
 from verifsa.synth.verify.examples import cross_road, red_blocks
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
+
+# tests/README.md "Tests in parallel": the two Spin verifications (module fixtures) run once, in one worker
+pytestmark = pytest.mark.xdist_group("verify_paper")
 
 
 def paper_cross_task():  # type: ignore[no-untyped-def]

@@ -18,7 +18,7 @@ from verifsa.synth.verify.examples import cross_road
 from verifsa.synth.verify.model import TRUE_DNF, Command, System, load_model
 from verifsa.synth.verify.product import make_product
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT
 PROPS = ("goal", "bad")
 ACTIONS = ("noop", "go")
 

@@ -21,7 +21,7 @@ from netns import URL, Netns, require_root
 
 from verifsa.core.schema import calib_digest
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 pytestmark = pytest.mark.slow
 CHROMIUM, DRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -77,9 +77,7 @@ def shot(d: Any, path: Path) -> None:
 
 
 def build() -> None:
-    r = subprocess.run(["make", "-s", "gen", "TASK=tasks/red_blocks", "build/red_blocks/vf-exec", "build/sim/vf-sim"],
-                       cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    make(table("red_blocks"), "build/red_blocks/vf-exec", "build/sim/vf-sim")
 
 
 def read_log(path: Path) -> dict[str, list[tuple[int, Any]]]:

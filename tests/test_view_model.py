@@ -16,14 +16,12 @@ from verifsa.synth.fsa import Controller
 from verifsa.core.task import load_task
 from test_export_mcap import _log
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, make, table
 
 
 @pytest.mark.parametrize("name", ["red_blocks", "cross_road"])
 def test_every_svg_edge_is_mapped_to_the_edge_it_draws(name: str) -> None:
-    import subprocess
-    r = subprocess.run(["make", "-s", "gen", f"TASK=tasks/{name}"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    make(table(name))
     gen = ROOT / "gen" / name
     c = Controller.load(gen / "controller.json")
     m = meta(load_task(ROOT / "tasks" / name), c, gen, "replay")
