@@ -16,6 +16,11 @@ from verifsa.synth.verify.product import Counterexample, Product, make_product
 
 N_CASES = 200
 DEAD_EVERY = 5
+# The seeds in PARTS interleaved parts (seed % PARTS), one test each, so that pytest-xdist can run
+# them side by side: the same 200 cases, and each part's non-vacuity checks alone hold for its 50.
+# Power (no other assumption than independent seeds): a defect that shows on a share q of random
+# products escapes all N_CASES with probability (1 - q)^200, under 5 % for q >= 1.5 %.
+PARTS = 4
 
 
 def replay(p: Product, cex: Counterexample, psi: ltl.Ltl | None) -> None:
@@ -84,11 +89,13 @@ def make_case(seed: int) -> tuple[Product, ltl.Ltl]:
     return make_product(m, c, mode, ltl.atoms(psi)), psi  # type: ignore[arg-type]
 
 
-@pytest.mark.slow   # 240 Spin runs, ~0.35 s of gcc each: about 90 s on 2 idle cores
-def test_spin_and_explicit_checker_agree_on_random_products() -> None:
+@pytest.mark.slow   # 240 Spin runs in all, ~0.35 s of gcc each: about 90 s on 2 idle cores
+@pytest.mark.parametrize("part", range(PARTS))
+def test_spin_and_explicit_checker_agree_on_random_products(part: int) -> None:
     outcomes = {True: 0, False: 0}
     dead_checked = waits_found = 0
-    for seed in range(N_CASES):
+    seeds = range(part, N_CASES, PARTS)
+    for seed in seeds:
         p, psi = make_case(seed)
         r = spin.check(p, "safety", invariant=psi)
         e = explicit.search(p, psi)
@@ -123,6 +130,6 @@ def test_spin_and_explicit_checker_agree_on_random_products() -> None:
                 assert explicit.search(p, None, waits=True).holds, where
             dead_checked += 1
     # the random cases exercise both verdicts, so agreement is not vacuous
-    assert outcomes[True] >= N_CASES // 10 and outcomes[False] >= N_CASES // 10, outcomes
-    assert dead_checked >= N_CASES // DEAD_EVERY
+    assert outcomes[True] >= len(seeds) // 10 and outcomes[False] >= len(seeds) // 10, outcomes
+    assert dead_checked >= len(seeds) // DEAD_EVERY
     assert waits_found >= 3, waits_found   # the waiting-dead-end runs are exercised, not vacuous
