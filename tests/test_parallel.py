@@ -5,6 +5,7 @@ conftest's locked make(), and the pytest line has the workers and the 15 slowest
 from __future__ import annotations
 
 import ast
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -22,6 +23,8 @@ EXCEPTIONS = {
         "and a Spin run under the lock would hold up every worker's make()",
 }
 MAKE_ARGS = {"-s", "--no-print-directory"}
+# make's own view, not the one of a `make test TEST_WORKERS=3` this may run under (MAKEFLAGS)
+ENV = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "TEST_WORKERS", "TEST_DEPS")}
 
 
 def _make_calls(tree: ast.Module) -> list[tuple[str, int, list[str | None]]]:
@@ -76,7 +79,7 @@ def _make_var(name: str) -> list[str]:
     """The value of a variable of the Makefile (with every rules.mk), as make sees it."""
     r = subprocess.run(["make", "-s", "--no-print-directory", "-f", "Makefile", "-f", "-", "_print_var"],
                        input=f"_print_var:\n\t@echo $({name})\n", cwd=ROOT, capture_output=True, text=True,
-                       timeout=120)
+                       timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
     return r.stdout.split()
 
@@ -97,7 +100,7 @@ def test_make_test_runs_pytest_with_workers_and_prints_the_slowest() -> None:
     """`make -n` prints the recipe without running it (TEST_DEPS= leaves out the builds)."""
     for workers, flag in (("", "-n auto"), ("TEST_WORKERS=3", "-n 3")):
         r = subprocess.run(["make", "-n", "--no-print-directory", "test", "TEST_DEPS=", *([workers] if workers else [])],
-                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+                           cwd=ROOT, capture_output=True, text=True, timeout=120, env=ENV)
         assert r.returncode == 0, r.stderr
         [line] = [ln for ln in r.stdout.splitlines() if re.search(r"-m pytest .* tests$", ln)]
         assert f" {flag} --dist loadgroup " in line and " --durations=15 " in line, line
@@ -106,7 +109,7 @@ def test_make_test_runs_pytest_with_workers_and_prints_the_slowest() -> None:
 def test_the_table_target_is_the_file_gen_writes() -> None:
     """table(name) is runtime/rules.mk's rule for gen/<name>/, the file make gen writes."""
     r = subprocess.run(["make", "-n", "--no-print-directory", "-W", "tasks/cross_road/task.yaml", table("cross_road")],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+                       cwd=ROOT, capture_output=True, text=True, timeout=120, env=ENV)
     assert r.returncode == 0, r.stderr
     assert "verifsa gen tasks/cross_road" in r.stdout, r.stdout
     assert Path(ROOT / table("cross_road")).name == "vf_table.c"
