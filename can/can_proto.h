@@ -12,6 +12,8 @@
 #include <linux/can.h>
 #include <stdint.h>
 
+#include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
+
 #define VF_CAN_PROTO_VERSION 2  // the DBC's VERSION "verifsa-can/2" (2: sessions, ARM_CANCEL; docs/can.md)
 
 // ---- frame IDs (11-bit standard frames; lower ID wins arbitration) ----
@@ -39,21 +41,32 @@
 #define VF_CAN_CMD_RETRIES          3    // at most this many repeats of one command
 
 // ---- signal values ----
-#define VF_CAN_ARM_IDLE      0  // ARM_STATUS.state, ARM_HEARTBEAT.state (arm_status_t.IDLE ...)
-#define VF_CAN_ARM_BUSY      1
-#define VF_CAN_ARM_DONE      2
-#define VF_CAN_ARM_FAILED    3
-#define VF_CAN_ARM_STATE_MAX 3
+// The arm's states, errors and the executor's modes are the LCM messages' (vf_wire.h); the DBC's
+// ranges (tests/test_can_proto.py) must equal them.
+#define VF_CAN_ARM_IDLE      VF_ARM_STATUS_T_IDLE  // ARM_STATUS.state, ARM_HEARTBEAT.state
+#define VF_CAN_ARM_BUSY      VF_ARM_STATUS_T_BUSY
+#define VF_CAN_ARM_DONE      VF_ARM_STATUS_T_DONE
+#define VF_CAN_ARM_FAILED    VF_ARM_STATUS_T_FAILED
+#define VF_CAN_ARM_STATE_MAX VF_ARM_STATUS_T_FAILED
 
-#define VF_CAN_ERR_MAX  5  // ARM_STATUS.error: 0..5 = arm_status_t.E_NONE .. E_MOTION
-#define VF_CAN_MODE_MAX 4  // EXEC_HEARTBEAT.mode: 0..4 = exec_status_t.RUN .. FAULT
+#define VF_CAN_ERR_MAX  VF_ARM_STATUS_T_E_MOTION  // ARM_STATUS.error: arm_status_t.E_NONE .. E_MOTION
+#define VF_CAN_MODE_MAX VF_EXEC_STATUS_T_FAULT    // EXEC_HEARTBEAT.mode: exec_status_t.RUN .. FAULT
+#if VF_ARM_STATUS_T_IDLE != 0 || VF_ARM_STATUS_T_E_NONE != 0 || VF_EXEC_STATUS_T_RUN != 0
+#error "the CAN signals count from 0 (can/verifsa.dbc): lcmtypes/*.lcm no longer does"
+#endif
+#if VF_CAN_ERR_MAX != 5 || VF_CAN_MODE_MAX != 4 || VF_CAN_ARM_STATE_MAX != 3
+#error "lcmtypes/*.lcm and can/verifsa.dbc's signal ranges differ: change the DBC (a new protocol version) too"
+#endif
 
 #define VF_CAN_ACTION_MIN     1  // ARM_CMD.action: never 0 (noop is never commanded)
 #define VF_CAN_ACTION_MAX     255
 #define VF_CAN_SEQ_MIN        1  // ARM_CMD.seq starts at 1; ARM_STATUS.seq may be 0 (idle)
 #define VF_CAN_SEQ_MAX        UINT32_MAX
-#define VF_CAN_TIMEOUT_MIN_MS 1
-#define VF_CAN_TIMEOUT_MAX_MS UINT16_MAX
+#define VF_CAN_TIMEOUT_MIN_MS VF_ARM_CMD_T_TIMEOUT_MIN_MS
+#define VF_CAN_TIMEOUT_MAX_MS VF_ARM_CMD_T_TIMEOUT_MAX_MS  // the 16-bit signal's maximum
+#if VF_ARM_CMD_T_TIMEOUT_MAX_MS != UINT16_MAX
+#error "arm_cmd_t.TIMEOUT_MAX_MS no longer fits ARM_CMD.timeout_ms (16 bits, can/verifsa.dbc)"
+#endif
 // Session tags (docs/can.md "Sessions"): 8 bits naming the executor's session on the bus. A command
 // and a cancel carry 1..255; a status carries its command's tag, or VF_CAN_SESSION_NONE when it
 // answers no command of the session the arm serves now; the arm's heartbeat says which it serves.

@@ -16,9 +16,10 @@ CAN_HDR    := can/can_proto.h can/can_sock.h can/can_secoc.h can/vf_key.h
 CAN_BUILD  := build/can
 QEMU_BUILD := build/qemu
 CAN_CC     ?= gcc
-CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g -Ican
+# -Igen/lcmtypes/c: vf_wire.h (the wire's constants, made by make lcmgen) for can_proto.h
+CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g -Ican -Igen/lcmtypes/c
 CAN_SAN    := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
-CAN_PROTO  := can/can_proto.c can/can_proto.h
+CAN_PROTO  := can/can_proto.c can/can_proto.h $(LCMSTAMP)
 CAN_SECOC  := can/can_secoc.c can/can_secoc.h can/vf_key.c can/vf_key.h
 CAN_EMPTY  :=
 CAN_SPACE  := $(CAN_EMPTY) $(CAN_EMPTY)

@@ -12,20 +12,22 @@
 #include <stdint.h>
 #include <mujoco/mujoco.h>
 
+#include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
+
 #if mjVERSION_HEADER != 222
 #error "vf-sim is written for MuJoCo 2.2.2 (Debian libmujoco-dev); check eq_data and eq_active"
 #endif
 
 //---------------------------------- limits --------------------------------------------------------
 
-#define VF_MAXPROPS   32    // props in a task (props_t.value[32])
-#define VF_MAXACTION  8     // firmware actions of one scene
-#define VF_MAXCAM     4     // cameras published at once
-#define VF_MAXBLOCK   16    // block pool in red_blocks.xml (block0..block15)
-#define VF_NAMELEN    64    // names, arm_status_t.reason[64]
-#define VF_EVENTLEN   128   // sim_truth_t.event
-#define VF_PATHLEN    512   // file names
-#define VF_MAXW       1280  // offscreen buffer (<global offwidth> in the models)
+#define VF_MAXPROPS   VF_PROPS_T_MAX_PROPS  // props in a task (props_t.value[MAX_PROPS])
+#define VF_MAXACTION  8                     // firmware actions of one scene
+#define VF_MAXCAM     4                     // cameras published at once
+#define VF_MAXBLOCK   16                    // block pool in red_blocks.xml (block0..block15)
+#define VF_NAMELEN    64                    // names, arm_status_t.reason[64] (static assert in lcm_io.c)
+#define VF_EVENTLEN   128                   // sim_truth_t.event
+#define VF_PATHLEN    512                   // file names
+#define VF_MAXW       1280                  // offscreen buffer (<global offwidth> in the models)
 #define VF_MAXH       960
 #define VF_MAXLEVEL   3  // difficulty levels 0..3 (--level)
 #define VF_MAXCOUNTER 8  // scene counters in a truth (vfScene.counter, sim_truth_t.counter)
@@ -42,13 +44,13 @@
 #define VF_EMUJOCO -7  // MuJoCo reported an error (mju_user_error)
 
 // Firmware action result codes (arm_status_t E_* are their negation).
-#define VF_RUNNING   0   // the action goes on
-#define VF_DONE      1   // the action finished
-#define VF_E_UNKNOWN -1  // arm_status_t.E_UNKNOWN_ACTION
-#define VF_E_BADSEQ  -2  // arm_status_t.E_BAD_SEQ
-#define VF_E_BUSY    -3  // arm_status_t.E_BUSY
-#define VF_E_PRECOND -4  // arm_status_t.E_PRECONDITION
-#define VF_E_MOTION  -5  // arm_status_t.E_MOTION
+#define VF_RUNNING   0                                    // the action goes on
+#define VF_DONE      1                                    // the action finished
+#define VF_E_UNKNOWN (-VF_ARM_STATUS_T_E_UNKNOWN_ACTION)  // arm_status_t.E_UNKNOWN_ACTION, negated
+#define VF_E_BADSEQ  (-VF_ARM_STATUS_T_E_BAD_SEQ)
+#define VF_E_BUSY    (-VF_ARM_STATUS_T_E_BUSY)
+#define VF_E_PRECOND (-VF_ARM_STATUS_T_E_PRECONDITION)
+#define VF_E_MOTION  (-VF_ARM_STATUS_T_E_MOTION)
 
 //---------------------------------- random numbers ------------------------------------------------
 
