@@ -105,3 +105,91 @@ void vfk_wipe(vfkKey* key) {
     sodium_memzero(key->k, sizeof key->k);
     key->loaded = 0;
 }
+
+int vfk_open(vfkKey* key, const char* path, char* err, size_t errlen) {
+    key->loaded = 0;
+    if (vfk_init() < 0) {
+        snprintf(err, errlen, "libsodium cannot start");
+        return -1;
+    }
+    return vfk_load(key, path, err, errlen) < 0 ? -1 : 0;
+}
+
+// The MAC of "verifsa/1", channel, raw[0..n) with its last VFK_MAC_BYTES bytes read as zero.
+static int lcm_mac_raw(const vfkKey* key, const char* channel, const uint8_t* raw, size_t n,
+                       uint8_t out[VFK_MAC_BYTES]) {
+    static const uint8_t zero[VFK_MAC_BYTES];
+    if (!key || !key->loaded || n < VFK_MAC_BYTES) return -1;
+    const char* dom = VFK_LCM_DOMAIN;
+    const size_t len[3] = {sizeof VFK_LCM_DOMAIN - 1, strlen(channel), n};
+    const void* p[2] = {dom, channel};
+    crypto_auth_hmacsha256_state st;
+    crypto_auth_hmacsha256_init(&st, key->k, VFK_KEY_BYTES);
+    for (int i = 0; i < 3; i++) {  // bound: the three parts of vfk_lcmTag
+        uint8_t be[4] = {(uint8_t)(len[i] >> 24), (uint8_t)(len[i] >> 16), (uint8_t)(len[i] >> 8), (uint8_t)len[i]};
+        crypto_auth_hmacsha256_update(&st, be, sizeof be);
+        if (i < 2 && len[i]) crypto_auth_hmacsha256_update(&st, p[i], len[i]);
+    }
+    if (n > VFK_MAC_BYTES) crypto_auth_hmacsha256_update(&st, raw, n - VFK_MAC_BYTES);
+    crypto_auth_hmacsha256_update(&st, zero, VFK_MAC_BYTES);
+    crypto_auth_hmacsha256_final(&st, out);
+    sodium_memzero(&st, sizeof st);
+    return 0;
+}
+
+int vfk_lcmCheckRaw(const vfkKey* key, const char* channel, const void* raw, int n, int32_t sender) {
+    if (n < VFK_MAC_BYTES) return VFK_BADTAG;
+    const uint8_t* tag = (const uint8_t*)raw + n - VFK_MAC_BYTES;
+    int zero = 1;
+    for (int i = 0; i < VFK_MAC_BYTES; i++) zero &= tag[i] == 0;  // bound: VFK_MAC_BYTES
+    if (sender == 0 || zero) return VFK_UNTAGGED;
+    uint8_t mac[VFK_MAC_BYTES];
+    if (lcm_mac_raw(key, channel, raw, (size_t)n, mac) != 0) return VFK_BADTAG;
+    int ok = sodium_memcmp(mac, tag, VFK_MAC_BYTES) == 0;
+    sodium_memzero(mac, sizeof mac);
+    return ok ? VFK_TAG_OK : VFK_BADTAG;
+}
+
+int vfk_lcmSeal(const vfkKey* key, const char* channel, void* buf, int n) {
+    uint8_t mac[VFK_MAC_BYTES];
+    if (n < VFK_MAC_BYTES || lcm_mac_raw(key, channel, buf, (size_t)n, mac) != 0) return -1;
+    memcpy((uint8_t*)buf + n - VFK_MAC_BYTES, mac, VFK_MAC_BYTES);
+    return 0;
+}
+
+int vfk_admit(const vfkRule* r, const vfkFollow* f, const char* channel, const void* raw, int n, int32_t sender,
+              int64_t utime, int64_t seq, int64_t real_us, int64_t mono_us) {
+    if (r->key) {  // 1: authentication
+        int why = vfk_lcmCheckRaw(r->key, channel, raw, n, sender);
+        if (why == VFK_UNTAGGED) return VFK_ADMIT_AUTH;
+        if (why != VFK_TAG_OK) return VFK_ADMIT_MAC;
+    }
+    // 2: the publisher followed (without a key too: the sender id is then only a claim)
+    if (r->follow_us >= 0 && f->seen && sender != f->sender && mono_us - f->last_mono <= r->follow_us)
+        return VFK_ADMIT_SENDER;
+    if (r->key) {  // 3: freshness (n >= VFK_MAC_BYTES here: the tag was right)
+        if (r->fresh_us > 0 && utime < real_us - r->fresh_us) return VFK_ADMIT_REPLAY;
+        const uint8_t* tag = (const uint8_t*)raw + n - VFK_MAC_BYTES;
+        if (f->seen && !memcmp(tag, f->tag, VFK_MAC_BYTES)) return VFK_ADMIT_REPLAY;
+        if (r->ordered && f->seen && (utime < f->utime || (utime == f->utime && seq < f->seq))) return VFK_ADMIT_REPLAY;
+    }
+    return VFK_ADMIT_OK;
+}
+
+void vfk_follow(vfkFollow* f, const void* raw, int n, int32_t sender, int64_t utime, int64_t seq, int64_t mono_us) {
+    f->sender = sender;
+    f->seen = 1;
+    f->last_mono = mono_us;
+    f->utime = utime;
+    f->seq = seq;
+    if (n >= VFK_MAC_BYTES)
+        memcpy(f->tag, (const uint8_t*)raw + n - VFK_MAC_BYTES, VFK_MAC_BYTES);
+    else
+        memset(f->tag, 0, VFK_MAC_BYTES);
+}
+
+const char* vfk_admitName(int why) {
+    static const char* const names[] = {"ok", "no tag or sender 0 (rej_auth)", "wrong tag (rej_mac)",
+                                        "not the sender followed (rej_sender)", "replayed (rej_replay)"};
+    return why >= VFK_ADMIT_OK && why <= VFK_ADMIT_REPLAY ? names[why] : "?";
+}

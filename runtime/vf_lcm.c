@@ -32,23 +32,21 @@ static void warm(lcm_t* lcm, const char* channel) { (void)lcm_has_handlers(lcm, 
 
 // --- authentication and publisher following (vf_lcm.h vflAuth, docs/runtime.md) -------------
 
+// Per channel: the shared receive rule's follower and mark (can/vf_key.h vfkFollow), and the
+// seq-gap count's own view of what passed the transport.
 typedef struct vflFollow_ {
-    int32_t sender;              // the publisher followed (0: none yet, or sender 0 unkeyed)
-    int seen;                    // 1 after the first accepted message
-    int64_t last_mono;           // when the last accepted message arrived [us, monotonic]
-    int64_t utime, seq;          // of the last accepted message: the replay high-water mark
-    uint8_t tag[VFK_MAC_BYTES];  // and its tag
-    int rx_seen;                 // 1 after the first message that passed the transport
-    int32_t rx_sender;           // its sender
-    int64_t rx_seq;              // the highest seq that passed it (the executor's verdict aside)
+    vfkFollow f;        // the publisher followed and the replay mark (vfk_admit, vfk_follow)
+    int rx_seen;        // 1 after the first message that passed the transport
+    int32_t rx_sender;  // its sender
+    int64_t rx_seq;     // the highest seq that passed it (the executor's verdict aside)
 } vflFollow;
 
 static struct {
     vflAuth a;
     vflCounters n;
     vflFollow props, arm;
-    int64_t real_us, mono_us;  // the clocks when the message being handled arrived
-    uint8_t scratch[VFL_BUF];  // the received message re-encoded with its tag zeroed
+    vfkRule props_rule, arm_rule;  // the receive rule as applied to each channel
+    int64_t real_us, mono_us;      // the clocks when the message being handled arrived
 } K;
 
 static void sys_now(int64_t* real_us, int64_t* mono_us) {
@@ -64,6 +62,10 @@ void vfl_setAuth(const vflAuth* a) {
     K.a = *a;
     if (!K.a.now) K.a.now = sys_now;
     if (K.a.sender <= 0) K.a.sender = 1;
+    // props: ordered; arm status: not ordered (the executor judges an older report on its own:
+    // its (session, seq) binds it to one command; an arm's clock may step back, docs/runtime.md)
+    K.props_rule = (vfkRule){K.a.key, K.a.fresh_us, K.a.follow_us, 1};
+    K.arm_rule = (vfkRule){K.a.key, K.a.fresh_us, K.a.follow_us, 0};
 }
 
 const vflCounters* vfl_counters(void) { return &K.n; }
@@ -72,50 +74,17 @@ int64_t vfl_propsDropped(void) { return K.n.rej_auth + K.n.rej_mac + K.n.rej_rep
 
 int64_t vfl_armDropped(void) { return K.n.arm_rej_auth + K.n.arm_rej_mac + K.n.arm_rej_replay + K.n.arm_rej_sender; }
 
-// Why the transport drops a message (ADMIT_OK: it goes on to the executor); counted per channel.
-enum { ADMIT_OK = 0, ADMIT_AUTH, ADMIT_MAC, ADMIT_SENDER, ADMIT_REPLAY };
-
-static const char* admit_name(int why) {
-    static const char* const names[] = {"ok", "no tag or sender 0 (rej_auth)", "wrong tag (rej_mac)",
-                                        "not the sender followed (rej_sender)", "replayed (rej_replay)"};
-    return why >= 0 && why <= ADMIT_REPLAY ? names[why] : "?";
-}
-
-// The tag of the message enc[0..n) (encoded with a zero tag) on channel into out: the MAC under
-// the key, or all zeros without one.
-static void make_tag(const char* channel, const uint8_t* enc, int n, uint8_t out[VFK_MAC_BYTES]) {
-    memset(out, 0, VFK_MAC_BYTES);
-    if (K.a.key && n >= 0) (void)vfk_lcmTag(K.a.key, channel, enc, (size_t)n, out);
-}
-
-// Whether a received message may go on to the executor: ADMIT_OK, or why it is dropped (the
-// caller counts it under its channel). zeroed[0..n): the message re-encoded with its tag zeroed;
-// tag: the tag it came with. Order: authentication (key set), then the publisher followed, then
-// freshness (key set). ordered (props): a message stamped before the last accepted one is a
-// replay. Not ordered (arm status): only the same tag again or a stamp older than the freshness
-// window is; a report stamped before the last accepted one is judged by the executor on its own
-// (its (session, seq) binds it to one command, the command's send time bounds its stamp), since
-// an arm's clock may step back (NTP) and a report stamped ahead within max skew must not hide the
-// reports after it (docs/runtime.md "Security model").
-static int admit(const vflFollow* f, int ordered, const char* channel, const uint8_t* zeroed, int n, int32_t sender,
-                 const uint8_t tag[VFK_MAC_BYTES], int64_t utime, int64_t seq) {
+// Whether a received message (raw[0..n), its tag last) may go on to the executor: VFK_ADMIT_OK,
+// or why it is dropped (the caller counts it under its channel). The rule is can/vf_key.c's
+// vfk_admit, the one every LCM receiver applies (docs/runtime.md "Receive rules").
+static int admit(const vfkRule* r, const vflFollow* f, const char* channel, const void* raw, int n, int32_t sender,
+                 int64_t utime, int64_t seq) {
     K.a.now(&K.real_us, &K.mono_us);
-    if (K.a.key) {
-        int why = vfk_lcmCheck(K.a.key, channel, zeroed, n, sender, tag);
-        if (why == VFK_UNTAGGED) return ADMIT_AUTH;
-        if (why != VFK_TAG_OK) return ADMIT_MAC;
-    }
-    if (f->seen && sender != f->sender && K.mono_us - f->last_mono <= K.a.follow_us) return ADMIT_SENDER;
-    if (K.a.key) {
-        if (utime < K.real_us - K.a.fresh_us) return ADMIT_REPLAY;
-        if (f->seen && !memcmp(tag, f->tag, VFK_MAC_BYTES)) return ADMIT_REPLAY;
-        if (ordered && f->seen && (utime < f->utime || (utime == f->utime && seq < f->seq))) return ADMIT_REPLAY;
-    }
-    return ADMIT_OK;
+    return vfk_admit(r, &f->f, channel, raw, n, sender, utime, seq, K.real_us, K.mono_us);
 }
 
 static int count_drop(int why, int64_t* auth, int64_t* mac, int64_t* sender, int64_t* replay) {
-    int64_t* c = why == ADMIT_AUTH ? auth : why == ADMIT_MAC ? mac : why == ADMIT_SENDER ? sender : replay;
+    int64_t* c = why == VFK_ADMIT_AUTH ? auth : why == VFK_ADMIT_MAC ? mac : why == VFK_ADMIT_SENDER ? sender : replay;
     (*c)++;
     return why;
 }
@@ -136,16 +105,6 @@ static void count_gap(vflFollow* f, int32_t sender, int64_t seq, int accepted, i
         f->rx_sender = sender;
     }
     f->rx_seen = 1;
-}
-
-// A message admitted was accepted: follow its sender, move the high-water mark.
-static void follow(vflFollow* f, int32_t sender, int64_t utime, int64_t seq, const uint8_t tag[VFK_MAC_BYTES]) {
-    f->sender = sender;
-    f->seen = 1;
-    f->last_mono = K.mono_us;
-    f->utime = utime;
-    f->seq = seq;
-    memcpy(f->tag, tag, VFK_MAC_BYTES);
 }
 
 static struct {
@@ -190,14 +149,10 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
         L.props_fn(L.props_user, NULL, -VFE_RDECODE);
         return;
     }
-    uint8_t tag[VFK_MAC_BYTES];
-    memcpy(tag, m.mac, sizeof tag);
-    memset(m.mac, 0, sizeof m.mac);
-    int zn = K.a.key ? vf_props_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
-    int why = admit(&K.props, 1, L.ch.props, K.scratch, zn, m.sender, tag, m.utime, m.seq);
+    int why = admit(&K.props_rule, &K.props, L.ch.props, rb->data, (int)rb->data_size, m.sender, m.utime, m.seq);
     if (why) {
         count_drop(why, &K.n.rej_auth, &K.n.rej_mac, &K.n.rej_sender, &K.n.rej_replay);
-        if (why == ADMIT_REPLAY) count_gap(&K.props, m.sender, m.seq, 0, &K.n.props_gap);  // authentic: it arrived
+        if (why == VFK_ADMIT_REPLAY) count_gap(&K.props, m.sender, m.seq, 0, &K.n.props_gap);  // authentic: it arrived
         return;
     }
     vfeProps p;
@@ -211,9 +166,17 @@ static void on_props(const lcm_recv_buf_t* rb, const char* channel, void* user) 
     int accepted = L.props_fn(L.props_user, &p, 0) == 1;
     count_gap(&K.props, m.sender, m.seq, accepted, &K.n.props_gap);
     if (accepted) {
-        follow(&K.props, m.sender, m.utime, m.seq, tag);
+        vfk_follow(&K.props.f, rb->data, (int)rb->data_size, m.sender, m.utime, m.seq, K.mono_us);
         K.n.props_sender = m.sender;
     }
+}
+
+// 1 when the last VFK_MAC_BYTES of enc[0..n) are the 0xa5 pattern put into a message's mac field.
+static int mac_last(const uint8_t* enc, int n) {
+    if (n < VFK_MAC_BYTES) return 0;
+    for (int i = n - VFK_MAC_BYTES; i < n; i++)  // bound: VFK_MAC_BYTES
+        if (enc[i] != 0xa5) return 0;
+    return 1;
 }
 
 static const char* keep(int i, const char* name) {
@@ -233,6 +196,11 @@ int vfl_open(const char* url, const vflChannels* ch, vflPropsFn fn, void* user) 
     vf_props_t z;
     memset(&z, 0, sizeof z);
     L.props_size = vf_props_t_encoded_size(&z);
+    memset(z.mac, 0xa5, sizeof z.mac);  // the tag is read in place: it must be the last field
+    if (vf_props_t_encode(L.buf, 0, VFL_BUF, &z) != L.props_size || !mac_last(L.buf, L.props_size)) {
+        fprintf(stderr, "vf-exec: props_t's mac is not its last field (lcmtypes/props_t.lcm): rebuild\n");
+        return -VFT_EIO;
+    }
     L.lcm = lcm_create(url ? url : VFL_URL_DEFAULT);
     if (!L.lcm) {
         fprintf(stderr, "vf-exec: lcm_create(\"%s\") failed\n", url ? url : VFL_URL_DEFAULT);
@@ -262,8 +230,10 @@ int vfl_handle(void) {
     return rc > 0 ? 1 : 0;
 }
 
+// Publish L.buf[0..n) (encoded with a zero tag) on channel, tagged in place with the key (one
+// encode, one MAC: the tag is the message's last field, can/vf_key.h vfk_lcmSeal).
 static int publish(const char* channel, int n) {
-    if (n < 0 || n > VFL_BUF) {
+    if (n < 0 || n > VFL_BUF || (K.a.key && vfk_lcmSeal(K.a.key, channel, L.buf, n) != 0)) {
         fprintf(stderr, "vf-exec: encoding a message for %s failed (%d)\n", channel, n);
         return -VFT_EIO;
     }
@@ -286,7 +256,6 @@ int vfl_publishAction(int64_t utime, const vfeOut* out) {
     m.action = out->command ? out->cmd.action : 0;  // wire id: a non-noop TAKE always commands
     m.sender = K.a.sender;
     memset(m.mac, 0, sizeof m.mac);
-    if (K.a.key) make_tag(L.ch.action, L.buf, vf_action_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.action, vf_action_t_encode(L.buf, 0, VFL_BUF, &m));
 }
 
@@ -338,7 +307,6 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.n_crit = e->n.n_crit;
     m.budget = e->table->budget;
     m.beyond_guarantee = e->beyond;
-    if (K.a.key) make_tag(L.ch.status, L.buf, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
 }
 
@@ -373,7 +341,7 @@ static void log_dropped(const vf_arm_status_t* m, int why) {
     if (A.verbose >= 1 && (n <= 10 || n % 1000 == 0))
         fprintf(stderr, "vf-exec: arm %s seq %lld (session %lld, sender %d, utime %lld) dropped: %s (%lld so far)\n",
                 m->state == VFT_DONE ? "DONE" : "FAILED", (long long)m->seq, (long long)m->session, (int)m->sender,
-                (long long)m->utime, admit_name(why), (long long)n);
+                (long long)m->utime, vfk_admitName(why), (long long)n);
 }
 
 // Decode, authenticate (tag, sender, freshness), then let the executor judge it (time window,
@@ -393,11 +361,7 @@ static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* u
         (void)A.fn(A.user, NULL, -VFT_EDECODE);
         return;
     }
-    uint8_t tag[VFK_MAC_BYTES];
-    memcpy(tag, m.mac, sizeof tag);
-    memset(m.mac, 0, sizeof m.mac);
-    int zn = K.a.key ? vf_arm_status_t_encode(K.scratch, 0, VFL_BUF, &m) : 0;
-    int why = admit(&K.arm, 0, A.status_channel, K.scratch, zn, m.sender, tag, m.utime, m.seq);
+    int why = admit(&K.arm_rule, &K.arm, A.status_channel, rb->data, (int)rb->data_size, m.sender, m.utime, m.seq);
     if (why) {
         count_drop(why, &K.n.arm_rej_auth, &K.n.arm_rej_mac, &K.n.arm_rej_sender, &K.n.arm_rej_replay);
         log_dropped(&m, why);
@@ -417,7 +381,7 @@ static void on_arm_status(const lcm_recv_buf_t* rb, const char* channel, void* u
     memcpy(st.reason, m.reason, VFT_REASON_MAX - 1);
     st.reason[VFT_REASON_MAX - 1] = 0;
     if (A.fn(A.user, &st, 0) == 1) {  // judged and accepted: now it is the sender followed
-        follow(&K.arm, m.sender, m.utime, m.seq, tag);
+        vfk_follow(&K.arm.f, rb->data, (int)rb->data_size, m.sender, m.utime, m.seq, K.mono_us);
         K.n.arm_sender = m.sender;
     }
 }
@@ -436,6 +400,9 @@ static int bk_open(vftLink* link, const vftOptions* opt) {
     vf_arm_status_t z;
     memset(&z, 0, sizeof z);
     A.status_size = vf_arm_status_t_encoded_size(&z);
+    memset(z.mac, 0xa5, sizeof z.mac);  // the tag is read in place: it must be the last field
+    if (vf_arm_status_t_encode(A.buf, 0, VFL_BUF, &z) != A.status_size || !mac_last(A.buf, A.status_size))
+        return -VFT_EARG;
     if (opt->lcm) {
         A.lcm = (lcm_t*)opt->lcm;
     } else {
@@ -469,9 +436,9 @@ static int bk_send(vftLink* link, const vftCmd* c) {
     m.session = c->session;
     m.sender = K.a.sender;
     memset(m.mac, 0, sizeof m.mac);
-    if (K.a.key) make_tag(A.cmd_channel, A.buf, vf_arm_cmd_t_encode(A.buf, 0, VFL_BUF, &m), m.mac);
     int n = vf_arm_cmd_t_encode(A.buf, 0, VFL_BUF, &m);
     if (n < 0) return -VFT_EARG;
+    if (K.a.key && vfk_lcmSeal(K.a.key, A.cmd_channel, A.buf, n) != 0) return -VFT_EARG;  // tagged in place
     if (lcm_publish(A.lcm, A.cmd_channel, A.buf, (unsigned)n) != 0) return -VFT_EIO;
     return 0;
 }

@@ -31,10 +31,10 @@ typedef int (*vflPropsFn)(void* user, const vfeProps* p, int err);
 // layer, not vf_core/vf_exec (they also build bare-metal and under Frama-C, without libsodium):
 // messages it drops never reach the executor's core.
 typedef struct vflAuth_ {
-    const vfkKey* key;                                // NULL: UNAUTHENTICATED (tags all zero, not checked)
-    int32_t sender;                                   // this executor's id in action/status/arm_cmd (>= 1)
-    int64_t fresh_us;                                 // with a key: a message captured longer ago is a replay
-    int64_t follow_us;                                // the followed publisher silent this long: another may take over
+    const vfkKey* key;  // NULL: UNAUTHENTICATED (tags all zero, not checked)
+    int32_t sender;     // this executor's id in action/status/arm_cmd (>= 1)
+    int64_t fresh_us;   // with a key: a message captured longer ago is a replay (<= 0: off)
+    int64_t follow_us;  // the followed publisher silent this long: another may take over
     void (*now)(int64_t* real_us, int64_t* mono_us);  // the executor's clocks
 } vflAuth;
 

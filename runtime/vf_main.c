@@ -157,7 +157,7 @@ static void usage(FILE* f) {
             "                                SecOC authenticator (docs/can.md). Without: UNAUTHENTICATED\n"
             "      --sender-id N             this executor's id in the messages it sends, 1..2147483647 (default 1)\n"
             "      --fresh-ms MS             with --key: messages captured more than MS ago are replays\n"
-            "                                (default 30000; 0 = off, for a simulator not in real time)\n"
+            "                                (default %d; 0 = off, for a simulator not in real time)\n"
             "      --allow-unverified        run a table marked UNVERIFIED; says so in status and log\n"
             "      --wait-arm                command nothing until an arm report stamped after start says\n"
             "                                the arm is not BUSY (a restarted executor: docs/run.md)\n"
@@ -185,7 +185,7 @@ static void usage(FILE* f) {
             "Channel names are [A-Za-z0-9_-]. Exit status: 0 clean stop, 1 run-time failure, 2 bad usage\n"
             "or refused table.\n",
             vf_table.task, vf_table.ir_hash, vf_table.verified ? "verified" : "UNVERIFIED", VFL_URL_DEFAULT,
-            STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0",
+            STATUS_MS_MAX, vf_table.has_calibration ? "calibrated" : "none: 0", VFK_FRESH_US_DEFAULT / 1000,
             (unsigned long long)vf_table.calib_digest);
 }
 
@@ -237,7 +237,7 @@ static int parse_args(int argc, char** argv, Options* o) {
     o->transport = "lcm";
     o->verbose = 1;
     o->sender_id = 1;
-    o->fresh_ms = 30000;
+    o->fresh_ms = VFK_FRESH_US_DEFAULT / 1000;
     for (int i = 1; i < argc; i++) {  // bound: argc
         const char* a = argv[i];
         const char* v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -573,18 +573,12 @@ int main(int argc, char** argv) {
         perror("vf-exec: sigaction");
         return 1;
     }
-    if (G.o.key_path) {
-        if (vfk_init() < 0) {
-            fprintf(stderr, "vf-exec: libsodium cannot start: no authentication possible\n");
-            return 1;
-        }
-        if (vfk_load(&G.key, G.o.key_path, err, sizeof err) < 0) {
-            fprintf(stderr, "vf-exec: --key: %s\n", err);
-            return 2;
-        }
+    if (G.o.key_path && vfk_open(&G.key, G.o.key_path, err, sizeof err) < 0) {
+        fprintf(stderr, "vf-exec: --key: %s\n", err);
+        return 2;
     }
-    vflAuth auth = {G.o.key_path ? &G.key : NULL, (int32_t)G.o.sender_id,
-                    G.o.fresh_ms > 0 ? G.o.fresh_ms * 1000 : INT64_MAX / 2, G.o.stale_ms * 1000, clocks};
+    vflAuth auth = {G.o.key_path ? &G.key : NULL, (int32_t)G.o.sender_id, G.o.fresh_ms * 1000, G.o.stale_ms * 1000,
+                    clocks};
     vfl_setAuth(&auth);
     if (vfl_open(G.o.url, &G.o.ch, on_props, NULL) < 0) return 1;
     G.backend = vft_find(G.o.transport);

@@ -136,16 +136,9 @@ vfCan* vf_canMake(const char* iface, vfFirmware* fw, int verbose, const char* ke
         snprintf(err, (size_t)err_sz, "out of memory");
         return NULL;
     }
-    if (key_path) {
-        if (vfk_init() != 0) {
-            snprintf(err, (size_t)err_sz, "libsodium cannot start");
-            free(c);
-            return NULL;
-        }
-        if (vfk_load(&c->key, key_path, err, (size_t)err_sz) != 0) {
-            free(c);
-            return NULL;
-        }
+    if (key_path && vfk_open(&c->key, key_path, err, (size_t)err_sz) != 0) {
+        free(c);
+        return NULL;
     }
     c->fv_offset_us = real - now;
     vf_can_secoc_init(&c->sec, c->key.loaded ? &c->key : NULL, VF_CAN_ID_ARM_CMD, real);
@@ -243,24 +236,6 @@ static void onCmd(vfCan* c, const vf_can_arm_cmd* m) {
                     (long long)c->cur_session);
         }
     }
-    if (c->have_cmd && m->seq == c->last_cmd.seq && m->action == c->last_cmd.action &&
-        m->timeout_ms == c->last_cmd.timeout_ms) {
-        c->n.repeats++;  // the executor got no status: tell it again, never run it twice
-        if (c->verbose >= 1) {
-            fprintf(stderr, "vf-sim: can: cmd %lu repeated\n", (unsigned long)m->seq);
-        }
-        if (c->have_status) {
-            send_status(c, &c->last_status);
-        }
-        return;
-    }
-    if (m->session == c->cancel_tag && m->seq <= c->cancel_seq) {  // FAULT said: never start it
-        c->n.refused_cancelled++;
-        fprintf(stderr, "vf-sim: can: cmd %lu of session tag %u refused: cancelled\n", (unsigned long)m->seq,
-                (unsigned)m->session);
-        answer(c, m->seq, m->session, VF_CAN_ARM_FAILED, (uint8_t)-VF_E_BADSEQ);
-        return;
-    }
     const vfScene* sc = c->fw->sim->scene;
     vfFwCmd cmd;
     memset(&cmd, 0, sizeof(cmd));
@@ -272,6 +247,22 @@ static void onCmd(vfCan* c, const vf_can_arm_cmd* m) {
         if (sc->action_id[i] == m->action) {
             snprintf(cmd.name, sizeof(cmd.name), "%s", sc->action[i]);
         }
+    }
+    // A copy of the last command (firmware.h vf_fwRepeat; asked before the cancel check: a copy
+    // of a cancelled command is told its status, FAILED "cancelled"): never run twice.
+    if (c->have_cmd && vf_fwRepeat(c->fw, &cmd)) {
+        c->n.repeats++;  // the executor got no status: tell it again
+        if (c->have_status) {
+            send_status(c, &c->last_status);
+        }
+        return;
+    }
+    if (m->session == c->cancel_tag && m->seq <= c->cancel_seq) {  // FAULT said: never start it
+        c->n.refused_cancelled++;
+        fprintf(stderr, "vf-sim: can: cmd %lu of session tag %u refused: cancelled\n", (unsigned long)m->seq,
+                (unsigned)m->session);
+        answer(c, m->seq, m->session, VF_CAN_ARM_FAILED, (uint8_t)-VF_E_BADSEQ);
+        return;
     }
     c->have_cmd = 1;
     c->last_cmd = *m;

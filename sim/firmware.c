@@ -54,9 +54,26 @@ static void report(vfFirmware* fw, int64_t session, int64_t seq, int state, int 
     }
 }
 
+int vf_fwRepeat(vfFirmware* fw, const vfFwCmd* cmd) {
+    const vfFwCmd* l = &fw->last_cmd;
+    if (!fw->have_cmd || cmd->session != l->session || cmd->seq != l->seq || cmd->action != l->action ||
+        cmd->timeout_ms != l->timeout_ms || strncmp(cmd->name, l->name, VF_NAMELEN) != 0) {
+        return 0;
+    }
+    fw->repeats++;
+    if (fw->repeats <= 10 || fw->repeats % 1000 == 0) {  // a flood of copies does not flood the log
+        fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd->seq,
+                (long long)fw->repeats);
+    }
+    return 1;
+}
+
 void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd) {
     const vfScene* sc = fw->sim->scene;
     char reason[VF_NAMELEN];
+
+    fw->last_cmd = *cmd;
+    fw->have_cmd = 1;
 
     // A command arrives between ticks: its answers (BUSY, a refusal, an instant DONE) are stamped
     // now, not with the last tick's start, which can be before the command was sent (the executor

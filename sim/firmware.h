@@ -16,6 +16,12 @@
 //   - every status names the (session, seq) of the command it answers: a refusal the refused
 //     command's, BUSY/DONE/FAILED the accepted one's (a repeat of the last status keeps them, so
 //     a restarted executor never reads a predecessor's DONE as its own: docs/design.md section 9)
+//   - a repeated command (the same session, seq, action, name and timeout as the last one handed
+//     to vf_fwCommand: the network duplicated it, or the executor repeated a command it got no
+//     status for) is never run twice and never refused (a refusal under that seq would read as the
+//     command itself failing): a transport asks vf_fwRepeat before vf_fwCommand and answers a copy
+//     with the latest status it sent for that seq. The one rule of every network transport (LCM:
+//     lcm_io.c, CAN: can_endpoint.c); the script mode hands its steps to vf_fwCommand as written.
 //   - an accepted command: BUSY, then DONE or FAILED (E_PRECONDITION, E_MOTION) for its seq;
 //     no DONE within timeout_ms of sim time (when > 0): FAILED E_MOTION "timeout"
 
@@ -26,10 +32,10 @@
 
 #include "vfsim.h"
 
-#define VF_FW_IDLE    0  // arm_status_t.IDLE
-#define VF_FW_BUSY    1  // arm_status_t.BUSY
-#define VF_FW_DONE    2  // arm_status_t.DONE
-#define VF_FW_FAILED  3  // arm_status_t.FAILED
+#define VF_FW_IDLE    VF_ARM_STATUS_T_IDLE  // arm_status_t's states (vf_wire.h)
+#define VF_FW_BUSY    VF_ARM_STATUS_T_BUSY
+#define VF_FW_DONE    VF_ARM_STATUS_T_DONE
+#define VF_FW_FAILED  VF_ARM_STATUS_T_FAILED
 #define VF_FW_MAXSINK 4  // transports that receive status at once
 
 typedef struct {
@@ -70,6 +76,9 @@ typedef struct {
     vfFwStatus last;                          // last status sent
     int64_t accepted, refused, done, failed;  // counters
     int64_t cancelled;                        // running commands stopped by vf_fwCancel
+    vfFwCmd last_cmd;                         // the last command handed to vf_fwCommand
+    int have_cmd;                             // last_cmd is valid
+    int64_t repeats;                          // copies of last_cmd seen (vf_fwRepeat), never run
 } vfFirmware;
 
 // Initialise the firmware of sim.
@@ -78,7 +87,13 @@ void vf_fwInit(vfFirmware* fw, vfSim* sim);
 // Register a status sink; 0, or -1 when VF_FW_MAXSINK are registered.
 int vf_fwAddSink(vfFirmware* fw, vfFwSink sink, void* arg);
 
-// Handle one command (from any transport), answering through the sinks.
+// 1 when cmd is a copy of the last command handed to vf_fwCommand (counted in fw->repeats, and
+// logged: the first 10, then every 1000th), else 0. Its answer is the transport's: the latest
+// status sent for that (session, seq).
+int vf_fwRepeat(vfFirmware* fw, const vfFwCmd* cmd);
+
+// Handle one command (from any transport), answering through the sinks; it becomes the last
+// command vf_fwRepeat compares with.
 void vf_fwCommand(vfFirmware* fw, const vfFwCmd* cmd);
 
 // Stop the running command if its seq is seq (a transport's cancel: CAN's ARM_CANCEL after the

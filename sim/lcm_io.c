@@ -23,68 +23,46 @@ struct vfLcm_ {
     int64_t published;                 // messages published
     int64_t errors;                    // publish failures
     int64_t status_seq;                // (unused by arm_status_t; kept for logs)
-    vfFwCmd last_cmd;                  // the last command handed to the firmware
-    int have_cmd;                      // last_cmd is valid
-    int64_t repeats;                   // copies of last_cmd answered without running them
     vfkKey key;                        // vf_lcmAuth: the deployment key (key.loaded 0: none)
     int32_t sender;                    // our id in VF_ARM_STATUS
-    int64_t fresh_us;                  // with a key: older commands are replays
-    int have_auth;                     // a command was accepted under the key (auth_* valid)
-    int64_t auth_utime;                // its utime and seq: the replay high-water mark
-    int64_t auth_seq;
-    vfLcmRejects rej;  // commands dropped by the authentication
+    vfkRule rule;                      // the receive rule on VF_ARM_CMD (can/vf_key.h)
+    vfkFollow mark;                    // its replay mark: the last command admitted
+    vfLcmRejects rej;                  // commands dropped by the authentication
 };
 
-// With a key: 0 when the command is authentic and fresh, else 1 (counted, logged, never run).
-static int cmdRefused(vfLcm* l, const char* channel, const vf_arm_cmd_t* msg) {
+// With a key: 0 when the command raw[0..n) passes the receive rule (can/vf_key.h vfk_admit:
+// authentic, fresh, after the last command admitted), else 1 (counted, logged, never run). The
+// mark moves when the command is admitted, whatever the firmware then makes of it: a command the
+// firmware refused (busy, seq) is refused for good, never run when replayed later.
+static int cmdRefused(vfLcm* l, const char* channel, const void* raw, int n, const vf_arm_cmd_t* msg) {
     if (!l->key.loaded) {
         return 0;
     }
-    vf_arm_cmd_t z = *msg;
-    memset(z.mac, 0, sizeof(z.mac));
-    uint8_t enc[1024];
-    int n = vf_arm_cmd_t_encoded_size(&z) <= (int)sizeof(enc) ? vf_arm_cmd_t_encode(enc, 0, sizeof(enc), &z) : -1;
-    int tag = vfk_lcmCheck(&l->key, channel, enc, n, msg->sender, msg->mac);
-    const char* why = NULL;
-    int64_t* counter = NULL;
-    if (tag == VFK_UNTAGGED) {
-        why = "no tag (unauthenticated)";
-        counter = &l->rej.auth;
-    } else if (tag != VFK_TAG_OK) {
-        why = "wrong tag";
-        counter = &l->rej.mac;
-    } else if ((l->fresh_us > 0 && msg->utime < vf_wallUs() - l->fresh_us) ||
-               (l->have_auth &&
-                (msg->utime < l->auth_utime || (msg->utime == l->auth_utime && msg->seq <= l->auth_seq)))) {
-        why = "replayed (not newer than the last command accepted, or too old)";
-        counter = &l->rej.replay;
-    }
-    if (!counter) {
-        l->have_auth = 1;
-        l->auth_utime = msg->utime;
-        l->auth_seq = msg->seq;
+    int64_t mono = (int64_t)(vf_monoS() * 1e6);
+    int why = vfk_admit(&l->rule, &l->mark, channel, raw, n, msg->sender, msg->utime, msg->seq, vf_wallUs(), mono);
+    int64_t* counter = why == VFK_ADMIT_AUTH ? &l->rej.auth : why == VFK_ADMIT_MAC ? &l->rej.mac : &l->rej.replay;
+    if (why == VFK_ADMIT_OK) {
+        vfk_follow(&l->mark, raw, n, msg->sender, msg->utime, msg->seq, mono);
         return 0;
     }
     (*counter)++;
     int64_t total = l->rej.auth + l->rej.mac + l->rej.replay;
     if (total <= 10 || total % 1000 == 0) {  // a flood does not flood the log
         fprintf(stderr, "vf-sim: cmd %lld (sender %d) refused: %s; not run (%lld refused so far)\n",
-                (long long)msg->seq, (int)msg->sender, why, (long long)total);
+                (long long)msg->seq, (int)msg->sender, vfk_admitName(why), (long long)total);
     }
     return 1;
 }
 
 int vf_lcmAuth(vfLcm* l, const char* key_path, int32_t sender, int64_t fresh_us, char* err, int err_sz) {
     l->sender = sender > 0 ? sender : 2;
-    l->fresh_us = fresh_us;
+    // ordered, as props: a new executor session restarts seq at 1 with newer send times. No
+    // publisher following (-1): the arm obeys whoever holds the key (docs/runtime.md).
+    l->rule = (vfkRule){&l->key, fresh_us, -1, 1};
     if (!key_path) {
         return 0;
     }
-    if (vfk_init() < 0) {
-        snprintf(err, err_sz, "libsodium cannot start");
-        return -1;
-    }
-    return vfk_load(&l->key, key_path, err, (size_t)err_sz);
+    return vfk_open(&l->key, key_path, err, (size_t)err_sz);
 }
 
 vfLcmRejects vf_lcmRejects(const vfLcm* l) { return l->rej; }
@@ -93,9 +71,8 @@ static void onStatus(const vfFwStatus* st, void* arg);
 
 // VF_ARM_CMD handler: decode into the transport-neutral command.
 static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_cmd_t* msg, void* arg) {
-    (void)rbuf;
     vfLcm* l = arg;
-    if (cmdRefused(l, channel, msg)) {
+    if (cmdRefused(l, channel, rbuf->data, (int)rbuf->data_size, msg)) {
         return;
     }
     vfFwCmd cmd;
@@ -105,24 +82,13 @@ static void onCmd(const lcm_recv_buf_t* rbuf, const char* channel, const vf_arm_
     snprintf(cmd.name, sizeof(cmd.name), "%s", msg->name ? msg->name : "");
     cmd.timeout_ms = msg->timeout_ms;
     cmd.session = msg->session;
-    // A copy of the last command (the network duplicated the datagram, or a sender repeated it):
-    // answered with the latest status for its seq, never run twice and never refused (a refusal
-    // under that seq would read as the command itself failing). As the CAN endpoint does.
-    if (l->have_cmd && cmd.session == l->last_cmd.session && cmd.seq == l->last_cmd.seq &&
-        cmd.action == l->last_cmd.action && cmd.timeout_ms == l->last_cmd.timeout_ms &&
-        !strcmp(cmd.name, l->last_cmd.name)) {
-        l->repeats++;
-        if (l->repeats <= 10 || l->repeats % 1000 == 0) {  // a flood of copies does not flood the log
-            fprintf(stderr, "vf-sim: cmd %lld repeated (copy %lld): not run again\n", (long long)cmd.seq,
-                    (long long)l->repeats);
-        }
+    // A copy of the last command (firmware.h): answered with the latest status for its seq.
+    if (vf_fwRepeat(l->fw, &cmd)) {
         if (l->fw->last.seq == cmd.seq && l->fw->last.session == cmd.session) {
             onStatus(&l->fw->last, l);
         }
         return;
     }
-    l->last_cmd = cmd;
-    l->have_cmd = 1;
     vf_fwCommand(l->fw, &cmd);
 }
 
@@ -136,16 +102,15 @@ static void onStatus(const vfFwStatus* st, void* arg) {
     msg.state = st->state;
     msg.error = st->error;
     msg.session = st->session;
+    _Static_assert(sizeof(msg.reason) == VF_NAMELEN, "arm_status_t.reason and VF_NAMELEN differ");
     memcpy(msg.reason, st->reason, strnlen(st->reason, sizeof(msg.reason) - 1));
     msg.sender = l->sender;
-    if (l->key.loaded) {
-        uint8_t enc[512];
-        int n = vf_arm_status_t_encode(enc, 0, sizeof(enc), &msg);
-        if (n < 0 || vfk_lcmTag(&l->key, "VF_ARM_STATUS", enc, (size_t)n, msg.mac) != 0) {
-            fprintf(stderr, "vf-sim: tagging VF_ARM_STATUS failed\n");
-        }
-    }
-    if (vf_arm_status_t_publish(l->lcm, "VF_ARM_STATUS", &msg) != 0) {
+    uint8_t enc[512];  // one encode, tagged in place (the mac is the last field: vfk_lcmSeal)
+    int n = vf_arm_status_t_encode(enc, 0, sizeof(enc), &msg);
+    if (n < 0 || (l->key.loaded && vfk_lcmSeal(&l->key, "VF_ARM_STATUS", enc, n) != 0)) {
+        l->errors++;
+        fprintf(stderr, "vf-sim: encoding or tagging VF_ARM_STATUS failed\n");
+    } else if (lcm_publish(l->lcm, "VF_ARM_STATUS", enc, (unsigned)n) != 0) {
         l->errors++;
         fprintf(stderr, "vf-sim: publish VF_ARM_STATUS failed\n");
     } else {
@@ -272,6 +237,7 @@ int vf_lcmTruth(vfLcm* l, const vfSim* s, const vfTruth* t, int64_t seq) {
     msg.seq = seq;
     msg.schema = (int64_t)vf_schemaHash(s->scene);
     msg.nprops = t->nprops;
+    _Static_assert(sizeof(msg.value) == sizeof(t->value), "sim_truth_t.value and vfTruth.value differ");
     memcpy(msg.value, t->value, sizeof(msg.value));
     int32_t counter[VF_MAXCOUNTER];  // the scene's counters, by name
     char* counter_name[VF_MAXCOUNTER];

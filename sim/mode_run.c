@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../can/vf_key.h"
 #include "can_endpoint.h"
 #include "firmware.h"
 #include "lcm_io.h"
@@ -23,7 +24,7 @@ int vf_runMode(vfSim* s, const vfArgs* a) {
         fprintf(stderr, "vf-sim: LCM: %s\n", err);
         return 1;
     }
-    if (vf_lcmAuth(l, key[0] ? key : NULL, sender_id, 30000000, err, sizeof(err)) < 0) {
+    if (vf_lcmAuth(l, key[0] ? key : NULL, sender_id, VFK_FRESH_US_DEFAULT, err, sizeof(err)) < 0) {
         fprintf(stderr, "vf-sim: --key: %s\n", err);
         vf_lcmFree(l);
         return 2;

@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
     }
     static vfkKey key;
     char err[256];
-    if (props && argc > 7 && vfk_load(&key, argv[7], err, sizeof err) != 0) {
+    if (props && argc > 7 && vfk_open(&key, argv[7], err, sizeof err) != 0) {
         fprintf(stderr, "vf_lat: %s\n", err);
         return 2;
     }

@@ -596,7 +596,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     uint8_t c = fz_u8(&in);
     S.config = c % NCONFIGS;
     S.keyed = (c / NCONFIGS) & 1;  // 0..4: without a key (the older seeds), 5..9: with
-    vflAuth auth = {S.keyed ? &KEY : NULL, 1, 30000000, CONFIGS[S.config].stale_us, fz_now};
+    vflAuth auth = {S.keyed ? &KEY : NULL, 1, VFK_FRESH_US_DEFAULT, CONFIGS[S.config].stale_us, fz_now};
     vfl_setAuth(&auth);
     ex_init(S.config);
     check_always();

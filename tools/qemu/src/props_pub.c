@@ -189,7 +189,7 @@ int main(int argc, char** argv) {
             duration_s = strtod(v, NULL);
         else if (!strcmp(k, "--key")) {
             char err[300];
-            if (vfk_init() != 0 || vfk_load(&key, v, err, sizeof err) != 0) {
+            if (vfk_open(&key, v, err, sizeof err) != 0) {
                 fprintf(stderr, "props_pub: --key: %s\n", err);
                 return 2;
             }

@@ -78,8 +78,8 @@ static int recv_pdu(const struct can_frame* f, struct can_frame* out) {
 static int load_key(const char* path, canid_t rx_id) {
     char err[320];
     if (path != NULL) {
-        if (vfk_init() != 0 || vfk_load(&key, path, err, sizeof err) != 0) {
-            fprintf(stderr, "rtt: %s\n", path ? err : "libsodium cannot start");
+        if (vfk_open(&key, path, err, sizeof err) != 0) {
+            fprintf(stderr, "rtt: %s\n", err);
             return -1;
         }
     }
