@@ -26,7 +26,12 @@
 //     every message that reaches the executor's core undamaged was signed with the key (a flag
 //     byte per message picks: signed, another key, untagged / sender 0, or another sender); one
 //     the transport layer drops (rej_auth, rej_mac, rej_replay, rej_sender) is counted there
-//     exactly once and changes nothing in the executor; without a key none is dropped for auth.
+//     exactly once and changes nothing in the executor; without a key none is dropped for auth;
+//   - the receive rule (can/vf_key.c vfk_admit, shared with the simulated arm): every decodable
+//     message is dropped for exactly the reason, or passed, as docs/runtime.md "Receive rules" 1-3
+//     say, written out here (ref_admit) with the tag checked the old way, on a decoded copy
+//     re-encoded with its tag zeroed (vfk_lcmCheck): the in-place check (vfk_lcmCheckRaw) is the
+//     same MAC.
 //
 // Input: one config byte, then events until the input ends (tests/fuzz/README.md has the format;
 // tests/fuzz/make_corpus.py writes the seeds).
@@ -186,6 +191,7 @@ static struct {
     int keyed;           // this input runs with a key (vfl_setAuth)
     int authentic;       // the message being delivered is signed right and undamaged
     int last_rc;         // vfe_onProps's answer to the last props delivered
+    int accepted;        // the last delivered message was accepted by the executor (vflPropsFn's 1)
     int64_t n_crit;      // N_crit: the critical certain evaluations of the decisions taken
     int halted;          // a decision was refused for the budget (BUDGET, never left but for FAULT)
     int beyond;          // a decision took N_crit beyond the budget (on_budget warn)
@@ -351,7 +357,8 @@ static void on_props_checked(void* user, const vfeProps* p, int err) {
 static int on_props(void* user, const vfeProps* p, int err) {  // vflPropsFn: 1 when accepted
     S.last_rc = -1;
     on_props_checked(user, p, err);
-    return err == 0 && S.last_rc >= 0;
+    S.accepted = err == 0 && S.last_rc >= 0;
+    return S.accepted;
 }
 
 static int on_arm_status(void* user, const vftStatus* st, int err) {  // vftStatusFn: 1 when accepted
@@ -373,9 +380,11 @@ static int on_arm_status(void* user, const vftStatus* st, int err) {  // vftStat
         if (r && S.running && r->seq == S.cmd_seq && (r->state == VFT_DONE || r->state == VFT_FAILED))
             S.rejected_done = want;
         check_always();
+        S.accepted = 0;
         return 0;
     }
     FZ_CHECK(rc >= 0 && err == 0 && st && a.rej_arm == b.rej_arm);
+    S.accepted = 1;
     int for_running = S.running && st->seq == S.cmd_seq;
     if (rc == 1) {  // DONE: only of the running command
         FZ_CHECK(for_running && st->state == VFT_DONE && a.mode != VFE_WAIT_ACTION);
@@ -427,16 +436,86 @@ static void setup(void) {
     FZ_CHECK(vft_lcm.open(&link, &opt) == 0);
 }
 
+// The receive rule as docs/runtime.md "Receive rules" 1-3 state it, per channel (0 props, 1 arm
+// status): the harness's own follower, moved only by what the executor accepted.
+typedef struct refFollow_ {
+    int seen;
+    int32_t sender;
+    int64_t last_mono, utime, seq;
+    uint8_t tag[VFK_MAC_BYTES];
+} refFollow;
+static refFollow RF[2];
+
+// The reference verdict on buf[0..n) (VFK_ADMIT_*), or -1 when it does not decode (the transport
+// hands it on as undecodable; not the rule's case). *sender, *utime, *seq, tag: its fields.
+static int ref_admit(int ch, const char* channel, const uint8_t* buf, int n, int32_t* sender, int64_t* utime,
+                     int64_t* seq, uint8_t tag[VFK_MAC_BYTES]) {
+    uint8_t z[MSG_MAX];
+    int zn;
+    if (ch == 0) {
+        vf_props_t m;
+        if (vf_props_t_decode(buf, 0, n, &m) != n || vf_props_t_encoded_size(&m) != n) return -1;
+        *sender = m.sender, *utime = m.utime, *seq = m.seq;
+        memcpy(tag, m.mac, VFK_MAC_BYTES);
+        memset(m.mac, 0, sizeof m.mac);
+        zn = vf_props_t_encode(z, 0, sizeof z, &m);
+    } else {
+        vf_arm_status_t m;
+        if (vf_arm_status_t_decode(buf, 0, n, &m) != n || vf_arm_status_t_encoded_size(&m) != n) return -1;
+        *sender = m.sender, *utime = m.utime, *seq = m.seq;
+        memcpy(tag, m.mac, VFK_MAC_BYTES);
+        memset(m.mac, 0, sizeof m.mac);
+        zn = vf_arm_status_t_encode(z, 0, sizeof z, &m);
+    }
+    const refFollow* f = &RF[ch];
+    if (S.keyed) {  // 1
+        int t = vfk_lcmCheck(&KEY, channel, z, zn, *sender, tag);
+        if (t == VFK_UNTAGGED) return VFK_ADMIT_AUTH;
+        if (t != VFK_TAG_OK) return VFK_ADMIT_MAC;
+    }
+    if (f->seen && *sender != f->sender && NOW.mono_us - f->last_mono <= CONFIGS[S.config].stale_us)  // 2
+        return VFK_ADMIT_SENDER;
+    if (S.keyed) {  // 3 (props ordered, arm status not)
+        if (*utime < NOW.real_us - VFK_FRESH_US_DEFAULT) return VFK_ADMIT_REPLAY;
+        if (f->seen && !memcmp(tag, f->tag, VFK_MAC_BYTES)) return VFK_ADMIT_REPLAY;
+        if (ch == 0 && f->seen && (*utime < f->utime || (*utime == f->utime && *seq < f->seq))) return VFK_ADMIT_REPLAY;
+    }
+    return VFK_ADMIT_OK;
+}
+
 // Publish on the bus and let vf_lcm.c's callbacks take it: exactly one delivery per message.
-// Or the transport layer drops it: counted there once, nothing changed in the executor.
+// Or the transport layer drops it: counted there once, nothing changed in the executor; for the
+// reason ref_admit gives.
 static void deliver(const char* channel, const uint8_t* buf, int n) {
     S.delivered = 0;
+    S.accepted = 0;
     int64_t d0 = tr_dropped();
     exView b = ex_view();
+    int ch = channel == PROPS_CH ? 0 : 1;
+    int32_t sender = 0;
+    int64_t utime = 0, seq = 0;
+    uint8_t tag[VFK_MAC_BYTES];
+    int want = ref_admit(ch, channel, buf, n, &sender, &utime, &seq, tag);
+    vflCounters k0 = *vfl_counters();
     FZ_CHECK(lcm_publish(BUS, channel, buf, (unsigned)n) == 0);
     FZ_CHECK(vfl_handle() == 1);
     int64_t dropped = tr_dropped() - d0;
     FZ_CHECK(S.delivered + dropped == 1);
+    if (want >= 0) {  // the shared rule's verdict is the documented one
+        const vflCounters* k1 = vfl_counters();
+        int64_t d_auth = ch ? k1->arm_rej_auth - k0.arm_rej_auth : k1->rej_auth - k0.rej_auth;
+        int64_t d_mac = ch ? k1->arm_rej_mac - k0.arm_rej_mac : k1->rej_mac - k0.rej_mac;
+        int64_t d_sender = ch ? k1->arm_rej_sender - k0.arm_rej_sender : k1->rej_sender - k0.rej_sender;
+        int64_t d_replay = ch ? k1->arm_rej_replay - k0.arm_rej_replay : k1->rej_replay - k0.rej_replay;
+        FZ_CHECK(d_auth == (want == VFK_ADMIT_AUTH) && d_mac == (want == VFK_ADMIT_MAC));
+        FZ_CHECK(d_sender == (want == VFK_ADMIT_SENDER) && d_replay == (want == VFK_ADMIT_REPLAY));
+        FZ_CHECK(S.delivered == (want == VFK_ADMIT_OK));
+        if (want == VFK_ADMIT_OK && S.accepted) {  // judged first, then followed
+            refFollow* f = &RF[ch];
+            f->seen = 1, f->sender = sender, f->last_mono = NOW.mono_us, f->utime = utime, f->seq = seq;
+            memcpy(f->tag, tag, VFK_MAC_BYTES);
+        }
+    }
     const vflCounters* k = vfl_counters();
     if (!S.keyed) FZ_CHECK(k->rej_auth == 0 && k->rej_mac == 0 && k->rej_replay == 0);
     if (dropped) {
@@ -591,6 +670,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     setup();
     fzIn in = {data, size};
     memset(&S, 0, sizeof S);
+    memset(RF, 0, sizeof RF);
     NOW.real_us = T0_REAL_US;
     NOW.mono_us = T0_MONO_US;
     uint8_t c = fz_u8(&in);
