@@ -201,6 +201,68 @@ def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_
     assert "UNAUTHENTICATED" not in err
 
 
+def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: Path) -> None:
+    """One receive rule (issue 27 item 1, can/vf_key.c vfk_admit): the sim's own copy refused a
+    second command with the same send time and seq but another content as a replay (seq <=),
+    which docs/runtime.md's rule 3 does not (as old *with a lower seq*, or the same tag): now it
+    reaches the firmware, whose seq rule refuses it (FAILED E_BAD_SEQ, never run). A copy of the
+    datagram (the same tag) is still a replay, never run twice."""
+    require_root()
+    if not SIM.exists():
+        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+    key = load_key(key_file)
+    S = arm_status_t
+    with Netns("authr") as ns:
+        with ns.entered():
+            lc = lcm.LCM(URL)
+            got: list[arm_status_t] = []
+            truth: list[bytes] = []
+            lc.subscribe("VF_ARM_STATUS", lambda ch, d: got.append(arm_status_t.decode(d)))
+            lc.subscribe("VF_SIM_TRUTH", lambda ch, d: truth.append(d))
+            lc.publish("VF_TEST_HELLO", b"")
+        proc = ns.popen([str(SIM), "--seed", "4", "--red", "1", "--yellow", "0", "--realtime", "3", "--cameras",
+                         "none", "--lcm-url", URL, "--key", str(key_file)],
+                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+        def pump(seconds: float, until: Any) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if select.select([lc.fileno()], [], [], 0.05)[0]:
+                    lc.handle()
+                if until():
+                    return True
+            return False
+
+        def cmd(seq: int, utime: int, timeout_ms: int) -> bytes:
+            m = arm_cmd_t()
+            m.utime, m.seq, m.action, m.name, m.timeout_ms = utime, seq, 1, "target_one_block", timeout_ms
+            data = seal(m, "VF_ARM_CMD", key, 1)
+            lc.publish("VF_ARM_CMD", data)
+            return data
+
+        try:
+            assert pump(60, lambda: bool(truth)), "the sim published no truth"
+            u = now_us()
+            first = cmd(1, u, 20000)
+            assert pump(60, lambda: any(s.seq == 1 and s.state == S.DONE for s in got)), "seq 1 never ran"
+            lc.publish("VF_ARM_CMD", first)       # the same datagram again: the same tag, a replay
+            cmd(1, u, 15000)                      # the same send time and seq, another command
+            assert pump(30, lambda: any(s.seq == 1 and s.state == S.FAILED for s in got)), \
+                "the second command was dropped by the transport, not judged by the firmware"
+            failed = [s for s in got if s.seq == 1 and s.state == S.FAILED]
+            assert [s.error for s in failed] == [S.E_BAD_SEQ], [(s.state, s.error, s.reason) for s in failed]
+            assert len([s for s in got if s.seq == 1 and s.state == S.BUSY]) == 1  # never ran twice
+        finally:
+            proc.terminate()
+            out, err = proc.communicate(timeout=30)
+            with ns.entered():
+                del lc
+    summary = json.loads([ln for ln in out.splitlines() if '"summary"' in ln][-1])
+    assert (summary["rej_auth"], summary["rej_mac"], summary["rej_replay"]) == (0, 0, 1), err
+    assert summary["accepted"] == 1 and summary["refused"] == 1, summary
+
+
 def test_key_files_bad_mode_or_length_are_refused_quoting_the_path(red_exe: Path, tmp_path: Path) -> None:
     open_key = tmp_path / "open-key"
     open_key.write_text("ab" * 32 + "\n")
