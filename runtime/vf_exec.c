@@ -170,7 +170,10 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     if (d->kind != VF_UNC && s->relevant != 0) {  // a decision on certain evaluations: one per prop of R(q)
         e->n.n_certain += popcount32(s->relevant);
         e->n.n_crit += crit;
-        e->bound = pow(e->cfg.p_min, (double)e->n.n_crit);
+        // p_min^N_crit as a running product: crit multiplies (no pow() per message; ~5300
+        // instructions on a Cortex-M without an FPU, issue 27 item 9). Equal to pow within
+        // (N_crit + 2) * 2^-53 relative while p_min^N_crit is a normal double (tests/test_runtime_trace.py).
+        for (int64_t i = 0; i < crit; i++) e->bound *= e->cfg.p_min;  // bound: crit <= 32 (popcount32)
     }
     e->state = d->state_to;
 

@@ -7,6 +7,7 @@ vfe_*, with ASan/UBSan). Every answer and every counter must agree.
 from __future__ import annotations
 
 import math
+import sys
 import random
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,7 +93,12 @@ class Runner:
                                      "rej_arm", "arm_received", "ignored", "decisions", "unc_steps", "blocked",
                                      "stale", "actions", "n_certain")] + [str(self.ref.rejected())]
         assert got[1:17] == want, f"counters: C {got[1:17]}, Python {want}"
-        assert float(got[17]) == pytest.approx(self.ref.bound, rel=1e-12, abs=0)
+        # the executor keeps p_min^N_crit as a running product (runtime/vf_exec.c): N multiplies,
+        # each rounded (<= 2^-53 relative), against pow (< 1 ulp): (N + 2) * 2^-53 relative, while
+        # the bound is a normal double (asserted: below DBL_MIN the product loses relative precision)
+        n_crit = self.ref.n["n_crit"]
+        assert float(got[17]) == pytest.approx(self.ref.bound, rel=(n_crit + 2) * 2.0**-53, abs=0)
+        assert self.ref.bound == 0 or self.ref.bound >= sys.float_info.min
         assert got[18:20] == [str(self.ref.state), str(self.ref.mode)]
         assert got[20:] == [str(self.ref.n["restarts"]), str(self.ref.n["rej_calib"]), str(self.ref.n["n_crit"]),
                             str(int(self.ref.beyond))]
