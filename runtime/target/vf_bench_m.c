@@ -54,7 +54,11 @@ int main(void) {
     uint32_t t2 = now_ticks();
 
     char err[128];
-    vfeConfig cfg = {1000000, 0, 0, -1.0, 1};
+    vfeConfig cfg;  // 1 s stale, no skew check, the table's timeouts and p_eval, unverified allowed
+    memset(&cfg, 0, sizeof cfg);
+    cfg.stale_us = 1000000;
+    cfg.p_min = -1.0;
+    cfg.allow_unverified = 1;
     vfeTime now = {1700000000000000LL, 0};
     if (vfe_init(&E, &vf_table, &cfg, now, err, (int)sizeof err) < 0) {
         printf("init: %s\n", err);
@@ -64,6 +68,7 @@ int main(void) {
     memset(&p, 0, sizeof p);
     p.schema = (int64_t)vf_table.schema;
     p.nprops = vf_table.nprops;
+    p.calib = (int64_t)vf_table.calib_digest;  // the table's calibration: decided on, not rej_calib
     uint32_t t3 = now_ticks();
     for (int i = 0; i < NOBS; i++) {
         vfeOut out;
