@@ -12,6 +12,26 @@
 
 int vfk_init(void) { return sodium_init() < 0 ? -1 : 0; }
 
+_Static_assert(sizeof(crypto_auth_hmacsha256_state) <= VFK_HMAC_STATE_BYTES, "VFK_HMAC_STATE_BYTES too small");
+_Static_assert(_Alignof(crypto_auth_hmacsha256_state) <= 16, "vfkKey.hmac alignment too small");
+
+void vfk_prepare(vfkKey* key) {
+    crypto_auth_hmacsha256_state st;
+    crypto_auth_hmacsha256_init(&st, key->k, VFK_KEY_BYTES);
+    memcpy(key->hmac, &st, sizeof st);
+    memcpy(key->pk, key->k, VFK_KEY_BYTES);
+    key->prepared = VFK_PREPARED;
+    sodium_memzero(&st, sizeof st);
+}
+
+// st keyed with key->k: a copy of the prepared state, or hashed now.
+static void hmac_start(const vfkKey* key, crypto_auth_hmacsha256_state* st) {
+    if (key->prepared == VFK_PREPARED && !memcmp(key->pk, key->k, VFK_KEY_BYTES))
+        memcpy(st, key->hmac, sizeof *st);
+    else
+        crypto_auth_hmacsha256_init(st, key->k, VFK_KEY_BYTES);
+}
+
 static int hexval(char c) {
     if (c >= '0' && c <= '9') return c - '0';
     if (c >= 'a' && c <= 'f') return c - 'a' + 10;
@@ -54,13 +74,14 @@ int vfk_load(vfkKey* key, const char* path, char* err, size_t errlen) {
     for (size_t i = 0; i < VFK_KEY_BYTES; i++) key->k[i] = (uint8_t)(hexval(buf[2 * i]) << 4 | hexval(buf[2 * i + 1]));
     sodium_memzero(buf, sizeof buf);
     key->loaded = 1;
+    vfk_prepare(key);
     return 0;
 }
 
 int vfk_mac(const vfkKey* key, const vfkPart* parts, int n, uint8_t out[VFK_MAC_BYTES]) {
     if (!key || !key->loaded || n < 1 || n > VFK_PARTS_MAX) return -1;
     crypto_auth_hmacsha256_state st;
-    crypto_auth_hmacsha256_init(&st, key->k, VFK_KEY_BYTES);
+    hmac_start(key, &st);
     for (int i = 0; i < n; i++) {
         uint32_t len = (uint32_t)parts[i].n;
         uint8_t be[4] = {(uint8_t)(len >> 24), (uint8_t)(len >> 16), (uint8_t)(len >> 8), (uint8_t)len};
@@ -102,7 +123,7 @@ int vfk_lcmCheck(const vfkKey* key, const char* channel, const void* zeroed, int
 }
 
 void vfk_wipe(vfkKey* key) {
-    sodium_memzero(key->k, sizeof key->k);
+    sodium_memzero(key, sizeof *key);  // the key, its copy and its keyed state
     key->loaded = 0;
 }
 
@@ -124,7 +145,7 @@ static int lcm_mac_raw(const vfkKey* key, const char* channel, const uint8_t* ra
     const size_t len[3] = {sizeof VFK_LCM_DOMAIN - 1, strlen(channel), n};
     const void* p[2] = {dom, channel};
     crypto_auth_hmacsha256_state st;
-    crypto_auth_hmacsha256_init(&st, key->k, VFK_KEY_BYTES);
+    hmac_start(key, &st);
     for (int i = 0; i < 3; i++) {  // bound: the three parts of vfk_lcmTag
         uint8_t be[4] = {(uint8_t)(len[i] >> 24), (uint8_t)(len[i] >> 16), (uint8_t)(len[i] >> 8), (uint8_t)len[i]};
         crypto_auth_hmacsha256_update(&st, be, sizeof be);

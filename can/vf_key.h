@@ -22,10 +22,19 @@
 #define VFK_MAC_MIN   4   // shortest truncated tag vfk_verify accepts [bytes]
 #define VFK_PARTS_MAX 8   // parts one MAC may cover
 
+#define VFK_HMAC_STATE_BYTES 256  // room for libsodium's crypto_auth_hmacsha256_state (208 B; asserted)
+
 typedef struct vfkKey_ {
     uint8_t k[VFK_KEY_BYTES];
     int loaded;  // 1 after a successful vfk_load
+    // HMAC-SHA-256 keyed with k (its two pad blocks hashed: 2 of a props tag's 8 SHA-256 blocks),
+    // made once by vfk_load / vfk_prepare; each MAC starts from a copy. Used only while pk == k and
+    // prepared is VFK_PREPARED (a key filled in by hand is MACed from k, as before).
+    uint32_t prepared;
+    uint8_t pk[VFK_KEY_BYTES];
+    _Alignas(16) uint8_t hmac[VFK_HMAC_STATE_BYTES];
 } vfkKey;
+#define VFK_PREPARED 0x76666b50u  // vfkKey.prepared when hmac holds k's keyed state
 
 typedef struct vfkPart_ {
     const void* p;
@@ -69,6 +78,10 @@ int vfk_lcmCheck(const vfkKey* key, const char* channel, const void* zeroed, int
 
 // Overwrite the key (sodium_memzero) and mark it not loaded.
 void vfk_wipe(vfkKey* key);
+
+// Hash k's pad blocks once (vfkKey.hmac), so that each MAC hashes only its message; vfk_load
+// does it. A MAC is the same with or without it.
+void vfk_prepare(vfkKey* key);
 
 // libsodium started (vfk_init) and the key file at path read (vfk_load): what every program that
 // takes --key calls, once, at start-up. Returns 0, or -1 with a one-line reason in err ("libsodium

@@ -447,3 +447,19 @@ def test_every_message_that_arrived_is_counted_once_under_a_burst(red_exe: Path,
         assert st.received - junk + st.props_gap == last, (st.received, junk, st.props_gap, last)
     assert run.rc == 0, run.err
     assert "allocations after start-up: 0 (main thread 0)" in run.err, run.err
+
+
+def test_every_tagged_message_ends_with_its_mac() -> None:
+    """The receivers check a tag in place, as the last 32 bytes of the encoding (can/vf_key.h
+    vfk_lcmCheckRaw, vfk_lcmSeal; issue 27 item 9): every lcmtypes/*.lcm struct with a mac field
+    has it last, 32 bytes."""
+    import re
+    tagged = 0
+    for f in sorted((ROOT / "lcmtypes").glob("*.lcm")):
+        fields = [ln.split("//")[0].strip() for ln in f.read_text().splitlines()]
+        fields = [ln for ln in fields if re.match(r"^(u?int\d+_t|byte|string|double|float|boolean)\s", ln)]
+        names = [re.sub(r"\[.*", "", ln.split()[1]).rstrip(";") for ln in fields]
+        if "mac" in names:
+            tagged += 1
+            assert names[-1] == "mac" and fields[-1].replace(" ", "") == "bytemac[32];", (f.name, fields[-1])
+    assert tagged == 5, tagged  # props, action, arm_cmd, arm_status, exec_status

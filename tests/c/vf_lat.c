@@ -5,6 +5,12 @@
 //                                      (vf-exec; CALIB: the table's calibration digest)
 //   vf_lat props ... CALIB KEYFILE     the same, every props_t tagged with the key (vf-exec --key)
 //   vf_lat mac N                       N HMAC-SHA-256 tags (vfk_mac) of a props_t: "ns_per_mac MB_per_s"
+//   vf_lat authcpu R                   the executor's work for the key per props message (the props'
+//                                      tag checked, the action's made), in R rounds of 1000 messages
+//                                      each way alternating, this process's CPU time: "now_ns before_ns"
+//                                      (medians): now in place from the prepared key (vf_lcm.c), before
+//                                      as cac4d5a's vf_lcm.c did (decode, zero, re-encode, MAC from k;
+//                                      the action encoded twice)
 // Prints "p50_us p99_us mean_us n" over the N measured round trips (after 100 warm-up ones).
 #define _POSIX_C_SOURCE 200809L
 #include <poll.h>
@@ -82,10 +88,80 @@ static void sign(const vfkKey* key, const char* channel, vf_props_t* m) {
     if (n < 0 || vfk_lcmTag(key, channel, enc, (size_t)n, m->mac) != 0) fprintf(stderr, "vf_lat: signing failed\n");
 }
 
+static double cpu_ns(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
+}
+
+static int cmp_double(const void* a, const void* b) {
+    double x = *(const double*)a, y = *(const double*)b;
+    return (x > y) - (x < y);
+}
+
+#define AUTH_MSGS   1000  // messages per round
+#define AUTH_ROUNDS 1000  // rounds at most
+
+static int auth_cpu(long rounds) {
+    if (rounds < 1 || rounds > AUTH_ROUNDS) return 2;
+    static vfkKey prep, plain;  // the same key: prepared (vfk_load's), and not (cac4d5a's MAC from k)
+    for (int i = 0; i < VFK_KEY_BYTES; i++) prep.k[i] = plain.k[i] = (uint8_t)(i * 7);  // bound: VFK_KEY_BYTES
+    prep.loaded = plain.loaded = 1;
+    vfk_prepare(&prep);
+    vf_props_t m;
+    memset(&m, 0, sizeof m);
+    m.nprops = 4;
+    m.sender = 100;
+    uint8_t props[512], scratch[1024], out[1024];
+    int pn = vf_props_t_encode(props, 0, sizeof props, &m);
+    if (pn < 0 || vfk_lcmSeal(&prep, "VF_PROPS", props, pn) != 0) return 1;
+    vf_action_t a;
+    memset(&a, 0, sizeof a);
+    a.sender = 1;
+    static double now_r[AUTH_ROUNDS], before_r[AUTH_ROUNDS];
+    long bad = 0;
+    for (long r = 0; r < rounds; r++) {  // bound: rounds
+        double t0 = cpu_ns();
+        for (int i = 0; i < AUTH_MSGS; i++) {  // bound: AUTH_MSGS; now: check in place, one encode + seal
+            bad += vfk_lcmCheckRaw(&prep, "VF_PROPS", props, pn, m.sender) != VFK_TAG_OK;
+            a.seq = i;
+            int an = vf_action_t_encode(out, 0, sizeof out, &a);
+            bad += vfk_lcmSeal(&prep, "VF_ACTION", out, an) != 0;
+        }
+        double t1 = cpu_ns();
+        for (int i = 0; i < AUTH_MSGS; i++) {  // bound: AUTH_MSGS; before: decode, zero, re-encode, check;
+            vf_props_t d;                      // tag the action, then encode it again with its tag
+            bad += vf_props_t_decode(props, 0, pn, &d) != pn;
+            uint8_t tag[VFK_MAC_BYTES];
+            memcpy(tag, d.mac, sizeof tag);
+            memset(d.mac, 0, sizeof d.mac);
+            int zn = vf_props_t_encode(scratch, 0, sizeof scratch, &d);
+            bad += vfk_lcmCheck(&plain, "VF_PROPS", scratch, zn, d.sender, tag) != VFK_TAG_OK;
+            a.seq = i;
+            memset(a.mac, 0, sizeof a.mac);
+            int an = vf_action_t_encode(out, 0, sizeof out, &a);
+            bad += vfk_lcmTag(&plain, "VF_ACTION", out, (size_t)an, a.mac) != 0;
+            bad += vf_action_t_encode(out, 0, sizeof out, &a) != an;
+        }
+        double t2 = cpu_ns();
+        now_r[r] = (t1 - t0) / AUTH_MSGS;
+        before_r[r] = (t2 - t1) / AUTH_MSGS;
+    }
+    if (bad) {
+        fprintf(stderr, "vf_lat: authcpu: %ld checks failed\n", bad);
+        return 1;
+    }
+    qsort(now_r, (size_t)rounds, sizeof now_r[0], cmp_double);
+    qsort(before_r, (size_t)rounds, sizeof before_r[0], cmp_double);
+    printf("%.1f %.1f\n", now_r[rounds / 2], before_r[rounds / 2]);
+    return 0;
+}
+
 static int mac_bench(long n) {
     static vfkKey key;
     for (int i = 0; i < VFK_KEY_BYTES; i++) key.k[i] = (uint8_t)i;  // bound: VFK_KEY_BYTES
     key.loaded = 1;
+    vfk_prepare(&key);  // as vfk_load does: the MAC the executor pays
     vf_props_t m;
     memset(&m, 0, sizeof m);
     uint8_t enc[512];
@@ -113,6 +189,7 @@ int main(int argc, char** argv) {
     }
     if (vfk_init() != 0) return 1;
     if (!strcmp(argv[1], "mac")) return mac_bench(strtol(argv[2], NULL, 10));
+    if (!strcmp(argv[1], "authcpu")) return auth_cpu(strtol(argv[2], NULL, 10));
     lc = lcm_create(argv[2]);
     if (!lc) {
         fprintf(stderr, "vf_lat: lcm_create(%s) failed\n", argv[2]);

@@ -30,8 +30,8 @@
 //   - the receive rule (can/vf_key.c vfk_admit, shared with the simulated arm): every decodable
 //     message is dropped for exactly the reason, or passed, as docs/runtime.md "Receive rules" 1-3
 //     say, written out here (ref_admit) with the tag checked the old way, on a decoded copy
-//     re-encoded with its tag zeroed (vfk_lcmCheck): the in-place check (vfk_lcmCheckRaw) is the
-//     same MAC.
+//     re-encoded with its tag zeroed (vfk_lcmCheck, the key not prepared): the in-place check from
+//     the prepared key (vfk_lcmCheckRaw, vfk_prepare) is the same MAC.
 //
 // Input: one config byte, then events until the input ends (tests/fuzz/README.md has the format;
 // tests/fuzz/make_corpus.py writes the seeds).
@@ -198,6 +198,7 @@ static struct {
 } S;
 
 static vfkKey KEY, OTHER_KEY;  // the deployment's key, and one of another deployment
+static vfkKey KEY_PLAIN;       // KEY not prepared (vfk_prepare): ref_admit's tag check hashes k itself
 
 // The tag of m on channel under k (the executor's rule: vf_lcm.c make_tag), into m's mac.
 #define FZ_SIGN(type, m, channel, k)                                                                                   \
@@ -424,6 +425,8 @@ static void setup(void) {
         OTHER_KEY.k[i] = (uint8_t)(0xa5 ^ i);
     }
     KEY.loaded = OTHER_KEY.loaded = 1;
+    KEY_PLAIN = KEY;    // the reference MACs from k alone ...
+    vfk_prepare(&KEY);  // ... the executor from the keyed state, as after vfk_load
     TRACE = getenv("FUZZ_TRACE") != NULL;
     vflChannels ch = {PROPS_CH, "VF_ACTION", "VF_EXEC_STATUS", "VF_ARM_CMD", STATUS_CH};
     FZ_CHECK(vfl_open("memq://", &ch, on_props, NULL) == 0);
@@ -469,7 +472,7 @@ static int ref_admit(int ch, const char* channel, const uint8_t* buf, int n, int
     }
     const refFollow* f = &RF[ch];
     if (S.keyed) {  // 1
-        int t = vfk_lcmCheck(&KEY, channel, z, zn, *sender, tag);
+        int t = vfk_lcmCheck(&KEY_PLAIN, channel, z, zn, *sender, tag);
         if (t == VFK_UNTAGGED) return VFK_ADMIT_AUTH;
         if (t != VFK_TAG_OK) return VFK_ADMIT_MAC;
     }
