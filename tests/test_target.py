@@ -95,10 +95,11 @@ def test_cortex_m_output_identical_to_x86_64(tmp_path: Path, cpu: str) -> None:
             f"{next(i for i, (a, b) in enumerate(zip(got.splitlines() + [''], want.splitlines())) if a != b)}"
 
 
-# The step path may call these and nothing else (memset: vfe_onProps clears its output; pow: the
-# running bound; the __aeabi_* helpers: libgcc's software floating point and division).
+# The step path may call these and nothing else (memset: vfe_onProps clears its output; the
+# __aeabi_* helpers: libgcc's software floating point and division). No pow: the running bound is
+# a product (issue 27 item 9: pow cost ~5000 instructions per decision on a Cortex-M).
 STEP_ROOTS = ("vf_step", "vfe_onProps")
-STEP_ALLOWED = re.compile(r"^(memset|memcpy|pow|vf_\w+|vfe_\w+|__aeabi_\w+|__\w+_from_thumb|\.L\w*)$")
+STEP_ALLOWED = re.compile(r"^(memset|memcpy|vf_\w+|vfe_\w+|__aeabi_\w+|__\w+_from_thumb|\.L\w*)$")
 
 
 def relocations(obj: Path) -> dict[str, set[str]]:
@@ -139,7 +140,7 @@ def test_step_path_needs_no_allocation_and_no_stdio(tmp_path: Path) -> None:
     called = {s for s in called if not s.startswith(".")}
     bad = sorted(s for s in called if not STEP_ALLOWED.match(s))
     assert not bad, f"the step path ({', '.join(sorted(seen))}) calls {bad}"
-    assert "vf_step" in seen and "pow" in called  # the check sees the real call graph
+    assert "vf_step" in seen and "__aeabi_dmul" in called  # the check sees the real call graph (the bound's multiply)
 
 
 def test_aarch64_binaries_are_arm(tmp_path: Path) -> None:
