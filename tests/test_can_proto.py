@@ -57,9 +57,17 @@ def codec(lines: list[str]) -> list[str]:
 
 
 def header_defines() -> dict[str, int]:
+    """can_proto.h's VF_CAN_* numbers, a name from vf_wire.h (the LCM messages' constants, issue 27
+    item 3) resolved to its value."""
+    wire = ROOT / "gen" / "lcmtypes" / "c" / "vf_wire.h"
+    known = {"UINT16_MAX": 2**16 - 1, "UINT32_MAX": 2**32 - 1}
+    for m in re.finditer(r"^#define (VF_\w+) (-?\d+)$", wire.read_text(), re.M):
+        known[m.group(1)] = int(m.group(2))
     out = {}
-    for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+|\d+)u?\b", HEADER.read_text(), re.M):
-        out[m.group(1)] = int(m.group(2), 0)
+    for m in re.finditer(r"^#define (VF_CAN_\w+)\s+(0x[0-9a-fA-F]+u?|\d+u?|[A-Z_][A-Z0-9_]*)(?=\s|$)", HEADER.read_text(),
+                         re.M):
+        v = m.group(2).rstrip("u")
+        out[m.group(1)] = known[v] if v in known else int(v, 0)
     return out
 
 
