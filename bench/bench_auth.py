@@ -122,7 +122,8 @@ def _exec_before(table: Path, work: Path) -> Path | None:
         return a
     args = [*f["CC"], *map(moved, f["CFLAGS"]), f"-I{table}", *map(moved, f["CORE_SRC"] + f["LCM_SRC"] + f["CAN_SRC"]),
             str(table / "vf_table.c"), str(s.msgs_lib()), *f["LDLIBS"]]
-    return s._cc(args, src / "vf-exec")
+    exe: Path = s._cc(args, src / "vf-exec")
+    return exe
 
 
 def _latency_rows(table: Path, c: Any, lat: Path, key: Path, work: Path) -> list[dict[str, Any]]:
