@@ -205,9 +205,7 @@ def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: 
     reaches the firmware, whose seq rule refuses it (FAILED E_BAD_SEQ, never run). A copy of the
     datagram (the same tag) is still a replay, never run twice."""
     require_root()
-    if not SIM.exists():
-        r = subprocess.run(["make", "-s", "build/sim/vf-sim"], cwd=ROOT, capture_output=True, text=True)
-        assert r.returncode == 0, r.stdout + r.stderr
+    make(str(SIM.relative_to(ROOT)))
     key = load_key(key_file)
     S = arm_status_t
     with Netns("authr") as ns:
