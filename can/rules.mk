@@ -16,9 +16,10 @@ CAN_HDR    := can/can_proto.h can/can_sock.h can/can_secoc.h can/vf_key.h
 CAN_BUILD  := build/can
 QEMU_BUILD := build/qemu
 CAN_CC     ?= gcc
-CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g -Ican
+# -Igen/lcmtypes/c: vf_wire.h (the wire's constants, made by make lcmgen) for can_proto.h
+CAN_CFLAGS := -std=c11 -Wall -Wextra -Werror -O2 -g -Ican -Igen/lcmtypes/c
 CAN_SAN    := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
-CAN_PROTO  := can/can_proto.c can/can_proto.h
+CAN_PROTO  := can/can_proto.c can/can_proto.h $(LCMSTAMP)
 CAN_SECOC  := can/can_secoc.c can/can_secoc.h can/vf_key.c can/vf_key.h
 CAN_EMPTY  :=
 CAN_SPACE  := $(CAN_EMPTY) $(CAN_EMPTY)
@@ -93,6 +94,9 @@ $(QEMU_INITRD): $(QEMU_KVER) tools/qemu/mkinitramfs.py tools/qemu/init $(CAN_GUE
 qemu-can: ## CAN: the qemu guest (Debian kernel + busybox initramfs), cached in build/qemu/
 	@test -f gen/$(TASKNAME)/vf_table.c || $(MAKE) --no-print-directory gen TASK=$(TASK)
 	@$(MAKE) --no-print-directory $(QEMU_INITRD)
+
+# tests/test_can_hil.py boots the guest; make test builds it first (the tests build nothing).
+TEST_DEPS += qemu-can
 
 hil-can: qemu-can ## CAN: boot the guest, run the SocketCAN tests in it over vcan0; 0 only on PASS
 	python3 tools/qemu/run.py --kernel $(QEMU_BUILD)/vmlinux --initrd $(QEMU_INITRD) \
