@@ -30,7 +30,7 @@ from typing import Any, Callable, Sequence
 from verifsa.core.errors import VerifsaError
 from verifsa.core.task import load_task
 
-from .campaign_episode import EpisodeSpec, run_episode
+from .campaign_episode import PRUNED, EpisodeSpec, draw_timeline, run_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 FORMAT = "verifsa.campaign/2"  # /2: n, a1, accuracy per prop evaluation (/1: per decision)
@@ -57,7 +57,8 @@ def specs(a: argparse.Namespace) -> list[EpisodeSpec]:
     out: list[EpisodeSpec] = []
     for k in parse_levels(a.levels):
         for i in range(a.episodes):
-            out.append(EpisodeSpec(len(out), a.task, k, a.seed + i, a.duration, a.realtime, a.keep_frames))
+            out.append(EpisodeSpec(len(out), a.task, k, a.seed + i, a.duration, a.realtime, a.keep_frames,
+                                   legacy=a.legacy_episode))
     return out
 
 
@@ -113,6 +114,44 @@ class _Bar:
                  + (f" safe={m.get('safe')} N={m.get('n')} A1={m.get('a1')} decisions={m.get('n_decisions')} halts={m.get('halts')} "
                     f"rt={m.get('rt_factor')}" if m else f" ({rec.get('reason', '')[:120]})")
                  + f"; unsafe so far {self.unsafe}")
+
+
+class Drawer:
+    """Each episode's timeline.png, drawn on one thread beside the running episodes (the launcher
+    draws none: deploy/campaign_episode.py draw_timeline). A picture that cannot be drawn is
+    said in the episode's record (timeline_error); the episode's result stands."""
+
+    def __init__(self, out: Path, eps: list[EpisodeSpec]) -> None:
+        self.out = out
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="timeline")
+        if any(not e.legacy for e in eps):  # matplotlib's import while the first episodes start
+            self.pool.submit(self._warm)
+
+    @staticmethod
+    def _warm() -> None:
+        try:
+            import matplotlib
+            matplotlib.use("Agg")
+            import matplotlib.pyplot  # noqa: F401
+        except ImportError:
+            pass   # said per episode, as timeline_error
+
+    def submit(self, rec: dict[str, Any]) -> None:
+        if rec.get("spec", {}).get("legacy") or not (self.out / rec.get("dir", "-") / PRUNED).is_file():
+            return
+        self.pool.submit(self._draw, rec)
+
+    def _draw(self, rec: dict[str, Any]) -> None:
+        t0 = time.time()
+        try:
+            draw_timeline(rec["spec"]["task"], self.out / rec["dir"])
+        except Exception as e:
+            rec["timeline_error"] = f"{type(e).__name__}: {str(e)[:200]}"
+        rec["timeline_s"] = round(time.time() - t0, 3)
+
+    def finish(self, cancel: bool) -> None:
+        """Wait for the pictures asked for (cancel: only the one being drawn)."""
+        self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 def bound_rate_of(task: Any, cal: Any) -> float:
@@ -198,6 +237,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "campaigns", help="campaigns/<id>/ goes here")
     p.add_argument("--id", default="", help="campaign id (default: <date>-<task>)")
     p.add_argument("--keep-frames", action="store_true", help="keep each episode's full log (camera frames)")
+    p.add_argument("--legacy-episode", action="store_true",
+                   help="run each episode's launcher as before issue 23 item 4 (it logs the camera frames and "
+                        "draws timeline.png itself): the same episode, slower; make bench's 'before'")
     p.add_argument("--stop", choices=("all", "sprt"), default="all",
                    help="all: run every episode; sprt: stop a level once a sequential probability ratio test "
                         "of its Theorem 2 bound decides (alpha = beta = 0.05; local pool only)")
@@ -246,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "format": FORMAT, "id": cid, "task": task.name, "task_dir": a.task, "backend": backend,
         "levels": parse_levels(a.levels), "episodes_per_level": a.episodes, "seed_base": a.seed,
         "jobs": a.jobs, "engine": f"ray:{a.ray}" if a.ray else "local", "duration_s": a.duration,
-        "realtime": a.realtime, "calibrations": tables, "budget": task.n_max, "bound_rates": rates, "commit": _git_commit(),
+        "realtime": a.realtime, "legacy_episode": a.legacy_episode, "calibrations": tables, "budget": task.n_max, "bound_rates": rates, "commit": _git_commit(),
         "machine": {"host": os.uname().nodename, "cores": os.cpu_count(), "load_at_start": os.getloadavg()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": " ".join(["python -m verifsa.deploy.campaign", *(argv if argv is not None else sys.argv[1:])]),
@@ -256,9 +298,11 @@ def main(argv: Sequence[str] | None = None) -> int:
          f"{' on Ray ' + a.ray if a.ray else ''}; results in {out}")
     bar = _Bar(len(eps))
     records: dict[int, dict[str, Any]] = {}
+    drawer = Drawer(out, eps)
 
     def sink(rec: dict[str, Any]) -> None:
         records[rec["spec"]["index"]] = _write_episode(out, rec)
+        drawer.submit(rec)
         bar.done(rec)
         if sprt is not None:
             sprt.record(rec)
@@ -274,6 +318,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except VerifsaError as e:
         failure = str(e)
     finally:
+        drawer.finish(cancel=stop.is_set())
         bar.p.done()
         from dataclasses import asdict
         for sp in eps:  # an episode never run is recorded, never dropped

@@ -9,6 +9,14 @@ truth (every channel but the camera frames) unless frames are kept, and returns 
 record with its files as bytes, so the driver writes them wherever the episode ran (a Ray node
 need not share a file system with the driver).
 
+What an episode costs (docs/campaign.md "Where an episode's time goes"): the launcher records no
+camera frames where they are not kept (--no-frames-log: the pruned log is the same, without
+writing ~150 MB first), and draws no timeline.png (--no-timeline); the campaign draws it from the
+pruned log beside the next episode, matplotlib imported once per campaign. --legacy-episode
+(EpisodeSpec.legacy) runs the launcher as before, for make bench's before/after. Neither
+changes a part, a scene, a message the executor sees or a check. The record's `timing`: each
+stage's wall time [s] (STAGES), from the launcher's timing.json and the runner's own stamps.
+
 Metrics (episode_metrics, from the pruned log alone), per prop evaluation like the executor's
 N (docs/runtime.md "N and the bound": Theorem 1 bounds each evaluation, Theorem 2 multiplies
 over them):
@@ -68,9 +76,10 @@ from typing import Any
 from verifsa.core.wire import Kind, counters
 
 from . import lcmlog
+from .stack import CAMERA_PREFIX
 
 ROOT = Path(__file__).resolve().parents[1]
-KEEP_CHANNELS_PREFIX_DROP = "VF_CAM_"   # pruning drops only the camera frames
+KEEP_CHANNELS_PREFIX_DROP = CAMERA_PREFIX   # pruning drops only the camera frames
 PRUNED = "decisions.lcmlog"
 FULL = "run.lcmlog"
 
@@ -85,6 +94,7 @@ class EpisodeSpec:
     realtime: float
     keep_frames: bool = False
     limit_s: float = 0.0  # wall-clock limit before the episode is killed (0: duration + 90 s)
+    legacy: bool = False  # --legacy-episode: the launcher draws timeline.png and logs the frames (make bench's "before")
 
     @property
     def name(self) -> str:
@@ -264,10 +274,74 @@ def controller_of(spec: "EpisodeSpec") -> Path:
     return ROOT / "gen" / name(load_task(spec.task), spec.level) / "controller.json"
 
 
+# The stages of an episode, in order: (name, from stamp, to stamp). Stamps: "spawn" (the runner
+# starts the launcher), the launcher's timing.json stamps (deploy/launch.py write_timing),
+# "first:<channel>" (its first message the launcher saw), "exit" (the runner saw the launcher
+# end) and the runner's own after it.
+STAGES = (
+    ("python start-up and the launcher's imports", "spawn", "main"),
+    ("checks: table, calibration, scene (vf-sim info)", "main", "checked"),
+    ("network namespace", "checked", "netns"),
+    ("start the parts (logger, sim, perception, executor)", "netns", "started_executor"),
+    ("  sim: start to first truth", "started_sim", "first:VF_SIM_TRUTH"),
+    ("  perception: start (imports, backend) to first props", "started_perception", "first:VF_PROPS"),
+    ("  executor: start to first status", "started_executor", "first:VF_EXEC_STATUS"),
+    ("  executor: start to first action", "started_executor", "first:VF_ACTION"),
+    ("run: executor started to end condition", "started_executor", "ended"),
+    ("teardown: stop the parts", "ended", "stopped"),
+    ("teardown: remove the namespace", "stopped", "netns_removed"),
+    ("summary.json (and timeline.png with --legacy-episode)", "netns_removed", "summary"),
+    ("launcher exit", "summary", "exit"),
+    ("runner: namespaces left, prune the log", "exit", "pruned"),
+    ("runner: metrics from the log", "pruned", "metrics"),
+    ("runner: read the files kept", "metrics", "collected"),
+)
+
+
+def stage_times(stamps: dict[str, float]) -> dict[str, float]:
+    """Each STAGES duration [s] whose two stamps are there, and "total" (spawn to collected)."""
+    out = {name: round(stamps[b] - stamps[a], 3) for name, a, b in STAGES if a in stamps and b in stamps}
+    if "spawn" in stamps and "collected" in stamps:
+        out["total"] = round(stamps["collected"] - stamps["spawn"], 3)
+    return out
+
+
+def _launcher_stamps(run_dir: Path | None) -> dict[str, float]:
+    """The launcher's timing.json stamps and first messages, or {} (an old or killed launcher)."""
+    from .launch import TIMING
+    try:
+        doc = json.loads((run_dir / TIMING).read_text()) if run_dir is not None else {}
+        return {**{k: float(v) for k, v in doc["stamps"].items()},
+                **{f"first:{k}": float(v) for k, v in doc["first_message"].items()}}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
 def _launch_cmd(spec: EpisodeSpec, log_dir: Path) -> list[str]:
-    return [sys.executable, "-m", "verifsa.deploy.launch", "--task", spec.task, "--level", str(spec.level),
-            "--seed", str(spec.seed), "--duration", str(spec.duration), "--duration-ok", "--quiet",
-            "--no-video", "--no-build", "--realtime", str(spec.realtime), "--log-dir", str(log_dir)]
+    cmd = [sys.executable, "-m", "verifsa.deploy.launch", "--task", spec.task, "--level", str(spec.level),
+           "--seed", str(spec.seed), "--duration", str(spec.duration), "--duration-ok", "--quiet",
+           "--no-video", "--no-build", "--realtime", str(spec.realtime), "--log-dir", str(log_dir)]
+    if not spec.legacy:   # the campaign draws the timeline (draw_timeline); frames only where they are kept
+        cmd += ["--no-timeline"] + ([] if spec.keep_frames else ["--no-frames-log"])
+    return cmd
+
+
+def draw_timeline(task_dir: str, episode_dir: Path) -> None:
+    """episode_dir/timeline.png from its decisions.lcmlog: the picture the launcher draws
+    (deploy/summary.py timeline_png reads props, truth, actions and status, never frames), from
+    the log as episode_metrics reads it (no tag check: no other sender shares the episode's
+    namespace). deploy/campaign.py calls it on one drawing thread beside the episodes, so
+    matplotlib is imported once per campaign, not once per episode, and no episode waits for it."""
+    from verifsa.core.task import load_task
+    from verifsa.synth.fsa import Controller
+
+    from .summary import read_log, timeline_png
+    rec = read_log(episode_dir / PRUNED, frames=False)
+    c = Controller.load(ROOT / "gen" / load_task(task_dir).root.resolve().name / "controller.json")
+    tmp = episode_dir / "timeline.tmp.png"
+    timeline_png(c, rec, tmp)
+    if tmp.is_file():   # timeline_png draws nothing for a log without props
+        tmp.replace(episode_dir / "timeline.png")
 
 
 def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
@@ -277,6 +351,7 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
     from .stack import python_env
 
     t0 = time.time()
+    stamps: dict[str, float] = {}
     rec: dict[str, Any] = {"spec": asdict(spec), "name": spec.name, "host": os.uname().nodename,
                            "status": "failed", "reason": "", "files": {}}
     limit = spec.limit_s or spec.duration + 90.0
@@ -285,6 +360,7 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
     try:
         env = {**os.environ, **python_env()}
         with (tmp / "launch.log").open("wb") as lf:
+            stamps["spawn"] = time.time()
             proc = subprocess.Popen(_launch_cmd(spec, tmp), cwd=str(ROOT), env=env, stdout=lf,
                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
             rec["launcher_pid"] = proc.pid
@@ -306,11 +382,13 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
                         proc.wait()
                     break
                 time.sleep(0.1)
+        stamps["exit"] = time.time()
         rc = proc.returncode
         rec["launcher_rc"] = rc
         rec["namespaces_cleaned"] = cleanup_namespaces(proc.pid)
         runs = sorted(p for p in tmp.iterdir() if p.is_dir())
         run_dir = runs[0] if runs else None
+        stamps.update(_launcher_stamps(run_dir))
         summary = json.loads((run_dir / "summary.json").read_text()) if run_dir and (run_dir / "summary.json").is_file() else None
         rec["stopped"] = summary["outcome"]["stopped"] if summary else None
         if stopped_by == "interrupted":
@@ -326,8 +404,10 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
         if run_dir is not None and (run_dir / FULL).is_file():
             try:
                 prune(run_dir / FULL, run_dir / PRUNED)
+                stamps["pruned"] = time.time()
                 if rec["status"] != "interrupted" and not rec["reason"]:
                     rec["metrics"] = episode_metrics(run_dir / PRUNED, spec.task, controller_of(spec))
+                    stamps["metrics"] = time.time()
                     rec["completed"] = rec["stopped"] == "end"
                     rec["status"] = "ok"
             except (lcmlog.LogError, ValueError, IndexError) as e:
@@ -339,6 +419,8 @@ def run_episode(spec: EpisodeSpec, stop: threading.Event | None = None,
                 if (run_dir / f).is_file():
                     rec["files"][f] = (run_dir / f).read_bytes()
         rec["files"]["launch.log"] = (tmp / "launch.log").read_bytes()
+        stamps["collected"] = time.time()
+        rec["timing"] = stage_times(stamps)
     except BaseException as e:  # KeyboardInterrupt in a Ray task (ray.cancel): end the launcher
         if proc is not None and proc.poll() is None:
             proc.send_signal(signal.SIGTERM)

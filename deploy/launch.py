@@ -53,12 +53,15 @@ def _say(msg: str) -> None:
     print(f"run: {msg}", file=sys.stderr, flush=True)
 
 
-def subscribe(lc: Any, live: Live, quiet: bool) -> list[Any]:
+def subscribe(lc: Any, live: Live, quiet: bool, first: dict[str, float] | None = None) -> list[Any]:
     """Subscribe `live` to the channels the status line reads; before any part starts, so that
-    the first action is seen too."""
+    the first action is seen too. first: each channel's first message's wall time goes there
+    (timing.json)."""
     from vf import action_t, exec_status_t, props_t, sim_truth_t
 
     def on(channel: str, data: bytes) -> None:
+        if first is not None and channel not in first:
+            first[channel] = time.time()
         try:
             if channel == "VF_EXEC_STATUS":
                 st = exec_status_t.decode(data)
@@ -132,7 +135,20 @@ def monitor(lc: Any, live: Live, subs: list[Any], sup: Supervisor, end_text: str
                 lc.unsubscribe(s)
 
 
+TIMING = "timing.json"   # the run's stage stamps (write_timing); deploy/campaign_episode.py reads it
+
+
+def write_timing(run_dir: Path, stamps: dict[str, float], first: dict[str, float]) -> None:
+    """run_dir/timing.json: the wall time (time.time(), s) at which each stage of the run ended,
+    in order, and each listened-to channel's first message (docs/campaign.md "Where an episode's
+    time goes"). Only measured, never acted on."""
+    doc = {"format": "verifsa.timing/1", "stamps": stamps, "first_message": first}
+    (run_dir / TIMING).write_text(json.dumps(doc, indent=2) + "\n")
+
+
 def run(task: Task, args: argparse.Namespace) -> int:
+    stamps: dict[str, float] = {"main": time.time()}
+    first: dict[str, float] = {}
     gen = ROOT / "gen" / task.root.resolve().name
     controller = Controller.load(gen / "controller.json")
     backend = args.backend or task.perception.backend
@@ -163,15 +179,16 @@ def run(task: Task, args: argparse.Namespace) -> int:
     ns = Netns("run") if use_ns else None
     import lcm
 
-    t0 = time.time()
+    stamps["checked"] = t0 = time.time()
     with (ns if ns is not None else _nullctx()):
+        stamps["netns"] = time.time()
         sup = Supervisor(run_dir, ns)
         live = Live(controller, keys.load_key(args.key_path))
         # LCM makes its receive socket lazily, at the first subscribe: the launcher's subscriber
         # is made with this thread inside the namespace, so the socket is made there (and stays).
         with (ns.entered() if ns is not None else _nullctx()):
             lc = lcm.LCM(url)
-            subs = subscribe(lc, live, args.quiet)
+            subs = subscribe(lc, live, args.quiet, first)
         if not args.quiet:
             _say(f"props (in this order on the status line): {' '.join(controller.props)}")
         view = None
@@ -192,21 +209,28 @@ def run(task: Task, args: argparse.Namespace) -> int:
                 if restarter is not None:
                     restarter.started(p)
                 _say(f"started {p.name} (pid {p.proc.pid if p.proc else '?'})")
+                stamps[f"started_{p.name}"] = time.time()
                 time.sleep(0.2 if p.name != "logger" else 0.3)
             with (ns.entered() if ns is not None else _nullctx()):
                 out = monitor(lc, live, subs, sup, end_text, float(args.duration), args.quiet, restarter, counters)
+            stamps["ended"] = time.time()
         finally:
             sup.stop_all()
             if view is not None:
                 view.stop()
+        stamps["stopped"] = time.time()
+    stamps["netns_removed"] = time.time()
     elapsed = time.time() - t0
     _say(f"stopped: {out.reason} after {elapsed:.1f} s")
     from .summary import write_outputs
     summary = write_outputs(task, controller, run_dir, out.reason, elapsed, video=not args.no_video,
                             supervise=restarter.record() if restarter is not None else None,
-                            key=keys.load_key(args.key_path))
+                            key=keys.load_key(args.key_path), timeline=not args.no_timeline)
+    stamps["summary"] = time.time()
+    write_timing(run_dir, stamps, first)
     print(json.dumps(summary["outcome"], indent=2))
-    _say(f"wrote {run_dir}/summary.json, timeline.png" + ("" if args.no_video else ", camera.mp4"))
+    _say(f"wrote {run_dir}/summary.json" + ("" if args.no_timeline else ", timeline.png")
+         + ("" if args.no_video else ", camera.mp4"))
     return 0 if out.ok or (out.reason == "duration" and args.duration_ok) else 1
 
 
@@ -253,6 +277,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-netns", action="store_true", help="do not create a network namespace even as root")
     p.add_argument("--log-dir", default="logs", help="where logs/<run>/ goes")
     p.add_argument("--no-video", action="store_true", help="skip the camera video")
+    p.add_argument("--no-timeline", action="store_true",
+                   help="skip timeline.png (make campaign draws it from the episode's pruned log)")
+    p.add_argument("--no-frames-log", action="store_true",
+                   help="lcm-logger records every channel but the camera frames (VF_CAM_*): make campaign "
+                        "without --keep-frames, which drops them from the log anyway; needs --no-video")
     p.add_argument("--quiet", action="store_true", help="no live status")
     p.add_argument("--supervise", action="store_true", help="restart failed parts as deploy/supervise.py says (make run SUPERVISE=1)")
     p.add_argument("--view", action="store_true", help="serve the live browser view on 127.0.0.1 (make run VIEW=1)")
@@ -261,7 +290,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.no_frames_log and not args.no_video:
+        parser.error("--no-frames-log needs --no-video: the video is made from the logged camera frames")
     try:
         return run(load_task(args.task), args)
     except VerifsaError as e:

@@ -18,6 +18,7 @@ from verifsa.core.task import Task
 from .procs import Part
 
 ROOT = Path(__file__).resolve().parents[1]
+CAMERA_PREFIX = "VF_CAM_"   # the camera frames' channels (VF_CAM_OVERHEAD, ...): sim/lcm_io.c names them
 SITE = ROOT / ".venv" / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
 
 
@@ -27,6 +28,17 @@ def lcm_tool(name: str) -> Path:
     if not p.is_file():
         raise FileNotFoundError(f"{p} is missing: run make bootstrap")
     return p
+
+
+def channels_but(prefix: str) -> str:
+    """An LCM channel regex (lcm_subscribe anchors it, ^(...)$) for every channel that does not
+    start with prefix, written without look-ahead: a channel is one of prefix's proper prefixes,
+    or it leaves prefix at its first differing character."""
+    if not prefix or not all(ch.isalnum() or ch == "_" for ch in prefix):
+        raise ValueError(f"channels_but: expected a prefix of letters, digits and _, got {prefix!r}")
+    alts = [prefix[:i] + f"[^{prefix[i]}].*" for i in range(len(prefix))]
+    alts += [prefix[:i] for i in range(1, len(prefix))]
+    return "(" + "|".join(alts) + ")"
 
 
 def python_env() -> dict[str, str]:
@@ -71,7 +83,10 @@ def parts(task: Task, gen: Path, run_dir: Path, url: str, args: argparse.Namespa
     sim_cfg = task.extra.get("sim", {}) or {}
     py = str(ROOT / ".venv" / "bin" / "python")
     env = python_env()
-    logger = Part("logger", [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force", str(run_dir / "run.lcmlog")])
+    log_cmd = [str(lcm_tool("lcm-logger")), "--lcm-url", url, "--force"]
+    if getattr(args, "no_frames_log", False):   # --no-frames-log: every channel but the camera frames
+        log_cmd += ["--channel", channels_but(CAMERA_PREFIX)]
+    logger = Part("logger", [*log_cmd, str(run_dir / "run.lcmlog")])
     sim = [str(sim_binary()), *scene_args(task), "--seed", str(args.seed), "--lcm-url", url,
            "--variation", args.variation, "--realtime", str(args.realtime)]
     level = getattr(args, "level", None)   # --level K: the sim's difficulty, that level's calibration

@@ -300,7 +300,9 @@ def log_integrity(log: lcmlog.Check) -> dict[str, Any]:
 
 def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed: float,
                   video: bool = True, allow_truncated: bool = False,
-                  supervise: dict[str, Any] | None = None, key: bytes | None = None) -> dict[str, Any]:
+                  supervise: dict[str, Any] | None = None, key: bytes | None = None,
+                  timeline: bool = True) -> dict[str, Any]:
+    """timeline=False: no timeline.png (make campaign draws it itself, deploy/campaign_episode.py)."""
     try:
         rec = read_log(run_dir / LOG_NAME, frames=video, allow_truncated=allow_truncated, key=key)
     except lcmlog.LogError as e:
@@ -316,7 +318,8 @@ def write_outputs(task: Task, c: Controller, run_dir: Path, reason: str, elapsed
                "messages": rec.counts, "stop_reason": reason, "log": log_integrity(rec.log)}
     if supervise is not None:  # make run SUPERVISE=1: the policy, restarts, every exit (deploy/supervise.py)
         summary["supervise"] = supervise
-    timeline_png(c, rec, run_dir / "timeline.png")
+    if timeline:
+        timeline_png(c, rec, run_dir / "timeline.png")
     if video:
         summary["video_frames"] = camera_mp4(task, c, rec, run_dir / "camera.mp4")
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
