@@ -224,6 +224,69 @@ def test_seeds_reproduce_outcomes(local: tuple[Path, dict[str, Any]], on_ray: tu
     assert first[1]["actions"] != first[2]["actions"]
 
 
+@pytest.fixture(scope="module")
+def legacy(built: None, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("campaign_legacy")
+    return out / "o", _campaign(out, "o", "--episodes", "2", "--levels", "0", "--jobs", "2", "--legacy-episode")
+
+
+def _channels(log: Path) -> set[str]:
+    from verifsa.deploy import lcmlog
+    return {ev.channel for ev in lcmlog.events(lcmlog.verified(log))}
+
+
+def test_lean_episode_is_the_legacy_episode(local: tuple[Path, dict[str, Any]],
+                                            legacy: tuple[Path, dict[str, Any]]) -> None:
+    """Issue 23 item 4: the default episode (the logger records no camera frames, the campaign
+    draws the timeline) and --legacy-episode (the launcher as before) at level 0, same seeds:
+    the same actions in the same order, the same outcome, the same N (recounted from the log and
+    the executor's own), the same channels in the kept log, a timeline.png in both; and each
+    episode's stage timing adds up to its total (no stage is left out of the breakdown)."""
+    from verifsa.deploy.campaign_episode import STAGES
+
+    (nd, ndoc), (od, odoc) = local, legacy
+    assert odoc["legacy_episode"] is True and ndoc["legacy_episode"] is False
+    new = {e["spec"]["seed"]: e for e in ndoc["episodes"] if e["spec"]["level"] == 0}
+    old = {e["spec"]["seed"]: e for e in odoc["episodes"]}
+    assert sorted(new) == sorted(old) == [1, 2]
+    for s in (1, 2):
+        a, b = _recount(nd / new[s]["dir"] / "decisions.lcmlog"), _recount(od / old[s]["dir"] / "decisions.lcmlog")
+        assert (a["actions"], a["safe"]) == (b["actions"], b["safe"]), s
+        assert (new[s]["metrics"]["n"], new[s]["metrics"]["safe"]) == (a["n"], a["safe"])
+        assert _channels(nd / new[s]["dir"] / "decisions.lcmlog") == _channels(od / old[s]["dir"] / "decisions.lcmlog")
+        for d, e in ((nd, new[s]), (od, old[s])):
+            assert (d / e["dir"] / "timeline.png").stat().st_size > 1000 and "timeline_error" not in e
+            t = e["timing"]
+            chain = [name for name, _, _ in STAGES if not name.startswith(" ")]
+            assert set(chain) <= set(t), sorted(set(chain) - set(t))
+            assert sum(t[k] for k in chain) == pytest.approx(t["total"], abs=0.001 * len(chain))
+            assert t["run: executor started to end condition"] > 0
+    launch = (nd / new[1]["dir"] / "launch.log").read_text()
+    assert "timeline.png" not in launch and "timeline.png" in (od / old[1]["dir"] / "launch.log").read_text()
+
+
+def test_channels_but_leaves_out_only_the_prefix() -> None:
+    """The logger's channel regex for --no-frames-log (LCM anchors it: ^(...)$)."""
+    import re
+
+    from verifsa.deploy.stack import CAMERA_PREFIX, channels_but
+
+    rx = channels_but(CAMERA_PREFIX)
+    for ch in ("VF_CAM_OVERHEAD", "VF_CAM_WRIST", "VF_CAM_", "VF_CAM_X_Y"):
+        assert not re.fullmatch(rx, ch), ch
+    for ch in ("VF_PROPS", "VF_SIM_TRUTH", "VF_ACTION", "VF_EXEC_STATUS", "VF_ARM_CMD", "VF_ARM_STATUS",
+               "LCM_SELF_TEST", "V", "VF", "VF_CA", "VF_CAM", "VF_CAMX", "XVF_CAM_OVERHEAD", "VF_cam_x"):
+        assert re.fullmatch(rx, ch), ch
+    with pytest.raises(ValueError, match="'a.b'"):
+        channels_but("a.b")
+
+
+def test_launcher_refuses_a_frameless_log_with_a_video() -> None:
+    r = subprocess.run([sys.executable, "-m", "verifsa.deploy.launch", "--no-frames-log"], cwd=ROOT, env=ENV,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "--no-frames-log needs --no-video" in r.stderr, r.stderr
+
+
 def test_ray_campaign_runs_each_episode_as_a_ray_task(on_ray: tuple[Path, dict[str, Any]]) -> None:
     d, doc = on_ray
     assert doc["engine"] == "ray:local"
