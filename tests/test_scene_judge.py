@@ -16,11 +16,11 @@ from typing import Any
 
 import pytest
 
+from conftest import ROOT
 from test_e2e import build
 from verifsa.deploy import lcmlog
 from verifsa.deploy.campaign_episode import episode_metrics
 
-ROOT = Path(__file__).resolve().parents[1]
 U1, U2 = 1_000_000, 1_066_667   # two captures, one tick apart
 
 

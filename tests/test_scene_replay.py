@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
+from conftest import ROOT
 from test_e2e import build, launch
 from verifsa.deploy import lcmlog
 from verifsa.deploy.summary import read_log
 
-ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slow
 
 
