@@ -188,7 +188,8 @@ def _theorem2_tests(rows: list[dict[str, Any]]) -> None:
     verdicts = boundtest.judge_bounds([(f"level {r['level']}", k, r["ran"], r["bound_fixed"]) for r, _, k in tests])
     for (r, key, _), v in zip(tests, verdicts):
         r[key] = {"word": v.word, "p_value": v.p_value, "p_adjusted": v.p_adjusted,
-                  "k_crit": v.k_crit, "p80": v.p80, "text": v.text()}
+                  "k_crit": v.k_crit, "p80": v.p80, "min_refutable": boundtest.min_refutable(v.n, v.alpha),
+                  "text": v.text()}
 
 
 def _f(x: float | None, fmt: str = ".3f") -> str:
@@ -199,7 +200,7 @@ def _test_cell(t: dict[str, Any] | None) -> str:
     if t is None:
         return "–"
     if t["word"] == "not testable at this size":
-        return "not testable at this size"
+        return f"not testable at this size (refutes only bounds ≥ {_f(t.get('min_refutable'))})"
     return (f"**{t['word']}** (p = {t['p_adjusted']:.3g} Holm; refuted iff safe ≤ {t['k_crit']}; "
             f"80 % power at P[Φ] ≤ {_f(t['p80'])})")
 

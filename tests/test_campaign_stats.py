@@ -60,7 +60,9 @@ def test_small_campaign_is_not_testable_and_budget_overrun_is_counted() -> None:
     assert r["over_budget"] == 1
     [r] = level_rows(_doc(eps, [3], budget=1000))
     assert r["theorem2_test"]["word"] == "not testable at this size"
-    assert "not testable" in markdown_table([r])
+    # the table says which bounds this size could test: 2 episodes refute only bounds >= 1 - 0.05^(1/2)
+    assert r["theorem2_test"]["min_refutable"] == pytest.approx(1 - 0.05 ** 0.5)
+    assert "not testable at this size (refutes only bounds ≥ 0.776)" in markdown_table([r])
 
 
 def test_holm_over_levels() -> None:
