@@ -135,6 +135,10 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
             "budget": budget, "p_eval": rate, "bound_fixed": None if budget is None else rate ** budget,
             "over_budget": None if budget is None else sum(1 for m in ms if m.get("n_crit", m["n"]) > budget),
             "clean": sum(1 for m in ms if m.get("clean")) if all("clean" in m for m in ms) else None,
+            # episodes that acted on no wrong critical value, unjudged ones counted as right: the E
+            # test refutes on this count, so a refutation holds whatever the unjudged values were
+            "clean_if_judged": (sum(1 for m in ms if m.get("a1_crit", 0) == 0)
+                                if all("clean" in m for m in ms) else None),
             "n_crit_sum": sum(m.get("n_crit", 0) for m in ms), "a1_crit_sum": sum(m.get("a1_crit", 0) for m in ms),
             "crit_unjudged_sum": sum(m.get("crit_unjudged", 0) for m in ms),
             "halts": halts, "decisions": dec, "u_rate": halts / dec if dec else None,
@@ -177,14 +181,16 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
 
 def _theorem2_tests(rows: list[dict[str, Any]]) -> None:
     """Each level's safe count, and its clean-episode count E, against its fixed bound
-    p_min^budget; Holm over every test of the campaign (two a level where E is known)."""
+    p_min^budget; Holm over every test of the campaign (two a level where E is known). E is
+    tested with its unjudged critical values counted as right (clean_if_judged): an episode that
+    is unclean only for want of a judgment never carries a refutation."""
     tests: list[tuple[dict[str, Any], str, int]] = []
     for r in rows:
         r["theorem2_test"] = r["e_test"] = None
         if r["bound_fixed"] is not None and r["ran"]:
             tests.append((r, "theorem2_test", r["safe"]))
-            if r["clean"] is not None:
-                tests.append((r, "e_test", r["clean"]))
+            if r["clean_if_judged"] is not None:
+                tests.append((r, "e_test", r["clean_if_judged"]))
     verdicts = boundtest.judge_bounds([(f"level {r['level']}", k, r["ran"], r["bound_fixed"]) for r, _, k in tests])
     for (r, key, _), v in zip(tests, verdicts):
         r[key] = {"word": v.word, "p_value": v.p_value, "p_adjusted": v.p_adjusted,
@@ -205,6 +211,16 @@ def _test_cell(t: dict[str, Any] | None) -> str:
             f"80 % power at P[Φ] ≤ {_f(t['p80'])})")
 
 
+def _clean_cell(r: dict[str, Any]) -> str:
+    """E/ran [its 95 % lower bound], and the count the E test used where unjudged values differ."""
+    if r["clean"] is None:
+        return "–"
+    cell = f"{r['clean']}/{r['ran']} [{_f(r['clean_lower'])}]"
+    if r.get("clean_if_judged") not in (None, r["clean"]):
+        cell += f" ({r['clean_if_judged']} with the unjudged counted right: the E test's count)"
+    return cell
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
     out = ["| level | episodes (ran / failed) | P[Φ] safe [95 % CP] | bound p_min^budget (budget) | Theorem 2 test | "
            "clean episodes E [95 % lower] | E test | N_crit > budget | bound p_min^N mean (min) | N mean (evaluations) | "
@@ -220,7 +236,7 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
             f"{r['safe']}/{r['ran']} = {_f(r['p_phi'])} [{lo:.3f}, {hi:.3f}] | "
             f"{_f(r['bound_fixed'], '.4f')} ({r['budget'] if r['budget'] is not None else '–'}) | "
             f"{_test_cell(r['theorem2_test'])} | "
-            f"{'–' if r['clean'] is None else str(r['clean']) + '/' + str(r['ran'])} [{_f(r['clean_lower'])}] | "
+            f"{_clean_cell(r)} | "
             f"{_test_cell(r['e_test'])} | {'–' if r['over_budget'] is None else r['over_budget']}/{r['ran']} | "
             f"{_f(r['bound_mean'])} ({_f(r['bound_min'])}) | {_f(r['n_mean'], '.1f')} | "
             f"{_f(r['accuracy'], '.4f')} [{_f(blo, '.4f')}, {_f(bhi, '.4f')}] ({judged - r['a1_sum']}/{judged}) "

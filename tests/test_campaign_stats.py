@@ -13,6 +13,7 @@ import pytest
 
 from verifsa.core import boundtest
 from verifsa.core.calibration import load_calibration
+from verifsa.core.stats import clopper_pearson_lower
 from verifsa.deploy.campaign_report import level_rows, markdown_table, per_value_table
 
 from conftest import ROOT
@@ -169,3 +170,24 @@ def test_clean_episodes_are_tested_beside_phi() -> None:
 def boundtest_lower(k: int, n: int) -> float:
     from verifsa.core.stats import clopper_pearson_lower
     return clopper_pearson_lower(k, n, 0.95)
+
+
+def test_e_test_never_refutes_on_unjudged_values() -> None:
+    # 60 episodes, 20 of them unclean only because a critical value went unjudged (the truth changed
+    # inside its window): E is 40/60 for the lower bound, but the test must count them as clean,
+    # or it refutes a bound the robot may well keep (40/60 against ~0.95 is refuted)
+    eps = [_episode(0, True, 10, clean=True) for _ in range(40)]
+    for _ in range(20):
+        e = _episode(0, True, 10, clean=True)
+        e["metrics"] |= {"clean": False, "a1_crit": 0, "crit_unjudged": 1}
+        eps.append(e)
+    [r] = level_rows(_doc(eps, [0], budget=10))
+    assert r["clean"] == 40 and r["clean_if_judged"] == 60
+    assert r["clean_lower"] == pytest.approx(clopper_pearson_lower(40, 60, 0.95))
+    assert r["e_test"]["word"] == "held"
+    assert "60 with the unjudged counted right" in markdown_table([r])
+    # a wrong critical value does count against it
+    for e in eps[40:]:
+        e["metrics"]["a1_crit"] = 1
+    [r] = level_rows(_doc(eps, [0], budget=10))
+    assert r["clean_if_judged"] == 40 and r["e_test"]["word"] == "refuted"
