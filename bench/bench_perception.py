@@ -91,10 +91,12 @@ def _memq(backend_name: str, task_dir: Path, samples: list[Any]) -> list[dict[st
     for i in range(N_TIMED + 10):
         c, img = frames[i % len(frames)]
         data = image_t_bytes(img, 3_000_000 + 10_000 * i, 1000 + i)
-        n = len(got)
+        n, held = len(got), per.counters.withheld
         t0 = time.perf_counter()
         lc.publish(scene.cameras[c].channel, data)
-        while len(got) == n and time.perf_counter() - t0 < 1.0:   # bounded: 1 s per frame
+        # bounded: 1 s per frame; a frame that completes no capture (one message per capture,
+        # perception/perceiver.py) is held and answered by none
+        while len(got) == n and per.counters.withheld == held and time.perf_counter() - t0 < 1.0:
             lc.handle_timeout(100)
         if i >= 10 and len(got) > n:
             lat.append(got[-1] - t0)

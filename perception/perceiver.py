@@ -15,7 +15,11 @@ score 0 (props_t carries scores in [0, 1]; its value says U).
 
 A message is published only when every camera the task needs has delivered a valid frame
 within stale_s (receive time): a silent camera makes the process publish nothing, and the
-executor then sees stale props and halts. utime is the oldest capture time among the frames
+executor then sees stale props and halts. **One message per capture** (issue 24 item 1;
+docs/design.md section 5): a message is published only when every camera has delivered a frame
+that no earlier message used, so no frame's values are published (and decided on) twice; with
+several cameras the message comes with the capture's last frame, and a camera's frame that
+arrives while another camera has nothing new is held (counted in `withheld`) until it does. utime is the oldest capture time among the frames
 the values come from, so `props.utime > done.utime` in the executor means every value was
 captured after the action finished.
 """
@@ -46,7 +50,8 @@ class Counters:
     wrong_size: int = 0     # dropped: dimensions are not the camera's
     unknown: int = 0        # dropped: a channel of a camera this task does not use
     published: int = 0      # props_t messages sent
-    withheld: int = 0       # valid frames after which nothing was sent (a needed camera silent)
+    withheld: int = 0       # valid frames after which nothing was sent (a needed camera silent, or
+                            # another camera has no frame newer than the last message's yet)
     unscored: int = 0       # published prop values that are U for want of a score (missing, NaN, backend error)
     backend_errors: int = 0 # frames whose backend raised (their camera's props published as U)
 
@@ -61,6 +66,7 @@ class _Cam:
     rx: float = float("-inf")    # receive time of the last valid frame [s, monotonic]
     result: CameraScores | None = None
     frame: Frame | None = None
+    used: bool = False           # this frame's values went into a published message already
 
 
 @dataclass
@@ -141,7 +147,9 @@ class Perceiver:
             result = CameraScores({})
         k.valid += 1
         st.seq, st.utime, st.rx, st.result, st.frame = frame.seq, frame.utime, now, result, frame
-        if not all(self._fresh(c, now) and c.result is not None for c in self.cams.values()):
+        st.used = False
+        # one message per capture: every camera fresh, with a frame no earlier message used
+        if not all(self._fresh(c, now) and c.result is not None and not c.used for c in self.cams.values()):
             k.withheld += 1
             return None
         scores = [math.nan] * len(self.props)  # missing means U: NaN is U under Algorithm 1
@@ -154,6 +162,8 @@ class Perceiver:
         k.unscored += sum(1 for s in scores if math.isnan(s))
         self.seq += 1
         k.published += 1
+        for c in self.cams.values():
+            c.used = True
         frames = {n: c.frame for n, c in self.cams.items() if c.frame is not None}
         results = {n: c.result for n, c in self.cams.items() if c.result is not None}
         return Published(min(c.utime for c in self.cams.values()), self.seq, values, scores, frames, results)

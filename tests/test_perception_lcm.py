@@ -131,3 +131,69 @@ def test_run_publishes_props_over_udpm(tmp_path: Path) -> None:
     withheld = int(final.split("withheld=")[1].split()[0])
     assert withheld >= 6                 # the five overhead frames alone and the pair's first
     assert list((tmp_path / "draw").glob("props_*.png"))
+
+
+def test_one_capture_gives_one_decision_at_most_over_udpm(tmp_path: Path) -> None:
+    """Issue 24 item 1: perception and vf-exec over udpm, fed captures as the sim sends them (one
+    stamp for both cameras of a tick, overhead first). Every props message must come from a capture
+    no earlier message used, so the executor decides at most once per capture. The scene (an
+    empty table) keeps the controller in q1 on its noop edge: every props message accepted is a
+    decision, none is ignored behind an action."""
+    import lcm
+    from vf import action_t, props_t
+    from runtime_support import build_exec, run_cmd, task_case, write
+
+    task, c = task_case("red_blocks")
+    exe = build_exec(write(c, tmp_path / "table", task=task))
+    rng = np.random.default_rng(5)
+    over = S.overhead(rng, 0, 0).frames["overhead"]     # no block: block_on_table F, q1 stays (noop)
+    wrist = S.wrist(rng, None).frames["wrist"]
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}:{ROOT / 'gen' / 'lcmtypes' / 'python'}")
+    props: dict[int, int] = {}       # props seq -> capture time
+    decided: list[int] = []          # props seq of every decision, in order
+    with Netns("percdec") as ns:
+        per = ns.popen([sys.executable, "-m", "verifsa.perception", "run", "--task", str(ROOT / "tasks" / "red_blocks"),
+                        "--backend", "color", "--lcm-url", URL, "--stale-ms", "600000", "--log-s", "60"],
+                       cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+        exec_ = ns.popen(run_cmd(exe, "--lcm-url", URL, "--stale-ms", "600000", "--max-skew-ms", "0", "-q"),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        with ns.entered():
+            lc = lcm.LCM(URL)
+            lc.subscribe("VF_PROPS", lambda ch, d: props.__setitem__(props_t.decode(d).seq, props_t.decode(d).utime))
+            lc.subscribe("VF_ACTION", lambda ch, d: decided.append(action_t.decode(d).props_seq))
+            lc.handle_timeout(1)
+
+        def pump(seconds: float, until: Any) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                lc.handle_timeout(20)
+                if until():
+                    return True
+                assert per.poll() is None and exec_.poll() is None, "perception or vf-exec exited"
+            return False
+
+        def decided_on(utime: int) -> bool:
+            return any(props.get(s) == utime for s in decided)
+
+        def capture(seq: int) -> None:   # one tick of a paced sim: one stamp for every camera
+            lc.publish("VF_CAM_OVERHEAD", image_t_bytes(over, capture_us(seq), seq))
+            lc.publish("VF_CAM_WRIST", image_t_bytes(wrist, capture_us(seq), seq))
+
+        seq, t0 = 0, time.monotonic()   # until both processes listen (frames before that are lost)
+        while not decided:
+            assert time.monotonic() - t0 < 120, "no decision within 120 s"
+            seq += 1
+            capture(seq)
+            pump(2.0, lambda: bool(decided))
+        first = seq + 1
+        for _ in range(12):
+            seq += 1
+            capture(seq)
+            assert pump(60, lambda: decided_on(capture_us(seq))), f"no decision on capture {seq} within 60 s"
+        # the decision on the last capture came after every earlier input was handled
+        ns.stop(exec_)
+        ns.stop(per)
+    later = [props[s] for s in decided if s in props and props[s] >= capture_us(first)]
+    assert len(later) == len(set(later)), \
+        f"captures decided on more than once: {sorted(u for u in set(later) if later.count(u) > 1)}"
+    assert set(later) == {capture_us(k) for k in range(first, seq + 1)}

@@ -45,9 +45,30 @@ def test_publishes_once_every_camera_has_a_frame(frames: dict[str, np.ndarray]) 
     m = props_t.decode(p.props_t(got).encode())
     assert m.schema == schema_hash_signed(PROPS) and m.nprops == 4 and list(m.value[:4]) == [1, 1, 1, 0]
     assert m.seq == 1 and m.utime == 1_000_000
-    got2 = p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_040_000, 2), now=0.04)
-    assert got2 is not None and got2.seq == 2 and got2.utime == 1_010_000
-    assert p.counters.published == 2 and p.counters.withheld == 1
+    # one message per capture (issue 24 item 1): a new overhead frame alone is not published with
+    # the wrist frame the last message used; the next wrist frame completes the capture
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_040_000, 2), now=0.04) is None
+    got2 = p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_050_000, 2), now=0.05)
+    assert got2 is not None and got2.seq == 2 and got2.utime == 1_040_000
+    assert p.counters.published == 2 and p.counters.withheld == 2
+
+
+def test_no_frame_is_published_twice(frames: dict[str, np.ndarray]) -> None:
+    """Issue 24 item 1: captures as a paced sim sends them (one stamp for both cameras): exactly
+    one message per capture, stamped with it; a camera sending two frames while the other sends
+    none gives one message, with its newer frame."""
+    p = make()
+    got = []
+    for k in range(1, 6):
+        for cam in ("VF_CAM_OVERHEAD", "VF_CAM_WRIST"):
+            m = p.on_image(cam, image_t_bytes(frames[cam[7:].lower()], 1_000_000 + k * 33_000, k), now=k * 0.033)
+            if m is not None:
+                got.append(m.utime)
+    assert got == [1_000_000 + k * 33_000 for k in range(1, 6)]
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_200_000, 6), now=0.2) is None
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_233_000, 7), now=0.23) is None
+    last = p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_233_000, 6), now=0.24)
+    assert last is not None and last.utime == 1_233_000 and p.counters.published == 6
 
 
 def test_drops_and_counts_bad_frames(frames: dict[str, np.ndarray]) -> None:
@@ -83,9 +104,10 @@ def test_silent_camera_means_nothing_published(frames: dict[str, np.ndarray]) ->
     p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_000_000, 1), now=0.0)
     assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_000_000, 1), now=0.0) is not None
     # the wrist camera goes silent: overhead frames keep coming, nothing is published after 1 s
-    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_500_000, 2), now=0.5) is not None
+    # (at 0.5 s the wrist is fresh but its frame was used: held, one message per capture)
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_500_000, 2), now=0.5) is None
     assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 2_100_000, 3), now=1.1) is None
-    assert p.counters.withheld == 2
+    assert p.counters.withheld == 3
     # it comes back (a restarted camera may start its seq again): publishing resumes
     assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 2_110_000, 1), now=1.2) is not None
 
@@ -142,7 +164,8 @@ def test_a_prop_without_a_score_is_uncertain_never_false(frames: dict[str, np.nd
     assert p.counters.backend_errors == (1 if change == "raise" else 0)
     if change == "raise":
         assert "7.5" in p.last_error
-    # it goes on: the next frames are published too
+    # it goes on: the next frames are published too (a new capture: both cameras)
+    assert p.on_image("VF_CAM_OVERHEAD", image_t_bytes(frames["overhead"], 1_040_000, 2), now=0.04) is None
     assert p.on_image("VF_CAM_WRIST", image_t_bytes(frames["wrist"], 1_040_000, 2), now=0.04) is not None
 
 
