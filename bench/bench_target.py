@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from bench.bench_runtime import _row, _tables  # noqa: E402
 
 CPUS = {"cortex-m0": None, "cortex-m3": "mps2-an385", "cortex-m4": "mps2-an386"}  # M0: size only (no QEMU board)
-CORE = ["runtime/vf_core.c", "runtime/vf_exec.c", "runtime/transport.c"]
+CORE = ["runtime/vf_core.c", "runtime/vf_exec.c", "runtime/vf_drift.c", "runtime/transport.c"]
 CFLAGS = ["-std=c11", "-Wall", "-Wextra", "-Werror", "-mthumb", "-mfloat-abi=soft", "-Os", "-ffunction-sections",
           "-fdata-sections", "-Iruntime", "-Igen/lcmtypes/c"]
 

@@ -63,6 +63,9 @@ TASK: dict[str, Schema] = {
     "preconditions": None,         # report | enforce: how pre:<action> specs count
     "guarantee": {                 # core/task.py: what the executor does beyond the budget n_max
         "on_budget": None,         # halt (default) | warn
+        "on_drift": None,          # halt (default) | warn: when the drift monitor fires (core/drift.py)
+        "drift_alpha": None,       # the monitor's false-alarm probability (default 0.01)
+        "drift_horizon": None,     # observations per signal drift_alpha covers (default 1000)
     },
     "sim": {                       # read by deploy/stack.py and perception/scenes.py (docs/sim.md)
         "scene": None,

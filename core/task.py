@@ -16,6 +16,7 @@ from .errors import TaskError, is_file
 from .names import NAME_RE
 from .wire import MAX_PROPS, TIMEOUT_MAX_MS, TIMEOUT_MIN_MS
 from . import keys
+from .drift import ALPHA_DEFAULT, HORIZON_DEFAULT
 from .yamlio import LineDict, LineList, SourceFile, check_keys, line_of
 
 NOOP = "noop"
@@ -24,6 +25,8 @@ Preconditions = Literal["report", "enforce"]
 OnBudget = Literal["halt", "warn"]
 N_MAX_DEFAULT = 20          # task.yaml n_max when absent: the budget of N_crit (docs/tasks.md)
 ON_BUDGET: tuple[OnBudget, ...] = ("halt", "warn")   # index = the table's on_budget (VF_ON_BUDGET_*)
+OnDrift = Literal["halt", "warn"]
+ON_DRIFT: tuple[OnDrift, ...] = ("halt", "warn")     # index = the table's on_drift (VF_ON_DRIFT_*)
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,9 @@ class Task:
     preconditions: Preconditions = "report"   # enforce: a failing pre:<action> spec fails gen
     assumption_lines: tuple[int | None, ...] = ()        # the line of each assumption, for errors
     on_budget: OnBudget = "halt"  # guarantee.on_budget: what the executor does beyond n_max (docs/run.md)
+    on_drift: OnDrift = "halt"    # guarantee.on_drift: what the executor does when the drift monitor fires
+    drift_alpha: float = ALPHA_DEFAULT  # guarantee.drift_alpha: the monitor's false-alarm probability (core/drift.py)
+    drift_horizon: int = HORIZON_DEFAULT  # guarantee.drift_horizon: observations per signal drift_alpha covers
 
     @property
     def prop_names(self) -> list[str]:
@@ -279,13 +285,14 @@ def load_task(path: str | Path) -> Task:
 
     grammar, preconditions = _grammar(src, d)
     on_budget = _guarantee(src, d)
+    on_drift, drift_alpha, drift_horizon = _drift(src, d)
 
     read = {"name", "description", "environment", "glm", "props", "actions", "model", "specs",
             "assumptions", "perception", "n_max", "grammar", "preconditions", "guarantee"}
     extra = {k: v for k, v in d.items() if k not in read}   # keys.TASK allows them; their owners read them
     return Task(root, name, description, environment, glm, tuple(props), tuple(actions), model,
                 tuple(specs), assumptions, perception, n_max, extra, grammar, preconditions,
-                tuple(line_of(alist, i) for i in range(len(alist))), on_budget)
+                tuple(line_of(alist, i) for i in range(len(alist))), on_budget, on_drift, drift_alpha, drift_horizon)
 
 
 def _guarantee(src: SourceFile, d: LineDict) -> OnBudget:
@@ -298,6 +305,22 @@ def _guarantee(src: SourceFile, d: LineDict) -> OnBudget:
     if ob not in ON_BUDGET:
         raise src.fail(line_of(g, "on_budget"), f"on_budget must be halt or warn, got {ob!r}")
     return "warn" if ob == "warn" else "halt"
+
+
+def _drift(src: SourceFile, d: LineDict) -> tuple[OnDrift, float, int]:
+    """`guarantee: {on_drift: halt|warn, drift_alpha: A, drift_horizon: H}` (defaults halt, 0.01,
+    1000): the drift monitor (core/drift.py; docs/runtime.md "Drift monitor")."""
+    g = d.get("guarantee", {}) or {}
+    od = g.get("on_drift", "halt")
+    if od not in ON_DRIFT:
+        raise src.fail(line_of(g, "on_drift"), f"on_drift must be halt or warn, got {od!r}")
+    a = g.get("drift_alpha", ALPHA_DEFAULT)
+    if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 < float(a) < 1.0:
+        raise src.fail(line_of(g, "drift_alpha"), f"drift_alpha must be a number in (0, 1), got {a!r}")
+    hz = g.get("drift_horizon", HORIZON_DEFAULT)
+    if isinstance(hz, bool) or not isinstance(hz, int) or not 1 <= hz <= 2**31 - 1:
+        raise src.fail(line_of(g, "drift_horizon"), f"drift_horizon must be an integer in 1..{2**31 - 1}, got {hz!r}")
+    return ("warn" if od == "warn" else "halt"), float(a), hz
 
 
 def _grammar(src: SourceFile, d: LineDict) -> tuple[GrammarConfig, Preconditions]:

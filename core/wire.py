@@ -51,6 +51,7 @@ class Mode(IntEnum):
     STALE = exec_status_t.STALE
     FAULT = exec_status_t.FAULT
     BUDGET = exec_status_t.BUDGET     # N_crit would exceed the table's budget: halted (docs/run.md)
+    DRIFT = exec_status_t.DRIFT       # the drift monitor fired (on_drift halt): halted (docs/runtime.md)
 
 
 class ArmState(IntEnum):

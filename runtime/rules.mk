@@ -39,7 +39,7 @@ VF_SODIUM  ?= $(shell pkg-config --libs libsodium 2>/dev/null || echo -lsodium)
 VF_LDLIBS   = $(VF_LCM_LIB) $(VF_GLIB) $(VF_SODIUM) -lpthread -lm
 VF_SAN     ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
-VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/transport.c
+VF_CORE_SRC := runtime/vf_core.c runtime/vf_exec.c runtime/vf_drift.c runtime/transport.c
 VF_LCM_SRC  := runtime/vf_lcm.c runtime/vf_main.c runtime/vf_inputs.c can/vf_key.c
 VF_HDRS     := $(wildcard runtime/vf_*.h) runtime/transport.h $(CAN_HDR)
 VF_MSG_SRC   = $(wildcard gen/lcmtypes/c/vf_*_t.c)

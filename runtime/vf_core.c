@@ -137,6 +137,29 @@ int vf_checkTable(const vfTable* t, char* err, int errsz) {
         FAIL(VF_EBUDGET, "budget %d (>= 1), on_budget %d (0 halt, 1 warn)", (int)t->budget, (int)t->on_budget);
     if (!(t->t >= 0.0 && t->t <= 1.0 && t->f >= 0.0 && t->f <= 1.0))
         FAIL(VF_ELIMIT, "thresholds t %g, f %g not in [0, 1]", t->t, t->f);
+    // the drift monitor (vf_drift.h): increments finite (NaN fails every comparison), a hit raises
+    // the statistic and a miss lowers it, a threshold > 0, effects within the props
+    if (t->drift) {
+        if (!(t->drift_h > 0.0 && t->drift_h <= VF_DRIFT_MAX) || !(t->drift_alpha > 0.0 && t->drift_alpha < 1.0) ||
+            t->drift_horizon < 1 || (t->on_drift != VF_ON_DRIFT_HALT && t->on_drift != VF_ON_DRIFT_WARN))
+            FAIL(VF_EDRIFT, "drift threshold %g, alpha %g, horizon %d, on_drift %d", t->drift_h, t->drift_alpha,
+                 (int)t->drift_horizon, (int)t->on_drift);
+        for (int i = 0; i < t->nprops; i++) {  // bound: nprops <= VF_MAX_PROPS
+            const vfDriftProp* d = &t->drift[i];
+            if (!(d->u_hit >= 0.0 && d->u_hit <= VF_DRIFT_MAX && d->u_miss <= 0.0 && d->u_miss >= -VF_DRIFT_MAX &&
+                  d->e_hit >= 0.0 && d->e_hit <= VF_DRIFT_MAX && d->e_miss <= 0.0 && d->e_miss >= -VF_DRIFT_MAX))
+                FAIL(VF_EDRIFT, "drift increments of prop %s: u %g/%g, e %g/%g", t->props[i], d->u_hit, d->u_miss,
+                     d->e_hit, d->e_miss);
+        }
+    }
+    if (t->effects) {
+        for (int a = 0; a < t->nactions; a++) {  // bound: nactions <= VF_MAX_ACTIONS
+            const vfEffect* x = &t->effects[a];
+            if ((x->care & ~all) || (x->value & ~x->care))
+                FAIL(VF_EDRIFT, "effect of action %s: care 0x%x value 0x%x beyond the props 0x%x", t->actions[a].name,
+                     (unsigned)x->care, (unsigned)x->value, (unsigned)all);
+        }
+    }
     if (!t->calib_file || !t->calib_sha256 || !hex64_or_empty(t->calib_sha256))
         FAIL(VF_ECALIB, "calibration file sha256 is not 64 lowercase hex characters");
     uint64_t cd = vf_calibDigest(t->t, t->f, t->calib_sha256);

@@ -10,7 +10,7 @@
 
 #include "vf_wire.h"  // the wire's constants, from lcmtypes/*.lcm (gen/lcmtypes/c, made by make lcmgen)
 
-#define VF_TABLE_FORMAT 3  // layout of vfTable; bump on any change, codegen must match
+#define VF_TABLE_FORMAT 4  // layout of vfTable; bump on any change, codegen must match
 
 // Build-time limits (codegen refuses a controller beyond them; vf_checkTable re-checks).
 #define VF_MAX_PROPS   VF_PROPS_T_MAX_PROPS  // bits of a proposition mask (props_t.MAX_PROPS)
@@ -51,11 +51,20 @@
 #define VF_ECALIB  6  // the calibration digest does not match the thresholds and file sha256
 #define VF_EDUP    7  // two actions share a wire id or a name
 #define VF_EBUDGET 8  // budget < 1 or on_budget not VF_ON_BUDGET_HALT/WARN
+#define VF_EDRIFT  9  // drift monitor parameters not finite, threshold <= 0, on_drift unknown, effect beyond nprops
 
 // What the executor does when a decision would take N_crit beyond the table's budget (task.yaml
 // guarantee.on_budget; index into core/task.py ON_BUDGET).
 #define VF_ON_BUDGET_HALT 0  // mode BUDGET: the decision is not taken, nothing acts any more
 #define VF_ON_BUDGET_WARN 1  // go on, with beyond_guarantee set in every status from then on
+
+// Largest magnitude of a drift increment and threshold the table check accepts (finite and sane).
+#define VF_DRIFT_MAX 1000.0
+
+// What the executor does when the drift monitor fires (task.yaml guarantee.on_drift; index into
+// core/task.py ON_DRIFT).
+#define VF_ON_DRIFT_HALT 0  // mode DRIFT: the message is not acted on, nothing acts until restart
+#define VF_ON_DRIFT_WARN 1  // go on, with drift set in every status from then on
 
 // One conjunction of literals: a guard cube holds iff (bits & care) == value.
 typedef struct vfCube_ {
@@ -91,6 +100,22 @@ typedef struct vfAction_ {
     const char* name;    // action name
 } vfAction;
 
+// Drift monitor parameters of one prop (runtime/vf_drift.h; synth/guarantee.py drift_params): the
+// increments of two Bernoulli CUSUMs, ln(r1/r0) on a hit and ln((1-r1)/(1-r0)) otherwise, for
+// in-control rate r0 (the calibration's upper bound) against r1. Both 0: that signal is off.
+typedef struct vfDriftProp_ {
+    double u_hit, u_miss;  // uncertain-rate signal: the prop's value U in a decided-on message
+    double e_hit, e_miss;  // effect-check signal: a certain value contradicting an action's effect
+} vfDriftProp;
+
+// The environment model's effect of one action on the props (the same value after the action
+// from every model state it can be taken in, and changed from some): checked on the fresh look
+// after its DONE.
+typedef struct vfEffect_ {
+    uint32_t care;   // props the effect determines (bit i = prop i)
+    uint32_t value;  // their values after the action (subset of care)
+} vfEffect;
+
 // A generated table (static const, gen/<task>/vf_table.c).
 typedef struct vfTable_ {
     int32_t format;            // VF_TABLE_FORMAT it was generated for
@@ -120,6 +145,12 @@ typedef struct vfTable_ {
     int32_t on_budget;         // VF_ON_BUDGET_HALT or VF_ON_BUDGET_WARN (task.yaml guarantee.on_budget)
     double p_eval;             // per-evaluation rate of the bound: the worst prop's min(p_t, p_f), the
                                // report's; 0 when uncalibrated
+    const vfDriftProp* drift;  // drift monitor parameters (nprops x 1); NULL: no monitor (uncalibrated)
+    const vfEffect* effects;   // effect of each action (nactions x 1); NULL: none known
+    double drift_h;            // CUSUM threshold ln(K * horizon / alpha) (> 0 with drift)
+    double drift_alpha;        // stated false-alarm probability over drift_horizon observations per signal
+    int32_t drift_horizon;     // observations per signal the false-alarm statement covers
+    int32_t on_drift;          // VF_ON_DRIFT_HALT or VF_ON_DRIFT_WARN (task.yaml guarantee.on_drift)
 } vfTable;
 
 // One decision of vf_step.

@@ -18,6 +18,7 @@ static int64_t popcount32(uint32_t x) {
 static int8_t mode_now(const vfeExec* e, vfeTime now) {
     if (e->fault[0]) return VFE_FAULT;
     if (e->halted) return VFE_BUDGET;
+    if (e->drifted) return VFE_DRIFT;
     if (running(e) || e->arm_wait) return VFE_WAIT_ACTION;
     // STALE: nothing captured within stale_us, or nothing accepted within stale_us of the monotonic
     // clock (a wall clock stepped back, props from the future under max_skew 0: all rejected)
@@ -75,6 +76,7 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
     e->arm_wait = cfg->wait_arm ? 1 : 0;
     e->last_kind = -1;
     e->bound = 1.0;
+    vfd_init(&e->drift);
     return 0;
 }
 
@@ -115,7 +117,7 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     }
     e->have_seq = 1;
     e->last_seq = p->seq;
-    if (e->fault[0] || e->halted || running(e) ||
+    if (e->fault[0] || e->halted || e->drifted || running(e) ||
         e->arm_wait) {  // only after DONE (the arm free) are props accepted again
         e->n.ignored++;
         if (p->utime > e->last_utime) e->last_utime = p->utime;
@@ -135,10 +137,26 @@ int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out) {
     e->undo.beyond = e->beyond;
     e->undo.cmd_utime = e->cmd_utime;
 
+    // sense: the drift monitor, on what is about to be decided on (a stale message says nothing of
+    // perception); the first message after a DONE is that action's fresh look (its effect check)
+    out->stale = now.real_us - p->utime > e->cfg.stale_us;
+    int fired = 0;
+    if (!out->stale) {
+        fired = vfd_observe(&e->drift, t, p->value);
+        if (e->effect_action > 0) fired |= vfd_effect(&e->drift, t, e->effect_action, p->value);
+    }
+    e->effect_action = 0;
+    if (fired) e->drift_decisions = e->n.decisions;
+    if (fired && t->on_drift == VF_ON_DRIFT_HALT) {  // not acted on: as if it had come while nothing acts
+        e->drifted = 1;
+        e->n.ignored++;
+        update_mode(e, now, out);
+        return VFE_DRIFTED;
+    }
+
     // decide
     uint32_t bits, unc;
     vf_pack(p->value, t->nprops, &bits, &unc);
-    out->stale = now.real_us - p->utime > e->cfg.stale_us;
     if (out->stale) {
         unc = t->nprops == 32 ? 0xFFFFFFFFu : ((1u << t->nprops) - 1u);  // stale: every prop is U
         e->n.stale++;
@@ -293,6 +311,7 @@ int vfe_onArmStatus(vfeExec* e, const vftStatus* st, int err, vfeTime now, vfeOu
     if (st->state == VFT_DONE) {
         // props must be captured after the action: after its DONE and after its command was sent
         e->done_utime = st->utime > e->cmd_utime ? st->utime : e->cmd_utime;
+        e->effect_action = e->cmd_action;  // its fresh look is checked against its effect
         e->cmd_action = 0;
         update_mode(e, now, out);
         return 1;
@@ -331,6 +350,8 @@ void vfe_why(const vfeExec* e, char* buf, int n) {
     else if (e->halted)
         snprintf(buf, (size_t)n, "budget %d: %s would make N_crit %lld", (int)e->table->budget,
                  e->table->states[e->halt_state].name, (long long)e->halt_n_crit);
+    else if (e->drift.fired)
+        vfd_why(&e->drift, e->table, buf, n);
     else
         buf[0] = 0;
 }
@@ -348,8 +369,8 @@ const char* vfe_armReasonName(int reason) {
 }
 
 const char* vfe_modeName(int mode) {
-    static const char* const names[] = {"RUN", "WAIT_ACTION", "UNC", "STALE", "FAULT", "BUDGET"};
-    return mode >= 0 && mode <= VFE_BUDGET ? names[mode] : "?";
+    static const char* const names[] = {"RUN", "WAIT_ACTION", "UNC", "STALE", "FAULT", "BUDGET", "DRIFT"};
+    return mode >= 0 && mode <= VFE_DRIFT ? names[mode] : "?";
 }
 
 const char* vfe_kindName(int kind) {

@@ -10,6 +10,7 @@
 
 #include "transport.h"
 #include "vf_core.h"
+#include "vf_drift.h"
 
 // Modes (exec_status_t RUN, WAIT_ACTION, UNC, STALE, FAULT, BUDGET; vf_wire.h).
 // RUN: props fresh, last decision certain. WAIT_ACTION: a command was sent; waiting for its DONE
@@ -19,18 +20,22 @@
 // props stamped in the future with max_skew 0). FAULT: action timeout, FAILED, or a command that
 // could not be sent: no further actions until restart. BUDGET: a decision on certain evaluations
 // would have taken N_crit beyond the table's budget (on_budget halt): it was not taken, no further
-// actions until restart. Priority: FAULT, BUDGET, WAIT_ACTION, STALE, UNC/RUN.
+// actions until restart. DRIFT: the drift monitor (vf_drift.h) fired with on_drift halt: the message
+// that made it fire was not acted on, no further actions until restart. Priority: FAULT, BUDGET,
+// DRIFT, WAIT_ACTION, STALE, UNC/RUN.
 #define VFE_RUN         VF_EXEC_STATUS_T_RUN
 #define VFE_WAIT_ACTION VF_EXEC_STATUS_T_WAIT_ACTION
 #define VFE_UNC         VF_EXEC_STATUS_T_UNC
 #define VFE_STALE       VF_EXEC_STATUS_T_STALE
 #define VFE_FAULT       VF_EXEC_STATUS_T_FAULT
 #define VFE_BUDGET      VF_EXEC_STATUS_T_BUDGET
+#define VFE_DRIFT       VF_EXEC_STATUS_T_DRIFT
 
 // Results of vfe_onProps (>= 0) and rejection reasons (negated; each has its counter).
 #define VFE_DECIDED 0  // a decision was made (out->decision valid)
 #define VFE_IGNORED 1  // valid, but not acted on: an action is running, FAULT, or BUDGET
 #define VFE_HALTED  2  // valid, its decision would exceed the budget: not taken, now BUDGET (ignored++)
+#define VFE_DRIFTED 3  // valid, the drift monitor fired on it (on_drift halt): not acted on, now DRIFT (ignored++)
 #define VFE_RSCHEMA 1  // schema hash or nprops differ from the table   (rej_schema)
 #define VFE_RDECODE 2  // undecodable: size, truncation, LCM type hash   (rej_decode)
 #define VFE_RVALUE  3  // value not F/T/U, score NaN or outside [0,1], bad utime/seq (rej_value)
@@ -145,6 +150,10 @@ typedef struct vfeExec_ {
     int8_t halted;              // 1: BUDGET (on_budget halt), until restart
     int32_t halt_state;         // with halted: the state whose decision was not taken
     int64_t halt_n_crit;        // with halted: the N_crit that decision would have made (> budget)
+    vfdMonitor drift;           // the drift monitor (vf_drift.h)
+    int32_t effect_action;      // action whose DONE awaits its fresh look (effect check; 0 none)
+    int8_t drifted;             // 1: DRIFT (the monitor fired, on_drift halt), until restart
+    int64_t drift_decisions;    // decisions made before the monitor fired (with drift.fired)
 } vfeExec;
 
 // Check the table and initialise e. Refuses an unverified table unless cfg->allow_unverified.
@@ -158,6 +167,10 @@ int vfe_init(vfeExec* e, const vfTable* t, const vfeConfig* cfg, vfeTime now, ch
 // one that would take n_crit beyond the table's budget is, with on_budget halt, not taken
 // (VFE_HALTED: no decision, no command, the state and every counter but ignored as before; mode
 // BUDGET from then on, e->halt_state and e->halt_n_crit say which), with on_budget warn taken with e->beyond set.
+// The drift monitor (docs/runtime.md "Drift monitor") observes every message about to be decided on
+// that is not stale, and the first one after a DONE is the action's effect check; when it fires
+// with on_drift halt that message is not acted on (VFE_DRIFTED, ignored; mode DRIFT from then on),
+// with on_drift warn the decision is made and e->drift.fired flags every status.
 int vfe_onProps(vfeExec* e, const vfeProps* p, vfeTime now, vfeOut* out);
 
 // A props message arrived that the transport could not decode: count it (reason VFE_RDECODE or
@@ -185,7 +198,8 @@ int vfe_sendFailed(vfeExec* e, vfeTime now, const char* why, vfeOut* out);
 void vfe_tick(vfeExec* e, vfeTime now, vfeOut* out);
 
 // Why nothing acts any more, for status and log (truncated to n bytes, NUL-terminated): the FAULT
-// reason, in BUDGET "budget B: q would make N_crit K", else "".
+// reason, in BUDGET "budget B: q would make N_crit K", once the drift monitor fired (DRIFT, or
+// on_drift warn) its reason (vfd_why), else "".
 void vfe_why(const vfeExec* e, char* buf, int n);
 
 // Total rejected messages (sum of the rej_* counters).

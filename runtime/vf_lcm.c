@@ -338,6 +338,16 @@ int vfl_publishStatus(int64_t utime, const vfeExec* e) {
     m.n_crit = e->n.n_crit;
     m.budget = e->table->budget;
     m.beyond_guarantee = e->beyond;
+    m.drift = e->drift.fired;  // the drift monitor (vf_drift.h; issue 24 item 2)
+    m.drift_signal = e->drift.signal;
+    m.drift_prop = e->drift.prop;
+    m.drift_stat = e->drift.stat;
+    m.drift_h = e->table->drift ? e->table->drift_h : 0.0;
+    m.drift_at = e->drift_decisions;
+    m.effect_checks = e->drift.effect_checks;
+    m.contradictions = e->drift.contradictions;
+    m.contra_action = e->drift.last_action;
+    m.contra_prop = e->drift.last_prop;
     if (K.a.key) make_tag(L.ch.status, L.buf, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m), m.mac);
     return publish(L.ch.status, vf_exec_status_t_encode(L.buf, 0, VFL_BUF, &m));
 }

@@ -421,6 +421,13 @@ static void log_mode(const vfeOut* out) {
               "BUDGET in %s: %s > the budget the guarantee was computed for: the decision is not taken "
               "(no further actions until restart; task.yaml guarantee.on_budget)",
               G.e.table->states[G.e.state].name, why);
+    } else if (G.e.mode == VFE_DRIFT) {
+        char why[VFE_FAULT_MAX];
+        vfe_why(&G.e, why, (int)sizeof why);
+        logf_(0,
+              "DRIFT in %s: %s: perception no longer looks like its calibration; the message is not acted on "
+              "(no further actions until a person restarts vf-exec; task.yaml guarantee.on_drift)",
+              G.e.table->states[G.e.state].name, why);
     } else
         logf_(1, "mode %s -> %s", vfe_modeName(out->mode_before), vfe_modeName(G.e.mode));
 }
@@ -454,6 +461,15 @@ static int on_props(void* user, const vfeProps* p, int err) {
         logf_(3, "props #%" PRId64 " ignored (%s)", p->seq, vfe_modeName(G.e.mode));
     } else if (rc == VFE_HALTED) {
         logf_(1, "props #%" PRId64 " not decided on: BUDGET", p->seq);
+    } else if (rc == VFE_DRIFTED) {
+        logf_(1, "props #%" PRId64 " not decided on: DRIFT", p->seq);
+    }
+    static int drift_warned;  // on_drift warn: said once, flagged in every status
+    if (G.e.drift.fired && !G.e.drifted && !drift_warned) {
+        char why[VFE_FAULT_MAX];
+        vfe_why(&G.e, why, (int)sizeof why);
+        drift_warned = 1;
+        logf_(0, "WARNING: %s: going on (task.yaml guarantee.on_drift: warn; drift in every status)", why);
     }
     static int warned;  // on_budget warn: said once, flagged in every status
     if (G.e.beyond && !warned) {

@@ -36,14 +36,16 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from verifsa.core.calibration import Calibration, load_calibration
+from verifsa.core.drift import DriftParams
+from verifsa.core.stats import Counts
 from verifsa.core.errors import VerifsaError
 from verifsa.core import wire
 from verifsa.core.schema import calib_digest, file_sha256, schema_hash
-from verifsa.core.task import N_MAX_DEFAULT, NOOP, ON_BUDGET, OnBudget, Task
+from verifsa.core.task import N_MAX_DEFAULT, NOOP, ON_BUDGET, ON_DRIFT, OnBudget, Task
 from . import __version__, logic
 from .fsa import Controller
 
-GENERATOR_VERSION = "3"          # bump whenever the generated text changes for the same inputs
+GENERATOR_VERSION = "4"          # bump whenever the generated text changes for the same inputs
 
 
 class CodegenError(VerifsaError):
@@ -97,6 +99,8 @@ class TableCalibration:
     sha256: str = ""
     file: str = ""
     per_prop: tuple[tuple[str, float], ...] = ()   # min(p_t, p_f) per prop (guarantee.prop_rates); (): none
+    counts: tuple[tuple[str, Counts], ...] = ()    # the file's per-prop counts (the drift monitor's r0); (): none
+    confidence: float = 0.95                       # the file's confidence (of the drift monitor's bounds)
 
     def __post_init__(self) -> None:
         for k, v in [("t", self.t), ("f", self.f), ("p_t", self.p_t), ("p_f", self.p_f),
@@ -134,7 +138,23 @@ def table_calibration(task: Task, cal: Calibration) -> TableCalibration:
     """What the table of task records of the calibration file cal."""
     from .guarantee import prop_rates
     return TableCalibration(cal.t, cal.f, cal.p_t, cal.p_f, cal.sha256, calibration_name(task, cal.path),
-                            tuple(prop_rates(cal, task.prop_names).items()))
+                            tuple(prop_rates(cal, task.prop_names).items()),
+                            tuple((p, cal.per_prop[p]) for p in task.prop_names if p in cal.per_prop), cal.confidence)
+
+
+def drift_params(task: Task, controller: Controller, cal: TableCalibration | None) -> DriftParams | None:
+    """The drift monitor's parameters (core/drift.py) for the table: from the calibration's
+    per-prop counts and the actions' effects in the task's environment model
+    (synth/guarantee.py action_effects); None (no monitor) without per-prop counts."""
+    if cal is None or not cal.counts:
+        return None
+    from verifsa.core import drift
+    from .guarantee import action_effects
+    from .verify.model import load_model
+    system = load_model(task.model, task.prop_names, list(controller.actions))
+    effects = action_effects(system, controller)
+    return drift.params(list(controller.props), dict(cal.counts), cal.confidence, effects, task.drift_alpha,
+                        task.drift_horizon, task.on_drift)
 
 
 def calibration_name(task: Task, path: Path) -> str:
@@ -303,7 +323,7 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
            calibration: TableCalibration | None, thresholds: tuple[float, float] | None = None,
            inputs: Sequence[tuple[str, str]] = (), generator: str = "",
            critical: Sequence[Sequence[str]] | None = None, budget: int = N_MAX_DEFAULT,
-           on_budget: OnBudget = "halt") -> dict[str, str]:
+           on_budget: OnBudget = "halt", drift: DriftParams | None = None) -> dict[str, str]:
     """The generated files (name -> text) for controller. timeouts: FAULT deadline [ms] of each
     non-noop action. thresholds: (t, f) perception runs with when there is no calibration
     (task.yaml's; None: 0, 0). inputs, generator: what the table records of its inputs
@@ -311,7 +331,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     critical: the critical props of each state (synth/verify/critical.py), each within R(q);
     None: every relevant prop is critical. budget, on_budget: task.yaml's n_max and
     guarantee.on_budget (the executor's budget of N_crit, the critical evaluations, and what it
-    does beyond it). Raises CodegenError when the controller exceeds the executor's limits."""
+    does beyond it). drift: the drift monitor's parameters (drift_params; None: no monitor).
+    Raises CodegenError when the controller exceeds the executor's limits."""
     if isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= 2**31 - 1:
         raise CodegenError(f"budget (n_max) must be an integer in 1..{2**31 - 1}, got {budget!r}")
     if on_budget not in ON_BUDGET:
@@ -406,6 +427,23 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         action_rows.append(f"    {{{aid}, {to}, {c_string(a)}}},  // [{i}] {a}")
     prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
 
+    drift_rows: list[str] = []
+    effect_rows: list[str] = []
+    drift_comment = "// Drift monitor: none (no per-prop calibration counts)."
+    if drift is not None:
+        if len(drift.props) != len(props) or len(drift.effects) != len(c.actions) or drift.on_drift not in ON_DRIFT:
+            raise CodegenError(f"drift parameters for {len(drift.props)} props, {len(drift.effects)} actions, "
+                               f"on_drift {drift.on_drift!r}; the controller has {len(props)}, {len(c.actions)}")
+        for i, (p, d) in enumerate(zip(props, drift.props)):
+            drift_rows.append(f"    {{{c_double(d.u_hit)}, {c_double(d.u_miss)}, {c_double(d.e_hit)}, {c_double(d.e_miss)}}},"
+                              f"  // [{i}] {p}: uncertain rate r0 {d.u_r0:.4f}, contradiction rate r0 {d.e_r0:.4f}"
+                              f"{' (off)' if not d.u_r0 and not d.e_r0 else ''}")
+        for i, (a, (care, value)) in enumerate(zip(c.actions, drift.effects)):
+            said = ", ".join(f"{p}={'T' if value >> j & 1 else 'F'}" for j, p in enumerate(props) if care >> j & 1)
+            effect_rows.append(f"    {{{_mask(care)}, {_mask(value)}}},  // [{i}] {a}: {said or 'no effect'}")
+        drift_comment = (f"// Drift monitor: {drift.signals} signals, CUSUM threshold h = ln(K * horizon / alpha) = "
+                         f"{drift.h:.4f} (alpha {drift.alpha!r} over {drift.horizon} observations per signal; "
+                         f"core/drift.py); on_drift {drift.on_drift}.")
     cal = calibration
     t, f = (cal.t, cal.f) if cal else (thresholds or (0.0, 0.0))
     sha = cal.sha256 if cal else ""
@@ -416,7 +454,8 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
          "perception evaluates with these thresholds."
          if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
         f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
-        f"digest 0x{cdigest:016x} (props_t.calib_digest must carry it)."])
+        f"digest 0x{cdigest:016x} (props_t.calib_digest must carry it).",
+        drift_comment])
 
     h = "\n".join(banner + [
         "",
@@ -487,6 +526,18 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         *action_rows,
         "};",
         "",
+        *([
+            "// Drift monitor, per prop {u_hit, u_miss, e_hit, e_miss}: CUSUM increments (runtime/vf_drift.h).",
+            f"static const vfDriftProp vf_drift[{len(props)}] = {{",
+            *drift_rows,
+            "};",
+            "",
+            "// Effects {care, value} of each action in the environment model, checked after its DONE.",
+            f"static const vfEffect vf_effects[{len(c.actions)}] = {{",
+            *effect_rows,
+            "};",
+            "",
+        ] if drift is not None else []),
         "const vfTable vf_table = {",
         f"    .format = {TABLE_FORMAT},",
         f"    .task = {c_string(name)},",
@@ -516,6 +567,14 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .budget = {budget},",
         f"    .on_budget = VF_ON_BUDGET_{on_budget.upper()},",
         f"    .p_eval = {c_double(cal.p_eval(c) if cal else 0.0)},",
+        *([
+            "    .drift = vf_drift,",
+            "    .effects = vf_effects,",
+            f"    .drift_h = {c_double(drift.h)},",
+            f"    .drift_alpha = {c_double(drift.alpha)},",
+            f"    .drift_horizon = {drift.horizon},",
+            f"    .on_drift = VF_ON_DRIFT_{drift.on_drift.upper()},",
+        ] if drift is not None else []),
         "};",
         "",
     ])
@@ -556,7 +615,8 @@ def write_table(task: Task, controller: Controller, outdir: Path, *, verified: b
     cal = calibration if calibration is not None else task_calibration(task)
     files = render(controller, timeouts=timeouts, verified=verified, calibration=cal,
                    thresholds=(task.perception.t, task.perception.f), inputs=task_inputs(task, cal),
-                   generator=generator_sha256(), critical=critical, budget=task.n_max, on_budget=task.on_budget)
+                   generator=generator_sha256(), critical=critical, budget=task.n_max, on_budget=task.on_budget,
+                   drift=drift_params(task, controller, cal))
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

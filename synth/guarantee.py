@@ -281,3 +281,63 @@ def compute(task: "Task", controller: "Controller", system: "System", cal: Calib
                      task.n_max, proved, per, exact, note, cal.sha256, pairs,
                      sum(len(controller.relevant(q)) for q in range(len(controller.states))),
                      bound_rate(prop_rates(cal, list(controller.props)), controller), task.on_budget)
+
+
+# --- the drift monitor's parameters (issue 24 item 2; core/drift.py) -------------------------
+
+MAX_EFFECT_STATES = 1 << 16    # model states enumerated for effects; a bigger model gets none
+
+
+def action_effects(system: "System", controller: "Controller") -> list[tuple[int, int]]:
+    """Per action of controller (its order, noop first) the (care, value) masks over its props of
+    the action's effect in the environment model: the props the model labels whose value is the
+    same after the action from every model state where the controller may take it (the state's
+    labels satisfy the guard of an edge with that action, unlabelled props free), and differs
+    from the value before in at least one (a value the action only keeps is no effect). Under A1
+    the state the controller acted in is such a state, so a certain look after the action that
+    contradicts the effect means A1 failed (before or after) or the model is wrong. (0, 0): none,
+    also for noop, for an action the controller never takes or the model never allows, and for
+    every action of a model of more than MAX_EFFECT_STATES states (the effect checks are off)."""
+    import itertools
+    from verifsa.core.task import NOOP
+    from . import logic
+    from .verify.model import dnf_holds
+    props, actions = list(controller.props), list(controller.actions)
+    guards: dict[str, list[tuple[int, int]]] = {a: [] for a in actions}
+    for s in controller.states:
+        for e in controller.out(s.id):
+            guards[e.action].extend(logic.cubes(e.formula(controller.props), props))
+    out = [(0, 0)] * len(actions)
+    n = 1
+    for size in system.var_sizes:
+        n *= size
+    if n > MAX_EFFECT_STATES:
+        return out
+    states = [s for s in itertools.product(*(range(k) for k in system.var_sizes)) if dnf_holds(system.invariant, s)]
+    labelled = [p for p in props if p in system.props]
+    for a_i, a in enumerate(actions):
+        if a == NOOP:
+            continue
+        after: dict[str, set[bool]] = {p: set() for p in labelled}
+        changed: dict[str, bool] = {p: False for p in labelled}
+        any_step = False
+        for s in states:
+            before = system.label(s)
+            if not any(all(before[p] == bool(value >> i & 1) for i, p in enumerate(props)
+                           if care >> i & 1 and p in before) for care, value in guards[a]):
+                continue   # the controller never takes a in a world like s
+            for t in system.successors(s, a):
+                any_step = True
+                lt = system.label(t)
+                for p in labelled:
+                    after[p].add(lt[p])
+                    changed[p] |= lt[p] != before[p]
+        care = value = 0
+        if any_step:
+            for p in labelled:
+                if len(after[p]) == 1 and changed[p]:
+                    bit = 1 << list(props).index(p)
+                    care |= bit
+                    value |= bit if next(iter(after[p])) else 0
+        out[a_i] = (care, value)
+    return out

@@ -40,7 +40,7 @@ def test_an_unchecked_bad_index_raises_an_alarm(tmp_path: Path) -> None:
     assert check in core
     weak = tmp_path / "vf_core.c"
     weak.write_text(core.replace(check, "e->cube0 < 0"))
-    res = framac.run_eva(d, core=[weak, ROOT / "runtime" / "vf_exec.c", ROOT / "runtime" / "transport.c"])
+    res = framac.run_eva(d, core=[weak, ROOT / "runtime" / "vf_exec.c", ROOT / "runtime" / "vf_drift.c", ROOT / "runtime" / "transport.c"])
     assert res.verdict == "alarms" and any("vf_core.c" in a and "valid_read" in a for a in res.alarms), res
     # the real check refuses that table: the driver stops at vf_checkTable, nothing to alarm on
     assert framac.run_eva(d).verdict == "no alarm"

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE = ("runtime/vf_core.c", "runtime/vf_exec.c", "runtime/transport.c")
+CORE = ("runtime/vf_core.c", "runtime/vf_exec.c", "runtime/vf_drift.c", "runtime/transport.c")
 DRIVER = "runtime/target/eva_driver.c"
 FUNCTIONS = ("vf_checkTable", "vf_step", "vfe_onProps")
 # -eva-precision 2 and a deeper state split in vf_schemaHash (its loops over the prop names would
