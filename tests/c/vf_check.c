@@ -16,6 +16,9 @@
 //   H                                    -> h nprops nstates initial schema verified p_min calib_digest
 //                                             budget on_budget p_eval
 //   D t f sha256|-                       -> d vf_calibDigest(t, f, sha256 or "")
+//   M                                    -> m fired signal prop stat at_obs n_obs effect_checks contradictions
+//                                             last_action last_prop drifted drift_h s_unc[n] s_eff[n] contra[n]
+//                                             (the drift monitor, vf_drift.h; %.17g for the statistics)
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
 #include <stdio.h>
@@ -187,6 +190,18 @@ int main(void) {
                 char sha[80] = "";
                 if (sscanf(p, " %79s", sha) != 1 || !strcmp(sha, "-")) sha[0] = 0;
                 printf("d 0x%016llx\n", (unsigned long long)vf_calibDigest(t, f, sha));
+                break;
+            }
+            case 'M': {
+                const vfdMonitor* m = &E.drift;
+                printf("m %d %d %d %.17g %lld %lld %lld %lld %d %d %d %.17g", (int)m->fired, (int)m->signal,
+                       (int)m->prop, m->stat, (long long)m->at_obs, (long long)m->n_obs, (long long)m->effect_checks,
+                       (long long)m->contradictions, (int)m->last_action, (int)m->last_prop, (int)E.drifted,
+                       vf_table.drift ? vf_table.drift_h : 0.0);
+                for (int i = 0; i < vf_table.nprops; i++) printf(" %.17g", m->s_unc[i]);             // bound: nprops
+                for (int i = 0; i < vf_table.nprops; i++) printf(" %.17g", m->s_eff[i]);             // bound: nprops
+                for (int i = 0; i < vf_table.nprops; i++) printf(" %lld", (long long)m->contra[i]);  // bound: nprops
+                printf("\n");
                 break;
             }
             case '\n':
