@@ -27,6 +27,7 @@ from typing import Any, Sequence
 
 from verifsa.core.errors import VerifsaError
 from verifsa.core import wire
+from verifsa.core.drift import SIGNALS
 from verifsa.core.task import Task, load_task
 from verifsa.core.wire import Kind, counters
 from verifsa.synth.fsa import Controller
@@ -160,6 +161,8 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
                     # any status of the run said N_crit went beyond the budget (on_budget: warn)
                     "beyond_guarantee": any(bool(x.beyond_guarantee) for x in rec.status),
                     "ended_in_budget": st.mode == wire.Mode.BUDGET,
+                    # the drift monitor (docs/runtime.md "Drift monitor"): the first status that says it fired
+                    "drift": _drift(c, rec.status),
                     "p_min": st.p_min,
                     "guarantee_bound": st.bound, "rejected": st.rejected,
                     "authenticated": bool(st.auth), "props_gap": st.props_gap,
@@ -175,6 +178,27 @@ def outcome(task: Task, c: Controller, rec: Recording, reason: str, elapsed: flo
                 "per_evaluation_empirical": round(a1["empirical_accuracy"], 4),
                 "run_bound_p_min^N": st.bound,
                 "run_empirical_all_correct": a1["wrong"] == 0}
+    return out
+
+
+def _drift(c: Controller, status: Sequence[Any]) -> dict[str, Any]:
+    """What the run's statuses say of the drift monitor: whether it fired, at which decision, which
+    signal and prop, the reason (the first status that says so: a restarted executor starts afresh),
+    and the effect checks and contradictions the last status counted."""
+    last = status[-1]
+    out: dict[str, Any] = {"monitored": bool(last.drift_h > 0), "fired": False,
+                           "effect_checks": last.effect_checks, "contradictions": last.contradictions,
+                           "ended_in_drift": last.mode == wire.Mode.DRIFT}
+    if last.contra_prop >= 0:
+        out["last_contradiction"] = {
+            "action": c.actions[last.contra_action] if 0 <= last.contra_action < len(c.actions) else last.contra_action,
+            "prop": c.props[last.contra_prop] if last.contra_prop < len(c.props) else last.contra_prop}
+    first = next((x for x in status if x.drift), None)
+    if first is not None:
+        out.update({"fired": True, "at_decision": first.drift_at + 1, "signal": SIGNALS[first.drift_signal]
+                    if 0 <= first.drift_signal < len(SIGNALS) else first.drift_signal,
+                    "prop": c.props[first.drift_prop] if 0 <= first.drift_prop < len(c.props) else first.drift_prop,
+                    "statistic": first.drift_stat, "threshold": first.drift_h, "reason": _text(first.fault)})
     return out
 
 

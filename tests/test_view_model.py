@@ -286,3 +286,41 @@ def test_budget_and_beyond_the_guarantee_become_events() -> None:
     ev = status(exec_status_t.RUN, 6, 1)
     assert [e["k"] for e in ev] == ["status", "beyond"] and (ev[1]["n_crit"], ev[1]["budget"]) == (6, 5)
     assert [e["k"] for e in status(exec_status_t.RUN, 7, 1)] == ["status"]
+
+
+def test_drift_and_effect_contradictions_become_events() -> None:
+    """Issue 24 item 2: a status whose drift monitor fired becomes one `drift` event (signal, prop,
+    reason, halted or not), and a contradiction count going up one `contradiction` event naming
+    the action and prop; summary.json's `drift` says the same of the run."""
+    from vf import exec_status_t
+    from verifsa.deploy.summary import _drift
+    c = Controller.load(ROOT / "gen/red_blocks/controller.json")
+    dec = Decoder(c)
+    sent: list[object] = []
+
+    def status(mode: int, drift: int, contra: int, why: bytes = b"") -> list[dict[str, object]]:
+        s = exec_status_t()
+        s.utime, s.mode, s.drift, s.drift_signal, s.drift_prop = 1_000 + len(sent), mode, drift, 1 if drift else 0, 2 if drift else -1
+        s.drift_h, s.drift_stat, s.drift_at = 13.1, 13.2 if drift else 0.0, 7 if drift else 0
+        s.effect_checks, s.contradictions = 3 + contra, contra
+        s.contra_action, s.contra_prop = (1, 1) if contra else (-1, -1)
+        s.fault = why.ljust(64, b"\0")
+        sent.append(s)
+        return dec.decode("VF_EXEC_STATUS", s.encode(), s.utime)
+
+    assert [e["k"] for e in status(exec_status_t.RUN, 0, 0)] == ["status"]
+    ev = status(exec_status_t.RUN, 0, 1)
+    assert [e["k"] for e in ev] == ["status", "contradiction"]
+    assert (ev[1]["action"], ev[1]["prop"], ev[1]["total"]) == ("target_one_block", "block_targeted", 1)
+    why = b"drift: uncertain rate of block_red (CUSUM 13.2 >= 13.1)"
+    ev = status(exec_status_t.DRIFT, 1, 1, why)
+    assert [e["k"] for e in ev] == ["status", "drift"] and ev[0]["mode_name"] == "DRIFT"
+    assert (ev[1]["signal"], ev[1]["prop"], ev[1]["halted"], ev[1]["at_decision"]) == \
+        ("uncertain_rate", "block_red", True, 8)
+    assert ev[1]["reason"] == why.decode()
+    assert [e["k"] for e in status(exec_status_t.DRIFT, 1, 1, why)] == ["status"]     # once, on firing
+    d = _drift(c, sent)
+    assert d == {"monitored": True, "fired": True, "effect_checks": 4, "contradictions": 1, "ended_in_drift": True,
+                 "last_contradiction": {"action": "target_one_block", "prop": "block_targeted"},
+                 "at_decision": 8, "signal": "uncertain_rate", "prop": "block_red", "statistic": 13.2,
+                 "threshold": 13.1, "reason": why.decode()}

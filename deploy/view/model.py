@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from verifsa.core.authkey import check
+from verifsa.core.drift import SIGNALS
 from verifsa.core.task import Task
 from verifsa.core.wire import ARM_STATES, KINDS, MODES, Mode, counters, letter
 from verifsa.synth.fsa import Controller
@@ -196,11 +197,33 @@ class Decoder:
                 out.append({"k": "budget", "t": t, "reason": s.get("fault", "")})
             if s.get("beyond_guarantee") and not prev.get("beyond_guarantee"):
                 out.append({"k": "beyond", "t": t, "n_crit": s.get("n_crit"), "budget": s.get("budget")})
+            if s.get("drift") and not prev.get("drift"):
+                out.append(self._drift(s, t))
+            if int(s.get("contradictions", 0)) > int(prev.get("contradictions", 0)):
+                out.append({"k": "contradiction", "t": t, "n": int(s["contradictions"]) - int(prev.get("contradictions", 0)),
+                            "total": s["contradictions"], "action": self.action_index_name(int(s.get("contra_action", -1))),
+                            "prop": self.prop_name(int(s.get("contra_prop", -1)))})
+        elif s.get("drift"):
+            out.append(self._drift(s, t))
         elif s.get("mode") == Mode.FAULT:
             out.append({"k": "fault", "t": t, "reason": s.get("fault", "")})
         elif s.get("mode") == Mode.BUDGET:
             out.append({"k": "budget", "t": t, "reason": s.get("fault", "")})
         return out
+
+    def _drift(self, s: dict[str, Any], t: int) -> dict[str, Any]:
+        """The drift monitor fired (docs/runtime.md "Drift monitor"): which signal, which prop, why, and
+        whether the executor halted (mode DRIFT) or goes on (on_drift warn)."""
+        sig = int(s.get("drift_signal", 0))
+        return {"k": "drift", "t": t, "signal": SIGNALS[sig] if 0 <= sig < len(SIGNALS) else str(sig),
+                "prop": self.prop_name(int(s.get("drift_prop", -1))), "reason": s.get("fault", ""),
+                "halted": s.get("mode") == Mode.DRIFT, "at_decision": int(s.get("drift_at", 0)) + 1}
+
+    def action_index_name(self, i: int) -> str:
+        return self.c.actions[i] if 0 <= i < len(self.c.actions) else "-"
+
+    def prop_name(self, i: int) -> str:
+        return self.c.props[i] if 0 <= i < len(self.c.props) else "-"
 
     def _action(self, a: Any, t: int) -> list[dict[str, Any]]:
         ev = {"k": "action", "t": t, "seq": a.seq, "props_seq": a.props_seq, "from": a.state_from,

@@ -5,7 +5,7 @@
 "use strict";
 
 const $ = (id) => document.getElementById(id);
-const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "budget", "beyond", "a1", "bad", "spoofed"];
+const KINDS = ["status", "props", "action", "cmd", "arm", "truth", "frame", "reject", "fault", "budget", "beyond", "drift", "contradiction", "a1", "bad", "spoofed"];
 let meta = null;
 const by = {};            // kind -> events in time order
 for (const k of KINDS) by[k] = [];
@@ -92,6 +92,9 @@ function renderDiagram(st, act) {
   } else if (st && st.mode_name === "BUDGET") {
     halt.hidden = false; halt.classList.add("fault");
     halt.textContent = `BUDGET: ${st.fault || "N_crit at the budget"}; the guarantee's budget is spent, does nothing`;
+  } else if (st && st.mode_name === "DRIFT") {
+    halt.hidden = false; halt.classList.add("fault");
+    halt.textContent = `DRIFT: ${st.fault || "the drift monitor fired"}; perception no longer looks like its calibration, does nothing until a person restarts it`;
   } else if (act && act.kind === "UNC") {
     halt.hidden = false;
     halt.textContent = `HALT (uncertain) at ${act.from_name}: ${uncertainText(act)}; stays, does nothing`;
@@ -146,6 +149,9 @@ function renderBound(st) {
     ["N_crit (critical ones) of the budget", `${st.n_crit} of ${st.budget}`
       + (st.beyond_guarantee ? " BEYOND THE GUARANTEE (on_budget: warn)" : "")],
     ["running bound p^N_crit", Number(st.bound).toFixed(4)],
+    ["drift monitor", !(st.drift_h > 0) ? "off (no per-prop calibration)"
+      : (st.drift ? `FIRED: ${st.fault}` : "watching") + ` (threshold ${Number(st.drift_h).toFixed(2)}; effect checks `
+        + `${st.effect_checks}, contradicted ${st.contradictions})`],
     ["p_min", Number(st.p_min).toFixed(4)], ["verified table", st.verified ? "yes" : "NO"],
     ["decisions", `${st.decisions} (uncertain ${st.unc_steps}, blocked ${st.blocked})`],
     ["actions", st.actions], ["props received", st.received],
@@ -199,6 +205,9 @@ function logRow(e) {
         : ["reject", `rejected ${e.n} (${e.reason}), ${e.total} so far`];
     case "fault": return ["fault", `FAULT: ${e.reason || "(no reason)"}`];
     case "budget": return ["fault", `BUDGET: ${e.reason || "N_crit at the budget"} (not taken; nothing acts any more)`];
+    case "drift": return ["fault", `DRIFT: ${e.signal} of ${e.prop} at decision ${e.at_decision}: ${e.reason}` +
+      (e.halted ? " (nothing acts until restart)" : " (on_drift: warn, goes on)")];
+    case "contradiction": return ["a1", `effect contradicted: after ${e.action}, ${e.prop} (${e.total} so far)`];
     case "beyond": return ["fault", `beyond the guarantee: N_crit ${e.n_crit} > budget ${e.budget} (on_budget: warn, goes on)`];
     case "a1": return ["a1", `A1 violation: ${e.prop} = ${e.value} acted on, truth ${e.truth} (props #${e.props_seq})`];
     case "bad": return ["bad", `undecodable ${e.channel}: ${e.error}`];
