@@ -189,6 +189,9 @@ static struct {
     int64_t n_crit;      // N_crit: the critical certain evaluations of the decisions taken
     int halted;          // a decision was refused for the budget (BUDGET, never left but for FAULT)
     int beyond;          // a decision took N_crit beyond the budget (on_budget warn)
+    refDrift drift;      // the drift monitor's reference (fuzz_ref.h)
+    int32_t effect;      // action whose DONE awaits its fresh look (0 none)
+    int drifted;         // the monitor fired with on_drift halt (DRIFT, never left but for FAULT)
 } S;
 
 static vfkKey KEY, OTHER_KEY;  // the deployment's key, and one of another deployment
@@ -214,7 +217,11 @@ static void fz_sign_mode(fzIn* in, int* mode) {
 static void check_always(void) {
     exView v = ex_view();
     FZ_CHECK(v.state >= 0 && v.state < vf_table.nstates);
-    FZ_CHECK(v.mode >= VFE_RUN && v.mode <= VFE_BUDGET);
+    FZ_CHECK(v.mode >= VFE_RUN && v.mode <= VFE_DRIFT);
+    FZ_CHECK((v.mode == VFE_DRIFT) == (S.drifted && !v.faulted));  // DRIFT is left only for FAULT
+    FZ_CHECK(E.drift.fired == S.drift.fired && E.drift.signal == S.drift.signal && E.drift.prop == S.drift.prop);
+    for (int i = 0; i < vf_table.nprops; i++)  // the statistics, exactly
+        FZ_CHECK(E.drift.s_unc[i] == S.drift.su[i] && E.drift.s_eff[i] == S.drift.se[i]);
     FZ_CHECK((v.mode == VFE_FAULT) == v.faulted);
     FZ_CHECK((v.mode == VFE_BUDGET) == (S.halted && !v.faulted));  // BUDGET is left only for FAULT
     FZ_CHECK(E.n.n_crit == S.n_crit && E.n.n_crit <= E.n.n_certain && E.beyond == S.beyond);
@@ -288,14 +295,28 @@ static void on_props_checked(void* user, const vfeProps* p, int err) {
     FZ_CHECK(a.rejected == b.rejected);
     if (p->utime > S.max_utime) S.max_utime = p->utime;
     if (rc == VFE_IGNORED) {
-        FZ_CHECK(S.running || S.faulted || S.halted);
+        FZ_CHECK(S.running || S.faulted || S.halted || S.drifted);
         FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.ignored == b.ignored + 1);
         FZ_CHECK(a.decisions == b.decisions && a.actions == b.actions);
         check_always();
         return;
     }
-    // the budget: a decision that is not UNC spends the critical props of R(q)
+    // the drift monitor: every message about to be decided on that is not stale, the first after
+    // a DONE checked against that action's effect; firing with on_drift halt refuses the message
     int all_u0 = NOW.real_us - p->utime > E.cfg.stale_us;
+    int fires = all_u0 ? 0 : ref_drift(&S.drift, &vf_table, p->value, S.effect);
+    S.effect = 0;
+    if (rc == VFE_DRIFTED) {  // refused: nothing decided, nothing sent, only ignored counts it
+        FZ_CHECK(fires && vf_table.on_drift == VF_ON_DRIFT_HALT && !S.running && !S.faulted && !S.halted);
+        FZ_CHECK(!out.decided && !out.command && a.state == b.state && a.ignored == b.ignored + 1);
+        FZ_CHECK(a.decisions == b.decisions && a.actions == b.actions && a.cmd_seq == b.cmd_seq);
+        FZ_CHECK(a.mode == VFE_DRIFT);
+        S.drifted = 1;
+        check_always();
+        return;
+    }
+    FZ_CHECK(!fires || vf_table.on_drift == VF_ON_DRIFT_WARN);
+    // the budget: a decision that is not UNC spends the critical props of R(q)
     vfDecision pre;
     ref_step(&vf_table, q, p->value, all_u0, &pre);
     int64_t crit = 0;
@@ -312,7 +333,7 @@ static void on_props_checked(void* user, const vfeProps* p, int err) {
         return;
     }
     FZ_CHECK(rc == VFE_DECIDED && out.decided);
-    FZ_CHECK(!S.running && !S.faulted && !S.halted);  // no decision while an action runs, in FAULT or BUDGET
+    FZ_CHECK(!S.running && !S.faulted && !S.halted && !S.drifted);  // none while an action runs, FAULT, BUDGET, DRIFT
     FZ_CHECK(!over || vf_table.on_budget == VF_ON_BUDGET_WARN);
     S.n_crit += crit;
     if (over) S.beyond = 1;
@@ -381,6 +402,7 @@ static int on_arm_status(void* user, const vftStatus* st, int err) {  // vftStat
         FZ_CHECK(for_running && st->state == VFT_DONE && a.mode != VFE_WAIT_ACTION);
         S.running = 0;
         S.done_bound = ex_doneBound(st, S.cmd_utime);
+        S.effect = S.cmd_action;  // its fresh look is checked against its effect
     } else {
         FZ_CHECK(rc == 0 && !(for_running && st->state == VFT_DONE));
         if (for_running && st->state == VFT_FAILED) FZ_CHECK(a.mode == VFE_FAULT);
@@ -591,6 +613,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     setup();
     fzIn in = {data, size};
     memset(&S, 0, sizeof S);
+    S.drift.prop = -1;  // as vfd_init: no prop
     NOW.real_us = T0_REAL_US;
     NOW.mono_us = T0_MONO_US;
     uint8_t c = fz_u8(&in);

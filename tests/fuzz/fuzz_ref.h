@@ -43,4 +43,49 @@ static inline int same_decision(const vfDecision* a, const vfDecision* b) {
         a->action == b->action && a->kind == b->kind;
 }
 
+// The drift monitor (runtime/vf_drift.h, docs/runtime.md "Drift monitor") written out again:
+// per prop an uncertain-rate and an effect-check CUSUM, max(0, S + increment) capped at drift_h;
+// fired = the first statistic (props in order, uncertain rate first) to reach drift_h.
+typedef struct refDrift_ {
+    double su[VF_MAX_PROPS], se[VF_MAX_PROPS];
+    int fired, signal, prop;
+} refDrift;
+
+static inline int ref_cusum(refDrift* r, const vfTable* t, double* s, double inc, int signal, int prop) {
+    double v = *s + inc > 0.0 ? *s + inc : 0.0;
+    int now = 0;
+    if (v >= t->drift_h) {
+        v = t->drift_h;
+        if (!r->fired) {
+            r->fired = 1;
+            r->signal = signal;
+            r->prop = prop;
+            now = 1;
+        }
+    }
+    *s = v;
+    return now;
+}
+
+// One decided-on, fresh message (action: the action whose DONE came before it, 0 none); 1 if it fired.
+static inline int ref_drift(refDrift* r, const vfTable* t, const int8_t* value, int32_t action) {
+    if (!t->drift) return 0;
+    int now = 0;
+    for (int i = 0; i < t->nprops; i++) {
+        const vfDriftProp* d = &t->drift[i];
+        if (d->u_hit != 0.0 || d->u_miss != 0.0)
+            now |= ref_cusum(r, t, &r->su[i], value[i] == VF_U ? d->u_hit : d->u_miss, 1, i);
+    }
+    if (action > 0 && t->effects) {
+        const vfEffect* x = &t->effects[action];
+        for (int i = 0; i < t->nprops; i++) {
+            const vfDriftProp* d = &t->drift[i];
+            if (!((x->care >> i) & 1u) || value[i] == VF_U || (d->e_hit == 0.0 && d->e_miss == 0.0)) continue;
+            int contra = value[i] != (((x->value >> i) & 1u) ? VF_T : VF_F);
+            now |= ref_cusum(r, t, &r->se[i], contra ? d->e_hit : d->e_miss, 2, i);
+        }
+    }
+    return now;
+}
+
 #endif  // VF_FUZZ_REF_H

@@ -36,7 +36,9 @@ static vfEdge* ED;
 static vfCube* CU;
 static vfAction* AC;
 static const char** PR;
-static int32_t LEN_ST, LEN_ED, LEN_CU, LEN_AC, LEN_PR;
+static vfDriftProp* DR;  // the drift monitor's parameters (nprops x 1), NULL when the table has none
+static vfEffect* EF;     // the actions' effects (nactions x 1), NULL when the table has none
+static int32_t LEN_ST, LEN_ED, LEN_CU, LEN_AC, LEN_PR, LEN_DR, LEN_EF;
 static char NAMES[VF_MAX_PROPS + 8][8];  // "p0" ... for props added by mutations
 
 static uint64_t fnv_names(const char* const* names, int n) {  // FNV-1a 64 over names joined by '\n'
@@ -114,6 +116,18 @@ static int well_formed(const vfTable* t) {
     if (!(t->p_eval >= 0 && t->p_eval <= 1)) return 0;
     if (t->budget < 1 || (t->on_budget != VF_ON_BUDGET_HALT && t->on_budget != VF_ON_BUDGET_WARN)) return 0;
     if (!(t->t >= 0 && t->t <= 1 && t->f >= 0 && t->f <= 1)) return 0;
+    if (t->drift) {  // the drift monitor: increments finite and of the right sign, a threshold > 0
+        if (!(t->drift_h > 0 && t->drift_h <= VF_DRIFT_MAX) || !(t->drift_alpha > 0 && t->drift_alpha < 1)) return 0;
+        if (t->drift_horizon < 1 || (t->on_drift != VF_ON_DRIFT_HALT && t->on_drift != VF_ON_DRIFT_WARN)) return 0;
+        for (int i = 0; i < t->nprops; i++) {
+            const vfDriftProp* d = &t->drift[i];
+            if (!(d->u_hit >= 0 && d->u_hit <= VF_DRIFT_MAX && d->e_hit >= 0 && d->e_hit <= VF_DRIFT_MAX)) return 0;
+            if (!(d->u_miss <= 0 && d->u_miss >= -VF_DRIFT_MAX && d->e_miss <= 0 && d->e_miss >= -VF_DRIFT_MAX))
+                return 0;
+        }
+    }
+    for (int a = 0; t->effects && a < t->nactions; a++)
+        if ((t->effects[a].care & ~all) || (t->effects[a].value & ~t->effects[a].care)) return 0;
     return 1;
 }
 
@@ -187,6 +201,21 @@ static void copy_base(const vfTable* b) {
     LEN_CU = b->ncubes;
     LEN_AC = b->nactions;
     LEN_PR = b->nprops;
+    DR = NULL;
+    EF = NULL;
+    LEN_DR = LEN_EF = 0;
+    if (b->drift) {
+        DR = malloc((size_t)b->nprops * sizeof *DR);
+        FZ_CHECK(DR != NULL);
+        memcpy(DR, b->drift, (size_t)b->nprops * sizeof *DR);
+        LEN_DR = b->nprops;
+    }
+    if (b->effects) {
+        EF = malloc((size_t)b->nactions * sizeof *EF);
+        FZ_CHECK(EF != NULL);
+        memcpy(EF, b->effects, (size_t)b->nactions * sizeof *EF);
+        LEN_EF = b->nactions;
+    }
 }
 
 static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
@@ -251,11 +280,13 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
         case 7: set_count(&T.ncubes, (void**)&CU, &LEN_CU, sizeof *CU, new_count(in, T.ncubes, how), INT32_MAX); break;
         case 8:
             set_count(&T.nactions, (void**)&AC, &LEN_AC, sizeof *AC, new_count(in, T.nactions, how), VF_MAX_ACTIONS);
+            if (EF && LEN_AC != LEN_EF) EF = resize(EF, &LEN_EF, LEN_AC, sizeof *EF);  // the effects follow
             break;
         case 9: {  // props: added ones get names p<i>
             int32_t old = LEN_PR;
             set_count(&T.nprops, (void**)&PR, &LEN_PR, sizeof *PR, new_count(in, T.nprops, how), VF_MAX_PROPS);
             for (int32_t i = old; i < LEN_PR; i++) PR[i] = NAMES[i];
+            if (DR && LEN_PR != LEN_DR) DR = resize(DR, &LEN_DR, LEN_PR, sizeof *DR);  // the drift parameters follow
             break;
         }
         case 10:  // header fields
@@ -312,6 +343,26 @@ static void mutate(fzIn* in, int* fix_schema, int* fix_calib) {
                     else
                         *fix_calib = !*fix_calib;
                     break;
+                case 2: {  // the drift monitor: an increment, the threshold, alpha, horizon, on_drift, an effect
+                    double v = how & 0x80 ? odd[fz_u8(in) % 8] * (how & 1 ? -1.0 : 1.0) : (int8_t)fz_u8(in) / 8.0;
+                    uint8_t k = fz_u8(in);
+                    if (DR && LEN_DR > 0 && (how & 7) < 4) {
+                        vfDriftProp* d = &DR[k % LEN_DR];
+                        double* f[4] = {&d->u_hit, &d->u_miss, &d->e_hit, &d->e_miss};
+                        *f[how & 3] = v;
+                    } else if ((how & 7) == 4) {
+                        T.drift_h = v;
+                    } else if ((how & 7) == 5) {
+                        T.drift_alpha = v;
+                    } else if ((how & 7) == 6) {
+                        T.drift_horizon = (int32_t)k - 2;
+                        T.on_drift = (int32_t)(k % 3) - (how & 0x40 ? 1 : 0);
+                    } else if (EF && LEN_EF > 0) {
+                        EF[k % LEN_EF].care ^= 1u << (fz_u8(in) % 32);
+                        EF[k % LEN_EF].value ^= how & 0x40 ? 1u << (fz_u8(in) % 32) : 0;
+                    }
+                    break;
+                }
                 default:
                     T.has_calibration = how & 1;
                     if (how & 2) T.p_t = odd[fz_u8(in) % 8];
@@ -341,6 +392,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     T.cubes = CU;
     T.actions = AC;
     T.props = PR;
+    T.drift = DR;
+    T.effects = EF;
     int names_ok = T.nprops >= 1 && T.nprops <= VF_MAX_PROPS;
     for (int i = 0; names_ok && i < T.nprops; i++) names_ok = PR[i] != NULL;
     if (fix_schema && names_ok) T.schema = fnv_names(T.props, T.nprops);
@@ -348,7 +401,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     char err[256];
     memset(err, 0x55, sizeof err);
     int rc = vf_checkTable(&T, err, sizeof err);
-    FZ_CHECK(rc <= 0 && rc >= -VF_EBUDGET && memchr(err, 0, sizeof err) != NULL);
+    FZ_CHECK(rc <= 0 && rc >= -VF_EDRIFT && memchr(err, 0, sizeof err) != NULL);
     int shape = well_formed(&T), cal = calib_ok(&T), wf = shape && cal;
     if (shape) FZ_CHECK(rc == (cal ? 0 : -VF_ECALIB));  // the calibration is checked last, as that
     if (wf != (rc == 0))
@@ -384,6 +437,8 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     free(CU);
     free(AC);
     free(PR);
+    free(DR);
+    free(EF);
     free(SHA);
     SHA = NULL;
     return 0;

@@ -109,6 +109,12 @@ def exec_seeds(task: str) -> dict[str, bytes]:
     for k in range(3 * nprops):
         flip += ev_props([1 if (i + k) % 3 else 0 for i in range(nprops)]) + ev_arm(2) + ev_tick(50)
     seeds["seed-flip"] = bytes(flip)
+    # the drift monitor (issue 24 item 2): every prop U, message after message, until its
+    # uncertain-rate statistics reach the threshold (mode DRIFT), then more that are ignored
+    drift = bytearray([0])
+    for _ in range(24):
+        drift += ev_props([2] * nprops) + ev_tick(50)
+    seeds["seed-drift"] = bytes(drift)
     # real messages, as perception and the sim encode them (raw events), in the harness's time
     raw = bytearray([0])
     t = T0_REAL_US
@@ -245,6 +251,8 @@ def table_seeds(ntables: int) -> dict[str, bytes]:
     seeds["seed-calib-sha-new"] = bytes([2, 1, 11, 6 << 3 | 2, 0, 0, 64])
     seeds["seed-edge-target"] = bytes([0, 1, 1, 0, 0, 0, 1])          # one edge's dst moved by -1
     seeds["seed-grow-props"] = bytes([1, 1, 9, 0, 0, 0, 2])            # two more props
+    seeds["seed-drift-h"] = bytes([0, 1, 11, 2 << 3 | 4, 0, 0, 0, 0])  # the drift threshold 0: refused
+    seeds["seed-drift-inc"] = bytes([0, 1, 11, 2 << 3 | 1, 0, 0, 8, 1])  # a miss increment > 0: refused
     return seeds
 
 
