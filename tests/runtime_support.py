@@ -229,11 +229,12 @@ class Check:
 
 # --- the executor-level reference ---------------------------------------------------------
 
-RUN, WAIT_ACTION, UNC, STALE, FAULT, BUDGET = range(6)
+RUN, WAIT_ACTION, UNC, STALE, FAULT, BUDGET, DRIFT = range(7)
 R_SCHEMA, R_DECODE, R_VALUE, R_SEQ, R_OLD, R_CALIB = 1, 2, 3, 4, 5, 6
 A_BAD, A_NOSEQ, A_TIME, A_SESSION = 1, 2, 3, 4   # arm report rejections (vf_exec.h VFE_A*)
 IGNORED = 1
 HALTED = 2       # the decision would exceed the budget: not taken (vf_exec.h VFE_HALTED)
+DRIFTED = 3      # the drift monitor fired on it (on_drift halt): not acted on (vf_exec.h VFE_DRIFTED)
 
 
 @dataclass
@@ -260,6 +261,9 @@ class RefExec:
     budget: int = BIG_BUDGET       # the table's budget of N_crit
     on_budget: str = "halt"        # halt | warn
     halted: bool = False           # BUDGET
+    drift: Any = None              # the table's drift monitor parameters (core.drift.DriftParams), None: none
+    drifted: bool = False          # DRIFT (the monitor fired, on_drift halt)
+    effect_action: int = 0         # action (index) whose DONE awaits its fresh look
     beyond: bool = False           # beyond_guarantee (warn)
     action_ids: dict[str, int] = field(default_factory=dict)
     state: int = 0
@@ -288,12 +292,16 @@ class RefExec:
         self.state = self.c.initial
         self.action_ids = dict(zip(self.c.actions, self.c.action_ids))
         self.schema = schema_hash(self.c.props)
+        from verifsa.core.drift import Monitor
+        self.monitor = Monitor(self.drift) if self.drift is not None else None
 
     def _mode_now(self, real: int) -> int:
         if self.fault:
             return FAULT
         if self.halted:
             return BUDGET
+        if self.drifted:
+            return DRIFT
         if self.cmd_action:
             return WAIT_ACTION
         if (self.last_utime == 0 or real - self.last_utime > self.stale_us
@@ -337,7 +345,7 @@ class RefExec:
                 return self._reject(R_SEQ, real)
             self.n["restarts"] += 1
         self.have_seq, self.last_seq = True, p.seq
-        if self.fault or self.halted or self.cmd_action:
+        if self.fault or self.halted or self.drifted or self.cmd_action:
             self.n["ignored"] += 1
             self.last_utime = max(self.last_utime, p.utime)
             self.last_mono = mono
@@ -348,6 +356,17 @@ class RefExec:
         self.last_utime = max(self.last_utime, p.utime)
         self.last_mono = mono
         stale = real - p.utime > self.stale_us
+        fired = False
+        if self.monitor is not None and not stale:   # the drift monitor (core/drift.py)
+            fired = self.monitor.observe(p.values)
+            if self.effect_action:
+                fired |= self.monitor.effect(self.effect_action, p.values)
+        self.effect_action = 0
+        if fired and self.drift.on_drift == "halt":
+            self.drifted = True
+            self.n["ignored"] += 1
+            self._update(real)
+            return DRIFTED, None
         if stale:
             self.n["stale"] += 1
         obs = {name: (Tri.U if stale else Tri(v)) for name, v in zip(self.c.props, p.values)}
@@ -406,6 +425,7 @@ class RefExec:
             return 0
         if state == 2:
             self.done_utime = max(utime, self.cmd_utime)
+            self.effect_action = list(self.c.actions).index(self.cmd_action)
             self.cmd_action = ""
             self._update(real)
             return 1

@@ -10,10 +10,12 @@ import math
 import random
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from verifsa.core.schema import schema_hash
+from verifsa.synth import codegen
 from verifsa.synth.fsa import Controller
 from runtime_support import (BUDGET, FAULT, HALTED, STALE, WAIT_ACTION, Check, Props, RefExec, build_check, paper_cross_road,
                                   paper_red_blocks, task_case, task_dirs, write)
@@ -35,12 +37,12 @@ class Runner:
     lines: int = 0
 
     @staticmethod
-    def start(c: Controller, exe: Path, *, timeout_ms: int = 0, p_min: float = 0.975) -> "Runner":
+    def start(c: Controller, exe: Path, *, timeout_ms: int = 0, p_min: float = 0.975, drift: Any = None) -> "Runner":
         timeouts = {a: (timeout_ms or PAPER_TIMEOUTS.get(a, 5000)) for a in c.actions if a != "noop"}
         chk = Check(exe)
         h = chk.ask("H")
         ref = RefExec(c, STALE_MS * 1000, SKEW_MS * 1000, timeouts, p_min, calib=int(h[7], 16), budget=int(h[8]),
-                      on_budget="warn" if h[9] == "1" else "halt")
+                      on_budget="warn" if h[9] == "1" else "halt", drift=drift)
         assert chk.ask(f"I {T0} 0 {STALE_MS} {SKEW_MS} {timeout_ms} {p_min!r} 0") == ["i", "0"]
         return Runner(c, chk, ref)
 
@@ -179,7 +181,7 @@ def test_task_package_traces_agree(tmp_path: Path, name: str) -> None:
     task, c = task_case(name)   # every task package synthesizes: a failure here is a regression
     exe = build_check(write(c, tmp_path, task=task))
     timeouts = {a.name: a.timeout_ms for a in task.actions}
-    r = Runner.start(c, exe, timeout_ms=0)
+    r = Runner.start(c, exe, timeout_ms=0, drift=codegen.drift_params(task, c, codegen.task_calibration(task)))
     r.ref.timeouts = timeouts
     random_trace(r, 7, steps=300)
     r.chk.close()
