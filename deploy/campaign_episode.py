@@ -65,6 +65,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from verifsa.core.drift import SIGNALS
 from verifsa.core.wire import Kind, counters
 
 from . import lcmlog
@@ -154,6 +155,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     truth_ts: list[int] = []
     actions: list[Any] = []
     status = None
+    drift = None                  # the first status whose drift monitor had fired
     for ev in lcmlog.events(check):
         if ev.channel == "VF_PROPS":
             m = props_t.decode(ev.data)
@@ -165,6 +167,8 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
             actions.append(action_t.decode(ev.data))
         elif ev.channel == "VF_EXEC_STATUS":
             status = exec_status_t.decode(ev.data)
+            if drift is None and status.drift:
+                drift = status
     ttimes = [t.utime for t in truth]
     n = a1 = n_dec = a1_dec = halts = blocked = 0
     missing = 0
@@ -174,6 +178,7 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
     n_crit = a1_crit = crit_unjudged = 0
     followup = 0
     prev_n_seq: int | None = None             # props seq of the previous decision, if one of the N
+    a1_before_drift = 0                       # wrong acted-on evaluations before the monitor fired
     for a in actions:
         in_n = a.kind != Kind.UNC and 0 <= a.state_from < len(reads) and bool(reads[a.state_from])
         if in_n and prev_n_seq is not None and a.props_seq == prev_n_seq + 1:
@@ -212,6 +217,8 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
                     a1_crit += p in cr
         a1 += wrong
         a1_dec += wrong > 0
+        if drift is None or a.seq <= drift.drift_at:
+            a1_before_drift += wrong
     last = truth[-1] if truth else None
     rt = None
     if len(truth) > 1 and truth_ts[-1] > truth_ts[0]:
@@ -238,6 +245,17 @@ def episode_metrics(log: Path, task_dir: str, gen_controller: Path) -> dict[str,
         "scene": _scene(last),        # at the end; the scene's own counters, by name
         "scene_start": _scene(first),
         "actions": [int(a.action) for a in actions if a.action != 0],
+        # the drift monitor (docs/runtime.md "Drift monitor"): whether it fired, at which decision
+        # (decisions before it + 1), which signal and prop; wrong acted-on evaluations before it
+        "drift_monitored": bool(status.drift_h > 0) if status is not None else None,
+        "drift_fired": drift is not None,
+        "drift_at_decision": drift.drift_at + 1 if drift is not None else None,
+        "drift_signal": SIGNALS[drift.drift_signal] if drift is not None and 0 <= drift.drift_signal < len(SIGNALS)
+        else None,
+        "drift_prop": c.props[drift.drift_prop] if drift is not None and 0 <= drift.drift_prop < len(c.props) else None,
+        "a1_before_drift": a1_before_drift,
+        "effect_checks": status.effect_checks if status is not None else None,
+        "contradictions": status.contradictions if status is not None else None,
     }
 
 

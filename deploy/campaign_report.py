@@ -142,6 +142,7 @@ def level_rows(doc: dict[str, Any]) -> list[dict[str, Any]]:
             "completion": len(done) / len(ok) if ok else None,
             "time_to_complete_mean_s": statistics.fmean([e["metrics"]["sim_time_s"] for e in done]) if done else None,
             "rt_factor_mean": statistics.fmean(rts) if rts else None,
+            **drift_cells(ms),
         }
         pp: dict[str, list[int]] = {}
         for m in ms:
@@ -292,6 +293,44 @@ def decisions_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def drift_cells(ms: list[dict[str, Any]]) -> dict[str, Any]:
+    """The drift monitor's columns of a level (episodes from before it have none: None): episodes
+    in which it fired (at level 0 these are false alarms, to set against the stated alpha), with
+    their CP95 interval, the median decision it fired at, the signals (signal:prop -> episodes),
+    and the wrong acted-on evaluations before it fired, of all wrong ones."""
+    ds = [m for m in ms if "drift_fired" in m]
+    if not ds:
+        return {"drift_episodes": 0}
+    fired = [m for m in ds if m["drift_fired"]]
+    at = sorted(m["drift_at_decision"] for m in fired)
+    sig: dict[str, int] = {}
+    for m in fired:
+        k = f"{m['drift_signal']}:{m['drift_prop']}"
+        sig[k] = sig.get(k, 0) + 1
+    return {"drift_episodes": len(ds), "drift_fired": len(fired), "drift_rate_ci": list(cp95(len(fired), len(ds))),
+            "drift_at_median": at[len(at) // 2] if at else None, "drift_signals": sig,
+            "a1_before_drift_sum": sum(m["a1_before_drift"] for m in ds), "a1_drift_eps_sum": sum(m["a1"] for m in ds),
+            "contradictions_sum": sum(m["contradictions"] or 0 for m in ds),
+            "effect_checks_sum": sum(m["effect_checks"] or 0 for m in ds)}
+
+
+def drift_table(rows: list[dict[str, Any]]) -> str:
+    """Per level, the drift monitor: false alarms at level 0, detection at the others (drift_cells)."""
+    out = ["| level | episodes it fired in (CP95) | median decision at firing | signal:prop (episodes) | "
+           "wrong acted-on evaluations before firing (of all) | effect contradictions (checks) |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        if not r.get("drift_episodes"):
+            continue
+        lo, hi = r["drift_rate_ci"]
+        sig = ", ".join(f"{k} ({v})" for k, v in sorted(r["drift_signals"].items())) or "-"
+        out.append(f"| {r['level']} | {r['drift_fired']} of {r['drift_episodes']} ({lo:.3f}, {hi:.3f}) | "
+                   f"{r['drift_at_median'] if r['drift_at_median'] is not None else '-'} | {sig} | "
+                   f"{r['a1_before_drift_sum']} ({r['a1_drift_eps_sum']}) | {r['contradictions_sum']} "
+                   f"({r['effect_checks_sum']}) |")
+    return "\n".join(out) if len(out) > 2 else ""
+
+
 def plots(out: Path, doc: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
@@ -394,6 +433,11 @@ def write_report(out: Path, doc: dict[str, Any]) -> list[dict[str, Any]]:
               "(the bootstrap resamples whole episodes). Holm's correction is over the levels' Theorem 2 "
               "tests.", ""]
     lines += ["## Decisions", "", decisions_table(rows), ""]
+    dtab = drift_table(rows)
+    if dtab:
+        lines += ["## Drift monitor", "", "Level 0: an episode it fired in is a false alarm (the table's stated "
+                  "rate: drift_alpha over drift_horizon observations per signal, docs/verification.md); levels 2, 3: "
+                  "detection.", "", dtab, ""]
     lines += [f"![{n}]({n}.png)" for n in figs] + ["", "## Episodes", "", episodes_table(doc), ""]
     tmp = out / "report.md.tmp"
     tmp.write_text("\n".join(lines) + "\n")

@@ -13,7 +13,7 @@ import pytest
 
 from verifsa.core import boundtest
 from verifsa.core.calibration import load_calibration
-from verifsa.deploy.campaign_report import level_rows, markdown_table, per_value_table
+from verifsa.deploy.campaign_report import cp95, level_rows, markdown_table, per_value_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CAL = "tasks/red_blocks/calibration.L0.json"
@@ -167,3 +167,25 @@ def test_clean_episodes_are_tested_beside_phi() -> None:
 def boundtest_lower(k: int, n: int) -> float:
     from verifsa.core.stats import clopper_pearson_lower
     return clopper_pearson_lower(k, n, 0.95)
+
+
+def test_drift_columns_count_false_alarms_and_detection() -> None:
+    """Issue 24 item 3: per level, the episodes the drift monitor fired in (CP95), the median
+    decision it fired at, which signal and prop, and the wrong acted-on evaluations before it; a
+    level of episodes from before the monitor has none, and the report leaves its row out."""
+    from verifsa.deploy.campaign_report import drift_table
+    eps = [_episode(0, True, 10) for _ in range(4)] + [_episode(2, True, 10, a1=3) for _ in range(3)]
+    for i, e in enumerate(eps):
+        fired = e["spec"]["level"] == 2 and i != 6
+        e["metrics"] |= {"drift_fired": fired, "drift_at_decision": 5 + i if fired else None,
+                         "drift_signal": "uncertain_rate" if fired else None, "drift_prop": "p" if fired else None,
+                         "a1_before_drift": 1 if fired else 3, "effect_checks": 2, "contradictions": 0}
+    r0, r2 = level_rows(_doc(eps, [0, 2]))
+    assert (r0["drift_episodes"], r0["drift_fired"], r0["drift_at_median"]) == (4, 0, None)
+    assert r0["drift_rate_ci"] == list(cp95(0, 4))
+    assert (r2["drift_fired"], r2["drift_at_median"], r2["drift_signals"]) == (2, 10, {"uncertain_rate:p": 2})
+    assert (r2["a1_before_drift_sum"], r2["a1_drift_eps_sum"]) == (1 + 1 + 3, 9)
+    t = drift_table([r0, r2])
+    assert "| 0 | 0 of 4 (" in t and "| 2 | 2 of 3 (" in t and "uncertain_rate:p (2)" in t
+    [old] = level_rows(_doc([_episode(0, True, 10)], [0]))
+    assert old["drift_episodes"] == 0 and drift_table([old]) == ""
