@@ -304,8 +304,8 @@ def action_effects(system: "System", controller: "Controller") -> list[tuple[int
     from .verify.model import dnf_holds
     props, actions = list(controller.props), list(controller.actions)
     guards: dict[str, list[tuple[int, int]]] = {a: [] for a in actions}
-    for s in controller.states:
-        for e in controller.out(s.id):
+    for q in controller.states:
+        for e in controller.out(q.id):
             guards[e.action].extend(logic.cubes(e.formula(controller.props), props))
     out = [(0, 0)] * len(actions)
     n = 1

@@ -136,6 +136,10 @@ def test_a_model_path_too_long_to_look_up_is_the_loaders_error(tmp_path: Path) -
     ("guarantee: {on_budget: stop}\n", "guarantee:", "on_budget must be halt or warn, got 'stop'"),
     ("guarantee: 3\n", "guarantee:", "'guarantee' must be a mapping, got 3"),
     ("guarantee: {on_budgt: warn}\n", "on_budgt", "unknown key 'on_budgt'"),
+    # the drift monitor's keys (issue 24 item 2)
+    ("guarantee: {on_drift: stop}\n", "guarantee:", "on_drift must be halt or warn, got 'stop'"),
+    ("guarantee: {drift_alpha: 1.5}\n", "guarantee:", "drift_alpha must be a number in (0, 1), got 1.5"),
+    ("guarantee: {drift_horizon: 0}\n", "guarantee:", "drift_horizon must be an integer in 1..2147483647, got 0"),
 ])
 def test_guarantee_on_budget_is_checked_with_its_line(tmp_path: Path, edit: str, where: str, msg: str) -> None:
     """guarantee.on_budget: halt (the default) or warn; anything else names its line (issue 23, item 2)."""
@@ -151,3 +155,6 @@ def test_guarantee_on_budget_is_checked_with_its_line(tmp_path: Path, edit: str,
     assert msg in str(e.value) and f":{line}" in str(e.value)
     (pkg / "task.yaml").write_text(text.replace(edit, "guarantee: {on_budget: warn}\n"))
     assert load_task(pkg).on_budget == "warn"
+    (pkg / "task.yaml").write_text(text.replace(edit, "guarantee: {on_drift: warn, drift_alpha: 0.05, drift_horizon: 50}\n"))
+    t = load_task(pkg)
+    assert (t.on_drift, t.drift_alpha, t.drift_horizon) == ("warn", 0.05, 50)
