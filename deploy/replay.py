@@ -287,7 +287,6 @@ def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tup
     first_seq (its first decision's) up to its last message. One pass over the log (the inputs
     are small; the frames are not kept). Returns (the copy's first timestamp, the time of the
     recorded executor's last message)."""
-    import lcm
     from vf import props_t
 
     last_exec = 0
@@ -309,13 +308,20 @@ def _write_inputs(log: "Path | lcmlog.Check", dest: Path, first_seq: int) -> tup
     kept = [(t, ch, data) for t, ch, data, is_props in inputs if not is_props or t <= last_exec]
     if not kept:
         raise VerifsaError(f"{log} holds none of the executor's inputs to play")
+    _write_log(dest, kept)
+    return kept[0][0], last_exec
+
+
+def _write_log(dest: Path, events: "list[tuple[int, str, bytes]]") -> None:
+    """events, (timestamp, channel, data) in order, as the LCM log dest."""
+    import lcm
+
     out = lcm.EventLog(str(dest), "w", overwrite=True)
     try:
-        for t, ch, data in kept:
+        for t, ch, data in events:
             out.write_event(t, ch, data)
     finally:
         out.close()
-    return kept[0][0], last_exec
 
 
 def _write_frames(log: "Path | lcmlog.Check", dest: Path, first_utime: int) -> tuple[int, int]:
@@ -324,8 +330,6 @@ def _write_frames(log: "Path | lcmlog.Check", dest: Path, first_utime: int) -> t
     field after the fingerprint) up to the recorded executor's last message. Returns (the
     copy's first timestamp, the time of the recorded executor's last message)."""
     import struct
-
-    import lcm
 
     kept: list[tuple[int, str, bytes]] = []
     last_exec = 0
@@ -340,12 +344,7 @@ def _write_frames(log: "Path | lcmlog.Check", dest: Path, first_utime: int) -> t
     kept = [k for k in kept if k[0] <= last_exec]
     if not kept:
         raise VerifsaError(f"{log} holds no frames or arm reports to play")
-    out = lcm.EventLog(str(dest), "w", overwrite=True)
-    try:
-        for t, ch, data in kept:
-            out.write_event(t, ch, data)
-    finally:
-        out.close()
+    _write_log(dest, kept)
     return kept[0][0], last_exec
 
 

@@ -17,7 +17,7 @@ import select
 import subprocess
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import pytest
 
@@ -135,6 +135,32 @@ def test_seq_gaps_of_the_followed_publisher_are_counted(red_exe: Path) -> None:
     assert "props gap 8" in run.err
 
 
+class _KeyedSim:
+    """A keyed vf-sim (one red block, no cameras) in ns, and an LCM endpoint there that collects
+    its arm status and truth; pump() handles messages until until() or the time is up."""
+
+    def __init__(self, ns: Netns, key_file: Path) -> None:
+        with ns.entered():
+            self.lc = lcm.LCM(URL)
+            self.got: list[arm_status_t] = []
+            self.truth: list[bytes] = []
+            self.lc.subscribe("VF_ARM_STATUS", lambda ch, d: self.got.append(arm_status_t.decode(d)))
+            self.lc.subscribe("VF_SIM_TRUTH", lambda ch, d: self.truth.append(d))
+            self.lc.publish("VF_TEST_HELLO", b"")
+        self.proc = ns.popen([str(SIM), "--seed", "4", "--red", "1", "--yellow", "0", "--realtime", "3",
+                              "--cameras", "none", "--lcm-url", URL, "--key", str(key_file)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def pump(self, seconds: float, until: "Callable[[], bool] | None" = None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if select.select([self.lc.fileno()], [], [], 0.05)[0]:
+                self.lc.handle()
+            if until is not None and until():
+                return True
+        return False
+
+
 def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_path: Path) -> None:
     """vf-sim --key: an untagged, a wrongly keyed and a replayed command are refused (the arm
     never moves: no BUSY/DONE for them), a signed one runs; its status is tagged; counted in the summary."""
@@ -144,25 +170,8 @@ def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_
     other = load_key(new_key(tmp_path / "other"))
     S = arm_status_t
     with Netns("auth") as ns:
-        with ns.entered():
-            lc = lcm.LCM(URL)
-            got: list[arm_status_t] = []
-            truth: list[bytes] = []
-            lc.subscribe("VF_ARM_STATUS", lambda ch, d: got.append(arm_status_t.decode(d)))
-            lc.subscribe("VF_SIM_TRUTH", lambda ch, d: truth.append(d))
-            lc.publish("VF_TEST_HELLO", b"")
-        proc = ns.popen([str(SIM), "--seed", "4", "--red", "1", "--yellow", "0", "--realtime", "3", "--cameras",
-                         "none", "--lcm-url", URL, "--key", str(key_file)],
-                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-        def pump(seconds: float, until: "object" = None) -> bool:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                if select.select([lc.fileno()], [], [], 0.05)[0]:
-                    lc.handle()
-                if until is not None and until():  # type: ignore[operator]
-                    return True
-            return False
+        ks = _KeyedSim(ns, key_file)
+        lc, got, truth, proc, pump = ks.lc, ks.got, ks.truth, ks.proc, ks.pump
 
         def cmd(seq: int, k: bytes | None, sender: int = 1, utime: int | None = None) -> bytes:
             m = arm_cmd_t()
@@ -209,25 +218,8 @@ def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: 
     key = load_key(key_file)
     S = arm_status_t
     with Netns("authr") as ns:
-        with ns.entered():
-            lc = lcm.LCM(URL)
-            got: list[arm_status_t] = []
-            truth: list[bytes] = []
-            lc.subscribe("VF_ARM_STATUS", lambda ch, d: got.append(arm_status_t.decode(d)))
-            lc.subscribe("VF_SIM_TRUTH", lambda ch, d: truth.append(d))
-            lc.publish("VF_TEST_HELLO", b"")
-        proc = ns.popen([str(SIM), "--seed", "4", "--red", "1", "--yellow", "0", "--realtime", "3", "--cameras",
-                         "none", "--lcm-url", URL, "--key", str(key_file)],
-                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-        def pump(seconds: float, until: Any) -> bool:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                if select.select([lc.fileno()], [], [], 0.05)[0]:
-                    lc.handle()
-                if until():
-                    return True
-            return False
+        ks = _KeyedSim(ns, key_file)
+        lc, got, truth, proc, pump = ks.lc, ks.got, ks.truth, ks.proc, ks.pump
 
         def cmd(seq: int, utime: int, timeout_ms: int) -> bytes:
             m = arm_cmd_t()
