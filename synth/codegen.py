@@ -333,6 +333,51 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
     guarantee.on_budget (the executor's budget of N_crit, the critical evaluations, and what it
     does beyond it). drift: the drift monitor's parameters (drift_params; None: no monitor).
     Raises CodegenError when the controller exceeds the executor's limits."""
+    _check_arguments(budget, on_budget, inputs, generator)
+    c = controller
+    _check_limits(c, timeouts)
+    name = c.task
+    props = list(c.props)
+    schema = schema_hash(props)
+    digest = c.digest()
+    guard = f"VF_TABLE_{name.upper()}_H"
+    status = "VERIFIED (verification passed)" if verified else \
+        "UNVERIFIED: written on explicit request; the executor refuses it without --allow-unverified"
+    banner = [
+        "// GENERATED FILE - DO NOT EDIT. Regenerate with `make gen TASK=tasks/%s`." % name,
+        f"// Generator: verifsa codegen {GENERATOR_VERSION} (synth {__version__}), table format {TABLE_FORMAT}.",
+        f"// From: controller IR of task {c_comment(name)!r}, sha256 {digest}.",
+        f"// Status: {status}.",
+    ]
+
+    rows = _rows(c, critical)
+    action_rows = [f"    {{{aid}, {0 if a == NOOP else int(timeouts[a])}, {c_string(a)}}},  // [{i}] {a}"
+                   for i, (a, aid) in enumerate(zip(c.actions, c.action_ids))]
+    prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
+    drift_rows, effect_rows, drift_comment = _drift_rows(c, drift)
+    cal = calibration
+    t, f = (cal.t, cal.f) if cal else (thresholds or (0.0, 0.0))
+    sha = cal.sha256 if cal else ""
+    cfile = cal.file if cal else ""
+    cdigest = calib_digest(t, f, sha)
+    cal_comment = "\n".join([
+        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_eval(c)!r}: the worst read prop's, for the running bound); "
+         "perception evaluates with these thresholds."
+         if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
+        f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
+        f"digest 0x{cdigest:016x} (props_t.calib_digest must carry it).",
+        drift_comment])
+
+    h = _header(banner, c, guard=guard, verified=verified, schema=schema, digest=digest, cdigest=cdigest,
+                cfile=cfile, sha=sha, budget=budget, on_budget=on_budget, inputs=inputs, generator=generator)
+    src = _source(banner, cal_comment, c, rows, prop_rows, action_rows, drift, drift_rows, effect_rows,
+                  verified=verified, schema=schema, digest=digest, cal=cal, t=t, f=f, cfile=cfile, sha=sha,
+                  cdigest=cdigest, budget=budget, on_budget=on_budget)
+    return {HEADER: h, SOURCE: src}
+
+
+def _check_arguments(budget: int, on_budget: OnBudget, inputs: Sequence[tuple[str, str]], generator: str) -> None:
+    """render's own arguments: the budget, what it does beyond it, and the recorded sha256s."""
     if isinstance(budget, bool) or not isinstance(budget, int) or not 1 <= budget <= 2**31 - 1:
         raise CodegenError(f"budget (n_max) must be an integer in 1..{2**31 - 1}, got {budget!r}")
     if on_budget not in ON_BUDGET:
@@ -342,7 +387,10 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
             raise CodegenError(f"input {ifile!r}: sha256 must be 64 lowercase hex characters or empty, got {isha[:80]!r}")
     if not re.fullmatch(r"(?:[0-9a-f]{64})?", generator):
         raise CodegenError(f"generator sha256 must be 64 lowercase hex characters, got {generator[:80]!r}")
-    c = controller
+
+
+def _check_limits(c: Controller, timeouts: Mapping[str, int]) -> None:
+    """The executor's limits (props, states, actions, names, wire ids, timeouts) against c."""
     name = c.task
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
         raise CodegenError(f"task name {name!r} is not an identifier")
@@ -366,21 +414,22 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
             raise CodegenError(f"action {a!r} needs a timeout_ms in {wire.TIMEOUT_MIN_MS}..{wire.TIMEOUT_MAX_MS} "
                                f"(what CAN carries), got {to!r}")
 
-    props = list(c.props)
-    schema = schema_hash(props)
-    digest = c.digest()
-    aindex = {a: i for i, a in enumerate(c.actions)}
-    guard = f"VF_TABLE_{name.upper()}_H"
-    status = "VERIFIED (verification passed)" if verified else \
-        "UNVERIFIED: written on explicit request; the executor refuses it without --allow-unverified"
-    banner = [
-        "// GENERATED FILE - DO NOT EDIT. Regenerate with `make gen TASK=tasks/%s`." % name,
-        f"// Generator: verifsa codegen {GENERATOR_VERSION} (synth {__version__}), table format {TABLE_FORMAT}.",
-        f"// From: controller IR of task {c_comment(name)!r}, sha256 {digest}.",
-        f"// Status: {status}.",
-    ]
 
-    # --- rows ------------------------------------------------------------------------------
+
+@dataclass
+class _Rows:
+    """The table's cube, edge and state rows (C initialisers with their comments)."""
+    cubes: list[str]
+    edges: list[str]
+    states: list[str]
+    ncubes: int
+    nedges: int
+
+
+def _rows(c: Controller, critical: Sequence[Sequence[str]] | None) -> _Rows:
+    """Each state's row (relevant and critical masks, its edges) and its edges' guard cubes."""
+    name, props = c.task, list(c.props)
+    aindex = {a: i for i, a in enumerate(c.actions)}
     cube_rows: list[str] = []
     edge_rows: list[str] = []
     state_rows: list[str] = []
@@ -421,12 +470,12 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
             ncubes += len(cubes)
             nedges += 1
 
-    action_rows = []
-    for i, (a, aid) in enumerate(zip(c.actions, c.action_ids)):
-        to = 0 if a == NOOP else int(timeouts[a])
-        action_rows.append(f"    {{{aid}, {to}, {c_string(a)}}},  // [{i}] {a}")
-    prop_rows = [f"    {c_string(p)},  // bit {i}" for i, p in enumerate(props)]
+    return _Rows(cube_rows, edge_rows, state_rows, ncubes, nedges)
 
+
+def _drift_rows(c: Controller, drift: DriftParams | None) -> tuple[list[str], list[str], str]:
+    """The drift monitor's per-prop and per-action rows and the comment that says its parameters."""
+    props = list(c.props)
     drift_rows: list[str] = []
     effect_rows: list[str] = []
     drift_comment = "// Drift monitor: none (no per-prop calibration counts)."
@@ -444,20 +493,15 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         drift_comment = (f"// Drift monitor: {drift.signals} signals, CUSUM threshold h = ln(K * horizon / alpha) = "
                          f"{drift.h:.4f} (alpha {drift.alpha!r} over {drift.horizon} observations per signal; "
                          f"core/drift.py); on_drift {drift.on_drift}.")
-    cal = calibration
-    t, f = (cal.t, cal.f) if cal else (thresholds or (0.0, 0.0))
-    sha = cal.sha256 if cal else ""
-    cfile = cal.file if cal else ""
-    cdigest = calib_digest(t, f, sha)
-    cal_comment = "\n".join([
-        (f"// Calibration: t={cal.t!r} f={cal.f!r} p_t={cal.p_t!r} p_f={cal.p_f!r} (p_min {cal.p_min!r}, p_eval {cal.p_eval(c)!r}: the worst read prop's, for the running bound); "
-         "perception evaluates with these thresholds."
-         if cal else f"// Calibration: none (the executor reports p_min 0 unless given --p-min); thresholds t={t!r} f={f!r}."),
-        f"// Calibration file: {c_comment(cfile) if cfile else 'none'}, sha256 {sha or 'none'}; "
-        f"digest 0x{cdigest:016x} (props_t.calib_digest must carry it).",
-        drift_comment])
+    return drift_rows, effect_rows, drift_comment
 
-    h = "\n".join(banner + [
+
+def _header(banner: list[str], c: Controller, *, guard: str, verified: bool, schema: int, digest: str,
+            cdigest: int, cfile: str, sha: str, budget: int, on_budget: OnBudget,
+            inputs: Sequence[tuple[str, str]], generator: str) -> str:
+    """vf_table.h: the table's identity, calibration binding, budget and recorded inputs."""
+    name, props = c.task, list(c.props)
+    return "\n".join(banner + [
         "",
         f"#ifndef {guard}",
         f"#define {guard}",
@@ -496,7 +540,13 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         "",
     ])
 
-    src = "\n".join(banner + [
+def _source(banner: list[str], cal_comment: str, c: Controller, rows: _Rows, prop_rows: list[str],
+            action_rows: list[str], drift: DriftParams | None, drift_rows: list[str], effect_rows: list[str], *,
+            verified: bool, schema: int, digest: str, cal: TableCalibration | None, t: float, f: float,
+            cfile: str, sha: str, cdigest: int, budget: int, on_budget: OnBudget) -> str:
+    """vf_table.c: the rows, and the vfTable that points at them."""
+    name, props = c.task, list(c.props)
+    return "\n".join(banner + [
         cal_comment,
         "",
         f'#include "{HEADER}"',
@@ -507,18 +557,18 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         "};",
         "",
         "// Guard cubes {care, value}: a cube holds iff (bits & care) == value.",
-        f"static const vfCube vf_cubes[{max(ncubes, 1)}] = {{",
-        *(cube_rows or ["    {0x00000000u, 0x00000000u},  // placeholder: no guard has a cube"]),
+        f"static const vfCube vf_cubes[{max(rows.ncubes, 1)}] = {{",
+        *(rows.cubes or ["    {0x00000000u, 0x00000000u},  // placeholder: no guard has a cube"]),
         "};",
         "",
         "// Edges {dst, action, cube0, ncubes, guard, rule}, per state in priority order.",
-        f"static const vfEdge vf_edges[{max(nedges, 1)}] = {{",
-        *(edge_rows or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
+        f"static const vfEdge vf_edges[{max(rows.nedges, 1)}] = {{",
+        *(rows.edges or ['    {0, 0, 0, 0, "false", "none"},  // placeholder: no state has an edge']),
         "};",
         "",
         "// States {name, step, text, relevant R(q), critical (the props of R(q) the proof needs A1 for; the budget counts them), edge0, nedges}.",
         f"static const vfState vf_states[{len(c.states)}] = {{",
-        *state_rows,
+        *rows.states,
         "};",
         "",
         "// Actions {wire id, timeout_ms, name}, noop first.",
@@ -550,9 +600,9 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         f"    .nstates = {len(c.states)},",
         f"    .initial = {c.initial},",
         "    .states = vf_states,",
-        f"    .nedges = {nedges},",
+        f"    .nedges = {rows.nedges},",
         "    .edges = vf_edges,",
-        f"    .ncubes = {ncubes},",
+        f"    .ncubes = {rows.ncubes},",
         "    .cubes = vf_cubes,",
         f"    .nactions = {len(c.actions)},",
         "    .actions = vf_actions,",
@@ -578,7 +628,6 @@ def render(controller: Controller, *, timeouts: Mapping[str, int], verified: boo
         "};",
         "",
     ])
-    return {HEADER: h, SOURCE: src}
 
 
 def check_against_task(task: Task, controller: Controller) -> dict[str, int]:
