@@ -151,6 +151,14 @@ class _KeyedSim:
                               "--cameras", "none", "--lcm-url", URL, "--key", str(key_file)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
+    def stop(self, ns: Netns) -> tuple[dict[str, Any], str, str]:
+        """End the sim and close the endpoint; the sim's closing summary (JSON), stdout and stderr."""
+        self.proc.terminate()
+        out, err = self.proc.communicate(timeout=30)
+        with ns.entered():
+            del self.lc
+        return json.loads([ln for ln in out.splitlines() if '"summary"' in ln][-1]), out, err
+
     def pump(self, seconds: float, until: "Callable[[], bool] | None" = None) -> bool:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
@@ -171,13 +179,13 @@ def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_
     S = arm_status_t
     with Netns("auth") as ns:
         ks = _KeyedSim(ns, key_file)
-        lc, got, truth, proc, pump = ks.lc, ks.got, ks.truth, ks.proc, ks.pump
+        got, truth, pump = ks.got, ks.truth, ks.pump
 
         def cmd(seq: int, k: bytes | None, sender: int = 1, utime: int | None = None) -> bytes:
             m = arm_cmd_t()
             m.utime, m.seq, m.action, m.name, m.timeout_ms = utime or now_us(), seq, 1, "target_one_block", 20000
             data = seal(m, "VF_ARM_CMD", k, sender)
-            lc.publish("VF_ARM_CMD", data)
+            ks.lc.publish("VF_ARM_CMD", data)
             return data
 
         try:
@@ -190,17 +198,13 @@ def test_keyed_sim_refuses_forged_and_replayed_arm_commands(key_file: Path, tmp_
             assert not [s for s in got if s.seq in (1, 2, 3, 4) and s.state != S.IDLE], "a forged command ran"
             good = cmd(5, key)
             assert pump(60, lambda: any(s.seq == 5 and s.state == S.DONE for s in got))
-            lc.publish("VF_ARM_CMD", good)                                 # replayed after it ran
+            ks.lc.publish("VF_ARM_CMD", good)                                 # replayed after it ran
             cmd(6, key, utime=now_us() - 2_000_000)                        # older than the accepted one
             pump(1.0)
             assert not [s for s in got if s.seq == 6 and s.state != S.IDLE]
             assert all(check(s, "VF_ARM_STATUS", key) == "" for s in got)
         finally:
-            proc.terminate()
-            out, err = proc.communicate(timeout=30)
-            with ns.entered():
-                del lc
-    summary = json.loads([ln for ln in out.splitlines() if '"summary"' in ln][-1])
+            summary, out, err = ks.stop(ns)
     assert (summary["auth"], summary["rej_auth"], summary["rej_mac"], summary["rej_replay"]) == (1, 2, 1, 3), err
     assert summary["accepted"] == 1, summary
     assert "refused: wrong tag" in err and key.hex() not in err + out
@@ -219,13 +223,13 @@ def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: 
     S = arm_status_t
     with Netns("authr") as ns:
         ks = _KeyedSim(ns, key_file)
-        lc, got, truth, proc, pump = ks.lc, ks.got, ks.truth, ks.proc, ks.pump
+        got, truth, pump = ks.got, ks.truth, ks.pump
 
         def cmd(seq: int, utime: int, timeout_ms: int) -> bytes:
             m = arm_cmd_t()
             m.utime, m.seq, m.action, m.name, m.timeout_ms = utime, seq, 1, "target_one_block", timeout_ms
             data = seal(m, "VF_ARM_CMD", key, 1)
-            lc.publish("VF_ARM_CMD", data)
+            ks.lc.publish("VF_ARM_CMD", data)
             return data
 
         try:
@@ -233,7 +237,7 @@ def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: 
             u = now_us()
             first = cmd(1, u, 20000)
             assert pump(60, lambda: any(s.seq == 1 and s.state == S.DONE for s in got)), "seq 1 never ran"
-            lc.publish("VF_ARM_CMD", first)       # the same datagram again: the same tag, a replay
+            ks.lc.publish("VF_ARM_CMD", first)       # the same datagram again: the same tag, a replay
             cmd(1, u, 15000)                      # the same send time and seq, another command
             assert pump(30, lambda: any(s.seq == 1 and s.state == S.FAILED for s in got)), \
                 "the second command was dropped by the transport, not judged by the firmware"
@@ -241,11 +245,7 @@ def test_keyed_sim_applies_the_executors_receive_rule_to_arm_commands(key_file: 
             assert [s.error for s in failed] == [S.E_BAD_SEQ], [(s.state, s.error, s.reason) for s in failed]
             assert len([s for s in got if s.seq == 1 and s.state == S.BUSY]) == 1  # never ran twice
         finally:
-            proc.terminate()
-            out, err = proc.communicate(timeout=30)
-            with ns.entered():
-                del lc
-    summary = json.loads([ln for ln in out.splitlines() if '"summary"' in ln][-1])
+            summary, out, err = ks.stop(ns)
     assert (summary["rej_auth"], summary["rej_mac"], summary["rej_replay"]) == (0, 0, 1), err
     assert summary["accepted"] == 1 and summary["refused"] == 1, summary
 
