@@ -888,8 +888,8 @@ def load_scene(task: Task) -> Scene:
         raise r.fail(d, "counters", f"at most {MAX_COUNTERS - 2} counters (appeared and held are built in)")
 
     end = r.text(d, "end") if "end" in d else ""
-    if end:  # the launcher's grammar (deploy/monitor.py), over the props and the counters the sim reports
-        from verifsa.deploy.monitor import parse_end
+    if end:  # the launcher's grammar (core/endcond.py), over the props and the counters the sim reports
+        from verifsa.core.endcond import parse_end
         try:
             parse_end(end, [p.name for p in task.props], [c.name for c in counters] + ["appeared", "held"])
         except VerifsaError as e:

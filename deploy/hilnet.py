@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from verifsa.core.endcond import parse_end
 from verifsa.core.errors import VerifsaError
 from verifsa.core import authkey as keys
 from verifsa.core.task import Task, load_task
@@ -32,7 +33,7 @@ from verifsa.core.wire import MODES, Mode
 from verifsa.synth.fsa import Controller
 
 from . import launch, stack
-from .monitor import Live, parse_end
+from .monitor import Live
 from .netnet import FAULTS, URL, Fault, Network
 from .procs import Supervisor
 from .summary import Recording, outcome, read_log

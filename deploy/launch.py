@@ -22,6 +22,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, Sequence
 
+from verifsa.core.endcond import parse_end
 from verifsa.core.errors import VerifsaError
 from verifsa.core import authkey as keys
 from verifsa.core.task import Task, load_task
@@ -29,7 +30,7 @@ from verifsa.core.wire import Mode
 from verifsa.synth.fsa import Controller
 
 from . import calibcheck, stack
-from .monitor import Live, parse_end
+from .monitor import Live
 from .netns import URL, Netns
 from .procs import Supervisor
 from .supervise import Restarter, policy_for

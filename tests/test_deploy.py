@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from verifsa.core.errors import VerifsaError
-from verifsa.deploy.monitor import parse_end
+from verifsa.core.endcond import parse_end
 
 from conftest import ROOT, make, table
 
