@@ -23,6 +23,8 @@ from pathlib import Path
 
 import pytest
 
+from verifsa.synth import codegen
+
 from runtime_support import (ROOT, Check, build_check, flags, paper_cross_road, paper_red_blocks, task_case,
                                   timeouts_of, write)
 from test_runtime_step import PAPER_TIMEOUTS, cases
@@ -43,9 +45,11 @@ class Recorder(Check):
         return super().ask(line)
 
 
-def trace_lines(c: object, exe: Path, seed: int, timeouts: dict[str, int] | None) -> list[str]:
-    """The lines of a random executor trace (test_runtime_trace.random_trace) as sent to exe."""
-    r = Runner.start(c, exe)  # type: ignore[arg-type]
+def trace_lines(c: object, exe: Path, seed: int, timeouts: dict[str, int] | None, task: object = None) -> list[str]:
+    """The lines of a random executor trace (test_runtime_trace.random_trace) as sent to exe. A
+    task package's table carries its drift monitor: the reference models it with the same parameters."""
+    drift = codegen.drift_params(task, c, codegen.task_calibration(task)) if task is not None else None  # type: ignore[arg-type]
+    r = Runner.start(c, exe, drift=drift)  # type: ignore[arg-type]
     if timeouts:
         r.ref.timeouts = timeouts
     rec = Recorder(exe)
@@ -87,7 +91,8 @@ def test_cortex_m_output_identical_to_x86_64(tmp_path: Path, cpu: str) -> None:
         step = ["H"] + [f"S {q} " + " ".join(map(str, v)) for q, v in cases(c)]  # type: ignore[arg-type]
         n = sum(3 ** len(c.relevant(s.id)) for s in c.states)  # type: ignore[attr-defined]
         assert len(step) == n + 1
-        lines = step + trace_lines(c, host, 7, timeouts_of(kw["task"]) if "task" in kw else None)  # type: ignore[arg-type]
+        lines = step + trace_lines(c, host, 7, timeouts_of(kw["task"]) if "task" in kw else None,  # type: ignore[arg-type]
+                                   kw.get("task"))
         want = run_all(host, lines)
         got = run_all(arm, lines, cpu)
         assert len(want.splitlines()) == len(lines)
