@@ -83,14 +83,18 @@ def _recount(log: Path) -> dict[str, Any]:
     rec = json.loads((ROOT / "gen/red_blocks/verification.json").read_text()).get("critical")
     crit = {s.id: set(c.relevant(s.id)) if rec is None else set(rec["states"].get(s.name, {}).get("critical", []))
             for s in c.states}
-    n_crit = a1_crit = 0
+    n_crit = a1_crit = crit_unjudged = unjudged = 0
     props, truth, acts, status = {}, [], [], None
-    for ev in lcmlog.events(lcmlog.verified(log)):
+    props_pos: dict[int, int] = {}
+    truth_pos: list[int] = []
+    for pos, ev in enumerate(lcmlog.events(lcmlog.verified(log))):
         if ev.channel == "VF_PROPS":
             m = props_t.decode(ev.data)
             props[m.seq] = m
+            props_pos[m.seq] = pos
         elif ev.channel == "VF_SIM_TRUTH":
             truth.append(sim_truth_t.decode(ev.data))
+            truth_pos.append(pos)
         elif ev.channel == "VF_ACTION":
             acts.append(action_t.decode(ev.data))
         elif ev.channel == "VF_EXEC_STATUS":
@@ -112,14 +116,22 @@ def _recount(log: Path) -> dict[str, Any]:
         assert all(m.value[c.props.index(p)] != props_t.U for p in reads), "a TAKE or BLOCKED reads certain props"
         n += len(reads)
         n_dec += 1
-        t = [x for x in truth if x.utime <= m.utime][-1]
-        wrong = [p for k, p in enumerate(c.props) if p in reads and m.value[k] != t.value[k]]
+        # judged against the truth at the stamp only where every truth from there to the first one
+        # logged after the message agrees (a newer camera's frame may be of any instant between)
+        i0 = max(i for i, x in enumerate(truth) if x.utime <= m.utime)
+        i1 = next((i for i, q in enumerate(truth_pos) if q > props_pos[a.props_seq]), len(truth) - 1)
+        t = truth[i0]
+        mixed = {p for k, p in enumerate(c.props) if p in reads
+                 and len({x.value[k] for x in truth[i0:max(i0, i1) + 1]}) > 1}
+        unjudged += len(mixed)
+        crit_unjudged += len(mixed & crit[a.state_from])
+        wrong = [p for k, p in enumerate(c.props) if p in reads and p not in mixed and m.value[k] != t.value[k]]
         a1 += len(wrong)
         a1_dec += bool(wrong)
         n_crit += len(crit[a.state_from])
         a1_crit += len([p for p in wrong if p in crit[a.state_from]])
         for k, p in enumerate(c.props):
-            if p in reads and m.value[k] != props_t.U:
+            if p in reads and p not in mixed and m.value[k] != props_t.U:
                 per_prop[p][0] += 1
                 per_prop[p][1] += p in wrong
                 v = per_value[p]["T" if m.value[k] == props_t.T else "F"]
@@ -133,7 +145,8 @@ def _recount(log: Path) -> dict[str, Any]:
             "seqs": [a.seq for a in acts], "exec_decisions": max([status.decisions] + [a.seq for a in acts]),
             "exec_p_min": status.p_min, "rej_calib": status.rej_calib,
             "actions": [a.action for a in acts if a.action != 0], "per_prop": per_prop, "per_value": per_value,
-            "red_on_table_end": counter(truth[-1], "red_on_table"), "n_crit": n_crit, "a1_crit": a1_crit}
+            "red_on_table_end": counter(truth[-1], "red_on_table"), "n_crit": n_crit, "a1_crit": a1_crit,
+            "n_unjudged": unjudged, "crit_unjudged": crit_unjudged}
 
 
 def _binom_tail(k: int, n: int, p: float) -> float:
@@ -155,15 +168,18 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         keys = ("safe", "n", "a1", "n_decisions", "a1_decisions", "n_followup", "halts", "blocked")
         assert {x: m[x] for x in keys} == {x: r[x] for x in keys}
         assert m["per_prop"] == r["per_prop"] and m["per_value"] == r["per_value"]
-        assert m["n_unjudged"] == 0, "every decision's props and truth are in the log"
-        assert (m["n_crit"], m["a1_crit"], m["clean"]) == (r["n_crit"], r["a1_crit"], r["a1_crit"] == 0)
+        # every decision's props and truth are in the log: the unjudged are the mixed windows only
+        assert m["n_unjudged"] == m["n_mixed"] == r["n_unjudged"]
+        assert (m["n_crit"], m["a1_crit"], m["crit_unjudged"], m["clean"]) == \
+            (r["n_crit"], r["a1_crit"], r["crit_unjudged"], r["a1_crit"] == r["crit_unjudged"] == 0)
         assert m["n_crit"] <= m["n"]
         assert m["scene"]["red_on_table"] == r["red_on_table_end"], "metrics.scene is the final scene"
         # N is the executor's own count of certain prop evaluations acted on, where the log has
         # every decision (lcm-logger can drop messages on an overloaded machine: then they are counted)
         assert m["lost_decisions"] == r["exec_decisions"] - len(r["seqs"]) >= 0
         assert (r["n"] == r["exec_n"]) if m["lost_decisions"] == 0 else (r["n"] < r["exec_n"])
-        assert sum(v[0] for v in r["per_prop"].values()) == r["n"] and sum(v[1] for v in r["per_prop"].values()) == r["a1"]
+        assert sum(v[0] for v in r["per_prop"].values()) == r["n"] - r["n_unjudged"]
+        assert sum(v[1] for v in r["per_prop"].values()) == r["a1"]
         # the executor's rate is the level table's p_eval: the worst prop's of the level's calibration
         from verifsa.core.calibration import load_calibration
         from verifsa.core.task import load_task
@@ -174,12 +190,13 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
                             Controller.load(ROOT / "gen/red_blocks/controller.json"))
         assert r["exec_p_min"] == pytest.approx(p_eval), "the level's table records the level's calibration"
         assert r["rej_calib"] == 0, "perception ran with the calibration the level's table records"
-        c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "a1": 0, "p_min": p_min,
+        c = counts.setdefault(k, {"eps": 0, "safe": 0, "bounds": [], "n": 0, "judged": 0, "a1": 0, "p_min": p_min,
                                   "p_eval": p_eval})
         c["eps"] += 1
         c["safe"] += r["safe"]
         c["bounds"].append(p_min ** r["n"])
         c["n"] += r["n"]
+        c["judged"] += r["n"] - r["n_unjudged"]   # the accuracy is over the judged evaluations
         c["a1"] += r["a1"]
     rows = {r["level"]: r for r in doc["table"]}
     assert sorted(rows) == [0, 3]
@@ -191,7 +208,7 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         assert lo <= row["p_phi"] <= hi
         assert row["bound_mean"] == pytest.approx(sum(c["bounds"]) / len(c["bounds"]))
         assert row["bound_min"] == pytest.approx(min(c["bounds"]))
-        assert row["accuracy"] == pytest.approx(1 - c["a1"] / c["n"])
+        assert row["accuracy"] == pytest.approx(1 - c["a1"] / c["judged"])
         assert (row["n_sum"], row["a1_sum"]) == (c["n"], c["a1"])
         # the bound tested is the executor's: its rate (the table's p_eval) to the budget
         assert row["budget"] == 40 and row["bound_fixed"] == pytest.approx(c["p_eval"] ** 40)
@@ -199,11 +216,11 @@ def test_table_is_recounted_from_the_episode_logs(local: tuple[Path, dict[str, A
         blo, bhi = row["accuracy_bootstrap"]
         assert blo <= row["accuracy"] <= bhi
         alo, ahi = row["accuracy_ci"]
-        good = c["n"] - c["a1"]
-        if good > 0:  # Clopper-Pearson: P[X >= good | p = lower] = 2.5 % (X ~ Bin(N, p))
-            assert _binom_tail(good, c["n"], alo) == pytest.approx(0.025, rel=1e-3)
-        if good < c["n"]:
-            assert 1 - _binom_tail(good + 1, c["n"], ahi) == pytest.approx(0.025, rel=1e-3)
+        good = c["judged"] - c["a1"]   # over the judged evaluations
+        if good > 0:  # Clopper-Pearson: P[X >= good | p = lower] = 2.5 % (X ~ Bin(judged, p))
+            assert _binom_tail(good, c["judged"], alo) == pytest.approx(0.025, rel=1e-3)
+        if good < c["judged"]:
+            assert 1 - _binom_tail(good + 1, c["judged"], ahi) == pytest.approx(0.025, rel=1e-3)
         assert row["p_min"] == pytest.approx(c["p_min"])
         assert row["per_prop"] == {p: [sum(e["metrics"]["per_prop"][p][i] for e in doc["episodes"]
                                            if e["spec"]["level"] == k) for i in (0, 1)] for p in row["per_prop"]}
