@@ -463,13 +463,25 @@ def write_report(out: Path, doc: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def recount(out: Path, doc: dict[str, Any]) -> None:
-    """Every ok episode's metrics again from its decisions.lcmlog (the campaign's own code)."""
+    """Every ok episode's metrics again from its decisions.lcmlog (the campaign's own code). A
+    log this code cannot read (an LCM type changed since the campaign ran: its fingerprint no
+    longer matches) is a VerifsaError naming the episode and the commit that can read it; nothing
+    is rewritten then."""
+    import struct
+
+    from verifsa.core.errors import VerifsaError
+
     from .campaign_episode import PRUNED, EpisodeSpec, controller_of, episode_metrics
 
     for e in doc["episodes"]:
         if e.get("status") == "ok":
-            e["metrics"] = episode_metrics(out / e["dir"] / PRUNED, e["spec"]["task"],
-                                           controller_of(EpisodeSpec(**e["spec"])))
+            log = out / e["dir"] / PRUNED
+            try:
+                e["metrics"] = episode_metrics(log, e["spec"]["task"], controller_of(EpisodeSpec(**e["spec"])))
+            except (ValueError, struct.error, IndexError) as err:
+                raise VerifsaError(f"{log}: this code cannot read the episode's log ({str(err)[:120]}); "
+                                   f"recount it with the commit the campaign ran, {str(doc.get('commit'))[:40]!r}, "
+                                   f"whose message types wrote it") from None
 
 
 def main(argv: "list[str] | None" = None) -> int:
@@ -487,7 +499,12 @@ def main(argv: "list[str] | None" = None) -> int:
     except (OSError, ValueError) as e:
         print(f"campaign_report: {str(a.campaign)[:200]}: {str(e)[:200]}", file=sys.stderr)
         return 2
-    recount(a.campaign, doc)
+    from verifsa.core.errors import VerifsaError
+    try:
+        recount(a.campaign, doc)
+    except VerifsaError as e:
+        print(f"campaign_report: {e}", file=sys.stderr)
+        return 2
     from .campaign import write_results
     write_results(a.campaign, doc)
     print((a.campaign / "report.md").read_text())

@@ -213,3 +213,32 @@ def test_drift_columns_count_false_alarms_and_detection() -> None:
     assert "| 0 | 0 of 4 (" in t and "| 2 | 2 of 3 (" in t and "uncertain_rate:p (2)" in t
     [old] = level_rows(_doc([_episode(0, True, 10)], [0]))
     assert old["drift_episodes"] == 0 and drift_table([old]) == ""
+
+
+def test_a_log_this_code_cannot_read_is_an_error_naming_the_commit_not_a_crash(tmp_path: Path,
+                                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    # a campaign recounted after an LCM type changed (exec_status_t gained the drift fields): its
+    # logs no longer decode. `campaign_report DIR` says which episode and which commit can read
+    # it, exits 2 and rewrites nothing (it crashed with a traceback before)
+    import json
+
+    import lcm
+
+    from verifsa.core.task import load_task
+    from verifsa.deploy import campaign_report, leveltable
+    task = load_task(ROOT / "tasks/red_blocks")
+    leveltable.ensure(task, task.perception.backend, 0)
+    d = tmp_path / "c"
+    ep = d / "episodes" / "L0-s0001"
+    ep.mkdir(parents=True)
+    log = lcm.EventLog(str(ep / "decisions.lcmlog"), "w", overwrite=True)
+    log.write_event(1, "VF_EXEC_STATUS", b"\x01" * 8 + b"an older exec_status_t")
+    log.close()
+    spec = {"index": 0, "task": "tasks/red_blocks", "level": 0, "seed": 1, "duration": 60.0, "realtime": 2.0}
+    (d / "results.json").write_text(json.dumps({"commit": "abc1234", "episodes": [
+        {"status": "ok", "dir": "episodes/L0-s0001", "spec": spec}]}))
+    before = (d / "results.json").read_text()
+    assert campaign_report.main([str(d)]) == 2
+    err = capsys.readouterr().err
+    assert "L0-s0001/decisions.lcmlog: this code cannot read the episode's log" in err and "'abc1234'" in err
+    assert (d / "results.json").read_text() == before and not (d / "report.md").exists()
