@@ -272,9 +272,13 @@ def _gen_with_fake_frama_c(tmp_path: Path, kind: str, pkg: Path, out: Path) -> s
     fake.mkdir()
     (fake / "frama-c").write_text("#!/bin/sh\n" + FAKE_FRAMA_C[kind])
     (fake / "frama-c").chmod(0o755)
+    import signal
     env = {**os.environ, "PATH": f"{fake}:{os.environ['PATH']}", "PYTHONPATH": f"{ROOT}:{ROOT / 'gen/lcmtypes/python'}"}
+    # gen runs with Ctrl-C's default action, as from a terminal: a process that ignores SIGINT (a
+    # pytest-xdist worker may) passes that on, and Python then never raises KeyboardInterrupt
     return subprocess.run([sys.executable, "-m", "verifsa.synth", "gen", str(pkg), "--out", str(out)], cwd=ROOT,
-                          env=env, capture_output=True, text=True, timeout=300)
+                          env=env, capture_output=True, text=True, timeout=300,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _no_verified_table_with_ok_true_unless_all_passed(d: Path) -> None:
