@@ -478,7 +478,7 @@ def recount(out: Path, doc: dict[str, Any]) -> None:
             log = out / e["dir"] / PRUNED
             try:
                 e["metrics"] = episode_metrics(log, e["spec"]["task"], controller_of(EpisodeSpec(**e["spec"])))
-            except (ValueError, struct.error, IndexError) as err:
+            except (ValueError, struct.error) as err:  # LCM decode errors only: a bug stays a traceback
                 raise VerifsaError(f"{log}: this code cannot read the episode's log ({str(err)[:120]}); "
                                    f"recount it with the commit the campaign ran, {str(doc.get('commit'))[:40]!r}, "
                                    f"whose message types wrote it") from None
